@@ -1,0 +1,1 @@
+"""brickpile: experiments."""
