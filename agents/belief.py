@@ -1,0 +1,211 @@
+"""The belief every agent decides on: segments, compositions, hypotheses and their grasps.
+
+``build_belief`` runs the paper's pipeline once per step: over-segmentation and pair
+probabilities (``perception.segment``), the distribution over object compositions
+(``sampler.sample_compositions``), and a planned top-down grasp with its utility for every object
+hypothesis that appears in any particle. Several agents can then decide on the very same belief,
+which is how the experiments record counterfactual decisions.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
+from agents.utility import Utility, load_grasp_model
+
+_MIN_TRUTH_PIXELS = 12
+"""Ground-truth objects with fewer visible valid pixels than this are not offered to the oracle."""
+
+_ABOVE_TABLE = 0.005
+"""Points lower than this above the table are the table itself (metres)."""
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One object hypothesis with its planned grasp.
+
+    Attributes:
+        segments: The segment ids forming the object (empty for a ground-truth object).
+        probability: Existence probability: total weight of the particles containing exactly
+            this object (1 for a ground-truth object).
+        grasp: The planned top-down grasp.
+        success: U: the grasp's success probability if the object exists (0 if invalid).
+        object_id: The true object's index for a ground-truth hypothesis, else -1.
+    """
+
+    segments: frozenset[int]
+    probability: float
+    grasp: Grasp
+    success: float
+    object_id: int = -1
+
+    @property
+    def expected_utility(self) -> float:
+        """Eq. 3's sum over compositions for this grasp: P(object exists) * U."""
+        return self.probability * self.success
+
+
+@dataclass(frozen=True)
+class Belief:
+    """What an agent knows at one decision.
+
+    Attributes:
+        graph: The perception stage's ``SegmentGraph``.
+        distribution: The sampler's ``CompositionDistribution``.
+        hypotheses: Every object hypothesis found in any particle, by existence probability
+            (descending; ties by sorted segment ids).
+        index: Maps a hypothesis' segment set to its position in ``hypotheses``.
+        most_likely: Indices into ``hypotheses`` of the objects of the most probable composition.
+        truth: Ground-truth objects for the oracle (``None`` when ``info`` had no segmentation).
+        seed: The seed the belief was built with.
+        timings: Seconds spent per stage (``perception``, ``sampler``, ``planning``).
+    """
+
+    graph: Any
+    distribution: Any
+    hypotheses: tuple[Hypothesis, ...]
+    index: Mapping[frozenset[int], int]
+    most_likely: tuple[int, ...]
+    truth: tuple[Hypothesis, ...] | None
+    seed: int
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def particle_objects(self, k: int) -> list[int]:
+        """Indices into ``hypotheses`` of the objects of particle ``k``."""
+        labels = self.distribution.labels[k]
+        return [self.index[obj] for obj in _objects_of(labels)]
+
+
+def _objects_of(labels: np.ndarray) -> list[frozenset[int]]:
+    """The objects of one composition given canonical per-segment labels."""
+    objects: dict[int, list[int]] = {}
+    for seg, lab in enumerate(np.asarray(labels).tolist()):
+        objects.setdefault(lab, []).append(seg)
+    return [frozenset(v) for _, v in sorted(objects.items())]
+
+
+def hypotheses_from(
+    graph: Any,
+    distribution: Any,
+    utility: Utility,
+    *,
+    max_spread: float = MAX_SPREAD,
+) -> tuple[tuple[Hypothesis, ...], dict[frozenset[int], int], tuple[int, ...]]:
+    """Plan a grasp for every object hypothesis of a composition distribution.
+
+    Args:
+        graph: A ``SegmentGraph`` (``points``, ``normals``).
+        distribution: A ``CompositionDistribution`` over the graph's segments.
+        utility: U(h, a) for a planned grasp.
+        max_spread: The grasp validity threshold (metres).
+
+    Returns:
+        The hypotheses (by existence probability, descending), the segment-set → index map, and
+        the indices of the most likely composition's objects.
+    """
+    objects = distribution.objects()
+    keys = list(objects)
+    grasps = plan_grasps(graph.points, keys, normals=graph.normals, max_spread=max_spread)
+    hyps = tuple(
+        Hypothesis(segments=key, probability=float(objects[key]), grasp=g,
+                   success=float(utility(g, key, graph)))
+        for key, g in zip(keys, grasps, strict=True)
+    )
+    index = {h.segments: i for i, h in enumerate(hyps)}
+    ml = distribution.most_likely() if graph.n_segments else np.zeros(0, dtype=np.int64)
+    most_likely = tuple(sorted(index[obj] for obj in _objects_of(ml)))
+    return hyps, index, most_likely
+
+
+def truth_hypotheses(
+    depth: np.ndarray,
+    info: Mapping[str, Any],
+    utility: Utility,
+    *,
+    max_spread: float = MAX_SPREAD,
+) -> tuple[Hypothesis, ...] | None:
+    """Ground-truth objects planned from their visible pixels, for the oracle.
+
+    Uses ``info["segmentation"]`` and the depth image: each object still on the table with enough
+    valid pixels becomes a hypothesis of probability 1.
+    """
+    from perception import backproject
+
+    if "segmentation" not in info or "camera" not in info:
+        return None
+    seg = np.asarray(info["segmentation"])
+    cloud = backproject(depth, info["camera"])
+    valid = np.isfinite(cloud[..., 2]) & (cloud[..., 2] > _ABOVE_TABLE)
+    on_table = None
+    if "objects" in info and "on_table" in info["objects"]:
+        on_table = np.asarray(info["objects"]["on_table"], dtype=bool)
+    scene = cloud[valid & (seg >= 0)]
+    owner = seg[valid & (seg >= 0)]
+    truth = []
+    for obj in np.unique(owner).tolist():
+        if on_table is not None and (obj >= len(on_table) or not on_table[obj]):
+            continue
+        mine = owner == obj
+        if mine.sum() < _MIN_TRUTH_PIXELS:
+            continue
+        g = plan_grasp(scene[mine], others=scene[~mine], max_spread=max_spread)
+        truth.append(Hypothesis(frozenset(), 1.0, g, float(utility(g, frozenset(), None)), obj))
+    return tuple(truth)
+
+
+def build_belief(
+    obs: Mapping[str, np.ndarray],
+    info: Mapping[str, Any],
+    sampler_config: Any = None,
+    seed: int = 0,
+    *,
+    perception_model: Any = None,
+    utility: Utility | None = None,
+    max_spread: float = MAX_SPREAD,
+) -> Belief:
+    """Run perception, the sampler and grasp planning on one observation.
+
+    Args:
+        obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
+        info: The step's info; needs ``camera``; ``segmentation`` (ground truth) is used only
+            for the oracle's ``truth`` hypotheses.
+        sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
+        seed: Seed of the sampler's random numbers.
+        perception_model: Patch-pair classifier (``None``: the shipped default).
+        utility: U(h, a) (``None``: the shipped grasp-success model).
+        max_spread: Grasp validity threshold in metres (the paper's 4 cm by default).
+
+    Returns:
+        The :class:`Belief`.
+
+    Raises:
+        ValueError: If ``obs`` or ``info`` lack what the pipeline needs.
+    """
+    from perception import segment
+    from sampler import sample_compositions
+
+    for key in ("rgb", "depth"):
+        if key not in obs:
+            raise ValueError(f"observation lacks {key!r}")
+    if "camera" not in info:
+        raise ValueError("info lacks 'camera' (intrinsics and cam_to_world)")
+    if utility is None:
+        utility = load_grasp_model()
+    timings = {}
+    t0 = time.perf_counter()
+    graph = segment(obs["rgb"], obs["depth"], info["camera"], model=perception_model)
+    t1 = time.perf_counter()
+    dist = sample_compositions(graph.n_segments, graph.edges, graph.prob,
+                               config=sampler_config, seed=seed)
+    t2 = time.perf_counter()
+    hyps, index, most_likely = hypotheses_from(graph, dist, utility, max_spread=max_spread)
+    truth = truth_hypotheses(obs["depth"], info, utility, max_spread=max_spread)
+    t3 = time.perf_counter()
+    timings.update(perception=t1 - t0, sampler=t2 - t1, planning=t3 - t2)
+    return Belief(graph, dist, hyps, index, most_likely, truth, int(seed), timings)

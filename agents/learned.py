@@ -1,0 +1,136 @@
+"""Learned baselines: a decision-level wrapper of BrickPile-v0 for stable-baselines3, and agents
+that decide with a trained SB3 policy.
+
+The wrapper's observation is a fixed-size table of the top-K object hypotheses of the current
+belief, ranked by expected utility (P(exists) * U): for each, ``[existence, success, spread,
+top, log1p(points), valid]``, zero rows for missing ones. The action is ``Discrete(K + 1)``:
+grasp hypothesis k, or ``K`` = stop. Choosing an empty or invalid slot also stops (reward 0), so
+a policy learns to pick real grasps. Each wrapper step builds a belief (perception + sampler) and
+runs one real grasp in physics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.belief import Belief, build_belief
+from agents.rules import Agent, Decision, _choose, _stop
+
+TOP_K = 8
+N_FEATURES = 6
+
+
+def ranked(belief: Belief, k: int = TOP_K) -> list[int]:
+    """Indices of the top-``k`` hypotheses by expected utility (valid first, ties by order)."""
+    hyps = belief.hypotheses
+    order = sorted(range(len(hyps)),
+                   key=lambda i: (not hyps[i].grasp.valid, -hyps[i].expected_utility, i))
+    return order[:k]
+
+
+def belief_features(belief: Belief, k: int = TOP_K) -> tuple[np.ndarray, list[int]]:
+    """The (k, 6) float32 feature table of the top-k hypotheses and their indices."""
+    rows = np.zeros((k, N_FEATURES), dtype=np.float32)
+    idx = ranked(belief, k)
+    for r, i in enumerate(idx):
+        h = belief.hypotheses[i]
+        g = h.grasp
+        rows[r] = [h.probability, h.success, min(g.spread, 0.2), g.top,
+                   np.log1p(g.n_points), float(g.valid)]
+    return rows, idx
+
+
+class DecisionEnv(gym.Env):
+    """``BrickPile-v0`` at the level of decisions: choose one of the top-K hypotheses or stop.
+
+    Args:
+        env_kwargs: Keyword arguments for ``gymnasium.make("BrickPile-v0", ...)``.
+        sampler_config: ``sampler.SamplerConfig`` for the beliefs (``None``: the paper's).
+        top_k: Number of hypotheses offered per decision.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, env_kwargs: Mapping[str, Any] | None = None, sampler_config: Any = None,
+                 top_k: int = TOP_K) -> None:
+        import envs  # noqa: F401  (registers BrickPile-v0)
+
+        self._env = gym.make("BrickPile-v0", **dict(env_kwargs or {}))
+        self._sampler_config = sampler_config
+        self._k = int(top_k)
+        self.observation_space = gym.spaces.Box(0.0, np.inf, (self._k, N_FEATURES), np.float32)
+        self.action_space = gym.spaces.Discrete(self._k + 1)
+        self._belief: Belief | None = None
+        self._index: list[int] = []
+
+    def _observe(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> np.ndarray:
+        seed = int(self.np_random.integers(2**31 - 1))
+        self._belief = build_belief(obs, info, self._sampler_config, seed=seed)
+        table, self._index = belief_features(self._belief, self._k)
+        return table
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        env_seed = int(self.np_random.integers(2**31 - 1))
+        obs, info = self._env.reset(seed=env_seed)
+        return self._observe(obs, info), {}
+
+    def step(self, action: int):
+        if self._belief is None:
+            raise RuntimeError("call reset() before step()")
+        a = int(action)
+        if not 0 <= a <= self._k:
+            raise ValueError(f"action {action} is outside 0..{self._k}")
+        hyps = self._belief.hypotheses
+        if a == self._k or a >= len(self._index) or not hyps[self._index[a]].grasp.valid:
+            self._belief = None
+            return np.zeros((self._k, N_FEATURES), np.float32), 0.0, True, False, {"stop": True}
+        grasp = hyps[self._index[a]].grasp.action.astype(np.float32)
+        obs, reward, terminated, truncated, info = self._env.step(grasp)
+        table = self._observe(obs, info)
+        return table, float(reward), bool(terminated), bool(truncated), {
+            "outcome": info.get("outcome")}
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class PolicyAgent(Agent):
+    """Decides with a trained stable-baselines3 policy over :func:`belief_features`.
+
+    Args:
+        path: A model file saved by ``python -m experiments.train_baseline``.
+        algo: ``"ppo"`` or ``"dqn"``.
+        sampler_config: Used by :meth:`act`.
+        seed: Seed of the agent's generator.
+    """
+
+    def __init__(self, path: str | Path, algo: str = "ppo", sampler_config: Any = None,
+                 seed: int = 0) -> None:
+        super().__init__(sampler_config, seed)
+        import stable_baselines3 as sb3
+
+        classes = {"ppo": sb3.PPO, "dqn": sb3.DQN}
+        if algo not in classes:
+            raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
+        path = Path(path)
+        if not path.exists():
+            raise ValueError(f"no trained {algo} model at {path}")
+        self.name = algo
+        self.model = classes[algo].load(path, device="cpu")
+        self._k = int(self.model.action_space.n) - 1
+
+    def decide(self, belief: Belief) -> Decision:
+        table, index = belief_features(belief, self._k)
+        action, _ = self.model.predict(table, deterministic=True)
+        a = int(action)
+        hyps = belief.hypotheses
+        if a == self._k or a >= len(index) or not hyps[index[a]].grasp.valid:
+            return _stop(self.name, "policy chose to stop")
+        i = index[a]
+        return _choose(self.name, hyps, i, hyps[i].expected_utility, f"policy slot {a}")
