@@ -1,0 +1,216 @@
+"""Stage 1: RGB-D frame -> validated table-frame point cloud, table removed, normals.
+
+The camera dict is the one of ``ARCHITECTURE.md``: ``K`` maps OpenCV camera coordinates to
+pixels, ``cam_to_world`` maps camera coordinates to the table frame (table top: z = 0). A
+pixel (u, v) of depth d back-projects to ``d * K^-1 [u, v, 1]`` in the camera frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from perception import _kernels
+from perception.config import DEFAULT_CONFIG, SegmentConfig
+
+
+def _camera_arrays(camera: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Returns (K, cam_to_world) as float64 arrays after checking them."""
+    if not isinstance(camera, Mapping):
+        raise ValueError(f"camera must be a mapping (the camera dict), got {type(camera)}")
+    for key in ("intrinsics", "cam_to_world"):
+        if key not in camera:
+            raise ValueError(f"camera dict has no {key!r} entry")
+    k = np.asarray(camera["intrinsics"], dtype=np.float64)
+    t = np.asarray(camera["cam_to_world"], dtype=np.float64)
+    if k.shape != (3, 3):
+        raise ValueError(f"camera['intrinsics'] has shape {k.shape}, expected (3, 3)")
+    if t.shape != (4, 4):
+        raise ValueError(f"camera['cam_to_world'] has shape {t.shape}, expected (4, 4)")
+    if not (np.isfinite(k).all() and np.isfinite(t).all()):
+        raise ValueError("camera intrinsics or cam_to_world contain NaN or inf")
+    if k[0, 0] <= 0 or k[1, 1] <= 0 or k[2, 2] != 1 or k[1, 0] != 0 or k[2, 0] != 0 or k[2, 1] != 0:
+        raise ValueError(f"camera['intrinsics'] is not a pinhole matrix K: {k.tolist()}")
+    rot = t[:3, :3]
+    if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) or not np.allclose(t[3], [0, 0, 0, 1]):
+        raise ValueError("camera['cam_to_world'] is not a rigid transform")
+    return k, t
+
+
+def _check_depth(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
+    if not isinstance(depth, np.ndarray) or depth.ndim != 2:
+        raise ValueError(f"depth must be a 2-D array (H, W), got shape {np.shape(depth)}")
+    if depth.dtype not in (np.float32, np.float64):
+        raise ValueError(f"depth must be float32 or float64 metres, got dtype {depth.dtype}")
+    if np.isnan(depth).any():
+        nan = np.argwhere(np.isnan(depth))[0]
+        raise ValueError(f"depth[{nan[0]},{nan[1]}] is NaN (mark invalid pixels with 0)")
+    if (depth < 0).any() or np.isinf(depth).any():
+        bad = np.argwhere((depth < 0) | np.isinf(depth))[0]
+        raise ValueError(f"depth[{bad[0]},{bad[1]}]={depth[bad[0], bad[1]]} is not a distance")
+    h, w = depth.shape
+    for key, size in (("height", h), ("width", w)):
+        if key in camera and int(camera[key]) != size:
+            raise ValueError(f"camera {key} {camera[key]} does not match the image's {size}")
+    return np.ascontiguousarray(depth, dtype=np.float32)
+
+
+def backproject(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
+    """Back-projects a depth image into table-frame points.
+
+    Args:
+        depth: (H, W) float depth in metres along the optical axis; 0 marks invalid pixels.
+            Depths outside the camera's ``depth_range`` (when given) are treated as invalid.
+        camera: Camera dict with ``intrinsics`` (3, 3) and ``cam_to_world`` (4, 4).
+
+    Returns:
+        (H, W, 3) float32 points in the table frame, NaN where the depth is invalid.
+
+    Raises:
+        ValueError: On a malformed depth image or camera dict, or a size mismatch.
+    """
+    k, t = _camera_arrays(camera)
+    d = _check_depth(depth, camera)
+    near, far = 0.0, np.inf
+    if "depth_range" in camera:
+        near, far = (float(x) for x in camera["depth_range"])
+        near = max(near, 0.0) - 1e-9  # a depth exactly at the near limit is valid
+    return _kernels._backproject(d, np.linalg.inv(k), t[:3, :3].copy(), t[:3, 3].copy(),
+                                 near, far)
+
+
+def check_rgb(rgb: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Validates an (H, W, 3) uint8 image of the given size; returns it as float32 in [0, 1]."""
+    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be an (H, W, 3) array, got shape {np.shape(rgb)}")
+    if rgb.dtype != np.uint8:
+        raise ValueError(f"rgb must be uint8, got dtype {rgb.dtype}")
+    if rgb.shape[:2] != shape:
+        raise ValueError(f"rgb size {rgb.shape[:2]} does not match depth size {shape}")
+    return rgb.astype(np.float32) / np.float32(255.0)
+
+
+def fit_support_plane(points: np.ndarray, rng: np.random.Generator, iterations: int = 200,
+                      tolerance: float = 0.003) -> tuple[np.ndarray, float]:
+    """RANSAC fit of the dominant plane ``n . p + d = 0`` of a point set, refined by least squares.
+
+    Args:
+        points: (m, 3) finite points, m >= 3.
+        rng: Source of the random hypotheses.
+        iterations: Number of three-point hypotheses.
+        tolerance: Inlier distance (m).
+
+    Returns:
+        (n, d) with n a unit normal oriented so that n_z >= 0.
+
+    Raises:
+        ValueError: With fewer than three points, or when every hypothesis is degenerate.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 3:
+        raise ValueError(f"need an (m, 3) array with m >= 3 points, got shape {pts.shape}")
+    best_count, best = -1, None
+    sample = rng.integers(0, len(pts), size=(iterations, 3))
+    for i0, i1, i2 in sample:
+        n = np.cross(pts[i1] - pts[i0], pts[i2] - pts[i0])
+        norm = np.linalg.norm(n)
+        if norm < 1e-12:
+            continue
+        n /= norm
+        count = int((np.abs((pts - pts[i0]) @ n) < tolerance).sum())
+        if count > best_count:
+            best_count, best = count, (n, -float(n @ pts[i0]))
+    if best is None:
+        raise ValueError("every RANSAC hypothesis was degenerate (collinear points)")
+    n, d = best
+    inliers = pts[np.abs(pts @ n + d) < tolerance]
+    centre = inliers.mean(axis=0)
+    n = np.linalg.svd(inliers - centre, full_matrices=False)[2][2]
+    if n[2] < 0:
+        n = -n
+    return n, -float(n @ centre)
+
+
+@dataclass(frozen=True)
+class Cloud:
+    """The cropped, table-free cloud the patch stage works on.
+
+    Attributes:
+        box: (v0, v1, u0, u1) crop of the full image that holds every kept pixel.
+        points: (h, w, 3) float32 table-frame points of the crop (NaN where invalid).
+        depth: (h, w) float32 depth of the crop.
+        rgb: (h, w, 3) float32 colours in [0, 1].
+        valid: (h, w) bool, pixels with valid depth above the table.
+        normals: (h, w, 3) float32 unit normals facing the camera (NaN where none).
+        curvature: (h, w) float32 normal spread, 0 on a perfect plane.
+        chroma: (h, w, 3) float32 chromaticity ``rgb / max(sum(rgb), 0.15)``.
+        cam_pos: (3,) camera position in the table frame.
+    """
+
+    box: tuple[int, int, int, int]
+    points: np.ndarray
+    depth: np.ndarray
+    rgb: np.ndarray
+    valid: np.ndarray
+    normals: np.ndarray
+    curvature: np.ndarray
+    chroma: np.ndarray
+    cam_pos: np.ndarray
+
+
+def above_table(points: np.ndarray, config: SegmentConfig = DEFAULT_CONFIG) -> np.ndarray:
+    """Boolean mask of finite points more than ``config.table_margin`` above the support plane."""
+    finite = np.isfinite(points[..., 2])
+    if config.table_mode == "known":
+        height = points[..., 2]
+    else:
+        flat = points[finite]
+        if len(flat) < 3:
+            return np.zeros(points.shape[:2], dtype=bool)
+        rng = np.random.default_rng(config.ransac_seed)
+        stride = max(1, len(flat) // 20000)
+        n, d = fit_support_plane(flat[::stride], rng, config.ransac_iterations)
+        height = points @ n.astype(np.float32) + np.float32(d)
+    with np.errstate(invalid="ignore"):
+        return finite & (height > config.table_margin)
+
+
+def build_cloud(rgb: np.ndarray, depth: np.ndarray, camera: Mapping[str, Any],
+                config: SegmentConfig = DEFAULT_CONFIG) -> Cloud | None:
+    """Validates a frame and builds the cropped cloud; ``None`` when nothing is above the table.
+
+    Raises:
+        ValueError: On malformed input, a size mismatch, or an all-invalid depth image.
+    """
+    points = backproject(depth, camera)
+    colour = check_rgb(rgb, depth.shape)
+    if not np.isfinite(points[..., 2]).any():
+        raise ValueError("depth is invalid (0 or out of range) at every pixel")
+    mask = above_table(points, config)
+    # Sensor noise lifts isolated table pixels over the margin: keep pixels with at least
+    # four of their 3x3 neighbourhood (themselves included: a box corner) above the table.
+    support = cv2.boxFilter(mask.astype(np.uint8), cv2.CV_16U, (3, 3), normalize=False)
+    mask &= support >= 4
+    if not mask.any():
+        return None
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    m = config.crop_margin
+    h, w = mask.shape
+    v0, v1 = max(rows[0] - m, 0), min(rows[-1] + m + 1, h)
+    u0, u1 = max(cols[0] - m, 0), min(cols[-1] + m + 1, w)
+    crop = (slice(v0, v1), slice(u0, u1))
+    pts = np.ascontiguousarray(points[crop])
+    valid = np.ascontiguousarray(mask[crop])
+    dep = np.ascontiguousarray(depth[crop], dtype=np.float32)
+    col = np.ascontiguousarray(colour[crop])
+    cam_pos = np.asarray(camera["cam_to_world"], dtype=np.float64)[:3, 3].copy()
+    normals, curvature = _kernels._normals(pts, dep, valid, cam_pos, config.normal_radius,
+                                           config.normal_jump)
+    chroma = col / np.maximum(col.sum(axis=2, keepdims=True), np.float32(0.15))
+    return Cloud((int(v0), int(v1), int(u0), int(u1)), pts, dep, col, valid, normals,
+                 curvature, np.ascontiguousarray(chroma, dtype=np.float32), cam_pos)

@@ -1,0 +1,99 @@
+"""Tunable settings of the perception pipeline, in one place.
+
+Every threshold the pipeline uses lives in :class:`SegmentConfig`. The defaults are those that
+reached the quality figures recorded in ``BENCHMARKS.md`` on simulated Kinect piles; the
+region-growing values start from a prototype's (normal angle 0.3 rad, plane distance 5 mm,
+depth jump 6 mm, chroma limit 0.08, at least 20 pixels), which in turn tightens the settings of
+Richtsfeld et al. (IROS 2012), the paper's reference [11] (0.6 rad, 20 mm, at least 9 points).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """Settings of :func:`perception.segment`.
+
+    Attributes:
+        table_margin: Points less than this height (m) above the support plane are removed
+            as table.
+        table_mode: ``"known"`` uses the table-frame plane z = 0 of the camera dict's frame
+            (the environment knows its table exactly); ``"ransac"`` fits the dominant plane
+            to the cloud with RANSAC first (for cameras whose pose relative to the table is
+            only approximate).
+        crop_margin: Pixels added around the bounding box of above-table points before the
+            patch stage, which runs on that crop only.
+        normal_radius: Pixel offset of the finite differences used for normals.
+        normal_jump: Depth difference (m) beyond which a neighbour is treated as another
+            surface when computing and smoothing normals.
+        normal_angle: Largest angle (rad) between a pixel normal and a growing patch's mean
+            normal for the pixel to join the patch.
+        plane_distance: Largest distance (m) of a pixel from a growing patch's plane (through
+            its mean point, along its mean normal).
+        depth_jump: Largest depth difference (m) between 4-neighbour pixels inside a patch.
+        chroma_limit: Largest distance between a pixel's chromaticity ``rgb / sum(rgb)`` and
+            the patch's mean chromaticity.
+        min_patch_pixels: Patches smaller than this are dissolved and their pixels offered to
+            neighbouring patches.
+        reassign_passes: Number of dilation passes that hand leftover pixels to neighbouring
+            patches (each pass grows patches by at most one pixel).
+        reassign_plane_factor: Leftover pixels join a neighbour patch when within this
+            multiple of ``plane_distance`` from its fitted plane (and within the chroma limit).
+        touch_distance: Two patches touch (an edge of the graph) when at least
+            ``touch_min_pairs`` pixel pairs within ``window_radius`` pixels of each other are
+            closer than this (m) in 3-D.
+        touch_min_pairs: See ``touch_distance``.
+        window_radius: Image radius (px) searched for touching pixel pairs.
+        prob_floor: Probabilities are clipped to ``[prob_floor, 1 - prob_floor]`` so that
+            every P(c_ij) is strictly inside (0, 1), which the sampler's ergodicity needs.
+        ransac_iterations: RANSAC hypotheses for ``table_mode="ransac"``.
+        ransac_seed: Seed of the RANSAC generator (the pipeline is deterministic).
+    """
+
+    table_margin: float = 0.005
+    table_mode: str = "known"
+    crop_margin: int = 8
+    normal_radius: int = 2
+    normal_jump: float = 0.006
+    normal_angle: float = 0.3
+    plane_distance: float = 0.005
+    depth_jump: float = 0.006
+    chroma_limit: float = 0.08
+    min_patch_pixels: int = 20
+    reassign_passes: int = 3
+    reassign_plane_factor: float = 1.5
+    touch_distance: float = 0.01
+    touch_min_pairs: int = 3
+    window_radius: int = 6
+    prob_floor: float = 1e-3
+    ransac_iterations: int = 200
+    ransac_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.table_mode not in ("known", "ransac"):
+            raise ValueError(f"table_mode={self.table_mode!r} is not 'known' or 'ransac'")
+        positive = (
+            "table_margin", "normal_jump", "normal_angle", "plane_distance", "depth_jump",
+            "chroma_limit", "touch_distance", "reassign_plane_factor",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)} must be positive")
+        for name in ("normal_radius", "min_patch_pixels", "touch_min_pairs", "window_radius",
+                     "ransac_iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}={getattr(self, name)} must be at least 1")
+        if self.crop_margin < 0 or self.reassign_passes < 0:
+            raise ValueError("crop_margin and reassign_passes must be non-negative")
+        if not 0 < self.prob_floor < 0.5:
+            raise ValueError(f"prob_floor={self.prob_floor} is outside (0, 0.5)")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Returns the settings as a JSON-serialisable dict."""
+        return asdict(self)
+
+
+DEFAULT_CONFIG = SegmentConfig()

@@ -1,0 +1,177 @@
+"""Stage 3: the touching-pair graph and the pair features of [11] (Richtsfeld et al. 2012).
+
+Two patches *touch* (an edge: they could be directly connected) when enough of their pixel
+pairs within a small image window are closer than ``touch_distance`` in 3-D; patches with only
+air between them never touch. Touching pairs get the "structural level" features of [11]
+adapted to untextured objects; pairs inside one group of touching patches that do not touch
+themselves get the non-neighbouring features. Every feature is symmetric in the two patches.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception import _kernels
+from perception.cloud import Cloud
+from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.graph import connected_groups
+from perception.patches import Patches
+
+NEIGHBOUR_FEATURES: tuple[str, ...] = (
+    "hist_similarity",  # colour (chromaticity) histogram intersection
+    "mean_rgb_diff",  # distance of the mean colours
+    "chroma_diff",  # distance of the mean chromaticities
+    "relative_size",  # min / max pixel count
+    "normal_alignment",  # |n_i . n_j| of the fitted planes
+    "coplanarity",  # mean distance of each centroid from the other plane (m)
+    "border_color_diff",  # mean |RGB difference| along the 3-D border
+    "border_crease",  # mean 1 - n_p . n_q along the 3-D border
+    "border_crease_var",  # its variance
+    "border_convexity",  # mean (n_p - n_q) . (p - q) / |p - q| along the 3-D border
+    "border_convex_fraction",  # fraction of 3-D border pairs that are convex
+    "border_depth_mean",  # mean depth step along the 2-D border (m)
+    "border_depth_var",  # its variance
+    "border_3d_2d_ratio",  # fraction of the 2-D border that is also a 3-D border
+    "border_3d_length",  # 3-D border pixel pairs / smaller patch's pixel count
+    "min_distance",  # smallest 3-D distance of pixel pairs in the window (m)
+)
+
+NON_NEIGHBOUR_FEATURES: tuple[str, ...] = (
+    "hist_similarity",
+    "mean_rgb_diff",
+    "chroma_diff",
+    "relative_size",
+    "normal_alignment",
+    "coplanarity",
+    "min_distance",  # between subsampled points (m)
+    "centroid_distance",  # m
+)
+
+_HIST_BINS = 6
+_SUBSAMPLE = 32
+
+
+@dataclass(frozen=True)
+class PairFeatures:
+    """Touching pairs, group structure and the feature matrices of one frame.
+
+    Attributes:
+        edges: (E, 2) int64 touching pairs i < j, sorted lexicographically.
+        groups: Connected components of the edge graph.
+        neighbour: (E, len(NEIGHBOUR_FEATURES)) float64 features of ``edges``.
+        others: (M, 2) int64 pairs i < j in one group that do not touch, sorted.
+        non_neighbour: (M, len(NON_NEIGHBOUR_FEATURES)) float64 features of ``others``.
+    """
+
+    edges: np.ndarray
+    groups: tuple[np.ndarray, ...]
+    neighbour: np.ndarray
+    others: np.ndarray
+    non_neighbour: np.ndarray
+
+
+def _histograms(labels: np.ndarray, chroma: np.ndarray, n: int) -> np.ndarray:
+    lab = labels.ravel()
+    keep = lab >= 0
+    c = chroma.reshape(-1, 3)[keep]
+    total = np.maximum(c.sum(axis=1), 1e-6)
+    r = np.minimum((c[:, 0] / total * _HIST_BINS).astype(np.int64), _HIST_BINS - 1)
+    g = np.minimum((c[:, 1] / total * _HIST_BINS).astype(np.int64), _HIST_BINS - 1)
+    bins = _HIST_BINS * _HIST_BINS
+    hist = np.bincount(lab[keep] * bins + r * _HIST_BINS + g, minlength=n * bins)
+    hist = hist.reshape(n, bins).astype(np.float64)
+    return hist / np.maximum(hist.sum(axis=1, keepdims=True), 1.0)
+
+
+def _unary_pair(p: Patches, hist: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Columns shared by both feature sets: the first six of each."""
+    hs = np.minimum(hist[i], hist[j]).sum(axis=1)
+    rgb = np.linalg.norm(p.colors[i] - p.colors[j], axis=1)
+    chroma = np.linalg.norm(p.chroma[i] - p.chroma[j], axis=1)
+    size = np.minimum(p.counts[i], p.counts[j]) / np.maximum(p.counts[i], p.counts[j])
+    align = np.abs(np.einsum("ij,ij->i", p.normals[i], p.normals[j]))
+    d_ij = np.abs(np.einsum("ij,ij->i", p.normals[i], p.centroids[j]) + p.offsets[i])
+    d_ji = np.abs(np.einsum("ij,ij->i", p.normals[j], p.centroids[i]) + p.offsets[j])
+    return np.column_stack([hs, rgb, chroma, size, align, 0.5 * (d_ij + d_ji)])
+
+
+def _subsample(labels: np.ndarray, points: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    lab = labels.ravel()
+    idx = np.flatnonzero(lab >= 0)
+    idx = idx[np.argsort(lab[idx], kind="stable")]
+    sorted_lab = lab[idx]
+    starts = np.searchsorted(sorted_lab, np.arange(n))
+    counts = np.bincount(sorted_lab, minlength=n)
+    picks = []
+    for k in range(n):
+        step = max(1, counts[k] // _SUBSAMPLE)
+        picks.append(idx[starts[k]: starts[k] + counts[k]: step][:_SUBSAMPLE])
+    sel = np.concatenate(picks) if picks else np.zeros(0, dtype=np.int64)
+    return np.ascontiguousarray(points.reshape(-1, 3)[sel], dtype=np.float64), lab[sel]
+
+
+def pair_features(cloud: Cloud, patches: Patches,
+                  config: SegmentConfig = DEFAULT_CONFIG) -> PairFeatures:
+    """Finds touching patch pairs and computes both feature sets.
+
+    Args:
+        cloud: The cropped cloud the patches were grown on.
+        patches: Output of :func:`perception.patches.grow_patches`.
+        config: ``touch_distance``, ``touch_min_pairs`` and ``window_radius``.
+
+    Returns:
+        The pair features of the frame.
+    """
+    n = patches.n
+    nf, mf = len(NEIGHBOUR_FEATURES), len(NON_NEIGHBOUR_FEATURES)
+    if n == 0:
+        z = np.zeros((0, 2), dtype=np.int64)
+        return PairFeatures(z, (), np.zeros((0, nf)), z.copy(), np.zeros((0, mf)))
+    normals = np.nan_to_num(cloud.normals)
+    st = _kernels._pair_stats(patches.labels, cloud.points, normals, cloud.depth, cloud.rgb,
+                              n, config.window_radius, config.touch_distance)
+    ii, jj = np.nonzero(np.triu(st[4] >= config.touch_min_pairs, k=1))
+    edges = np.column_stack([ii, jj]).astype(np.int64).reshape(-1, 2)
+    groups = connected_groups(n, edges)
+    hist = _histograms(patches.labels, cloud.chroma, n)
+
+    n3d = st[4, ii, jj]
+    n2d = st[0, ii, jj]
+    has2d = n2d > 0
+    safe2d = np.maximum(n2d, 1.0)
+    crease = st[6, ii, jj] / n3d
+    depth_mean = np.where(has2d, st[1, ii, jj] / safe2d, config.touch_distance)
+    depth_var = np.where(has2d, st[2, ii, jj] / safe2d - (st[1, ii, jj] / safe2d) ** 2, 0.0)
+    neighbour = np.column_stack([
+        _unary_pair(patches, hist, ii, jj),
+        st[8, ii, jj] / n3d,
+        crease,
+        np.maximum(st[7, ii, jj] / n3d - crease**2, 0.0),
+        st[5, ii, jj] / n3d,
+        st[10, ii, jj] / n3d,
+        depth_mean,
+        np.maximum(depth_var, 0.0),
+        np.where(has2d, st[3, ii, jj] / safe2d, 1.0),
+        n3d / np.minimum(patches.counts[ii], patches.counts[jj]),
+        st[9, ii, jj],
+    ]).reshape(-1, nf)
+
+    group_of = np.empty(n, dtype=np.int64)
+    for g, members in enumerate(groups):
+        group_of[members] = g
+    oi, oj = np.triu_indices(n, k=1)
+    touching = st[4, oi, oj] >= config.touch_min_pairs
+    keep = (group_of[oi] == group_of[oj]) & ~touching
+    oi, oj = oi[keep], oj[keep]
+    others = np.column_stack([oi, oj]).astype(np.int64).reshape(-1, 2)
+    if len(others):
+        sub_pts, sub_lab = _subsample(patches.labels, cloud.points, n)
+        mind = _kernels._min_distances(sub_pts, sub_lab.astype(np.int64), n)
+        mind = np.minimum(mind[oi, oj], st[9, oi, oj])
+        cdist = np.linalg.norm(patches.centroids[oi] - patches.centroids[oj], axis=1)
+        non_neighbour = np.column_stack([_unary_pair(patches, hist, oi, oj), mind, cdist])
+    else:
+        non_neighbour = np.zeros((0, mf))
+    return PairFeatures(edges, groups, neighbour, others, non_neighbour.reshape(-1, mf))

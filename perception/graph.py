@@ -1,0 +1,77 @@
+"""The segment graph: the record perception hands to the sampler and the agents."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+
+@dataclass(frozen=True)
+class SegmentGraph:
+    """Surface patches of one RGB-D frame and the probability that patch pairs are one object.
+
+    Attributes:
+        n_segments: Number of patches n.
+        segment_map: (H, W) int32 patch index per pixel of the full image, -1 for the table,
+            background, invalid depth and pixels no patch took.
+        points: n arrays (m_i, 3) float32, every valid pixel of patch i in the table frame.
+        colors: (n, 3) float64 mean RGB in [0, 1].
+        normals: (n, 3) float64 unit plane normals, pointing toward the camera.
+        centroids: (n, 3) float64 mean point, table frame.
+        edges: (E, 2) int64 pairs ``i < j`` that touch in 3-D (could be directly connected),
+            sorted lexicographically.
+        prob: (n, n) float64 symmetric P(c_ij = 1), diagonal 1, off-diagonal strictly inside
+            (0, 1). Pairs in different groups hold the floor value (they are separated by air
+            in every composition).
+        groups: Connected components of the edge graph, each a sorted int64 array; ordered by
+            their smallest member.
+    """
+
+    n_segments: int
+    segment_map: np.ndarray
+    points: tuple[np.ndarray, ...]
+    colors: np.ndarray
+    normals: np.ndarray
+    centroids: np.ndarray
+    edges: np.ndarray
+    prob: np.ndarray
+    groups: tuple[np.ndarray, ...]
+
+    @staticmethod
+    def empty(height: int, width: int) -> SegmentGraph:
+        """The graph of a frame with nothing above the table."""
+        return SegmentGraph(0, np.full((height, width), -1, dtype=np.int32), (),
+                            np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
+                            np.zeros((0, 2), dtype=np.int64), np.zeros((0, 0)), ())
+
+    def group_of(self) -> np.ndarray:
+        """(n,) int64 index into ``groups`` of every segment."""
+        out = np.empty(self.n_segments, dtype=np.int64)
+        for g, members in enumerate(self.groups):
+            out[members] = g
+        return out
+
+
+def connected_groups(n: int, edges: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Connected components of an undirected graph on ``n`` nodes.
+
+    Args:
+        n: Number of nodes.
+        edges: (E, 2) int node pairs.
+
+    Returns:
+        Components as sorted int64 arrays, ordered by their smallest node.
+    """
+    if n == 0:
+        return ()
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, comp = connected_components(adj, directed=False)
+    first = {}
+    for node, c in enumerate(comp):
+        first.setdefault(int(c), node)
+    order = sorted(first, key=first.get)
+    return tuple(np.flatnonzero(comp == c).astype(np.int64) for c in order)
