@@ -1,0 +1,119 @@
+"""Algorithm 2 of the paper: a set of object compositions with a minimum effective sample size.
+
+For each independent segment group (see :mod:`sampler.distribution`):
+
+1. CFTP (Algorithm 3) gives the first composition ``h_1`` and a horizon ``T``;
+2. starting from ``h_1``, Algorithm 1 generates compositions until ``t = min(T, t_max)``, then
+   ``T`` doubles; this repeats while the minimum ESS over the group's direct connections (see
+   :mod:`sampler.ess`) is below ``n_ess`` — or fewer than ``n_particles`` compositions exist,
+   so that pruning can keep ``n_particles`` of them — and fewer than ``t_max`` were generated;
+3. the generated sequence is pruned evenly to ``n_particles``: particle ``k`` is composition
+   ``floor(k t / n_particles)`` (``h_1`` is always kept).
+
+Why per group is still Algorithm 2: the whole-scene chain restricted to one group's connections
+is that group's chain slowed down by the steps spent on other groups (a lazy version of it), and
+the whole stationary law is the product of the groups' laws. Running each group's chain on its
+own therefore targets the same distribution, and asking every group for ``n_ess`` is the same as
+the whole-scene rule "minimum ESS over all connections >= n_ess". ``t_max`` applies per group,
+counted in that group's steps. Each group draws its random numbers from its own Generator, seeded
+from the caller's in group order, so results are reproducible bit for bit.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from sampler import _kernels
+from sampler.cftp import cftp_group
+from sampler.config import SamplerConfig
+from sampler.distribution import CompositionDistribution, GroupStats
+from sampler.ess import indicator_ess
+from sampler.gibbs import as_generator, draw_steps, run_chain
+from sampler.graph import GroupGraph, prepare_graph
+
+
+def _sample_group(group: GroupGraph, config: SamplerConfig,
+                  rng: np.random.Generator) -> tuple[np.ndarray, GroupStats]:
+    """Algorithm 2 on one group with at least one connection; returns (particles, stats)."""
+    e_count = group.n_edges
+    start = cftp_group(group, config.n_start, config.cftp_max_horizon, rng,
+                       parallel=config.parallel)
+    chunks = [start.state[None, :]]
+    picks = np.zeros(e_count, dtype=np.int64)
+    t = 1
+    horizon = max(start.horizon, 2)
+    ess_min = 0.0
+    current = start.state
+    thin = max(1, e_count // 2)
+    while (ess_min < config.n_ess or t < config.n_particles) and t < config.t_max:
+        target = min(horizon, config.t_max)
+        w, r = draw_steps(rng, e_count, target - t)
+        if w.shape[0]:
+            block = run_chain(group, current, w, r)
+            chunks.append(block)
+            current = block[-1]
+            picks += np.bincount(w, minlength=e_count)
+        t = target
+        horizon *= 2
+        history = np.concatenate(chunks)
+        chunks = [history]
+        ess_min = float(indicator_ess(history, picks, thin).min())
+    history = np.concatenate(chunks)
+    keep = (np.arange(config.n_particles, dtype=np.int64) * t) // config.n_particles
+    stats = GroupStats(group.segments, e_count, ess_min, t, start.horizon, start.coalesced,
+                       start.chain_steps)
+    return history[keep], stats
+
+
+def sample_compositions(n_segments: int, edges: ArrayLike, prob: ArrayLike,
+                        config: SamplerConfig | None = None,
+                        seed: int | np.random.Generator | None = 0) -> CompositionDistribution:
+    """Sample a particle distribution over object compositions (the paper's Algorithm 2).
+
+    Args:
+        n_segments: number of segments ``n`` (0 allowed).
+        edges: (E, 2) candidate direct connections (segments that touch), ``i != j``.
+        prob: (n, n) symmetric ``P(c_uv = 1)`` for every segment pair.
+        config: Algorithm 2 settings; the paper's when None.
+        seed: seed or Generator; the same seed gives the same distribution bit for bit.
+
+    Returns:
+        The :class:`CompositionDistribution` (one particle of weight 1 without connections).
+
+    Raises:
+        ValueError: invalid graph, naming the problem.
+    """
+    t0 = time.perf_counter()
+    config = SamplerConfig() if config is None else config
+    if not isinstance(config, SamplerConfig):
+        raise ValueError(f"config must be a SamplerConfig, got {type(config).__name__}")
+    graph = prepare_graph(n_segments, edges, prob, config.eps)
+    rng = as_generator(seed)
+    n, e_count = graph.n_segments, graph.edges.shape[0]
+    active = [g for g in graph.groups if g.n_edges > 0]
+    group_seeds = rng.integers(0, 2**63 - 1, size=len(active), dtype=np.int64)
+    k_count = config.n_particles if active else 1
+    delta = np.zeros((k_count, e_count), dtype=np.bool_)
+    stats = []
+    for group, group_seed in zip(active, group_seeds, strict=True):
+        particles, group_stats = _sample_group(group, config, np.random.default_rng(group_seed))
+        delta[:, group.edge_index] = particles
+        stats.append(group_stats)
+    labels = _kernels._labels(delta, graph.edges[:, 0].copy(), graph.edges[:, 1].copy(), n)
+    return CompositionDistribution(
+        n_segments=n,
+        edges=graph.edges,
+        delta=delta,
+        labels=labels,
+        weights=np.full(k_count, 1.0 / k_count),
+        ess_min=min((s.ess_min for s in stats), default=float("inf")),
+        n_generated=max((s.n_generated for s in stats), default=0),
+        cftp_horizon=max((s.cftp_horizon for s in stats), default=0),
+        cftp_coalesced=all(s.cftp_coalesced for s in stats),
+        seconds=time.perf_counter() - t0,
+        groups=[g.segments.copy() for g in graph.groups],
+        group_stats=tuple(stats),
+    )

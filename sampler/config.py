@@ -1,0 +1,95 @@
+"""Settings of the paper's Algorithm 2 (and of its CFTP start, Algorithm 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from sampler.graph import DEFAULT_EPS
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """Settings of :func:`sampler.sample_compositions`; the defaults are the paper's.
+
+    Attributes:
+        n_ess: target of the minimum effective sample size over all direct connections
+            (``N_ESS``; the paper uses 200).
+        n_start: number of CFTP start states (``N_START``, 100): all connected, all
+            disconnected and ``n_start - 2`` uniformly random ones.
+        n_particles: number of particles kept after even pruning (``|H|``, 2000).
+        t_max: hard limit on the number of compositions generated per segment group after CFTP
+            (``T_MAX``, 131072).
+        cftp_max_horizon: the largest CFTP horizon tried; beyond it the run is reported as not
+            coalesced (``cftp_coalesced=False``) instead of looping forever. Not in the paper.
+        eps: probabilities are clamped to ``[eps, 1 - eps]`` (0 or 1 make the chain
+            non-ergodic). Not in the paper.
+        parallel: run the CFTP chains on all numba threads (the result is identical either way).
+    """
+
+    n_ess: int = 200
+    n_start: int = 100
+    n_particles: int = 2000
+    t_max: int = 131072
+    cftp_max_horizon: int = 65536
+    eps: float = DEFAULT_EPS
+    parallel: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("n_ess", "n_start", "n_particles", "t_max", "cftp_max_horizon"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{name}={value!r} must be an integer")
+        if self.n_ess < 1:
+            raise ValueError(f"n_ess={self.n_ess} must be at least 1")
+        if self.n_start < 2:
+            raise ValueError(
+                f"n_start={self.n_start} must be at least 2 (all connected and all disconnected)"
+            )
+        if self.n_particles < 1:
+            raise ValueError(f"n_particles={self.n_particles} must be at least 1")
+        if self.t_max < self.n_particles:
+            raise ValueError(
+                f"t_max={self.t_max} is smaller than n_particles={self.n_particles}"
+            )
+        if self.cftp_max_horizon < 2:
+            raise ValueError(f"cftp_max_horizon={self.cftp_max_horizon} must be at least 2")
+        if not isinstance(self.eps, float | int) or not 0.0 < self.eps < 0.5:
+            raise ValueError(f"eps={self.eps!r} must lie in (0, 0.5)")
+        if not isinstance(self.parallel, bool):
+            raise ValueError(f"parallel={self.parallel!r} must be a bool")
+
+    @classmethod
+    def from_string(cls, text: str) -> SamplerConfig:
+        """Parse ``"n_ess=200,n_start=50"`` (unnamed fields keep their defaults).
+
+        Raises:
+            ValueError: an unknown name, a repeated name, a malformed item or a bad value.
+        """
+        kinds = {f.name: f.type for f in fields(cls)}
+        values: dict[str, object] = {}
+        for item in (part.strip() for part in text.split(",")):
+            if not item:
+                continue
+            name, sep, raw = item.partition("=")
+            name, raw = name.strip(), raw.strip()
+            if not sep or not raw:
+                raise ValueError(f"sampler setting {item!r} is not of the form name=value")
+            if name not in kinds:
+                raise ValueError(f"unknown sampler setting {name!r}; known: {sorted(kinds)}")
+            if name in values:
+                raise ValueError(f"sampler setting {name!r} is given twice")
+            kind = kinds[name]
+            try:
+                if kind in ("int", int):
+                    values[name] = int(raw)
+                elif kind in ("float", float):
+                    values[name] = float(raw)
+                elif raw.lower() in ("1", "true", "yes"):
+                    values[name] = True
+                elif raw.lower() in ("0", "false", "no"):
+                    values[name] = False
+                else:
+                    raise ValueError(raw)
+            except ValueError:
+                raise ValueError(f"sampler setting {name}={raw!r} is not a valid {kind}") from None
+        return cls(**values)

@@ -1,0 +1,118 @@
+"""Slow, obviously-correct references for the sampler tests (pure Python / NumPy)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+
+def objects_of(n: int, edges, state) -> list[int]:
+    """Root label (smallest member) of every segment's object under ``state``."""
+    label = list(range(n))
+    changed = True
+    while changed:  # propagate the minimum label along enabled connections until stable
+        changed = False
+        for (i, j), on in zip(edges, state, strict=True):
+            if on and label[i] != label[j]:
+                low = min(label[i], label[j])
+                label[i] = label[j] = low
+                changed = True
+    return label
+
+
+def conditional_on(n: int, edges, prob, state, w: int) -> float:
+    """Algorithm 1 line 8: P(delta_w = 1 | h-hat) with literal products (small graphs only)."""
+    hat = list(state)
+    hat[w] = False
+    i, j = (int(x) for x in edges[w])
+    label = objects_of(n, edges, hat)
+    if label[i] == label[j]:
+        return float(prob[i][j])
+    U = [u for u in range(n) if label[u] == label[i]]
+    V = [v for v in range(n) if label[v] == label[j]]
+    p1 = 1.0
+    p0 = 1.0
+    for u in U:
+        for v in V:
+            p1 *= prob[u][v]
+            p0 *= 1.0 - prob[u][v]
+    return p1 / (p1 + p0)
+
+
+def naive_step(n: int, edges, prob, state, w: int, q: float) -> list[bool]:
+    """Algorithm 1 exactly as written in the paper."""
+    new = [bool(x) for x in state]
+    new[w] = conditional_on(n, edges, prob, state, w) > q
+    return new
+
+
+def all_states(e_count: int) -> np.ndarray:
+    """(2^E, E) bool, row s holds the bits of s (connection k = bit k)."""
+    return np.array(list(itertools.product([False, True], repeat=e_count)))[:, ::-1].copy()
+
+
+def state_index(states: np.ndarray) -> np.ndarray:
+    """Row index in :func:`all_states` of each state row."""
+    weights = 1 << np.arange(states.shape[-1])
+    return (np.asarray(states, dtype=np.int64) * weights).sum(axis=-1)
+
+
+def transition_matrix(n: int, edges, prob) -> np.ndarray:
+    """Exact (2^E, 2^E) transition matrix of Algorithm 1 (uniform pick of the connection)."""
+    e_count = len(edges)
+    states = all_states(e_count)
+    size = states.shape[0]
+    P = np.zeros((size, size))
+    for s in range(size):
+        for w in range(e_count):
+            p_on = conditional_on(n, edges, prob, states[s], w)
+            on = s | (1 << w)
+            off = s & ~(1 << w)
+            P[s, on] += p_on / e_count
+            P[s, off] += (1.0 - p_on) / e_count
+    return P
+
+
+def stationary(P: np.ndarray) -> np.ndarray:
+    """Stationary distribution of an ergodic transition matrix."""
+    size = P.shape[0]
+    A = P.T - np.eye(size)
+    A[-1, :] = 1.0
+    b = np.zeros(size)
+    b[-1] = 1.0
+    pi = np.linalg.solve(A, b)
+    return np.clip(pi, 0.0, None) / np.clip(pi, 0.0, None).sum()
+
+
+def asymptotic_variances(P: np.ndarray, pi: np.ndarray) -> np.ndarray:
+    """Asymptotic variance of the empirical frequency of each state (per sample, x N).
+
+    From the fundamental matrix Z = (I - P + 1 pi)^-1: sigma_s^2 = pi_s (2 Z_ss - 1 - pi_s).
+    """
+    size = P.shape[0]
+    Z = np.linalg.inv(np.eye(size) - P + np.outer(np.ones(size), pi))
+    return np.clip(pi * (2.0 * np.diag(Z) - 1.0 - pi), 0.0, None)
+
+
+def tv_bound(sigma2: np.ndarray, n_samples: int) -> float:
+    """Jensen bound on the expected total-variation error: E TV <= 1/2 sum_s sqrt(var_s)."""
+    return 0.5 * float(np.sum(np.sqrt(sigma2 / n_samples)))
+
+
+def empirical(states: np.ndarray, e_count: int) -> np.ndarray:
+    """Empirical distribution over all 2^E states of the state rows."""
+    return np.bincount(state_index(states), minlength=1 << e_count) / states.shape[0]
+
+
+def random_graph(rng: np.random.Generator, n: int, e_count: int):
+    """Random connected-or-not graph with ``e_count`` distinct edges and P in (0.05, 0.95)."""
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    pick = rng.choice(len(pairs), size=min(e_count, len(pairs)), replace=False)
+    edges = np.array([pairs[k] for k in sorted(pick)], dtype=np.int64).reshape(-1, 2)
+    prob = np.full((n, n), 0.5)
+    iu = np.triu_indices(n, 1)
+    values = rng.uniform(0.05, 0.95, size=iu[0].shape[0])
+    prob[iu] = values
+    prob.T[iu] = values
+    return edges, prob
