@@ -1,0 +1,154 @@
+"""The comparison's settings and its seeds: what one run is, and what one episode is.
+
+Every random number of a run comes from ``RunConfig.seed`` through
+:class:`numpy.random.SeedSequence`, keyed by what the number is for (the scene, an agent in an
+episode, the belief of one step). The keys use names, never positions in ``--agents``, so any
+subset of episodes re-runs identically whatever else is in the run.
+"""
+
+from __future__ import annotations
+
+import json
+import zlib
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+_SCENE, _AGENT, _BELIEF = 0, 1, 2
+"""First spawn-key element: which kind of seed is derived."""
+
+ENV_ID = "BrickPile-v0"
+"""The Gymnasium environment the comparison runs in."""
+
+
+def _name_key(name: str) -> int:
+    """A stable integer for a name (CRC-32; Python's ``hash`` is salted per process)."""
+    return zlib.crc32(name.encode("utf-8"))
+
+
+def derive_seed(root: int, *key: int | str) -> int:
+    """A 32-bit seed derived from ``root`` and a key path.
+
+    Args:
+        root: The run's ``--seed`` (a non-negative integer).
+        *key: The path, e.g. ``(0, 3)``; strings are turned into stable integers.
+
+    Returns:
+        A seed in ``[0, 2**32)``, the same on every machine for the same arguments.
+
+    Raises:
+        ValueError: If ``root`` or an integer key is negative.
+    """
+    if root < 0:
+        raise ValueError(f"seed={root} must be non-negative")
+    ints = []
+    for k in key:
+        if isinstance(k, str):
+            ints.append(_name_key(k))
+        elif k < 0:
+            raise ValueError(f"seed key {k} must be non-negative")
+        else:
+            ints.append(int(k))
+    seq = np.random.SeedSequence(entropy=int(root), spawn_key=tuple(ints))
+    return int(seq.generate_state(1, dtype=np.uint32)[0])
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that decides a run's results, stored as ``config.json`` in ``--out``.
+
+    Attributes:
+        seed: Root of every seed of the run.
+        n_bricks: Bricks dropped on the table per scene.
+        max_moves: Moves per episode at most (the paper: 6).
+        depth_noise: Whether the simulated Kinect adds depth noise.
+        sampler: The ``--sampler`` string, parsed by ``sampler.SamplerConfig.from_string``
+            (empty: the paper's settings).
+        env_kwargs: Further keyword arguments for ``gymnasium.make``.
+    """
+
+    seed: int = 0
+    n_bricks: int = 12
+    max_moves: int = 6
+    depth_noise: bool = True
+    sampler: str = ""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed={self.seed!r} must be a non-negative integer")
+        if not isinstance(self.n_bricks, int) or self.n_bricks < 1:
+            raise ValueError(f"n_bricks={self.n_bricks!r} must be a positive integer")
+        if not isinstance(self.max_moves, int) or self.max_moves < 1:
+            raise ValueError(f"max_moves={self.max_moves!r} must be a positive integer")
+
+    def to_json(self) -> str:
+        """The settings as sorted, indented JSON."""
+        return json.dumps(asdict(self), sort_keys=True, indent=2)
+
+    @classmethod
+    def from_json(cls, text: str) -> RunConfig:
+        """Read what :meth:`to_json` wrote."""
+        return cls(**json.loads(text))
+
+    def scene_seed(self, scene: int) -> int:
+        """The seed of ``env.reset`` for a scene: the same for every agent (paired design)."""
+        return derive_seed(self.seed, _SCENE, scene)
+
+    def agent_seed(self, scene: int, acting: str, agent: str) -> int:
+        """The seed of ``agent``'s generator in the episode where ``acting`` moves the arm."""
+        return derive_seed(self.seed, _AGENT, scene, acting, agent)
+
+    def belief_seed(self, scene: int, acting: str, step: int) -> int:
+        """The sampler's seed for the belief of one step of one episode."""
+        return derive_seed(self.seed, _BELIEF, scene, acting, step)
+
+    def env_options(self) -> dict[str, Any]:
+        """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``."""
+        return {"n_bricks": self.n_bricks, "max_moves": self.max_moves,
+                "depth_noise": self.depth_noise, **self.env_kwargs}
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode: ``agent`` moves the arm in ``scene``; ``agents`` all decide every step.
+
+    Attributes:
+        agent: The acting agent.
+        scene: Scene index (0-based).
+        agents: Every agent asked at each decision (the acting one included), in run order.
+        agent_kwargs: Extra ``make_agent`` keyword arguments per agent (e.g. ``path`` for ppo).
+    """
+
+    agent: str
+    scene: int
+    agents: tuple[str, ...]
+    agent_kwargs: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
+
+    @property
+    def key(self) -> str:
+        """File-name-safe identity of the episode, e.g. ``best-object__s00003``."""
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in self.agent)
+        return f"{safe}__s{self.scene:05d}"
+
+    def kwargs_for(self, agent: str) -> dict[str, Any]:
+        """The extra ``make_agent`` keyword arguments of one agent."""
+        return dict(dict(self.agent_kwargs).get(agent, ()))
+
+
+def episode_specs(agents: tuple[str, ...], n_scenes: int,
+                  agent_kwargs: dict[str, dict[str, Any]] | None = None) -> list[EpisodeSpec]:
+    """Every (scene, acting agent) pair of a run, scene-major so early results cover all agents.
+
+    Raises:
+        ValueError: If there are no agents, an agent is repeated, or ``n_scenes < 1``.
+    """
+    if not agents:
+        raise ValueError("at least one agent is needed")
+    if len(set(agents)) != len(agents):
+        raise ValueError(f"agents {list(agents)} contain a repeated name")
+    if n_scenes < 1:
+        raise ValueError(f"scenes={n_scenes} must be at least 1")
+    kw = tuple(sorted((a, tuple(sorted(v.items()))) for a, v in (agent_kwargs or {}).items()))
+    return [EpisodeSpec(a, s, tuple(agents), kw) for s in range(n_scenes) for a in agents]

@@ -1,0 +1,106 @@
+"""Statistics of a run on hand-computed cases."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments.stats import (
+    counterfactual_early,
+    mann_whitney,
+    paired_effect,
+    paired_successes,
+    summarize,
+    summary_markdown,
+    timing_summary,
+    wilcoxon_paired,
+)
+
+
+def _episodes(rows):
+    return pd.DataFrame(rows, columns=["agent", "scene", "successes", "attempts",
+                                       "finished_early", "cf_early_a", "cf_early_b"])
+
+
+TABLE = _episodes([
+    ("a", 0, 3, 3, False, 0, 2), ("a", 1, 4, 5, False, 0, 1), ("a", 2, 2, 2, True, 1, 2),
+    ("b", 0, 1, 1, True, 0, 1), ("b", 1, 4, 4, True, 0, 1), ("b", 2, 0, 0, True, 1, 1),
+])
+
+
+def test_mann_whitney_exact_small_case():
+    # All of x below all of y: U = 0; exact two-sided p = 2 / C(6, 3) = 0.1.
+    r = mann_whitney(np.array([1.0, 2, 3]), np.array([4.0, 5, 6]))
+    assert r["U"] == 0.0
+    assert r["p"] == pytest.approx(0.1)
+    assert r["rank_biserial"] == -1.0
+
+
+def test_wilcoxon_exact_and_zero_differences():
+    # d = (1, 2, 3): W = 0, exact p = 2 * 1/8.
+    r = wilcoxon_paired(np.array([1.0, 2, 3]), np.zeros(3))
+    assert (r["statistic"], r["p"], r["n_nonzero"]) == (0.0, pytest.approx(0.25), 3)
+    # d = (1, -2, 3, 0): the zero is dropped; ranks 1, 2, 3; W = min(4, 2) = 2; p = 6/8.
+    r = wilcoxon_paired(np.array([1.0, -2, 3, 0]), np.zeros(4))
+    assert (r["statistic"], r["p"], r["n_pairs"], r["n_nonzero"]) == (2.0, 0.75, 4, 3)
+    r = wilcoxon_paired(np.ones(5), np.ones(5))
+    assert r["statistic"] is None and r["p"] == 1.0
+    assert "all paired differences are zero" in r["note"]
+
+
+def test_paired_effect_interval():
+    x = np.array([3.0, 4, 2, 5, 1, 4, 3, 2])
+    y = np.array([1.0, 4, 0, 2, 1, 3, 1, 2])
+    r = paired_effect(x, y, np.random.default_rng(0))
+    assert r["value"] == pytest.approx(np.mean(x - y))
+    assert r["ci_low"] < r["value"] < r["ci_high"]
+    assert r["ci_low"] >= (x - y).min() and r["ci_high"] <= (x - y).max()
+    again = paired_effect(x, y, np.random.default_rng(0))
+    assert again == r
+    deg = paired_effect(np.full(4, 2.0), np.ones(4), np.random.default_rng(0))
+    assert (deg["value"], deg["ci_low"], deg["ci_high"], deg["method"]) == (
+        1.0, 1.0, 1.0, "degenerate")
+    one = paired_effect(np.array([2.0]), np.array([0.0]), np.random.default_rng(0))
+    assert one["value"] == 2.0 and one["ci_low"] is None
+
+
+def test_paired_successes_match_scenes():
+    t = pd.concat([TABLE, _episodes([("a", 7, 9, 9, False, 0, 0)])])
+    x, y = paired_successes(t, "a", "b")
+    assert x.tolist() == [3.0, 4.0, 2.0] and y.tolist() == [1.0, 4.0, 0.0]
+
+
+def test_counterfactual_early_sums_per_acting_agent():
+    assert counterfactual_early(TABLE) == {"a": {"a": 1, "b": 5}, "b": {"a": 1, "b": 3}}
+
+
+def test_summary_figures_and_json():
+    decisions = pd.DataFrame({"t_perception": [0.1, 0.3], "t_sampler": [0.2, 0.2],
+                              "t_arm": [1.0, 2.0]})
+    s = summarize(TABLE, decisions, seed=1)
+    json.dumps(s, allow_nan=False)
+    a, b = s["agents"]
+    assert (a["agent"], a["mean"], a["median"], a["total"], a["attempts"]) == ("a", 3.0, 3.0,
+                                                                              9.0, 10)
+    assert (b["mean"], b["median"], b["finished_early"]) == (pytest.approx(5 / 3), 1.0, 3)
+    assert a["counterfactual_early"] == {"b": 5}
+    mw = s["mann_whitney"]
+    assert [(m["a"], m["b"]) for m in mw] == [("a", "b")]
+    assert set(mw[0]) >= {"a", "b", "U", "p"}
+    # Ranks of (3, 4, 2 | 1, 4, 0): U_a = 2 + 2.5 + 2 = 6.5.
+    assert mw[0]["U"] == 6.5
+    assert s["wilcoxon"][0]["n_nonzero"] == 2
+    assert s["timings"]["mean_seconds"] == {"perception": pytest.approx(0.2),
+                                            "sampler": pytest.approx(0.2), "arm": 1.5}
+    md = summary_markdown(s)
+    assert "| a | 3 | 3.00 | 3.0 | 9 | 10 | 1 |" in md
+    assert "| b | 1 | 3 |" in md  # counterfactual row of acting agent b
+
+
+def test_timing_summary_share():
+    t = timing_summary(pd.DataFrame({"t_sampler": [1.0, 3.0], "t_arm": [2.0, 2.0]}))
+    assert t["cycle_seconds"] == 4.0
+    assert t["share"] == {"sampler": 0.5, "arm": 0.5}
