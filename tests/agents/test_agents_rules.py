@@ -1,0 +1,152 @@
+"""Decision rules on hand-built beliefs: the choices computed by hand."""
+
+import numpy as np
+import pytest
+
+from agents import Belief, Hypothesis, available_agents, make_agent, plan_grasp
+from agents.belief import hypotheses_from
+from perception import SegmentGraph
+from sampler import CompositionDistribution, sample_compositions
+
+
+def top_face(cx, cy, sx, sy, z, n=21):
+    u, v = np.meshgrid(np.linspace(-sx / 2, sx / 2, n), np.linspace(-sy / 2, sy / 2, n))
+    return np.c_[cx + u.ravel(), cy + v.ravel(), np.full(u.size, z)].astype(np.float32)
+
+
+def graph_of(points, edges):
+    n = len(points)
+    prob = np.full((n, n), 0.5)
+    np.fill_diagonal(prob, 1.0)
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    # groups: connected components of the edge graph
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for i, j in edges:
+        parent[find(i)] = find(j)
+    comps = {}
+    for s in range(n):
+        comps.setdefault(find(s), []).append(s)
+    groups = tuple(np.array(sorted(c), dtype=np.int64) for c in sorted(comps.values()))
+    return SegmentGraph(
+        n_segments=n, segment_map=np.full((4, 4), -1, np.int32), points=tuple(points),
+        colors=np.zeros((n, 3)), normals=np.tile([0.0, 0.0, 1.0], (n, 1)),
+        centroids=np.array([p.mean(axis=0) for p in points]).reshape(n, 3), edges=edges,
+        prob=prob, groups=groups)
+
+
+def distribution_of(graph, particles):
+    """particles: list of (labels, weight)."""
+    labels = np.array([p for p, _ in particles], dtype=np.int64)
+    weights = np.array([w for _, w in particles], dtype=np.float64)
+    ei, ej = graph.edges.T if len(graph.edges) else (np.zeros(0, int), np.zeros(0, int))
+    delta = labels[:, ei] == labels[:, ej]
+    return CompositionDistribution(
+        n_segments=graph.n_segments, edges=graph.edges, delta=delta, labels=labels,
+        weights=weights / weights.sum(), ess_min=float("inf"), n_generated=len(particles),
+        cftp_horizon=0, cftp_coalesced=True, seconds=0.0, groups=list(graph.groups))
+
+
+def narrow_first(grasp, segments, graph):
+    """Hand-computable utility: U = 1 - 10 * spread (to the micrometre) if valid, else 0."""
+    return round(1.0 - 10.0 * grasp.spread, 5) if grasp.valid else 0.0
+
+
+def belief_of(graph, dist, truth=None):
+    hyps, index, ml = hypotheses_from(graph, dist, narrow_first)
+    return Belief(graph, dist, hyps, index, ml, truth, seed=0)
+
+
+def paper_case():
+    """Two 2x4 bricks side by side: merged they are 63.6 mm wide, too wide to grasp."""
+    a = top_face(0.0, 0.0, 0.0636, 0.0318, 0.0192)
+    b = top_face(0.0, 0.0318, 0.0636, 0.0318, 0.0192)
+    g = graph_of([a, b], [[0, 1]])
+    d = distribution_of(g, [([0, 0], 0.6), ([0, 1], 0.4)])
+    return belief_of(g, d)
+
+
+def test_paper_case_best_composition_stops_best_object_grasps():
+    belief = paper_case()
+    merged = belief.hypotheses[belief.index[frozenset({0, 1})]]
+    assert merged.probability == pytest.approx(0.6)
+    assert not merged.grasp.valid
+    assert belief.most_likely == (belief.index[frozenset({0, 1})],)
+
+    stop = make_agent("best-composition").decide(belief)
+    assert stop.stop and stop.action is None and stop.hypothesis == -1
+
+    d = make_agent("best-object").decide(belief)
+    assert not d.stop
+    # {0} and {1} tie (both exist in 40% of the mass, both 31.8 mm wide): the first in order wins.
+    assert d.segments == frozenset({0})
+    assert d.existence == pytest.approx(0.4)
+    assert d.success == pytest.approx(1 - 10 * 0.0318, abs=1e-4)
+    assert d.expected_utility == pytest.approx(0.4 * (1 - 10 * 0.0318), abs=1e-4)
+    assert d.action[:2] == pytest.approx([0.0, 0.0], abs=1e-6)
+
+
+def test_best_composition_takes_the_best_grasp_of_the_mode():
+    # Three separate bricks of spreads 31.8, 20 and 25 mm; h* keeps them apart.
+    pts = [top_face(0.0, 0.0, 0.0636, 0.0318, 0.0192), top_face(0.2, 0.0, 0.05, 0.02, 0.0192),
+           top_face(0.0, 0.2, 0.05, 0.025, 0.0192)]
+    g = graph_of(pts, [[0, 1], [1, 2]])
+    d = distribution_of(g, [([0, 1, 2], 0.5), ([0, 0, 2], 0.3), ([0, 1, 1], 0.2)])
+    belief = belief_of(g, d)
+    mode = sorted(sorted(belief.hypotheses[i].segments) for i in belief.most_likely)
+    assert mode == [[0], [1], [2]]
+    bc = make_agent("best-composition").decide(belief)
+    assert bc.segments == frozenset({1})
+    assert bc.success == pytest.approx(0.8, abs=1e-4)
+    # Eq. 3: {1} exists with 0.5 (U 0.8 -> 0.4); {0} with 0.7 (U 0.682 -> 0.477); {2} with 0.8
+    # (U 0.75 -> 0.6): best-object takes {2}.
+    bo = make_agent("best-object").decide(belief)
+    assert bo.segments == frozenset({2})
+    assert bo.existence == pytest.approx(0.8)
+    assert bo.expected_utility == pytest.approx(0.8 * 0.75, abs=1e-4)
+
+
+def test_random_agent_is_seeded_and_only_picks_valid_grasps_from_particles():
+    belief = paper_case()
+    picks = [make_agent("random", seed=s).decide(belief) for s in range(40)]
+    assert all(not p.stop for p in picks)
+    assert {p.segments for p in picks} == {frozenset({0}), frozenset({1})}
+    again = [make_agent("random", seed=s).decide(belief) for s in range(40)]
+    assert [p.segments for p in picks] == [p.segments for p in again]
+
+
+def test_oracle_plans_on_ground_truth():
+    belief = paper_case()
+    truth = (
+        Hypothesis(frozenset(), 1.0, plan_grasp(top_face(0, 0, 0.05, 0.03, 0.0192)), 0.7, 4),
+        Hypothesis(frozenset(), 1.0, plan_grasp(top_face(0, 0, 0.05, 0.02, 0.0192)), 0.9, 7),
+        Hypothesis(frozenset(), 1.0, plan_grasp(top_face(0, 0, 0.09, 0.08, 0.0192)), 0.0, 9),
+    )
+    b = Belief(belief.graph, belief.distribution, belief.hypotheses, belief.index,
+               belief.most_likely, truth, 0)
+    d = make_agent("oracle").decide(b)
+    assert d.hypothesis == 1 and d.success == 0.9 and "7" in d.reason
+    with pytest.raises(ValueError, match="segmentation"):
+        make_agent("oracle").decide(belief)
+
+
+def test_an_empty_scene_gives_stop_decisions():
+    g = SegmentGraph.empty(4, 4)
+    dist = sample_compositions(0, np.zeros((0, 2), np.int64), np.zeros((0, 0)))
+    belief = belief_of(g, dist, truth=())
+    for name in ("best-object", "best-composition", "random", "oracle"):
+        assert make_agent(name).decide(belief).stop
+
+
+def test_registry_names_and_errors():
+    assert {"best-object", "best-composition", "random", "oracle", "ppo"} <= set(
+        available_agents())
+    with pytest.raises(ValueError, match="unknown agent"):
+        make_agent("no-such-agent")
+    with pytest.raises(ValueError, match="path"):
+        make_agent("ppo")
