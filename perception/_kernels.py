@@ -357,21 +357,23 @@ def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
 
 
 @njit(cache=True)
-def _min_distances(sub_pts, sub_lab, nreg):
-    """(n, n) minimum distance between subsampled points of every pair of patches."""
-    out = np.full((nreg, nreg), np.inf)
-    m = sub_pts.shape[0]
-    for a in range(m):
-        la = sub_lab[a]
-        for b in range(a + 1, m):
-            lb = sub_lab[b]
-            if la == lb:
-                continue
-            dx = sub_pts[a, 0] - sub_pts[b, 0]
-            dy = sub_pts[a, 1] - sub_pts[b, 1]
-            dz = sub_pts[a, 2] - sub_pts[b, 2]
-            d = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if d < out[la, lb]:
-                out[la, lb] = d
-                out[lb, la] = d
+def _pair_min_distances(pts, starts, counts, pairs):
+    """(m,) minimum distance between the point runs of each pair of patches.
+
+    Patch k owns ``pts[starts[k]: starts[k] + counts[k]]``.
+    """
+    m = pairs.shape[0]
+    out = np.full(m, np.inf)
+    for e in range(m):
+        a, b = pairs[e, 0], pairs[e, 1]
+        best = np.inf
+        for s in range(starts[a], starts[a] + counts[a]):
+            for t in range(starts[b], starts[b] + counts[b]):
+                dx = pts[s, 0] - pts[t, 0]
+                dy = pts[s, 1] - pts[t, 1]
+                dz = pts[s, 2] - pts[t, 2]
+                d = dx * dx + dy * dy + dz * dz
+                if d < best:
+                    best = d
+        out[e] = np.sqrt(best)
     return out

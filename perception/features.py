@@ -45,12 +45,11 @@ NON_NEIGHBOUR_FEATURES: tuple[str, ...] = (
     "relative_size",
     "normal_alignment",
     "coplanarity",
-    "min_distance",  # between subsampled points (m)
+    "min_distance",  # between the patches' boundary pixels (m)
     "centroid_distance",  # m
 )
 
 _HIST_BINS = 6
-_SUBSAMPLE = 32
 
 
 @dataclass(frozen=True)
@@ -97,19 +96,27 @@ def _unary_pair(p: Patches, hist: np.ndarray, i: np.ndarray, j: np.ndarray) -> n
     return np.column_stack([hs, rgb, chroma, size, align, 0.5 * (d_ij + d_ji)])
 
 
-def _subsample(labels: np.ndarray, points: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _boundary_points(labels: np.ndarray, points: np.ndarray,
+                     n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Boundary pixels of every patch (a 4-neighbour outside the patch), grouped by patch.
+
+    Returns (points (b, 3) float64 sorted by patch, starts (n,), counts (n,)).
+    """
+    edge = np.zeros(labels.shape, dtype=bool)
+    dv = labels[1:] != labels[:-1]
+    du = labels[:, 1:] != labels[:, :-1]
+    edge[1:] |= dv
+    edge[:-1] |= dv
+    edge[:, 1:] |= du
+    edge[:, :-1] |= du
+    edge[0, :] = edge[-1, :] = True
+    edge[:, 0] = edge[:, -1] = True
     lab = labels.ravel()
-    idx = np.flatnonzero(lab >= 0)
+    idx = np.flatnonzero(edge.ravel() & (lab >= 0))
     idx = idx[np.argsort(lab[idx], kind="stable")]
-    sorted_lab = lab[idx]
-    starts = np.searchsorted(sorted_lab, np.arange(n))
-    counts = np.bincount(sorted_lab, minlength=n)
-    picks = []
-    for k in range(n):
-        step = max(1, counts[k] // _SUBSAMPLE)
-        picks.append(idx[starts[k]: starts[k] + counts[k]: step][:_SUBSAMPLE])
-    sel = np.concatenate(picks) if picks else np.zeros(0, dtype=np.int64)
-    return np.ascontiguousarray(points.reshape(-1, 3)[sel], dtype=np.float64), lab[sel]
+    counts = np.bincount(lab[idx], minlength=n).astype(np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    return np.ascontiguousarray(points.reshape(-1, 3)[idx], dtype=np.float64), starts, counts
 
 
 def pair_features(cloud: Cloud, patches: Patches,
@@ -167,9 +174,9 @@ def pair_features(cloud: Cloud, patches: Patches,
     oi, oj = oi[keep], oj[keep]
     others = np.column_stack([oi, oj]).astype(np.int64).reshape(-1, 2)
     if len(others):
-        sub_pts, sub_lab = _subsample(patches.labels, cloud.points, n)
-        mind = _kernels._min_distances(sub_pts, sub_lab.astype(np.int64), n)
-        mind = np.minimum(mind[oi, oj], st[9, oi, oj])
+        bpts, starts, counts = _boundary_points(patches.labels, cloud.points, n)
+        mind = _kernels._pair_min_distances(bpts, starts, counts, others)
+        mind = np.minimum(mind, st[9, oi, oj])
         cdist = np.linalg.norm(patches.centroids[oi] - patches.centroids[oj], axis=1)
         non_neighbour = np.column_stack([_unary_pair(patches, hist, oi, oj), mind, cdist])
     else:

@@ -1,7 +1,9 @@
 """Stage 4: the two pair classifiers of [11] and their file format.
 
-Training uses scikit-learn (``Pipeline(MinMaxScaler(-1, 1), SVC(kernel="rbf",
-probability=True))``, one for touching and one for non-touching pairs, as in [11]). The fitted
+Training uses scikit-learn (``Pipeline(MinMaxScaler(-1, 1), CalibratedClassifierCV(SVC(
+kernel="rbf"), method="sigmoid", ensemble=False))``: an RBF SVM with a Platt sigmoid fitted on
+cross-validated decision values; one for touching and one for non-touching pairs, as in [11].
+``SVC(probability=True)`` is deprecated since scikit-learn 1.9). The fitted
 pipelines are exported to plain arrays (scaler, support vectors, dual coefficients, intercept,
 gamma and the Platt sigmoid) and evaluated here with NumPy, so the model file is an ``.npz``
 of numbers plus a JSON header: loading it never runs code, unlike a pickle. The evaluation
@@ -17,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.special import expit
 
 from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
 
@@ -35,8 +38,8 @@ class RbfSvm:
         dual: (S,) dual coefficients (sign of scikit-learn's ``dual_coef_``).
         intercept: Decision-function intercept.
         gamma: RBF width: ``k(a, b) = exp(-gamma |a - b|^2)``.
-        prob_a: Platt slope (libsvm's ``probA``).
-        prob_b: Platt offset (libsvm's ``probB``).
+        prob_a: Platt slope a of ``P(1) = 1 / (1 + exp(a f + b))``.
+        prob_b: Platt offset b.
     """
 
     scale: np.ndarray
@@ -54,14 +57,19 @@ class RbfSvm:
 
     @staticmethod
     def from_pipeline(pipeline: Any) -> RbfSvm:
-        """Exports a fitted ``Pipeline([MinMaxScaler, SVC(kernel="rbf", probability=True)])``."""
-        scaler, svc = pipeline[0], pipeline[-1]
-        if svc.kernel != "rbf" or not svc.probability or len(svc.classes_) != 2:
-            raise ValueError("need a binary SVC with kernel='rbf' and probability=True")
+        """Exports a fitted ``Pipeline([MinMaxScaler, CalibratedClassifierCV(SVC(rbf),
+        method="sigmoid", ensemble=False)])``."""
+        scaler, cal = pipeline[0], pipeline[-1]
+        if cal.method != "sigmoid" or cal.ensemble or len(cal.classes_) != 2:
+            raise ValueError("need a binary sigmoid CalibratedClassifierCV with ensemble=False")
+        inner = cal.calibrated_classifiers_[0]
+        svc, sigmoid = inner.estimator, inner.calibrators[0]
+        if svc.kernel != "rbf":
+            raise ValueError(f"need an RBF SVC, got kernel={svc.kernel!r}")
         return RbfSvm(np.asarray(scaler.scale_, float), np.asarray(scaler.min_, float),
                       np.asarray(svc.support_vectors_, float), np.asarray(svc.dual_coef_[0]),
-                      float(svc.intercept_[0]), float(svc._gamma), float(svc.probA_[0]),
-                      float(svc.probB_[0]))
+                      float(svc.intercept_[0]), float(svc._gamma), float(sigmoid.a_),
+                      float(sigmoid.b_))
 
     def decision_function(self, x: np.ndarray) -> np.ndarray:
         """(m,) signed distances to the boundary; positive means class 1 (same object)."""
@@ -71,18 +79,13 @@ class RbfSvm:
         return np.exp(-self.gamma * np.maximum(sq, 0.0)) @ self.dual + self.intercept
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
-        """(m,) Platt probability of class 1, as ``SVC.predict_proba(x)[:, 1]``."""
+        """(m,) Platt probability of class 1: ``1 / (1 + exp(a f(x) + b))``."""
         x = np.asarray(x, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != self.n_features:
             raise ValueError(f"features have shape {x.shape}, expected (m, {self.n_features})")
         if len(x) == 0:
             return np.zeros(0)
-        f = self.decision_function(x)
-        # libsvm: P(class 0) = 1 / (1 + exp(A * dec + B)) with dec = -f for binary SVC.
-        z = -self.prob_a * f + self.prob_b
-        p0 = np.where(z >= 0, np.exp(-np.abs(z)) / (1.0 + np.exp(-np.abs(z))),
-                      1.0 / (1.0 + np.exp(-np.abs(z))))
-        return 1.0 - p0
+        return expit(-(self.prob_a * self.decision_function(x) + self.prob_b))
 
     def arrays(self, prefix: str) -> dict[str, np.ndarray]:
         scalars = np.array([self.intercept, self.gamma, self.prob_a, self.prob_b])

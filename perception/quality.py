@@ -1,0 +1,151 @@
+"""Quality measures of a segmentation against ground-truth object labels.
+
+Pure functions over label images and probability arrays. ``truth`` images hold the object
+index of every pixel, -1 where there is no object (the environment's ``info["segmentation"]``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.metrics import brier_score_loss, roc_auc_score
+
+PURE_SHARE = 0.95
+SPAN_SHARE = 0.05
+
+
+def _check_pair(segment_map: np.ndarray, truth: np.ndarray) -> None:
+    if segment_map.shape != truth.shape or segment_map.ndim != 2:
+        raise ValueError(f"segment_map {segment_map.shape} and truth {truth.shape} differ")
+
+
+def patch_shares(segment_map: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per patch: the object holding most of its pixels, and the sorted shares of objects.
+
+    Args:
+        segment_map: (H, W) int patch labels, -1 for none; patches are 0..n-1.
+        truth: (H, W) int object labels, -1 for none.
+
+    Returns:
+        (majority (n,) int64 object index or -1 when the patch has no object pixel,
+        shares (n, 2) float64: fraction of the patch's pixels on its first and second object).
+    """
+    _check_pair(segment_map, truth)
+    n = int(segment_map.max()) + 1 if segment_map.size else 0
+    majority = np.full(n, -1, dtype=np.int64)
+    shares = np.zeros((n, 2))
+    if n == 0:
+        return majority, shares
+    m = segment_map >= 0
+    lab, obj = segment_map[m].astype(np.int64), truth[m].astype(np.int64)
+    sizes = np.bincount(lab, minlength=n)
+    n_obj = max(int(obj.max()) + 2, 2)
+    counts = np.bincount(lab * n_obj + (obj + 1), minlength=n * n_obj).reshape(n, n_obj)
+    counts[:, 0] = 0  # pixels on no object count against purity but are no object
+    order = np.argsort(-counts, axis=1, kind="stable")
+    first, second = order[:, 0], order[:, 1]
+    rows = np.arange(n)
+    top = counts[rows, first]
+    majority = np.where(top > 0, first - 1, -1)
+    shares[:, 0] = top / np.maximum(sizes, 1)
+    shares[:, 1] = counts[rows, second] / np.maximum(sizes, 1)
+    return majority, shares
+
+
+@dataclass(frozen=True)
+class PatchQuality:
+    """Patch quality of one frame.
+
+    Attributes:
+        n_patches: Number of patches.
+        n_objects: Objects with at least one visible pixel.
+        n_pure: Patches with at least 95% of their pixels on one object.
+        n_spanning: Patches where a second object holds at least 5% of the pixels.
+        covered_pixels: Object pixels that lie in some patch.
+        object_pixels: Visible object pixels.
+        pure_pixels: Patch pixels on their patch's majority object.
+        patch_pixels: Pixels in patches.
+    """
+
+    n_patches: int
+    n_objects: int
+    n_pure: int
+    n_spanning: int
+    covered_pixels: int
+    object_pixels: int
+    pure_pixels: int
+    patch_pixels: int
+
+    @property
+    def purity(self) -> float:
+        return self.n_pure / self.n_patches if self.n_patches else 1.0
+
+    @property
+    def spanning(self) -> float:
+        return self.n_spanning / self.n_patches if self.n_patches else 0.0
+
+    @property
+    def coverage(self) -> float:
+        return self.covered_pixels / self.object_pixels if self.object_pixels else 1.0
+
+    @property
+    def patches_per_object(self) -> float:
+        return self.n_patches / self.n_objects if self.n_objects else 0.0
+
+
+def patch_quality(segment_map: np.ndarray, truth: np.ndarray) -> PatchQuality:
+    """Purity, spanning and coverage of the patches of one frame (see :class:`PatchQuality`)."""
+    majority, shares = patch_shares(segment_map, truth)
+    sizes = np.bincount(segment_map[segment_map >= 0], minlength=len(majority))
+    objects = truth >= 0
+    return PatchQuality(
+        n_patches=len(majority),
+        n_objects=len(np.unique(truth[objects])),
+        n_pure=int((shares[:, 0] >= PURE_SHARE).sum()),
+        n_spanning=int((shares[:, 1] >= SPAN_SHARE).sum()),
+        covered_pixels=int((objects & (segment_map >= 0)).sum()),
+        object_pixels=int(objects.sum()),
+        pure_pixels=int(np.rint(shares[:, 0] * sizes).sum()),
+        patch_pixels=int(sizes.sum()),
+    )
+
+
+def pair_truth(majority: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """(m,) bool: both patches of each pair have the same majority object (not none)."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    a, b = majority[pairs[:, 0]], majority[pairs[:, 1]]
+    return (a == b) & (a >= 0)
+
+
+def reliability_table(prob: np.ndarray, outcome: np.ndarray, bins: int = 10) -> np.ndarray:
+    """Predicted against observed frequency in equal-width probability bins.
+
+    Returns:
+        (bins, 5) float64 rows of (bin low, bin high, count, mean predicted, observed
+        frequency); the last two are NaN in empty bins.
+    """
+    prob = np.asarray(prob, dtype=np.float64)
+    outcome = np.asarray(outcome, dtype=np.float64)
+    if prob.shape != outcome.shape:
+        raise ValueError(f"prob {prob.shape} and outcome {outcome.shape} differ")
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    idx = np.clip(np.searchsorted(edges, prob, side="right") - 1, 0, bins - 1)
+    count = np.bincount(idx, minlength=bins).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_p = np.bincount(idx, weights=prob, minlength=bins) / count
+        freq = np.bincount(idx, weights=outcome, minlength=bins) / count
+    return np.column_stack([edges[:-1], edges[1:], count, mean_p, freq])
+
+
+def probability_quality(prob: np.ndarray, outcome: np.ndarray) -> dict[str, float]:
+    """ROC AUC, Brier score and base rate of pair probabilities against outcomes."""
+    prob = np.asarray(prob, dtype=np.float64)
+    outcome = np.asarray(outcome, dtype=bool)
+    both = 0 < outcome.sum() < len(outcome)
+    return {
+        "n": float(len(outcome)),
+        "positive_rate": float(outcome.mean()) if len(outcome) else float("nan"),
+        "auc": float(roc_auc_score(outcome, prob)) if both else float("nan"),
+        "brier": float(brier_score_loss(outcome, prob)) if len(outcome) else float("nan"),
+    }

@@ -1,0 +1,214 @@
+"""Trains the pair classifiers on simulated piles of non-brick objects.
+
+As in the paper, the classifiers never see the test objects: training frames come from
+``BrickPile-v0`` with ``objects="training"`` (boxes, cylinders and flat blocks of other sizes
+and colours). Patch pairs are labelled from ``info["segmentation"]``; scenes are split into a
+training and a validation part, the validation part gives the metrics stored in the model.
+
+Reproduce the shipped model::
+
+    python -m perception.train --out perception/pair_model.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import time
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from sklearn.calibration import CalibratedClassifierCV
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import MinMaxScaler
+from sklearn.svm import SVC
+
+from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
+from perception.model import PairModel, RbfSvm
+from perception.quality import pair_truth, patch_shares, probability_quality
+from perception.segment import analyse
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of a training run (stored in the model file).
+
+    Attributes:
+        scenes: Number of simulated scenes (one frame each).
+        seed: First scene seed (scenes use seed, seed + 1, ...) and the subsampling seed.
+        objects: ``BrickPile-v0`` object set.
+        n_bricks: Objects per pile.
+        depth_noise: Simulated Kinect depth noise.
+        val_fraction: Share of scenes held out for the stored metrics.
+        min_share: Pairs are used only when both patches have at least this share of their
+            pixels on one object (labels from impure patches are noise).
+        max_neighbour: Cap on touching-pair training samples (uniform subsample).
+        max_non_neighbour: Cap on non-touching-pair training samples.
+        c: SVM regularisation C ([11]: 1).
+        gamma: RBF width on features scaled to [-1, 1]; ``None`` means 1 / #features ([11]).
+        workers: Processes rendering scenes ("spawn" context; rendering and fork deadlock).
+    """
+
+    scenes: int = 240
+    seed: int = 0
+    objects: str = "training"
+    n_bricks: int = 12
+    depth_noise: bool = True
+    val_fraction: float = 0.2
+    min_share: float = 0.8
+    max_neighbour: int = 4000
+    max_non_neighbour: int = 2500
+    c: float = 1.0
+    gamma: float | None = None
+    workers: int = 1
+
+
+@dataclass(frozen=True)
+class LabelledPairs:
+    """Pair features and same-object labels of one frame."""
+
+    neighbour: np.ndarray
+    neighbour_y: np.ndarray
+    non_neighbour: np.ndarray
+    non_neighbour_y: np.ndarray
+
+
+def labelled_pairs(rgb: np.ndarray, depth: np.ndarray, truth: np.ndarray,
+                   camera: Mapping[str, Any], config: SegmentConfig = DEFAULT_CONFIG,
+                   min_share: float = 0.0) -> LabelledPairs:
+    """Features of every scored pair of a frame with its ground-truth label.
+
+    Args:
+        rgb, depth, camera: The frame, as for :func:`perception.segment`.
+        truth: (H, W) int object index per pixel, -1 elsewhere.
+        config: Pipeline settings.
+        min_share: Drop pairs whose patches are not at least this pure.
+    """
+    frame = analyse(rgb, depth, camera, config)
+    nf, mf = len(NEIGHBOUR_FEATURES), len(NON_NEIGHBOUR_FEATURES)
+    if frame.cloud is None or frame.patches.n == 0:
+        return LabelledPairs(np.zeros((0, nf)), np.zeros(0, bool), np.zeros((0, mf)),
+                             np.zeros(0, bool))
+    majority, shares = patch_shares(frame.segment_map(), np.asarray(truth))
+    good = (shares[:, 0] >= min_share) & (majority >= 0)
+    f = frame.features
+    keep_e = good[f.edges[:, 0]] & good[f.edges[:, 1]]
+    keep_o = good[f.others[:, 0]] & good[f.others[:, 1]]
+    return LabelledPairs(f.neighbour[keep_e], pair_truth(majority, f.edges[keep_e]),
+                         f.non_neighbour[keep_o], pair_truth(majority, f.others[keep_o]))
+
+
+def simulated_frames(seeds: Iterable[int], objects: str, n_bricks: int,
+                     depth_noise: bool) -> Iterator[tuple[np.ndarray, ...]]:
+    """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import gymnasium
+
+    import envs  # noqa: F401  (registers BrickPile-v0)
+
+    env = gymnasium.make("BrickPile-v0", objects=objects, n_bricks=n_bricks,
+                         depth_noise=depth_noise)
+    try:
+        for s in seeds:
+            obs, info = env.reset(seed=int(s))
+            yield obs["rgb"], obs["depth"], info["segmentation"], info["camera"]
+    finally:
+        env.close()
+
+
+def _collect_chunk(args: tuple) -> list[LabelledPairs]:
+    seeds, objects, n_bricks, depth_noise, config, min_share = args
+    return [labelled_pairs(rgb, depth, seg, cam, config, min_share)
+            for rgb, depth, seg, cam in simulated_frames(seeds, objects, n_bricks, depth_noise)]
+
+
+def collect(seeds: list[int], tc: TrainConfig,
+            config: SegmentConfig = DEFAULT_CONFIG) -> list[LabelledPairs]:
+    """Labelled pairs of the scenes ``seeds`` (in seed order), rendered by ``tc.workers``."""
+    if tc.workers <= 1:
+        return _collect_chunk((seeds, tc.objects, tc.n_bricks, tc.depth_noise, config,
+                               tc.min_share))
+    chunks = [seeds[i:: tc.workers] for i in range(tc.workers)]
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(tc.workers) as pool:
+        parts = pool.map(_collect_chunk, [(c, tc.objects, tc.n_bricks, tc.depth_noise, config,
+                                           tc.min_share) for c in chunks])
+    by_seed = {s: r for c, part in zip(chunks, parts, strict=True)
+               for s, r in zip(c, part, strict=True)}
+    return [by_seed[s] for s in seeds]
+
+
+def _stack(parts: list[LabelledPairs], which: str) -> tuple[np.ndarray, np.ndarray]:
+    x = np.concatenate([getattr(p, which) for p in parts])
+    y = np.concatenate([getattr(p, which + "_y") for p in parts])
+    return x, y
+
+
+def fit_svm(x: np.ndarray, y: np.ndarray, tc: TrainConfig, rng: np.random.Generator,
+            cap: int) -> tuple[RbfSvm, Pipeline]:
+    """Fits ``MinMaxScaler(-1, 1) -> sigmoid-calibrated SVC(rbf)`` on at most ``cap`` samples.
+
+    Raises:
+        ValueError: If the samples hold only one class.
+    """
+    if len(x) > cap:
+        pick = np.sort(rng.choice(len(x), size=cap, replace=False))
+        x, y = x[pick], y[pick]
+    if y.all() or not y.any():
+        raise ValueError(f"training pairs hold one class only ({len(y)} samples)")
+    gamma = tc.gamma if tc.gamma is not None else 1.0 / x.shape[1]
+    pipe = Pipeline([("scale", MinMaxScaler(feature_range=(-1, 1))),
+                     ("svm", CalibratedClassifierCV(SVC(kernel="rbf", C=tc.c, gamma=gamma),
+                                                    method="sigmoid", ensemble=False, cv=5))])
+    pipe.fit(x, y.astype(np.int64))
+    return RbfSvm.from_pipeline(pipe), pipe
+
+
+def fit_pair_model(parts: list[LabelledPairs], tc: TrainConfig,
+                   config: SegmentConfig = DEFAULT_CONFIG) -> PairModel:
+    """Trains both classifiers on the first scenes and scores them on the held-out rest."""
+    rng = np.random.default_rng(tc.seed)
+    n_val = int(round(tc.val_fraction * len(parts)))
+    train, val = parts[: len(parts) - n_val], parts[len(parts) - n_val:]
+    info: dict[str, Any] = {"train_config": asdict(tc), "segment_config": config.to_dict()}
+    models = {}
+    for which, cap in (("neighbour", tc.max_neighbour), ("non_neighbour", tc.max_non_neighbour)):
+        x, y = _stack(train, which)
+        svm, _ = fit_svm(x, y, tc, rng, cap)
+        models[which] = svm
+        summary = {"train_pairs": int(len(y)), "train_positive_rate": float(y.mean()),
+                   "support_vectors": int(len(svm.support))}
+        if val:
+            xv, yv = _stack(val, which)
+            if len(yv):
+                summary["validation"] = probability_quality(svm.predict_proba(xv), yv)
+        info[which] = summary
+    info["scenes"] = {"train": len(train), "validation": len(val)}
+    return PairModel(models["neighbour"], models["non_neighbour"], info)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="model file to write (.npz)")
+    parser.add_argument("--scenes", type=int, default=TrainConfig.scenes)
+    parser.add_argument("--seed", type=int, default=TrainConfig.seed)
+    parser.add_argument("--workers", type=int, default=TrainConfig.workers)
+    args = parser.parse_args(argv)
+    tc = TrainConfig(scenes=args.scenes, seed=args.seed, workers=args.workers)
+    start = time.perf_counter()
+    parts = collect(list(range(tc.seed, tc.seed + tc.scenes)), tc)
+    rendered = time.perf_counter()
+    model = fit_pair_model(parts, tc)
+    model.info["seconds"] = {"data": round(rendered - start, 1),
+                             "fit": round(time.perf_counter() - rendered, 1)}
+    model.save(args.out)
+    print(json.dumps(model.info, indent=1, sort_keys=True))
+
+
+if __name__ == "__main__":
+    main()
