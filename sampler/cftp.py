@@ -78,7 +78,7 @@ def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random
     states, mult, first = init, mult0, first0
     while 2 * horizon <= max_horizon:
         new_horizon = 2 * horizon
-        w_new, r_new = draw_steps(rng, e_count, new_horizon - horizon)
+        w_new, r_new = draw_steps(rng, e_count, new_horizon - w_past.shape[0])
         w_past = np.concatenate([w_past, w_new])
         r_past = np.concatenate([r_past, r_new])
         horizon = new_horizon

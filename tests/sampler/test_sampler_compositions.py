@@ -1,0 +1,134 @@
+"""Algorithm 2 (sample_compositions): pooled particles against exact laws, stopping, contracts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sampler_reference import (
+    asymptotic_variances,
+    empirical,
+    objects_of,
+    stationary,
+    transition_matrix,
+    tv_bound,
+)
+
+from sampler import CompositionDistribution, SamplerConfig, sample_compositions
+from sampler.synthetic import pair_probabilities, planar_graph
+
+EDGES = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [3, 4], [1, 4]])
+PROB = np.array(
+    [
+        [0.5, 0.8, 0.3, 0.2, 0.6],
+        [0.8, 0.5, 0.7, 0.4, 0.25],
+        [0.3, 0.7, 0.5, 0.9, 0.35],
+        [0.2, 0.4, 0.9, 0.5, 0.15],
+        [0.6, 0.25, 0.35, 0.15, 0.5],
+    ]
+)
+# Never reach the ESS target: every run generates exactly t_max states, so particles are every
+# 8th state of the chain (4096 / 512) and their law has an exact variance via P^8.
+FIXED_LENGTH = SamplerConfig(n_ess=10**9, n_start=20, n_particles=512, t_max=4096)
+
+
+def _pooled(n, edges, prob, runs):
+    return np.concatenate([sample_compositions(n, edges, prob, FIXED_LENGTH, seed=s).delta
+                           for s in range(runs)])
+
+
+def test_pooled_particles_match_the_stationary_distribution():
+    P = transition_matrix(5, EDGES, PROB)
+    pi = stationary(P)
+    runs = 16
+    delta = _pooled(5, EDGES, PROB, runs)
+    assert delta.shape == (runs * 512, 6)
+    P8 = np.linalg.matrix_power(P, 8)
+    bound = tv_bound(asymptotic_variances(P8, pi), delta.shape[0])
+    tv = 0.5 * np.abs(empirical(delta, 6) - pi).sum()
+    assert tv <= 1.5 * bound
+    # The law with every connection independent is far outside the bound.
+    p = np.array([PROB[i, j] for i, j in EDGES])
+    from sampler_reference import all_states
+
+    states = all_states(6)
+    wrong = np.prod(np.where(states, p, 1 - p), axis=1)
+    assert 0.5 * np.abs(wrong - pi).sum() > 5 * bound
+
+
+def test_independent_groups_are_sampled_separately_and_combined():
+    # Groups {0, 1, 2} (triangle) and {3, 4}; segment 5 is isolated.
+    edges = np.array([[0, 1], [1, 2], [0, 2], [3, 4]])
+    prob = np.full((6, 6), 0.5)
+    prob[:5, :5] = PROB
+    dist = sample_compositions(6, edges, prob, FIXED_LENGTH, seed=1)
+    assert [g.tolist() for g in dist.groups] == [[0, 1, 2], [3, 4], [5]]
+    assert len(dist.group_stats) == 2
+    Pa = transition_matrix(3, edges[:3], prob[:3, :3])
+    Pb = transition_matrix(2, edges[3:] - 3, prob[3:5, 3:5])
+    pi = np.kron(stationary(Pb), stationary(Pa))
+    delta = _pooled(6, edges, prob, 12)
+    P8 = np.kron(np.linalg.matrix_power(Pb, 8), np.linalg.matrix_power(Pa, 8))
+    bound = tv_bound(asymptotic_variances(P8, pi), delta.shape[0])
+    assert 0.5 * np.abs(empirical(delta, 4) - pi).sum() <= 1.5 * bound
+    assert np.all(dist.labels[:, 5] == 5)
+
+
+def test_stops_when_the_ess_target_is_reached():
+    dist = sample_compositions(5, EDGES, PROB, SamplerConfig(n_ess=200), seed=4)
+    assert dist.ess_min >= 200
+    assert 2000 <= dist.n_generated < 131072
+    assert dist.n_generated & (dist.n_generated - 1) == 0  # a doubled horizon
+    assert dist.cftp_coalesced
+    assert dist.delta.shape == (2000, 6)
+    higher = sample_compositions(5, EDGES, PROB, SamplerConfig(n_ess=3000), seed=4)
+    assert higher.n_generated > dist.n_generated and higher.ess_min >= 3000
+
+
+def test_t_max_is_a_hard_limit():
+    rng = np.random.default_rng(2)
+    edges = planar_graph(40, rng)
+    prob = pair_probabilities(40, "confident", rng)
+    config = SamplerConfig(t_max=8192, n_particles=1000, cftp_max_horizon=1024)
+    dist = sample_compositions(40, edges, prob, config, seed=0)
+    assert dist.n_generated == 8192
+    assert dist.ess_min < 200
+    assert dist.delta.shape == (1000, len(edges))
+
+
+def test_labels_weights_and_reproducibility():
+    rng = np.random.default_rng(6)
+    edges = planar_graph(15, rng)
+    prob = pair_probabilities(15, "hard", rng)
+    config = SamplerConfig(n_particles=300, n_start=10)
+    a = sample_compositions(15, edges, prob, config, seed=21)
+    b = sample_compositions(15, edges, prob, config, seed=np.random.default_rng(21))
+    c = sample_compositions(15, edges, prob, config, seed=22)
+    assert isinstance(a, CompositionDistribution)
+    assert np.array_equal(a.delta, b.delta) and np.array_equal(a.labels, b.labels)
+    assert not np.array_equal(a.delta, c.delta)
+    assert a.weights.sum() == pytest.approx(1.0) and np.all(a.weights == a.weights[0])
+    assert a.labels.dtype == np.int64
+    for k in range(0, 300, 7):
+        assert a.labels[k].tolist() == objects_of(15, edges.tolist(), a.delta[k].tolist())
+    parallel = sample_compositions(15, edges, prob, SamplerConfig(n_particles=300, n_start=10,
+                                                                  parallel=True), seed=21)
+    assert np.array_equal(parallel.delta, a.delta)
+
+
+@pytest.mark.parametrize(
+    ("n", "edges", "prob"),
+    [
+        (0, np.zeros((0, 2), dtype=int), np.zeros((0, 0))),
+        (1, np.zeros((0, 2), dtype=int), np.ones((1, 1))),
+        (4, [], np.full((4, 4), 0.3)),
+    ],
+)
+def test_graphs_without_connections_give_one_composition(n, edges, prob):
+    dist = sample_compositions(n, edges, prob)
+    assert dist.delta.shape == (1, 0)
+    assert dist.labels.tolist() == [list(range(n))]
+    assert dist.weights.tolist() == [1.0]
+    assert dist.most_likely().tolist() == list(range(n))
+    assert dist.objects() == {frozenset([v]): 1.0 for v in range(n)}
+    assert np.array_equal(dist.co_membership(), np.eye(n))
+    assert dist.cftp_coalesced and dist.n_generated == 0 and dist.ess_min == float("inf")
