@@ -136,6 +136,30 @@ def pipeline_arrays(obs: Mapping[str, np.ndarray], info: Mapping[str, Any], beli
     }
 
 
+def _time_renders(env: Any) -> list[float]:
+    """Accumulate the seconds ``env`` spends rendering observations into the returned list.
+
+    ``BrickPile-v0`` renders inside ``reset`` and ``step``; timing its ``_observe`` tells the
+    sensor render apart from pile settling and arm execution. Environments without that
+    method report 0 render seconds (their render time is counted in the other stages).
+    """
+    spent = [0.0]
+    base = env.unwrapped
+    observe = getattr(base, "_observe", None)
+    if observe is None:
+        return spent
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return observe(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    base._observe = timed
+    return spent
+
+
 def _on_table(info: Mapping[str, Any]) -> np.ndarray:
     return np.asarray(info["objects"]["on_table"], dtype=bool)
 
@@ -189,6 +213,7 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
     t_start = time.perf_counter()
     env = gymnasium.make(ENV_ID, **config.env_options())
     t_make = time.perf_counter() - t_start
+    rendered = _time_renders(env)
     try:
         agents = {name: make_agent(name, seed=config.agent_seed(spec.scene, spec.agent, name),
                                    sampler_config=sampler_config, **spec.kwargs_for(name))
@@ -196,7 +221,8 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
         scene_seed = config.scene_seed(spec.scene)
         t0 = time.perf_counter()
         obs, info = env.reset(seed=scene_seed)
-        t_observe = time.perf_counter() - t0
+        t_render = rendered[0]
+        t_reset = time.perf_counter() - t0 - t_render
         on_table = _on_table(info)
         bricks_initial = int(on_table.sum())
         rows: list[dict[str, Any]] = []
@@ -220,14 +246,16 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
             if step == 0:
                 arrays = pipeline_arrays(obs, info, belief, decisions)
             d = decisions[spec.agent]
-            t_arm = 0.0
+            t_arm = t_next_render = 0.0
+            terminated = truncated = False
             if d.stop:
                 finished_early = True
                 row.update(outcome="stop", reward=0.0, moved="", bricks_after=int(on_table.sum()))
             else:
-                t0 = time.perf_counter()
+                t0, r0 = time.perf_counter(), rendered[0]
                 obs, reward, terminated, truncated, info = env.step(d.action)
-                t_arm = time.perf_counter() - t0
+                t_next_render = rendered[0] - r0
+                t_arm = time.perf_counter() - t0 - t_next_render
                 on_table = _on_table(info)
                 attempts += 1
                 successes += int(reward > 0)
@@ -235,15 +263,17 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
                            moved=" ".join(str(int(m)) for m in info.get("moved", [])),
                            bricks_after=int(on_table.sum()))
             timings = dict(belief.timings)
-            row.update(t_observe=t_observe, t_perception=float(timings.get("perception", 0.0)),
+            row.update(t_reset=t_reset, t_render=t_render,
+                       t_perception=float(timings.get("perception", 0.0)),
                        t_sampler=float(timings.get("sampler", 0.0)),
                        t_planning=float(timings.get("planning", 0.0)),
                        t_decision=t_decide[spec.agent],
                        t_counterfactual=sum(v for k, v in t_decide.items() if k != spec.agent),
                        t_arm=t_arm)
             rows.append(row)
-            t_observe = 0.0  # later observations are rendered inside env.step (t_arm)
-            if d.stop or (not d.stop and (terminated or truncated)):
+            # The next decision's observation was rendered inside env.step.
+            t_reset, t_render = 0.0, t_next_render
+            if d.stop or terminated or truncated:
                 break
         episode = {
             "agent": spec.agent, "scene": spec.scene, "seed": scene_seed,

@@ -107,7 +107,8 @@ class RunConfig:
     def env_options(self) -> dict[str, Any]:
         """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``."""
         return {"n_bricks": self.n_bricks, "max_moves": self.max_moves,
-                "depth_noise": self.depth_noise, **self.env_kwargs}
+                "max_episode_steps": self.max_moves, "depth_noise": self.depth_noise,
+                **self.env_kwargs}
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from scipy import stats as sst
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 
-TIMING_COLUMNS = ("t_observe", "t_perception", "t_sampler", "t_planning", "t_decision",
+TIMING_COLUMNS = ("t_reset", "t_render", "t_perception", "t_sampler", "t_planning", "t_decision",
                   "t_counterfactual", "t_arm")
 """Per-decision stage timings recorded in ``decisions.csv`` (seconds)."""
 

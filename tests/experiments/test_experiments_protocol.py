@@ -64,7 +64,8 @@ def test_agent_kwargs_reach_the_right_agent():
 def test_run_config_round_trip_and_validation():
     cfg = RunConfig(seed=2, n_bricks=8, max_moves=3, depth_noise=False, sampler="n_ess=50")
     assert RunConfig.from_json(cfg.to_json()) == cfg
-    assert cfg.env_options() == {"n_bricks": 8, "max_moves": 3, "depth_noise": False}
+    assert cfg.env_options() == {"n_bricks": 8, "max_moves": 3, "max_episode_steps": 3,
+                                 "depth_noise": False}
     with pytest.raises(ValueError, match="max_moves"):
         RunConfig(max_moves=0)
     with pytest.raises(ValueError, match="seed"):

@@ -1,0 +1,96 @@
+"""Benchmark of the paper's protocol: scenes x 2 agents x 6 moves, with the time split per stage.
+
+    python -m experiments.bench_protocol            # 2 scenes (a quick check)
+    python -m experiments.bench_protocol --full     # the paper's 10 scenes x 2 agents x 6 moves
+
+The protocol is run twice into fresh temporary directories with the same seeds: serially
+(``--jobs 1``, the baseline, whose per-stage times are free of contention) and with ``--jobs``
+worker processes. It prints the wall times, their ratio, the mean seconds per decision of every
+stage and the sampler's share of the cycle (the paper: 8.8 s of MCMC in a 79.9 s cycle, 11%),
+and checks that both runs produced the same tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from experiments.protocol import RunConfig, episode_specs
+
+PAPER_CYCLE_SECONDS = 79.9
+PAPER_MCMC_SECONDS = 8.8
+AGENTS = ("best-object", "best-composition")
+
+
+def _stable(df: pd.DataFrame) -> pd.DataFrame:
+    return df[[c for c in df.columns if not c.startswith("t_")]]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the benchmark and print its figures (Markdown, for BENCHMARKS.md)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    p = argparse.ArgumentParser(prog="python -m experiments.bench_protocol", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--full", action="store_true", help="the paper's 10 scenes (default: 2)")
+    p.add_argument("--scenes", type=int, default=None, help="override the number of scenes")
+    p.add_argument("--jobs", type=int, default=2, help="processes of the parallel run")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sampler", default="", help="sampler settings (default: the paper's)")
+    args = p.parse_args(argv)
+    scenes = args.scenes or (10 if args.full else 2)
+    if scenes < 1 or args.jobs < 1:
+        p.error("--scenes and --jobs must be at least 1")
+
+    from experiments.runner import run_episodes
+    from experiments.stats import timing_summary
+
+    config = RunConfig(seed=args.seed, max_moves=6, sampler=args.sampler)
+    specs = episode_specs(AGENTS, scenes)
+    with tempfile.TemporaryDirectory(prefix="bench_protocol_") as tmp:
+        t0 = time.perf_counter()
+        serial = run_episodes(config, specs, Path(tmp) / "serial", jobs=1, progress=False)
+        t_serial = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        par = run_episodes(config, specs, Path(tmp) / "parallel", jobs=args.jobs,
+                           progress=False)
+        t_par = time.perf_counter() - t0
+    same = (_stable(serial.episodes).equals(_stable(par.episodes))
+            and _stable(serial.decisions).equals(_stable(par.decisions)))
+    moves = int(serial.episodes["attempts"].sum())
+    decisions = len(serial.decisions)
+    t = timing_summary(serial.decisions)
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}")
+    print(f"protocol: {scenes} scenes x {len(AGENTS)} agents x <= 6 moves: {decisions} "
+          f"decisions, {moves} moves, sampler '{args.sampler or 'paper defaults'}'")
+    print("| run | wall s | s per decision | vs serial |")
+    print("|---|---:|---:|---:|")
+    print(f"| serial (jobs 1, baseline) | {t_serial:.1f} | {t_serial / decisions:.2f} | 1.00 |")
+    print(f"| jobs {args.jobs} | {t_par:.1f} | {t_par / decisions:.2f} "
+          f"| {t_serial / t_par:.2f}x faster |")
+    print(f"| paper (robot, {PAPER_CYCLE_SECONDS} s per move) | "
+          f"{PAPER_CYCLE_SECONDS * moves:.0f} | {PAPER_CYCLE_SECONDS:.1f} | "
+          f"{t_serial / (PAPER_CYCLE_SECONDS * moves):.4f} |")
+    print()
+    print("| stage (serial run) | mean s per decision | share |")
+    print("|---|---:|---:|")
+    for k, v in t["mean_seconds"].items():
+        print(f"| {k} | {v:.3f} | {100 * (t['share'][k] or 0):.1f}% |")
+    print(f"| cycle | {t['cycle_seconds']:.3f} | 100% |")
+    print(f"sampler share: {100 * (t['share'].get('sampler') or 0):.1f}% "
+          f"(paper: MCMC {PAPER_MCMC_SECONDS} s of {PAPER_CYCLE_SECONDS} s = "
+          f"{100 * PAPER_MCMC_SECONDS / PAPER_CYCLE_SECONDS:.0f}%)")
+    print(f"serial and parallel tables identical (timings excluded): {same}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
