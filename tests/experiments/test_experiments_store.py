@@ -113,3 +113,53 @@ def test_failed_episode_keeps_the_finished_ones(tmp_path):
     assert store.finished_keys(tmp_path) == {"a__s00000"}
     with pytest.raises(ValueError, match="jobs=0"):
         run_episodes(CONFIG, specs, tmp_path, jobs=0, progress=False, worker=pure_episode)
+
+
+_KILLED_RUN = """
+import sys, time
+sys.path.insert(0, {testdir!r})
+from pathlib import Path
+from test_experiments_store import CONFIG, pure_episode
+from experiments.protocol import episode_specs
+from experiments.runner import run_episodes
+
+def slow(config, spec):
+    time.sleep(0.4)
+    return pure_episode(config, spec)
+
+run_episodes(CONFIG, episode_specs(("a", "b"), 4), Path({out!r}), progress=False, worker=slow)
+"""
+
+
+def test_kill_9_loses_only_the_episode_in_flight(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "killed"
+    script = _KILLED_RUN.format(testdir=str(Path(__file__).parent), out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=root)
+    try:
+        deadline = time.monotonic() + 60
+        while len(store.finished_keys(out)) < 3 and time.monotonic() < deadline:
+            assert proc.poll() is None, "the run ended before it could be killed"
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    stored = store.finished_keys(out)
+    assert 3 <= len(stored) < 8
+    for key in stored:  # every stored episode is whole
+        assert json.loads((out / store.EPISODES_DIR / f"{key}.json").read_text())["decisions"]
+    specs = episode_specs(("a", "b"), 4)
+    resumed = run_episodes(CONFIG, specs, out, progress=False, worker=pure_episode)
+    assert set(resumed.skipped) == stored
+    full = run_episodes(CONFIG, specs, tmp_path / "full", progress=False, worker=pure_episode)
+    pd.testing.assert_frame_equal(_stable(resumed.episodes), _stable(full.episodes))
+    pd.testing.assert_frame_equal(_stable(resumed.decisions), _stable(full.decisions))
