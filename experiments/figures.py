@@ -61,8 +61,19 @@ def draw_boxplot(episodes: pd.DataFrame, path: Path, title: str | None = None) -
             idx = np.flatnonzero(y == value)
             offsets[idx] = np.linspace(-0.15, 0.15, len(idx)) if len(idx) > 1 else 0.0
         ax.plot(i + offsets, y, "o", ms=3, alpha=0.5, color="tab:blue")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("bricks moved per scene")
-    ax.set_title(title or f"Successful moves over {len(episodes)} episodes")
+    if title is None:
+        title = f"Successful moves over {len(episodes)} episodes"
+        pair = ("best-object", "best-composition")
+        if all(n in succ for n in pair):
+            from experiments.stats import mann_whitney
+
+            p = mann_whitney(succ[pair[0]], succ[pair[1]])["p"]
+            title += f"\n{pair[0]} vs {pair[1]}: Mann-Whitney p = {p:.3g}"
+    ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
