@@ -181,6 +181,8 @@ def summarize(episodes: pd.DataFrame, decisions: pd.DataFrame | None = None,
             "attempts": int(rows["attempts"].sum()),
             "finished_early": int(rows["finished_early"].astype(bool).sum()),
             "counterfactual_early": others,
+            "would_stop_on_others": sum(row.get(agent, 0) for acting, row in cf.items()
+                                        if acting != agent),
         })
     mw, wx, eff = [], [], []
     for a, b in itertools.combinations(succ, 2):
@@ -204,11 +206,13 @@ def _fmt(x: Any, digits: int = 3) -> str:
 def summary_markdown(summary: dict[str, Any]) -> str:
     """``summary.md``: the per-agent table, the tests and the counterfactual early finishes."""
     lines = ["# Comparison summary", "",
-             "| agent | episodes | mean moved | median | total | attempts | finished early |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+             "| agent | episodes | mean moved | median | total | attempts | finished early "
+             "| would stop on others' beliefs |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in summary["agents"]:
         lines.append(f"| {r['agent']} | {r['episodes']} | {r['mean']:.2f} | {r['median']:.1f} "
-                     f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} |")
+                     f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} "
+                     f"| {r['would_stop_on_others']} |")
     cf = summary["counterfactual_early"]
     if cf:
         names = sorted({k for v in cf.values() for k in v})

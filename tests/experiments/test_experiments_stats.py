@@ -87,6 +87,8 @@ def test_summary_figures_and_json():
                                                                               9.0, 10)
     assert (b["mean"], b["median"], b["finished_early"]) == (pytest.approx(5 / 3), 1.0, 3)
     assert a["counterfactual_early"] == {"b": 5}
+    # a would have stopped once on b's beliefs, b five times on a's.
+    assert (a["would_stop_on_others"], b["would_stop_on_others"]) == (1, 5)
     mw = s["mann_whitney"]
     assert [(m["a"], m["b"]) for m in mw] == [("a", "b")]
     assert set(mw[0]) >= {"a", "b", "U", "p"}
@@ -96,7 +98,7 @@ def test_summary_figures_and_json():
     assert s["timings"]["mean_seconds"] == {"perception": pytest.approx(0.2),
                                             "sampler": pytest.approx(0.2), "arm": 1.5}
     md = summary_markdown(s)
-    assert "| a | 3 | 3.00 | 3.0 | 9 | 10 | 1 |" in md
+    assert "| a | 3 | 3.00 | 3.0 | 9 | 10 | 1 | 1 |" in md
     assert "| b | 1 | 3 |" in md  # counterfactual row of acting agent b
 
 
