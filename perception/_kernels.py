@@ -227,9 +227,12 @@ def _moments(labels, pts, chroma, nreg):
 
 
 @njit(cache=True)
-def _reassign(labels, pts, chroma, depth, plane_n, plane_d, mean_chroma, passes, plane_tol,
-              jump, chroma_lim):
+def _reassign(labels, pts, nrm, chroma, depth, plane_n, plane_d, mean_chroma, passes,
+              plane_tol, cos_angle, jump, chroma_lim):
     """Hands leftover (-2) pixels to the best-fitting 4-neighbour patch, ``passes`` times.
+
+    A leftover joins patch r only within ``plane_tol`` of r's plane, with a normal (when it
+    has one) within arccos(``cos_angle``) of r's plane normal, and within the chroma limit.
 
     Each pass decides every pixel from the labels of the previous pass, so the result does not
     depend on scan order. Leftovers that no patch accepts become -1. Works in place.
@@ -253,6 +256,11 @@ def _reassign(labels, pts, chroma, depth, plane_n, plane_d, mean_chroma, passes,
                     r = labels[qv, qu]
                     if r < 0 or abs(depth[qv, qu] - depth[v, u]) > jump:
                         continue
+                    if nrm[v, u, 0] == nrm[v, u, 0]:
+                        dot = (nrm[v, u, 0] * plane_n[r, 0] + nrm[v, u, 1] * plane_n[r, 1]
+                               + nrm[v, u, 2] * plane_n[r, 2])
+                        if dot < cos_angle:
+                            continue
                     dist = abs(plane_n[r, 0] * pts[v, u, 0] + plane_n[r, 1] * pts[v, u, 1]
                                + plane_n[r, 2] * pts[v, u, 2] + plane_d[r])
                     cd = 0.0
@@ -377,3 +385,60 @@ def _pair_min_distances(pts, starts, counts, pairs):
                     best = d
         out[e] = np.sqrt(best)
     return out
+
+
+@njit(cache=True)
+def _refine_boundaries(labels, pts, chroma, depth, plane_n, plane_d, mean_chroma, passes,
+                       plane_tol, jump, chroma_lim):
+    """Moves boundary pixels to a 4-neighbour patch whose fitted plane fits them better.
+
+    A pixel of patch a next to a pixel of patch b moves to b when it is closer to b's plane
+    than to a's, within ``plane_tol`` of it, within ``chroma_lim`` of b's mean chromaticity and
+    within ``jump`` in depth of that neighbour. Each pass decides from the previous pass's
+    labels. Returns the number of pixels moved. Works in place.
+    """
+    h, w = labels.shape
+    cand = np.empty(h * w, dtype=np.int64)
+    cand_lab = np.empty(h * w, dtype=np.int32)
+    moved = 0
+    for _ in range(passes):
+        nc = 0
+        for v in range(h):
+            for u in range(w):
+                a = labels[v, u]
+                if a < 0:
+                    continue
+                own = abs(plane_n[a, 0] * pts[v, u, 0] + plane_n[a, 1] * pts[v, u, 1]
+                          + plane_n[a, 2] * pts[v, u, 2] + plane_d[a])
+                best = -1
+                best_dist = min(own, plane_tol)
+                for k4 in range(4):
+                    qv = v + _DV4[k4]
+                    qu = u + _DU4[k4]
+                    if qv < 0 or qv >= h or qu < 0 or qu >= w:
+                        continue
+                    b = labels[qv, qu]
+                    if b < 0 or b == a or abs(depth[qv, qu] - depth[v, u]) > jump:
+                        continue
+                    dist = abs(plane_n[b, 0] * pts[v, u, 0] + plane_n[b, 1] * pts[v, u, 1]
+                               + plane_n[b, 2] * pts[v, u, 2] + plane_d[b])
+                    if dist >= best_dist:
+                        continue
+                    cd = 0.0
+                    for k in range(3):
+                        diff = chroma[v, u, k] - mean_chroma[b, k]
+                        cd += diff * diff
+                    if cd > chroma_lim * chroma_lim:
+                        continue
+                    best_dist = dist
+                    best = b
+                if best >= 0:
+                    cand[nc] = v * w + u
+                    cand_lab[nc] = best
+                    nc += 1
+        if nc == 0:
+            break
+        for i in range(nc):
+            labels[cand[i] // w, cand[i] % w] = cand_lab[i]
+        moved += nc
+    return moved

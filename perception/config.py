@@ -42,6 +42,11 @@ class SegmentConfig:
             patches (each pass grows patches by at most one pixel).
         reassign_plane_factor: Leftover pixels join a neighbour patch when within this
             multiple of ``plane_distance`` from its fitted plane (and within the chroma limit).
+        reassign_angle: ... and when their pixel normal is within this angle (rad) of the
+            patch's plane normal (pixels without a normal are exempt). Without this check,
+            crease pixels of a neighbouring object of the same colour join as thin strips.
+        refine_passes: Passes of the boundary re-check that moves a patch's boundary pixel to
+            a neighbouring patch whose fitted plane is closer (0 disables it).
         touch_distance: Two patches touch (an edge of the graph) when at least
             ``touch_min_pairs`` pixel pairs within ``window_radius`` pixels of each other are
             closer than this (m) in 3-D.
@@ -65,6 +70,8 @@ class SegmentConfig:
     min_patch_pixels: int = 20
     reassign_passes: int = 3
     reassign_plane_factor: float = 1.5
+    reassign_angle: float = 0.7
+    refine_passes: int = 3
     touch_distance: float = 0.01
     touch_min_pairs: int = 3
     window_radius: int = 6
@@ -77,7 +84,7 @@ class SegmentConfig:
             raise ValueError(f"table_mode={self.table_mode!r} is not 'known' or 'ransac'")
         positive = (
             "table_margin", "normal_jump", "normal_angle", "plane_distance", "depth_jump",
-            "chroma_limit", "touch_distance", "reassign_plane_factor",
+            "chroma_limit", "touch_distance", "reassign_plane_factor", "reassign_angle",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -86,8 +93,8 @@ class SegmentConfig:
                      "ransac_iterations"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)} must be at least 1")
-        if self.crop_margin < 0 or self.reassign_passes < 0:
-            raise ValueError("crop_margin and reassign_passes must be non-negative")
+        if self.crop_margin < 0 or self.reassign_passes < 0 or self.refine_passes < 0:
+            raise ValueError("crop_margin, reassign_passes and refine_passes must be non-negative")
         if not 0 < self.prob_floor < 0.5:
             raise ValueError(f"prob_floor={self.prob_floor} is outside (0, 0.5)")
 

@@ -5,9 +5,11 @@ Seeds are taken from the flattest pixels first (lowest normal spread). A patch g
 normal, the pixel is within ``plane_distance`` of the plane through the running mean point, its
 depth differs from the neighbour it is reached from by at most ``depth_jump``, and its
 chromaticity is within ``chroma_limit`` of the patch's mean. Patches under
-``min_patch_pixels`` are dissolved; their pixels are handed to touching patches they fit
-(plane refit by PCA), and otherwise dropped. The aim is over-segmentation: a patch should
-almost never cover two objects.
+``min_patch_pixels`` are dissolved; their pixels are handed to touching patches whose refitted
+(PCA) plane, normal and colour they fit, and otherwise dropped: the normal check keeps crease
+pixels of a neighbouring same-coloured object from joining as thin strips, the main source of
+impure patches before it. Finally boundary pixels move to a neighbouring patch whose plane
+fits them better. The aim is over-segmentation: a patch should almost never cover two objects.
 """
 
 from __future__ import annotations
@@ -98,11 +100,18 @@ def grow_patches(cloud: Cloud, config: SegmentConfig = DEFAULT_CONFIG) -> Patche
     labels[(labels == -1) & cloud.valid] = -2
     if n > 0 and config.reassign_passes > 0:
         _, _, normals, offsets, _, chroma = _planes(labels, cloud, n)
-        _kernels._reassign(labels, cloud.points, cloud.chroma, cloud.depth, normals, offsets,
-                           chroma, config.reassign_passes,
+        _kernels._reassign(labels, cloud.points, cloud.normals, cloud.chroma, cloud.depth,
+                           normals, offsets, chroma, config.reassign_passes,
                            config.reassign_plane_factor * config.plane_distance,
-                           config.depth_jump, config.chroma_limit)
+                           float(np.cos(config.reassign_angle)), config.depth_jump,
+                           config.chroma_limit)
     labels[labels == -2] = -1
+    if n > 0 and config.refine_passes > 0:
+        _, _, normals, offsets, _, chroma = _planes(labels, cloud, n)
+        _kernels._refine_boundaries(labels, cloud.points, cloud.chroma, cloud.depth, normals,
+                                    offsets, chroma, config.refine_passes,
+                                    config.plane_distance, config.depth_jump,
+                                    config.chroma_limit)
     labels, n = _relabel(labels)
     cnt, centroids, normals, offsets, flatness, chroma = _planes(labels, cloud, n)
     colors = np.zeros((n, 3))

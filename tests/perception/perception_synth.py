@@ -2,7 +2,8 @@
 
 Boxes of a few colours are dropped on a table (top face z = 0), the physics settles, and a
 Kinect-like camera renders RGB, depth and per-box segmentation. Depth gets the axial noise of
-Nguyen et al. (sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m) and is invalidated at depth edges.
+Nguyen et al. (sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m), 1/8-px disparity quantisation, and is
+invalidated at depth edges.
 """
 
 from __future__ import annotations
@@ -90,6 +91,9 @@ def render_pile(seed: int, n_boxes: int = 10, noise: bool = True, sizes=SIZES):
     if noise:
         sigma = 0.0012 + 0.0019 * (depth - 0.4) ** 2
         noisy = depth + rng.normal(size=depth.shape).astype(np.float32) * sigma
+        fb = camera["intrinsics"][0, 0] * 0.075  # 1/8 px disparity steps, 7.5 cm baseline
+        with np.errstate(divide="ignore"):
+            noisy = fb / (np.round(fb / noisy * 8) / 8)
         d2v = np.zeros_like(depth)
         d2u = np.zeros_like(depth)
         d2v[1:-1] = np.abs(depth[2:] - 2 * depth[1:-1] + depth[:-2])
