@@ -22,20 +22,34 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+_MIN_PARALLEL_CHAINS = 8
+"""Below this many distinct CFTP chains, thread start-up costs more than it saves."""
+
 
 @njit(cache=True, inline="always")
-def _log_odds_sum(s, e, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
-    """Return ``S`` of Algorithm 1 lines 4-8 for connection ``e`` with ``s[e]`` already 0.
+def _step(s, lab, e, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
+    """One Algorithm-1 update of connection ``e`` with log-odds threshold ``r``, in place.
 
-    ``mark`` holds visit stamps; ``stamp`` and ``stamp + 1`` must be unused values in it.
+    ``lab`` holds the canonical object label (smallest member) of every segment under ``s`` and
+    is kept up to date. It only provides a shortcut: when the connection is off and ``i``, ``j``
+    already share an object, ``P = p_ij`` without a search. Otherwise U and V are found by BFS
+    exactly as written, so the result (including the order of the log-odds sum) is a function
+    of ``(s, e, r)`` alone. ``mark`` holds visit stamps; ``stamp`` and ``stamp + 1`` must be
+    unused values in it.
     """
     i = ei[e]
     j = ej[e]
+    was_on = s[e]
+    if not was_on and lab[i] == lab[j]:
+        s[e] = lo[i, j] > r  # indirectly connected: only the pair's own probability
+        return
+    s[e] = False  # line 3: h-hat
     # Line 4: U = the object of i in h-hat (BFS over enabled direct connections).
     queue[0] = i
     mark[i] = stamp
     head = 0
     tail = 1
+    min_u = i
     while head < tail:
         x = queue[head]
         head += 1
@@ -44,11 +58,14 @@ def _log_odds_sum(s, e, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
                 y = nbr[k]
                 if mark[y] != stamp:
                     if y == j:
-                        # c_ij = 1 in h-hat: U = {i}, V = {j}.
-                        return lo[i, j]
+                        # c_ij = 1 in h-hat: U = {i}, V = {j}; objects unchanged either way.
+                        s[e] = lo[i, j] > r
+                        return
                     mark[y] = stamp
                     queue[tail] = y
                     tail += 1
+                    if y < min_u:
+                        min_u = y
     # Line 5: V = the object of j (disjoint from U, since j was not reached).
     n_u = tail
     stamp_v = stamp + 1
@@ -56,6 +73,7 @@ def _log_odds_sum(s, e, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
     mark[j] = stamp_v
     tail += 1
     head = n_u
+    min_v = j
     while head < tail:
         x = queue[head]
         head += 1
@@ -66,21 +84,50 @@ def _log_odds_sum(s, e, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
                     mark[y] = stamp_v
                     queue[tail] = y
                     tail += 1
+                    if y < min_v:
+                        min_v = y
     # Lines 6-8 in log space: S = log P(h|d=1) - log P(h|d=0) = sum of log-odds over U x V.
     total = 0.0
     for a in range(n_u):
         row = queue[a]
         for b in range(n_u, tail):
             total += lo[row, queue[b]]
-    return total
+    now_on = total > r  # line 9: P(d=1|h-hat) > q  <=>  S > logit(q)
+    s[e] = now_on
+    if now_on and not was_on:  # U and V merge
+        low = min(min_u, min_v)
+        for a in range(tail):
+            lab[queue[a]] = low
+    elif was_on and not now_on:  # the object splits into U and V
+        for a in range(n_u):
+            lab[queue[a]] = min_u
+        for b in range(n_u, tail):
+            lab[queue[b]] = min_v
 
 
-@njit(cache=True, inline="always")
-def _step(s, e, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
-    """One Algorithm-1 update of connection ``e`` with log-odds threshold ``r``, in place."""
-    s[e] = False  # line 3: h-hat
-    total = _log_odds_sum(s, e, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
-    s[e] = total > r  # line 9: P(d=1|h-hat) > q  <=>  S > logit(q)
+@njit(cache=True)
+def _labels_of(s, ei, ej, lab):
+    """Fill ``lab`` with the canonical object labels of state ``s`` (union-find)."""
+    n = lab.shape[0]
+    for v in range(n):
+        lab[v] = v
+    for e in range(s.shape[0]):
+        if s[e]:
+            a = ei[e]
+            while lab[a] != a:
+                a = lab[a]
+            b = ej[e]
+            while lab[b] != b:
+                b = lab[b]
+            if a < b:
+                lab[b] = a
+            elif b < a:
+                lab[a] = b
+    for v in range(n):
+        root = v
+        while lab[root] != root:
+            root = lab[root]
+        lab[v] = root
 
 
 @njit(cache=True)
@@ -89,41 +136,90 @@ def _chain(start, w, r, ei, ej, ptr, nbr, eid, lo, out):
     n = ptr.shape[0] - 1
     mark = np.zeros(n, dtype=np.int64)
     queue = np.empty(n, dtype=np.int64)
+    lab = np.empty(n, dtype=np.int64)
     s = start.copy()
+    _labels_of(s, ei, ej, lab)
     stamp = 1
     for t in range(w.shape[0]):
-        _step(s, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
+        _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
         stamp += 2
         out[t] = s
     return s
 
 
 @njit(cache=True)
-def _advance(states, w, r, ei, ej, ptr, nbr, eid, lo):
-    """Apply the steps ``w, r`` to every row of ``states`` in place (no recording)."""
+def _chain_values(start, w, r, ei, ej, ptr, nbr, eid, lo, values):
+    """Run ``len(w)`` steps from ``start`` recording only the new value of each picked connection.
+
+    The state after step ``t + 1`` is the state before it with ``s[w[t]] = values[t]``, so the
+    whole trajectory is recoverable with :func:`_replay` at 1 byte per step. Returns the final
+    state.
+    """
+    n = ptr.shape[0] - 1
+    mark = np.zeros(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    lab = np.empty(n, dtype=np.int64)
+    s = start.copy()
+    _labels_of(s, ei, ej, lab)
+    stamp = 1
+    for t in range(w.shape[0]):
+        _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
+        stamp += 2
+        values[t] = s[w[t]]
+    return s
+
+
+@njit(cache=True)
+def _replay(start, w, values, index):
+    """States at positions ``index`` (ascending; 0 = ``start``) of a :func:`_chain_values` run."""
+    out = np.empty((index.shape[0], start.shape[0]), dtype=np.bool_)
+    s = start.copy()
+    t = 0
+    for k in range(index.shape[0]):
+        while t < index[k]:
+            s[w[t]] = values[t]
+            t += 1
+        out[k] = s
+    return out
+
+
+@njit(cache=True)
+def _advance(states, labs, w, r, ei, ej, ptr, nbr, eid, lo):
+    """Apply the steps ``w, r`` to every row of ``states`` (and its labels) in place."""
     n = ptr.shape[0] - 1
     mark = np.zeros(n, dtype=np.int64)
     queue = np.empty(n, dtype=np.int64)
     stamp = 1
     for m in range(states.shape[0]):
         s = states[m]
+        lab = labs[m]
         for t in range(w.shape[0]):
-            _step(s, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
+            _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
             stamp += 2
 
 
 @njit(cache=True, parallel=True)
-def _advance_parallel(states, w, r, ei, ej, ptr, nbr, eid, lo):
+def _advance_parallel(states, labs, w, r, ei, ej, ptr, nbr, eid, lo):
     """Like :func:`_advance`, with the rows split over threads."""
     n = ptr.shape[0] - 1
     for m in prange(states.shape[0]):
         mark = np.zeros(n, dtype=np.int64)
         queue = np.empty(n, dtype=np.int64)
         s = states[m]
+        lab = labs[m]
         stamp = 1
         for t in range(w.shape[0]):
-            _step(s, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
+            _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
             stamp += 2
+
+
+@njit(cache=True)
+def _all_labels(states, ei, ej, n):
+    """(M, n) canonical labels of every state row."""
+    out = np.empty((states.shape[0], n), dtype=np.int64)
+    for m in range(states.shape[0]):
+        _labels_of(states[m], ei, ej, out[m])
+    return out
 
 
 @njit(cache=True)
@@ -139,10 +235,11 @@ def _row_hashes(states):
 
 
 @njit(cache=True)
-def _dedupe(states, mult, first):
+def _dedupe(states, labs, mult, first):
     """Merge identical rows of ``states``; multiplicities add, ``first`` keeps the minimum.
 
-    Returns ``(states, mult, first)`` with distinct rows in order of first appearance.
+    ``labs`` (the rows' object labels, a function of the row) follows its row. Returns
+    ``(states, labs, mult, first)`` with distinct rows in order of first appearance.
     """
     m_count = states.shape[0]
     hashes = _row_hashes(states)
@@ -183,45 +280,24 @@ def _dedupe(states, mult, first):
         if keep[m]:
             n_keep += 1
     out_s = np.empty((n_keep, states.shape[1]), dtype=np.bool_)
+    out_l = np.empty((n_keep, labs.shape[1]), dtype=np.int64)
     out_m = np.empty(n_keep, dtype=np.int64)
     out_f = np.empty(n_keep, dtype=np.int64)
     c = 0
     for m in range(m_count):
         if keep[m]:
             out_s[c] = states[m]
+            out_l[c] = labs[m]
             out_m[c] = new_mult[m]
             out_f[c] = new_first[m]
             c += 1
-    return out_s, out_m, out_f
+    return out_s, out_l, out_m, out_f
 
 
 @njit(cache=True)
 def _labels(delta, ei, ej, n):
     """Canonical object labels (smallest segment index of the object) for every state row."""
-    k_count = delta.shape[0]
-    out = np.empty((k_count, n), dtype=np.int64)
-    parent = np.empty(n, dtype=np.int64)
-    for k in range(k_count):
-        for v in range(n):
-            parent[v] = v
-        for e in range(delta.shape[1]):
-            if delta[k, e]:
-                a = ei[e]
-                while parent[a] != a:
-                    a = parent[a]
-                b = ej[e]
-                while parent[b] != b:
-                    b = parent[b]
-                if a < b:
-                    parent[b] = a
-                elif b < a:
-                    parent[a] = b
-        for v in range(n):
-            root = v
-            while parent[root] != root:
-                root = parent[root]
-            out[k, v] = root
-    return out
+    return _all_labels(delta, ei, ej, n)
 
 
 @njit(cache=True)
@@ -235,6 +311,7 @@ def _cftp_run(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk):
         ``(states, mult, first, work)``: the distinct final states, how many start states
         reached each, the smallest start index reaching each, and the chain-steps simulated.
     """
+    labs = _all_labels(states, ei, ej, ptr.shape[0] - 1)
     total = w.shape[0]
     work = 0
     t = 0
@@ -242,17 +319,21 @@ def _cftp_run(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk):
         stop = min(t + chunk, total)
         if states.shape[0] == 1:
             stop = total
-        _advance(states, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
+        _advance(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
         work += states.shape[0] * (stop - t)
         t = stop
         if states.shape[0] > 1:
-            states, mult, first = _dedupe(states, mult, first)
+            states, labs, mult, first = _dedupe(states, labs, mult, first)
     return states, mult, first, work
 
 
 @njit(cache=True)
 def _cftp_run_parallel(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk):
-    """:func:`_cftp_run` with the distinct chains of each chunk split over threads."""
+    """:func:`_cftp_run` with the distinct chains of each chunk split over threads.
+
+    Threads are used only while at least ``_MIN_PARALLEL_CHAINS`` distinct chains remain.
+    """
+    labs = _all_labels(states, ei, ej, ptr.shape[0] - 1)
     total = w.shape[0]
     work = 0
     t = 0
@@ -260,11 +341,12 @@ def _cftp_run_parallel(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chu
         stop = min(t + chunk, total)
         if states.shape[0] == 1:
             stop = total
-            _advance(states, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
+        if states.shape[0] < _MIN_PARALLEL_CHAINS:
+            _advance(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
         else:
-            _advance_parallel(states, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
+            _advance_parallel(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
         work += states.shape[0] * (stop - t)
         t = stop
         if states.shape[0] > 1:
-            states, mult, first = _dedupe(states, mult, first)
+            states, labs, mult, first = _dedupe(states, labs, mult, first)
     return states, mult, first, work

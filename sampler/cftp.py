@@ -26,7 +26,7 @@ from sampler import _kernels
 from sampler.gibbs import as_generator, draw_steps
 from sampler.graph import DEFAULT_EPS, GroupGraph, prepare_graph
 
-_MERGE_EVERY = 32
+_MERGE_EVERY = 64
 """Steps between merges of chains that have met (a speed setting only)."""
 
 
@@ -68,7 +68,8 @@ def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random
     init = np.ascontiguousarray(init, dtype=np.bool_)
     mult0 = np.ones(init.shape[0], dtype=np.int64)
     first0 = np.arange(init.shape[0], dtype=np.int64)
-    init, mult0, first0 = _kernels._dedupe(init, mult0, first0)
+    labs0 = _kernels._all_labels(init, group.ei, group.ej, group.segments.shape[0])
+    init, _, mult0, first0 = _kernels._dedupe(init, labs0, mult0, first0)
     run = _kernels._cftp_run_parallel if parallel else _kernels._cftp_run
     args = group.kernel_args()
     w_past = np.zeros(0, dtype=np.int64)  # w_past[t - 1] is used at time -t

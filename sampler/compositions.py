@@ -31,41 +31,48 @@ from sampler.cftp import cftp_group
 from sampler.config import SamplerConfig
 from sampler.distribution import CompositionDistribution, GroupStats
 from sampler.ess import indicator_ess
-from sampler.gibbs import as_generator, draw_steps, run_chain
+from sampler.gibbs import as_generator, draw_steps
 from sampler.graph import GroupGraph, prepare_graph
 
 
 def _sample_group(group: GroupGraph, config: SamplerConfig,
                   rng: np.random.Generator) -> tuple[np.ndarray, GroupStats]:
-    """Algorithm 2 on one group with at least one connection; returns (particles, stats)."""
+    """Algorithm 2 on one group with at least one connection; returns (particles, stats).
+
+    The trajectory is kept as (picked connection, its new value) per step and replayed at the
+    states needed: every ``thin``-th one for the ESS and the evenly spaced particles.
+    """
     e_count = group.n_edges
+    t_cftp = time.perf_counter()
     start = cftp_group(group, config.n_start, config.cftp_max_horizon, rng,
                        parallel=config.parallel)
-    chunks = [start.state[None, :]]
+    cftp_seconds = time.perf_counter() - t_cftp
+    args = group.kernel_args()
+    thin = max(1, e_count // 2)
+    w_all = np.zeros(0, dtype=np.int64)  # w_all[t] leads from h_{t+1} to h_{t+2}
+    v_all = np.zeros(0, dtype=np.bool_)
     picks = np.zeros(e_count, dtype=np.int64)
+    current = start.state
     t = 1
     horizon = max(start.horizon, 2)
     ess_min = 0.0
-    current = start.state
-    thin = max(1, e_count // 2)
     while (ess_min < config.n_ess or t < config.n_particles) and t < config.t_max:
         target = min(horizon, config.t_max)
         w, r = draw_steps(rng, e_count, target - t)
-        if w.shape[0]:
-            block = run_chain(group, current, w, r)
-            chunks.append(block)
-            current = block[-1]
-            picks += np.bincount(w, minlength=e_count)
+        values = np.empty(w.shape[0], dtype=np.bool_)
+        current = _kernels._chain_values(current, w, r, *args, values)
+        w_all = np.concatenate([w_all, w])
+        v_all = np.concatenate([v_all, values])
+        picks += np.bincount(w, minlength=e_count)
         t = target
         horizon *= 2
-        history = np.concatenate(chunks)
-        chunks = [history]
-        ess_min = float(indicator_ess(history, picks, thin).min())
-    history = np.concatenate(chunks)
+        observed = _kernels._replay(start.state, w_all, v_all, np.arange(0, t, thin))
+        ess_min = float(indicator_ess(observed, picks).min())
     keep = (np.arange(config.n_particles, dtype=np.int64) * t) // config.n_particles
+    particles = _kernels._replay(start.state, w_all, v_all, keep)
     stats = GroupStats(group.segments, e_count, ess_min, t, start.horizon, start.coalesced,
-                       start.chain_steps)
-    return history[keep], stats
+                       start.chain_steps, cftp_seconds)
+    return particles, stats
 
 
 def sample_compositions(n_segments: int, edges: ArrayLike, prob: ArrayLike,

@@ -33,6 +33,7 @@ class GroupStats:
         cftp_horizon: last CFTP horizon tried.
         cftp_coalesced: whether CFTP coalesced.
         cftp_chain_steps: Algorithm-1 steps CFTP simulated over all horizons and chains.
+        cftp_seconds: wall time of the group's CFTP.
     """
 
     segments: np.ndarray
@@ -42,6 +43,7 @@ class GroupStats:
     cftp_horizon: int
     cftp_coalesced: bool
     cftp_chain_steps: int
+    cftp_seconds: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)

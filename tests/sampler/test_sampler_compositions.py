@@ -132,3 +132,18 @@ def test_graphs_without_connections_give_one_composition(n, edges, prob):
     assert dist.objects() == {frozenset([v]): 1.0 for v in range(n)}
     assert np.array_equal(dist.co_membership(), np.eye(n))
     assert dist.cftp_coalesced and dist.n_generated == 0 and dist.ess_min == float("inf")
+
+
+@pytest.mark.parametrize("workload", ["confident", "hard"])
+def test_numba_algorithm2_equals_the_pure_python_one_bit_for_bit(workload):
+    from experiments.bench_sampler import python_sample_compositions
+
+    rng = np.random.default_rng(31)
+    edges = planar_graph(9, rng)
+    edges = edges[np.argsort(edges[:, 0] * 9 + edges[:, 1])]
+    # Drop the connections of segment 8 so that there are two groups, {0..7} and {8}.
+    edges = edges[(edges != 8).all(axis=1)]
+    prob = pair_probabilities(9, workload, rng)
+    config = SamplerConfig(n_start=12, n_particles=400, t_max=8192)
+    reference = python_sample_compositions(9, edges, prob, config, seed=5)
+    assert np.array_equal(sample_compositions(9, edges, prob, config, seed=5).delta, reference)

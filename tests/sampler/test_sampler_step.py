@@ -99,3 +99,24 @@ def test_gibbs_chain_start_and_empty_cases():
     assert chain[0, 1 - w]  # the connection not picked keeps its start value
     assert gibbs_chain(3, edges, prob, n_steps=0).shape == (0, 2)
     assert gibbs_chain(1, np.zeros((0, 2), int), np.ones((1, 1)), n_steps=4).shape == (4, 0)
+
+
+def test_long_chain_on_a_larger_graph_matches_the_naive_algorithm():
+    # Exercises the kernel's object labels through many merges and splits.
+    from sampler.synthetic import pair_probabilities, planar_graph
+
+    rng = np.random.default_rng(17)
+    edges = planar_graph(14, rng)
+    prob = pair_probabilities(14, "hard", rng)
+    chain = gibbs_chain(14, edges, prob, n_steps=3000, seed=8)
+    draws = np.random.default_rng(8)
+    w = draws.integers(0, len(edges), size=3000)
+    q = draws.random(3000)
+    state = [False] * len(edges)
+    changes = 0
+    for t in range(3000):
+        new = naive_step(14, edges.tolist(), prob.tolist(), state, int(w[t]), float(q[t]))
+        changes += new != state
+        state = new
+        assert chain[t].tolist() == state
+    assert changes > 500

@@ -1,0 +1,311 @@
+"""Benchmark of the composition sampler (Algorithms 1-3) against a pure-Python/NumPy version.
+
+Run ``python -m experiments.bench_sampler`` (small default: 3 seeds per graph, pure-Python
+Algorithm 2 on the 10-segment graphs only) or ``--full`` (11 seeds, pure-Python Algorithm 2 up to
+20 segments). Graphs: planar-like Delaunay graphs (mean degree about 4) of 10, 20, 40 and 80
+segments with the *confident* and *hard* probability workloads of :mod:`sampler.synthetic`.
+
+Reported per graph: Gibbs steps per second (numba, one core; the CFTP inner loop without
+recording and the public ``gibbs_chain``), the same for a straightforward pure-Python step and
+their ratio; CFTP horizon, coalescence rate and time; ESS reached and samples generated; the wall
+time of Algorithm 2 at the paper's settings, single-threaded and with ``parallel=True``; and
+where it is run, the pure-Python Algorithm 2's time, its ratio, and whether its particles are
+bit-identical to the numba ones (they use the same random numbers). First-call (compile) time is
+measured once in a fresh process with an empty numba cache, and again with the cache warm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections import deque
+
+import numpy as np
+
+from sampler import SamplerConfig, _kernels, gibbs_chain, sample_compositions
+from sampler.cftp import start_states
+from sampler.ess import indicator_ess
+from sampler.gibbs import draw_steps
+from sampler.graph import GroupGraph, prepare_graph
+from sampler.synthetic import WORKLOADS, pair_probabilities, planar_graph
+
+SIZES = (10, 20, 40, 80)
+
+
+# --- a straightforward pure-Python / NumPy implementation of the same algorithms -------------
+
+
+class PythonSampler:
+    """Algorithms 1-3 in plain Python (lists, deque) with NumPy for sums, draws and the ESS.
+
+    It visits neighbours and sums log-odds in the same order as the numba kernels and draws the
+    same random numbers, so its output is bit-identical to :func:`sampler.sample_compositions`.
+    """
+
+    def __init__(self, group: GroupGraph) -> None:
+        self.group = group
+        ptr, nbr, eid = group.ptr.tolist(), group.nbr.tolist(), group.eid.tolist()
+        self.adj = [list(zip(nbr[ptr[v]:ptr[v + 1]], eid[ptr[v]:ptr[v + 1]], strict=True))
+                    for v in range(len(ptr) - 1)]
+        self.ei, self.ej = group.ei.tolist(), group.ej.tolist()
+        self.lo = group.log_odds.tolist()
+
+    def _component(self, s: list[bool], root: int, target: int) -> list[int] | None:
+        seen = {root}
+        order = [root]
+        queue = deque([root])
+        while queue:
+            x = queue.popleft()
+            for y, e in self.adj[x]:
+                if s[e] and y not in seen:
+                    if y == target:
+                        return None
+                    seen.add(y)
+                    order.append(y)
+                    queue.append(y)
+        return order
+
+    def step(self, s: list[bool], e: int, r: float) -> None:
+        """Algorithm 1 in place."""
+        i, j = self.ei[e], self.ej[e]
+        s[e] = False
+        U = self._component(s, i, j)
+        if U is None:
+            total = self.lo[i][j]
+        else:
+            V = self._component(s, j, -1)
+            total = 0.0
+            for u in U:
+                row = self.lo[u]
+                for v in V:
+                    total += row[v]
+        s[e] = total > r
+
+    def cftp(self, n_start: int, max_horizon: int, rng: np.random.Generator):
+        e_count = self.group.n_edges
+        init = [tuple(row) for row in start_states(e_count, n_start, rng).tolist()]
+        w_past: list[int] = []
+        r_past: list[float] = []
+        horizon = 1
+        while 2 * horizon <= max_horizon:
+            horizon *= 2
+            w, r = draw_steps(rng, e_count, horizon - len(w_past))
+            w_past += w.tolist()
+            r_past += r.tolist()
+            states = set(init)
+            for t in range(horizon - 1, -1, -1):
+                nxt = set()
+                for state in states:
+                    s = list(state)
+                    self.step(s, w_past[t], r_past[t])
+                    nxt.add(tuple(s))
+                states = nxt
+            if len(states) == 1:
+                return np.array(states.pop(), dtype=bool), horizon
+        raise RuntimeError("the pure-Python benchmark only runs graphs whose CFTP coalesces")
+
+    def algorithm2(self, config: SamplerConfig, rng: np.random.Generator) -> np.ndarray:
+        e_count = self.group.n_edges
+        first, horizon = self.cftp(config.n_start, config.cftp_max_horizon, rng)
+        history = [first.copy()]
+        s = first.tolist()
+        picks = np.zeros(e_count, dtype=np.int64)
+        thin = max(1, e_count // 2)
+        t, ess_min = 1, 0.0
+        while (ess_min < config.n_ess or t < config.n_particles) and t < config.t_max:
+            target = min(horizon, config.t_max)
+            w, r = draw_steps(rng, e_count, target - t)
+            for e, thr in zip(w.tolist(), r.tolist(), strict=True):
+                self.step(s, e, thr)
+                history.append(np.array(s, dtype=bool))
+            picks += np.bincount(w, minlength=e_count)
+            t, horizon = target, 2 * horizon
+            ess_min = float(indicator_ess(np.array(history[::thin]), picks).min())
+        keep = (np.arange(config.n_particles) * t) // config.n_particles
+        return np.array(history)[keep]
+
+
+class NumpyStep:
+    """The textbook NumPy version of Algorithm 1: bool-array state, BFS over Python adjacency
+    lists, and line 8 as ``L[np.ix_(U, V)].sum()`` (the baseline the issue names)."""
+
+    def __init__(self, group: GroupGraph) -> None:
+        self.py = PythonSampler(group)
+        self.lo = group.log_odds
+
+    def step(self, s: np.ndarray, e: int, r: float) -> None:
+        i, j = self.py.ei[e], self.py.ej[e]
+        s[e] = False
+        state = s.tolist()
+        U = self.py._component(state, i, j)
+        if U is None:
+            total = self.lo[i, j]
+        else:
+            V = self.py._component(state, j, -1)
+            total = self.lo[np.ix_(U, V)].sum()
+        s[e] = total > r
+
+
+def python_sample_compositions(n, edges, prob, config: SamplerConfig, seed: int) -> np.ndarray:
+    """Pure-Python Algorithm 2 with the numba version's seeding; returns ``delta``."""
+    graph = prepare_graph(n, edges, prob, config.eps)
+    rng = np.random.default_rng(seed)
+    active = [g for g in graph.groups if g.n_edges > 0]
+    seeds = rng.integers(0, 2**63 - 1, size=len(active), dtype=np.int64)
+    delta = np.zeros((config.n_particles, graph.edges.shape[0]), dtype=bool)
+    for group, group_seed in zip(active, seeds, strict=True):
+        particles = PythonSampler(group).algorithm2(config, np.random.default_rng(group_seed))
+        delta[:, group.edge_index] = particles
+    return delta
+
+
+# --- measurements ----------------------------------------------------------------------------
+
+
+def _steps_per_second_numba(group: GroupGraph, n_steps: int) -> float:
+    w, r = draw_steps(np.random.default_rng(1), group.n_edges, n_steps)
+    states = np.zeros((1, group.n_edges), dtype=bool)
+    labs = np.arange(group.segments.shape[0], dtype=np.int64)[None, :].copy()
+    _kernels._advance(states.copy(), labs.copy(), w[:100], r[:100], *group.kernel_args())
+    t0 = time.perf_counter()
+    _kernels._advance(states, labs, w, r, *group.kernel_args())
+    return n_steps / (time.perf_counter() - t0)
+
+
+def _steps_per_second_python(group: GroupGraph, seconds: float, numpy_style: bool) -> float:
+    sampler = NumpyStep(group) if numpy_style else PythonSampler(group)
+    w, r = draw_steps(np.random.default_rng(1), group.n_edges, 1_000_000)
+    w, r = w.tolist(), r.tolist()
+    s = np.zeros(group.n_edges, dtype=bool) if numpy_style else [False] * group.n_edges
+    t0 = time.perf_counter()
+    k = 0
+    while True:
+        for _ in range(1000):
+            sampler.step(s, w[k], r[k])
+            k += 1
+        elapsed = time.perf_counter() - t0
+        if elapsed > seconds or k + 1000 > len(w):
+            return k / elapsed
+
+
+def _gibbs_chain_rate(n, edges, prob, n_steps: int) -> float:
+    gibbs_chain(n, edges, prob, n_steps=100, seed=0)
+    t0 = time.perf_counter()
+    gibbs_chain(n, edges, prob, n_steps=n_steps, seed=0)
+    return n_steps / (time.perf_counter() - t0)
+
+
+def compile_times() -> tuple[float, float]:
+    """Seconds for import + first sample_compositions in a fresh process: cold and warm cache."""
+    code = ("import time; t = time.perf_counter(); import numpy as np; "
+            "from sampler import sample_compositions, gibbs_chain; "
+            "e = np.array([[0, 1], [1, 2], [0, 2]]); p = np.full((3, 3), 0.4); "
+            "sample_compositions(3, e, p, seed=0); gibbs_chain(3, e, p, n_steps=10); "
+            "print(time.perf_counter() - t)")
+    out = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for _ in range(2):
+            res = subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                 capture_output=True, text=True)
+            out.append(float(res.stdout.strip().splitlines()[-1]))
+    return out[0], out[1]
+
+
+def bench_graph(n: int, workload: str, seeds: int, python_alg2: bool, chain_steps: int) -> dict:
+    rng = np.random.default_rng(1000 + n)
+    edges = planar_graph(n, rng)
+    prob = pair_probabilities(n, workload, np.random.default_rng(2000 + n + len(workload)))
+    graph = prepare_graph(n, edges, prob)
+    row: dict = {"n": n, "workload": workload, "E": int(edges.shape[0]),
+                 "groups": len(graph.groups)}
+    row["numba_Msps"] = _steps_per_second_numba(graph.whole, chain_steps) / 1e6
+    row["chain_Msps"] = _gibbs_chain_rate(n, edges, prob, chain_steps // 4) / 1e6
+    row["python_ksps"] = _steps_per_second_python(graph.whole, 1.0, False) / 1e3
+    row["numpy_ksps"] = _steps_per_second_python(graph.whole, 1.0, True) / 1e3
+    row["step_ratio"] = row["numba_Msps"] * 1e3 / row["python_ksps"]
+    row["numpy_ratio"] = row["numba_Msps"] * 1e3 / row["numpy_ksps"]
+    serial, parallel, horizons, coalesced, cftp_s, ess, generated = [], [], [], [], [], [], []
+    config, config_par = SamplerConfig(), SamplerConfig(parallel=True)
+    sample_compositions(n, edges, prob, config_par, seed=10_000)  # compile / warm threads
+    for seed in range(seeds):
+        dist = sample_compositions(n, edges, prob, config, seed=seed)
+        serial.append(dist.seconds)
+        parallel.append(sample_compositions(n, edges, prob, config_par, seed=seed).seconds)
+        horizons.append(dist.cftp_horizon)
+        coalesced.append(dist.cftp_coalesced)
+        cftp_s.append(sum(s.cftp_seconds for s in dist.group_stats))
+        ess.append(dist.ess_min)
+        generated.append(dist.n_generated)
+    row.update(
+        alg2_ms=1e3 * float(np.median(serial)), alg2_par_ms=1e3 * float(np.median(parallel)),
+        alg2_max_ms=1e3 * float(np.max(serial)), horizon=int(np.median(horizons)),
+        coalesced=float(np.mean(coalesced)), cftp_ms=1e3 * float(np.median(cftp_s)),
+        ess=float(np.median(ess)), generated=int(np.median(generated)),
+    )
+    if python_alg2 and all(coalesced):
+        t0 = time.perf_counter()
+        delta_py = python_sample_compositions(n, edges, prob, config, seed=0)
+        row["python_alg2_s"] = time.perf_counter() - t0
+        row["alg2_ratio"] = row["python_alg2_s"] / serial[0]
+        reference = sample_compositions(n, edges, prob, config, seed=0).delta
+        row["identical"] = bool(np.array_equal(delta_py, reference))
+    return row
+
+
+def markdown(rows: list[dict], compile_cold: float, compile_warm: float, command: str) -> str:
+    lines = [
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}; command: `{command}`.",
+        f"First call (import + compile + run, fresh process): {compile_cold:.1f} s with an empty "
+        f"numba cache, {compile_warm:.1f} s with the cache warm.",
+        "",
+        "| n | workload | E | Gibbs M steps/s (kernel / gibbs_chain) | k steps/s NumPy / "
+        "pure Python | step ratio vs NumPy / pure Python | CFTP horizon (median) | "
+        "coalesced | CFTP ms | ESS min | generated | "
+        "Alg. 2 ms median (max) | Alg. 2 ms, 2 threads | pure-Python Alg. 2 s | Alg. 2 ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        py = (f"{r['python_alg2_s']:.1f} (identical: {r['identical']})"
+              if "python_alg2_s" in r else "—")
+        ratio = f"{r['alg2_ratio']:.0f}×" if "alg2_ratio" in r else "—"
+        lines.append(
+            f"| {r['n']} | {r['workload']} | {r['E']} | {r['numba_Msps']:.2f} / "
+            f"{r['chain_Msps']:.2f} | {r['numpy_ksps']:.0f} / {r['python_ksps']:.0f} | "
+            f"{r['numpy_ratio']:.0f}× / {r['step_ratio']:.0f}× | "
+            f"{r['horizon']} | {r['coalesced']:.0%} | {r['cftp_ms']:.1f} | {r['ess']:.0f} | "
+            f"{r['generated']} | {r['alg2_ms']:.0f} ({r['alg2_max_ms']:.0f}) | "
+            f"{r['alg2_par_ms']:.0f} | {py} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--full", action="store_true",
+                        help="11 seeds per graph and pure-Python Algorithm 2 up to 20 segments")
+    parser.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
+    args = parser.parse_args(argv)
+    seeds = 11 if args.full else 3
+    python_limit = 20 if args.full else 10
+    chain_steps = 2_000_000 if args.full else 400_000
+    cold, warm = compile_times()
+    rows = []
+    for n in args.sizes:
+        for workload in WORKLOADS:
+            row = bench_graph(n, workload, seeds, n <= python_limit, chain_steps)
+            rows.append(row)
+            print(row, flush=True)
+    command = "python -m experiments.bench_sampler" + (" --full" if args.full else "")
+    print()
+    print(markdown(rows, cold, warm, command))
+
+
+if __name__ == "__main__":
+    main()
