@@ -1,0 +1,308 @@
+"""BrickPile-v0: clear a pile of toy bricks from a table with a simulated Kinova Jaco arm."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from envs.camera import KinectNoise, camera_dict
+from envs.grasp import GraspController, GraspResult
+from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
+from envs.pile import drop_pile, settle
+from envs.rendering import Renderers, SensorFrame
+from envs.scene import FINGER_OPEN, SceneSpec, apply_objects, build_scene
+
+# Reachable workspace of top-down grasps (grasp centre, table frame): x, y, z (m), yaw (rad).
+# Inside these bounds some poses are still out of reach (near the base, far corners): those
+# are failed moves with outcome "unreachable", not errors.
+_ACTION_LOW = np.array([-0.30, -0.30, 0.0, -np.pi], dtype=np.float32)
+_ACTION_HIGH = np.array([0.30, 0.30, 0.20, np.pi], dtype=np.float32)
+# After a grasp cycle the remaining pile may still move: settle at most this long, s.
+_POST_SETTLE_MAX = 1.0
+# An object is on the table while its centre is over the table top and below this height, m.
+_ON_TABLE_MAX_Z = 0.30
+# Objects out of play are parked here (below the floor, out of every camera's view) with
+# collisions off and gravity compensated, so they cost nothing.
+_STORAGE_Z = -3.0
+
+
+class BrickPileEnv(gym.Env):
+    """## Description
+
+    A pile of toy bricks lies on a table; a Kinect-like RGB-D camera looks at it from above and
+    in front, and a 6-DOF Kinova Jaco arm with a three-finger hand tries to move one brick per
+    step off the table into a tray beside it (Pajarinen & Kyrki, section IV). The pile is made
+    by emptying a shaken box of bricks onto the table and simulating until it is still.
+    Everything is MuJoCo physics: grasps succeed or fail by contact and friction alone.
+
+    ## Action Space
+
+    A top-down grasp, `Box(4,)` float32, in the table frame (origin at the centre of the
+    table top, z up, x away from the robot, y to its left):
+
+    | Num | Action | Min | Max | Unit |
+    |-----|--------|-----|-----|------|
+    | 0 | x of the grasp centre (the point between the fingertips) | -0.30 | 0.30 | m |
+    | 1 | y of the grasp centre | -0.30 | 0.30 | m |
+    | 2 | z of the grasp centre when the fingers close | 0.0 | 0.20 | m |
+    | 3 | yaw: the fingers close along (cos yaw, sin yaw, 0) | -pi | pi | rad |
+
+    yaw and yaw + pi are the same grasp. A good z is about the middle of a brick's height
+    (the fingertips then pinch its upper half and clear the table).
+
+    The step runs a whole grasp cycle: approach above, descend, close until the fingers stop,
+    lift, carry to the tray, release, return to the parked pose. Poses inside the bounds that
+    the arm cannot reach are failed moves (outcome `"unreachable"`), never errors; actions with
+    NaN/inf or outside the bounds raise `ValueError`.
+
+    ## Observation Space
+
+    `Dict(rgb=Box(0, 255, (H, W, 3), uint8), depth=Box(0, far, (H, W), float32))`, default
+    H x W = 480 x 640, fx = fy = 525 px. Depth is the z coordinate in the camera frame (OpenCV
+    axes), metres, 0 where invalid. With `depth_noise=True` (default) depth follows the
+    Kinect's noise (axial noise growing with z^2, 1/8 px disparity quantisation, invalid pixels
+    at discontinuities, in the projector's shadow and outside [0.5, 4] m) and RGB gets sigma 3
+    noise. Every observation is rendered with the arm parked out of the camera's view.
+
+    `info` (reset and step): `"camera"` (intrinsics, cam_to_world, width, height,
+    depth_range; see ARCHITECTURE.md), `"segmentation"` (H, W) int32 object index, -1
+    elsewhere (clean render; omitted when `render_sensor=False`), `"objects"`: `pos` (n, 3),
+    `quat` (n, 4) wxyz, `size` (n, 3) full extents (bounding box for cylinders), `on_table`
+    (n,) bool, `color` (n, 3), and `"sim_seconds"`. Step info adds `"outcome"` (below),
+    `"moved"` (objects that reached the tray this step), `"lifted"` (objects lifted 3 cm or
+    more), `"fell"` (objects that left the table elsewhere this step) and `"collided"`.
+
+    Outcomes: `"success"` an object reached the tray; `"unreachable"` no IK solution, the arm
+    did not move; `"dropped"` an object was lifted but ended off the table outside the tray;
+    `"slipped"` an object was lifted but fell back onto the table; `"collided"` nothing was
+    lifted and, before closing, the palm or arm touched the table or an object, or a finger
+    touched the table; `"missed"` nothing was lifted.
+
+    ## Rewards
+
+    1.0 if at least one object reached the tray during the step, else 0.0. Objects that leave
+    the table elsewhere are removed from play without reward.
+
+    ## Starting State
+
+    The arm parked, fingers open; `n_bricks` objects spawned at random orientations over a
+    8 x 8 cm area just above the table, stacked on their bounding boxes, then simulated
+    until every point moves slower than 2 mm/s (at most 3 s).
+
+    ## Episode End
+
+    Terminated when no object is left on the table. Truncated after `max_moves` steps: the
+    environment truncates itself, and `gymnasium.make` also wraps it in `TimeLimit` with the
+    registered `max_episode_steps=6` (the paper's six moves). For longer episodes through
+    `make`, pass `max_episode_steps` as well as `max_moves`. `step` after the episode ended
+    raises `RuntimeError`.
+
+    ## Arguments
+
+    `n_bricks` (12), `max_moves` (6), `depth_noise` (True), `image_size` ((480, 640)),
+    `render_mode` (None, `"rgb_array"` or `"depth_array"`: a scene camera showing the arm and
+    the table), `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
+    tiles and cylinders of other sizes and colours at every reset), `render_sensor` (True;
+    False skips the sensor render: blank observations, no segmentation, for bulk grasp runs).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        n_bricks: int = 12,
+        max_moves: int = 6,
+        depth_noise: bool = True,
+        image_size: tuple[int, int] = (480, 640),
+        render_mode: str | None = None,
+        objects: ObjectSet = "bricks",
+        render_sensor: bool = True,
+    ) -> None:
+        if int(n_bricks) != n_bricks or n_bricks < 1:
+            raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
+        if int(max_moves) != max_moves or max_moves < 1:
+            raise ValueError(f"max_moves={max_moves} must be a positive integer")
+        if len(image_size) != 2 or min(image_size) < 2:
+            raise ValueError(f"image_size={image_size} must be (height, width), each >= 2")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not one of "
+                             f"{self.metadata['render_modes']} or None")
+        self._n = int(n_bricks)
+        self._max_moves = int(max_moves)
+        self._noise = KinectNoise() if depth_noise else None
+        self._size = (int(image_size[0]), int(image_size[1]))
+        self._objects_kind: ObjectSet = objects
+        self._render_sensor = bool(render_sensor)
+        self.render_mode = render_mode
+        self._scene = build_scene(SceneSpec(slot_shapes=slot_shapes(self._n, objects)))
+        self._data = mujoco.MjData(self._scene.model)
+        self._controller = GraspController(self._scene, self._data)
+        self._renderers = Renderers(self._scene)
+        model = self._scene.model
+        self._contype = model.geom_contype[self._scene.object_geom].copy()
+        self._conaffinity = model.geom_conaffinity[self._scene.object_geom].copy()
+        h, w = self._size
+        far = self._scene.spec.camera.depth_range[1]
+        self.observation_space = spaces.Dict({
+            "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
+            "depth": spaces.Box(0.0, far, (h, w), np.float32),
+        })
+        self.action_space = spaces.Box(_ACTION_LOW, _ACTION_HIGH, dtype=np.float32)
+        self._specs: tuple[ObjectSpec, ...] = ()
+        self._in_play = np.zeros(self._n, bool)
+        self._final_pos = np.zeros((self._n, 3))
+        self._final_quat = np.zeros((self._n, 4))
+        self._moves = 0
+        self._done = True
+
+    @property
+    def scene(self):
+        """The compiled :class:`envs.scene.Scene` (model and indices)."""
+        return self._scene
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The live simulation state."""
+        return self._data
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        scene, model, data = self._scene, self._scene.model, self._data
+        self._specs = make_object_set(self._objects_kind, self._n, self.np_random)
+        apply_objects(scene, self._specs)
+        model.geom_contype[scene.object_geom] = self._contype
+        model.geom_conaffinity[scene.object_geom] = self._conaffinity
+        model.body_gravcomp[scene.object_body] = 0.0
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_setConst(model, data)
+        park = self._controller.park_qpos
+        data.qpos[scene.arm_qpos] = park
+        data.ctrl[scene.arm_act] = park
+        data.qpos[scene.finger_qpos] = FINGER_OPEN
+        data.ctrl[scene.finger_act] = FINGER_OPEN
+        report = drop_pile(scene, data, self._specs, self.np_random)
+        self._in_play = np.ones(self._n, bool)
+        self._moves = 0
+        self._done = False
+        obs, info = self._observe()
+        info["sim_seconds"] = report.sim_seconds
+        return obs, info
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._done:
+            raise RuntimeError("step() called after the episode ended: call reset() first")
+        act = self._validate(action)
+        before = self._in_play.copy()
+        result = self._controller.execute(act)
+        sim = result.sim_seconds
+        if result.reachable:
+            sim += settle(self._scene, self._data, before, _POST_SETTLE_MAX).sim_seconds
+        pos = self._positions()
+        in_zone = self._scene.spec.drop_zone.contains(pos) & before
+        left = before & ~self._on_table(pos) & ~in_zone
+        self._remove(in_zone | left)
+        moved = [int(i) for i in np.flatnonzero(in_zone)]
+        fell = [int(i) for i in np.flatnonzero(left)]
+        self._moves += 1
+        terminated = not self._in_play.any()
+        truncated = not terminated and self._moves >= self._max_moves
+        self._done = terminated or truncated
+        obs, info = self._observe()
+        info.update(outcome=_outcome(result, moved, fell), moved=moved, fell=fell,
+                    lifted=list(result.lifted), collided=result.collided, sim_seconds=sim)
+        return obs, (1.0 if moved else 0.0), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        return self._renderers.view(self._data, self._scene.spec.scene_camera, self._size,
+                                    depth=self.render_mode == "depth_array")
+
+    def close(self) -> None:
+        self._renderers.close()
+
+    def ground_truth(self) -> dict[str, np.ndarray]:
+        """The objects' ground truth now (the ``info["objects"]`` dict), without rendering."""
+        pos = self._positions()
+        quat = self._data.qpos[self._scene.object_qpos[:, None] + np.arange(3, 7)].copy()
+        pos[~self._in_play] = self._final_pos[~self._in_play]
+        quat[~self._in_play] = self._final_quat[~self._in_play]
+        return {
+            "pos": pos,
+            "quat": quat,
+            "size": np.array([s.size for s in self._specs], dtype=np.float64),
+            "on_table": self._in_play.copy(),
+            "color": np.array([s.color for s in self._specs], dtype=np.float64),
+        }
+
+    def _validate(self, action: np.ndarray) -> np.ndarray:
+        act = np.asarray(action, dtype=np.float64)
+        if act.shape != (4,):
+            raise ValueError(f"action has shape {act.shape}, expected (4,) = [x, y, z, yaw]")
+        names = ("x", "y", "z", "yaw")
+        for k in range(4):
+            if not np.isfinite(act[k]):
+                raise ValueError(f"action[{k}] ({names[k]}) = {act[k]} is not finite")
+            lo, hi = float(_ACTION_LOW[k]), float(_ACTION_HIGH[k])
+            tol = 1e-6 * max(1.0, abs(hi))
+            if not lo - tol <= act[k] <= hi + tol:
+                raise ValueError(
+                    f"action[{k}] ({names[k]}) = {act[k]:.6g} is outside [{lo:.6g}, {hi:.6g}]"
+                )
+        return act
+
+    def _positions(self) -> np.ndarray:
+        return self._data.qpos[self._scene.object_qpos[:, None] + np.arange(3)].copy()
+
+    def _on_table(self, pos: np.ndarray) -> np.ndarray:
+        half = 0.5 * np.asarray(self._scene.spec.table.size)
+        over = np.all(np.abs(pos[:, :2]) <= half, axis=1)
+        return over & (pos[:, 2] > 0.0) & (pos[:, 2] < _ON_TABLE_MAX_Z)
+
+    def _remove(self, mask: np.ndarray) -> None:
+        scene, model, data = self._scene, self._scene.model, self._data
+        for i in np.flatnonzero(mask):
+            a, d = scene.object_qpos[i], scene.object_dof[i]
+            self._final_pos[i] = data.qpos[a : a + 3]
+            self._final_quat[i] = data.qpos[a + 3 : a + 7]
+            data.qpos[a : a + 3] = (0.0, 0.2 * i, _STORAGE_Z)
+            data.qvel[d : d + 6] = 0.0
+            model.geom_contype[scene.object_geom[i]] = 0
+            model.geom_conaffinity[scene.object_geom[i]] = 0
+            model.body_gravcomp[scene.object_body[i]] = 1.0
+        self._in_play &= ~mask
+        mujoco.mj_forward(model, data)
+
+    def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        cam = self._scene.spec.camera
+        h, w = self._size
+        info: dict[str, Any] = {"camera": camera_dict(cam, w, h), "objects": self.ground_truth()}
+        if not self._render_sensor:
+            obs = {"rgb": np.zeros((h, w, 3), np.uint8), "depth": np.zeros((h, w), np.float32)}
+            return obs, info
+        frame: SensorFrame = self._renderers.sensor(self._data, cam, self._size, self._noise,
+                                                    self.np_random)
+        info["segmentation"] = frame.segmentation
+        return {"rgb": frame.rgb, "depth": frame.depth}, info
+
+
+def _outcome(result: GraspResult, moved: list[int], fell: list[int]) -> str:
+    if moved:
+        return "success"
+    if not result.reachable:
+        return "unreachable"
+    if result.lifted:
+        return "dropped" if set(result.lifted) & set(fell) else "slipped"
+    return "collided" if result.collided else "missed"

@@ -1,0 +1,204 @@
+"""The Kinect-like sensor: pinhole geometry, the camera dict, depth clipping and the noise model.
+
+Conventions (ARCHITECTURE.md): OpenCV camera axes (x right, y down, z forward), depth = z in the
+camera frame in metres, 0 for an invalid pixel. MuJoCo cameras look along -z with +y up, so the
+OpenCV rotation is MuJoCo's with its y and z axes negated. MuJoCo renders with a symmetric
+frustum and pixel centres at half-integers, so for integer OpenCV pixel indices the principal
+point is ((W - 1) / 2, (H - 1) / 2).
+
+The depth noise follows the Kinect's measured behaviour:
+
+* axial noise, Nguyen et al. (3DIMPVT 2012): sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m;
+* disparity quantisation to 1/8 px with a 7.5 cm projector-camera baseline;
+* invalid (0) pixels at depth discontinuities (second difference > 8 mm along a row or column),
+  in the projector's shadow, and outside the valid range.
+
+RGB gets Gaussian noise of sigma 3 grey levels. These are the settings the perception prototype
+was measured with (FACTS.md, "Surface patches on simulated Kinect piles").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from envs._kernels import _projector_shadow
+from envs.scene import CameraSpec
+
+# MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes (x right, y down, z forward).
+_MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class KinectNoise:
+    """Parameters of the depth and colour noise model.
+
+    Attributes:
+        sigma_const: Constant term of the axial noise sigma, metres.
+        sigma_quad: Quadratic coefficient of the axial noise sigma, metres per metre^2.
+        sigma_z0: Depth at which the quadratic term vanishes, metres.
+        baseline: Projector-camera baseline, metres (Kinect: 7.5 cm).
+        subpixel: Disparity quantisation step, pixels (Kinect: 1/8).
+        edge_threshold: Second difference of depth above which a pixel is invalid, metres.
+        shadow: Whether pixels in the projector's shadow are invalid.
+        rgb_sigma: Standard deviation of the colour noise, grey levels.
+    """
+
+    sigma_const: float = 0.0012
+    sigma_quad: float = 0.0019
+    sigma_z0: float = 0.4
+    baseline: float = 0.075
+    subpixel: float = 0.125
+    edge_threshold: float = 0.008
+    shadow: bool = True
+    rgb_sigma: float = 3.0
+
+
+def intrinsics(cam: CameraSpec, width: int, height: int) -> np.ndarray:
+    """The (3, 3) pinhole matrix K of ``cam`` rendered at ``width`` x ``height`` pixels.
+
+    The vertical field of view is fixed by the spec (``fy`` at ``ref_height`` rows); pixels are
+    square.
+    """
+    _check_size(width, height)
+    f = cam.fy * height / cam.ref_height
+    return np.array([[f, 0.0, 0.5 * (width - 1)], [0.0, f, 0.5 * (height - 1)], [0.0, 0.0, 1.0]])
+
+
+def cam_to_world(cam: CameraSpec) -> np.ndarray:
+    """The (4, 4) camera-to-table transform of ``cam`` in OpenCV camera axes."""
+    t = np.eye(4)
+    t[:3, :3] = cam.rotation() @ _MJ_TO_CV
+    t[:3, 3] = cam.pos
+    return t
+
+
+def camera_dict(cam: CameraSpec, width: int, height: int) -> dict[str, Any]:
+    """The camera dict of ARCHITECTURE.md for ``cam`` at ``width`` x ``height`` pixels."""
+    return {
+        "intrinsics": intrinsics(cam, width, height),
+        "cam_to_world": cam_to_world(cam),
+        "width": int(width),
+        "height": int(height),
+        "depth_range": (float(cam.depth_range[0]), float(cam.depth_range[1])),
+    }
+
+
+def clip_depth(raw: np.ndarray, depth_range: tuple[float, float]) -> np.ndarray:
+    """Depth in metres with every pixel outside the sensor's range set to 0.
+
+    MuJoCo's depth buffer already holds the camera-frame z; background pixels come back at the
+    far clip plane (large values) and are removed here with everything else out of range.
+
+    Args:
+        raw: (H, W) depth from ``mujoco.Renderer``, metres.
+        depth_range: (near, far) valid range, metres.
+
+    Returns:
+        (H, W) float32, 0 where ``raw`` is not finite or outside [near, far].
+    """
+    near, far = depth_range
+    if not 0.0 < near < far:
+        raise ValueError(f"depth_range={depth_range} must satisfy 0 < near < far")
+    raw = np.asarray(raw)
+    if raw.ndim != 2:
+        raise ValueError(f"depth has shape {raw.shape}, expected (H, W)")
+    valid = np.isfinite(raw) & (raw >= near) & (raw <= far)
+    return np.where(valid, raw, 0.0).astype(np.float32)
+
+
+def axial_sigma(z: np.ndarray, noise: KinectNoise) -> np.ndarray:
+    """Standard deviation (metres) of the Kinect's axial depth noise at depth ``z``."""
+    return noise.sigma_const + noise.sigma_quad * (np.asarray(z) - noise.sigma_z0) ** 2
+
+
+def noisy_depth(
+    depth: np.ndarray,
+    fx: float,
+    depth_range: tuple[float, float],
+    noise: KinectNoise,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Apply the Kinect noise model to a clean, clipped depth image.
+
+    Invalid pixels (discontinuities, projector shadow) are found on the clean image, then axial
+    noise is added and disparity quantised; pixels that leave the range become 0.
+
+    Args:
+        depth: (H, W) float32 clean depth, 0 where invalid (output of :func:`clip_depth`).
+        fx: Horizontal focal length in pixels.
+        depth_range: (near, far) valid range, metres.
+        noise: Model parameters.
+        rng: Source of the noise.
+
+    Returns:
+        (H, W) float32 noisy depth, 0 where invalid.
+    """
+    depth = np.asarray(depth, dtype=np.float64)
+    if depth.ndim != 2:
+        raise ValueError(f"depth has shape {depth.shape}, expected (H, W)")
+    if not fx > 0:
+        raise ValueError(f"fx={fx} must be positive")
+    valid = depth > 0
+    invalid = ~valid | _edges(depth, noise.edge_threshold)
+    if noise.shadow:
+        invalid |= projector_shadow(depth, fx, noise.baseline)
+    z = depth + axial_sigma(depth, noise) * rng.standard_normal(depth.shape)
+    fb = fx * noise.baseline
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disparity = np.round(fb / z / noise.subpixel) * noise.subpixel
+        z = fb / disparity
+    near, far = depth_range
+    invalid |= ~np.isfinite(z) | (z < near) | (z > far)
+    return np.where(invalid, 0.0, z).astype(np.float32)
+
+
+def projector_shadow(depth: np.ndarray, fx: float, baseline: float) -> np.ndarray:
+    """Pixels that the Kinect's projector, ``baseline`` metres along camera +x, cannot light.
+
+    Args:
+        depth: (H, W) depth, metres, 0 where invalid (invalid pixels neither occlude nor are
+            marked).
+        fx: Horizontal focal length, pixels.
+        baseline: Projector offset along the camera's x axis, metres (> 0).
+
+    Returns:
+        (H, W) bool mask, True in shadow (a pixel whose projector column is hidden by a nearer
+        surface by more than half a pixel).
+    """
+    depth = np.ascontiguousarray(depth, dtype=np.float64)
+    if depth.ndim != 2:
+        raise ValueError(f"depth has shape {depth.shape}, expected (H, W)")
+    if not fx > 0 or not baseline > 0:
+        raise ValueError(f"fx={fx} and baseline={baseline} must be positive")
+    if not np.all(np.isfinite(depth)):
+        raise ValueError("depth has non-finite values: clip it with clip_depth first")
+    return _projector_shadow(depth, float(fx * baseline), 0.5)
+
+
+def noisy_rgb(rgb: np.ndarray, noise: KinectNoise, rng: np.random.Generator) -> np.ndarray:
+    """Add Gaussian colour noise of ``noise.rgb_sigma`` grey levels to an (H, W, 3) uint8 image."""
+    rgb = np.asarray(rgb)
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb is {rgb.dtype} {rgb.shape}, expected uint8 (H, W, 3)")
+    if noise.rgb_sigma <= 0:
+        return rgb.copy()
+    out = rgb + noise.rgb_sigma * rng.standard_normal(rgb.shape, dtype=np.float32)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def _edges(depth: np.ndarray, threshold: float) -> np.ndarray:
+    """Pixels whose second difference of depth along a row or a column exceeds ``threshold``."""
+    mask = np.zeros(depth.shape, dtype=bool)
+    d2x = np.abs(depth[:, :-2] - 2.0 * depth[:, 1:-1] + depth[:, 2:])
+    d2y = np.abs(depth[:-2, :] - 2.0 * depth[1:-1, :] + depth[2:, :])
+    mask[:, 1:-1] |= d2x > threshold
+    mask[1:-1, :] |= d2y > threshold
+    return mask
+
+
+def _check_size(width: int, height: int) -> None:
+    if int(width) != width or int(height) != height or width < 2 or height < 2:
+        raise ValueError(f"image size {height}x{width} must be integers of at least 2")

@@ -1,0 +1,501 @@
+"""The MuJoCo scene of BrickPile-v0, built in memory with ``mujoco.MjSpec`` from typed specs.
+
+Frames follow ARCHITECTURE.md: the world frame is the table frame (table top is z = 0 at its
+centre, x away from the robot, y to the robot's left). The scene holds
+
+* a table (:class:`TableSpec`) and a floor below it,
+* a tray beside the table, the drop zone (:class:`DropZoneSpec`),
+* ``n`` object slots, free bodies with one box or cylinder geom each (shapes from
+  ``envs.objects.slot_shapes``; sizes, masses and colours written in place by
+  :func:`apply_objects`),
+* the Kinova Jaco arm and three-finger hand from the installed ``dm_control`` package, attached
+  with ``MjSpec.attach``, with position actuators and gravity compensation (:class:`ArmSpec`),
+* the Kinect-like sensor camera and a scene camera for videos (:class:`CameraSpec`).
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from envs.objects import ObjectShape, ObjectSpec
+
+# --- Solver settings (FACTS.md, "Top-down grasps with the Jaco hand"): the elliptic cone and
+# impratio 10 made grasps hold (pyramidal at friction 0.2 gave 0/40); implicitfast integration.
+_TIMESTEP = 0.004  # s; FACTS: 5 ms steps still grasped and are ~2.5x cheaper than 2 ms.
+_INTEGRATOR = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+_CONE = mujoco.mjtCone.mjCONE_ELLIPTIC
+_IMPRATIO = 10.0
+# Contacts of objects and table: the Jaco's own (dm_control kinova/common.xml) values; MuJoCo's
+# defaults gave 1.5-4.6 mm penetration and failed tight grasps (FACTS.md).
+_CONTACT_SOLREF = (0.01, 1.0)
+_CONTACT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+# condim 4 (torsional friction) on fingers and objects (FACTS.md).
+_OBJECT_CONDIM = 4
+# Sliding, torsional, rolling friction of ABS plastic; the Jaco's finger pads use MuJoCo's
+# default sliding friction 1, so finger-brick contacts get 1 (MuJoCo takes the maximum).
+_OBJECT_FRICTION = (0.5, 0.005, 0.0001)
+_TABLE_FRICTION = (0.5, 0.005, 0.0001)
+
+# --- Arm actuators (FACTS.md prototype): position servos, kp 1000 / 300 N m/rad and kv 150 / 30
+# on the large (1-3) / small (4-6) joints; force limits are dm_control's torque limits
+# +-30.5 / +-6.8 N m (kinova/jaco_arm.py). gravcomp = 1 on every Jaco body: no sag.
+_ARM_KP = (1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0)
+_ARM_KV = (150.0, 150.0, 150.0, 30.0, 30.0, 30.0)
+_ARM_FORCE = (30.5, 30.5, 30.5, 6.8, 6.8, 6.8)
+# Fingers: position servos kp 2, force +-1 N m; joints range 0.15 (open) .. 1.35 rad (closed).
+_FINGER_KP = 2.0
+_FINGER_FORCE = 1.0
+FINGER_OPEN = 0.15
+FINGER_CLOSED = 1.35
+# Grasp centre: the point between the fingertips when they close on a 16-32 mm object, in the
+# wrist-site frame with z along the approach direction. FACTS.md's prototype site sits at
+# (+2.6, 0, 178) mm, level with the top of the finger pads; measured on this model the
+# fingertips end 23-24 mm deeper when closed on a 32 mm brick (and dip at most 1.7 mm lower
+# while closing), so the grasp centre is 23 mm further along the approach axis.
+_GRASP_SITE_POS = (0.0026, 0.0, 0.201)
+
+_ARM_JOINTS = tuple(f"jaco/joint_{i}" for i in range(1, 7))
+_FINGER_JOINTS = tuple(f"jaco/hand/finger_{i}" for i in range(1, 4))
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """The table: a box whose top surface is the plane z = 0, centred at the origin.
+
+    Attributes:
+        size: (x, y) extents of the top in metres (about 0.8 x 0.6 m).
+        thickness: Thickness of the top in metres.
+        floor_depth: Height of the table top above the floor in metres.
+        rgba: Colour of the top.
+    """
+
+    size: tuple[float, float] = (0.8, 0.6)
+    thickness: float = 0.04
+    floor_depth: float = 0.75
+    rgba: tuple[float, float, float, float] = (0.72, 0.68, 0.62, 1.0)
+
+
+@dataclass(frozen=True)
+class DropZoneSpec:
+    """The tray beside the table into which moved objects are released.
+
+    Attributes:
+        centre: (x, y) of the tray's centre, table frame.
+        size: (x, y) inner extents of the tray.
+        floor_z: Height of the tray's bottom (below the table top).
+        wall_height: Height of the tray's walls above its bottom.
+        release_height: Height above the table top at which the hand opens over the tray.
+    """
+
+    centre: tuple[float, float] = (-0.15, -0.46)
+    size: tuple[float, float] = (0.30, 0.22)
+    floor_z: float = -0.20
+    wall_height: float = 0.12
+    release_height: float = 0.12
+
+    def contains(self, pos: np.ndarray) -> np.ndarray:
+        """Whether points (n, 3) lie inside the tray's volume (up to the table top)."""
+        pos = np.atleast_2d(pos)
+        half = 0.5 * np.asarray(self.size)
+        inside_xy = np.all(np.abs(pos[:, :2] - np.asarray(self.centre)) <= half, axis=1)
+        return inside_xy & (pos[:, 2] >= self.floor_z - 0.01) & (pos[:, 2] <= 0.0)
+
+
+@dataclass(frozen=True)
+class BoxDropSpec:
+    """The bottomless box the objects are poured into and that is then lifted away.
+
+    The box's four walls stand on the table while the objects are spawned and settle inside
+    it; then the walls vanish (collisions off, never rendered) and the heap slumps into a pile.
+
+    Attributes:
+        centre: (x, y) of the box's centre.
+        footprint: (x, y) inner extents of the box.
+        wall_height: Height of the walls, m.
+        clearance: Gap in metres between an object's lowest point and the table (or the object
+            below) at spawn.
+    """
+
+    centre: tuple[float, float] = (-0.02, 0.0)
+    footprint: tuple[float, float] = (0.10, 0.10)
+    wall_height: float = 0.25
+    clearance: float = 0.004
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """The Jaco arm's placement and poses.
+
+    Attributes:
+        base_pos: Position of the arm's base (table frame): on a pedestal just off the table's
+            near edge, base at table height (FACTS.md pedestal pose).
+        park_qpos: Joint angles of the parked arm, folded back behind its base, out of the
+            sensor camera's view and away from the pile.
+        seed_qpos: Top-down pose used to seed inverse kinematics (FACTS.md: IK converged from
+            here every time; q5 ~ +-0.94 are two wrist branches).
+    """
+
+    base_pos: tuple[float, float, float] = (-0.45, 0.0, 0.0)
+    park_qpos: tuple[float, ...] = (4.71, 2.10, 0.90, 4.71, 0.94, 0.0)
+    seed_qpos: tuple[float, ...] = (2.99, 3.64, 1.30, 6.03, 0.94, 0.0)
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A pinhole camera looking at a target point, Kinect-like by default.
+
+    Attributes:
+        name: MuJoCo camera name.
+        pos: Optical centre, table frame.
+        target: Point the optical axis passes through.
+        fy: Vertical focal length in pixels at ``ref_height`` (Kinect: 525 px at 480 rows);
+            other image sizes keep the field of view.
+        ref_height: Image height that ``fy`` refers to.
+        depth_range: (near, far) valid sensor range in metres.
+    """
+
+    name: str = "kinect"
+    pos: tuple[float, float, float] = (0.30, 0.0, 0.90)
+    target: tuple[float, float, float] = (0.10, 0.0, 0.0)
+    fy: float = 525.0
+    ref_height: int = 480
+    depth_range: tuple[float, float] = (0.5, 4.0)
+
+    @property
+    def fovy_deg(self) -> float:
+        """Vertical field of view in degrees."""
+        return float(np.degrees(2.0 * np.arctan(0.5 * self.ref_height / self.fy)))
+
+    def rotation(self) -> np.ndarray:
+        """Camera-to-world rotation (3, 3) in MuJoCo axes (x right, y up, looking along -z)."""
+        forward = np.asarray(self.target, float) - np.asarray(self.pos, float)
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        if np.linalg.norm(right) < 1e-9:
+            right = np.array([0.0, -1.0, 0.0])
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        return np.stack([right, up, -forward], axis=1)
+
+
+_SCENE_CAMERA = CameraSpec(
+    name="scene", pos=(0.55, 0.95, 0.75), target=(-0.15, -0.05, 0.05), fy=415.0
+)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Everything needed to build the BrickPile model.
+
+    Attributes:
+        slot_shapes: Geom shape of each object slot.
+        table, drop_zone, box_drop, arm, camera, scene_camera: Component specs.
+    """
+
+    slot_shapes: tuple[ObjectShape, ...]
+    table: TableSpec = field(default_factory=TableSpec)
+    drop_zone: DropZoneSpec = field(default_factory=DropZoneSpec)
+    box_drop: BoxDropSpec = field(default_factory=BoxDropSpec)
+    arm: ArmSpec = field(default_factory=ArmSpec)
+    camera: CameraSpec = field(default_factory=CameraSpec)
+    scene_camera: CameraSpec = _SCENE_CAMERA
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled scene and the indices into it that the rest of ``envs`` uses.
+
+    Attributes:
+        spec: The spec it was built from.
+        model: The compiled model.
+        object_body: Body id per object slot.
+        object_geom: Geom id per object slot.
+        object_qpos: qpos address of each slot's free joint (7 values: pos, quat wxyz).
+        object_dof: dof address of each slot's free joint (6 values).
+        arm_qpos: qpos addresses of the six arm joints.
+        arm_dof: dof addresses of the six arm joints.
+        finger_qpos: qpos addresses of the three finger joints.
+        finger_dof: dof addresses of the three finger joints.
+        arm_act: Actuator ids of the six arm servos.
+        finger_act: Actuator ids of the three finger servos.
+        grasp_site: Site id of the grasp centre.
+        table_geom: Geom id of the table top.
+        box_geoms: Geom ids of the drop box's walls.
+        robot_geoms: Geom ids of the arm and hand.
+        finger_geoms: Geom ids of the finger links.
+        geom_to_object: (ngeom,) object slot per geom, -1 for the rest.
+    """
+
+    spec: SceneSpec
+    model: mujoco.MjModel
+    object_body: np.ndarray
+    object_geom: np.ndarray
+    object_qpos: np.ndarray
+    object_dof: np.ndarray
+    arm_qpos: np.ndarray
+    arm_dof: np.ndarray
+    finger_qpos: np.ndarray
+    finger_dof: np.ndarray
+    arm_act: np.ndarray
+    finger_act: np.ndarray
+    grasp_site: int
+    table_geom: int
+    box_geoms: np.ndarray
+    robot_geoms: np.ndarray
+    finger_geoms: np.ndarray
+    geom_to_object: np.ndarray
+
+    @property
+    def n_objects(self) -> int:
+        """Number of object slots."""
+        return len(self.object_body)
+
+
+def build_scene(spec: SceneSpec) -> Scene:
+    """Build and compile the BrickPile scene.
+
+    Args:
+        spec: What to build.
+
+    Returns:
+        The compiled :class:`Scene`. Object slots hold placeholder sizes until
+        :func:`apply_objects` writes real ones.
+    """
+    if len(spec.slot_shapes) < 1:
+        raise ValueError("spec.slot_shapes is empty: the scene needs at least one object")
+    mj = mujoco.MjSpec()
+    mj.modelname = "brickpile"
+    _set_options(mj)
+    _add_visual(mj)
+    _add_table(mj, spec.table)
+    _add_drop_zone(mj, spec.drop_zone)
+    _add_drop_box(mj, spec.box_drop)
+    for i, shape in enumerate(spec.slot_shapes):
+        _add_object_slot(mj, i, shape)
+    _add_arm(mj, spec.arm, spec.table)
+    for cam in (spec.camera, spec.scene_camera):
+        _add_camera(mj, cam)
+    model = mj.compile()
+    return _index(spec, model)
+
+
+def apply_objects(scene: Scene, objects: tuple[ObjectSpec, ...]) -> None:
+    """Write object specs into the scene's slots in place (size, mass, inertia, colour).
+
+    Also updates the geoms' bounding volumes used by collision detection; call
+    ``mujoco.mj_setConst`` afterwards (done by :func:`reset_data`'s caller) so that derived
+    constants follow the new masses.
+
+    Args:
+        scene: The scene to edit.
+        objects: One spec per slot, with the slot's shape.
+    """
+    if len(objects) != scene.n_objects:
+        raise ValueError(f"{len(objects)} object specs for {scene.n_objects} slots")
+    m = scene.model
+    for i, obj in enumerate(objects):
+        if obj.shape != scene.spec.slot_shapes[i]:
+            raise ValueError(
+                f"object {i} is a {obj.shape} but slot {i} is a {scene.spec.slot_shapes[i]}"
+            )
+        g, b = scene.object_geom[i], scene.object_body[i]
+        half = obj.half_extents
+        if obj.shape == "box":
+            m.geom_size[g] = half
+            m.geom_aabb[g] = (0.0, 0.0, 0.0, *half)
+        else:
+            m.geom_size[g] = (half[0], half[2], 0.0)
+            m.geom_aabb[g] = (0.0, 0.0, 0.0, half[0], half[0], half[2])
+        m.geom_rbound[g] = obj.bounding_radius
+        m.geom_rgba[g] = (*obj.color, 1.0)
+        m.body_mass[b] = obj.mass
+        m.body_inertia[b] = obj.inertia()
+
+
+def _set_options(mj: mujoco.MjSpec) -> None:
+    mj.option.timestep = _TIMESTEP
+    mj.option.integrator = _INTEGRATOR
+    mj.option.cone = _CONE
+    mj.option.impratio = _IMPRATIO
+    # dm_control's kinova/common.xml disables native CCD; that flag is lost when attaching.
+    mj.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_NATIVECCD
+    mj.compiler.autolimits = True
+    mj.stat.center = (0.0, 0.0, 0.1)
+    mj.stat.extent = 1.2
+
+
+def _add_visual(mj: mujoco.MjSpec) -> None:
+    mj.visual.headlight.ambient = (0.35, 0.35, 0.35)
+    mj.visual.headlight.diffuse = (0.5, 0.5, 0.5)
+    mj.visual.map.znear = 0.01
+    mj.visual.map.zfar = 10.0
+    mj.visual.quality.shadowsize = 2048
+    mj.worldbody.add_light(name="top", pos=(0.0, 0.0, 1.5), dir=(0.0, 0.0, -1.0),
+                           diffuse=(0.5, 0.5, 0.5), castshadow=True)
+
+
+def _add_table(mj: mujoco.MjSpec, table: TableSpec) -> None:
+    world = mj.worldbody
+    half = (0.5 * table.size[0], 0.5 * table.size[1], 0.5 * table.thickness)
+    world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
+                   pos=(0.0, 0.0, -half[2]), rgba=table.rgba, friction=_TABLE_FRICTION,
+                   condim=_OBJECT_CONDIM, solref=_CONTACT_SOLREF, solimp=_CONTACT_SOLIMP)
+    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(3.0, 3.0, 0.1),
+                   pos=(0.0, 0.0, -table.floor_depth), rgba=(0.35, 0.36, 0.38, 1.0))
+
+
+def _add_drop_zone(mj: mujoco.MjSpec, zone: DropZoneSpec) -> None:
+    body = mj.worldbody.add_body(name="drop_zone", pos=(*zone.centre, zone.floor_z))
+    hx, hy, wall, t = 0.5 * zone.size[0], 0.5 * zone.size[1], zone.wall_height, 0.01
+    rgba = (0.25, 0.25, 0.3, 1.0)
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    body.add_geom(name="tray_bottom", type=box, size=(hx + t, hy + t, t), pos=(0, 0, -t),
+                  rgba=rgba)
+    for name, size, pos in (
+        ("tray_px", (t, hy + t, 0.5 * wall), (hx + t, 0.0, 0.5 * wall)),
+        ("tray_nx", (t, hy + t, 0.5 * wall), (-hx - t, 0.0, 0.5 * wall)),
+        ("tray_py", (hx + t, t, 0.5 * wall), (0.0, hy + t, 0.5 * wall)),
+        ("tray_ny", (hx + t, t, 0.5 * wall), (0.0, -hy - t, 0.5 * wall)),
+    ):
+        body.add_geom(name=name, type=box, size=size, pos=pos, rgba=rgba)
+
+
+# Geom group of the drop box's walls; renderers hide this group.
+BOX_GROUP = 5
+
+
+def _add_drop_box(mj: mujoco.MjSpec, drop: BoxDropSpec) -> None:
+    hx, hy, hz, t = 0.5 * drop.footprint[0], 0.5 * drop.footprint[1], 0.5 * drop.wall_height, 0.005
+    cx, cy = drop.centre
+    for k, (size, pos) in enumerate((
+        ((t, hy + 2 * t, hz), (cx + hx + t, cy, hz)),
+        ((t, hy + 2 * t, hz), (cx - hx - t, cy, hz)),
+        ((hx, t, hz), (cx, cy + hy + t, hz)),
+        ((hx, t, hz), (cx, cy - hy - t, hz)),
+    )):
+        mj.worldbody.add_geom(name=f"drop_box_{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size,
+                              pos=pos, group=BOX_GROUP, rgba=(0.6, 0.6, 0.6, 0.3),
+                              friction=(0.2, 0.005, 0.0001), condim=3,
+                              solref=_CONTACT_SOLREF, solimp=_CONTACT_SOLIMP)
+
+
+def _add_object_slot(mj: mujoco.MjSpec, i: int, shape: ObjectShape) -> None:
+    body = mj.worldbody.add_body(name=f"object_{i}", pos=(0.0, 0.0, 1.0 + 0.1 * i))
+    body.add_freejoint(name=f"object_{i}")
+    geom_type = mujoco.mjtGeom.mjGEOM_BOX if shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
+    size = (0.01, 0.01, 0.01) if shape == "box" else (0.01, 0.01, 0.0)
+    body.add_geom(name=f"object_{i}", type=geom_type, size=size, mass=0.01,
+                  friction=_OBJECT_FRICTION, condim=_OBJECT_CONDIM, solref=_CONTACT_SOLREF,
+                  solimp=_CONTACT_SOLIMP)
+
+
+def _kinova_dir() -> str:
+    return str(importlib.resources.files("dm_control") / "third_party" / "kinova")
+
+
+def _add_arm(mj: mujoco.MjSpec, arm: ArmSpec, table: TableSpec) -> None:
+    kinova = _kinova_dir()
+    arm_spec = mujoco.MjSpec.from_file(f"{kinova}/jaco_arm.xml")
+    hand_spec = mujoco.MjSpec.from_file(f"{kinova}/jaco_hand.xml")
+    wrist = arm_spec.site("wristsite")
+    _add_grasp_site(wrist)
+    arm_spec.attach(hand_spec, prefix="hand/", site=wrist)
+    for body in arm_spec.bodies:
+        body.gravcomp = 1.0
+    frame = mj.worldbody.add_frame(pos=arm.base_pos)
+    frame.attach_body(arm_spec.body("b_base"), "jaco/", "")
+    _add_pedestal(mj, arm, table)
+    for name, kp, kv, force in zip(_ARM_JOINTS, _ARM_KP, _ARM_KV, _ARM_FORCE, strict=True):
+        act = mj.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=kp, kv=kv)
+        act.forcelimited = True
+        act.forcerange = (-force, force)
+    for name in _FINGER_JOINTS:
+        act = mj.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=_FINGER_KP)
+        act.ctrllimited = True
+        act.ctrlrange = (FINGER_OPEN, FINGER_CLOSED)
+        act.forcelimited = True
+        act.forcerange = (-_FINGER_FORCE, _FINGER_FORCE)
+
+
+def _add_grasp_site(wrist: mujoco.MjsSite) -> None:
+    # _GRASP_SITE_POS is given in the wrist-site frame: compose it with the wrist site's pose.
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.asarray(wrist.quat, float))
+    pos = np.asarray(wrist.pos, float) + rot.reshape(3, 3) @ np.asarray(_GRASP_SITE_POS)
+    wrist.parent.add_site(name="grasp_centre", pos=pos, quat=wrist.quat,
+                          size=(0.005, 0.0, 0.0), group=4)
+
+
+def _add_pedestal(mj: mujoco.MjSpec, arm: ArmSpec, table: TableSpec) -> None:
+    x, y, z = arm.base_pos
+    depth = table.floor_depth
+    mj.worldbody.add_geom(name="pedestal", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                          size=(0.06, 0.5 * (z + depth), 0.0),
+                          pos=(x, y, 0.5 * (z - depth)), rgba=(0.3, 0.3, 0.32, 1.0),
+                          contype=0, conaffinity=0)
+
+
+def _add_camera(mj: mujoco.MjSpec, cam: CameraSpec) -> None:
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, cam.rotation().ravel())
+    mj.worldbody.add_camera(name=cam.name, pos=cam.pos, quat=quat, fovy=cam.fovy_deg)
+
+
+def _index(spec: SceneSpec, model: mujoco.MjModel) -> Scene:
+    def jid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    def aid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+
+    n = len(spec.slot_shapes)
+    body = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"object_{i}")
+                     for i in range(n)])
+    geom = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"object_{i}")
+                     for i in range(n)])
+    obj_j = [jid(f"object_{i}") for i in range(n)]
+    arm_j = [jid(name) for name in _ARM_JOINTS]
+    fin_j = [jid(name) for name in _FINGER_JOINTS]
+    base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "jaco/b_base")
+    robot_bodies = {b for b in range(model.nbody) if _is_descendant(model, b, base)}
+    robot_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies])
+    finger_geoms = np.array([g for g in robot_geoms
+                             if "finger" in (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+                                             or "")])
+    geom_to_object = np.full(model.ngeom, -1, dtype=np.int32)
+    geom_to_object[geom] = np.arange(n, dtype=np.int32)
+    return Scene(
+        spec=spec,
+        model=model,
+        object_body=body,
+        object_geom=geom,
+        object_qpos=model.jnt_qposadr[obj_j].copy(),
+        object_dof=model.jnt_dofadr[obj_j].copy(),
+        arm_qpos=model.jnt_qposadr[arm_j].copy(),
+        arm_dof=model.jnt_dofadr[arm_j].copy(),
+        finger_qpos=model.jnt_qposadr[fin_j].copy(),
+        finger_dof=model.jnt_dofadr[fin_j].copy(),
+        arm_act=np.array([aid(name) for name in _ARM_JOINTS]),
+        finger_act=np.array([aid(name) for name in _FINGER_JOINTS]),
+        grasp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "jaco/grasp_centre"),
+        table_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table"),
+        box_geoms=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"drop_box_{k}")
+                            for k in range(4)]),
+        robot_geoms=robot_geoms,
+        finger_geoms=finger_geoms,
+        geom_to_object=geom_to_object,
+    )
+
+
+def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = model.body_parentid[body]
+    return False
