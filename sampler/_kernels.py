@@ -5,14 +5,18 @@ candidate connections ``ei[e] < ej[e]``, a CSR adjacency (``ptr``, ``nbr``, ``ei
 every segment its neighbours and the connection index leading to them, and the log-odds matrix
 ``L[u, v] = log(P(c_uv = 1) / P(c_uv = 0))``.
 
-A state is a ``bool`` vector over the candidate connections (``delta``). Random numbers are never
-drawn here: every kernel receives the connection indices ``w`` and the thresholds ``r`` it uses,
-so that the same inputs always give the same outputs (which coupling from the past needs).
+A state is a ``bool`` vector over the candidate connections (``delta``); the kernels also keep
+its object labels (smallest member of each object) up to date, which lets a step on a
+connection that is off between two segments of one object skip the search. Random numbers are
+never drawn here: every kernel receives the connection indices ``w`` and the thresholds ``r``
+it uses, so that the same inputs always give the same outputs (which coupling from the past
+needs).
 
 ``r`` is the uniform threshold ``q`` of Algorithm 1 line 9 mapped to log-odds,
 ``r = log(q) - log(1 - q)``. Line 8 is ``P = sigmoid(S)`` with ``S = sum_{u in U, v in V} L[u, v]``
 (the ratio ``prod p / (prod p + prod (1 - p))`` written in log space), and ``P > q`` is tested as
-``S > r``, which is the same event for every ``q`` in ``[0, 1)`` and never under- or overflows.
+``S > r``, mathematically the same event for every ``q`` in ``[0, 1)``, and it never under- or
+overflows.
 
 The public wrappers that validate input live in :mod:`sampler.gibbs` and :mod:`sampler.cftp`.
 """
@@ -350,3 +354,29 @@ def _cftp_run_parallel(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chu
         if states.shape[0] > 1:
             states, labs, mult, first = _dedupe(states, labs, mult, first)
     return states, mult, first, work
+
+
+@njit(cache=True)
+def _geyer_tau(acov):
+    """Geyer initial monotone sequence: integrated autocorrelation time of each row of ``acov``.
+
+    ``acov[k, t]`` is the lag-``t`` autocovariance of series ``k`` (``acov[k, 0] > 0``). Pair sums
+    ``G_m = rho_2m + rho_2m+1`` are summed while positive and forced non-increasing;
+    ``tau = -1 + 2 sum_m G_m``.
+    """
+    out = np.empty(acov.shape[0], dtype=np.float64)
+    n_pairs = acov.shape[1] // 2
+    for k in range(acov.shape[0]):
+        var = acov[k, 0]
+        total = 0.0
+        prev = np.inf
+        for m in range(n_pairs):
+            pair = (acov[k, 2 * m] + acov[k, 2 * m + 1]) / var
+            if pair <= 0.0:
+                break
+            if pair > prev:
+                pair = prev
+            total += pair
+            prev = pair
+        out[k] = -1.0 + 2.0 * total
+    return out

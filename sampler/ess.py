@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import fft
 
+from sampler import _kernels
+
 
 def geyer_ess(x: np.ndarray, single_precision: bool = False) -> np.ndarray:
     """Geyer initial-monotone-sequence ESS of each column of ``x``.
@@ -55,16 +57,11 @@ def geyer_ess(x: np.ndarray, single_precision: bool = False) -> np.ndarray:
     spec = fft.rfft(centred, n=n_fft, axis=1)
     acov = fft.irfft(spec.real**2 + spec.imag**2, n=n_fft, axis=1)[:, :n].astype(np.float64) / n
     var = acov[:, 0].copy()
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = acov / var[:, None]
-        m = n // 2
-        pairs = rho[:, 0 : 2 * m : 2] + rho[:, 1 : 2 * m : 2]
-        positive = np.cumprod(pairs > 0.0, axis=1).astype(bool)
-        monotone = np.minimum.accumulate(np.where(positive, pairs, 0.0), axis=1)
-        tau = -1.0 + 2.0 * np.sum(np.where(positive, monotone, 0.0), axis=1)
-        tau = np.maximum(tau, 1.0 / np.log10(n))
-        ess = n / tau
-    ess[~(var > 0.0)] = np.nan
+    ess = np.full(var.shape[0], np.nan)
+    ok = var > 0.0
+    if ok.any():
+        tau = np.maximum(_kernels._geyer_tau(np.ascontiguousarray(acov[ok])), 1.0 / np.log10(n))
+        ess[ok] = n / tau
     return ess[0] if one_d else ess
 
 
