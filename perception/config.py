@@ -70,7 +70,7 @@ class SegmentConfig:
     min_patch_pixels: int = 20
     reassign_passes: int = 3
     reassign_plane_factor: float = 1.5
-    reassign_angle: float = 0.7
+    reassign_angle: float = 1.0
     refine_passes: int = 3
     touch_distance: float = 0.01
     touch_min_pairs: int = 3

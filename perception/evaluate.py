@@ -104,14 +104,14 @@ def brick_frames(seeds: Iterable[int], n_bricks: int = 12, depth_noise: bool = T
 
 
 def evaluate(seeds: Iterable[int], model: PairModel | None = None, n_bricks: int = 12,
-             depth_noise: bool = True) -> Evaluation:
-    """Evaluates the pipeline on the brick scenes ``seeds``."""
+             depth_noise: bool = True, config: SegmentConfig = DEFAULT_CONFIG) -> Evaluation:
+    """Evaluates the pipeline (``config``, ``model``: default when ``None``) on brick scenes."""
     model = load_default_model() if model is None else model
     ev = Evaluation()
     seeds = list(seeds)
     for seed, (rgb, depth, seg, cam) in zip(seeds, brick_frames(seeds, n_bricks, depth_noise),
                                             strict=True):
-        ev.add(seed, rgb, depth, seg, cam, model)
+        ev.add(seed, rgb, depth, seg, cam, model, config)
     return ev
 
 

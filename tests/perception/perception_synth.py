@@ -103,3 +103,20 @@ def render_pile(seed: int, n_boxes: int = 10, noise: bool = True, sizes=SIZES):
         img = rgb.astype(np.float32) + rng.normal(size=rgb.shape).astype(np.float32) * 3
         rgb = np.clip(np.rint(img), 0, 255).astype(np.uint8)
     return rgb, depth, seg, camera
+
+
+TRAIN_SIZES = [(0.05, 0.025, 0.015), (0.03, 0.03, 0.03)]
+_MODEL = {}
+
+
+def synth_model():
+    """A pair model trained (once per session) on 12 rendered piles of non-brick box sizes."""
+    if "model" not in _MODEL:
+        from perception.train import TrainConfig, fit_pair_model, labelled_pairs
+
+        parts = []
+        for seed in range(500, 512):
+            rgb, depth, seg, cam = render_pile(seed, n_boxes=12, sizes=TRAIN_SIZES)
+            parts.append(labelled_pairs(rgb, depth, seg, cam, min_share=0.8))
+        _MODEL["model"] = fit_pair_model(parts, TrainConfig(val_fraction=0.25))
+    return _MODEL["model"]

@@ -3,22 +3,15 @@ rendered piles of one box size and scored on piles of another."""
 
 import numpy as np
 import pytest
-from perception_synth import render_pile
+from perception_synth import render_pile, synth_model
 
 from perception import backproject, segment
 from perception.quality import pair_truth, patch_shares, probability_quality
-from perception.train import TrainConfig, fit_pair_model, labelled_pairs
-
-TRAIN_SIZES = [(0.05, 0.025, 0.015), (0.03, 0.03, 0.03)]
 
 
 @pytest.fixture(scope="module")
 def model():
-    parts = []
-    for seed in range(500, 512):
-        rgb, depth, seg, cam = render_pile(seed, n_boxes=12, sizes=TRAIN_SIZES)
-        parts.append(labelled_pairs(rgb, depth, seg, cam, min_share=0.8))
-    return fit_pair_model(parts, TrainConfig(val_fraction=0.25))
+    return synth_model()
 
 
 @pytest.fixture(scope="module")
