@@ -380,3 +380,42 @@ def _geyer_tau(acov):
             prev = pair
         out[k] = -1.0 + 2.0 * total
     return out
+
+
+@njit(cache=True)
+def _object_keys(rows, z1, z2):
+    """Objects of each label row as (row, label, hash1, hash2), one entry per object.
+
+    ``rows`` (R, m) holds labels in ``0..m-1`` (``len(z1) == m``); an object's hashes are the
+    wrapping sums of its members' random keys (``z1[member position]``, ``z2[...]``), so equal
+    member sets get equal hashes in every row.
+    """
+    n_rows, m = rows.shape
+    n_labels = z1.shape[0]
+    acc1 = np.zeros(n_labels, dtype=np.uint64)
+    acc2 = np.zeros(n_labels, dtype=np.uint64)
+    seen = np.zeros(n_labels, dtype=np.bool_)
+    out_row = np.empty(n_rows * m, dtype=np.int64)
+    out_label = np.empty(n_rows * m, dtype=np.int64)
+    out_h = np.empty((n_rows * m, 2), dtype=np.uint64)
+    c = 0
+    for r in range(n_rows):
+        for a in range(m):
+            lab = rows[r, a]
+            acc1[lab] += z1[a]
+            acc2[lab] += z2[a]
+        for a in range(m):
+            lab = rows[r, a]
+            if not seen[lab]:
+                seen[lab] = True
+                out_row[c] = r
+                out_label[c] = lab
+                out_h[c, 0] = acc1[lab]
+                out_h[c, 1] = acc2[lab]
+                c += 1
+        for a in range(m):
+            lab = rows[r, a]
+            acc1[lab] = 0
+            acc2[lab] = 0
+            seen[lab] = False
+    return out_row[:c], out_label[:c], out_h[:c]

@@ -19,6 +19,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import sparse
+
+from sampler import _kernels
+
+_OBJECT_KEY_SEED = 0x5EED0B1EC7
+"""Seed of the random member keys that identify objects across compositions (128-bit hashes;
+a collision between two different member sets has probability about 2^-128 per pair)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,8 +92,14 @@ class CompositionDistribution:
 
     def _group_compositions(self, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distinct label rows restricted to ``segments`` (lexicographic) and their weights."""
-        sub = self.labels[:, segments]
-        rows, inverse = np.unique(sub, axis=0, return_inverse=True)
+        sub = np.ascontiguousarray(self.labels[:, segments], dtype=">i8")
+        if sub.shape[1] == 0:
+            return np.zeros((1, 0), dtype=np.int64), np.array([self.weights.sum()])
+        # Big-endian non-negative integers compare bytewise in numeric order, so sorting the
+        # rows as opaque byte strings is lexicographic order, and much faster than axis=0.
+        keys = sub.view(np.dtype((np.void, sub.shape[1] * 8))).ravel()
+        _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        rows = self.labels[first][:, segments]
         totals = np.bincount(inverse.reshape(-1), weights=self.weights, minlength=rows.shape[0])
         return rows, totals
 
@@ -99,6 +112,29 @@ class CompositionDistribution:
         order = np.lexsort((np.arange(rows.shape[0]), -totals))
         return [(rows[k].copy(), float(totals[k])) for k in order]
 
+    def _group_objects(self, segs: np.ndarray) -> list[tuple[float, tuple[int, ...]]]:
+        """Distinct objects of one group as (probability, sorted segment tuple)."""
+        rows, totals = self._group_compositions(segs)
+        keygen = np.random.default_rng(_OBJECT_KEY_SEED)
+        z = keygen.integers(0, 2**63, size=(2, segs.shape[0]), dtype=np.uint64)
+        z = z * np.uint64(2) + np.uint64(1)  # odd keys spread over the whole 64 bits
+        local = np.searchsorted(segs, rows)  # labels are group members: local 0..m-1
+        row_of, label_of, hashes = _kernels._object_keys(local, z[0], z[1])
+        order = np.lexsort((hashes[:, 1], hashes[:, 0]))
+        ordered = hashes[order]
+        starts = np.ones(order.shape[0], dtype=bool)
+        starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+        group_of = np.cumsum(starts) - 1
+        inverse = np.empty_like(group_of)
+        inverse[order] = group_of
+        first = order[starts]
+        prob = np.bincount(inverse, weights=totals[row_of], minlength=first.shape[0])
+        out = []
+        for k, p in zip(first.tolist(), prob.tolist(), strict=True):
+            members = segs[local[row_of[k]] == label_of[k]]
+            out.append((min(p, 1.0), tuple(members.tolist())))
+        return out
+
     def objects(self) -> dict[frozenset[int], float]:
         """Every object hypothesis in any particle with its existence probability.
 
@@ -106,15 +142,9 @@ class CompositionDistribution:
         containing exactly that object. Sorted by probability descending; ties broken by the
         sorted segment tuple.
         """
-        found: dict[tuple[int, ...], float] = {}
-        for segs in self.groups:
-            rows, totals = self._group_compositions(segs)
-            for row, weight in zip(rows, totals, strict=True):
-                for label in np.unique(row):
-                    key = tuple(int(s) for s in segs[row == label])
-                    found[key] = found.get(key, 0.0) + float(weight)
-        ordered = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))
-        return {frozenset(key): min(prob, 1.0) for key, prob in ordered}
+        found = [obj for segs in self.groups for obj in self._group_objects(segs)]
+        found.sort(key=lambda pk: (-pk[0], pk[1]))
+        return {frozenset(key): p for p, key in found}
 
     def most_likely(self) -> np.ndarray:
         """Labels (n,) int64 of the most probable composition, estimated group by group.
@@ -136,7 +166,13 @@ class CompositionDistribution:
         n = self.n_segments
         out = np.zeros((n, n), dtype=np.float64)
         for segs in self.groups:
-            sub = self.labels[:, segs]
-            same = sub[:, :, None] == sub[:, None, :]
-            out[np.ix_(segs, segs)] = np.einsum("k,kuv->uv", self.weights, same)
+            rows, totals = self._group_compositions(segs)
+            n_rows, m = rows.shape
+            # One-hot (segment, (composition, label)) with sqrt weights: Y Y^T sums the weights
+            # of the compositions in which two segments share a label.
+            cols = (np.arange(n_rows)[:, None] * n + rows).T.ravel()
+            vals = np.repeat(np.sqrt(totals)[None, :], m, axis=0).ravel()
+            seg_idx = np.repeat(np.arange(m), n_rows)
+            y = sparse.csr_matrix((vals, (seg_idx, cols)), shape=(m, n_rows * n))
+            out[np.ix_(segs, segs)] = (y @ y.T).toarray()
         return out

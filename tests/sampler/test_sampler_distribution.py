@@ -55,3 +55,31 @@ def test_mode_ties_are_broken_by_the_smallest_label_vector():
     assert [c[0].tolist() for c in dist.compositions()] == [[0, 0], [0, 1]]
     # Equal probabilities: ordered by the sorted segment tuple, (0,) < (0, 1) < (1,).
     assert list(dist.objects()) == [frozenset({0}), frozenset({0, 1}), frozenset({1})]
+
+
+def test_queries_match_brute_force_on_sampled_particles():
+    from sampler import SamplerConfig, sample_compositions
+    from sampler.synthetic import pair_probabilities, planar_graph
+
+    rng = np.random.default_rng(40)
+    edges = planar_graph(24, rng)
+    edges = edges[~((edges[:, 0] < 12) ^ (edges[:, 1] < 12))]  # two groups: 0..11, 12..23
+    prob = pair_probabilities(24, "hard", rng)
+    dist = sample_compositions(24, edges, prob, SamplerConfig(n_particles=500, n_start=8,
+                                                             cftp_max_horizon=256), seed=2)
+    assert len(dist.groups) >= 2
+    brute: dict[frozenset[int], float] = {}
+    for row, weight in zip(dist.labels, dist.weights, strict=True):
+        for label in np.unique(row):
+            key = frozenset(np.flatnonzero(row == label).tolist())
+            brute[key] = brute.get(key, 0.0) + weight
+    objects = dist.objects()
+    assert set(objects) == set(brute)
+    assert all(objects[k] == pytest.approx(brute[k]) for k in brute)
+    probs = list(objects.values())
+    assert probs == sorted(probs, reverse=True)
+    same = dist.labels[:, :, None] == dist.labels[:, None, :]
+    assert np.allclose(dist.co_membership(), np.einsum("k,kuv->uv", dist.weights, same))
+    comps = dist.compositions()
+    assert sum(w for _, w in comps) == pytest.approx(1.0)
+    assert len(comps) == len({tuple(r) for r in dist.labels.tolist()})
