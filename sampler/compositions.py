@@ -2,13 +2,20 @@
 
 For each independent segment group (see :mod:`sampler.distribution`):
 
-1. CFTP (Algorithm 3) gives the first composition ``h_1`` and a horizon ``T``;
+1. CFTP (Algorithm 3) gives the first composition ``h_1`` and a horizon ``T`` (if it did not
+   coalesce by ``cftp_max_horizon``, ``h_1`` is the state most start states reached and
+   ``cftp_coalesced`` is False);
 2. starting from ``h_1``, Algorithm 1 generates compositions until ``t = min(T, t_max)``, then
    ``T`` doubles; this repeats while the minimum ESS over the group's direct connections (see
    :mod:`sampler.ess`) is below ``n_ess`` — or fewer than ``n_particles`` compositions exist,
    so that pruning can keep ``n_particles`` of them — and fewer than ``t_max`` were generated;
 3. the generated sequence is pruned evenly to ``n_particles``: particle ``k`` is composition
    ``floor(k t / n_particles)`` (``h_1`` is always kept).
+
+The loop's conditions differ from the paper's in two documented ways: ``t_max`` caps the number
+of compositions generated (the paper compares the horizon ``T`` with it), and sampling also
+continues until ``n_particles`` compositions exist, without which "prune to ``|H|``" is
+impossible. The trajectory is stored as 1 byte per step and replayed at the states needed.
 
 Why per group is still Algorithm 2: the whole-scene chain restricted to one group's connections
 is that group's chain slowed down by the steps spent on other groups (a lazy version of it), and

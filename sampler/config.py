@@ -24,6 +24,9 @@ class SamplerConfig:
         eps: probabilities are clamped to ``[eps, 1 - eps]`` (0 or 1 make the chain
             non-ergodic). Not in the paper.
         parallel: run the CFTP chains on all numba threads (the result is identical either way).
+            Off by default: it pays only with many distinct chains on an idle machine, and
+            numba's default ``workqueue`` threading layer must not be entered from several
+            Python threads at once.
     """
 
     n_ess: int = 200

@@ -1,8 +1,9 @@
 """Effective sample size (ESS) of the direct-connection indicators, Algorithm 2's stopping rule.
 
 Estimator: Geyer's (1992) *initial monotone sequence* estimator on a single chain, with the
-autocovariance computed by FFT — the estimator of Stan and of ArviZ's ``ess(method="mean")`` for
-one chain. With ``rho_t`` the normalised (biased, 1/N) autocovariance, the pair sums
+autocovariance computed by FFT — the estimator behind Stan's and ArviZ's ESS, here on one
+unsplit chain without rank normalisation. With ``rho_t`` the normalised (biased, 1/N)
+autocovariance, the pair sums
 ``G_k = rho_2k + rho_2k+1`` are summed while positive, made non-increasing, and
 ``ESS = N / tau`` with ``tau = -1 + 2 sum_k G_k``, capped at ``N log10 N`` as Stan does.
 
