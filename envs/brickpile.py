@@ -12,9 +12,9 @@ from gymnasium import spaces
 from envs.camera import KinectNoise, camera_dict
 from envs.grasp import GraspController, GraspResult
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
-from envs.pile import drop_pile, settle
+from envs.pile import drop_pile, scatter_objects, settle
 from envs.rendering import Renderers, SensorFrame
-from envs.scene import FINGER_OPEN, SceneSpec, apply_objects, build_scene
+from envs.scene import FINGER_OPEN, Scene, SceneSpec, apply_objects, build_scene
 
 # Reachable workspace of top-down grasps (grasp centre, table frame): x, y, z (m), yaw (rad).
 # Inside these bounds some poses are still out of reach (near the base, far corners): those
@@ -51,8 +51,9 @@ class BrickPileEnv(gym.Env):
     | 2 | z of the grasp centre when the fingers close | 0.0 | 0.20 | m |
     | 3 | yaw: the fingers close along (cos yaw, sin yaw, 0) | -pi | pi | rad |
 
-    yaw and yaw + pi are the same grasp. A good z is about the middle of a brick's height
-    (the fingertips then pinch its upper half and clear the table).
+    yaw and yaw + pi are the same grasp. A good z is 30% of an object's height below its
+    centre (about 4 mm above the table for a flat brick): the finger pads then close on its
+    sides; higher grasps pinch the top edge and slip more often (`envs.oracle`).
 
     The step runs a whole grasp cycle: approach above, descend, close until the fingers stop,
     lift, carry to the tray, release, return to the parked pose. Poses inside the bounds that
@@ -89,9 +90,13 @@ class BrickPileEnv(gym.Env):
 
     ## Starting State
 
-    The arm parked, fingers open; `n_bricks` objects spawned at random orientations over a
-    8 x 8 cm area just above the table, stacked on their bounding boxes, then simulated
-    until every point moves slower than 2 mm/s (at most 3 s).
+    The arm parked, fingers open; `n_bricks` objects poured at random orientations into a
+    bottomless 10 x 10 cm box standing on the table (stacked on their bounding boxes), settled,
+    the box lifted away, and the pile simulated until every point moves slower than 2 mm/s
+    (at most 3 s; a pile that never comes to rest is poured again).
+
+    `reset(options={"layout": "scattered"})` instead lays the objects apart, upright at random
+    yaw, at least 4 cm between their bounding circles (isolated objects; up to about 8).
 
     ## Episode End
 
@@ -164,9 +169,14 @@ class BrickPileEnv(gym.Env):
         self._done = True
 
     @property
-    def scene(self):
+    def scene(self) -> Scene:
         """The compiled :class:`envs.scene.Scene` (model and indices)."""
         return self._scene
+
+    @property
+    def controller(self) -> GraspController:
+        """The grasp controller (IK solver, collision test) driving the arm."""
+        return self._controller
 
     @property
     def data(self) -> mujoco.MjData:
@@ -190,7 +200,13 @@ class BrickPileEnv(gym.Env):
         data.ctrl[scene.arm_act] = park
         data.qpos[scene.finger_qpos] = FINGER_OPEN
         data.ctrl[scene.finger_act] = FINGER_OPEN
-        report = drop_pile(scene, data, self._specs, self.np_random)
+        layout = (options or {}).get("layout", "pile")
+        if layout == "pile":
+            report = drop_pile(scene, data, self._specs, self.np_random)
+        elif layout == "scattered":
+            report = scatter_objects(scene, data, self._specs, self.np_random)
+        else:
+            raise ValueError(f"options['layout']={layout!r} is not 'pile' or 'scattered'")
         self._in_play = np.ones(self._n, bool)
         self._moves = 0
         self._done = False

@@ -45,7 +45,14 @@ _T_LIFT = 1.0
 _T_HOLD = 0.3
 _T_CARRY = 1.2
 _T_RELEASE = 0.6
-_T_RETURN = 1.0
+_T_RETURN = 1.2
+# After carrying and after returning, wait (at most this long, s) until every arm joint is
+# within _ARRIVE_TOL rad of its target and slower than _ARRIVE_SPEED: the small joints'
+# 6.8 N m limit makes them lag and overshoot.
+_ARRIVE_TOL = 0.02
+_ARRIVE_SPEED = 0.05  # rad/s
+_ARRIVE_MAX = 0.5
+_PARK_MAX = 1.0
 # "Closed" rule (FACTS.md): every finger slower than 0.05 rad/s for 0.1 s (typically ~1.2 s),
 # at least 0.2 s and at most 2 s after the close command.
 _CLOSED_SPEED = 0.05
@@ -64,8 +71,8 @@ class GraspResult:
 
     Attributes:
         reachable: Whether every waypoint had an IK solution (False: the arm did not move).
-        collided: Whether, before the fingers closed, a non-finger part of the arm or hand
-            touched the table or an object, or a finger touched the table.
+        collided: Whether, on the way down or while closing, a non-finger part of the arm or
+            hand touched the table or an object, or a finger touched the table.
         lifted: Indices of objects that rose at least 3 cm above their starting height by the
             end of the lift.
         sim_seconds: Simulated time of the cycle.
@@ -109,6 +116,11 @@ class GraspController:
     def park_qpos(self) -> np.ndarray:
         """Joint angles of the parked arm."""
         return self._park.copy()
+
+    @property
+    def via_qpos(self) -> np.ndarray:
+        """Joint angles of the top-down via pose above the work area (a good IK seed)."""
+        return self._via.copy()
 
     def plan(self, action: np.ndarray) -> list[np.ndarray] | None:
         """IK for every waypoint of the grasp ``action``; None if any is unreachable.
@@ -184,15 +196,17 @@ class GraspController:
         collided |= self._move([via, pre], _T_TO_PRE)
         collided |= self._move([pre, *down], _T_DESCEND)
         collided |= self._move([down[-1]], _T_DWELL)
-        self._close()
+        collided |= self._close()
         self._move([down[-1], *up], _T_LIFT, watch=False)
         self._hold(_T_HOLD)
         rise = self._object_z() - start_z
         lifted = tuple(int(i) for i in np.flatnonzero(rise > _LIFTED_RISE))
         self._move([up[-1], drop], _T_CARRY, watch=False)
+        self._reach(drop, _ARRIVE_MAX)
         self._set_fingers(FINGER_OPEN)
         self._hold(_T_RELEASE)
         self._move([drop, self._park], _T_RETURN, watch=False)
+        self._reach(self._park, _PARK_MAX)
         return GraspResult(True, collided, lifted, self._data.time - t0)
 
     def _solve_via(self) -> np.ndarray:
@@ -230,30 +244,48 @@ class GraspController:
             data.ctrl[self._scene.arm_act] = target
             mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
             if watch and not bad:
-                bad = self._bad_contact()
+                bad = self.collision()
         return bad
 
     def _hold(self, duration: float) -> None:
         n = max(1, int(round(duration / (self._scene.model.opt.timestep * _CONTROL_STEPS))))
         mujoco.mj_step(self._scene.model, self._data, nstep=n * _CONTROL_STEPS)
 
-    def _close(self) -> None:
+    def _close(self) -> bool:
+        """Close until the "closed" rule holds; True if a bad contact happened meanwhile."""
         model, data = self._scene.model, self._data
         self._set_fingers(FINGER_CLOSED)
         dt = model.opt.timestep * _CONTROL_STEPS
-        still, t = 0.0, 0.0
+        still, t, bad = 0.0, 0.0, False
         dof = self._scene.finger_dof
         while t < _CLOSE_MAX:
             mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
             t += dt
+            bad = bad or self.collision()
             if np.all(np.abs(data.qvel[dof]) < _CLOSED_SPEED):
                 still += dt
             else:
                 still = 0.0
             if t >= _CLOSE_MIN and still >= _CLOSED_HOLD:
-                return
+                break
+        return bad
 
-    def _bad_contact(self) -> bool:
+    def _reach(self, target: np.ndarray, max_time: float) -> None:
+        """Hold the servo target until every arm joint is within _ARRIVE_TOL of it, and slow."""
+        model, data = self._scene.model, self._data
+        data.ctrl[self._scene.arm_act] = target
+        n = int(round(max_time / (model.opt.timestep * _CONTROL_STEPS)))
+        for _ in range(n):
+            error = np.abs(data.qpos[self._scene.arm_qpos] - target).max()
+            if error < _ARRIVE_TOL and np.abs(data.qvel[self._scene.arm_dof]).max() < _ARRIVE_SPEED:
+                return
+            mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
+
+    def collision(self) -> bool:
+        """Whether the palm or arm touches the table or an object, or a finger the table, now.
+
+        Reads the contacts of the last ``mj_forward`` / ``mj_step``.
+        """
         data = self._data
         if data.ncon == 0:
             return False

@@ -26,6 +26,9 @@ _SETTLE_MIN_TIME = 0.3
 _SETTLE_MAX_TIME = 3.0
 # Bound on the settling time inside the box, s (a heap in the box need not be perfectly still).
 _BOX_SETTLE_MAX_TIME = 1.0
+# Scattered layouts: centres over this (x, y) box, bounding circles at least this far apart, m.
+_SCATTER_AREA = ((-0.20, -0.24), (0.15, 0.24))
+_SCATTER_GAP = 0.04
 # Pours of one pile at most (a pile that never comes to rest is poured again).
 _MAX_DROPS = 4
 # The settle test runs every this many physics steps.
@@ -146,6 +149,36 @@ def drop_pile(
         if second.settled:
             break
     return SettleReport(second.settled, total, second.max_speed)
+
+
+def scatter_objects(
+    scene: Scene, data: mujoco.MjData, objects: tuple[ObjectSpec, ...], rng: np.random.Generator
+) -> SettleReport:
+    """Lay ``objects`` apart on the table, upright at random yaw, and let them settle.
+
+    Centres are uniform over ``_SCATTER_AREA`` with at least ``_SCATTER_GAP`` between
+    bounding circles (rejection sampling): isolated objects, e.g. for grasp tests or for the
+    paper's "clearly separated objects" case.
+    """
+    n = len(objects)
+    radius = np.array([np.linalg.norm(o.half_extents[:2]) for o in objects])
+    lo, hi = np.asarray(_SCATTER_AREA[0]), np.asarray(_SCATTER_AREA[1])
+    pos = np.zeros((n, 3))
+    for i in range(n):
+        for _ in range(1000):
+            xy = rng.uniform(lo, hi)
+            gaps = np.linalg.norm(pos[:i, :2] - xy, axis=1) - radius[:i] - radius[i]
+            if np.all(gaps >= _SCATTER_GAP):
+                break
+        else:
+            raise ValueError(f"{n} objects do not fit apart in the scatter area {_SCATTER_AREA}")
+        pos[i] = (xy[0], xy[1], objects[i].half_extents[2] + 0.001)
+    yaw = rng.uniform(-np.pi, np.pi, size=n)
+    quat = np.stack([np.cos(yaw / 2), np.zeros(n), np.zeros(n), np.sin(yaw / 2)], axis=1)
+    place_objects(scene, data, pos, quat)
+    set_box(scene, False)
+    mujoco.mj_forward(scene.model, data)
+    return settle(scene, data)
 
 
 def set_box(scene: Scene, present: bool) -> None:
