@@ -73,8 +73,9 @@ def _sample_group(group: GroupGraph, config: SamplerConfig,
         picks += np.bincount(w, minlength=e_count)
         t = target
         horizon *= 2
-        observed = _kernels._replay(start.state, w_all, v_all, np.arange(0, t, thin))
-        ess_min = float(indicator_ess(observed, picks).min())
+        if t >= config.n_particles or t >= config.t_max:  # else the loop goes on regardless
+            observed = _kernels._replay(start.state, w_all, v_all, np.arange(0, t, thin))
+            ess_min = float(indicator_ess(observed, picks).min())
     keep = (np.arange(config.n_particles, dtype=np.int64) * t) // config.n_particles
     particles = _kernels._replay(start.state, w_all, v_all, keep)
     stats = GroupStats(group.segments, e_count, ess_min, t, start.horizon, start.coalesced,
