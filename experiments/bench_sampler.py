@@ -43,7 +43,7 @@ SIZES = (10, 20, 40, 80)
 class PythonSampler:
     """Algorithms 1-3 in plain Python (lists, deque) with NumPy for sums, draws and the ESS.
 
-    It visits neighbours and sums log-odds in the same order as the numba kernels and draws the
+    It sums log-odds in the same order as the numba kernels (sorted U x sorted V) and draws the
     same random numbers, so its output is bit-identical to :func:`sampler.sample_compositions`.
     """
 
@@ -78,9 +78,9 @@ class PythonSampler:
         if U is None:
             total = self.lo[i][j]
         else:
-            V = self._component(s, j, -1)
+            V = sorted(self._component(s, j, -1))
             total = 0.0
-            for u in U:
+            for u in sorted(U):  # the kernels' canonical order: sorted U x sorted V
                 row = self.lo[u]
                 for v in V:
                     total += row[v]
@@ -170,7 +170,7 @@ def python_sample_compositions(n, edges, prob, config: SamplerConfig, seed: int)
 def _steps_per_second_numba(group: GroupGraph, n_steps: int) -> float:
     w, r = draw_steps(np.random.default_rng(1), group.n_edges, n_steps)
     states = np.zeros((1, group.n_edges), dtype=bool)
-    labs = np.arange(group.segments.shape[0], dtype=np.int64)[None, :].copy()
+    labs = _kernels._all_labels(states, group.ei, group.ej, group.segments.shape[0])
     _kernels._advance(states.copy(), labs.copy(), w[:100], r[:100], *group.kernel_args())
     t0 = time.perf_counter()
     _kernels._advance(states, labs, w, r, *group.kernel_args())

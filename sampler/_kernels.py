@@ -31,29 +31,24 @@ _MIN_PARALLEL_CHAINS = 8
 
 
 @njit(cache=True, inline="always")
-def _step(s, lab, e, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
-    """One Algorithm-1 update of connection ``e`` with log-odds threshold ``r``, in place.
+def _sort_small(queue, a, b):
+    """Insertion sort of ``queue[a:b]`` (short runs only)."""
+    for x in range(a + 1, b):
+        v = queue[x]
+        y = x - 1
+        while y >= a and queue[y] > v:
+            queue[y + 1] = queue[y]
+            y -= 1
+        queue[y + 1] = v
 
-    ``lab`` holds the canonical object label (smallest member) of every segment under ``s`` and
-    is kept up to date. It only provides a shortcut: when the connection is off and ``i``, ``j``
-    already share an object, ``P = p_ij`` without a search. Otherwise U and V are found by BFS
-    exactly as written, so the result (including the order of the log-odds sum) is a function
-    of ``(s, e, r)`` alone. ``mark`` holds visit stamps; ``stamp`` and ``stamp + 1`` must be
-    unused values in it.
-    """
-    i = ei[e]
-    j = ej[e]
-    was_on = s[e]
-    if not was_on and lab[i] == lab[j]:
-        s[e] = lo[i, j] > r  # indirectly connected: only the pair's own probability
-        return
-    s[e] = False  # line 3: h-hat
-    # Line 4: U = the object of i in h-hat (BFS over enabled direct connections).
-    queue[0] = i
-    mark[i] = stamp
-    head = 0
-    tail = 1
-    min_u = i
+
+@njit(cache=True, inline="always")
+def _bfs(s, root, stop, ptr, nbr, eid, mark, queue, tail, stamp):
+    """Append the object of ``root`` to ``queue[tail:]``; return its end, -1 if ``stop`` is hit."""
+    queue[tail] = root
+    mark[root] = stamp
+    head = tail
+    tail += 1
     while head < tail:
         x = queue[head]
         head += 1
@@ -61,35 +56,75 @@ def _step(s, lab, e, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
             if s[eid[k]]:
                 y = nbr[k]
                 if mark[y] != stamp:
-                    if y == j:
-                        # c_ij = 1 in h-hat: U = {i}, V = {j}; objects unchanged either way.
-                        s[e] = lo[i, j] > r
-                        return
+                    if y == stop:
+                        return -1
                     mark[y] = stamp
                     queue[tail] = y
                     tail += 1
-                    if y < min_u:
-                        min_u = y
-    # Line 5: V = the object of j (disjoint from U, since j was not reached).
-    n_u = tail
-    stamp_v = stamp + 1
-    queue[tail] = j
-    mark[j] = stamp_v
-    tail += 1
-    head = n_u
-    min_v = j
-    while head < tail:
-        x = queue[head]
-        head += 1
-        for k in range(ptr[x], ptr[x + 1]):
-            if s[eid[k]]:
-                y = nbr[k]
-                if mark[y] != stamp_v:
-                    mark[y] = stamp_v
-                    queue[tail] = y
-                    tail += 1
-                    if y < min_v:
-                        min_v = y
+    return tail
+
+
+@njit(cache=True, inline="always")
+def _step(s, lab, e, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
+    """One Algorithm-1 update of connection ``e`` with log-odds threshold ``r``, in place.
+
+    ``lab`` (2n,) holds the canonical object label (smallest member) of every segment under
+    ``s`` in ``lab[:n]`` and each object's size at ``lab[n + label]``, both kept up to date.
+    When the connection is off and ``i``, ``j`` already share an object, ``P = p_ij`` without a
+    search. Otherwise U and V are collected by BFS (or, for large objects, by scanning the
+    labels) and the log-odds are summed over *sorted* U x sorted V, so the result is a function
+    of ``(s, e, r)`` alone whichever way U and V were found. ``mark`` holds visit stamps;
+    ``stamp`` and ``stamp + 1`` must be unused values in it.
+    """
+    n = mark.shape[0]
+    i = ei[e]
+    j = ej[e]
+    was_on = s[e]
+    s[e] = False  # line 3: h-hat
+    if not was_on:
+        li = lab[i]
+        lj = lab[j]
+        if li == lj:
+            s[e] = lo[i, j] > r  # indirectly connected: only the pair's own probability
+            return
+        n_u = lab[n + li]
+        tail = n_u + lab[n + lj]
+        if 4 * tail >= n:  # large objects: a scan of the labels gives U and V sorted
+            a = 0
+            b = n_u
+            for v in range(n):
+                if lab[v] == li:
+                    queue[a] = v
+                    a += 1
+                elif lab[v] == lj:
+                    queue[b] = v
+                    b += 1
+        else:  # lines 4-5 by BFS over enabled direct connections
+            _bfs(s, i, -1, ptr, nbr, eid, mark, queue, 0, stamp)
+            _bfs(s, j, -1, ptr, nbr, eid, mark, queue, n_u, stamp + 1)
+            _sort_small(queue, 0, n_u)
+            _sort_small(queue, n_u, tail)
+    else:
+        # Line 4: U = the object of i in h-hat; reaching j means c_ij = 1 in h-hat, so
+        # U = {i}, V = {j} and the objects do not change either way.
+        n_u = _bfs(s, i, j, ptr, nbr, eid, mark, queue, 0, stamp)
+        if n_u < 0:
+            s[e] = lo[i, j] > r
+            return
+        tail = _bfs(s, j, -1, ptr, nbr, eid, mark, queue, n_u, stamp + 1)  # line 5
+        if 4 * tail >= n:
+            a = 0
+            b = n_u
+            for v in range(n):
+                if mark[v] == stamp:
+                    queue[a] = v
+                    a += 1
+                elif mark[v] == stamp + 1:
+                    queue[b] = v
+                    b += 1
+        else:
+            _sort_small(queue, 0, n_u)
+            _sort_small(queue, n_u, tail)
     # Lines 6-8 in log space: S = log P(h|d=1) - log P(h|d=0) = sum of log-odds over U x V.
     total = 0.0
     for a in range(n_u):
@@ -99,20 +134,26 @@ def _step(s, lab, e, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
     now_on = total > r  # line 9: P(d=1|h-hat) > q  <=>  S > logit(q)
     s[e] = now_on
     if now_on and not was_on:  # U and V merge
-        low = min(min_u, min_v)
+        low = min(queue[0], queue[n_u])
         for a in range(tail):
             lab[queue[a]] = low
+        lab[n + low] = tail
     elif was_on and not now_on:  # the object splits into U and V
         for a in range(n_u):
-            lab[queue[a]] = min_u
+            lab[queue[a]] = queue[0]
         for b in range(n_u, tail):
-            lab[queue[b]] = min_v
+            lab[queue[b]] = queue[n_u]
+        lab[n + queue[0]] = n_u
+        lab[n + queue[n_u]] = tail - n_u
 
 
 @njit(cache=True)
 def _labels_of(s, ei, ej, lab):
-    """Fill ``lab`` with the canonical object labels of state ``s`` (union-find)."""
-    n = lab.shape[0]
+    """Fill ``lab[:n]`` with the canonical object labels of state ``s``, ``lab[n:]`` with sizes.
+
+    ``lab`` has length 2n; the size of the object labelled ``l`` is ``lab[n + l]``.
+    """
+    n = lab.shape[0] // 2
     for v in range(n):
         lab[v] = v
     for e in range(s.shape[0]):
@@ -132,6 +173,10 @@ def _labels_of(s, ei, ej, lab):
         while lab[root] != root:
             root = lab[root]
         lab[v] = root
+    for v in range(n):
+        lab[n + v] = 0
+    for v in range(n):
+        lab[n + lab[v]] += 1
 
 
 @njit(cache=True)
@@ -140,7 +185,7 @@ def _chain(start, w, r, ei, ej, ptr, nbr, eid, lo, out):
     n = ptr.shape[0] - 1
     mark = np.zeros(n, dtype=np.int64)
     queue = np.empty(n, dtype=np.int64)
-    lab = np.empty(n, dtype=np.int64)
+    lab = np.empty(2 * n, dtype=np.int64)
     s = start.copy()
     _labels_of(s, ei, ej, lab)
     stamp = 1
@@ -162,7 +207,7 @@ def _chain_values(start, w, r, ei, ej, ptr, nbr, eid, lo, values):
     n = ptr.shape[0] - 1
     mark = np.zeros(n, dtype=np.int64)
     queue = np.empty(n, dtype=np.int64)
-    lab = np.empty(n, dtype=np.int64)
+    lab = np.empty(2 * n, dtype=np.int64)
     s = start.copy()
     _labels_of(s, ei, ej, lab)
     stamp = 1
@@ -219,8 +264,8 @@ def _advance_parallel(states, labs, w, r, ei, ej, ptr, nbr, eid, lo):
 
 @njit(cache=True)
 def _all_labels(states, ei, ej, n):
-    """(M, n) canonical labels of every state row."""
-    out = np.empty((states.shape[0], n), dtype=np.int64)
+    """(M, 2n) labels and object sizes (see :func:`_labels_of`) of every state row."""
+    out = np.empty((states.shape[0], 2 * n), dtype=np.int64)
     for m in range(states.shape[0]):
         _labels_of(states[m], ei, ej, out[m])
     return out
@@ -301,7 +346,7 @@ def _dedupe(states, labs, mult, first):
 @njit(cache=True)
 def _labels(delta, ei, ej, n):
     """Canonical object labels (smallest segment index of the object) for every state row."""
-    return _all_labels(delta, ei, ej, n)
+    return np.ascontiguousarray(_all_labels(delta, ei, ej, n)[:, :n])
 
 
 @njit(cache=True)
