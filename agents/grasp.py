@@ -23,17 +23,22 @@ MAX_SPREAD = 0.04
 _TOP_PERCENTILE = 95.0
 """Top surface height = this percentile of the points' z (robust to depth noise spikes)."""
 
-_BELOW_TOP = 0.004
-"""Grasp centre this far below the top surface (metres). The Jaco's fingertips swing down ~16 mm
-while closing (FACTS: a pinch with the last ~16 mm), so closing near the top face catches the
-brick's upper half."""
+_BELOW_TOP = 0.012
+"""Grasp centre this far below the top surface (metres): a little below the middle of a 19.2 mm
+brick. BrickPile-v0's action z is where the closed fingertips meet, so this pinches the brick
+across its middle. Tuned on 24 pile grasps per value at true bricks (0.004: 0/16 succeeded,
+0.009-0.015: 50-70%, within noise of each other)."""
 
-_MIN_GRASP_Z = 0.014
-"""Lowest grasp-centre height above the table: at 10 mm or less the fingertips hit the table
-(FACTS: working band 14-30 mm for a 19.2 mm brick)."""
+_MIN_GRASP_Z = 0.006
+"""Lowest grasp-centre height above the table (metres), BrickPile-v0's own lower limit for
+closing without the fingertips striking the table."""
 
 _MIN_POINTS = 12
 """Fewer points than this cannot support a footprint estimate: such a grasp is invalid."""
+
+_FINGERTIP_DIP = 0.002
+"""The open fingertips reach this far below the grasp centre while descending (metres; the
+environment's oracle notes a ~2 mm dip)."""
 
 _SQUARE_TOLERANCE = 0.004
 """Footprints whose sides differ by less than this (metres) are treated as square: both closing
@@ -123,7 +128,7 @@ def _obstruction(
     in_zone &= np.abs(b) < half_width
     if not np.any(in_zone):
         return 0.0
-    fingertip_level = z - 0.008
+    fingertip_level = z - _FINGERTIP_DIP
     return float(max(0.0, np.max(others[in_zone, 2]) - fingertip_level))
 
 
