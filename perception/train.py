@@ -51,6 +51,12 @@ class TrainConfig:
         max_non_neighbour: Cap on non-touching-pair training samples.
         c: SVM regularisation C ([11]: 1).
         gamma: RBF width on features scaled to [-1, 1]; ``None`` means 1 / #features ([11]).
+        recolour_fraction: Share of training scenes whose objects are repainted from a small
+            random palette (see :func:`recolour`), so that touching objects of one colour,
+            common among the bricks but rare among the environment's training objects (each
+            of a random hue), appear in training. Which scenes, and their palettes, follow
+            from the scene seed alone.
+        palette_size: Number of colours of such a palette.
         workers: Processes rendering scenes ("spawn" context; rendering and fork deadlock).
     """
 
@@ -65,6 +71,8 @@ class TrainConfig:
     max_non_neighbour: int = 2500
     c: float = 1.0
     gamma: float | None = None
+    recolour_fraction: float = 0.5
+    palette_size: int = 4
     workers: int = 1
 
 
@@ -103,6 +111,45 @@ def labelled_pairs(rgb: np.ndarray, depth: np.ndarray, truth: np.ndarray,
                          f.non_neighbour[keep_o], pair_truth(majority, f.others[keep_o]))
 
 
+def recolour(rgb: np.ndarray, truth: np.ndarray, rng: np.random.Generator,
+             palette_size: int) -> np.ndarray:
+    """Repaints every object from a random palette of ``palette_size`` saturated colours.
+
+    Each pixel keeps its shading: its colour becomes ``palette colour * brightness``, with
+    the brightness measured against the median colour of its object. Pixels of no object are
+    unchanged.
+
+    Args:
+        rgb: (H, W, 3) uint8 image.
+        truth: (H, W) int object index per pixel, -1 elsewhere.
+        rng: Source of the palette and of each object's choice from it.
+        palette_size: Number of colours.
+
+    Returns:
+        The repainted (H, W, 3) uint8 image.
+    """
+    hue = rng.uniform(size=palette_size)
+    sat = rng.uniform(0.6, 1.0, size=palette_size)
+    val = rng.uniform(0.6, 1.0, size=palette_size)
+    palette = np.array([_hsv_to_rgb(*c) for c in zip(hue, sat, val, strict=True)])
+    out = rgb.astype(np.float64)
+    ids = np.unique(truth[truth >= 0])
+    choice = rng.integers(palette_size, size=len(ids))
+    for obj, c in zip(ids, choice, strict=True):
+        mask = truth == obj
+        base = np.median(out[mask], axis=0).mean()
+        bright = out[mask].mean(axis=1, keepdims=True) / max(base, 1.0)
+        out[mask] = bright * palette[c] * 255.0
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def _hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
+    i = int(h * 6.0) % 6
+    f = h * 6.0 - int(h * 6.0)
+    p, q, t = v * (1 - s), v * (1 - f * s), v * (1 - (1 - f) * s)
+    return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
+
+
 def simulated_frames(seeds: Iterable[int], objects: str, n_bricks: int,
                      depth_noise: bool) -> Iterator[tuple[np.ndarray, ...]]:
     """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed."""
@@ -121,23 +168,30 @@ def simulated_frames(seeds: Iterable[int], objects: str, n_bricks: int,
         env.close()
 
 
+_RECOLOUR_STREAM = 0x5EED  # separates the recolouring generator from the scene's own seed
+
+
 def _collect_chunk(args: tuple) -> list[LabelledPairs]:
-    seeds, objects, n_bricks, depth_noise, config, min_share = args
-    return [labelled_pairs(rgb, depth, seg, cam, config, min_share)
-            for rgb, depth, seg, cam in simulated_frames(seeds, objects, n_bricks, depth_noise)]
+    seeds, tc, config = args
+    out = []
+    frames = simulated_frames(seeds, tc.objects, tc.n_bricks, tc.depth_noise)
+    for seed, (rgb, depth, seg, cam) in zip(seeds, frames, strict=True):
+        rng = np.random.default_rng([_RECOLOUR_STREAM, int(seed)])
+        if rng.uniform() < tc.recolour_fraction:
+            rgb = recolour(rgb, seg, rng, tc.palette_size)
+        out.append(labelled_pairs(rgb, depth, seg, cam, config, tc.min_share))
+    return out
 
 
 def collect(seeds: list[int], tc: TrainConfig,
             config: SegmentConfig = DEFAULT_CONFIG) -> list[LabelledPairs]:
     """Labelled pairs of the scenes ``seeds`` (in seed order), rendered by ``tc.workers``."""
     if tc.workers <= 1:
-        return _collect_chunk((seeds, tc.objects, tc.n_bricks, tc.depth_noise, config,
-                               tc.min_share))
+        return _collect_chunk((seeds, tc, config))
     chunks = [seeds[i:: tc.workers] for i in range(tc.workers)]
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(tc.workers) as pool:
-        parts = pool.map(_collect_chunk, [(c, tc.objects, tc.n_bricks, tc.depth_noise, config,
-                                           tc.min_share) for c in chunks])
+        parts = pool.map(_collect_chunk, [(c, tc, config) for c in chunks])
     by_seed = {s: r for c, part in zip(chunks, parts, strict=True)
                for s, r in zip(c, part, strict=True)}
     return [by_seed[s] for s in seeds]
