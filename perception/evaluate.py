@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from perception.config import DEFAULT_CONFIG, SegmentConfig
-from perception.model import PairModel, load_default_model
+from perception.model import PairModel, load_default_model, load_model
 from perception.quality import (
     PatchQuality,
     pair_truth,
@@ -120,9 +120,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenes", type=int, default=50)
     parser.add_argument("--first-seed", type=int, default=EVAL_FIRST_SEED)
     parser.add_argument("--clean", action="store_true", help="no simulated depth noise")
+    parser.add_argument("--model", help="model file (default: the shipped one); a file from "
+                        "elsewhere is read as numbers only (no pickle)")
     args = parser.parse_args(argv)
     seeds = range(args.first_seed, args.first_seed + args.scenes)
-    ev = evaluate(seeds, depth_noise=not args.clean)
+    model = load_model(args.model) if args.model else None
+    ev = evaluate(seeds, model=model, depth_noise=not args.clean)
     print(json.dumps(ev.summary(), indent=1))
 
 
