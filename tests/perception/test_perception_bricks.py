@@ -5,6 +5,7 @@ scenes, with seeds from the evaluation range (training used ``objects="training"
 """
 
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -55,10 +56,10 @@ def test_segment_without_a_model_uses_the_shipped_one(frames):
     np.testing.assert_array_equal(g.prob, segment(rgb, depth, cam, load_default_model()).prob)
 
 
-def test_training_is_reproducible_from_its_seed():
+def test_training_is_reproducible_from_its_seed_with_any_number_of_workers():
     tc = TrainConfig(scenes=3, seed=7, val_fraction=0.0)
     a = fit_pair_model(collect([7, 8, 9], tc), tc)
-    b = fit_pair_model(collect([7, 8, 9], tc), tc)
+    b = fit_pair_model(collect([7, 8, 9], replace(tc, workers=2)), tc)
     for x, y in ((a.neighbour, b.neighbour), (a.non_neighbour, b.non_neighbour)):
         np.testing.assert_array_equal(x.support, y.support)
         np.testing.assert_array_equal(x.dual, y.dual)

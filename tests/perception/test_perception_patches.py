@@ -90,3 +90,30 @@ def test_patch_stage_is_deterministic():
     b = grow_patches(build_cloud(rgb, depth, cam))
     np.testing.assert_array_equal(a.labels, b.labels)
     np.testing.assert_array_equal(a.normals, b.normals)
+
+
+def test_normals_and_plane_fit_of_a_tilted_plane_are_exact():
+    from perception_flat import CAM_H, down_camera
+
+    cam = down_camera()
+    k = cam["intrinsics"]
+    tilt = np.radians(25.0)
+    n_world = np.array([np.sin(tilt), 0.0, np.cos(tilt)])  # up and toward +x
+    u, v = np.meshgrid(np.arange(160), np.arange(120))
+    # Camera-frame ray of each pixel, in world axes: x = +x_cam, y = -y_cam, z = -1 per unit depth.
+    rx = (u - k[0, 2]) / k[0, 0]
+    ry = -(v - k[1, 2]) / k[1, 1]
+    # Plane n . p = n . (0, 0, 0.05) with p = (0, 0, CAM_H) + d (rx, ry, -1).
+    d = (0.05 * n_world[2] - CAM_H * n_world[2]) / (n_world[0] * rx - n_world[2])
+    inside = (np.abs(rx * d) < 0.03) & (np.abs(ry * d) < 0.03)
+    depth = np.where(inside, d, CAM_H).astype(np.float32)
+    rgb = np.full((120, 160, 3), 150, dtype=np.uint8)
+    cloud = build_cloud(rgb, depth, cam)
+    ok = cloud.valid & np.isfinite(cloud.normals[..., 0])
+    np.testing.assert_allclose(cloud.normals[ok], np.broadcast_to(n_world, (ok.sum(), 3)),
+                               atol=1e-3)
+    patches = grow_patches(cloud)
+    assert patches.n == 1
+    np.testing.assert_allclose(patches.normals[0], n_world, atol=1e-4)
+    assert patches.flatness[0] < 1e-6
+    assert (patches.labels >= 0).sum() == cloud.valid.sum()
