@@ -224,7 +224,7 @@ class BrickPileEnv(gym.Env):
         result = self._controller.execute(act)
         sim = result.sim_seconds
         if result.reachable:
-            sim += settle(self._scene, self._data, before, _POST_SETTLE_MAX).sim_seconds
+            sim += settle(self._scene, self._data, before, _POST_SETTLE_MAX, 0.0).sim_seconds
         pos = self._positions()
         in_zone = self._scene.spec.drop_zone.contains(pos) & before
         left = before & ~self._on_table(pos) & ~in_zone

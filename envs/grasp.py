@@ -36,16 +36,16 @@ _LIFT_HEIGHT = 0.15
 _LINE_STEP = 0.01
 # Phase durations, simulated seconds (FACTS.md prototype: pre-grasp 1.5, descend 1, lift 1.5,
 # hold 1; shortened where the arm is free of contact).
-_T_TO_VIA = 1.0
-_T_TO_PRE = 0.8
+_T_TO_VIA = 0.8
+_T_TO_PRE = 0.6
 _T_DESCEND = 1.0
 # Dwell at the bottom before closing, so the servos catch up (lag ~7 mm at the end of descent).
 _T_DWELL = 0.25
 _T_LIFT = 1.0
 _T_HOLD = 0.3
 _T_CARRY = 1.2
-_T_RELEASE = 0.6
-_T_RETURN = 1.2
+_T_RELEASE = 0.4
+_T_RETURN = 1.0
 # After carrying and after returning, wait (at most this long, s) until every arm joint is
 # within _ARRIVE_TOL rad of its target and slower than _ARRIVE_SPEED: the small joints'
 # 6.8 N m limit makes them lag and overshoot.
@@ -53,6 +53,12 @@ _ARRIVE_TOL = 0.02
 _ARRIVE_SPEED = 0.05  # rad/s
 _ARRIVE_MAX = 0.5
 _PARK_MAX = 1.0
+# Joint accelerations the servos can follow (rad/s^2): force limit / (armature + link inertia)
+# with a margin (measured: a saturated small joint decelerates at ~4 rad/s^2). A move lasts
+# at least sqrt(5.77 travel / accel) per joint (5.77 = peak acceleration of a unit min-jerk
+# profile), so saturated servos do not lag and overshoot.
+_ARM_ACCEL = np.array([5.0, 5.0, 5.0, 3.0, 3.0, 3.0])
+_MIN_JERK_PEAK_ACC = 5.77
 # "Closed" rule (FACTS.md): every finger slower than 0.05 rad/s for 0.1 s (typically ~1.2 s),
 # at least 0.2 s and at most 2 s after the close command.
 _CLOSED_SPEED = 0.05
@@ -232,6 +238,8 @@ class GraspController:
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = cum[-1]
         dt = model.opt.timestep * _CONTROL_STEPS
+        travel = np.abs(np.diff(pts, axis=0)).sum(axis=0) if len(pts) > 1 else np.zeros(6)
+        duration = max(duration, float(np.sqrt(_MIN_JERK_PEAK_ACC * travel / _ARM_ACCEL).max()))
         n = max(1, int(round(duration / dt)))
         bad = False
         for k in range(1, n + 1):

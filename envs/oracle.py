@@ -15,8 +15,13 @@ import numpy as np
 
 # Lowest grasp-centre height, m: the fingertips dip ~2 mm below it while closing.
 _MIN_Z = 0.004
-# Grasp-centre height below the object's centre, as a fraction of its vertical extent.
+# Objects on the table (lowest point below _ON_TABLE_BOTTOM, m) are grasped _DEPTH_FRACTION of
+# their vertical extent below their centre; raised ones (on other objects) at _RAISED_FRACTION
+# of it above their lowest point, so the fingertips, which sweep down ~25 mm while closing,
+# stop above whatever they rest on.
+_ON_TABLE_BOTTOM = 0.003
 _DEPTH_FRACTION = 0.3
+_RAISED_FRACTION = 0.35
 
 
 def object_rotation(quat: np.ndarray) -> np.ndarray:
@@ -52,6 +57,10 @@ def oracle_grasp(objects: dict[str, np.ndarray], index: int) -> tuple[np.ndarray
     yaw = float(np.arctan2(rot[1, axis], rot[0, axis]))
     yaw = (yaw + np.pi) % (2.0 * np.pi) - np.pi
     height = float(np.abs(rot[2, :]) @ size)
-    z = max(pos[2] - _DEPTH_FRACTION * height, _MIN_Z)
+    bottom = pos[2] - 0.5 * height
+    if bottom < _ON_TABLE_BOTTOM:
+        z = max(pos[2] - _DEPTH_FRACTION * height, _MIN_Z)
+    else:
+        z = bottom + _RAISED_FRACTION * height
     action = np.array([pos[0], pos[1], z, yaw])
     return action, float(size[axis])

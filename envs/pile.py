@@ -94,6 +94,7 @@ def settle(
     data: mujoco.MjData,
     active: np.ndarray | None = None,
     max_time: float = _SETTLE_MAX_TIME,
+    min_time: float = _SETTLE_MIN_TIME,
 ) -> SettleReport:
     """Step physics until the objects in play are still, or ``max_time`` has passed.
 
@@ -102,6 +103,7 @@ def settle(
         data: Its state, advanced in place.
         active: (n,) bool, which objects count (default: all).
         max_time: Bound on simulated time, s.
+        min_time: Simulate at least this long, s.
     """
     model = scene.model
     mask = np.ones(scene.n_objects, bool) if active is None else np.asarray(active, bool)
@@ -112,7 +114,7 @@ def settle(
         elapsed = data.time - t0
         speeds = object_speeds(scene, data)[mask]
         speed = float(speeds.max()) if speeds.size else 0.0
-        if elapsed >= _SETTLE_MIN_TIME and speed < _SETTLE_SPEED:
+        if elapsed >= min_time and speed < _SETTLE_SPEED:
             return SettleReport(True, elapsed, speed)
         if elapsed >= max_time:
             return SettleReport(False, elapsed, speed)

@@ -63,6 +63,7 @@ class Renderers:
         size: tuple[int, int],
         noise: KinectNoise | None,
         rng: np.random.Generator | None,
+        shadows: bool = False,
     ) -> SensorFrame:
         """Capture RGB, depth and labels from the sensor camera.
 
@@ -72,10 +73,11 @@ class Renderers:
             size: (height, width) in pixels.
             noise: Noise model, or None for clean images.
             rng: Source of noise (required when ``noise`` is given).
+            shadows: Render shadows (off for the sensor: ~5x cheaper, FACTS.md).
         """
         height, width = size
         renderer = self._get(height, width)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         renderer.update_scene(data, camera=cam.name, scene_option=self._option)
         rgb = renderer.render().copy()
         renderer.enable_depth_rendering()

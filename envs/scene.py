@@ -133,14 +133,16 @@ class ArmSpec:
     Attributes:
         base_pos: Position of the arm's base (table frame): on a pedestal just off the table's
             near edge, base at table height (FACTS.md pedestal pose).
-        park_qpos: Joint angles of the parked arm, folded back behind its base, out of the
-            sensor camera's view and away from the pile.
+        park_qpos: Joint angles of the parked arm: raised over the table's near corner, above
+            the sensor camera's field of view and 0.4 m above the pile, with wrist angles
+            close to the grasp and drop poses (the small joints' 6.8 N m limit makes long
+            wrist motions slow).
         seed_qpos: Top-down pose used to seed inverse kinematics (FACTS.md: IK converged from
             here every time; q5 ~ +-0.94 are two wrist branches).
     """
 
     base_pos: tuple[float, float, float] = (-0.45, 0.0, 0.0)
-    park_qpos: tuple[float, ...] = (4.71, 2.10, 0.90, 4.71, 0.94, 0.0)
+    park_qpos: tuple[float, ...] = (4.0, 3.0, 1.3, 5.9, 1.2, -2.1)
     seed_qpos: tuple[float, ...] = (2.99, 3.64, 1.30, 6.03, 0.94, 0.0)
 
 

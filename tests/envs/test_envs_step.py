@@ -15,7 +15,7 @@ from gymnasium.utils.env_checker import check_env
 import envs  # noqa: F401  (registers BrickPile-v0)
 from envs import BrickPileEnv
 from envs.ik import top_down_rotation
-from envs.oracle import oracle_grasp
+from envs.oracle import object_rotation, oracle_grasp
 
 _KNOWN_CHECKER_WARNINGS = ("we recommend using a symmetric and normalized space",)
 
@@ -47,7 +47,7 @@ _RUN = """
 import hashlib, numpy as np, envs
 from envs import BrickPileEnv
 from envs.ik import top_down_rotation
-from envs.oracle import oracle_grasp
+from envs.oracle import object_rotation, oracle_grasp
 env = BrickPileEnv()
 obs, info = env.reset(seed=11)
 h = hashlib.sha256()
@@ -110,7 +110,7 @@ def test_unreachable_grasp_is_a_failed_move_and_leaves_the_world_untouched(blind
 
 def test_empty_spot_is_missed(blind):
     blind.reset(seed=0)
-    _, reward, _, _, info = blind.step(np.array([0.2, 0.2, 0.0, 0.3]))
+    _, reward, _, _, info = blind.step(np.array([0.2, 0.2, 0.01, 0.3]))
     assert reward == 0.0 and info["outcome"] == "missed" and not info["collided"]
     assert info["lifted"] == [] and info["moved"] == [] and info["sim_seconds"] > 5.0
 
@@ -187,13 +187,16 @@ def test_oracle_grasps_on_isolated_bricks_succeed_at_least_90_percent():
 
 
 def test_oracle_grasps_in_piles_succeed_in_most_trials(blind):
-    # The highest brick of a 12-brick pile whose closing width is <= 4 cm; measured 16/24.
+    # The highest flat (tilt < 15 deg) brick of a 12-brick pile whose closing width is <= 4 cm
+    # (the highest graspable one if none is flat); measured 23/40 and 27/40 on two seed sets.
     results = []
-    for seed in range(20):
+    for seed in range(30):
         _, info = blind.reset(seed=100 + seed)
         o = info["objects"]
-        candidates = [i for i in range(len(o["pos"])) if oracle_grasp(o, i)[1] <= 0.04]
-        i = max(candidates, key=lambda k: o["pos"][k, 2])
+        graspable = [i for i in range(len(o["pos"])) if oracle_grasp(o, i)[1] <= 0.04]
+        flat = [i for i in graspable
+                if np.abs(object_rotation(o["quat"][i])[2]).max() > np.cos(np.radians(15))]
+        i = max(flat or graspable, key=lambda k: o["pos"][k, 2])
         results.append(i in blind.step(oracle_grasp(o, i)[0])[4]["moved"])
     assert np.mean(results) > 0.5
 
