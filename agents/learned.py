@@ -3,10 +3,10 @@ that decide with a trained SB3 policy.
 
 The wrapper's observation is a fixed-size table of the top-K object hypotheses of the current
 belief, ranked by expected utility (P(exists) * U): for each, ``[existence, success, spread,
-top, log1p(points), valid]``, zero rows for missing ones. The action is ``Discrete(K + 1)``:
-grasp hypothesis k, or ``K`` = stop. Choosing an empty or invalid slot also stops (reward 0), so
-a policy learns to pick real grasps. Each wrapper step builds a belief (perception + sampler) and
-runs one real grasp in physics.
+top, log1p(points), valid]``, zero rows for missing ones, flattened row by row to a (6K,)
+vector. The action is ``Discrete(K + 1)``: grasp hypothesis k, or ``K`` = stop. Choosing an
+empty or invalid slot also stops (reward 0), so a policy learns to pick real grasps. Each wrapper
+step builds a belief (perception + sampler) and runs one real grasp in physics.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class DecisionEnv(gym.Env):
         self._env = gym.make("BrickPile-v0", **dict(env_kwargs or {}))
         self._sampler_config = sampler_config
         self._k = int(top_k)
-        self.observation_space = gym.spaces.Box(0.0, np.inf, (self._k, N_FEATURES), np.float32)
+        self.observation_space = gym.spaces.Box(0.0, np.inf, (self._k * N_FEATURES,), np.float32)
         self.action_space = gym.spaces.Discrete(self._k + 1)
         self._belief: Belief | None = None
         self._index: list[int] = []
@@ -72,7 +72,7 @@ class DecisionEnv(gym.Env):
         seed = int(self.np_random.integers(2**31 - 1))
         self._belief = build_belief(obs, info, self._sampler_config, seed=seed)
         table, self._index = belief_features(self._belief, self._k)
-        return table
+        return table.ravel()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -89,7 +89,8 @@ class DecisionEnv(gym.Env):
         hyps = self._belief.hypotheses
         if a == self._k or a >= len(self._index) or not hyps[self._index[a]].grasp.valid:
             self._belief = None
-            return np.zeros((self._k, N_FEATURES), np.float32), 0.0, True, False, {"stop": True}
+            empty = np.zeros(self._k * N_FEATURES, np.float32)
+            return empty, 0.0, True, False, {"stop": True}
         grasp = hyps[self._index[a]].grasp.action.astype(np.float32)
         obs, reward, terminated, truncated, info = self._env.step(grasp)
         table = self._observe(obs, info)
@@ -127,7 +128,7 @@ class PolicyAgent(Agent):
 
     def decide(self, belief: Belief) -> Decision:
         table, index = belief_features(belief, self._k)
-        action, _ = self.model.predict(table, deterministic=True)
+        action, _ = self.model.predict(table.ravel(), deterministic=True)
         a = int(action)
         hyps = belief.hypotheses
         if a == self._k or a >= len(index) or not hyps[index[a]].grasp.valid:
