@@ -250,7 +250,8 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
             terminated = truncated = False
             if d.stop:
                 finished_early = True
-                row.update(outcome="stop", reward=0.0, moved="", bricks_after=int(on_table.sum()))
+                row.update(outcome="stop", reward=0.0, moved="[]",
+                           bricks_after=int(on_table.sum()))
             else:
                 t0, r0 = time.perf_counter(), rendered[0]
                 obs, reward, terminated, truncated, info = env.step(d.action)
@@ -260,7 +261,7 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
                 attempts += 1
                 successes += int(reward > 0)
                 row.update(outcome=str(info.get("outcome", "")), reward=float(reward),
-                           moved=" ".join(str(int(m)) for m in info.get("moved", [])),
+                           moved=str([int(m) for m in info.get("moved", [])]).replace(" ", ""),
                            bricks_after=int(on_table.sum()))
             timings = dict(belief.timings)
             row.update(t_reset=t_reset, t_render=t_render,

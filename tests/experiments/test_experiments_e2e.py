@@ -64,9 +64,9 @@ def test_tables_are_consistent(run_dir):
         # Bricks only ever leave the table.
         assert (mine["bricks_after"] <= mine["bricks_before"]).all()
         assert ep["bricks_left"] == mine["bricks_after"].iloc[-1]
-        moved = mine["moved"].fillna("").astype(str)
-        assert all((r > 0) == bool(m.strip()) for r, m in zip(mine["reward"], moved,
-                                                               strict=True))
+        # "moved" lists the bricks that reached the tray, e.g. "[3]" or "[]".
+        assert all((r > 0) == (m != "[]") for r, m in zip(mine["reward"], mine["moved"],
+                                                          strict=True))
     for col in ("t_perception", "t_sampler", "t_planning", "t_decision", "t_arm", "t_render"):
         assert (decisions[col] >= 0).all()
     assert (decisions["t_sampler"] > 0).all() and (decisions["t_arm"][~decisions["stop"]] > 0).all()
