@@ -9,7 +9,9 @@ past*. When the start states cover the whole state space the sample is exact [Pr
 
 Speed-ups that do not change the result: chains that meet stay together (the update is a function
 of ``(state, w, q)``), so each distinct state is simulated once and duplicates are merged every
-few steps; the distinct chains can be spread over numba's threads.
+few steps; the distinct chains can be spread over numba's threads; and a horizon in which some
+connection that differs between start states is never picked (so it cannot coalesce; with E
+connections that holds for horizons below about E ln E) is not simulated at all.
 
 The horizon is capped (``max_horizon``): at the cap the run is reported as not coalesced and the
 state reached by the most start states (ties: the earliest start state) is returned.
@@ -59,6 +61,13 @@ def start_states(n_edges: int, n_start: int, rng: np.random.Generator) -> np.nda
     return init
 
 
+def _cannot_coalesce(init: np.ndarray, w_past: np.ndarray, e_count: int) -> bool:
+    """True when some connection is never picked in the horizon yet differs between start
+    states: it keeps its start values to time 0, so the runs cannot all end in one state."""
+    never = np.bincount(w_past, minlength=e_count) == 0
+    return bool(np.any(never & init.any(axis=0) & ~init.all(axis=0)))
+
+
 def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random.Generator,
                init: np.ndarray | None = None, parallel: bool = False) -> CFTPResult:
     """Run Algorithm 3 on a prepared group (no validation; see :func:`cftp_sample`)."""
@@ -83,6 +92,8 @@ def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random
         w_past = np.concatenate([w_past, w_new])
         r_past = np.concatenate([r_past, r_new])
         horizon = new_horizon
+        if 2 * horizon <= max_horizon and _cannot_coalesce(init, w_past, e_count):
+            continue  # certain failure: skip simulating it (the random numbers are kept)
         states, mult, first, steps = run(init.copy(), mult0.copy(), first0.copy(),
                                          np.ascontiguousarray(w_past[::-1]),
                                          np.ascontiguousarray(r_past[::-1]), *args, _MERGE_EVERY)
