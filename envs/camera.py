@@ -13,8 +13,8 @@ The depth noise follows the Kinect's measured behaviour:
 * invalid (0) pixels at depth discontinuities (second difference > 8 mm along a row or column),
   in the projector's shadow, and outside the valid range.
 
-RGB gets Gaussian noise of sigma 3 grey levels. These are the settings the perception prototype
-was measured with (FACTS.md, "Surface patches on simulated Kinect piles").
+RGB gets Gaussian noise of sigma 3 grey levels per channel. These are the settings the
+perception prototype was measured with (FACTS.md, "Surface patches on simulated Kinect piles").
 """
 
 from __future__ import annotations
@@ -23,9 +23,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.special import ndtri
 
-from envs._kernels import _projector_shadow
+from envs._kernels import _add_rgb_noise, _linear_depth, _noisy_depth, _projector_shadow
 from envs.scene import CameraSpec
+
+# Standard normal draws by table look-up: the 65536 quantiles (k + 1/2) / 65536 of N(0, 1),
+# indexed by uniform 16-bit integers (5-10x cheaper than Generator.standard_normal here; tails
+# are cut at +-4.3 sigma).
+_NORMAL_TABLE = ndtri((np.arange(65536) + 0.5) / 65536.0)
 
 # MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes (x right, y down, z forward).
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
@@ -109,6 +115,32 @@ def clip_depth(raw: np.ndarray, depth_range: tuple[float, float]) -> np.ndarray:
     return np.where(valid, raw, 0.0).astype(np.float32)
 
 
+def depth_from_zbuffer(zbuf: np.ndarray, znear: float, zfar: float) -> np.ndarray:
+    """Camera-frame z (metres) from MuJoCo's reversed-Z depth buffer, rows flipped top-down.
+
+    MuJoCo renders with ``readDepthMap = mjDEPTH_ZEROFAR`` (1 at the near clip plane, 0 at the
+    far one); OpenGL reads rows bottom-up. Undoing the perspective projection gives
+    ``z = d / (b + c)`` with ``c = (zfar + znear) / (2 (zfar - znear)) - 1/2`` and
+    ``d = zfar znear / (zfar - znear)``. Pass the result to :func:`clip_depth`.
+
+    Args:
+        zbuf: (H, W) float32 depth buffer as read by ``mjr_readPixels``.
+        znear: Near clip distance in metres (``model.vis.map.znear * model.stat.extent``).
+        zfar: Far clip distance in metres.
+
+    Returns:
+        (H, W) float32 depth in metres.
+    """
+    zbuf = np.ascontiguousarray(zbuf, dtype=np.float32)
+    if zbuf.ndim != 2:
+        raise ValueError(f"zbuf has shape {zbuf.shape}, expected (H, W)")
+    if not 0.0 < znear < zfar:
+        raise ValueError(f"znear={znear}, zfar={zfar} must satisfy 0 < znear < zfar")
+    c_coef = 0.5 * (zfar + znear) / (zfar - znear) - 0.5
+    d_coef = zfar * znear / (zfar - znear)
+    return _linear_depth(zbuf, c_coef, d_coef)
+
+
 def axial_sigma(z: np.ndarray, noise: KinectNoise) -> np.ndarray:
     """Standard deviation (metres) of the Kinect's axial depth noise at depth ``z``."""
     return noise.sigma_const + noise.sigma_quad * (np.asarray(z) - noise.sigma_z0) ** 2
@@ -136,23 +168,23 @@ def noisy_depth(
     Returns:
         (H, W) float32 noisy depth, 0 where invalid.
     """
-    depth = np.asarray(depth, dtype=np.float64)
+    depth = np.ascontiguousarray(depth, dtype=np.float64)
     if depth.ndim != 2:
         raise ValueError(f"depth has shape {depth.shape}, expected (H, W)")
+    if not np.all(np.isfinite(depth)):
+        raise ValueError("depth has non-finite values: clip it with clip_depth first")
     if not fx > 0:
         raise ValueError(f"fx={fx} must be positive")
-    valid = depth > 0
-    invalid = ~valid | _edges(depth, noise.edge_threshold)
     if noise.shadow:
-        invalid |= projector_shadow(depth, fx, noise.baseline)
-    z = depth + axial_sigma(depth, noise) * rng.standard_normal(depth.shape)
-    fb = fx * noise.baseline
-    with np.errstate(divide="ignore", invalid="ignore"):
-        disparity = np.round(fb / z / noise.subpixel) * noise.subpixel
-        z = fb / disparity
+        shadow = projector_shadow(depth, fx, noise.baseline)
+    else:
+        shadow = np.zeros(depth.shape, dtype=bool)
+    draws = rng.integers(0, _NORMAL_TABLE.size, size=depth.shape, dtype=np.uint16)
     near, far = depth_range
-    invalid |= ~np.isfinite(z) | (z < near) | (z > far)
-    return np.where(invalid, 0.0, z).astype(np.float32)
+    return _noisy_depth(depth, shadow, draws, _NORMAL_TABLE, noise.edge_threshold,
+                        noise.sigma_const,
+                        noise.sigma_quad, noise.sigma_z0, fx * noise.baseline, noise.subpixel,
+                        near, far)
 
 
 def projector_shadow(depth: np.ndarray, fx: float, baseline: float) -> np.ndarray:
@@ -185,18 +217,8 @@ def noisy_rgb(rgb: np.ndarray, noise: KinectNoise, rng: np.random.Generator) -> 
         raise ValueError(f"rgb is {rgb.dtype} {rgb.shape}, expected uint8 (H, W, 3)")
     if noise.rgb_sigma <= 0:
         return rgb.copy()
-    out = rgb + noise.rgb_sigma * rng.standard_normal(rgb.shape, dtype=np.float32)
-    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
-
-
-def _edges(depth: np.ndarray, threshold: float) -> np.ndarray:
-    """Pixels whose second difference of depth along a row or a column exceeds ``threshold``."""
-    mask = np.zeros(depth.shape, dtype=bool)
-    d2x = np.abs(depth[:, :-2] - 2.0 * depth[:, 1:-1] + depth[:, 2:])
-    d2y = np.abs(depth[:-2, :] - 2.0 * depth[1:-1, :] + depth[2:, :])
-    mask[:, 1:-1] |= d2x > threshold
-    mask[1:-1, :] |= d2y > threshold
-    return mask
+    draws = rng.integers(0, _NORMAL_TABLE.size, size=rgb.shape, dtype=np.uint16)
+    return _add_rgb_noise(np.ascontiguousarray(rgb), draws, _NORMAL_TABLE, float(noise.rgb_sigma))
 
 
 def _check_size(width: int, height: int) -> None:

@@ -1,8 +1,11 @@
 """Offscreen rendering: the Kinect-like sensor (RGB, depth, ground-truth labels) and scene views.
 
-One ``mujoco.Renderer`` per image size is shared by every camera of that size and closed in
-:meth:`Renderers.close`. The sensor camera renders without shadows (FACTS.md: 640x480 RGB takes
-~75 ms with shadows and ~14 ms without on two cores); scene views for videos keep them.
+The sensor owns one OpenGL context per image size (:class:`SensorView`) and captures a frame in
+two passes: a lit colour pass without shadows (FACTS.md: 640x480 RGB takes ~75 ms with shadows
+and ~14 ms without on two cores), and one segmentation pass whose colour buffer gives the
+labels and whose depth buffer gives the depth (flat colours, so depth is exact), decoded by
+numba kernels. Scene views for videos use one ``mujoco.Renderer`` per size, with shadows.
+Everything is closed in :meth:`Renderers.close`.
 """
 
 from __future__ import annotations
@@ -12,8 +15,92 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from envs.camera import KinectNoise, camera_dict, clip_depth, noisy_depth, noisy_rgb
+from envs._kernels import _decode_ids
+from envs.camera import (
+    KinectNoise,
+    camera_dict,
+    clip_depth,
+    depth_from_zbuffer,
+    noisy_depth,
+    noisy_rgb,
+)
 from envs.scene import BOX_GROUP, CameraSpec, Scene
+
+# Most geoms a scene can hold (BrickPile has ~60).
+_MAX_GEOM = 2000
+
+
+class SensorView:
+    """An offscreen OpenGL context rendering one fixed camera at one size.
+
+    Args:
+        scene: The compiled scene.
+        camera: Name of the MuJoCo camera.
+        height, width: Image size in pixels.
+    """
+
+    def __init__(self, scene: Scene, camera: str, height: int, width: int) -> None:
+        model = scene.model
+        _ensure_offscreen(model, height, width)
+        self._model = model
+        self._labels_of_geom = scene.geom_to_object
+        self._gl = mujoco.GLContext(width, height)
+        self._gl.make_current()
+        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+        self._con.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scn = mujoco.MjvScene(model, maxgeom=_MAX_GEOM)
+        self._cam = mujoco.MjvCamera()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if self._cam.fixedcamid < 0:
+            raise ValueError(f"camera {camera!r} is not in the model")
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._rgb = np.empty((height, width, 3), np.uint8)
+        self._ids = np.empty((height, width, 3), np.uint8)
+        self._zbuf = np.empty((height, width), np.float32)
+        extent = model.stat.extent
+        self._znear = float(model.vis.map.znear * extent)
+        self._zfar = float(model.vis.map.zfar * extent)
+
+    def capture(
+        self, data: mujoco.MjData, option: mujoco.MjvOption, shadows: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8, metric depth (H, W) float32 (unclipped), labels (H, W) int32."""
+        model, scn, flags = self._model, self._scn, self._scn.flags
+        self._gl.make_current()
+        mujoco.mjv_updateScene(model, data, option, None, self._cam,
+                               mujoco.mjtCatBit.mjCAT_ALL, scn)
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        mujoco.mjr_render(self._rect, scn, self._con)
+        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._con)
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        mujoco.mjr_render(self._rect, scn, self._con)
+        mujoco.mjr_readPixels(self._ids, self._zbuf, self._rect, self._con)
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = False
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = False
+        lookup = np.full(scn.ngeom + 1, -1, dtype=np.int32)
+        for k in range(scn.ngeom):
+            geom = scn.geoms[k]
+            if geom.segid >= 0 and geom.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lookup[geom.segid + 1] = self._labels_of_geom[geom.objid]
+        labels = _decode_ids(self._ids, lookup)
+        depth = depth_from_zbuffer(self._zbuf, self._znear, self._zfar)
+        return np.flipud(self._rgb).copy(), depth, labels
+
+    def close(self) -> None:
+        """Free the OpenGL resources."""
+        if self._gl is not None:
+            self._gl.make_current()
+            self._con.free()
+            self._gl.free()
+            self._gl = None
+
+
+def _ensure_offscreen(model: mujoco.MjModel, height: int, width: int) -> None:
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
 
 
 @dataclass(frozen=True)
@@ -41,6 +128,7 @@ class Renderers:
     def __init__(self, scene: Scene) -> None:
         self._scene = scene
         self._by_size: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._sensors: dict[tuple[str, int, int], SensorView] = {}
         self._option = mujoco.MjvOption()
         # Hide sites and the drop box's walls from every camera.
         self._option.sitegroup[:] = 0
@@ -49,11 +137,8 @@ class Renderers:
     def _get(self, height: int, width: int) -> mujoco.Renderer:
         key = (int(height), int(width))
         if key not in self._by_size:
-            model = self._scene.model
-            if model.vis.global_.offwidth < width or model.vis.global_.offheight < height:
-                model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-                model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-            self._by_size[key] = mujoco.Renderer(model, height=height, width=width)
+            _ensure_offscreen(self._scene.model, height, width)
+            self._by_size[key] = mujoco.Renderer(self._scene.model, height=height, width=width)
         return self._by_size[key]
 
     def sensor(
@@ -76,19 +161,11 @@ class Renderers:
             shadows: Render shadows (off for the sensor: ~5x cheaper, FACTS.md).
         """
         height, width = size
-        renderer = self._get(height, width)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
-        renderer.update_scene(data, camera=cam.name, scene_option=self._option)
-        rgb = renderer.render().copy()
-        renderer.enable_depth_rendering()
-        raw = renderer.render()
-        renderer.disable_depth_rendering()
-        renderer.enable_segmentation_rendering()
-        seg = renderer.render()
-        renderer.disable_segmentation_rendering()
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
+        key = (cam.name, int(height), int(width))
+        if key not in self._sensors:
+            self._sensors[key] = SensorView(self._scene, cam.name, height, width)
+        rgb, raw, labels = self._sensors[key].capture(data, self._option, shadows)
         depth = clip_depth(raw, cam.depth_range)
-        labels = self._labels(seg)
         if noise is not None:
             if rng is None:
                 raise ValueError("rng is required when noise is given")
@@ -115,11 +192,6 @@ class Renderers:
         for renderer in self._by_size.values():
             renderer.close()
         self._by_size.clear()
-
-    def _labels(self, seg: np.ndarray) -> np.ndarray:
-        ids, types = seg[..., 0], seg[..., 1]
-        is_geom = (types == int(mujoco.mjtObj.mjOBJ_GEOM)) & (ids >= 0)
-        lookup = self._scene.geom_to_object
-        labels = np.full(ids.shape, -1, dtype=np.int32)
-        labels[is_geom] = lookup[ids[is_geom]]
-        return labels
+        for sensor in self._sensors.values():
+            sensor.close()
+        self._sensors.clear()
