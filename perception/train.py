@@ -16,9 +16,11 @@ import argparse
 import json
 import multiprocessing
 import os
+import subprocess
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -246,6 +248,24 @@ def fit_pair_model(parts: list[LabelledPairs], tc: TrainConfig,
     return PairModel(models["neighbour"], models["non_neighbour"], info)
 
 
+def source_version() -> dict[str, Any]:
+    """The git commit of the checkout and whether ``envs/`` or ``perception/`` differ from it.
+
+    The training scenes depend on the environment's code, so the model records which one made
+    them. Empty when git or the repository is unavailable.
+    """
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "envs", "perception"],
+                               cwd=root, capture_output=True, text=True, timeout=10,
+                               check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {"commit": commit, "uncommitted_changes": bool(dirty)}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, help="model file to write (.npz)")
@@ -258,6 +278,7 @@ def main(argv: list[str] | None = None) -> None:
     parts = collect(list(range(tc.seed, tc.seed + tc.scenes)), tc)
     rendered = time.perf_counter()
     model = fit_pair_model(parts, tc)
+    model.info["source"] = source_version()
     model.info["seconds"] = {"data": round(rendered - start, 1),
                              "fit": round(time.perf_counter() - rendered, 1)}
     model.save(args.out)
