@@ -36,8 +36,7 @@ _LIFT_HEIGHT = 0.15
 _LINE_STEP = 0.01
 # Phase durations, simulated seconds (FACTS.md prototype: pre-grasp 1.5, descend 1, lift 1.5,
 # hold 1; shortened where the arm is free of contact).
-_T_TO_VIA = 0.8
-_T_TO_PRE = 0.6
+_T_APPROACH = 1.2  # parked -> via -> pre-grasp, one move without stopping at the via point
 _T_DESCEND = 1.0
 # Dwell at the bottom before closing, so the servos catch up (lag ~7 mm at the end of descent).
 _T_DWELL = 0.25
@@ -198,8 +197,7 @@ class GraspController:
         start_z = self._object_z()
         collided = False
         self._set_fingers(FINGER_OPEN)
-        collided |= self._move([self._arm_target(), via], _T_TO_VIA)
-        collided |= self._move([via, pre], _T_TO_PRE)
+        collided |= self._move([self._arm_target(), via, pre], _T_APPROACH)
         collided |= self._move([pre, *down], _T_DESCEND)
         collided |= self._move([down[-1]], _T_DWELL)
         collided |= self._close()
