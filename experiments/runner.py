@@ -110,13 +110,7 @@ def run_episodes(config: RunConfig, specs: Sequence[EpisodeSpec], out: Path, *,
             ran.extend(_run_parallel(worker, config, todo, out, jobs, bar))
     finally:
         bar.close()
-    wanted = set(keys)
-    records = [r for r in store.load_records(out)
-               if EpisodeSpec(r["episode"]["agent"], int(r["episode"]["scene"]), ()).key
-               in wanted]
-    episodes, decisions = store.tables_from_records(records)
-    store.atomic_write_text(out / store.EPISODES_CSV, episodes.to_csv(index=False))
-    store.atomic_write_text(out / store.DECISIONS_CSV, decisions.to_csv(index=False))
+    episodes, decisions = store.assemble_tables(out, set(keys))
     return RunReport(episodes, decisions, tuple(sorted(ran)), skipped, time.perf_counter() - t0)
 
 

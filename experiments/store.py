@@ -122,11 +122,12 @@ def finished_keys(out: Path) -> set[str]:
     return {p.stem for p in folder.glob("*.json") if not p.name.startswith(".")}
 
 
-def load_records(out: Path) -> list[dict[str, Any]]:
-    """Every stored episode record, sorted by (agent, scene)."""
+def load_records(out: Path, keys: set[str] | None = None) -> list[dict[str, Any]]:
+    """The stored episode records (only ``keys`` if given), sorted by (agent, scene)."""
     folder = Path(out) / EPISODES_DIR
+    stored = finished_keys(out)
     records = [json.loads((folder / f"{k}.json").read_text(encoding="utf-8"))
-               for k in finished_keys(out)]
+               for k in (stored if keys is None else stored & set(keys))]
     return sorted(records, key=lambda r: tuple(r["episode"][c] for c in EPISODE_ORDER))
 
 
@@ -156,10 +157,17 @@ def tables_from_records(records: list[Mapping[str, Any]]) -> tuple[pd.DataFrame,
     return episodes, decisions
 
 
-def assemble_tables(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Write ``episodes.csv`` and ``decisions.csv`` from the stored episodes and return them."""
+def assemble_tables(out: Path, keys: set[str] | None = None) -> tuple[pd.DataFrame,
+                                                                      pd.DataFrame]:
+    """Write ``episodes.csv`` and ``decisions.csv`` from the stored episodes and return them.
+
+    Args:
+        out: The run directory.
+        keys: Only these episodes (``None``: every stored one).
+    """
     out = Path(out)
-    episodes, decisions = tables_from_records(load_records(out))
+    records = load_records(out, keys)
+    episodes, decisions = tables_from_records(records)
     atomic_write_text(out / EPISODES_CSV, episodes.to_csv(index=False))
     atomic_write_text(out / DECISIONS_CSV, decisions.to_csv(index=False))
     return episodes, decisions
