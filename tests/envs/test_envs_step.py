@@ -68,11 +68,13 @@ print(h.hexdigest())
 
 def test_same_seed_same_episode_bit_for_bit_in_two_processes():
     environ = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    digests = [
-        subprocess.run([sys.executable, "-c", _RUN], capture_output=True, text=True,
-                       check=True, env=environ, timeout=300).stdout.strip().splitlines()[-1]
-        for _ in range(2)
-    ]
+    runs = [subprocess.Popen([sys.executable, "-c", _RUN], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=environ) for _ in range(2)]
+    digests = []
+    for run in runs:
+        out, err = run.communicate(timeout=300)
+        assert run.returncode == 0, err
+        digests.append(out.strip().splitlines()[-1])
     assert len(digests[0]) == 64 and digests[0] == digests[1]
 
 
