@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
@@ -112,10 +113,14 @@ class GraspSuccessModel:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
 
-def load_grasp_model(path: str | Path | None = None) -> GraspSuccessModel:
-    """Load a grasp-success model; ``None`` loads the one shipped with the package."""
-    if path is None:
-        text = resources.files("agents").joinpath(DEFAULT_MODEL_FILE).read_text()
-    else:
-        text = Path(path).read_text()
+@lru_cache(maxsize=1)
+def _default_model() -> GraspSuccessModel:
+    text = resources.files("agents").joinpath(DEFAULT_MODEL_FILE).read_text()
     return GraspSuccessModel.from_dict(json.loads(text))
+
+
+def load_grasp_model(path: str | Path | None = None) -> GraspSuccessModel:
+    """Load a grasp-success model; ``None`` gives the one shipped with the package (read once)."""
+    if path is None:
+        return _default_model()
+    return GraspSuccessModel.from_dict(json.loads(Path(path).read_text()))
