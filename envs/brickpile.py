@@ -11,10 +11,11 @@ from gymnasium import spaces
 
 from envs.camera import KinectNoise, camera_dict
 from envs.grasp import GraspController, GraspResult
+from envs.jaco import FINGER_OPEN
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
 from envs.pile import drop_pile, scatter_objects, settle
 from envs.rendering import Renderers, SensorFrame
-from envs.scene import FINGER_OPEN, Scene, SceneSpec, apply_objects, build_scene
+from envs.scene import Scene, SceneSpec, apply_objects, build_scene
 
 # Reachable workspace of top-down grasps (grasp centre, table frame): x, y, z (m), yaw (rad).
 # Inside these bounds some poses are still out of reach (near the base, far corners): those

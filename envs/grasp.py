@@ -23,7 +23,8 @@ import mujoco
 import numpy as np
 
 from envs.ik import ArmIK, top_down_rotation
-from envs.scene import FINGER_CLOSED, FINGER_OPEN, Scene
+from envs.jaco import FINGER_CLOSED, FINGER_OPEN
+from envs.scene import Scene
 
 # Physics steps per control update (servo targets change every 3 x 4 ms = 12 ms).
 _CONTROL_STEPS = 3

@@ -9,18 +9,19 @@ centre, x away from the robot, y to the robot's left). The scene holds
   ``envs.objects.slot_shapes``; sizes, masses and colours written in place by
   :func:`apply_objects`),
 * the Kinova Jaco arm and three-finger hand from the installed ``dm_control`` package, attached
-  with ``MjSpec.attach``, with position actuators and gravity compensation (:class:`ArmSpec`),
+  with ``MjSpec.attach``, with position actuators and gravity compensation (:class:`ArmSpec`,
+  ``envs.jaco``),
 * the Kinect-like sensor camera and a scene camera for videos (:class:`CameraSpec`).
 """
 
 from __future__ import annotations
 
-import importlib.resources
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
+from envs.jaco import ARM_JOINTS, FINGER_JOINTS, add_jaco
 from envs.objects import ObjectShape, ObjectSpec
 
 # --- Solver settings (FACTS.md, "Top-down grasps with the Jaco hand"): the elliptic cone and
@@ -39,28 +40,6 @@ _OBJECT_CONDIM = 4
 # default sliding friction 1, so finger-brick contacts get 1 (MuJoCo takes the maximum).
 _OBJECT_FRICTION = (0.5, 0.005, 0.0001)
 _TABLE_FRICTION = (0.5, 0.005, 0.0001)
-
-# --- Arm actuators (FACTS.md prototype): position servos, kp 1000 / 300 N m/rad and kv 150 / 30
-# on the large (1-3) / small (4-6) joints; force limits are dm_control's torque limits
-# +-30.5 / +-6.8 N m (kinova/jaco_arm.py). gravcomp = 1 on every Jaco body: no sag.
-_ARM_KP = (1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0)
-_ARM_KV = (150.0, 150.0, 150.0, 30.0, 30.0, 30.0)
-_ARM_FORCE = (30.5, 30.5, 30.5, 6.8, 6.8, 6.8)
-# Fingers: position servos kp 2, force +-1 N m; joints range 0.15 (open) .. 1.35 rad (closed).
-_FINGER_KP = 2.0
-_FINGER_FORCE = 1.0
-FINGER_OPEN = 0.15
-FINGER_CLOSED = 1.35
-# Grasp centre: the point between the fingertips when they close on a 16-32 mm object, in the
-# wrist-site frame with z along the approach direction. FACTS.md's prototype site sits at
-# (+2.6, 0, 178) mm, level with the top of the finger pads; measured on this model the
-# fingertips end 23-24 mm deeper when closed on a 32 mm brick (and dip at most 1.7 mm lower
-# while closing), so the grasp centre is 23 mm further along the approach axis.
-_GRASP_SITE_POS = (0.0026, 0.0, 0.201)
-
-_ARM_JOINTS = tuple(f"jaco/joint_{i}" for i in range(1, 7))
-_FINGER_JOINTS = tuple(f"jaco/hand/finger_{i}" for i in range(1, 4))
-
 
 @dataclass(frozen=True)
 class TableSpec:
@@ -278,7 +257,7 @@ def build_scene(spec: SceneSpec) -> Scene:
     _add_drop_box(mj, spec.box_drop)
     for i, shape in enumerate(spec.slot_shapes):
         _add_object_slot(mj, i, shape)
-    _add_arm(mj, spec.arm, spec.table)
+    add_jaco(mj, spec.arm.base_pos, spec.table.floor_depth)
     for cam in (spec.camera, spec.scene_camera):
         _add_camera(mj, cam)
     model = mj.compile()
@@ -395,54 +374,6 @@ def _add_object_slot(mj: mujoco.MjSpec, i: int, shape: ObjectShape) -> None:
                   solimp=_CONTACT_SOLIMP)
 
 
-def _kinova_dir() -> str:
-    return str(importlib.resources.files("dm_control") / "third_party" / "kinova")
-
-
-def _add_arm(mj: mujoco.MjSpec, arm: ArmSpec, table: TableSpec) -> None:
-    kinova = _kinova_dir()
-    arm_spec = mujoco.MjSpec.from_file(f"{kinova}/jaco_arm.xml")
-    hand_spec = mujoco.MjSpec.from_file(f"{kinova}/jaco_hand.xml")
-    wrist = arm_spec.site("wristsite")
-    _add_grasp_site(wrist)
-    arm_spec.attach(hand_spec, prefix="hand/", site=wrist)
-    for body in arm_spec.bodies:
-        body.gravcomp = 1.0
-    frame = mj.worldbody.add_frame(pos=arm.base_pos)
-    frame.attach_body(arm_spec.body("b_base"), "jaco/", "")
-    _add_pedestal(mj, arm, table)
-    for name, kp, kv, force in zip(_ARM_JOINTS, _ARM_KP, _ARM_KV, _ARM_FORCE, strict=True):
-        act = mj.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=kp, kv=kv)
-        act.forcelimited = True
-        act.forcerange = (-force, force)
-    for name in _FINGER_JOINTS:
-        act = mj.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=_FINGER_KP)
-        act.ctrllimited = True
-        act.ctrlrange = (FINGER_OPEN, FINGER_CLOSED)
-        act.forcelimited = True
-        act.forcerange = (-_FINGER_FORCE, _FINGER_FORCE)
-
-
-def _add_grasp_site(wrist: mujoco.MjsSite) -> None:
-    # _GRASP_SITE_POS is given in the wrist-site frame: compose it with the wrist site's pose.
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, np.asarray(wrist.quat, float))
-    pos = np.asarray(wrist.pos, float) + rot.reshape(3, 3) @ np.asarray(_GRASP_SITE_POS)
-    wrist.parent.add_site(name="grasp_centre", pos=pos, quat=wrist.quat,
-                          size=(0.005, 0.0, 0.0), group=4)
-
-
-def _add_pedestal(mj: mujoco.MjSpec, arm: ArmSpec, table: TableSpec) -> None:
-    x, y, z = arm.base_pos
-    depth = table.floor_depth
-    mj.worldbody.add_geom(name="pedestal", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                          size=(0.06, 0.5 * (z + depth), 0.0),
-                          pos=(x, y, 0.5 * (z - depth)), rgba=(0.3, 0.3, 0.32, 1.0),
-                          contype=0, conaffinity=0)
-
-
 def _add_camera(mj: mujoco.MjSpec, cam: CameraSpec) -> None:
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, cam.rotation().ravel())
@@ -462,8 +393,8 @@ def _index(spec: SceneSpec, model: mujoco.MjModel) -> Scene:
     geom = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"object_{i}")
                      for i in range(n)])
     obj_j = [jid(f"object_{i}") for i in range(n)]
-    arm_j = [jid(name) for name in _ARM_JOINTS]
-    fin_j = [jid(name) for name in _FINGER_JOINTS]
+    arm_j = [jid(name) for name in ARM_JOINTS]
+    fin_j = [jid(name) for name in FINGER_JOINTS]
     base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "jaco/b_base")
     robot_bodies = {b for b in range(model.nbody) if _is_descendant(model, b, base)}
     robot_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies])
@@ -483,8 +414,8 @@ def _index(spec: SceneSpec, model: mujoco.MjModel) -> Scene:
         arm_dof=model.jnt_dofadr[arm_j].copy(),
         finger_qpos=model.jnt_qposadr[fin_j].copy(),
         finger_dof=model.jnt_dofadr[fin_j].copy(),
-        arm_act=np.array([aid(name) for name in _ARM_JOINTS]),
-        finger_act=np.array([aid(name) for name in _FINGER_JOINTS]),
+        arm_act=np.array([aid(name) for name in ARM_JOINTS]),
+        finger_act=np.array([aid(name) for name in FINGER_JOINTS]),
         grasp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "jaco/grasp_centre"),
         table_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table"),
         box_geoms=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"drop_box_{k}")
