@@ -52,9 +52,11 @@ class BrickPileEnv(gym.Env):
     | 2 | z of the grasp centre when the fingers close | 0.0 | 0.20 | m |
     | 3 | yaw: the fingers close along (cos yaw, sin yaw, 0) | -pi | pi | rad |
 
-    yaw and yaw + pi are the same grasp. A good z is 30% of an object's height below its
-    centre (about 4 mm above the table for a flat brick): the finger pads then close on its
-    sides; higher grasps pinch the top edge and slip more often (`envs.oracle`).
+    yaw and yaw + pi are the same grasp. The fingertips sweep down ~25 mm while closing and end
+    at the grasp centre. A good z for an object on the table is 30% of its height below its
+    centre (about 4 mm above the table for a flat brick: the pads close on its sides; higher
+    grasps pinch the top edge and slip more often); for an object resting on others, about
+    35% of its height above its lowest point (`envs.oracle.oracle_grasp`).
 
     The step runs a whole grasp cycle: approach above, descend, close until the fingers stop,
     lift, carry to the tray, release, return to the parked pose. Poses inside the bounds that
@@ -81,8 +83,8 @@ class BrickPileEnv(gym.Env):
     Outcomes: `"success"` an object reached the tray; `"unreachable"` no IK solution, the arm
     did not move; `"dropped"` an object was lifted but ended off the table outside the tray;
     `"slipped"` an object was lifted but fell back onto the table; `"collided"` nothing was
-    lifted and, before closing, the palm or arm touched the table or an object, or a finger
-    touched the table; `"missed"` nothing was lifted.
+    lifted and, on the way down or while closing, the palm or arm touched the table or an
+    object, or a finger touched the table; `"missed"` nothing was lifted.
 
     ## Rewards
 
@@ -114,6 +116,10 @@ class BrickPileEnv(gym.Env):
     the table), `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
     tiles and cylinders of other sizes and colours at every reset), `render_sensor` (True;
     False skips the sensor render: blank observations, no segmentation, for bulk grasp runs).
+
+    For bulk grasp data without images: `BrickPileEnv(render_sensor=False)`, `reset`,
+    `ground_truth()` (the `info["objects"]` dict) and `envs.oracle.oracle_grasp(objects, i)`;
+    a step then costs the physics only (about 9 simulated seconds).
 
     ## Version History
 
