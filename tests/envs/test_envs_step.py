@@ -32,10 +32,15 @@ def test_check_env_passes_with_only_the_known_warning():
 
 
 def test_async_vector_env_with_spawn():
+    # This process has rendered already (other tests): forking now could deadlock, spawn not.
+    rendered = BrickPileEnv()
+    rendered.reset(seed=0)
+    rendered.close()
     vec = gym.make_vec("BrickPile-v0", num_envs=2, vectorization_mode="async",
-                       vector_kwargs={"context": "spawn"}, render_sensor=False)
+                       vector_kwargs={"context": "spawn"})
     obs, info = vec.reset(seed=[0, 1])
     assert obs["rgb"].shape == (2, 480, 640, 3) and obs["depth"].shape == (2, 480, 640)
+    assert (obs["depth"] > 0).mean() > 0.5 and obs["rgb"].any()
     assert not np.array_equal(info["objects"]["pos"][0], info["objects"]["pos"][1])
     actions = np.array([[0.25, 0.28, 0.05, 0.0], [0.25, -0.28, 0.05, 0.0]], np.float32)
     _, reward, terminated, truncated, info = vec.step(actions)
