@@ -1,0 +1,28 @@
+"""The README's "Adding an agent" example runs as written and decides as it says."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+import agents
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def test_readme_agent_example_registers_a_working_agent():
+    text = README.read_text()
+    section = text.split("### Adding an agent", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    try:
+        namespace: dict = {}
+        exec(compile(code, "README.md", "exec"), namespace)
+        assert "tallest-first" in agents.available_agents()
+        from test_agents_rules import paper_case
+
+        belief = paper_case()
+        d = namespace["agent"].decide(belief)
+        # The merged pair is invalid; of the two 40% bricks (same height) the first wins.
+        assert d.segments == frozenset({0}) and d.existence == pytest.approx(0.4)
+    finally:
+        agents._REGISTRY.pop("tallest-first", None)
