@@ -240,14 +240,14 @@ class GraspController:
         travel = np.abs(np.diff(pts, axis=0)).sum(axis=0) if len(pts) > 1 else np.zeros(6)
         duration = max(duration, float(np.sqrt(_MIN_JERK_PEAK_ACC * travel / _ARM_ACCEL).max()))
         n = max(1, int(round(duration / dt)))
+        s = np.arange(1, n + 1) / n
+        s = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+        if total > 0:
+            targets = np.stack([np.interp(s * total, cum, pts[:, j]) for j in range(6)], axis=1)
+        else:
+            targets = np.repeat(pts[-1:], n, axis=0)
         bad = False
-        for k in range(1, n + 1):
-            s = k / n
-            s = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
-            if total > 0:
-                target = np.array([np.interp(s * total, cum, pts[:, j]) for j in range(6)])
-            else:
-                target = pts[-1]
+        for target in targets:
             data.ctrl[self._scene.arm_act] = target
             mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
             if watch and not bad:
