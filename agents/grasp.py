@@ -23,15 +23,15 @@ MAX_SPREAD = 0.04
 _TOP_PERCENTILE = 95.0
 """Top surface height = this percentile of the points' z (robust to depth noise spikes)."""
 
-_BELOW_TOP = 0.012
-"""Grasp centre this far below the top surface (metres): a little below the middle of a 19.2 mm
-brick. BrickPile-v0's action z is where the closed fingertips meet, so this pinches the brick
-across its middle. Tuned on 24 pile grasps per value at true bricks (0.004: 0/16 succeeded,
-0.009-0.015: 50-70%, within noise of each other)."""
+_BELOW_TOP = 0.015
+"""Grasp centre this far below the top surface (metres): about 4 mm above the bottom of a 19.2 mm
+brick. BrickPile-v0's action z is where the closed fingertips meet, and they sweep down while
+closing, so aiming low pinches the brick across its lower half. Tuned on pile grasps at the
+highest true bricks (0.004: 0/16 succeeded; 0.012 / 0.015 / 0.017: 21 / 23 / 24 of 32)."""
 
-_MIN_GRASP_Z = 0.006
-"""Lowest grasp-centre height above the table (metres), BrickPile-v0's own lower limit for
-closing without the fingertips striking the table."""
+_MIN_GRASP_Z = 0.004
+"""Lowest grasp-centre height above the table (metres), the same floor BrickPile-v0's own oracle
+grasps use (the fingertips dip ~2 mm below the centre while closing)."""
 
 _MIN_POINTS = 12
 """Fewer points than this cannot support a footprint estimate: such a grasp is invalid."""

@@ -44,7 +44,7 @@ def test_2x4_brick_grasp_closes_across_the_narrow_side(yaw_deg):
     assert yaw_close(g.action[3], yaw + np.pi / 2) < 1e-3
     assert -np.pi / 2 <= g.action[3] < np.pi / 2
     assert g.top == pytest.approx(0.0192)
-    assert g.action[2] == pytest.approx(0.0192 - 0.012)
+    assert g.action[2] == pytest.approx(0.0192 - 0.015)
     assert g.valid
 
 
@@ -53,7 +53,7 @@ def test_random_points_give_the_footprint_within_sampling_error():
     g = plan_grasp(pts)
     assert g.spread == pytest.approx(0.0318, abs=1.5e-3)
     assert yaw_close(g.action[3], 0.4 + np.pi / 2) < 0.05
-    assert g.action[2] == pytest.approx(0.0384 - 0.012)
+    assert g.action[2] == pytest.approx(0.0384 - 0.015)
 
 
 def test_too_wide_hypothesis_is_invalid_and_threshold_is_configurable():
@@ -70,7 +70,7 @@ def test_too_wide_hypothesis_is_invalid_and_threshold_is_configurable():
 def test_low_objects_are_grasped_no_lower_than_the_safe_height():
     pts = box_corners_top((0, 0), (0.03, 0.02), 0.0, 0.010)
     g = plan_grasp(pts)
-    assert g.action[2] == pytest.approx(0.006)
+    assert g.action[2] == pytest.approx(0.004)
 
 
 def test_obstruction_measures_neighbours_in_the_finger_zones():
@@ -81,8 +81,8 @@ def test_obstruction_measures_neighbours_in_the_finger_zones():
     g_blocked = plan_grasp(brick, others=tall)
     g_free = plan_grasp(brick, others=far)
     assert g_free.obstruction == 0.0
-    # fingertips at z - 2 mm = 0.0192 - 0.012 - 0.002; the neighbour's top is 0.0384.
-    assert g_blocked.obstruction == pytest.approx(0.0384 - (0.0192 - 0.012 - 0.002))
+    # fingertips at z - 2 mm = 0.0192 - 0.015 - 0.002; the neighbour's top is 0.0384.
+    assert g_blocked.obstruction == pytest.approx(0.0384 - (0.0192 - 0.015 - 0.002))
 
 
 def test_plan_grasps_unions_segments_and_checks_ids():
