@@ -4,9 +4,14 @@ Importing this package registers ``BrickPile-v0``; ``gymnasium.make("envs:BrickP
 imports it first.
 """
 
-from gymnasium.envs.registration import register, registry
+import os
 
-from envs.brickpile import BrickPileEnv
+# Headless first: offscreen EGL rendering unless the user chose a backend before importing us.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from gymnasium.envs.registration import register, registry  # noqa: E402
+
+from envs.brickpile import BrickPileEnv  # noqa: E402
 
 __all__ = ["BrickPileEnv"]
 
