@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("|---|---:|---:|---:|")
     print(f"| serial (jobs 1, baseline) | {t_serial:.1f} | {t_serial / decisions:.2f} | 1.00 |")
     print(f"| jobs {args.jobs} | {t_par:.1f} | {t_par / decisions:.2f} "
-          f"| {t_serial / t_par:.2f}x faster |")
+          f"| speed-up {t_serial / t_par:.2f}x |")
     print(f"| paper (robot, {PAPER_CYCLE_SECONDS} s per move) | "
           f"{PAPER_CYCLE_SECONDS * moves:.0f} | {PAPER_CYCLE_SECONDS:.1f} | "
           f"{t_serial / (PAPER_CYCLE_SECONDS * moves):.4f} |")
