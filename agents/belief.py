@@ -9,6 +9,7 @@ which is how the experiments record counterfactual decisions.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -159,6 +160,27 @@ def truth_hypotheses(
     return tuple(truth)
 
 
+def temper(prob: np.ndarray, temperature: float) -> np.ndarray:
+    """Temperature-scale pair probabilities: ``sigmoid(logit(p) / T)`` off the diagonal.
+
+    ``T > 1`` softens an over-confident classifier (the usual post-hoc calibration knob), ``T < 1``
+    sharpens it, ``T = 1`` returns the input unchanged. The diagonal stays 1.
+
+    Raises:
+        ValueError: If ``temperature`` is not a positive finite number.
+    """
+    if not (np.isfinite(temperature) and temperature > 0):
+        raise ValueError(f"temperature={temperature} must be a positive finite number")
+    prob = np.asarray(prob, dtype=np.float64)
+    if temperature == 1.0:
+        return prob
+    with np.errstate(divide="ignore"):
+        logit = np.log(prob) - np.log1p(-prob)
+    out = 1.0 / (1.0 + np.exp(-logit / temperature))
+    np.fill_diagonal(out, 1.0)
+    return out
+
+
 def build_belief(
     obs: Mapping[str, np.ndarray],
     info: Mapping[str, Any],
@@ -168,6 +190,7 @@ def build_belief(
     perception_model: Any = None,
     utility: Utility | None = None,
     max_spread: float = MAX_SPREAD,
+    prob_temperature: float = 1.0,
 ) -> Belief:
     """Run perception, the sampler and grasp planning on one observation.
 
@@ -180,6 +203,8 @@ def build_belief(
         perception_model: Patch-pair classifier (``None``: the shipped default).
         utility: U(h, a) (``None``: the shipped grasp-success model).
         max_spread: Grasp validity threshold in metres (the paper's 4 cm by default).
+        prob_temperature: Temperature applied to the pair probabilities before sampling
+            (:func:`temper`; 1 leaves the classifier's output as it is).
 
     Returns:
         The :class:`Belief`.
@@ -200,6 +225,8 @@ def build_belief(
     timings = {}
     t0 = time.perf_counter()
     graph = segment(obs["rgb"], obs["depth"], info["camera"], model=perception_model)
+    if prob_temperature != 1.0:
+        graph = dataclasses.replace(graph, prob=temper(graph.prob, prob_temperature))
     t1 = time.perf_counter()
     dist = sample_compositions(graph.n_segments, graph.edges, graph.prob,
                                config=sampler_config, seed=seed)

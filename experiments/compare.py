@@ -40,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-bricks", type=int, default=12, help="bricks per scene (default: 12)")
     p.add_argument("--max-moves", type=int, default=6, help="moves per episode (default: 6)")
     p.add_argument("--no-depth-noise", action="store_true", help="noise-free depth images")
+    p.add_argument("--temperature", type=float, default=1.0,
+                   help="temperature on the pair probabilities P(c_ij) before sampling: > 1 "
+                        "softens an over-confident segmenter (default: 1, unchanged)")
     p.add_argument("--agent-path", action="append", default=[], metavar="AGENT=PATH",
                    help="model file of a learned agent, e.g. ppo=models/ppo.zip (repeatable)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
@@ -69,7 +72,8 @@ def parse(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, RunCon
         if args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} must be at least 1")
         config = RunConfig(seed=args.seed, n_bricks=args.n_bricks, max_moves=args.max_moves,
-                           depth_noise=not args.no_depth_noise, sampler=args.sampler.strip())
+                           depth_noise=not args.no_depth_noise, sampler=args.sampler.strip(),
+                           temperature=args.temperature)
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
         sampler_config = parse_sampler(config.sampler)

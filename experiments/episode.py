@@ -234,7 +234,8 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
             if not on_table.any():
                 break
             seed = config.belief_seed(spec.scene, spec.agent, step)
-            belief = build_belief(obs, info, sampler_config, seed=seed)
+            belief = build_belief(obs, info, sampler_config, seed=seed,
+                                  prob_temperature=config.temperature)
             decisions, t_decide = {}, {}
             for name, agent in agents.items():
                 t0 = time.perf_counter()

@@ -66,6 +66,8 @@ class RunConfig:
         sampler: The ``--sampler`` string, parsed by ``sampler.SamplerConfig.from_string``
             (empty: the paper's settings).
         env_kwargs: Further keyword arguments for ``gymnasium.make``.
+        temperature: Temperature on the pair probabilities before sampling
+            (``agents.belief.temper``; 1 leaves them unchanged).
     """
 
     seed: int = 0
@@ -74,6 +76,7 @@ class RunConfig:
     depth_noise: bool = True
     sampler: str = ""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    temperature: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -82,6 +85,8 @@ class RunConfig:
             raise ValueError(f"n_bricks={self.n_bricks!r} must be a positive integer")
         if not isinstance(self.max_moves, int) or self.max_moves < 1:
             raise ValueError(f"max_moves={self.max_moves!r} must be a positive integer")
+        if not (isinstance(self.temperature, int | float) and 0 < self.temperature < float("inf")):
+            raise ValueError(f"temperature={self.temperature!r} must be a positive number")
 
     def to_json(self) -> str:
         """The settings as sorted, indented JSON."""

@@ -150,3 +150,18 @@ def test_registry_names_and_errors():
         make_agent("no-such-agent")
     with pytest.raises(ValueError, match="path"):
         make_agent("ppo")
+
+
+def test_temperature_scaling_of_pair_probabilities():
+    from agents.belief import temper
+
+    p = np.array([[1.0, 0.9, 0.5], [0.9, 1.0, 0.01], [0.5, 0.01, 1.0]])
+    t = temper(p, 2.0)
+    # sigmoid(logit(0.9) / 2) = 3 / (3 + 1) since logit(0.9) = log 9
+    assert t[0, 1] == pytest.approx(0.75) and t[1, 0] == pytest.approx(0.75)
+    assert t[0, 2] == pytest.approx(0.5)
+    assert t[1, 2] == pytest.approx(1 / (1 + np.sqrt(99)))
+    assert np.all(np.diag(t) == 1.0)
+    assert temper(p, 1.0) is not None and np.array_equal(temper(p, 1.0), p)
+    with pytest.raises(ValueError, match="temperature"):
+        temper(p, 0.0)

@@ -70,3 +70,18 @@ def test_run_config_round_trip_and_validation():
         RunConfig(max_moves=0)
     with pytest.raises(ValueError, match="seed"):
         RunConfig(seed=-3)
+
+
+def test_temperature_setting_is_validated_and_old_configs_still_load():
+    import json
+
+    from experiments.protocol import RunConfig
+
+    c = RunConfig(seed=3, temperature=2.5)
+    assert RunConfig.from_json(c.to_json()) == c
+    old = json.loads(RunConfig(seed=3).to_json())
+    del old["temperature"]  # a run directory written before the option existed
+    assert RunConfig.from_json(json.dumps(old)) == RunConfig(seed=3)
+    for bad in (0.0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="temperature"):
+            RunConfig(temperature=bad)
