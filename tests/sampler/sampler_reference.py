@@ -6,6 +6,19 @@ import itertools
 
 import numpy as np
 
+# A 5-segment graph with a cycle (6 connections, 64 states) and mixed probabilities, shared by
+# the exact-enumeration tests of the chain and of Algorithm 2.
+CYCLE_EDGES = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [3, 4], [1, 4]])
+CYCLE_PROB = np.array(
+    [
+        [0.5, 0.8, 0.3, 0.2, 0.6],
+        [0.8, 0.5, 0.7, 0.4, 0.25],
+        [0.3, 0.7, 0.5, 0.9, 0.35],
+        [0.2, 0.4, 0.9, 0.5, 0.15],
+        [0.6, 0.25, 0.35, 0.15, 0.5],
+    ]
+)
+
 
 def objects_of(n: int, edges, state) -> list[int]:
     """Root label (smallest member) of every segment's object under ``state``."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sampler_reference import (
+    CYCLE_EDGES,
+    CYCLE_PROB,
     asymptotic_variances,
     empirical,
     objects_of,
@@ -16,16 +18,7 @@ from sampler_reference import (
 from sampler import CompositionDistribution, SamplerConfig, sample_compositions
 from sampler.synthetic import pair_probabilities, planar_graph
 
-EDGES = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [3, 4], [1, 4]])
-PROB = np.array(
-    [
-        [0.5, 0.8, 0.3, 0.2, 0.6],
-        [0.8, 0.5, 0.7, 0.4, 0.25],
-        [0.3, 0.7, 0.5, 0.9, 0.35],
-        [0.2, 0.4, 0.9, 0.5, 0.15],
-        [0.6, 0.25, 0.35, 0.15, 0.5],
-    ]
-)
+EDGES, PROB = CYCLE_EDGES, CYCLE_PROB
 # Never reach the ESS target: every run generates exactly t_max states, so particles are every
 # 8th state of the chain (4096 / 512) and their law has an exact variance via P^8.
 FIXED_LENGTH = SamplerConfig(n_ess=10**9, n_start=20, n_particles=512, t_max=4096)

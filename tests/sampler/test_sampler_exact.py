@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sampler_reference import (
+    CYCLE_EDGES,
+    CYCLE_PROB,
     all_states,
     asymptotic_variances,
     empirical,
@@ -24,17 +26,7 @@ from sampler_reference import (
 
 from sampler import gibbs_chain
 
-# A 5-segment graph with a cycle (6 connections, 64 states) and mixed probabilities.
-EDGES = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [3, 4], [1, 4]])
-PROB = np.array(
-    [
-        [0.5, 0.8, 0.3, 0.2, 0.6],
-        [0.8, 0.5, 0.7, 0.4, 0.25],
-        [0.3, 0.7, 0.5, 0.9, 0.35],
-        [0.2, 0.4, 0.9, 0.5, 0.15],
-        [0.6, 0.25, 0.35, 0.15, 0.5],
-    ]
-)
+EDGES, PROB = CYCLE_EDGES, CYCLE_PROB
 
 
 def _tv(a: np.ndarray, b: np.ndarray) -> float:
