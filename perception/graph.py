@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from sampler.graph import connected_groups as sampler_groups
 
 
 @dataclass(frozen=True)
@@ -65,13 +65,4 @@ def connected_groups(n: int, edges: np.ndarray) -> tuple[np.ndarray, ...]:
     Returns:
         Components as sorted int64 arrays, ordered by their smallest node.
     """
-    if n == 0:
-        return ()
-    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    _, comp = connected_components(adj, directed=False)
-    first = {}
-    for node, c in enumerate(comp):
-        first.setdefault(int(c), node)
-    order = sorted(first, key=first.get)
-    return tuple(np.flatnonzero(comp == c).astype(np.int64) for c in order)
+    return tuple(sampler_groups(n, edges))

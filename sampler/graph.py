@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 DEFAULT_EPS = 1e-6
 """Default clamping margin: probabilities are clamped to ``[eps, 1 - eps]``."""
@@ -201,21 +203,23 @@ def _group_graph(segments: np.ndarray, edges: np.ndarray, edge_index: np.ndarray
 
 
 def connected_groups(n_segments: int, edges: np.ndarray) -> list[np.ndarray]:
-    """Connected components of the candidate graph, each sorted, ordered by smallest segment."""
-    parent = np.arange(n_segments)
+    """Connected components of the candidate graph, each sorted, ordered by smallest segment.
 
-    def find(a: int) -> int:
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
+    Args:
+        n_segments: Number of segments (nodes).
+        edges: (E, 2) int segment pairs.
 
-    for i, j in edges:
-        a, b = find(int(i)), find(int(j))
-        if a != b:
-            parent[max(a, b)] = min(a, b)
-    roots = np.array([find(v) for v in range(n_segments)], dtype=np.int64)
-    return [np.flatnonzero(roots == root) for root in np.unique(roots)]
+    Returns:
+        The components as sorted int64 arrays (``[]`` when there are no segments).
+    """
+    if n_segments == 0:
+        return []
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n_segments, n_segments))
+    _, comp = connected_components(adj, directed=False)
+    # Component labels follow the order of each component's smallest node, but sort to be sure.
+    groups = [np.flatnonzero(comp == c).astype(np.int64) for c in np.unique(comp)]
+    return sorted(groups, key=lambda g: int(g[0]))
 
 
 def prepare_graph(n_segments: int, edges: ArrayLike, prob: ArrayLike,
