@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import gymnasium as gym
@@ -174,6 +175,9 @@ class BrickPileEnv(gym.Env):
         self._final_quat = np.zeros((self._n, 4))
         self._moves = 0
         self._done = True
+        # Public: wall seconds the last reset/step spent rendering the sensor observation, for
+        # timing breakdowns (kept out of ``info`` so that ``info`` stays deterministic).
+        self.last_render_seconds = 0.0
 
     @property
     def scene(self) -> Scene:
@@ -312,11 +316,14 @@ class BrickPileEnv(gym.Env):
         cam = self._scene.spec.camera
         h, w = self._size
         info: dict[str, Any] = {"camera": camera_dict(cam, w, h), "objects": self.ground_truth()}
+        self.last_render_seconds = 0.0
         if not self._render_sensor:
             obs = {"rgb": np.zeros((h, w, 3), np.uint8), "depth": np.zeros((h, w), np.float32)}
             return obs, info
+        t0 = time.perf_counter()
         frame: SensorFrame = self._renderers.sensor(self._data, cam, self._size, self._noise,
                                                     self.np_random)
+        self.last_render_seconds = time.perf_counter() - t0
         info["segmentation"] = frame.segmentation
         return {"rgb": frame.rgb, "depth": frame.depth}, info
 

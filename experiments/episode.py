@@ -136,28 +136,14 @@ def pipeline_arrays(obs: Mapping[str, np.ndarray], info: Mapping[str, Any], beli
     }
 
 
-def _time_renders(env: Any) -> list[float]:
-    """Accumulate the seconds ``env`` spends rendering observations into the returned list.
+def _render_seconds(env: Any) -> float:
+    """Seconds ``env`` spent rendering its last observation (0 if it does not say).
 
-    ``BrickPile-v0`` renders inside ``reset`` and ``step``; timing its ``_observe`` tells the
-    sensor render apart from pile settling and arm execution. Environments without that
-    method report 0 render seconds (their render time is counted in the other stages).
+    ``BrickPile-v0`` renders inside ``reset`` and ``step`` and reports the time as
+    ``last_render_seconds``, which tells the sensor render apart from pile settling and arm
+    execution. For environments without it, render time is counted in the other stages.
     """
-    spent = [0.0]
-    base = env.unwrapped
-    observe = getattr(base, "_observe", None)
-    if observe is None:
-        return spent
-
-    def timed(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return observe(*args, **kwargs)
-        finally:
-            spent[0] += time.perf_counter() - t0
-
-    base._observe = timed
-    return spent
+    return float(getattr(env.unwrapped, "last_render_seconds", 0.0))
 
 
 def _on_table(info: Mapping[str, Any]) -> np.ndarray:
@@ -213,7 +199,6 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
     t_start = time.perf_counter()
     env = gymnasium.make(ENV_ID, **config.env_options())
     t_make = time.perf_counter() - t_start
-    rendered = _time_renders(env)
     try:
         agents = {name: make_agent(name, seed=config.agent_seed(spec.scene, spec.agent, name),
                                    sampler_config=sampler_config, **spec.kwargs_for(name))
@@ -221,7 +206,7 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
         scene_seed = config.scene_seed(spec.scene)
         t0 = time.perf_counter()
         obs, info = env.reset(seed=scene_seed)
-        t_render = rendered[0]
+        t_render = _render_seconds(env)
         t_reset = time.perf_counter() - t0 - t_render
         on_table = _on_table(info)
         bricks_initial = int(on_table.sum())
@@ -254,9 +239,9 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
                 row.update(outcome="stop", reward=0.0, moved="[]",
                            bricks_after=int(on_table.sum()))
             else:
-                t0, r0 = time.perf_counter(), rendered[0]
+                t0 = time.perf_counter()
                 obs, reward, terminated, truncated, info = env.step(d.action)
-                t_next_render = rendered[0] - r0
+                t_next_render = _render_seconds(env)
                 t_arm = time.perf_counter() - t0 - t_next_render
                 on_table = _on_table(info)
                 attempts += 1
