@@ -35,7 +35,6 @@ def collect(attempts: int, seed: int, n_bricks: int = 12, progress: bool = True)
 
     import envs  # noqa: F401
     from agents.belief import build_belief
-    from agents.utility import GraspSuccessModel
     from sampler import SamplerConfig
 
     # Planning only needs the features, not U: a flat placeholder utility avoids needing a model.

@@ -45,6 +45,16 @@ def belief_features(belief: Belief, k: int = TOP_K) -> tuple[np.ndarray, list[in
     return rows, idx
 
 
+def chosen_hypothesis(belief: Belief, index: list[int], slot: int) -> int | None:
+    """The hypothesis a slot of the feature table names, or ``None`` for stop.
+
+    The last slot (``slot == top_k``), an empty slot and an invalid grasp all mean stop.
+    """
+    if slot >= len(index) or not belief.hypotheses[index[slot]].grasp.valid:
+        return None
+    return index[slot]
+
+
 class DecisionEnv(gym.Env):
     """``BrickPile-v0`` at the level of decisions: choose one of the top-K hypotheses or stop.
 
@@ -86,12 +96,12 @@ class DecisionEnv(gym.Env):
         a = int(action)
         if not 0 <= a <= self._k:
             raise ValueError(f"action {action} is outside 0..{self._k}")
-        hyps = self._belief.hypotheses
-        if a == self._k or a >= len(self._index) or not hyps[self._index[a]].grasp.valid:
+        chosen = chosen_hypothesis(self._belief, self._index, a)
+        if chosen is None:
             self._belief = None
             empty = np.zeros(self._k * N_FEATURES, np.float32)
             return empty, 0.0, True, False, {"stop": True}
-        grasp = hyps[self._index[a]].grasp.action.astype(np.float32)
+        grasp = self._belief.hypotheses[chosen].grasp.action.astype(np.float32)
         obs, reward, terminated, truncated, info = self._env.step(grasp)
         table = self._observe(obs, info)
         return table, float(reward), bool(terminated), bool(truncated), {
@@ -130,8 +140,8 @@ class PolicyAgent(Agent):
         table, index = belief_features(belief, self._k)
         action, _ = self.model.predict(table.ravel(), deterministic=True)
         a = int(action)
-        hyps = belief.hypotheses
-        if a == self._k or a >= len(index) or not hyps[index[a]].grasp.valid:
+        i = chosen_hypothesis(belief, index, a)
+        if i is None:
             return _stop(self.name, "policy chose to stop")
-        i = index[a]
+        hyps = belief.hypotheses
         return _choose(self.name, hyps, i, hyps[i].expected_utility, f"policy slot {a}")

@@ -150,5 +150,4 @@ class OracleAgent(Agent):
         if not valid:
             return _stop(self.name, "no valid grasp on any true object")
         i = _argmax(valid, [truth[j].success for j in valid])
-        d = _choose(self.name, truth, i, truth[i].success, f"true object {truth[i].object_id}")
-        return d
+        return _choose(self.name, truth, i, truth[i].success, f"true object {truth[i].object_id}")
