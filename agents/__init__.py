@@ -72,8 +72,10 @@ def _policy_factory(algo: str) -> Callable[..., Any]:
         from agents.learned import PolicyAgent
 
         if path is None:
-            raise ValueError(f"make_agent({algo!r}) needs path=... to a trained model "
-                             f"(python -m experiments.train_baseline --algo {algo})")
+            raise ValueError(
+                f"make_agent({algo!r}) needs path=... to a trained model "
+                f"(python -m experiments.train_baseline --algo {algo})"
+            )
         return PolicyAgent(path, algo=algo, **kwargs)
 
     return make

@@ -114,8 +114,12 @@ def hypotheses_from(
     keys = list(objects)
     grasps = plan_grasps(graph.points, keys, normals=graph.normals, max_spread=max_spread)
     hyps = tuple(
-        Hypothesis(segments=key, probability=float(objects[key]), grasp=g,
-                   success=float(utility(g, key, graph)))
+        Hypothesis(
+            segments=key,
+            probability=float(objects[key]),
+            grasp=g,
+            success=float(utility(g, key, graph)),
+        )
         for key, g in zip(keys, grasps, strict=True)
     )
     index = {h.segments: i for i, h in enumerate(hyps)}
@@ -228,8 +232,9 @@ def build_belief(
     if prob_temperature != 1.0:
         graph = dataclasses.replace(graph, prob=temper(graph.prob, prob_temperature))
     t1 = time.perf_counter()
-    dist = sample_compositions(graph.n_segments, graph.edges, graph.prob,
-                               config=sampler_config, seed=seed)
+    dist = sample_compositions(
+        graph.n_segments, graph.edges, graph.prob, config=sampler_config, seed=seed
+    )
     t2 = time.perf_counter()
     hyps, index, most_likely = hypotheses_from(graph, dist, utility, max_spread=max_spread)
     truth = truth_hypotheses(obs["depth"], info, utility, max_spread=max_spread)

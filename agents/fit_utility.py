@@ -38,8 +38,13 @@ def collect(attempts: int, seed: int, n_bricks: int = 12, progress: bool = True)
     from sampler import SamplerConfig
 
     # Planning only needs the features, not U: a flat placeholder utility avoids needing a model.
-    flat = GraspSuccessModel(FEATURE_NAMES, np.zeros(len(FEATURE_NAMES)),
-                             np.ones(len(FEATURE_NAMES)), np.zeros(len(FEATURE_NAMES)), 0.0)
+    flat = GraspSuccessModel(
+        FEATURE_NAMES,
+        np.zeros(len(FEATURE_NAMES)),
+        np.ones(len(FEATURE_NAMES)),
+        np.zeros(len(FEATURE_NAMES)),
+        0.0,
+    )
     config = SamplerConfig(n_ess=50, n_start=20, n_particles=500)
     rng = np.random.default_rng(seed)
     env = gym.make("BrickPile-v0", n_bricks=n_bricks, max_moves=6)
@@ -51,8 +56,9 @@ def collect(attempts: int, seed: int, n_bricks: int = 12, progress: bool = True)
         scene += 1
         done = False
         while not done and len(labels) < attempts:
-            belief = build_belief(obs, info, config, seed=int(rng.integers(2**31 - 1)),
-                                  utility=flat)
+            belief = build_belief(
+                obs, info, config, seed=int(rng.integers(2**31 - 1)), utility=flat
+            )
             valid = [h for h in belief.hypotheses if h.grasp.valid]
             if not valid:
                 break
@@ -64,8 +70,12 @@ def collect(attempts: int, seed: int, n_bricks: int = 12, progress: bool = True)
             done = terminated or truncated
         if progress:
             rate = np.mean(labels) if labels else 0.0
-            print(f"\r{len(labels)}/{attempts} attempts, {scene} scenes, success {rate:.2f}, "
-                  f"{time.perf_counter() - t0:.0f} s", end="", file=sys.stderr)
+            print(
+                f"\r{len(labels)}/{attempts} attempts, {scene} scenes, success {rate:.2f}, "
+                f"{time.perf_counter() - t0:.0f} s",
+                end="",
+                file=sys.stderr,
+            )
     env.close()
     if progress:
         print(file=sys.stderr)
@@ -93,9 +103,14 @@ def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessMod
     for b in range(len(bins) - 1):
         sel = which == b
         if sel.any():
-            table.append({"bin": [float(bins[b]), float(bins[b + 1])], "n": int(sel.sum()),
-                          "predicted": float(p_cv[sel].mean()),
-                          "observed": float(labels[sel].mean())})
+            table.append(
+                {
+                    "bin": [float(bins[b]), float(bins[b + 1])],
+                    "n": int(sel.sum()),
+                    "predicted": float(p_cv[sel].mean()),
+                    "observed": float(labels[sel].mean()),
+                }
+            )
     meta = dict(meta)
     meta["metrics"] = {
         "n": int(len(labels)),
@@ -105,8 +120,14 @@ def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessMod
         "roc_auc_cv": float(roc_auc_score(labels, p_cv)),
         "reliability_cv": table,
     }
-    return GraspSuccessModel(FEATURE_NAMES, scaler.mean_, scaler.scale_, logreg.coef_[0],
-                             float(logreg.intercept_[0]), meta)
+    return GraspSuccessModel(
+        FEATURE_NAMES,
+        scaler.mean_,
+        scaler.scale_,
+        logreg.coef_[0],
+        float(logreg.intercept_[0]),
+        meta,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,11 +144,16 @@ def main(argv: list[str] | None = None) -> int:
     x, y, outcomes, scenes = collect(args.attempts, args.seed, args.bricks)
     if args.data:
         np.savez_compressed(args.data, features=x, labels=y, outcomes=np.array(outcomes))
-    meta = {"command": "python -m agents.fit_utility " + " ".join(argv or sys.argv[1:]),
-            "attempts": args.attempts, "seed": args.seed, "bricks": args.bricks,
-            "scenes": scenes, "scene_seed_base": _SCENE_SEED_BASE,
-            "outcomes": {o: outcomes.count(o) for o in sorted(set(outcomes))},
-            "seconds": round(time.perf_counter() - t0, 1)}
+    meta = {
+        "command": "python -m agents.fit_utility " + " ".join(argv or sys.argv[1:]),
+        "attempts": args.attempts,
+        "seed": args.seed,
+        "bricks": args.bricks,
+        "scenes": scenes,
+        "scene_seed_base": _SCENE_SEED_BASE,
+        "outcomes": {o: outcomes.count(o) for o in sorted(set(outcomes))},
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
     model = fit(x, y, meta)
     model.save(args.out)
     print(json.dumps(model.meta["metrics"], indent=2))

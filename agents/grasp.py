@@ -214,7 +214,8 @@ def plan_grasps(
             norm = np.linalg.norm(weighted)
             normal = weighted / norm if norm > 0 else None
         grasps.append(
-            plan_grasp(everything[mask], normal=normal, others=everything[~mask],
-                       max_spread=max_spread)
+            plan_grasp(
+                everything[mask], normal=normal, others=everything[~mask], max_spread=max_spread
+            )
         )
     return grasps

@@ -28,8 +28,9 @@ N_FEATURES = 6
 def ranked(belief: Belief, k: int = TOP_K) -> list[int]:
     """Indices of the top-``k`` hypotheses by expected utility (valid first, ties by order)."""
     hyps = belief.hypotheses
-    order = sorted(range(len(hyps)),
-                   key=lambda i: (not hyps[i].grasp.valid, -hyps[i].expected_utility, i))
+    order = sorted(
+        range(len(hyps)), key=lambda i: (not hyps[i].grasp.valid, -hyps[i].expected_utility, i)
+    )
     return order[:k]
 
 
@@ -40,8 +41,14 @@ def belief_features(belief: Belief, k: int = TOP_K) -> tuple[np.ndarray, list[in
     for r, i in enumerate(idx):
         h = belief.hypotheses[i]
         g = h.grasp
-        rows[r] = [h.probability, h.success, min(g.spread, 0.2), g.top,
-                   np.log1p(g.n_points), float(g.valid)]
+        rows[r] = [
+            h.probability,
+            h.success,
+            min(g.spread, 0.2),
+            g.top,
+            np.log1p(g.n_points),
+            float(g.valid),
+        ]
     return rows, idx
 
 
@@ -66,8 +73,12 @@ class DecisionEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, env_kwargs: Mapping[str, Any] | None = None, sampler_config: Any = None,
-                 top_k: int = TOP_K) -> None:
+    def __init__(
+        self,
+        env_kwargs: Mapping[str, Any] | None = None,
+        sampler_config: Any = None,
+        top_k: int = TOP_K,
+    ) -> None:
         import envs  # noqa: F401  (registers BrickPile-v0)
 
         self._env = gym.make("BrickPile-v0", **dict(env_kwargs or {}))
@@ -104,8 +115,13 @@ class DecisionEnv(gym.Env):
         grasp = self._belief.hypotheses[chosen].grasp.action.astype(np.float32)
         obs, reward, terminated, truncated, info = self._env.step(grasp)
         table = self._observe(obs, info)
-        return table, float(reward), bool(terminated), bool(truncated), {
-            "outcome": info.get("outcome")}
+        return (
+            table,
+            float(reward),
+            bool(terminated),
+            bool(truncated),
+            {"outcome": info.get("outcome")},
+        )
 
     def close(self) -> None:
         self._env.close()
@@ -121,8 +137,9 @@ class PolicyAgent(Agent):
         seed: Seed of the agent's generator.
     """
 
-    def __init__(self, path: str | Path, algo: str = "ppo", sampler_config: Any = None,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, path: str | Path, algo: str = "ppo", sampler_config: Any = None, seed: int = 0
+    ) -> None:
         super().__init__(sampler_config, seed)
         import stable_baselines3 as sb3
 

@@ -51,11 +51,20 @@ def _stop(agent: str, reason: str) -> Decision:
     return Decision(agent, None, -1, frozenset(), 0.0, 0.0, 0.0, reason)
 
 
-def _choose(agent: str, hyps: Sequence[Hypothesis], index: int, value: float,
-            reason: str) -> Decision:
+def _choose(
+    agent: str, hyps: Sequence[Hypothesis], index: int, value: float, reason: str
+) -> Decision:
     h = hyps[index]
-    return Decision(agent, h.grasp.action.copy(), index, h.segments, h.probability, h.success,
-                    float(value), reason)
+    return Decision(
+        agent,
+        h.grasp.action.copy(),
+        index,
+        h.segments,
+        h.probability,
+        h.success,
+        float(value),
+        reason,
+    )
 
 
 def _argmax(candidates: Sequence[int], values: Sequence[float]) -> int:

@@ -109,8 +109,11 @@ def _decode_ids(ids: np.ndarray, lookup: np.ndarray) -> np.ndarray:
     for v in range(h):
         src = h - 1 - v
         for u in range(w):
-            seg = (np.int64(ids[src, u, 0]) + (np.int64(ids[src, u, 1]) << 8)
-                   + (np.int64(ids[src, u, 2]) << 16))
+            seg = (
+                np.int64(ids[src, u, 0])
+                + (np.int64(ids[src, u, 1]) << 8)
+                + (np.int64(ids[src, u, 2]) << 16)
+            )
             labels[v, u] = lookup[seg] if seg < n else -1
     return labels
 

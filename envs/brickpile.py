@@ -146,8 +146,9 @@ class BrickPileEnv(gym.Env):
         if len(image_size) != 2 or min(image_size) < 2:
             raise ValueError(f"image_size={image_size} must be (height, width), each >= 2")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r} is not one of "
-                             f"{self.metadata['render_modes']} or None")
+            raise ValueError(
+                f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']} or None"
+            )
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
         self._noise = KinectNoise() if depth_noise else None
@@ -164,10 +165,12 @@ class BrickPileEnv(gym.Env):
         self._conaffinity = model.geom_conaffinity[self._scene.object_geom].copy()
         h, w = self._size
         far = self._scene.spec.camera.depth_range[1]
-        self.observation_space = spaces.Dict({
-            "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
-            "depth": spaces.Box(0.0, far, (h, w), np.float32),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
+                "depth": spaces.Box(0.0, far, (h, w), np.float32),
+            }
+        )
         self.action_space = spaces.Box(_ACTION_LOW, _ACTION_HIGH, dtype=np.float32)
         self._specs: tuple[ObjectSpec, ...] = ()
         self._in_play = np.zeros(self._n, bool)
@@ -247,15 +250,25 @@ class BrickPileEnv(gym.Env):
         truncated = not terminated and self._moves >= self._max_moves
         self._done = terminated or truncated
         obs, info = self._observe()
-        info.update(outcome=_outcome(result, moved, fell), moved=moved, fell=fell,
-                    lifted=list(result.lifted), collided=result.collided, sim_seconds=sim)
+        info.update(
+            outcome=_outcome(result, moved, fell),
+            moved=moved,
+            fell=fell,
+            lifted=list(result.lifted),
+            collided=result.collided,
+            sim_seconds=sim,
+        )
         return obs, (1.0 if moved else 0.0), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             return None
-        return self._renderers.view(self._data, self._scene.spec.scene_camera, self._size,
-                                    depth=self.render_mode == "depth_array")
+        return self._renderers.view(
+            self._data,
+            self._scene.spec.scene_camera,
+            self._size,
+            depth=self.render_mode == "depth_array",
+        )
 
     def close(self) -> None:
         self._renderers.close()
@@ -321,8 +334,9 @@ class BrickPileEnv(gym.Env):
             obs = {"rgb": np.zeros((h, w, 3), np.uint8), "depth": np.zeros((h, w), np.float32)}
             return obs, info
         t0 = time.perf_counter()
-        frame: SensorFrame = self._renderers.sensor(self._data, cam, self._size, self._noise,
-                                                    self.np_random)
+        frame: SensorFrame = self._renderers.sensor(
+            self._data, cam, self._size, self._noise, self.np_random
+        )
         self.last_render_seconds = time.perf_counter() - t0
         info["segmentation"] = frame.segmentation
         return {"rgb": frame.rgb, "depth": frame.depth}, info

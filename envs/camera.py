@@ -181,10 +181,20 @@ def noisy_depth(
         shadow = np.zeros(depth.shape, dtype=bool)
     draws = rng.integers(0, _NORMAL_TABLE.size, size=depth.shape, dtype=np.uint16)
     near, far = depth_range
-    return _noisy_depth(depth, shadow, draws, _NORMAL_TABLE, noise.edge_threshold,
-                        noise.sigma_const,
-                        noise.sigma_quad, noise.sigma_z0, fx * noise.baseline, noise.subpixel,
-                        near, far)
+    return _noisy_depth(
+        depth,
+        shadow,
+        draws,
+        _NORMAL_TABLE,
+        noise.edge_threshold,
+        noise.sigma_const,
+        noise.sigma_quad,
+        noise.sigma_z0,
+        fx * noise.baseline,
+        noise.subpixel,
+        near,
+        far,
+    )
 
 
 def projector_shadow(depth: np.ndarray, fx: float, baseline: float) -> np.ndarray:

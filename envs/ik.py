@@ -89,8 +89,10 @@ class ArmIK:
         """Grasp-centre position (3,) and rotation (3, 3) for arm joint angles ``qpos``."""
         self._data.qpos[self._qadr] = qpos
         mujoco.mj_kinematics(self._model, self._data)
-        return (self._data.site_xpos[self._site].copy(),
-                self._data.site_xmat[self._site].reshape(3, 3).copy())
+        return (
+            self._data.site_xpos[self._site].copy(),
+            self._data.site_xmat[self._site].reshape(3, 3).copy(),
+        )
 
     def solve(
         self,

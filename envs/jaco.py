@@ -40,9 +40,7 @@ def kinova_dir() -> str:
     return str(importlib.resources.files("dm_control") / "third_party" / "kinova")
 
 
-def add_jaco(
-    mj: mujoco.MjSpec, base_pos: tuple[float, float, float], floor_depth: float
-) -> None:
+def add_jaco(mj: mujoco.MjSpec, base_pos: tuple[float, float, float], floor_depth: float) -> None:
     """Add the Jaco arm and hand, on a pedestal from the floor, with actuators, to ``mj``.
 
     Loads ``jaco_arm.xml`` and ``jaco_hand.xml`` from dm_control (never copied), adds the
@@ -86,15 +84,19 @@ def _add_grasp_site(wrist: mujoco.MjsSite) -> None:
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, np.asarray(wrist.quat, float))
     pos = np.asarray(wrist.pos, float) + rot.reshape(3, 3) @ np.asarray(_GRASP_SITE_POS)
-    wrist.parent.add_site(name="grasp_centre", pos=pos, quat=wrist.quat,
-                          size=(0.005, 0.0, 0.0), group=4)
+    wrist.parent.add_site(
+        name="grasp_centre", pos=pos, quat=wrist.quat, size=(0.005, 0.0, 0.0), group=4
+    )
 
 
-def _add_pedestal(
-    mj: mujoco.MjSpec, base_pos: tuple[float, float, float], depth: float
-) -> None:
+def _add_pedestal(mj: mujoco.MjSpec, base_pos: tuple[float, float, float], depth: float) -> None:
     x, y, z = base_pos
-    mj.worldbody.add_geom(name="pedestal", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                          size=(0.06, 0.5 * (z + depth), 0.0),
-                          pos=(x, y, 0.5 * (z - depth)), rgba=(0.3, 0.3, 0.32, 1.0),
-                          contype=0, conaffinity=0)
+    mj.worldbody.add_geom(
+        name="pedestal",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=(0.06, 0.5 * (z + depth), 0.0),
+        pos=(x, y, 0.5 * (z - depth)),
+        rgba=(0.3, 0.3, 0.32, 1.0),
+        contype=0,
+        conaffinity=0,
+    )

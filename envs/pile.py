@@ -211,7 +211,12 @@ def _random_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
     u1, u2, u3 = rng.uniform(size=(3, n))
     a, b = np.sqrt(1.0 - u1), np.sqrt(u1)
     q = np.stack(
-        [a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2),
-         b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)], axis=1
+        [
+            a * np.sin(2 * np.pi * u2),
+            a * np.cos(2 * np.pi * u2),
+            b * np.sin(2 * np.pi * u3),
+            b * np.cos(2 * np.pi * u3),
+        ],
+        axis=1,
     )
     return q * np.where(q[:, :1] < 0, -1.0, 1.0)

@@ -69,8 +69,9 @@ class SensorView:
         """RGB (H, W, 3) uint8, metric depth (H, W) float32 (unclipped), labels (H, W) int32."""
         model, scn, flags = self._model, self._scn, self._scn.flags
         self._gl.make_current()
-        mujoco.mjv_updateScene(model, data, option, None, self._cam,
-                               mujoco.mjtCatBit.mjCAT_ALL, scn)
+        mujoco.mjv_updateScene(
+            model, data, option, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn
+        )
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         mujoco.mjr_render(self._rect, scn, self._con)
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._con)

@@ -41,6 +41,7 @@ _OBJECT_CONDIM = 4
 _OBJECT_FRICTION = (0.5, 0.005, 0.0001)
 _TABLE_FRICTION = (0.5, 0.005, 0.0001)
 
+
 @dataclass(frozen=True)
 class TableSpec:
     """The table: a box whose top surface is the plane z = 0, centred at the origin.
@@ -315,18 +316,36 @@ def _add_visual(mj: mujoco.MjSpec) -> None:
     mj.visual.map.znear = 0.01
     mj.visual.map.zfar = 10.0
     mj.visual.quality.shadowsize = 2048
-    mj.worldbody.add_light(name="top", pos=(0.0, 0.0, 1.5), dir=(0.0, 0.0, -1.0),
-                           diffuse=(0.5, 0.5, 0.5), castshadow=True)
+    mj.worldbody.add_light(
+        name="top",
+        pos=(0.0, 0.0, 1.5),
+        dir=(0.0, 0.0, -1.0),
+        diffuse=(0.5, 0.5, 0.5),
+        castshadow=True,
+    )
 
 
 def _add_table(mj: mujoco.MjSpec, table: TableSpec) -> None:
     world = mj.worldbody
     half = (0.5 * table.size[0], 0.5 * table.size[1], 0.5 * table.thickness)
-    world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=half,
-                   pos=(0.0, 0.0, -half[2]), rgba=table.rgba, friction=_TABLE_FRICTION,
-                   condim=_OBJECT_CONDIM, solref=_CONTACT_SOLREF, solimp=_CONTACT_SOLIMP)
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(3.0, 3.0, 0.1),
-                   pos=(0.0, 0.0, -table.floor_depth), rgba=(0.35, 0.36, 0.38, 1.0))
+    world.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=half,
+        pos=(0.0, 0.0, -half[2]),
+        rgba=table.rgba,
+        friction=_TABLE_FRICTION,
+        condim=_OBJECT_CONDIM,
+        solref=_CONTACT_SOLREF,
+        solimp=_CONTACT_SOLIMP,
+    )
+    world.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=(3.0, 3.0, 0.1),
+        pos=(0.0, 0.0, -table.floor_depth),
+        rgba=(0.35, 0.36, 0.38, 1.0),
+    )
 
 
 def _add_drop_zone(mj: mujoco.MjSpec, zone: DropZoneSpec) -> None:
@@ -334,8 +353,7 @@ def _add_drop_zone(mj: mujoco.MjSpec, zone: DropZoneSpec) -> None:
     hx, hy, wall, t = 0.5 * zone.size[0], 0.5 * zone.size[1], zone.wall_height, 0.01
     rgba = (0.25, 0.25, 0.3, 1.0)
     box = mujoco.mjtGeom.mjGEOM_BOX
-    body.add_geom(name="tray_bottom", type=box, size=(hx + t, hy + t, t), pos=(0, 0, -t),
-                  rgba=rgba)
+    body.add_geom(name="tray_bottom", type=box, size=(hx + t, hy + t, t), pos=(0, 0, -t), rgba=rgba)
     for name, size, pos in (
         ("tray_px", (t, hy + t, 0.5 * wall), (hx + t, 0.0, 0.5 * wall)),
         ("tray_nx", (t, hy + t, 0.5 * wall), (-hx - t, 0.0, 0.5 * wall)),
@@ -352,16 +370,26 @@ BOX_GROUP = 5
 def _add_drop_box(mj: mujoco.MjSpec, drop: BoxDropSpec) -> None:
     hx, hy, hz, t = 0.5 * drop.footprint[0], 0.5 * drop.footprint[1], 0.5 * drop.wall_height, 0.005
     cx, cy = drop.centre
-    for k, (size, pos) in enumerate((
-        ((t, hy + 2 * t, hz), (cx + hx + t, cy, hz)),
-        ((t, hy + 2 * t, hz), (cx - hx - t, cy, hz)),
-        ((hx, t, hz), (cx, cy + hy + t, hz)),
-        ((hx, t, hz), (cx, cy - hy - t, hz)),
-    )):
-        mj.worldbody.add_geom(name=f"drop_box_{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size,
-                              pos=pos, group=BOX_GROUP, rgba=(0.6, 0.6, 0.6, 0.3),
-                              friction=(0.2, 0.005, 0.0001), condim=3,
-                              solref=_CONTACT_SOLREF, solimp=_CONTACT_SOLIMP)
+    for k, (size, pos) in enumerate(
+        (
+            ((t, hy + 2 * t, hz), (cx + hx + t, cy, hz)),
+            ((t, hy + 2 * t, hz), (cx - hx - t, cy, hz)),
+            ((hx, t, hz), (cx, cy + hy + t, hz)),
+            ((hx, t, hz), (cx, cy - hy - t, hz)),
+        )
+    ):
+        mj.worldbody.add_geom(
+            name=f"drop_box_{k}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=size,
+            pos=pos,
+            group=BOX_GROUP,
+            rgba=(0.6, 0.6, 0.6, 0.3),
+            friction=(0.2, 0.005, 0.0001),
+            condim=3,
+            solref=_CONTACT_SOLREF,
+            solimp=_CONTACT_SOLIMP,
+        )
 
 
 def _add_object_slot(mj: mujoco.MjSpec, i: int, shape: ObjectShape) -> None:
@@ -369,9 +397,16 @@ def _add_object_slot(mj: mujoco.MjSpec, i: int, shape: ObjectShape) -> None:
     body.add_freejoint(name=f"object_{i}")
     geom_type = mujoco.mjtGeom.mjGEOM_BOX if shape == "box" else mujoco.mjtGeom.mjGEOM_CYLINDER
     size = (0.01, 0.01, 0.01) if shape == "box" else (0.01, 0.01, 0.0)
-    body.add_geom(name=f"object_{i}", type=geom_type, size=size, mass=0.01,
-                  friction=_OBJECT_FRICTION, condim=_OBJECT_CONDIM, solref=_CONTACT_SOLREF,
-                  solimp=_CONTACT_SOLIMP)
+    body.add_geom(
+        name=f"object_{i}",
+        type=geom_type,
+        size=size,
+        mass=0.01,
+        friction=_OBJECT_FRICTION,
+        condim=_OBJECT_CONDIM,
+        solref=_CONTACT_SOLREF,
+        solimp=_CONTACT_SOLIMP,
+    )
 
 
 def _add_camera(mj: mujoco.MjSpec, cam: CameraSpec) -> None:
@@ -388,19 +423,25 @@ def _index(spec: SceneSpec, model: mujoco.MjModel) -> Scene:
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
 
     n = len(spec.slot_shapes)
-    body = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"object_{i}")
-                     for i in range(n)])
-    geom = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"object_{i}")
-                     for i in range(n)])
+    body = np.array(
+        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"object_{i}") for i in range(n)]
+    )
+    geom = np.array(
+        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"object_{i}") for i in range(n)]
+    )
     obj_j = [jid(f"object_{i}") for i in range(n)]
     arm_j = [jid(name) for name in ARM_JOINTS]
     fin_j = [jid(name) for name in FINGER_JOINTS]
     base = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "jaco/b_base")
     robot_bodies = {b for b in range(model.nbody) if _is_descendant(model, b, base)}
     robot_geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies])
-    finger_geoms = np.array([g for g in robot_geoms
-                             if "finger" in (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
-                                             or "")])
+    finger_geoms = np.array(
+        [
+            g
+            for g in robot_geoms
+            if "finger" in (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "")
+        ]
+    )
     geom_to_object = np.full(model.ngeom, -1, dtype=np.int32)
     geom_to_object[geom] = np.arange(n, dtype=np.int32)
     return Scene(
@@ -418,8 +459,9 @@ def _index(spec: SceneSpec, model: mujoco.MjModel) -> Scene:
         finger_act=np.array([aid(name) for name in FINGER_JOINTS]),
         grasp_site=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "jaco/grasp_centre"),
         table_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table"),
-        box_geoms=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"drop_box_{k}")
-                            for k in range(4)]),
+        box_geoms=np.array(
+            [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"drop_box_{k}") for k in range(4)]
+        ),
         robot_geoms=robot_geoms,
         finger_geoms=finger_geoms,
         geom_to_object=geom_to_object,

@@ -47,20 +47,30 @@ def main(argv: list[str] | None = None) -> int:
         for name in names:
             make_agent(name, seed=s).decide(belief)
         t2 = time.perf_counter()
-        rows.append({**belief.timings, "decision": (t2 - t1) / len(names),
-                     "cycle": (t1 - t0) + (t2 - t1) / len(names),
-                     "segments": belief.graph.n_segments, "hypotheses": len(belief.hypotheses),
-                     "cftp_horizon": belief.distribution.cftp_horizon,
-                     "n_generated": belief.distribution.n_generated})
+        rows.append(
+            {
+                **belief.timings,
+                "decision": (t2 - t1) / len(names),
+                "cycle": (t1 - t0) + (t2 - t1) / len(names),
+                "segments": belief.graph.n_segments,
+                "hypotheses": len(belief.hypotheses),
+                "cftp_horizon": belief.distribution.cftp_horizon,
+                "n_generated": belief.distribution.n_generated,
+            }
+        )
     env.close()
-    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}; "
-          f"scenes={args.scenes}, bricks={args.bricks}, sampler={config}")
+    print(
+        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}; "
+        f"scenes={args.scenes}, bricks={args.bricks}, sampler={config}"
+    )
     cycle = np.median([r["cycle"] for r in rows])
     print(f"{'stage':<12}{'median ms':>11}{'p90 ms':>9}{'share':>8}")
     for key in ("perception", "sampler", "planning", "decision", "cycle"):
         vals = np.array([r[key] for r in rows]) * 1e3
-        print(f"{key:<12}{np.median(vals):>11.1f}{np.percentile(vals, 90):>9.1f}"
-              f"{np.median(vals) / (cycle * 1e3):>8.0%}")
+        print(
+            f"{key:<12}{np.median(vals):>11.1f}{np.percentile(vals, 90):>9.1f}"
+            f"{np.median(vals) / (cycle * 1e3):>8.0%}"
+        )
     for key in ("segments", "hypotheses", "cftp_horizon", "n_generated"):
         vals = np.array([r[key] for r in rows])
         print(f"{key:<12} median {np.median(vals):.0f}, max {vals.max():.0f}")

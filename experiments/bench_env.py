@@ -123,8 +123,10 @@ def main() -> None:
     parser.add_argument("--full", action="store_true", help="30 resets and steps instead of 5")
     args = parser.parse_args()
     n = 30 if args.full else 5
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
-          f"mujoco {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}, "
+        f"mujoco {mujoco.__version__}, MUJOCO_GL={os.environ.get('MUJOCO_GL')}"
+    )
     resets = bench_reset(n)
     print(f"reset (pile + sensor render): {_stats(resets['reset'])}")
     print(f"reset without render:         {_stats(resets['reset_no_render'])}")
@@ -132,19 +134,25 @@ def main() -> None:
     steps = bench_step(n)
     print(f"step (grasp cycle + render):  {_stats(steps['step'])}")
     sim = np.asarray(steps["step_sim"])
-    print(f"  simulated per step: median {np.median(sim):.2f} s; "
-          f"sim s / wall s in steps: {sim.sum() / np.sum(steps['step']):.1f}; "
-          f"oracle successes {int(np.sum(steps['success']))}/{n}")
+    print(
+        f"  simulated per step: median {np.median(sim):.2f} s; "
+        f"sim s / wall s in steps: {sim.sum() / np.sum(steps['step']):.1f}; "
+        f"oracle successes {int(np.sum(steps['success']))}/{n}"
+    )
     renders = bench_render(n)
     print(f"sensor render, noise on:      {_stats(renders['render_noise'])}")
     print(f"sensor render, clean:         {_stats(renders['render_clean'])}")
     ratio = np.median(renders["render_shadows"]) / np.median(renders["render_clean"])
-    print(f"sensor render, shadows on:    {_stats(renders['render_shadows'])} "
-          f"(baseline; shadows off is {ratio:.1f}x faster)")
+    print(
+        f"sensor render, shadows on:    {_stats(renders['render_shadows'])} "
+        f"(baseline; shadows off is {ratio:.1f}x faster)"
+    )
     phys = bench_physics(2.0 if not args.full else 5.0)
-    print(f"physics, sim s / wall s: brickpile 12 bricks + Jaco {phys['brickpile']:.1f}, "
-          f"dm_control Jaco + 5 Duplo {phys['dm_control']:.1f}, "
-          f"ratio {phys['brickpile'] / phys['dm_control']:.1f}x")
+    print(
+        f"physics, sim s / wall s: brickpile 12 bricks + Jaco {phys['brickpile']:.1f}, "
+        f"dm_control Jaco + 5 Duplo {phys['dm_control']:.1f}, "
+        f"ratio {phys['brickpile'] / phys['dm_control']:.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -65,12 +65,37 @@ def run(scenes: int, repeats: int, first_seed: int) -> dict[str, float]:
         t_clf, _ = _best(partial(pair_probabilities, frame, model, DEFAULT_CONFIG), repeats)
         t_all, graph = _best(partial(segment, rgb, depth, cam, model), repeats)
         v0, v1, u0, u1 = cloud.box
-        rows.append([t_base, t_cloud, t_patch, t_feat, t_clf, t_all, graph.n_segments,
-                     len(graph.edges), (v1 - v0) * (u1 - u0)])
+        rows.append(
+            [
+                t_base,
+                t_cloud,
+                t_patch,
+                t_feat,
+                t_clf,
+                t_all,
+                graph.n_segments,
+                len(graph.edges),
+                (v1 - v0) * (u1 - u0),
+            ]
+        )
     r = np.median(np.array(rows), axis=0)
-    return dict(zip(["numpy_backproject_ms", "cloud_ms", "patches_ms", "features_ms",
-                     "classifier_ms", "segment_total_ms", "segments", "edges", "crop_px"],
-                    r.tolist(), strict=True))
+    return dict(
+        zip(
+            [
+                "numpy_backproject_ms",
+                "cloud_ms",
+                "patches_ms",
+                "features_ms",
+                "classifier_ms",
+                "segment_total_ms",
+                "segments",
+                "edges",
+                "crop_px",
+            ],
+            r.tolist(),
+            strict=True,
+        )
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -80,10 +105,14 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     scenes, repeats = (30, 10) if args.full else (5, 5)
     res = run(scenes, repeats, args.first_seed)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"python {platform.python_version()}")
-    print(f"scenes {scenes} (seeds {args.first_seed}..{args.first_seed + scenes - 1}), "
-          f"best of {repeats} per stage, median over scenes")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"python {platform.python_version()}"
+    )
+    print(
+        f"scenes {scenes} (seeds {args.first_seed}..{args.first_seed + scenes - 1}), "
+        f"best of {repeats} per stage, median over scenes"
+    )
     for key, value in res.items():
         print(f"  {key:22s} {value:9.2f}")
     print(f"  total / 50 ms budget   {res['segment_total_ms'] / 50:9.2f}")

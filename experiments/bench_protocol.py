@@ -38,8 +38,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark and print its figures (Markdown, for BENCHMARKS.md)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
-    p = argparse.ArgumentParser(prog="python -m experiments.bench_protocol", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.bench_protocol",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--full", action="store_true", help="the paper's 10 scenes (default: 2)")
     p.add_argument("--scenes", type=int, default=None, help="override the number of scenes")
     p.add_argument("--jobs", type=int, default=2, help="processes of the parallel run")
@@ -60,34 +63,42 @@ def main(argv: Sequence[str] | None = None) -> int:
         serial = run_episodes(config, specs, Path(tmp) / "serial", jobs=1, progress=False)
         t_serial = time.perf_counter() - t0
         t0 = time.perf_counter()
-        par = run_episodes(config, specs, Path(tmp) / "parallel", jobs=args.jobs,
-                           progress=False)
+        par = run_episodes(config, specs, Path(tmp) / "parallel", jobs=args.jobs, progress=False)
         t_par = time.perf_counter() - t0
-    same = (_stable(serial.episodes).equals(_stable(par.episodes))
-            and _stable(serial.decisions).equals(_stable(par.decisions)))
+    same = _stable(serial.episodes).equals(_stable(par.episodes)) and _stable(
+        serial.decisions
+    ).equals(_stable(par.decisions))
     moves = int(serial.episodes["attempts"].sum())
     decisions = len(serial.decisions)
     t = timing_summary(serial.decisions)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}")
-    print(f"protocol: {scenes} scenes x {len(AGENTS)} agents x <= 6 moves: {decisions} "
-          f"decisions, {moves} moves, sampler '{args.sampler or 'paper defaults'}'")
+    print(
+        f"protocol: {scenes} scenes x {len(AGENTS)} agents x <= 6 moves: {decisions} "
+        f"decisions, {moves} moves, sampler '{args.sampler or 'paper defaults'}'"
+    )
     print("| run | wall s | s per decision | vs serial |")
     print("|---|---:|---:|---:|")
     print(f"| serial (jobs 1, baseline) | {t_serial:.1f} | {t_serial / decisions:.2f} | 1.00 |")
-    print(f"| jobs {args.jobs} | {t_par:.1f} | {t_par / decisions:.2f} "
-          f"| speed-up {t_serial / t_par:.2f}x |")
-    print(f"| paper (robot, {PAPER_CYCLE_SECONDS} s per move) | "
-          f"{PAPER_CYCLE_SECONDS * moves:.0f} | {PAPER_CYCLE_SECONDS:.1f} | "
-          f"{t_serial / (PAPER_CYCLE_SECONDS * moves):.4f} |")
+    print(
+        f"| jobs {args.jobs} | {t_par:.1f} | {t_par / decisions:.2f} "
+        f"| speed-up {t_serial / t_par:.2f}x |"
+    )
+    print(
+        f"| paper (robot, {PAPER_CYCLE_SECONDS} s per move) | "
+        f"{PAPER_CYCLE_SECONDS * moves:.0f} | {PAPER_CYCLE_SECONDS:.1f} | "
+        f"{t_serial / (PAPER_CYCLE_SECONDS * moves):.4f} |"
+    )
     print()
     print("| stage (serial run) | mean s per decision | share |")
     print("|---|---:|---:|")
     for k, v in t["mean_seconds"].items():
         print(f"| {k} | {v:.3f} | {100 * (t['share'][k] or 0):.1f}% |")
     print(f"| cycle | {t['cycle_seconds']:.3f} | 100% |")
-    print(f"sampler share: {100 * (t['share'].get('sampler') or 0):.1f}% "
-          f"(paper: MCMC {PAPER_MCMC_SECONDS} s of {PAPER_CYCLE_SECONDS} s = "
-          f"{100 * PAPER_MCMC_SECONDS / PAPER_CYCLE_SECONDS:.0f}%)")
+    print(
+        f"sampler share: {100 * (t['share'].get('sampler') or 0):.1f}% "
+        f"(paper: MCMC {PAPER_MCMC_SECONDS} s of {PAPER_CYCLE_SECONDS} s = "
+        f"{100 * PAPER_MCMC_SECONDS / PAPER_CYCLE_SECONDS:.0f}%)"
+    )
     print(f"serial and parallel tables identical (timings excluded): {same}")
     return 0 if same else 1
 

@@ -50,8 +50,10 @@ class PythonSampler:
     def __init__(self, group: GroupGraph) -> None:
         self.group = group
         ptr, nbr, eid = group.ptr.tolist(), group.nbr.tolist(), group.eid.tolist()
-        self.adj = [list(zip(nbr[ptr[v]:ptr[v + 1]], eid[ptr[v]:ptr[v + 1]], strict=True))
-                    for v in range(len(ptr) - 1)]
+        self.adj = [
+            list(zip(nbr[ptr[v] : ptr[v + 1]], eid[ptr[v] : ptr[v + 1]], strict=True))
+            for v in range(len(ptr) - 1)
+        ]
         self.ei, self.ej = group.ei.tolist(), group.ej.tolist()
         self.lo = group.log_odds.tolist()
 
@@ -202,17 +204,20 @@ def _gibbs_chain_rate(n, edges, prob, n_steps: int) -> float:
 
 def compile_times() -> tuple[float, float]:
     """Seconds for import + first sample_compositions in a fresh process: cold and warm cache."""
-    code = ("import time; t = time.perf_counter(); import numpy as np; "
-            "from sampler import sample_compositions, gibbs_chain; "
-            "e = np.array([[0, 1], [1, 2], [0, 2]]); p = np.full((3, 3), 0.4); "
-            "sample_compositions(3, e, p, seed=0); gibbs_chain(3, e, p, n_steps=10); "
-            "print(time.perf_counter() - t)")
+    code = (
+        "import time; t = time.perf_counter(); import numpy as np; "
+        "from sampler import sample_compositions, gibbs_chain; "
+        "e = np.array([[0, 1], [1, 2], [0, 2]]); p = np.full((3, 3), 0.4); "
+        "sample_compositions(3, e, p, seed=0); gibbs_chain(3, e, p, n_steps=10); "
+        "print(time.perf_counter() - t)"
+    )
     out = []
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         for _ in range(2):
-            res = subprocess.run([sys.executable, "-c", code], env=env, check=True,
-                                 capture_output=True, text=True)
+            res = subprocess.run(
+                [sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True
+            )
             out.append(float(res.stdout.strip().splitlines()[-1]))
     return out[0], out[1]
 
@@ -222,8 +227,12 @@ def bench_graph(n: int, workload: str, seeds: int, python_alg2: bool, chain_step
     edges = planar_graph(n, rng)
     prob = pair_probabilities(n, workload, np.random.default_rng(2000 + n + len(workload)))
     graph = prepare_graph(n, edges, prob)
-    row: dict = {"n": n, "workload": workload, "E": int(edges.shape[0]),
-                 "groups": len(graph.groups)}
+    row: dict = {
+        "n": n,
+        "workload": workload,
+        "E": int(edges.shape[0]),
+        "groups": len(graph.groups),
+    }
     row["numba_Msps"] = _steps_per_second_numba(graph.whole, chain_steps) / 1e6
     row["chain_Msps"] = _gibbs_chain_rate(n, edges, prob, chain_steps // 4) / 1e6
     row["python_ksps"] = _steps_per_second_python(graph.whole, 1.0, False) / 1e3
@@ -243,10 +252,14 @@ def bench_graph(n: int, workload: str, seeds: int, python_alg2: bool, chain_step
         ess.append(dist.ess_min)
         generated.append(dist.n_generated)
     row.update(
-        alg2_ms=1e3 * float(np.median(serial)), alg2_par_ms=1e3 * float(np.median(parallel)),
-        alg2_max_ms=1e3 * float(np.max(serial)), horizon=int(np.median(horizons)),
-        coalesced=float(np.mean(coalesced)), cftp_ms=1e3 * float(np.median(cftp_s)),
-        ess=float(np.median(ess)), generated=int(np.median(generated)),
+        alg2_ms=1e3 * float(np.median(serial)),
+        alg2_par_ms=1e3 * float(np.median(parallel)),
+        alg2_max_ms=1e3 * float(np.max(serial)),
+        horizon=int(np.median(horizons)),
+        coalesced=float(np.mean(coalesced)),
+        cftp_ms=1e3 * float(np.median(cftp_s)),
+        ess=float(np.median(ess)),
+        generated=int(np.median(generated)),
     )
     if python_alg2 and all(coalesced):
         t0 = time.perf_counter()
@@ -272,8 +285,11 @@ def markdown(rows: list[dict], compile_cold: float, compile_warm: float, command
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        py = (f"{r['python_alg2_s']:.1f} (identical: {r['identical']})"
-              if "python_alg2_s" in r else "—")
+        py = (
+            f"{r['python_alg2_s']:.1f} (identical: {r['identical']})"
+            if "python_alg2_s" in r
+            else "—"
+        )
         ratio = f"{r['alg2_ratio']:.0f}×" if "alg2_ratio" in r else "—"
         lines.append(
             f"| {r['n']} | {r['workload']} | {r['E']} | {r['numba_Msps']:.2f} / "
@@ -288,8 +304,11 @@ def markdown(rows: list[dict], compile_cold: float, compile_warm: float, command
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--full", action="store_true",
-                        help="11 seeds per graph and pure-Python Algorithm 2 up to 20 segments")
+    parser.add_argument(
+        "--full",
+        action="store_true",
+        help="11 seeds per graph and pure-Python Algorithm 2 up to 20 segments",
+    )
     parser.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
     args = parser.parse_args(argv)
     seeds = 11 if args.full else 3

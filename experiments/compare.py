@@ -27,24 +27,42 @@ DEFAULT_AGENTS = "best-object,best-composition"
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m experiments.compare``."""
-    p = argparse.ArgumentParser(prog="python -m experiments.compare", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--agents", default=DEFAULT_AGENTS,
-                   help=f"comma-separated agent names (default: {DEFAULT_AGENTS})")
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.compare",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--agents",
+        default=DEFAULT_AGENTS,
+        help=f"comma-separated agent names (default: {DEFAULT_AGENTS})",
+    )
     p.add_argument("--scenes", type=int, default=10, help="scenes per agent (default: 10)")
     p.add_argument("--seed", type=int, default=0, help="root of every seed (default: 0)")
     p.add_argument("--out", type=Path, required=True, help="run directory (resumed if present)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
-    p.add_argument("--sampler", default="",
-                   help="sampler settings, e.g. n_ess=200,n_start=100 (default: the paper's)")
+    p.add_argument(
+        "--sampler",
+        default="",
+        help="sampler settings, e.g. n_ess=200,n_start=100 (default: the paper's)",
+    )
     p.add_argument("--n-bricks", type=int, default=12, help="bricks per scene (default: 12)")
     p.add_argument("--max-moves", type=int, default=6, help="moves per episode (default: 6)")
     p.add_argument("--no-depth-noise", action="store_true", help="noise-free depth images")
-    p.add_argument("--temperature", type=float, default=1.0,
-                   help="temperature on the pair probabilities P(c_ij) before sampling: > 1 "
-                        "softens an over-confident segmenter (default: 1, unchanged)")
-    p.add_argument("--agent-path", action="append", default=[], metavar="AGENT=PATH",
-                   help="model file of a learned agent, e.g. ppo=models/ppo.zip (repeatable)")
+    p.add_argument(
+        "--temperature",
+        type=float,
+        default=1.0,
+        help="temperature on the pair probabilities P(c_ij) before sampling: > 1 "
+        "softens an over-confident segmenter (default: 1, unchanged)",
+    )
+    p.add_argument(
+        "--agent-path",
+        action="append",
+        default=[],
+        metavar="AGENT=PATH",
+        help="model file of a learned agent, e.g. ppo=models/ppo.zip (repeatable)",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -62,8 +80,9 @@ def _agent_kwargs(items: Sequence[str], agents: Sequence[str]) -> dict[str, dict
     return out
 
 
-def parse(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, RunConfig,
-                                                      list[EpisodeSpec]]:
+def parse(
+    argv: Sequence[str] | None = None,
+) -> tuple[argparse.Namespace, RunConfig, list[EpisodeSpec]]:
     """Parse and validate the command line; invalid input exits with a message (status 2)."""
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -71,9 +90,14 @@ def parse(argv: Sequence[str] | None = None) -> tuple[argparse.Namespace, RunCon
     try:
         if args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} must be at least 1")
-        config = RunConfig(seed=args.seed, n_bricks=args.n_bricks, max_moves=args.max_moves,
-                           depth_noise=not args.no_depth_noise, sampler=args.sampler.strip(),
-                           temperature=args.temperature)
+        config = RunConfig(
+            seed=args.seed,
+            n_bricks=args.n_bricks,
+            max_moves=args.max_moves,
+            depth_noise=not args.no_depth_noise,
+            sampler=args.sampler.strip(),
+            temperature=args.temperature,
+        )
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
         sampler_config = parse_sampler(config.sampler)
@@ -96,8 +120,9 @@ def parse_sampler(text: str) -> Any:
     return SamplerConfig.from_string(text)
 
 
-def check_agents(agents: Sequence[str], sampler_config: Any,
-                 kwargs: dict[str, dict[str, Any]]) -> None:
+def check_agents(
+    agents: Sequence[str], sampler_config: Any, kwargs: dict[str, dict[str, Any]]
+) -> None:
     """Build every agent once, so bad names or model paths fail before the run.
 
     Raises:
@@ -130,8 +155,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     summary = analyse(args.out, figures=not args.no_figures, seed=config.seed)
-    print(f"{len(report.ran)} episodes played, {len(report.skipped)} already stored, "
-          f"{report.seconds:.1f} s; results in {args.out}")
+    print(
+        f"{len(report.ran)} episodes played, {len(report.skipped)} already stored, "
+        f"{report.seconds:.1f} s; results in {args.out}"
+    )
     print(summary_markdown(summary), end="")
     return 0
 

@@ -12,8 +12,18 @@ from collections.abc import Sequence
 
 from experiments import compare
 
-DEMO_ARGS = ("--agents", "best-object,best-composition,random,oracle", "--scenes", "4",
-             "--seed", "0", "--out", "runs/demo", "--jobs", "2")
+DEMO_ARGS = (
+    "--agents",
+    "best-object,best-composition,random,oracle",
+    "--scenes",
+    "4",
+    "--seed",
+    "0",
+    "--out",
+    "runs/demo",
+    "--jobs",
+    "2",
+)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

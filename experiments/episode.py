@@ -67,8 +67,9 @@ def sampler_diagnostics(distribution: Any) -> dict[str, Any]:
     }
 
 
-def top_compositions(labels: np.ndarray, weights: np.ndarray,
-                     k: int) -> tuple[np.ndarray, np.ndarray]:
+def top_compositions(
+    labels: np.ndarray, weights: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` heaviest distinct label vectors of a particle set.
 
     Args:
@@ -98,20 +99,32 @@ def crop_box(segment_map: np.ndarray, margin: int = CROP_MARGIN) -> np.ndarray:
     ys, xs = np.nonzero(segment_map >= 0)
     if len(ys) == 0:
         return np.array([0, h, 0, w], dtype=np.int64)
-    return np.array([max(ys.min() - margin, 0), min(ys.max() + 1 + margin, h),
-                     max(xs.min() - margin, 0), min(xs.max() + 1 + margin, w)], dtype=np.int64)
+    return np.array(
+        [
+            max(ys.min() - margin, 0),
+            min(ys.max() + 1 + margin, h),
+            max(xs.min() - margin, 0),
+            min(xs.max() + 1 + margin, w),
+        ],
+        dtype=np.int64,
+    )
 
 
-def pipeline_arrays(obs: Mapping[str, np.ndarray], info: Mapping[str, Any], belief: Any,
-                    decisions: Mapping[str, Any]) -> dict[str, np.ndarray]:
+def pipeline_arrays(
+    obs: Mapping[str, np.ndarray],
+    info: Mapping[str, Any],
+    belief: Any,
+    decisions: Mapping[str, Any],
+) -> dict[str, np.ndarray]:
     """What the figures need of one decision: the crop, patches, compositions, grasps."""
     graph = belief.graph
     seg = np.asarray(graph.segment_map)
     y0, y1, x0, x1 = box = crop_box(seg)
     dist = belief.distribution
     n = int(graph.n_segments)
-    comps, comp_w = top_compositions(np.asarray(dist.labels).reshape(-1, n),
-                                     np.asarray(dist.weights), N_COMPOSITIONS)
+    comps, comp_w = top_compositions(
+        np.asarray(dist.labels).reshape(-1, n), np.asarray(dist.weights), N_COMPOSITIONS
+    )
     names = list(decisions)
     chosen = np.zeros((len(names), n), dtype=bool)
     actions = np.full((len(names), 4), np.nan)
@@ -150,19 +163,31 @@ def _on_table(info: Mapping[str, Any]) -> np.ndarray:
     return np.asarray(info["objects"]["on_table"], dtype=bool)
 
 
-def _decision_row(spec: EpisodeSpec, step: int, seed: int, belief: Any,
-                  decisions: Mapping[str, Any], bricks: int) -> dict[str, Any]:
+def _decision_row(
+    spec: EpisodeSpec, step: int, seed: int, belief: Any, decisions: Mapping[str, Any], bricks: int
+) -> dict[str, Any]:
     d = decisions[spec.agent]
     action = np.full(4, np.nan) if d.stop else np.asarray(d.action, dtype=np.float64)
     row: dict[str, Any] = {
-        "agent": spec.agent, "scene": spec.scene, "step": step, "belief_seed": seed,
-        "hypothesis": int(d.hypothesis), "segments": describe(d, belief), "stop": bool(d.stop),
-        "existence": float(d.existence), "success": float(d.success),
-        "expected_utility": float(d.expected_utility), "reason": d.reason,
-        "action_x": float(action[0]), "action_y": float(action[1]),
-        "action_z": float(action[2]), "action_yaw": float(action[3]),
-        "bricks_before": bricks, "n_segments": int(belief.graph.n_segments),
-        "n_edges": int(len(belief.graph.edges)), "n_hypotheses": len(belief.hypotheses),
+        "agent": spec.agent,
+        "scene": spec.scene,
+        "step": step,
+        "belief_seed": seed,
+        "hypothesis": int(d.hypothesis),
+        "segments": describe(d, belief),
+        "stop": bool(d.stop),
+        "existence": float(d.existence),
+        "success": float(d.success),
+        "expected_utility": float(d.expected_utility),
+        "reason": d.reason,
+        "action_x": float(action[0]),
+        "action_y": float(action[1]),
+        "action_z": float(action[2]),
+        "action_yaw": float(action[3]),
+        "bricks_before": bricks,
+        "n_segments": int(belief.graph.n_segments),
+        "n_edges": int(len(belief.graph.edges)),
+        "n_hypotheses": len(belief.hypotheses),
     }
     row.update(sampler_diagnostics(belief.distribution))
     for name in spec.agents:
@@ -174,8 +199,9 @@ def _decision_row(spec: EpisodeSpec, step: int, seed: int, belief: Any,
     return row
 
 
-def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
-                                                                dict[str, np.ndarray]]:
+def run_episode(
+    config: RunConfig, spec: EpisodeSpec
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Play one episode and record it.
 
     Args:
@@ -200,9 +226,15 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
     env = gymnasium.make(ENV_ID, **config.env_options())
     t_make = time.perf_counter() - t_start
     try:
-        agents = {name: make_agent(name, seed=config.agent_seed(spec.scene, spec.agent, name),
-                                   sampler_config=sampler_config, **spec.kwargs_for(name))
-                  for name in spec.agents}
+        agents = {
+            name: make_agent(
+                name,
+                seed=config.agent_seed(spec.scene, spec.agent, name),
+                sampler_config=sampler_config,
+                **spec.kwargs_for(name),
+            )
+            for name in spec.agents
+        }
         scene_seed = config.scene_seed(spec.scene)
         t0 = time.perf_counter()
         obs, info = env.reset(seed=scene_seed)
@@ -219,8 +251,9 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
             if not on_table.any():
                 break
             seed = config.belief_seed(spec.scene, spec.agent, step)
-            belief = build_belief(obs, info, sampler_config, seed=seed,
-                                  prob_temperature=config.temperature)
+            belief = build_belief(
+                obs, info, sampler_config, seed=seed, prob_temperature=config.temperature
+            )
             decisions, t_decide = {}, {}
             for name, agent in agents.items():
                 t0 = time.perf_counter()
@@ -236,8 +269,7 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
             terminated = truncated = False
             if d.stop:
                 finished_early = True
-                row.update(outcome="stop", reward=0.0, moved="[]",
-                           bricks_after=int(on_table.sum()))
+                row.update(outcome="stop", reward=0.0, moved="[]", bricks_after=int(on_table.sum()))
             else:
                 t0 = time.perf_counter()
                 obs, reward, terminated, truncated, info = env.step(d.action)
@@ -246,29 +278,41 @@ def run_episode(config: RunConfig, spec: EpisodeSpec) -> tuple[dict[str, Any],
                 on_table = _on_table(info)
                 attempts += 1
                 successes += int(reward > 0)
-                row.update(outcome=str(info.get("outcome", "")), reward=float(reward),
-                           moved=str([int(m) for m in info.get("moved", [])]).replace(" ", ""),
-                           bricks_after=int(on_table.sum()))
+                row.update(
+                    outcome=str(info.get("outcome", "")),
+                    reward=float(reward),
+                    moved=str([int(m) for m in info.get("moved", [])]).replace(" ", ""),
+                    bricks_after=int(on_table.sum()),
+                )
             timings = dict(belief.timings)
-            row.update(t_reset=t_reset, t_render=t_render,
-                       t_perception=float(timings.get("perception", 0.0)),
-                       t_sampler=float(timings.get("sampler", 0.0)),
-                       t_planning=float(timings.get("planning", 0.0)),
-                       t_decision=t_decide[spec.agent],
-                       t_counterfactual=sum(v for k, v in t_decide.items() if k != spec.agent),
-                       t_arm=t_arm)
+            row.update(
+                t_reset=t_reset,
+                t_render=t_render,
+                t_perception=float(timings.get("perception", 0.0)),
+                t_sampler=float(timings.get("sampler", 0.0)),
+                t_planning=float(timings.get("planning", 0.0)),
+                t_decision=t_decide[spec.agent],
+                t_counterfactual=sum(v for k, v in t_decide.items() if k != spec.agent),
+                t_arm=t_arm,
+            )
             rows.append(row)
             # The next decision's observation was rendered inside env.step.
             t_reset, t_render = 0.0, t_next_render
             if d.stop or terminated or truncated:
                 break
         episode = {
-            "agent": spec.agent, "scene": spec.scene, "seed": scene_seed,
-            "successes": successes, "attempts": attempts, "finished_early": finished_early,
-            "moves": len(rows), "bricks_initial": bricks_initial,
+            "agent": spec.agent,
+            "scene": spec.scene,
+            "seed": scene_seed,
+            "successes": successes,
+            "attempts": attempts,
+            "finished_early": finished_early,
+            "moves": len(rows),
+            "bricks_initial": bricks_initial,
             "bricks_left": int(on_table.sum()),
             **{f"cf_early_{name}": count for name, count in cf_early.items()},
-            "t_make_env": t_make, "t_episode": time.perf_counter() - t_start,
+            "t_make_env": t_make,
+            "t_episode": time.perf_counter() - t_start,
         }
         return {"episode": episode, "decisions": rows}, arrays
     finally:

@@ -88,8 +88,9 @@ def _ranked(rows: pd.DataFrame, limit: int) -> pd.DataFrame:
     return rows
 
 
-def draw_scenes(out: Path, episodes: pd.DataFrame, path: Path,
-                limit: int = MAX_SCENES_PER_AGENT) -> Path:
+def draw_scenes(
+    out: Path, episodes: pd.DataFrame, path: Path, limit: int = MAX_SCENES_PER_AGENT
+) -> Path:
     """Initial RGB crops of every agent's scenes ordered by success (best first)."""
     from experiments.stats import agents_of
     from experiments.store import load_arrays
@@ -101,8 +102,7 @@ def draw_scenes(out: Path, episodes: pd.DataFrame, path: Path,
         blocks.append((agent, rows))
     cols = max(1, min(_COLUMNS, max((len(r) for _, r in blocks), default=1)))
     n_rows = sum(max(1, math.ceil(len(r) / cols)) for _, r in blocks)
-    fig, axes = plt.subplots(n_rows, cols, figsize=(1.5 * cols, 1.35 * n_rows + 0.3),
-                             squeeze=False)
+    fig, axes = plt.subplots(n_rows, cols, figsize=(1.5 * cols, 1.35 * n_rows + 0.3), squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
     r0 = 0
@@ -113,8 +113,16 @@ def draw_scenes(out: Path, episodes: pd.DataFrame, path: Path,
             if arrays is not None and "rgb" in arrays:
                 ax.imshow(arrays["rgb"])
             ax.set_title(f"s{int(ep['scene'])}: {int(ep['successes'])}", fontsize=7, pad=2)
-        axes[r0, 0].text(-0.1, 0.5, agent, transform=axes[r0, 0].transAxes, rotation=90,
-                         ha="right", va="center", fontsize=8)
+        axes[r0, 0].text(
+            -0.1,
+            0.5,
+            agent,
+            transform=axes[r0, 0].transAxes,
+            rotation=90,
+            ha="right",
+            va="center",
+            fontsize=8,
+        )
         r0 += max(1, math.ceil(len(rows) / cols))
     fig.suptitle("Initial scenes per agent, most bricks moved first", fontsize=9)
     fig.tight_layout()
@@ -181,8 +189,9 @@ def project(points: np.ndarray, intrinsics: np.ndarray, cam_to_world: np.ndarray
     return uv[:, :2] / uv[:, 2:3]
 
 
-def draw_pipeline(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame,
-                  path: Path) -> Path | None:
+def draw_pipeline(
+    out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame, path: Path
+) -> Path | None:
     """RGB, patches, three compositions and the chosen grasps of one first decision.
 
     Returns ``None`` (and draws nothing) if no episode saved its pipeline arrays.
@@ -197,8 +206,9 @@ def draw_pipeline(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame,
     seg = arrays["segment_map"].astype(np.int64)
     n = int(arrays["chosen"].shape[1])
     comps, weights = arrays["compositions"], arrays["composition_weights"]
-    fig, axes = plt.subplots(1, 3 + len(comps), figsize=(3.0 * (3 + len(comps)), 3.2),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, 3 + len(comps), figsize=(3.0 * (3 + len(comps)), 3.2), squeeze=False
+    )
     axes = axes[0]
     for ax in axes:
         ax.axis("off")
@@ -212,8 +222,9 @@ def draw_pipeline(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame,
     for k, (labels, w) in enumerate(zip(comps, weights, strict=True)):
         per_pixel = np.where(seg >= 0, np.asarray(labels)[np.clip(seg, 0, None)], -1)
         axes[2 + k].imshow(_paint(per_pixel, int(labels.max()) + 1 if len(labels) else 1))
-        axes[2 + k].set_title(f"composition {k + 1}: weight {w:.3f}, "
-                              f"{len(np.unique(labels))} objects", fontsize=8)
+        axes[2 + k].set_title(
+            f"composition {k + 1}: weight {w:.3f}, {len(np.unique(labels))} objects", fontsize=8
+        )
     ax = axes[2 + len(comps)]
     ax.imshow(arrays["rgb"])
     y0, _, x0, _ = arrays["crop_box"]
@@ -227,8 +238,11 @@ def draw_pipeline(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame,
         if np.all(np.isfinite(act)):
             x, y, z, yaw = act
             d = _FINGER_HALF_SPREAD * np.array([np.cos(yaw), np.sin(yaw), 0.0])
-            uv = project(np.array([[x, y, z], [x, y, z] - d, [x, y, z] + d]),
-                         arrays["intrinsics"], arrays["cam_to_world"]) - [x0, y0]
+            uv = project(
+                np.array([[x, y, z], [x, y, z] - d, [x, y, z] + d]),
+                arrays["intrinsics"],
+                arrays["cam_to_world"],
+            ) - [x0, y0]
             ax.plot(uv[1:, 0], uv[1:, 1], "-", color=c, lw=2)
             ax.plot(uv[0, 0], uv[0, 1], "+", color=c, ms=9, label=str(name))
         else:
@@ -244,8 +258,10 @@ def draw_pipeline(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame,
 def draw_all(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame) -> list[Path]:
     """Draw every figure of a run into its directory; returns the files written."""
     out = Path(out)
-    written = [draw_boxplot(episodes, out / BOXPLOT_PNG),
-               draw_scenes(out, episodes, out / SCENES_PNG)]
+    written = [
+        draw_boxplot(episodes, out / BOXPLOT_PNG),
+        draw_scenes(out, episodes, out / SCENES_PNG),
+    ]
     pipeline = draw_pipeline(out, episodes, decisions, out / PIPELINE_PNG)
     if pipeline is not None:
         written.append(pipeline)

@@ -111,9 +111,13 @@ class RunConfig:
 
     def env_options(self) -> dict[str, Any]:
         """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``."""
-        return {"n_bricks": self.n_bricks, "max_moves": self.max_moves,
-                "max_episode_steps": self.max_moves, "depth_noise": self.depth_noise,
-                **self.env_kwargs}
+        return {
+            "n_bricks": self.n_bricks,
+            "max_moves": self.max_moves,
+            "max_episode_steps": self.max_moves,
+            "depth_noise": self.depth_noise,
+            **self.env_kwargs,
+        }
 
 
 @dataclass(frozen=True)
@@ -143,8 +147,9 @@ class EpisodeSpec:
         return dict(dict(self.agent_kwargs).get(agent, ()))
 
 
-def episode_specs(agents: tuple[str, ...], n_scenes: int,
-                  agent_kwargs: dict[str, dict[str, Any]] | None = None) -> list[EpisodeSpec]:
+def episode_specs(
+    agents: tuple[str, ...], n_scenes: int, agent_kwargs: dict[str, dict[str, Any]] | None = None
+) -> list[EpisodeSpec]:
     """Every (scene, acting agent) pair of a run, scene-major so early results cover all agents.
 
     Raises:

@@ -51,8 +51,7 @@ def _default_worker() -> Worker:
     return run_episode
 
 
-def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec,
-          out: str) -> tuple[str, int]:
+def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec, out: str) -> tuple[str, int]:
     """Play and store one episode (runs in a worker process)."""
     play = worker if worker is not None else _default_worker()
     record, arrays = play(config, spec)
@@ -60,8 +59,15 @@ def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec,
     return spec.key, int(record["episode"]["successes"])
 
 
-def run_episodes(config: RunConfig, specs: Sequence[EpisodeSpec], out: Path, *,
-                 jobs: int = 1, progress: bool = True, worker: Worker | None = None) -> RunReport:
+def run_episodes(
+    config: RunConfig,
+    specs: Sequence[EpisodeSpec],
+    out: Path,
+    *,
+    jobs: int = 1,
+    progress: bool = True,
+    worker: Worker | None = None,
+) -> RunReport:
     """Play every episode of ``specs`` not yet stored in ``out``, then assemble the tables.
 
     Args:
@@ -94,8 +100,14 @@ def run_episodes(config: RunConfig, specs: Sequence[EpisodeSpec], out: Path, *,
     todo = [s for s in specs if s.key not in done]
     skipped = tuple(s.key for s in specs if s.key in done)
     ran: list[str] = []
-    bar = tqdm(total=len(specs), initial=len(skipped), unit="episode", desc="episodes",
-               disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        total=len(specs),
+        initial=len(skipped),
+        unit="episode",
+        desc="episodes",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     try:
         if jobs == 1 or len(todo) <= 1:
             for spec in todo:
@@ -114,8 +126,14 @@ def run_episodes(config: RunConfig, specs: Sequence[EpisodeSpec], out: Path, *,
     return RunReport(episodes, decisions, tuple(sorted(ran)), skipped, time.perf_counter() - t0)
 
 
-def _run_parallel(worker: Worker | None, config: RunConfig, todo: Sequence[EpisodeSpec],
-                  out: Path, jobs: int, bar: Any) -> list[str]:
+def _run_parallel(
+    worker: Worker | None,
+    config: RunConfig,
+    todo: Sequence[EpisodeSpec],
+    out: Path,
+    jobs: int,
+    bar: Any,
+) -> list[str]:
     """Play ``todo`` on ``jobs`` spawned processes; stop at the first failure."""
     ran: list[str] = []
     context = multiprocessing.get_context("spawn")

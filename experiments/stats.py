@@ -29,8 +29,16 @@ from scipy import stats as sst
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
 
-TIMING_COLUMNS = ("t_reset", "t_render", "t_perception", "t_sampler", "t_planning", "t_decision",
-                  "t_counterfactual", "t_arm")
+TIMING_COLUMNS = (
+    "t_reset",
+    "t_render",
+    "t_perception",
+    "t_sampler",
+    "t_planning",
+    "t_decision",
+    "t_counterfactual",
+    "t_arm",
+)
 """Per-decision stage timings recorded in ``decisions.csv`` (seconds)."""
 
 
@@ -61,8 +69,10 @@ def paired_successes(episodes: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray
     left = episodes[episodes["agent"] == a][["scene", "successes"]]
     right = episodes[episodes["agent"] == b][["scene", "successes"]]
     both = left.merge(right, on="scene", suffixes=("_a", "_b")).sort_values("scene")
-    return (both["successes_a"].to_numpy(dtype=np.float64),
-            both["successes_b"].to_numpy(dtype=np.float64))
+    return (
+        both["successes_a"].to_numpy(dtype=np.float64),
+        both["successes_b"].to_numpy(dtype=np.float64),
+    )
 
 
 def mann_whitney(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
@@ -74,8 +84,13 @@ def mann_whitney(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     """
     res = sst.mannwhitneyu(x, y, alternative="two-sided")
     u = float(res.statistic)
-    return {"U": u, "p": _float(res.pvalue), "n_a": len(x), "n_b": len(y),
-            "rank_biserial": 2.0 * u / (len(x) * len(y)) - 1.0}
+    return {
+        "U": u,
+        "p": _float(res.pvalue),
+        "n_a": len(x),
+        "n_b": len(y),
+        "rank_biserial": 2.0 * u / (len(x) * len(y)) - 1.0,
+    }
 
 
 def wilcoxon_paired(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
@@ -90,42 +105,64 @@ def wilcoxon_paired(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     if len(d) == 0:
         return {**out, "statistic": None, "p": None, "note": "no scene played by both"}
     if nonzero == 0:
-        return {**out, "statistic": None, "p": 1.0,
-                "note": "all paired differences are zero"}
+        return {**out, "statistic": None, "p": 1.0, "note": "all paired differences are zero"}
     res = sst.wilcoxon(d, zero_method="wilcox", alternative="two-sided")
     return {**out, "statistic": float(res.statistic), "p": _float(res.pvalue), "note": ""}
 
 
-def paired_effect(x: np.ndarray, y: np.ndarray, rng: np.random.Generator,
-                  confidence_level: float = 0.95, n_resamples: int = 9999) -> dict[str, Any]:
+def paired_effect(
+    x: np.ndarray,
+    y: np.ndarray,
+    rng: np.random.Generator,
+    confidence_level: float = 0.95,
+    n_resamples: int = 9999,
+) -> dict[str, Any]:
     """Mean paired difference ``mean(x - y)`` with a BCa bootstrap confidence interval.
 
     Constant differences have the degenerate interval ``[d, d]``; fewer than two pairs have
     none (``None``).
     """
     d = np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64)
-    out: dict[str, Any] = {"statistic": "mean paired difference in successes (a - b)",
-                           "n_pairs": len(d), "confidence_level": confidence_level}
+    out: dict[str, Any] = {
+        "statistic": "mean paired difference in successes (a - b)",
+        "n_pairs": len(d),
+        "confidence_level": confidence_level,
+    }
     if len(d) == 0:
         return {**out, "value": None, "ci_low": None, "ci_high": None, "method": "none"}
     value = float(d.mean())
     if len(d) < 2:
         return {**out, "value": value, "ci_low": None, "ci_high": None, "method": "none"}
     if np.all(d == d[0]):
-        return {**out, "value": value, "ci_low": value, "ci_high": value,
-                "method": "degenerate"}
+        return {**out, "value": value, "ci_low": value, "ci_high": value, "method": "degenerate"}
     method = "BCa"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ci = sst.bootstrap((d,), np.mean, confidence_level=confidence_level,
-                           n_resamples=n_resamples, method="BCa", rng=rng).confidence_interval
+        ci = sst.bootstrap(
+            (d,),
+            np.mean,
+            confidence_level=confidence_level,
+            n_resamples=n_resamples,
+            method="BCa",
+            rng=rng,
+        ).confidence_interval
         if not (np.isfinite(ci.low) and np.isfinite(ci.high)):
             method = "percentile"
-            ci = sst.bootstrap((d,), np.mean, confidence_level=confidence_level,
-                               n_resamples=n_resamples, method="percentile",
-                               rng=rng).confidence_interval
-    return {**out, "value": value, "ci_low": _float(ci.low), "ci_high": _float(ci.high),
-            "method": method}
+            ci = sst.bootstrap(
+                (d,),
+                np.mean,
+                confidence_level=confidence_level,
+                n_resamples=n_resamples,
+                method="percentile",
+                rng=rng,
+            ).confidence_interval
+    return {
+        **out,
+        "value": value,
+        "ci_low": _float(ci.low),
+        "ci_high": _float(ci.high),
+        "method": method,
+    }
 
 
 def counterfactual_early(episodes: pd.DataFrame) -> dict[str, dict[str, int]]:
@@ -138,7 +175,7 @@ def counterfactual_early(episodes: pd.DataFrame) -> dict[str, dict[str, int]]:
     out: dict[str, dict[str, int]] = {}
     for agent in agents_of(episodes):
         rows = episodes[episodes["agent"] == agent]
-        out[agent] = {c[len("cf_early_"):]: int(rows[c].fillna(0).sum()) for c in cols}
+        out[agent] = {c[len("cf_early_") :]: int(rows[c].fillna(0).sum()) for c in cols}
     return out
 
 
@@ -149,12 +186,17 @@ def timing_summary(decisions: pd.DataFrame) -> dict[str, Any]:
         return {"decisions": 0}
     means = {c[2:]: float(decisions[c].mean()) for c in cols}
     cycle = sum(means.values())
-    return {"decisions": len(decisions), "mean_seconds": means, "cycle_seconds": cycle,
-            "share": {k: (v / cycle if cycle > 0 else None) for k, v in means.items()}}
+    return {
+        "decisions": len(decisions),
+        "mean_seconds": means,
+        "cycle_seconds": cycle,
+        "share": {k: (v / cycle if cycle > 0 else None) for k, v in means.items()},
+    }
 
 
-def summarize(episodes: pd.DataFrame, decisions: pd.DataFrame | None = None,
-              seed: int = 0) -> dict[str, Any]:
+def summarize(
+    episodes: pd.DataFrame, decisions: pd.DataFrame | None = None, seed: int = 0
+) -> dict[str, Any]:
     """Everything ``summary.json`` holds.
 
     Args:
@@ -174,25 +216,38 @@ def summarize(episodes: pd.DataFrame, decisions: pd.DataFrame | None = None,
     for agent, x in succ.items():
         rows = episodes[episodes["agent"] == agent]
         others = {k: v for k, v in cf[agent].items() if k != agent}
-        agents.append({
-            "agent": agent, "episodes": len(x), "mean": float(x.mean()),
-            "median": float(np.median(x)), "std": float(x.std(ddof=1)) if len(x) > 1 else 0.0,
-            "min": float(x.min()), "max": float(x.max()), "total": float(x.sum()),
-            "attempts": int(rows["attempts"].sum()),
-            "finished_early": int(rows["finished_early"].astype(bool).sum()),
-            "counterfactual_early": others,
-            "would_stop_on_others": sum(row.get(agent, 0) for acting, row in cf.items()
-                                        if acting != agent),
-        })
+        agents.append(
+            {
+                "agent": agent,
+                "episodes": len(x),
+                "mean": float(x.mean()),
+                "median": float(np.median(x)),
+                "std": float(x.std(ddof=1)) if len(x) > 1 else 0.0,
+                "min": float(x.min()),
+                "max": float(x.max()),
+                "total": float(x.sum()),
+                "attempts": int(rows["attempts"].sum()),
+                "finished_early": int(rows["finished_early"].astype(bool).sum()),
+                "counterfactual_early": others,
+                "would_stop_on_others": sum(
+                    row.get(agent, 0) for acting, row in cf.items() if acting != agent
+                ),
+            }
+        )
     mw, wx, eff = [], [], []
     for a, b in itertools.combinations(succ, 2):
         mw.append({"a": a, "b": b, **mann_whitney(succ[a], succ[b])})
         x, y = paired_successes(episodes, a, b)
         wx.append({"a": a, "b": b, **wilcoxon_paired(x, y)})
         eff.append({"a": a, "b": b, **paired_effect(x, y, rng)})
-    return {"agents": agents, "mann_whitney": mw, "wilcoxon": wx, "effect_size": eff,
-            "counterfactual_early": cf,
-            "timings": timing_summary(decisions) if decisions is not None else {}}
+    return {
+        "agents": agents,
+        "mann_whitney": mw,
+        "wilcoxon": wx,
+        "effect_size": eff,
+        "counterfactual_early": cf,
+        "timings": timing_summary(decisions) if decisions is not None else {},
+    }
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
@@ -205,43 +260,70 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 def summary_markdown(summary: dict[str, Any]) -> str:
     """``summary.md``: the per-agent table, the tests and the counterfactual early finishes."""
-    lines = ["# Comparison summary", "",
-             "| agent | episodes | mean moved | median | total | attempts | finished early "
-             "| would stop on others' beliefs |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "# Comparison summary",
+        "",
+        "| agent | episodes | mean moved | median | total | attempts | finished early "
+        "| would stop on others' beliefs |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for r in summary["agents"]:
-        lines.append(f"| {r['agent']} | {r['episodes']} | {r['mean']:.2f} | {r['median']:.1f} "
-                     f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} "
-                     f"| {r['would_stop_on_others']} |")
+        lines.append(
+            f"| {r['agent']} | {r['episodes']} | {r['mean']:.2f} | {r['median']:.1f} "
+            f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} "
+            f"| {r['would_stop_on_others']} |"
+        )
     cf = summary["counterfactual_early"]
     if cf:
         names = sorted({k for v in cf.values() for k in v})
-        lines += ["", "Early finishes (stops with bricks left) on the acting agent's beliefs: "
-                  "row = acting agent, column = agent asked (diagonal: real early finishes).",
-                  "", "| acting \\ asked | " + " | ".join(names) + " |",
-                  "|---|" + "---:|" * len(names)]
+        lines += [
+            "",
+            "Early finishes (stops with bricks left) on the acting agent's beliefs: "
+            "row = acting agent, column = agent asked (diagonal: real early finishes).",
+            "",
+            "| acting \\ asked | " + " | ".join(names) + " |",
+            "|---|" + "---:|" * len(names),
+        ]
         for acting, row in cf.items():
             lines.append(f"| {acting} | " + " | ".join(str(row.get(n, 0)) for n in names) + " |")
     if summary["mann_whitney"]:
-        lines += ["", "| a | b | Mann-Whitney U | p | rank-biserial | Wilcoxon W | p (paired) "
-                  "| mean diff a−b [95% CI] |", "|---|---|---:|---:|---:|---:|---:|---|"]
-        for mw, wx, ef in zip(summary["mann_whitney"], summary["wilcoxon"],
-                              summary["effect_size"], strict=True):
-            ci = (f"{_fmt(ef['value'], 2)} [{_fmt(ef['ci_low'], 2)}, {_fmt(ef['ci_high'], 2)}]"
-                  if ef["value"] is not None else "–")
+        lines += [
+            "",
+            "| a | b | Mann-Whitney U | p | rank-biserial | Wilcoxon W | p (paired) "
+            "| mean diff a−b [95% CI] |",
+            "|---|---|---:|---:|---:|---:|---:|---|",
+        ]
+        for mw, wx, ef in zip(
+            summary["mann_whitney"], summary["wilcoxon"], summary["effect_size"], strict=True
+        ):
+            ci = (
+                f"{_fmt(ef['value'], 2)} [{_fmt(ef['ci_low'], 2)}, {_fmt(ef['ci_high'], 2)}]"
+                if ef["value"] is not None
+                else "–"
+            )
             note = f" ({wx['note']})" if wx.get("note") else ""
-            lines.append(f"| {mw['a']} | {mw['b']} | {mw['U']:.1f} | {_fmt(mw['p'])} "
-                         f"| {mw['rank_biserial']:.2f} | {_fmt(wx['statistic'])} "
-                         f"| {_fmt(wx['p'])}{note} | {ci} |")
+            lines.append(
+                f"| {mw['a']} | {mw['b']} | {mw['U']:.1f} | {_fmt(mw['p'])} "
+                f"| {mw['rank_biserial']:.2f} | {_fmt(wx['statistic'])} "
+                f"| {_fmt(wx['p'])}{note} | {ci} |"
+            )
     t = summary.get("timings") or {}
     if t.get("decisions"):
-        lines += ["", f"Mean seconds per decision over {t['decisions']} decisions "
-                  f"(cycle {t['cycle_seconds']:.2f} s):", "",
-                  "| stage | seconds | share |", "|---|---:|---:|"]
+        lines += [
+            "",
+            f"Mean seconds per decision over {t['decisions']} decisions "
+            f"(cycle {t['cycle_seconds']:.2f} s):",
+            "",
+            "| stage | seconds | share |",
+            "|---|---:|---:|",
+        ]
         for k, v in t["mean_seconds"].items():
             share = t["share"][k]
-            lines.append(f"| {k} | {v:.3f} | {100 * share:.0f}% |" if share is not None
-                         else f"| {k} | {v:.3f} | – |")
+            lines.append(
+                f"| {k} | {v:.3f} | {100 * share:.0f}% |"
+                if share is not None
+                else f"| {k} | {v:.3f} | – |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -270,8 +352,11 @@ def analyse(out: Path, *, figures: bool = True, seed: int = 0) -> dict[str, Any]
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m experiments.stats OUT [--no-figures]``."""
-    parser = argparse.ArgumentParser(prog="python -m experiments.stats", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m experiments.stats",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("out", type=Path, help="a run directory written by experiments.compare")
     parser.add_argument("--no-figures", action="store_true", help="only the summary files")
     args = parser.parse_args(argv)

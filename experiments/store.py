@@ -93,8 +93,9 @@ def load_config(out: Path) -> RunConfig:
     return RunConfig.from_json((Path(out) / CONFIG_FILE).read_text(encoding="utf-8"))
 
 
-def save_episode(out: Path, key: str, record: Mapping[str, Any],
-                 arrays: Mapping[str, np.ndarray] | None = None) -> None:
+def save_episode(
+    out: Path, key: str, record: Mapping[str, Any], arrays: Mapping[str, np.ndarray] | None = None
+) -> None:
     """Store one finished episode atomically (arrays first, then the record that marks it done).
 
     Args:
@@ -126,8 +127,10 @@ def load_records(out: Path, keys: set[str] | None = None) -> list[dict[str, Any]
     """The stored episode records (only ``keys`` if given), sorted by (agent, scene)."""
     folder = Path(out) / EPISODES_DIR
     stored = finished_keys(out)
-    records = [json.loads((folder / f"{k}.json").read_text(encoding="utf-8"))
-               for k in (stored if keys is None else stored & set(keys))]
+    records = [
+        json.loads((folder / f"{k}.json").read_text(encoding="utf-8"))
+        for k in (stored if keys is None else stored & set(keys))
+    ]
     return sorted(records, key=lambda r: tuple(r["episode"][c] for c in EPISODE_ORDER))
 
 
@@ -157,8 +160,7 @@ def tables_from_records(records: list[Mapping[str, Any]]) -> tuple[pd.DataFrame,
     return episodes, decisions
 
 
-def assemble_tables(out: Path, keys: set[str] | None = None) -> tuple[pd.DataFrame,
-                                                                      pd.DataFrame]:
+def assemble_tables(out: Path, keys: set[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Write ``episodes.csv`` and ``decisions.csv`` from the stored episodes and return them.
 
     Args:

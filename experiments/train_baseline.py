@@ -25,19 +25,41 @@ def train(algo: str, timesteps: int, out: Path, seed: int = 0, sampler: str = ""
     from agents.learned import DecisionEnv
     from sampler import SamplerConfig
 
-    config = SamplerConfig.from_string(sampler) if sampler else SamplerConfig(
-        n_ess=50, n_start=20, n_particles=500)
+    config = (
+        SamplerConfig.from_string(sampler)
+        if sampler
+        else SamplerConfig(n_ess=50, n_start=20, n_particles=500)
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     monitor_file = out.with_suffix(".monitor.csv")
     env = Monitor(DecisionEnv(sampler_config=config), str(monitor_file))
     env.reset(seed=seed)
     if algo == "ppo":
-        model = sb3.PPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=10,
-                        learning_rate=3e-4, gamma=0.99, seed=seed, device="cpu", verbose=0)
+        model = sb3.PPO(
+            "MlpPolicy",
+            env,
+            n_steps=128,
+            batch_size=64,
+            n_epochs=10,
+            learning_rate=3e-4,
+            gamma=0.99,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
     elif algo == "dqn":
-        model = sb3.DQN("MlpPolicy", env, learning_starts=128, buffer_size=10_000,
-                        train_freq=4, target_update_interval=256, exploration_fraction=0.5,
-                        seed=seed, device="cpu", verbose=0)
+        model = sb3.DQN(
+            "MlpPolicy",
+            env,
+            learning_starts=128,
+            buffer_size=10_000,
+            train_freq=4,
+            target_update_interval=256,
+            exploration_fraction=0.5,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
     else:
         raise ValueError(f"--algo must be ppo or dqn, got {algo!r}")
     t0 = time.perf_counter()
@@ -45,8 +67,14 @@ def train(algo: str, timesteps: int, out: Path, seed: int = 0, sampler: str = ""
     seconds = time.perf_counter() - t0
     model.save(out)
     env.close()
-    record = {"algo": algo, "timesteps": timesteps, "seed": seed, "seconds": round(seconds, 1),
-              "sampler": str(config), "monitor": monitor_file.name}
+    record = {
+        "algo": algo,
+        "timesteps": timesteps,
+        "seed": seed,
+        "seconds": round(seconds, 1),
+        "sampler": str(config),
+        "monitor": monitor_file.name,
+    }
     out.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
     return record
 

@@ -84,8 +84,11 @@ def _normals(pts, depth, valid, cam_pos, r, jump):
             norm = np.sqrt(nx * nx + ny * ny + nz * nz)
             if norm == 0.0:
                 continue
-            view = ((cam_pos[0] - pts[v, u, 0]) * nx + (cam_pos[1] - pts[v, u, 1]) * ny
-                    + (cam_pos[2] - pts[v, u, 2]) * nz)
+            view = (
+                (cam_pos[0] - pts[v, u, 0]) * nx
+                + (cam_pos[1] - pts[v, u, 1]) * ny
+                + (cam_pos[2] - pts[v, u, 2]) * nz
+            )
             if view < 0:
                 norm = -norm
             raw[v, u, 0] = nx / norm
@@ -108,8 +111,11 @@ def _normals(pts, depth, valid, cam_pos, r, jump):
                         continue
                     if abs(depth[qv, qu] - d0) >= jump:
                         continue
-                    dot = (raw[qv, qu, 0] * raw[v, u, 0] + raw[qv, qu, 1] * raw[v, u, 1]
-                           + raw[qv, qu, 2] * raw[v, u, 2])
+                    dot = (
+                        raw[qv, qu, 0] * raw[v, u, 0]
+                        + raw[qv, qu, 1] * raw[v, u, 1]
+                        + raw[qv, qu, 2] * raw[v, u, 2]
+                    )
                     if dot < 0.5:
                         continue
                     sx += raw[qv, qu, 0]
@@ -125,8 +131,7 @@ def _normals(pts, depth, valid, cam_pos, r, jump):
 
 
 @njit(cache=True)
-def _grow(pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chroma_lim,
-          min_px):
+def _grow(pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chroma_lim, min_px):
     """Region growing over the 4-neighbourhood against each patch's running mean.
 
     Seeds are taken in ``order``. Patches under ``min_px`` pixels are dissolved: their pixels
@@ -172,8 +177,9 @@ def _grow(pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chr
                     continue
                 if abs(depth[qv, qu] - depth[pv, pu]) > jump:
                     continue
-                dot = (nrm[qv, qu, 0] * sn[0] + nrm[qv, qu, 1] * sn[1]
-                       + nrm[qv, qu, 2] * sn[2]) / nn
+                dot = (
+                    nrm[qv, qu, 0] * sn[0] + nrm[qv, qu, 1] * sn[1] + nrm[qv, qu, 2] * sn[2]
+                ) / nn
                 if dot < cos_angle:
                     continue
                 dist = 0.0
@@ -227,8 +233,21 @@ def _moments(labels, pts, chroma, nreg):
 
 
 @njit(cache=True)
-def _reassign(labels, pts, nrm, chroma, depth, plane_n, plane_d, mean_chroma, passes,
-              plane_tol, cos_angle, jump, chroma_lim):
+def _reassign(
+    labels,
+    pts,
+    nrm,
+    chroma,
+    depth,
+    plane_n,
+    plane_d,
+    mean_chroma,
+    passes,
+    plane_tol,
+    cos_angle,
+    jump,
+    chroma_lim,
+):
     """Hands leftover (-2) pixels to the best-fitting 4-neighbour patch, ``passes`` times.
 
     A leftover joins patch r only within ``plane_tol`` of r's plane, with a normal (when it
@@ -257,12 +276,19 @@ def _reassign(labels, pts, nrm, chroma, depth, plane_n, plane_d, mean_chroma, pa
                     if r < 0 or abs(depth[qv, qu] - depth[v, u]) > jump:
                         continue
                     if nrm[v, u, 0] == nrm[v, u, 0]:
-                        dot = (nrm[v, u, 0] * plane_n[r, 0] + nrm[v, u, 1] * plane_n[r, 1]
-                               + nrm[v, u, 2] * plane_n[r, 2])
+                        dot = (
+                            nrm[v, u, 0] * plane_n[r, 0]
+                            + nrm[v, u, 1] * plane_n[r, 1]
+                            + nrm[v, u, 2] * plane_n[r, 2]
+                        )
                         if dot < cos_angle:
                             continue
-                    dist = abs(plane_n[r, 0] * pts[v, u, 0] + plane_n[r, 1] * pts[v, u, 1]
-                               + plane_n[r, 2] * pts[v, u, 2] + plane_d[r])
+                    dist = abs(
+                        plane_n[r, 0] * pts[v, u, 0]
+                        + plane_n[r, 1] * pts[v, u, 1]
+                        + plane_n[r, 2] * pts[v, u, 2]
+                        + plane_d[r]
+                    )
                     cd = 0.0
                     for k in range(3):
                         diff = chroma[v, u, k] - mean_chroma[r, k]
@@ -347,19 +373,26 @@ def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
                     st[4, i, j] += 1.0
                     conv = 0.0
                     if dist > 0:
-                        conv = ((nrm[v, u, 0] - nrm[qv, qu, 0]) * dx
-                                + (nrm[v, u, 1] - nrm[qv, qu, 1]) * dy
-                                + (nrm[v, u, 2] - nrm[qv, qu, 2]) * dz) / dist
+                        conv = (
+                            (nrm[v, u, 0] - nrm[qv, qu, 0]) * dx
+                            + (nrm[v, u, 1] - nrm[qv, qu, 1]) * dy
+                            + (nrm[v, u, 2] - nrm[qv, qu, 2]) * dz
+                        ) / dist
                     st[5, i, j] += conv
                     if conv > 0:
                         st[10, i, j] += 1.0
-                    crease = 1.0 - (nrm[v, u, 0] * nrm[qv, qu, 0] + nrm[v, u, 1] * nrm[qv, qu, 1]
-                                    + nrm[v, u, 2] * nrm[qv, qu, 2])
+                    crease = 1.0 - (
+                        nrm[v, u, 0] * nrm[qv, qu, 0]
+                        + nrm[v, u, 1] * nrm[qv, qu, 1]
+                        + nrm[v, u, 2] * nrm[qv, qu, 2]
+                    )
                     st[6, i, j] += crease
                     st[7, i, j] += crease * crease
-                    st[8, i, j] += (abs(rgb[v, u, 0] - rgb[qv, qu, 0])
-                                    + abs(rgb[v, u, 1] - rgb[qv, qu, 1])
-                                    + abs(rgb[v, u, 2] - rgb[qv, qu, 2])) / 3.0
+                    st[8, i, j] += (
+                        abs(rgb[v, u, 0] - rgb[qv, qu, 0])
+                        + abs(rgb[v, u, 1] - rgb[qv, qu, 1])
+                        + abs(rgb[v, u, 2] - rgb[qv, qu, 2])
+                    ) / 3.0
                     st[11, i, j] += dist
     return st
 
@@ -388,8 +421,9 @@ def _pair_min_distances(pts, starts, counts, pairs):
 
 
 @njit(cache=True)
-def _refine_boundaries(labels, pts, chroma, depth, plane_n, plane_d, mean_chroma, passes,
-                       plane_tol, jump, chroma_lim):
+def _refine_boundaries(
+    labels, pts, chroma, depth, plane_n, plane_d, mean_chroma, passes, plane_tol, jump, chroma_lim
+):
     """Moves boundary pixels to a 4-neighbour patch whose fitted plane fits them better.
 
     A pixel of patch a next to a pixel of patch b moves to b when it is closer to b's plane
@@ -408,8 +442,12 @@ def _refine_boundaries(labels, pts, chroma, depth, plane_n, plane_d, mean_chroma
                 a = labels[v, u]
                 if a < 0:
                     continue
-                own = abs(plane_n[a, 0] * pts[v, u, 0] + plane_n[a, 1] * pts[v, u, 1]
-                          + plane_n[a, 2] * pts[v, u, 2] + plane_d[a])
+                own = abs(
+                    plane_n[a, 0] * pts[v, u, 0]
+                    + plane_n[a, 1] * pts[v, u, 1]
+                    + plane_n[a, 2] * pts[v, u, 2]
+                    + plane_d[a]
+                )
                 best = -1
                 best_dist = min(own, plane_tol)
                 for k4 in range(4):
@@ -420,8 +458,12 @@ def _refine_boundaries(labels, pts, chroma, depth, plane_n, plane_d, mean_chroma
                     b = labels[qv, qu]
                     if b < 0 or b == a or abs(depth[qv, qu] - depth[v, u]) > jump:
                         continue
-                    dist = abs(plane_n[b, 0] * pts[v, u, 0] + plane_n[b, 1] * pts[v, u, 1]
-                               + plane_n[b, 2] * pts[v, u, 2] + plane_d[b])
+                    dist = abs(
+                        plane_n[b, 0] * pts[v, u, 0]
+                        + plane_n[b, 1] * pts[v, u, 1]
+                        + plane_n[b, 2] * pts[v, u, 2]
+                        + plane_d[b]
+                    )
                     if dist >= best_dist:
                         continue
                     cd = 0.0

@@ -79,8 +79,7 @@ def backproject(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
     if "depth_range" in camera:
         near, far = (float(x) for x in camera["depth_range"])
         near = max(near, 0.0) - 1e-9  # a depth exactly at the near limit is valid
-    return _kernels._backproject(d, np.linalg.inv(k), t[:3, :3].copy(), t[:3, 3].copy(),
-                                 near, far)
+    return _kernels._backproject(d, np.linalg.inv(k), t[:3, :3].copy(), t[:3, 3].copy(), near, far)
 
 
 def check_rgb(rgb: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -94,8 +93,9 @@ def check_rgb(rgb: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return rgb.astype(np.float32) / np.float32(255.0)
 
 
-def fit_support_plane(points: np.ndarray, rng: np.random.Generator, iterations: int = 200,
-                      tolerance: float = 0.003) -> tuple[np.ndarray, float]:
+def fit_support_plane(
+    points: np.ndarray, rng: np.random.Generator, iterations: int = 200, tolerance: float = 0.003
+) -> tuple[np.ndarray, float]:
     """RANSAC fit of the dominant plane ``n . p + d = 0`` of a point set, refined by least squares.
 
     Args:
@@ -179,8 +179,12 @@ def above_table(points: np.ndarray, config: SegmentConfig = DEFAULT_CONFIG) -> n
         return finite & (height > config.table_margin)
 
 
-def build_cloud(rgb: np.ndarray, depth: np.ndarray, camera: Mapping[str, Any],
-                config: SegmentConfig = DEFAULT_CONFIG) -> Cloud | None:
+def build_cloud(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    camera: Mapping[str, Any],
+    config: SegmentConfig = DEFAULT_CONFIG,
+) -> Cloud | None:
     """Validates a frame and builds the cropped cloud; ``None`` when nothing is above the table.
 
     Raises:
@@ -209,8 +213,18 @@ def build_cloud(rgb: np.ndarray, depth: np.ndarray, camera: Mapping[str, Any],
     dep = np.ascontiguousarray(depth[crop], dtype=np.float32)
     col = np.ascontiguousarray(colour[crop])
     cam_pos = np.asarray(camera["cam_to_world"], dtype=np.float64)[:3, 3].copy()
-    normals, curvature = _kernels._normals(pts, dep, valid, cam_pos, config.normal_radius,
-                                           config.normal_jump)
+    normals, curvature = _kernels._normals(
+        pts, dep, valid, cam_pos, config.normal_radius, config.normal_jump
+    )
     chroma = col / np.maximum(col.sum(axis=2, keepdims=True), np.float32(0.15))
-    return Cloud((int(v0), int(v1), int(u0), int(u1)), pts, dep, col, valid, normals,
-                 curvature, np.ascontiguousarray(chroma, dtype=np.float32), cam_pos)
+    return Cloud(
+        (int(v0), int(v1), int(u0), int(u1)),
+        pts,
+        dep,
+        col,
+        valid,
+        normals,
+        curvature,
+        np.ascontiguousarray(chroma, dtype=np.float32),
+        cam_pos,
+    )

@@ -83,14 +83,26 @@ class SegmentConfig:
         if self.table_mode not in ("known", "ransac"):
             raise ValueError(f"table_mode={self.table_mode!r} is not 'known' or 'ransac'")
         positive = (
-            "table_margin", "normal_jump", "normal_angle", "plane_distance", "depth_jump",
-            "chroma_limit", "touch_distance", "reassign_plane_factor", "reassign_angle",
+            "table_margin",
+            "normal_jump",
+            "normal_angle",
+            "plane_distance",
+            "depth_jump",
+            "chroma_limit",
+            "touch_distance",
+            "reassign_plane_factor",
+            "reassign_angle",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)} must be positive")
-        for name in ("normal_radius", "min_patch_pixels", "touch_min_pairs", "window_radius",
-                     "ransac_iterations"):
+        for name in (
+            "normal_radius",
+            "min_patch_pixels",
+            "touch_min_pairs",
+            "window_radius",
+            "ransac_iterations",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)} must be at least 1")
         if self.crop_margin < 0 or self.reassign_passes < 0 or self.refine_passes < 0:

@@ -50,8 +50,16 @@ class Evaluation:
     other_prob: list[np.ndarray] = field(default_factory=list)
     other_truth: list[np.ndarray] = field(default_factory=list)
 
-    def add(self, seed: int, rgb: np.ndarray, depth: np.ndarray, truth: np.ndarray,
-            camera: Any, model: PairModel, config: SegmentConfig = DEFAULT_CONFIG) -> None:
+    def add(
+        self,
+        seed: int,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        truth: np.ndarray,
+        camera: Any,
+        model: PairModel,
+        config: SegmentConfig = DEFAULT_CONFIG,
+    ) -> None:
         """Segments one frame and records its quality against ``truth``."""
         g = segment(rgb, depth, camera, model, config)
         self.seeds.append(int(seed))
@@ -84,11 +92,9 @@ class Evaluation:
             "purity_worst_scene": min(per_scene) if per_scene else float("nan"),
             "worst_scene_seed": self.seeds[int(np.argmin(per_scene))] if per_scene else None,
             "spanning_pooled": sum(p.n_spanning for p in q) / max(n, 1),
-            "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q),
-                                                                1),
+            "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q), 1),
             "patches_per_brick": n / max(sum(p.n_objects for p in q), 1),
-            "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q),
-                                                              1),
+            "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q), 1),
             "touching_pairs": probability_quality(ep, et),
             "touching_reliability": reliability_table(ep, et).tolist(),
             "group_pairs": probability_quality(op, ot),
@@ -103,14 +109,20 @@ def brick_frames(seeds: Iterable[int], n_bricks: int = 12, depth_noise: bool = T
     return simulated_frames(seeds, "bricks", n_bricks, depth_noise)
 
 
-def evaluate(seeds: Iterable[int], model: PairModel | None = None, n_bricks: int = 12,
-             depth_noise: bool = True, config: SegmentConfig = DEFAULT_CONFIG) -> Evaluation:
+def evaluate(
+    seeds: Iterable[int],
+    model: PairModel | None = None,
+    n_bricks: int = 12,
+    depth_noise: bool = True,
+    config: SegmentConfig = DEFAULT_CONFIG,
+) -> Evaluation:
     """Evaluates the pipeline (``config``, ``model``: default when ``None``) on brick scenes."""
     model = load_default_model() if model is None else model
     ev = Evaluation()
     seeds = list(seeds)
-    for seed, (rgb, depth, seg, cam) in zip(seeds, brick_frames(seeds, n_bricks, depth_noise),
-                                            strict=True):
+    for seed, (rgb, depth, seg, cam) in zip(
+        seeds, brick_frames(seeds, n_bricks, depth_noise), strict=True
+    ):
         ev.add(seed, rgb, depth, seg, cam, model, config)
     return ev
 
@@ -120,8 +132,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenes", type=int, default=50)
     parser.add_argument("--first-seed", type=int, default=EVAL_FIRST_SEED)
     parser.add_argument("--clean", action="store_true", help="no simulated depth noise")
-    parser.add_argument("--model", help="model file (default: the shipped one); a file from "
-                        "elsewhere is read as numbers only (no pickle)")
+    parser.add_argument(
+        "--model",
+        help="model file (default: the shipped one); a file from "
+        "elsewhere is read as numbers only (no pickle)",
+    )
     args = parser.parse_args(argv)
     seeds = range(args.first_seed, args.first_seed + args.scenes)
     model = load_model(args.model) if args.model else None

@@ -96,8 +96,9 @@ def _unary_pair(p: Patches, hist: np.ndarray, i: np.ndarray, j: np.ndarray) -> n
     return np.column_stack([hs, rgb, chroma, size, align, 0.5 * (d_ij + d_ji)])
 
 
-def _boundary_points(labels: np.ndarray, points: np.ndarray,
-                     n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _boundary_points(
+    labels: np.ndarray, points: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Boundary pixels of every patch (a 4-neighbour outside the patch), grouped by patch.
 
     Returns (points (b, 3) float64 sorted by patch, starts (n,), counts (n,)).
@@ -119,8 +120,9 @@ def _boundary_points(labels: np.ndarray, points: np.ndarray,
     return np.ascontiguousarray(points.reshape(-1, 3)[idx], dtype=np.float64), starts, counts
 
 
-def pair_features(cloud: Cloud, patches: Patches,
-                  config: SegmentConfig = DEFAULT_CONFIG) -> PairFeatures:
+def pair_features(
+    cloud: Cloud, patches: Patches, config: SegmentConfig = DEFAULT_CONFIG
+) -> PairFeatures:
     """Finds touching patch pairs and computes both feature sets.
 
     Args:
@@ -137,8 +139,16 @@ def pair_features(cloud: Cloud, patches: Patches,
         z = np.zeros((0, 2), dtype=np.int64)
         return PairFeatures(z, (), np.zeros((0, nf)), z.copy(), np.zeros((0, mf)))
     normals = np.nan_to_num(cloud.normals)
-    st = _kernels._pair_stats(patches.labels, cloud.points, normals, cloud.depth, cloud.rgb,
-                              n, config.window_radius, config.touch_distance)
+    st = _kernels._pair_stats(
+        patches.labels,
+        cloud.points,
+        normals,
+        cloud.depth,
+        cloud.rgb,
+        n,
+        config.window_radius,
+        config.touch_distance,
+    )
     ii, jj = np.nonzero(np.triu(st[4] >= config.touch_min_pairs, k=1))
     edges = np.column_stack([ii, jj]).astype(np.int64).reshape(-1, 2)
     groups = connected_groups(n, edges)
@@ -151,19 +161,21 @@ def pair_features(cloud: Cloud, patches: Patches,
     crease = st[6, ii, jj] / n3d
     depth_mean = np.where(has2d, st[1, ii, jj] / safe2d, config.touch_distance)
     depth_var = np.where(has2d, st[2, ii, jj] / safe2d - (st[1, ii, jj] / safe2d) ** 2, 0.0)
-    neighbour = np.column_stack([
-        _unary_pair(patches, hist, ii, jj),
-        st[8, ii, jj] / n3d,
-        crease,
-        np.maximum(st[7, ii, jj] / n3d - crease**2, 0.0),
-        st[5, ii, jj] / n3d,
-        st[10, ii, jj] / n3d,
-        depth_mean,
-        np.maximum(depth_var, 0.0),
-        np.where(has2d, st[3, ii, jj] / safe2d, 1.0),
-        n3d / np.minimum(patches.counts[ii], patches.counts[jj]),
-        st[9, ii, jj],
-    ]).reshape(-1, nf)
+    neighbour = np.column_stack(
+        [
+            _unary_pair(patches, hist, ii, jj),
+            st[8, ii, jj] / n3d,
+            crease,
+            np.maximum(st[7, ii, jj] / n3d - crease**2, 0.0),
+            st[5, ii, jj] / n3d,
+            st[10, ii, jj] / n3d,
+            depth_mean,
+            np.maximum(depth_var, 0.0),
+            np.where(has2d, st[3, ii, jj] / safe2d, 1.0),
+            n3d / np.minimum(patches.counts[ii], patches.counts[jj]),
+            st[9, ii, jj],
+        ]
+    ).reshape(-1, nf)
 
     group_of = np.empty(n, dtype=np.int64)
     for g, members in enumerate(groups):

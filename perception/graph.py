@@ -43,9 +43,17 @@ class SegmentGraph:
     @staticmethod
     def empty(height: int, width: int) -> SegmentGraph:
         """The graph of a frame with nothing above the table."""
-        return SegmentGraph(0, np.full((height, width), -1, dtype=np.int32), (),
-                            np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
-                            np.zeros((0, 2), dtype=np.int64), np.zeros((0, 0)), ())
+        return SegmentGraph(
+            0,
+            np.full((height, width), -1, dtype=np.int32),
+            (),
+            np.zeros((0, 3)),
+            np.zeros((0, 3)),
+            np.zeros((0, 3)),
+            np.zeros((0, 2), dtype=np.int64),
+            np.zeros((0, 0)),
+            (),
+        )
 
     def group_of(self) -> np.ndarray:
         """(n,) int64 index into ``groups`` of every segment."""

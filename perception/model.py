@@ -66,16 +66,25 @@ class RbfSvm:
         svc, sigmoid = inner.estimator, inner.calibrators[0]
         if svc.kernel != "rbf":
             raise ValueError(f"need an RBF SVC, got kernel={svc.kernel!r}")
-        return RbfSvm(np.asarray(scaler.scale_, float), np.asarray(scaler.min_, float),
-                      np.asarray(svc.support_vectors_, float), np.asarray(svc.dual_coef_[0]),
-                      float(svc.intercept_[0]), float(svc._gamma), float(sigmoid.a_),
-                      float(sigmoid.b_))
+        return RbfSvm(
+            np.asarray(scaler.scale_, float),
+            np.asarray(scaler.min_, float),
+            np.asarray(svc.support_vectors_, float),
+            np.asarray(svc.dual_coef_[0]),
+            float(svc.intercept_[0]),
+            float(svc._gamma),
+            float(sigmoid.a_),
+            float(sigmoid.b_),
+        )
 
     def decision_function(self, x: np.ndarray) -> np.ndarray:
         """(m,) signed distances to the boundary; positive means class 1 (same object)."""
         xs = np.asarray(x, dtype=np.float64) * self.scale + self.shift
-        sq = ((xs**2).sum(axis=1)[:, None] + (self.support**2).sum(axis=1)[None, :]
-              - 2.0 * xs @ self.support.T)
+        sq = (
+            (xs**2).sum(axis=1)[:, None]
+            + (self.support**2).sum(axis=1)[None, :]
+            - 2.0 * xs @ self.support.T
+        )
         return np.exp(-self.gamma * np.maximum(sq, 0.0)) @ self.dual + self.intercept
 
     def predict_proba(self, x: np.ndarray) -> np.ndarray:
@@ -89,18 +98,27 @@ class RbfSvm:
 
     def arrays(self, prefix: str) -> dict[str, np.ndarray]:
         scalars = np.array([self.intercept, self.gamma, self.prob_a, self.prob_b])
-        return {f"{prefix}_scale": self.scale, f"{prefix}_shift": self.shift,
-                f"{prefix}_support": self.support, f"{prefix}_dual": self.dual,
-                f"{prefix}_scalars": scalars}
+        return {
+            f"{prefix}_scale": self.scale,
+            f"{prefix}_shift": self.shift,
+            f"{prefix}_support": self.support,
+            f"{prefix}_dual": self.dual,
+            f"{prefix}_scalars": scalars,
+        }
 
     @staticmethod
     def from_arrays(data: Any, prefix: str) -> RbfSvm:
         s = np.asarray(data[f"{prefix}_scalars"], dtype=np.float64)
-        return RbfSvm(np.asarray(data[f"{prefix}_scale"], float),
-                      np.asarray(data[f"{prefix}_shift"], float),
-                      np.asarray(data[f"{prefix}_support"], float),
-                      np.asarray(data[f"{prefix}_dual"], float),
-                      float(s[0]), float(s[1]), float(s[2]), float(s[3]))
+        return RbfSvm(
+            np.asarray(data[f"{prefix}_scale"], float),
+            np.asarray(data[f"{prefix}_shift"], float),
+            np.asarray(data[f"{prefix}_support"], float),
+            np.asarray(data[f"{prefix}_dual"], float),
+            float(s[0]),
+            float(s[1]),
+            float(s[2]),
+            float(s[3]),
+        )
 
 
 @dataclass(frozen=True)
@@ -120,20 +138,27 @@ class PairModel:
 
     def __post_init__(self) -> None:
         if self.neighbour.n_features != len(NEIGHBOUR_FEATURES):
-            raise ValueError(f"neighbour classifier takes {self.neighbour.n_features} features,"
-                             f" the pipeline computes {len(NEIGHBOUR_FEATURES)}")
+            raise ValueError(
+                f"neighbour classifier takes {self.neighbour.n_features} features,"
+                f" the pipeline computes {len(NEIGHBOUR_FEATURES)}"
+            )
         if self.non_neighbour.n_features != len(NON_NEIGHBOUR_FEATURES):
-            raise ValueError(f"non-neighbour classifier takes {self.non_neighbour.n_features} "
-                             f"features, the pipeline computes {len(NON_NEIGHBOUR_FEATURES)}")
+            raise ValueError(
+                f"non-neighbour classifier takes {self.non_neighbour.n_features} "
+                f"features, the pipeline computes {len(NON_NEIGHBOUR_FEATURES)}"
+            )
 
     def save(self, path: str | Path) -> None:
         """Writes the model as an ``.npz`` of arrays with a JSON header (no pickle)."""
-        header = {"format": _FORMAT, "neighbour_features": list(NEIGHBOUR_FEATURES),
-                  "non_neighbour_features": list(NON_NEIGHBOUR_FEATURES), "info": self.info}
+        header = {
+            "format": _FORMAT,
+            "neighbour_features": list(NEIGHBOUR_FEATURES),
+            "non_neighbour_features": list(NON_NEIGHBOUR_FEATURES),
+            "info": self.info,
+        }
         arrays = {**self.neighbour.arrays("nb"), **self.non_neighbour.arrays("nn")}
         with open(path, "wb") as fh:
-            np.savez_compressed(fh, header=np.array(json.dumps(header, sort_keys=True)),
-                                **arrays)
+            np.savez_compressed(fh, header=np.array(json.dumps(header, sort_keys=True)), **arrays)
 
 
 def load_model(path: str | Path) -> PairModel:
@@ -151,13 +176,18 @@ def load_model(path: str | Path) -> PairModel:
         header = json.loads(str(data["header"]))
         if header.get("format") != _FORMAT:
             raise ValueError(f"{path} has format {header.get('format')!r}, expected {_FORMAT!r}")
-        for key, names in (("neighbour_features", NEIGHBOUR_FEATURES),
-                           ("non_neighbour_features", NON_NEIGHBOUR_FEATURES)):
+        for key, names in (
+            ("neighbour_features", NEIGHBOUR_FEATURES),
+            ("non_neighbour_features", NON_NEIGHBOUR_FEATURES),
+        ):
             if tuple(header[key]) != names:
-                raise ValueError(f"{path} was trained on {key} {header[key]}, "
-                                 f"the pipeline computes {list(names)}")
-        return PairModel(RbfSvm.from_arrays(data, "nb"), RbfSvm.from_arrays(data, "nn"),
-                         header.get("info", {}))
+                raise ValueError(
+                    f"{path} was trained on {key} {header[key]}, "
+                    f"the pipeline computes {list(names)}"
+                )
+        return PairModel(
+            RbfSvm.from_arrays(data, "nb"), RbfSvm.from_arrays(data, "nn"), header.get("info", {})
+        )
 
 
 _DEFAULT: PairModel | None = None

@@ -93,25 +93,53 @@ def grow_patches(cloud: Cloud, config: SegmentConfig = DEFAULT_CONFIG) -> Patche
     curv = np.where(seedable, cloud.curvature, np.float32(2.0)).ravel()
     order = np.argsort(curv, kind="stable")[: int(seedable.sum())]
     labels, n = _kernels._grow(
-        cloud.points, cloud.normals, cloud.chroma, cloud.depth, cloud.valid, order,
-        float(np.cos(config.normal_angle)), config.plane_distance, config.depth_jump,
-        config.chroma_limit, config.min_patch_pixels)
+        cloud.points,
+        cloud.normals,
+        cloud.chroma,
+        cloud.depth,
+        cloud.valid,
+        order,
+        float(np.cos(config.normal_angle)),
+        config.plane_distance,
+        config.depth_jump,
+        config.chroma_limit,
+        config.min_patch_pixels,
+    )
     # Valid pixels that never joined a patch are leftovers too (e.g. no normal).
     labels[(labels == -1) & cloud.valid] = -2
     if n > 0 and config.reassign_passes > 0:
         _, _, normals, offsets, _, chroma = _planes(labels, cloud, n)
-        _kernels._reassign(labels, cloud.points, cloud.normals, cloud.chroma, cloud.depth,
-                           normals, offsets, chroma, config.reassign_passes,
-                           config.reassign_plane_factor * config.plane_distance,
-                           float(np.cos(config.reassign_angle)), config.depth_jump,
-                           config.chroma_limit)
+        _kernels._reassign(
+            labels,
+            cloud.points,
+            cloud.normals,
+            cloud.chroma,
+            cloud.depth,
+            normals,
+            offsets,
+            chroma,
+            config.reassign_passes,
+            config.reassign_plane_factor * config.plane_distance,
+            float(np.cos(config.reassign_angle)),
+            config.depth_jump,
+            config.chroma_limit,
+        )
     labels[labels == -2] = -1
     if n > 0 and config.refine_passes > 0:
         _, _, normals, offsets, _, chroma = _planes(labels, cloud, n)
-        _kernels._refine_boundaries(labels, cloud.points, cloud.chroma, cloud.depth, normals,
-                                    offsets, chroma, config.refine_passes,
-                                    config.plane_distance, config.depth_jump,
-                                    config.chroma_limit)
+        _kernels._refine_boundaries(
+            labels,
+            cloud.points,
+            cloud.chroma,
+            cloud.depth,
+            normals,
+            offsets,
+            chroma,
+            config.refine_passes,
+            config.plane_distance,
+            config.depth_jump,
+            config.chroma_limit,
+        )
     labels, n = _relabel(labels)
     cnt, centroids, normals, offsets, flatness, chroma = _planes(labels, cloud, n)
     colors = np.zeros((n, 3))
@@ -119,6 +147,7 @@ def grow_patches(cloud: Cloud, config: SegmentConfig = DEFAULT_CONFIG) -> Patche
         lab = labels.ravel()
         keep = lab >= 0
         for k in range(3):
-            colors[:, k] = np.bincount(lab[keep], weights=cloud.rgb[..., k].ravel()[keep],
-                                       minlength=n) / cnt
+            colors[:, k] = (
+                np.bincount(lab[keep], weights=cloud.rgb[..., k].ravel()[keep], minlength=n) / cnt
+            )
     return Patches(labels, n, cnt, centroids, normals, offsets, flatness, colors, chroma)

@@ -27,12 +27,17 @@ def image_centroids(segment_map: np.ndarray, n: int) -> np.ndarray:
     v, u = np.nonzero(segment_map >= 0)
     lab = segment_map[v, u]
     count = np.maximum(np.bincount(lab, minlength=n), 1)
-    return np.column_stack([np.bincount(lab, weights=u, minlength=n) / count,
-                            np.bincount(lab, weights=v, minlength=n) / count])
+    return np.column_stack(
+        [
+            np.bincount(lab, weights=u, minlength=n) / count,
+            np.bincount(lab, weights=v, minlength=n) / count,
+        ]
+    )
 
 
-def draw_segments(rgb: np.ndarray, graph: SegmentGraph, ax: Any = None, crop: bool = True,
-                  cmap: str = "RdYlGn") -> Any:
+def draw_segments(
+    rgb: np.ndarray, graph: SegmentGraph, ax: Any = None, crop: bool = True, cmap: str = "RdYlGn"
+) -> Any:
     """Draws patch boundaries over the image and every edge coloured by P(c_ij).
 
     Args:
@@ -49,8 +54,9 @@ def draw_segments(rgb: np.ndarray, graph: SegmentGraph, ax: Any = None, crop: bo
     from matplotlib.collections import LineCollection
 
     if rgb.shape[:2] != graph.segment_map.shape:
-        raise ValueError(f"rgb size {rgb.shape[:2]} does not match the graph's "
-                         f"{graph.segment_map.shape}")
+        raise ValueError(
+            f"rgb size {rgb.shape[:2]} does not match the graph's {graph.segment_map.shape}"
+        )
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 6))
     img = rgb.astype(np.float32) / 255.0

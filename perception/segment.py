@@ -41,8 +41,12 @@ class Frame:
         return out
 
 
-def analyse(rgb: np.ndarray, depth: np.ndarray, camera: Mapping[str, Any],
-            config: SegmentConfig = DEFAULT_CONFIG) -> Frame:
+def analyse(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    camera: Mapping[str, Any],
+    config: SegmentConfig = DEFAULT_CONFIG,
+) -> Frame:
     """Runs the cloud, patch and feature stages (everything but the classifier).
 
     Raises:
@@ -56,8 +60,9 @@ def analyse(rgb: np.ndarray, depth: np.ndarray, camera: Mapping[str, Any],
     return Frame(shape, cloud, patches, pair_features(cloud, patches, config))
 
 
-def pair_probabilities(frame: Frame, model: PairModel,
-                       config: SegmentConfig = DEFAULT_CONFIG) -> np.ndarray:
+def pair_probabilities(
+    frame: Frame, model: PairModel, config: SegmentConfig = DEFAULT_CONFIG
+) -> np.ndarray:
     """(n, n) P(c_ij = 1): the classifiers on touching and same-group pairs, the floor elsewhere.
 
     Values are clipped to ``[prob_floor, 1 - prob_floor]``; the diagonal is 1.
@@ -66,8 +71,10 @@ def pair_probabilities(frame: Frame, model: PairModel,
     prob = np.full((n, n), config.prob_floor)
     if n:
         f = frame.features
-        for pairs, feats, clf in ((f.edges, f.neighbour, model.neighbour),
-                                  (f.others, f.non_neighbour, model.non_neighbour)):
+        for pairs, feats, clf in (
+            (f.edges, f.neighbour, model.neighbour),
+            (f.others, f.non_neighbour, model.non_neighbour),
+        ):
             if len(pairs):
                 p = np.clip(clf.predict_proba(feats), config.prob_floor, 1 - config.prob_floor)
                 prob[pairs[:, 0], pairs[:, 1]] = p
@@ -85,9 +92,13 @@ def _segment_points(frame: Frame) -> tuple[np.ndarray, ...]:
     return tuple(np.split(pts, np.cumsum(patches.counts)[:-1]))
 
 
-def segment(rgb: np.ndarray, depth: np.ndarray, camera: Mapping[str, Any],
-            model: PairModel | None = None,
-            config: SegmentConfig = DEFAULT_CONFIG) -> SegmentGraph:
+def segment(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    camera: Mapping[str, Any],
+    model: PairModel | None = None,
+    config: SegmentConfig = DEFAULT_CONFIG,
+) -> SegmentGraph:
     """Over-segments an RGB-D frame into surface patches and scores every patch pair.
 
     Args:

@@ -88,9 +88,14 @@ class LabelledPairs:
     non_neighbour_y: np.ndarray
 
 
-def labelled_pairs(rgb: np.ndarray, depth: np.ndarray, truth: np.ndarray,
-                   camera: Mapping[str, Any], config: SegmentConfig = DEFAULT_CONFIG,
-                   min_share: float = 0.0) -> LabelledPairs:
+def labelled_pairs(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    truth: np.ndarray,
+    camera: Mapping[str, Any],
+    config: SegmentConfig = DEFAULT_CONFIG,
+    min_share: float = 0.0,
+) -> LabelledPairs:
     """Features of every scored pair of a frame with its ground-truth label.
 
     Args:
@@ -102,19 +107,25 @@ def labelled_pairs(rgb: np.ndarray, depth: np.ndarray, truth: np.ndarray,
     frame = analyse(rgb, depth, camera, config)
     nf, mf = len(NEIGHBOUR_FEATURES), len(NON_NEIGHBOUR_FEATURES)
     if frame.cloud is None or frame.patches.n == 0:
-        return LabelledPairs(np.zeros((0, nf)), np.zeros(0, bool), np.zeros((0, mf)),
-                             np.zeros(0, bool))
+        return LabelledPairs(
+            np.zeros((0, nf)), np.zeros(0, bool), np.zeros((0, mf)), np.zeros(0, bool)
+        )
     majority, shares = patch_shares(frame.segment_map(), np.asarray(truth))
     good = (shares[:, 0] >= min_share) & (majority >= 0)
     f = frame.features
     keep_e = good[f.edges[:, 0]] & good[f.edges[:, 1]]
     keep_o = good[f.others[:, 0]] & good[f.others[:, 1]]
-    return LabelledPairs(f.neighbour[keep_e], pair_truth(majority, f.edges[keep_e]),
-                         f.non_neighbour[keep_o], pair_truth(majority, f.others[keep_o]))
+    return LabelledPairs(
+        f.neighbour[keep_e],
+        pair_truth(majority, f.edges[keep_e]),
+        f.non_neighbour[keep_o],
+        pair_truth(majority, f.others[keep_o]),
+    )
 
 
-def recolour(rgb: np.ndarray, truth: np.ndarray, rng: np.random.Generator,
-             palette_size: int) -> np.ndarray:
+def recolour(
+    rgb: np.ndarray, truth: np.ndarray, rng: np.random.Generator, palette_size: int
+) -> np.ndarray:
     """Repaints every object from a random palette of ``palette_size`` saturated colours.
 
     Each pixel keeps its shading: its colour becomes ``palette colour * brightness``, with
@@ -152,16 +163,18 @@ def _hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
     return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
 
 
-def simulated_frames(seeds: Iterable[int], objects: str, n_bricks: int,
-                     depth_noise: bool) -> Iterator[tuple[np.ndarray, ...]]:
+def simulated_frames(
+    seeds: Iterable[int], objects: str, n_bricks: int, depth_noise: bool
+) -> Iterator[tuple[np.ndarray, ...]]:
     """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium
 
     import envs  # noqa: F401  (registers BrickPile-v0)
 
-    env = gymnasium.make("BrickPile-v0", objects=objects, n_bricks=n_bricks,
-                         depth_noise=depth_noise)
+    env = gymnasium.make(
+        "BrickPile-v0", objects=objects, n_bricks=n_bricks, depth_noise=depth_noise
+    )
     try:
         for s in seeds:
             obs, info = env.reset(seed=int(s))
@@ -185,17 +198,19 @@ def _collect_chunk(args: tuple) -> list[LabelledPairs]:
     return out
 
 
-def collect(seeds: list[int], tc: TrainConfig,
-            config: SegmentConfig = DEFAULT_CONFIG) -> list[LabelledPairs]:
+def collect(
+    seeds: list[int], tc: TrainConfig, config: SegmentConfig = DEFAULT_CONFIG
+) -> list[LabelledPairs]:
     """Labelled pairs of the scenes ``seeds`` (in seed order), rendered by ``tc.workers``."""
     if tc.workers <= 1:
         return _collect_chunk((seeds, tc, config))
-    chunks = [seeds[i:: tc.workers] for i in range(tc.workers)]
+    chunks = [seeds[i :: tc.workers] for i in range(tc.workers)]
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(tc.workers) as pool:
         parts = pool.map(_collect_chunk, [(c, tc, config) for c in chunks])
-    by_seed = {s: r for c, part in zip(chunks, parts, strict=True)
-               for s, r in zip(c, part, strict=True)}
+    by_seed = {
+        s: r for c, part in zip(chunks, parts, strict=True) for s, r in zip(c, part, strict=True)
+    }
     return [by_seed[s] for s in seeds]
 
 
@@ -205,8 +220,9 @@ def _stack(parts: list[LabelledPairs], which: str) -> tuple[np.ndarray, np.ndarr
     return x, y
 
 
-def fit_svm(x: np.ndarray, y: np.ndarray, tc: TrainConfig, rng: np.random.Generator,
-            cap: int) -> tuple[RbfSvm, Pipeline]:
+def fit_svm(
+    x: np.ndarray, y: np.ndarray, tc: TrainConfig, rng: np.random.Generator, cap: int
+) -> tuple[RbfSvm, Pipeline]:
     """Fits ``MinMaxScaler(-1, 1) -> sigmoid-calibrated SVC(rbf)`` on at most ``cap`` samples.
 
     Raises:
@@ -218,27 +234,39 @@ def fit_svm(x: np.ndarray, y: np.ndarray, tc: TrainConfig, rng: np.random.Genera
     if y.all() or not y.any():
         raise ValueError(f"training pairs hold one class only ({len(y)} samples)")
     gamma = tc.gamma if tc.gamma is not None else 1.0 / x.shape[1]
-    pipe = Pipeline([("scale", MinMaxScaler(feature_range=(-1, 1))),
-                     ("svm", CalibratedClassifierCV(SVC(kernel="rbf", C=tc.c, gamma=gamma),
-                                                    method="sigmoid", ensemble=False, cv=5))])
+    pipe = Pipeline(
+        [
+            ("scale", MinMaxScaler(feature_range=(-1, 1))),
+            (
+                "svm",
+                CalibratedClassifierCV(
+                    SVC(kernel="rbf", C=tc.c, gamma=gamma), method="sigmoid", ensemble=False, cv=5
+                ),
+            ),
+        ]
+    )
     pipe.fit(x, y.astype(np.int64))
     return RbfSvm.from_pipeline(pipe), pipe
 
 
-def fit_pair_model(parts: list[LabelledPairs], tc: TrainConfig,
-                   config: SegmentConfig = DEFAULT_CONFIG) -> PairModel:
+def fit_pair_model(
+    parts: list[LabelledPairs], tc: TrainConfig, config: SegmentConfig = DEFAULT_CONFIG
+) -> PairModel:
     """Trains both classifiers on the first scenes and scores them on the held-out rest."""
     rng = np.random.default_rng(tc.seed)
     n_val = int(round(tc.val_fraction * len(parts)))
-    train, val = parts[: len(parts) - n_val], parts[len(parts) - n_val:]
+    train, val = parts[: len(parts) - n_val], parts[len(parts) - n_val :]
     info: dict[str, Any] = {"train_config": asdict(tc), "segment_config": config.to_dict()}
     models = {}
     for which, cap in (("neighbour", tc.max_neighbour), ("non_neighbour", tc.max_non_neighbour)):
         x, y = _stack(train, which)
         svm, _ = fit_svm(x, y, tc, rng, cap)
         models[which] = svm
-        summary = {"train_pairs": int(len(y)), "train_positive_rate": float(y.mean()),
-                   "support_vectors": int(len(svm.support))}
+        summary = {
+            "train_pairs": int(len(y)),
+            "train_positive_rate": float(y.mean()),
+            "support_vectors": int(len(svm.support)),
+        }
         if val:
             xv, yv = _stack(val, which)
             if len(yv):
@@ -256,11 +284,22 @@ def source_version() -> dict[str, Any]:
     """
     root = Path(__file__).resolve().parent.parent
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                                text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "envs", "perception"],
-                               cwd=root, capture_output=True, text=True, timeout=10,
-                               check=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "envs", "perception"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return {}
     return {"commit": commit, "uncommitted_changes": bool(dirty)}
@@ -279,8 +318,10 @@ def main(argv: list[str] | None = None) -> None:
     rendered = time.perf_counter()
     model = fit_pair_model(parts, tc)
     model.info["source"] = source_version()
-    model.info["seconds"] = {"data": round(rendered - start, 1),
-                             "fit": round(time.perf_counter() - rendered, 1)}
+    model.info["seconds"] = {
+        "data": round(rendered - start, 1),
+        "fit": round(time.perf_counter() - rendered, 1),
+    }
     model.save(args.out)
     print(json.dumps(model.info, indent=1, sort_keys=True))
 

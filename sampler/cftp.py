@@ -68,8 +68,14 @@ def _cannot_coalesce(init: np.ndarray, w_past: np.ndarray, e_count: int) -> bool
     return bool(np.any(never & init.any(axis=0) & ~init.all(axis=0)))
 
 
-def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random.Generator,
-               init: np.ndarray | None = None, parallel: bool = False) -> CFTPResult:
+def cftp_group(
+    group: GroupGraph,
+    n_start: int,
+    max_horizon: int,
+    rng: np.random.Generator,
+    init: np.ndarray | None = None,
+    parallel: bool = False,
+) -> CFTPResult:
     """Run Algorithm 3 on a prepared group (no validation; see :func:`cftp_sample`)."""
     e_count = group.n_edges
     if init is None:
@@ -94,9 +100,15 @@ def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random
         horizon = new_horizon
         if 2 * horizon <= max_horizon and _cannot_coalesce(init, w_past, e_count):
             continue  # certain failure: skip simulating it (the random numbers are kept)
-        states, mult, first, steps = run(init.copy(), mult0.copy(), first0.copy(),
-                                         np.ascontiguousarray(w_past[::-1]),
-                                         np.ascontiguousarray(r_past[::-1]), *args, _MERGE_EVERY)
+        states, mult, first, steps = run(
+            init.copy(),
+            mult0.copy(),
+            first0.copy(),
+            np.ascontiguousarray(w_past[::-1]),
+            np.ascontiguousarray(r_past[::-1]),
+            *args,
+            _MERGE_EVERY,
+        )
         work += int(steps)
         if states.shape[0] == 1:
             return CFTPResult(states[0].copy(), horizon, True, 1, work)
@@ -106,10 +118,17 @@ def cftp_group(group: GroupGraph, n_start: int, max_horizon: int, rng: np.random
     return CFTPResult(states[best].copy(), horizon, False, int(states.shape[0]), work)
 
 
-def cftp_sample(n_segments: int, edges: ArrayLike, prob: ArrayLike, n_start: int = 100,
-                max_horizon: int = 65536, seed: int | np.random.Generator | None = 0,
-                init: ArrayLike | None = None, eps: float = DEFAULT_EPS,
-                parallel: bool = False) -> CFTPResult:
+def cftp_sample(
+    n_segments: int,
+    edges: ArrayLike,
+    prob: ArrayLike,
+    n_start: int = 100,
+    max_horizon: int = 65536,
+    seed: int | np.random.Generator | None = 0,
+    init: ArrayLike | None = None,
+    eps: float = DEFAULT_EPS,
+    parallel: bool = False,
+) -> CFTPResult:
     """Draw one sample of the whole-scene chain by CFTP (Algorithm 3).
 
     Args:

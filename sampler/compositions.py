@@ -42,8 +42,9 @@ from sampler.gibbs import as_generator, draw_steps
 from sampler.graph import GroupGraph, prepare_graph
 
 
-def _sample_group(group: GroupGraph, config: SamplerConfig,
-                  rng: np.random.Generator) -> tuple[np.ndarray, GroupStats]:
+def _sample_group(
+    group: GroupGraph, config: SamplerConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, GroupStats]:
     """Algorithm 2 on one group with at least one connection; returns (particles, stats).
 
     The trajectory is kept as (picked connection, its new value) per step and replayed at the
@@ -51,8 +52,9 @@ def _sample_group(group: GroupGraph, config: SamplerConfig,
     """
     e_count = group.n_edges
     t_cftp = time.perf_counter()
-    start = cftp_group(group, config.n_start, config.cftp_max_horizon, rng,
-                       parallel=config.parallel)
+    start = cftp_group(
+        group, config.n_start, config.cftp_max_horizon, rng, parallel=config.parallel
+    )
     cftp_seconds = time.perf_counter() - t_cftp
     args = group.kernel_args()
     thin = max(1, e_count // 2)
@@ -78,14 +80,26 @@ def _sample_group(group: GroupGraph, config: SamplerConfig,
             ess_min = float(indicator_ess(observed, picks).min())
     keep = (np.arange(config.n_particles, dtype=np.int64) * t) // config.n_particles
     particles = _kernels._replay(start.state, w_all, v_all, keep)
-    stats = GroupStats(group.segments, e_count, ess_min, t, start.horizon, start.coalesced,
-                       start.chain_steps, cftp_seconds)
+    stats = GroupStats(
+        group.segments,
+        e_count,
+        ess_min,
+        t,
+        start.horizon,
+        start.coalesced,
+        start.chain_steps,
+        cftp_seconds,
+    )
     return particles, stats
 
 
-def sample_compositions(n_segments: int, edges: ArrayLike, prob: ArrayLike,
-                        config: SamplerConfig | None = None,
-                        seed: int | np.random.Generator | None = 0) -> CompositionDistribution:
+def sample_compositions(
+    n_segments: int,
+    edges: ArrayLike,
+    prob: ArrayLike,
+    config: SamplerConfig | None = None,
+    seed: int | np.random.Generator | None = 0,
+) -> CompositionDistribution:
     """Sample a particle distribution over object compositions (the paper's Algorithm 2).
 
     Args:

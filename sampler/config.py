@@ -51,9 +51,7 @@ class SamplerConfig:
         if self.n_particles < 1:
             raise ValueError(f"n_particles={self.n_particles} must be at least 1")
         if self.t_max < self.n_particles:
-            raise ValueError(
-                f"t_max={self.t_max} is smaller than n_particles={self.n_particles}"
-            )
+            raise ValueError(f"t_max={self.t_max} is smaller than n_particles={self.n_particles}")
         if self.cftp_max_horizon < 2:
             raise ValueError(f"cftp_max_horizon={self.cftp_max_horizon} must be at least 2")
         if not isinstance(self.eps, float | int) or not 0.0 < self.eps < 0.5:

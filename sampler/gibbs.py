@@ -54,8 +54,9 @@ def run_chain(group: GroupGraph, start: np.ndarray, w: np.ndarray, r: np.ndarray
     """Run Algorithm 1 with given random numbers; row ``t`` is the state after step ``t + 1``."""
     out = np.empty((w.shape[0], group.n_edges), dtype=np.bool_)
     if w.shape[0]:
-        _kernels._chain(np.ascontiguousarray(start, dtype=np.bool_), w, r,
-                        *group.kernel_args(), out)
+        _kernels._chain(
+            np.ascontiguousarray(start, dtype=np.bool_), w, r, *group.kernel_args(), out
+        )
     return out
 
 
@@ -68,8 +69,15 @@ def _as_state(name: str, value: ArrayLike, n_edges: int) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.bool_)
 
 
-def sample_step(n_segments: int, edges: ArrayLike, prob: ArrayLike, state: ArrayLike, w: int,
-                q: float, eps: float = DEFAULT_EPS) -> np.ndarray:
+def sample_step(
+    n_segments: int,
+    edges: ArrayLike,
+    prob: ArrayLike,
+    state: ArrayLike,
+    w: int,
+    q: float,
+    eps: float = DEFAULT_EPS,
+) -> np.ndarray:
     """Apply one Algorithm-1 step to ``state`` with the given random numbers.
 
     Args:
@@ -94,14 +102,24 @@ def sample_step(n_segments: int, edges: ArrayLike, prob: ArrayLike, state: Array
         raise ValueError(f"w={w!r} is not a connection index in [0, {e_count})")
     if not 0.0 <= q < 1.0:
         raise ValueError(f"q={q!r} is outside [0, 1)")
-    out = run_chain(graph.whole, s, np.array([w], dtype=np.int64),
-                    logit_thresholds(np.array([q], dtype=np.float64)))
+    out = run_chain(
+        graph.whole,
+        s,
+        np.array([w], dtype=np.int64),
+        logit_thresholds(np.array([q], dtype=np.float64)),
+    )
     return out[0]
 
 
-def gibbs_chain(n_segments: int, edges: ArrayLike, prob: ArrayLike, n_steps: int = 100_000,
-                seed: int | np.random.Generator | None = 0, start: ArrayLike | None = None,
-                eps: float = DEFAULT_EPS) -> np.ndarray:
+def gibbs_chain(
+    n_segments: int,
+    edges: ArrayLike,
+    prob: ArrayLike,
+    n_steps: int = 100_000,
+    seed: int | np.random.Generator | None = 0,
+    start: ArrayLike | None = None,
+    eps: float = DEFAULT_EPS,
+) -> np.ndarray:
     """Run the whole-scene Markov chain of Algorithm 1.
 
     Args:

@@ -107,8 +107,10 @@ def validate_edges(n_segments: int, edges: ArrayLike) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ValueError(f"edges has shape {arr.shape}, expected (E, 2)")
     if not np.issubdtype(arr.dtype, np.integer):
-        if not np.issubdtype(arr.dtype, np.floating) or not np.all(np.isfinite(arr)) or np.any(
-            arr != np.round(arr)
+        if (
+            not np.issubdtype(arr.dtype, np.floating)
+            or not np.all(np.isfinite(arr))
+            or np.any(arr != np.round(arr))
         ):
             raise ValueError(f"edges must hold integer segment indices, got dtype {arr.dtype}")
     arr = arr.astype(np.int64)
@@ -175,8 +177,9 @@ def validate_prob(n_segments: int, prob: ArrayLike, eps: float = DEFAULT_EPS) ->
     return out
 
 
-def _group_graph(segments: np.ndarray, edges: np.ndarray, edge_index: np.ndarray,
-                 log_odds: np.ndarray) -> GroupGraph:
+def _group_graph(
+    segments: np.ndarray, edges: np.ndarray, edge_index: np.ndarray, log_odds: np.ndarray
+) -> GroupGraph:
     m = segments.shape[0]
     local = np.full(int(segments.max()) + 1 if m else 0, -1, dtype=np.int64)
     local[segments] = np.arange(m)
@@ -222,8 +225,9 @@ def connected_groups(n_segments: int, edges: np.ndarray) -> list[np.ndarray]:
     return sorted(groups, key=lambda g: int(g[0]))
 
 
-def prepare_graph(n_segments: int, edges: ArrayLike, prob: ArrayLike,
-                  eps: float = DEFAULT_EPS) -> PreparedGraph:
+def prepare_graph(
+    n_segments: int, edges: ArrayLike, prob: ArrayLike, eps: float = DEFAULT_EPS
+) -> PreparedGraph:
     """Validate a segment graph and split it into independent groups.
 
     Args:

@@ -18,8 +18,7 @@ from scipy.spatial import Delaunay
 WORKLOADS = ("confident", "hard")
 
 
-def planar_graph(n_segments: int, rng: np.random.Generator,
-                 mean_degree: float = 4.0) -> np.ndarray:
+def planar_graph(n_segments: int, rng: np.random.Generator, mean_degree: float = 4.0) -> np.ndarray:
     """Return (E, 2) int64 connections ``i < j`` of a connected planar-like graph.
 
     Raises:

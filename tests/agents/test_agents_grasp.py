@@ -19,8 +19,9 @@ def box_top(centre, size, yaw, height, n=1500, seed=0):
 
 def box_corners_top(centre, size, yaw, height):
     """A dense grid including the exact corners: the footprint is then exact."""
-    u, v = np.meshgrid(np.linspace(-size[0] / 2, size[0] / 2, 25),
-                       np.linspace(-size[1] / 2, size[1] / 2, 13))
+    u, v = np.meshgrid(
+        np.linspace(-size[0] / 2, size[0] / 2, 25), np.linspace(-size[1] / 2, size[1] / 2, 13)
+    )
     u, v = u.ravel(), v.ravel()
     c, s = np.cos(yaw), np.sin(yaw)
     return np.c_[centre[0] + c * u - s * v, centre[1] + s * u + c * v, np.full(u.size, height)]
@@ -96,9 +97,12 @@ def test_plan_grasps_unions_segments_and_checks_ids():
     # zones are clear of the neighbour at +x, i.e. it closes along y.
     assert only_a.obstruction == 0.0
     assert yaw_close(only_a.action[3], np.pi / 2) < 1e-3
-    blocked_both = plan_grasp(a, others=np.r_[b, b - [0.0636, 0, 0],
-                                               box_corners_top((0, 0.0318), (0.0318, 0.0318), 0,
-                                                               0.0192)])
+    blocked_both = plan_grasp(
+        a,
+        others=np.r_[
+            b, b - [0.0636, 0, 0], box_corners_top((0, 0.0318), (0.0318, 0.0318), 0, 0.0192)
+        ],
+    )
     assert blocked_both.obstruction > 0
     with pytest.raises(ValueError, match="outside"):
         plan_grasps([a, b], [frozenset({2})])

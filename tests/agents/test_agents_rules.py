@@ -34,10 +34,16 @@ def graph_of(points, edges):
         comps.setdefault(find(s), []).append(s)
     groups = tuple(np.array(sorted(c), dtype=np.int64) for c in sorted(comps.values()))
     return SegmentGraph(
-        n_segments=n, segment_map=np.full((4, 4), -1, np.int32), points=tuple(points),
-        colors=np.zeros((n, 3)), normals=np.tile([0.0, 0.0, 1.0], (n, 1)),
-        centroids=np.array([p.mean(axis=0) for p in points]).reshape(n, 3), edges=edges,
-        prob=prob, groups=groups)
+        n_segments=n,
+        segment_map=np.full((4, 4), -1, np.int32),
+        points=tuple(points),
+        colors=np.zeros((n, 3)),
+        normals=np.tile([0.0, 0.0, 1.0], (n, 1)),
+        centroids=np.array([p.mean(axis=0) for p in points]).reshape(n, 3),
+        edges=edges,
+        prob=prob,
+        groups=groups,
+    )
 
 
 def distribution_of(graph, particles):
@@ -47,9 +53,18 @@ def distribution_of(graph, particles):
     ei, ej = graph.edges.T if len(graph.edges) else (np.zeros(0, int), np.zeros(0, int))
     delta = labels[:, ei] == labels[:, ej]
     return CompositionDistribution(
-        n_segments=graph.n_segments, edges=graph.edges, delta=delta, labels=labels,
-        weights=weights / weights.sum(), ess_min=float("inf"), n_generated=len(particles),
-        cftp_horizon=0, cftp_coalesced=True, seconds=0.0, groups=list(graph.groups))
+        n_segments=graph.n_segments,
+        edges=graph.edges,
+        delta=delta,
+        labels=labels,
+        weights=weights / weights.sum(),
+        ess_min=float("inf"),
+        n_generated=len(particles),
+        cftp_horizon=0,
+        cftp_coalesced=True,
+        seconds=0.0,
+        groups=list(graph.groups),
+    )
 
 
 def narrow_first(grasp, segments, graph):
@@ -93,8 +108,11 @@ def test_paper_case_best_composition_stops_best_object_grasps():
 
 def test_best_composition_takes_the_best_grasp_of_the_mode():
     # Three separate bricks of spreads 31.8, 20 and 25 mm; h* keeps them apart.
-    pts = [top_face(0.0, 0.0, 0.0636, 0.0318, 0.0192), top_face(0.2, 0.0, 0.05, 0.02, 0.0192),
-           top_face(0.0, 0.2, 0.05, 0.025, 0.0192)]
+    pts = [
+        top_face(0.0, 0.0, 0.0636, 0.0318, 0.0192),
+        top_face(0.2, 0.0, 0.05, 0.02, 0.0192),
+        top_face(0.0, 0.2, 0.05, 0.025, 0.0192),
+    ]
     g = graph_of(pts, [[0, 1], [1, 2]])
     d = distribution_of(g, [([0, 1, 2], 0.5), ([0, 0, 2], 0.3), ([0, 1, 1], 0.2)])
     belief = belief_of(g, d)
@@ -127,8 +145,15 @@ def test_oracle_plans_on_ground_truth():
         Hypothesis(frozenset(), 1.0, plan_grasp(top_face(0, 0, 0.05, 0.02, 0.0192)), 0.9, 7),
         Hypothesis(frozenset(), 1.0, plan_grasp(top_face(0, 0, 0.09, 0.08, 0.0192)), 0.0, 9),
     )
-    b = Belief(belief.graph, belief.distribution, belief.hypotheses, belief.index,
-               belief.most_likely, truth, 0)
+    b = Belief(
+        belief.graph,
+        belief.distribution,
+        belief.hypotheses,
+        belief.index,
+        belief.most_likely,
+        truth,
+        0,
+    )
     d = make_agent("oracle").decide(b)
     assert d.hypothesis == 1 and d.success == 0.9 and "7" in d.reason
     with pytest.raises(ValueError, match="segmentation"):
@@ -144,8 +169,7 @@ def test_an_empty_scene_gives_stop_decisions():
 
 
 def test_registry_names_and_errors():
-    assert {"best-object", "best-composition", "random", "oracle", "ppo"} <= set(
-        available_agents())
+    assert {"best-object", "best-composition", "random", "oracle", "ppo"} <= set(available_agents())
     with pytest.raises(ValueError, match="unknown agent"):
         make_agent("no-such-agent")
     with pytest.raises(ValueError, match="path"):

@@ -13,13 +13,15 @@ F = len(FEATURE_NAMES)
 
 
 def model(coef, intercept=0.0):
-    return GraspSuccessModel(FEATURE_NAMES, np.zeros(F), np.ones(F), np.asarray(coef, float),
-                             intercept)
+    return GraspSuccessModel(
+        FEATURE_NAMES, np.zeros(F), np.ones(F), np.asarray(coef, float), intercept
+    )
 
 
 def test_probability_is_the_logistic_of_the_standardised_features():
-    m = GraspSuccessModel(FEATURE_NAMES, np.full(F, 1.0), np.full(F, 2.0),
-                          np.r_[1.0, np.zeros(F - 1)], 0.5)
+    m = GraspSuccessModel(
+        FEATURE_NAMES, np.full(F, 1.0), np.full(F, 2.0), np.r_[1.0, np.zeros(F - 1)], 0.5
+    )
     x = np.r_[3.0, np.zeros(F - 1)]  # standardised first feature: (3 - 1) / 2 = 1
     assert m.probability(x) == pytest.approx(1 / (1 + np.exp(-1.5)))
     assert m.probability(np.zeros((4, F))) == pytest.approx(np.full(4, 1 / (1 + np.exp(0.0))))
@@ -33,8 +35,14 @@ def test_invalid_grasps_have_zero_utility():
 
 
 def test_json_round_trip_and_validation(tmp_path):
-    m = GraspSuccessModel(FEATURE_NAMES, np.arange(F, dtype=float), np.ones(F), np.ones(F), -1.0,
-                          {"metrics": {"n": 3}})
+    m = GraspSuccessModel(
+        FEATURE_NAMES,
+        np.arange(F, dtype=float),
+        np.ones(F),
+        np.ones(F),
+        -1.0,
+        {"metrics": {"n": 3}},
+    )
     m.save(tmp_path / "m.json")
     back = load_grasp_model(tmp_path / "m.json")
     assert back.to_dict() == m.to_dict()

@@ -29,8 +29,11 @@ def test_sensor_capture_matches_mujoco_renderer():
     both = (depth > 0) & (obs["depth"] > 0)
     assert np.mean(both) > 0.9 and np.array_equal(depth > 0, obs["depth"] > 0)
     np.testing.assert_allclose(obs["depth"][both], depth[both], rtol=1e-5)
-    expected = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM),
-                        scene.geom_to_object[np.maximum(seg[..., 0], 0)], -1)
+    expected = np.where(
+        seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM),
+        scene.geom_to_object[np.maximum(seg[..., 0], 0)],
+        -1,
+    )
     np.testing.assert_array_equal(info["segmentation"], expected)
     env.close()
 

@@ -21,8 +21,7 @@ def test_make_both_ids_and_the_observation(env):
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert obs["rgb"].shape == (480, 640, 3) and obs["depth"].shape == (480, 640)
-    assert set(info["camera"]) == {"intrinsics", "cam_to_world", "width", "height",
-                                   "depth_range"}
+    assert set(info["camera"]) == {"intrinsics", "cam_to_world", "width", "height", "depth_range"}
     seg = info["segmentation"]
     assert seg.dtype == np.int32 and seg.shape == (480, 640)
     labels = set(np.unique(seg)) - {-1}

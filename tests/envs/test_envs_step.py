@@ -25,8 +25,11 @@ def test_check_env_passes_with_only_the_known_warning():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    unknown = [str(w.message) for w in caught
-               if not any(k in str(w.message) for k in _KNOWN_CHECKER_WARNINGS)]
+    unknown = [
+        str(w.message)
+        for w in caught
+        if not any(k in str(w.message) for k in _KNOWN_CHECKER_WARNINGS)
+    ]
     assert unknown == []
     env.close()
 
@@ -36,8 +39,9 @@ def test_async_vector_env_with_spawn():
     rendered = BrickPileEnv()
     rendered.reset(seed=0)
     rendered.close()
-    vec = gym.make_vec("BrickPile-v0", num_envs=2, vectorization_mode="async",
-                       vector_kwargs={"context": "spawn"})
+    vec = gym.make_vec(
+        "BrickPile-v0", num_envs=2, vectorization_mode="async", vector_kwargs={"context": "spawn"}
+    )
     obs, info = vec.reset(seed=[0, 1])
     assert obs["rgb"].shape == (2, 480, 640, 3) and obs["depth"].shape == (2, 480, 640)
     assert (obs["depth"] > 0).mean() > 0.5 and obs["rgb"].any()
@@ -73,8 +77,16 @@ print(h.hexdigest())
 
 def test_same_seed_same_episode_bit_for_bit_in_two_processes():
     environ = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
-    runs = [subprocess.Popen([sys.executable, "-c", _RUN], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True, env=environ) for _ in range(2)]
+    runs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _RUN],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=environ,
+        )
+        for _ in range(2)
+    ]
     digests = []
     for run in runs:
         out, err = run.communicate(timeout=300)
@@ -201,8 +213,11 @@ def test_oracle_grasps_in_piles_succeed_in_most_trials(blind):
         _, info = blind.reset(seed=100 + seed)
         o = info["objects"]
         graspable = [i for i in range(len(o["pos"])) if oracle_grasp(o, i)[1] <= 0.04]
-        flat = [i for i in graspable
-                if np.abs(object_rotation(o["quat"][i])[2]).max() > np.cos(np.radians(15))]
+        flat = [
+            i
+            for i in graspable
+            if np.abs(object_rotation(o["quat"][i])[2]).max() > np.cos(np.radians(15))
+        ]
         i = max(flat or graspable, key=lambda k: o["pos"][k, 2])
         results.append(i in blind.step(oracle_grasp(o, i)[0])[4]["moved"])
     assert np.mean(results) > 0.5

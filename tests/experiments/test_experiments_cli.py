@@ -22,10 +22,10 @@ def _error(capsys, argv):
 
 
 def test_scenes_and_jobs_are_checked(capsys, tmp_path):
-    assert "scenes=0 must be at least 1" in _error(capsys, ["--scenes", "0", "--out",
-                                                            str(tmp_path)])
-    assert "--jobs 0 must be at least 1" in _error(capsys, ["--jobs", "0", "--out",
-                                                            str(tmp_path)])
+    assert "scenes=0 must be at least 1" in _error(
+        capsys, ["--scenes", "0", "--out", str(tmp_path)]
+    )
+    assert "--jobs 0 must be at least 1" in _error(capsys, ["--jobs", "0", "--out", str(tmp_path)])
     assert "repeated" in _error(capsys, ["--agents", "random,random", "--out", str(tmp_path)])
     assert "AGENT=PATH" in _error(capsys, ["--agent-path", "ppo", "--out", str(tmp_path)])
 
@@ -38,9 +38,20 @@ def test_unknown_agent_and_sampler_key(capsys, tmp_path):
     assert "unknown sampler setting 'bogus'" in err
     err = _error(capsys, ["--sampler", "n_ess=many", "--out", str(tmp_path)])
     assert "n_ess" in err
-    args, config, specs = compare.parse(["--agents", "random,oracle", "--scenes", "2",
-                                         "--seed", "4", "--sampler", "n_ess=20",
-                                         "--out", str(tmp_path)])
+    args, config, specs = compare.parse(
+        [
+            "--agents",
+            "random,oracle",
+            "--scenes",
+            "2",
+            "--seed",
+            "4",
+            "--sampler",
+            "n_ess=20",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert (config.seed, config.sampler, len(specs)) == (4, "n_ess=20", 4)
     assert not tmp_path.joinpath("config.json").exists()  # parsing writes nothing
 
@@ -48,13 +59,32 @@ def test_unknown_agent_and_sampler_key(capsys, tmp_path):
 def test_command_line_error_has_no_traceback(tmp_path):
     pytest.importorskip("agents.rules")
     env = {**os.environ, "MUJOCO_GL": "egl"}
-    res = subprocess.run([sys.executable, "-m", "experiments.compare", "--agents", "nosuch",
-                          "--out", str(tmp_path / "run")], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "experiments.compare",
+            "--agents",
+            "nosuch",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2
     assert "unknown agent(s) nosuch" in res.stderr
     assert "Traceback" not in res.stderr
-    res = subprocess.run([sys.executable, "-m", "experiments.stats", str(tmp_path / "none")],
-                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, "-m", "experiments.stats", str(tmp_path / "none")],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2 and "does not exist" in res.stderr
     assert "Traceback" not in res.stderr

@@ -14,9 +14,19 @@ import pytest
 from experiments import compare, store
 from experiments.stats import main as stats_main
 
-ARGS = ["--agents", "best-object,best-composition", "--scenes", "1", "--seed", "3",
-        "--max-moves", "2", "--sampler", "n_ess=20,n_start=10,n_particles=200,t_max=4096",
-        "--quiet"]
+ARGS = [
+    "--agents",
+    "best-object,best-composition",
+    "--scenes",
+    "1",
+    "--seed",
+    "3",
+    "--max-moves",
+    "2",
+    "--sampler",
+    "n_ess=20,n_start=10,n_particles=200,t_max=4096",
+    "--quiet",
+]
 
 
 def _pipeline_ready() -> None:
@@ -47,9 +57,16 @@ def run_dir(tmp_path_factory) -> Path:
 def test_tables_are_consistent(run_dir):
     episodes, decisions = store.read_tables(run_dir)
     assert sorted(episodes["agent"]) == ["best-composition", "best-object"]
-    assert set(episodes.columns) >= {"agent", "scene", "seed", "successes", "attempts",
-                                     "finished_early", "cf_early_best-object",
-                                     "cf_early_best-composition"}
+    assert set(episodes.columns) >= {
+        "agent",
+        "scene",
+        "seed",
+        "successes",
+        "attempts",
+        "finished_early",
+        "cf_early_best-object",
+        "cf_early_best-composition",
+    }
     # Paired design: both agents played the very same pile.
     assert episodes["seed"].nunique() == 1
     assert episodes["bricks_initial"].nunique() == 1
@@ -65,8 +82,9 @@ def test_tables_are_consistent(run_dir):
         assert (mine["bricks_after"] <= mine["bricks_before"]).all()
         assert ep["bricks_left"] == mine["bricks_after"].iloc[-1]
         # "moved" lists the bricks that reached the tray, e.g. "[3]" or "[]".
-        assert all((r > 0) == (m != "[]") for r, m in zip(mine["reward"], mine["moved"],
-                                                          strict=True))
+        assert all(
+            (r > 0) == (m != "[]") for r, m in zip(mine["reward"], mine["moved"], strict=True)
+        )
     for col in ("t_perception", "t_sampler", "t_planning", "t_decision", "t_arm", "t_render"):
         assert (decisions[col] >= 0).all()
     assert (decisions["t_sampler"] > 0).all() and (decisions["t_arm"][~decisions["stop"]] > 0).all()
@@ -87,7 +105,8 @@ def test_resumed_run_reproduces_the_tables(run_dir, tmp_path):
     # best-object's episode is missing, as after a kill -9: the rerun plays only it.
     assert compare.main([*ARGS, "--out", str(copy), "--no-figures"]) == 0
     assert json.loads((copy / store.EPISODES_DIR / f"{kept}.json").read_text()) == json.loads(
-        (run_dir / store.EPISODES_DIR / f"{kept}.json").read_text())
+        (run_dir / store.EPISODES_DIR / f"{kept}.json").read_text()
+    )
     e2, d2 = store.read_tables(copy)
     pd.testing.assert_frame_equal(_stable(episodes), _stable(e2))
     pd.testing.assert_frame_equal(_stable(decisions), _stable(d2))
@@ -97,7 +116,8 @@ def test_statistics_and_figures_from_saved_files(run_dir, capsys):
     assert stats_main([str(run_dir)]) == 0
     assert "| best-object | 1 |" in capsys.readouterr().out
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert [(m["a"], m["b"]) for m in summary["mann_whitney"]] == [("best-composition",
-                                                                     "best-object")]
+    assert [(m["a"], m["b"]) for m in summary["mann_whitney"]] == [
+        ("best-composition", "best-object")
+    ]
     for name in ("boxplot.png", "scenes.png", "pipeline.png", "summary.md"):
         assert (run_dir / name).stat().st_size > 0

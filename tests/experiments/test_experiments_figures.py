@@ -64,28 +64,41 @@ def _fake_run(out):
     rng = np.random.default_rng(0)
     for agent, succ in (("best-object", [3, 1, 2]), ("best-composition", [0, 2, 1])):
         for scene, s in enumerate(succ):
-            ep = {"agent": agent, "scene": scene, "successes": s, "attempts": 3,
-                  "finished_early": s == 0, "cf_early_best-object": 0,
-                  "cf_early_best-composition": 1}
-            dec = {"agent": agent, "scene": scene, "step": 0,
-                   "cf_best-object_choice": "{0,1}",
-                   "cf_best-composition_choice": "stop" if scene == 1 else "{0,1}",
-                   "t_sampler": 0.1, "t_arm": 0.3}
+            ep = {
+                "agent": agent,
+                "scene": scene,
+                "successes": s,
+                "attempts": 3,
+                "finished_early": s == 0,
+                "cf_early_best-object": 0,
+                "cf_early_best-composition": 1,
+            }
+            dec = {
+                "agent": agent,
+                "scene": scene,
+                "step": 0,
+                "cf_best-object_choice": "{0,1}",
+                "cf_best-composition_choice": "stop" if scene == 1 else "{0,1}",
+                "t_sampler": 0.1,
+                "t_arm": 0.3,
+            }
             arrays = {
                 "crop_box": np.array([0, 40, 0, 60]),
                 "rgb": rng.integers(0, 255, (40, 60, 3), dtype=np.uint8),
-                "segment_map": seg, "edges": np.array([[0, 1], [1, 2]]),
+                "segment_map": seg,
+                "edges": np.array([[0, 1], [1, 2]]),
                 "compositions": np.array([[0, 0, 1], [0, 1, 2], [0, 0, 0]]),
                 "composition_weights": np.array([0.5, 0.3, 0.1]),
                 "agent_names": np.array(["best-object", "best-composition"]),
                 "chosen": np.array([[True, True, False], [False, False, False]]),
                 "actions": np.array([[0.0, 0.0, 0.02, 0.3], [np.nan] * 4]),
                 "intrinsics": np.array([[50.0, 0, 30], [0, 50, 20], [0, 0, 1]]),
-                "cam_to_world": np.diag([1.0, -1.0, -1.0, 1.0]) + np.array(
-                    [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 1.0], [0, 0, 0, 0]]),
+                "cam_to_world": np.diag([1.0, -1.0, -1.0, 1.0])
+                + np.array([[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 1.0], [0, 0, 0, 0]]),
             }
-            store.save_episode(out, f"{agent}__s{scene:05d}", {"episode": ep,
-                                                                 "decisions": [dec]}, arrays)
+            store.save_episode(
+                out, f"{agent}__s{scene:05d}", {"episode": ep, "decisions": [dec]}, arrays
+            )
     episodes, decisions = store.tables_from_records(store.load_records(out))
     episodes.to_csv(out / store.EPISODES_CSV, index=False)
     decisions.to_csv(out / store.DECISIONS_CSV, index=False)

@@ -37,8 +37,12 @@ def test_scene_seed_is_shared_by_agents_and_other_seeds_are_not():
 def test_episode_specs_do_not_depend_on_other_agents():
     a = episode_specs(("best-object", "random"), 2)
     b = episode_specs(("random",), 2)
-    assert [s.key for s in a] == ["best-object__s00000", "random__s00000",
-                                  "best-object__s00001", "random__s00001"]
+    assert [s.key for s in a] == [
+        "best-object__s00000",
+        "random__s00000",
+        "best-object__s00001",
+        "random__s00001",
+    ]
     assert {s.key for s in b} <= {s.key for s in a}
     # Seeds use names, not positions in --agents.
     cfg = RunConfig()
@@ -64,8 +68,12 @@ def test_agent_kwargs_reach_the_right_agent():
 def test_run_config_round_trip_and_validation():
     cfg = RunConfig(seed=2, n_bricks=8, max_moves=3, depth_noise=False, sampler="n_ess=50")
     assert RunConfig.from_json(cfg.to_json()) == cfg
-    assert cfg.env_options() == {"n_bricks": 8, "max_moves": 3, "max_episode_steps": 3,
-                                 "depth_noise": False}
+    assert cfg.env_options() == {
+        "n_bricks": 8,
+        "max_moves": 3,
+        "max_episode_steps": 3,
+        "depth_noise": False,
+    }
     with pytest.raises(ValueError, match="max_moves"):
         RunConfig(max_moves=0)
     with pytest.raises(ValueError, match="seed"):

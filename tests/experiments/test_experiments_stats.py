@@ -21,14 +21,30 @@ from experiments.stats import (
 
 
 def _episodes(rows):
-    return pd.DataFrame(rows, columns=["agent", "scene", "successes", "attempts",
-                                       "finished_early", "cf_early_a", "cf_early_b"])
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "agent",
+            "scene",
+            "successes",
+            "attempts",
+            "finished_early",
+            "cf_early_a",
+            "cf_early_b",
+        ],
+    )
 
 
-TABLE = _episodes([
-    ("a", 0, 3, 3, False, 0, 2), ("a", 1, 4, 5, False, 0, 1), ("a", 2, 2, 2, True, 1, 2),
-    ("b", 0, 1, 1, True, 0, 1), ("b", 1, 4, 4, True, 0, 1), ("b", 2, 0, 0, True, 1, 1),
-])
+TABLE = _episodes(
+    [
+        ("a", 0, 3, 3, False, 0, 2),
+        ("a", 1, 4, 5, False, 0, 1),
+        ("a", 2, 2, 2, True, 1, 2),
+        ("b", 0, 1, 1, True, 0, 1),
+        ("b", 1, 4, 4, True, 0, 1),
+        ("b", 2, 0, 0, True, 1, 1),
+    ]
+)
 
 
 def test_mann_whitney_exact_small_case():
@@ -62,7 +78,11 @@ def test_paired_effect_interval():
     assert again == r
     deg = paired_effect(np.full(4, 2.0), np.ones(4), np.random.default_rng(0))
     assert (deg["value"], deg["ci_low"], deg["ci_high"], deg["method"]) == (
-        1.0, 1.0, 1.0, "degenerate")
+        1.0,
+        1.0,
+        1.0,
+        "degenerate",
+    )
     one = paired_effect(np.array([2.0]), np.array([0.0]), np.random.default_rng(0))
     assert one["value"] == 2.0 and one["ci_low"] is None
 
@@ -78,13 +98,19 @@ def test_counterfactual_early_sums_per_acting_agent():
 
 
 def test_summary_figures_and_json():
-    decisions = pd.DataFrame({"t_perception": [0.1, 0.3], "t_sampler": [0.2, 0.2],
-                              "t_arm": [1.0, 2.0]})
+    decisions = pd.DataFrame(
+        {"t_perception": [0.1, 0.3], "t_sampler": [0.2, 0.2], "t_arm": [1.0, 2.0]}
+    )
     s = summarize(TABLE, decisions, seed=1)
     json.dumps(s, allow_nan=False)
     a, b = s["agents"]
-    assert (a["agent"], a["mean"], a["median"], a["total"], a["attempts"]) == ("a", 3.0, 3.0,
-                                                                              9.0, 10)
+    assert (a["agent"], a["mean"], a["median"], a["total"], a["attempts"]) == (
+        "a",
+        3.0,
+        3.0,
+        9.0,
+        10,
+    )
     assert (b["mean"], b["median"], b["finished_early"]) == (pytest.approx(5 / 3), 1.0, 3)
     assert a["counterfactual_early"] == {"b": 5}
     # a would have stopped once on b's beliefs, b five times on a's.
@@ -95,8 +121,11 @@ def test_summary_figures_and_json():
     # Ranks of (3, 4, 2 | 1, 4, 0): U_a = 2 + 2.5 + 2 = 6.5.
     assert mw[0]["U"] == 6.5
     assert s["wilcoxon"][0]["n_nonzero"] == 2
-    assert s["timings"]["mean_seconds"] == {"perception": pytest.approx(0.2),
-                                            "sampler": pytest.approx(0.2), "arm": 1.5}
+    assert s["timings"]["mean_seconds"] == {
+        "perception": pytest.approx(0.2),
+        "sampler": pytest.approx(0.2),
+        "arm": 1.5,
+    }
     md = summary_markdown(s)
     assert "| a | 3 | 3.00 | 3.0 | 9 | 10 | 1 | 1 |" in md
     assert "| b | 1 | 3 |" in md  # counterfactual row of acting agent b

@@ -20,14 +20,28 @@ def pure_episode(config: RunConfig, spec: EpisodeSpec):
     rng = np.random.default_rng(config.agent_seed(spec.scene, spec.agent, spec.agent))
     rows = []
     for step in range(config.max_moves):
-        rows.append({"agent": spec.agent, "scene": spec.scene, "step": step,
-                     "belief_seed": config.belief_seed(spec.scene, spec.agent, step),
-                     "reward": float(rng.integers(2)), "t_arm": float(rng.random())})
+        rows.append(
+            {
+                "agent": spec.agent,
+                "scene": spec.scene,
+                "step": step,
+                "belief_seed": config.belief_seed(spec.scene, spec.agent, step),
+                "reward": float(rng.integers(2)),
+                "t_arm": float(rng.random()),
+            }
+        )
     successes = int(sum(r["reward"] for r in rows))
-    episode = {"agent": spec.agent, "scene": spec.scene, "seed": config.scene_seed(spec.scene),
-               "successes": successes, "attempts": len(rows), "finished_early": False}
-    return {"episode": episode, "decisions": rows}, {"rgb": np.full((2, 3, 3), spec.scene,
-                                                                     dtype=np.uint8)}
+    episode = {
+        "agent": spec.agent,
+        "scene": spec.scene,
+        "seed": config.scene_seed(spec.scene),
+        "successes": successes,
+        "attempts": len(rows),
+        "finished_early": False,
+    }
+    return {"episode": episode, "decisions": rows}, {
+        "rgb": np.full((2, 3, 3), spec.scene, dtype=np.uint8)
+    }
 
 
 def _stable(df: pd.DataFrame) -> pd.DataFrame:
@@ -58,13 +72,21 @@ def test_prepare_out_refuses_other_settings(tmp_path):
 
 
 def test_tables_are_sorted_whatever_the_record_order():
-    recs = [{"episode": {"agent": a, "scene": s, "successes": s},
-             "decisions": [{"agent": a, "scene": s, "step": k} for k in (1, 0)]}
-            for a, s in [("b", 1), ("a", 2), ("a", 0), ("b", 0)]]
+    recs = [
+        {
+            "episode": {"agent": a, "scene": s, "successes": s},
+            "decisions": [{"agent": a, "scene": s, "step": k} for k in (1, 0)],
+        }
+        for a, s in [("b", 1), ("a", 2), ("a", 0), ("b", 0)]
+    ]
     e1, d1 = store.tables_from_records(recs)
     e2, d2 = store.tables_from_records(sorted(recs, key=lambda r: r["episode"]["scene"]))
-    assert list(zip(e1["agent"], e1["scene"], strict=True)) == [("a", 0), ("a", 2), ("b", 0),
-                                                                 ("b", 1)]
+    assert list(zip(e1["agent"], e1["scene"], strict=True)) == [
+        ("a", 0),
+        ("a", 2),
+        ("b", 0),
+        ("b", 1),
+    ]
     assert d1["step"].tolist() == [0, 1] * 4
     pd.testing.assert_frame_equal(e1, e2)
     pd.testing.assert_frame_equal(d1, d2)
@@ -93,8 +115,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path):
 def test_parallel_spawn_run_equals_serial_run(tmp_path):
     specs = episode_specs(("a", "b"), 2)
     serial = run_episodes(CONFIG, specs, tmp_path / "s", progress=False, worker=pure_episode)
-    par = run_episodes(CONFIG, specs, tmp_path / "p", jobs=2, progress=False,
-                       worker=pure_episode)
+    par = run_episodes(CONFIG, specs, tmp_path / "p", jobs=2, progress=False, worker=pure_episode)
     pd.testing.assert_frame_equal(_stable(serial.episodes), _stable(par.episodes))
     pd.testing.assert_frame_equal(serial.decisions, par.decisions)
     assert json.loads((tmp_path / "p" / "config.json").read_text())["seed"] == 11

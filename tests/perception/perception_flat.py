@@ -19,8 +19,13 @@ def down_camera(width: int = W, height: int = H) -> dict:
     # OpenCV axes: x right = +x world, y down = -y world, z forward = -z world.
     t[:3, :3] = np.diag([1.0, -1.0, -1.0])
     t[:3, 3] = [0, 0, CAM_H]
-    return {"intrinsics": k, "cam_to_world": t, "width": width, "height": height,
-            "depth_range": (0.2, 3.0)}
+    return {
+        "intrinsics": k,
+        "cam_to_world": t,
+        "width": width,
+        "height": height,
+        "depth_range": (0.2, 3.0),
+    }
 
 
 def box_frame(boxes, width: int = W, height: int = H):

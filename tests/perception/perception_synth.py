@@ -38,8 +38,13 @@ def camera_dict(pos=(0.5, 0.0, 0.65), target=(0.0, 0.0, 0.0)):
     t, xyaxes = look_at(pos, target)
     fy = HEIGHT / 2 / np.tan(np.radians(FOVY) / 2)
     k = np.array([[fy, 0, (WIDTH - 1) / 2], [0, fy, (HEIGHT - 1) / 2], [0, 0, 1.0]])
-    return {"intrinsics": k, "cam_to_world": t, "width": WIDTH, "height": HEIGHT,
-            "depth_range": (0.3, 3.0)}, xyaxes
+    return {
+        "intrinsics": k,
+        "cam_to_world": t,
+        "width": WIDTH,
+        "height": HEIGHT,
+        "depth_range": (0.3, 3.0),
+    }, xyaxes
 
 
 def render_pile(seed: int, n_boxes: int = 10, noise: bool = True, sizes=SIZES):
@@ -52,22 +57,32 @@ def render_pile(seed: int, n_boxes: int = 10, noise: bool = True, sizes=SIZES):
     spec.visual.global_.offheight = HEIGHT
     wb = spec.worldbody
     wb.add_light(pos=[0.3, 0.2, 1.5], dir=[-0.2, -0.1, -1], castshadow=False)
-    wb.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.4, 0.4, 0.02], pos=[0, 0, -0.02],
-                rgba=[0.55, 0.5, 0.45, 1])
+    wb.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.4, 0.4, 0.02],
+        pos=[0, 0, -0.02],
+        rgba=[0.55, 0.5, 0.45, 1],
+    )
     for i in range(n_boxes):
         sx, sy, sz = sizes[rng.integers(len(sizes))]
-        body = wb.add_body(pos=[rng.uniform(-0.06, 0.06), rng.uniform(-0.06, 0.06),
-                                0.03 + 0.03 * i],
-                           quat=rng.normal(size=4) / 1.0, name=f"box{i}")
+        body = wb.add_body(
+            pos=[rng.uniform(-0.06, 0.06), rng.uniform(-0.06, 0.06), 0.03 + 0.03 * i],
+            quat=rng.normal(size=4) / 1.0,
+            name=f"box{i}",
+        )
         body.add_freejoint()
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, sz / 2],
-                      rgba=[*COLOURS[rng.integers(len(COLOURS))], 1], mass=0.02)
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[sx / 2, sy / 2, sz / 2],
+            rgba=[*COLOURS[rng.integers(len(COLOURS))], 1],
+            mass=0.02,
+        )
     wb.add_camera(name="kinect", pos=camera["cam_to_world"][:3, 3], xyaxes=xyaxes, fovy=FOVY)
     model = spec.compile()
     data = mujoco.MjData(model)
     for b in range(1, model.nbody):
         adr = model.jnt_qposadr[model.body_jntadr[b]]
-        q = data.qpos[adr + 3: adr + 7]
+        q = data.qpos[adr + 3 : adr + 7]
         q /= np.linalg.norm(q)
     for _ in range(750):
         mujoco.mj_step(model, data)

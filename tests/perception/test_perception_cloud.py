@@ -9,8 +9,10 @@ from perception.cloud import build_cloud, fit_support_plane
 
 
 def test_backproject_matches_hand_computed_points():
-    cam = {"intrinsics": np.array([[2.0, 0, 1], [0, 4.0, 0.5], [0, 0, 1]]),
-           "cam_to_world": np.eye(4)}
+    cam = {
+        "intrinsics": np.array([[2.0, 0, 1], [0, 4.0, 0.5], [0, 0, 1]]),
+        "cam_to_world": np.eye(4),
+    }
     cam["cam_to_world"][:3, 3] = [1.0, 2.0, 3.0]
     depth = np.array([[2.0, 0.0], [1.0, 4.0]], dtype=np.float32)
     p = backproject(depth, cam)
@@ -43,23 +45,34 @@ def test_depth_outside_the_sensor_range_is_invalid():
     assert np.isfinite(p[1:]).all()
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda r, d, c: (r, d[None], c), "2-D array"),
-    (lambda r, d, c: (r, d.astype(np.int32), c), "float32 or float64"),
-    (lambda r, d, c: (r, np.where(np.arange(d.size).reshape(d.shape) == 7, np.nan, d)
-                      .astype(np.float32), c), "depth\\[0,7\\] is NaN"),
-    (lambda r, d, c: (r, -d, c), "is not a distance"),
-    (lambda r, d, c: (r, np.zeros_like(d), c), "invalid .* at every pixel"),
-    (lambda r, d, c: (r[:, :-1], d, c), "rgb size"),
-    (lambda r, d, c: (r.astype(np.float32), d, c), "rgb must be uint8"),
-    (lambda r, d, c: (r[..., :2], d, c), "rgb must be an"),
-    (lambda r, d, c: (r, d, {**c, "width": 10}), "camera width 10"),
-    (lambda r, d, c: (r, d, {k: v for k, v in c.items() if k != "intrinsics"}),
-     "no 'intrinsics'"),
-    (lambda r, d, c: (r, d, {**c, "intrinsics": np.eye(4)}), "shape \\(4, 4\\)"),
-    (lambda r, d, c: (r, d, {**c, "cam_to_world": 2 * np.eye(4)}), "not a rigid"),
-    (lambda r, d, c: (r, d, [1, 2]), "must be a mapping"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda r, d, c: (r, d[None], c), "2-D array"),
+        (lambda r, d, c: (r, d.astype(np.int32), c), "float32 or float64"),
+        (
+            lambda r, d, c: (
+                r,
+                np.where(np.arange(d.size).reshape(d.shape) == 7, np.nan, d).astype(np.float32),
+                c,
+            ),
+            "depth\\[0,7\\] is NaN",
+        ),
+        (lambda r, d, c: (r, -d, c), "is not a distance"),
+        (lambda r, d, c: (r, np.zeros_like(d), c), "invalid .* at every pixel"),
+        (lambda r, d, c: (r[:, :-1], d, c), "rgb size"),
+        (lambda r, d, c: (r.astype(np.float32), d, c), "rgb must be uint8"),
+        (lambda r, d, c: (r[..., :2], d, c), "rgb must be an"),
+        (lambda r, d, c: (r, d, {**c, "width": 10}), "camera width 10"),
+        (
+            lambda r, d, c: (r, d, {k: v for k, v in c.items() if k != "intrinsics"}),
+            "no 'intrinsics'",
+        ),
+        (lambda r, d, c: (r, d, {**c, "intrinsics": np.eye(4)}), "shape \\(4, 4\\)"),
+        (lambda r, d, c: (r, d, {**c, "cam_to_world": 2 * np.eye(4)}), "not a rigid"),
+        (lambda r, d, c: (r, d, [1, 2]), "must be a mapping"),
+    ],
+)
 def test_bad_input_raises_value_error_naming_the_problem(make, message):
     rgb, depth, _, cam = box_frame([(-0.02, 0.02, -0.01, 0.01, 0.03, (200, 0, 0))])
     args = make(rgb, depth, cam)

@@ -22,8 +22,9 @@ def _features(boxes):
 
 
 def test_two_touching_coplanar_boxes_of_different_colour():
-    patches, f = _features([(-0.04, 0.0, -0.02, 0.02, 0.02, RED),
-                            (0.0, 0.04, -0.02, 0.02, 0.02, BLUE)])
+    patches, f = _features(
+        [(-0.04, 0.0, -0.02, 0.02, 0.02, RED), (0.0, 0.04, -0.02, 0.02, 0.02, BLUE)]
+    )
     np.testing.assert_array_equal(f.edges, [[0, 1]])
     assert len(f.groups) == 1 and f.others.shape == (0, 2)
     x = f.neighbour[0]
@@ -39,25 +40,27 @@ def test_two_touching_coplanar_boxes_of_different_colour():
 
 
 def test_a_small_step_touches_and_its_depth_step_is_measured():
-    _, f = _features([(-0.04, 0.0, -0.02, 0.02, 0.02, RED),
-                      (0.0, 0.04, -0.02, 0.02, 0.025, BLUE)])
+    _, f = _features([(-0.04, 0.0, -0.02, 0.02, 0.02, RED), (0.0, 0.04, -0.02, 0.02, 0.025, BLUE)])
     np.testing.assert_array_equal(f.edges, [[0, 1]])
     assert f.neighbour[0, NB["border_depth_mean"]] == pytest.approx(0.005, abs=1e-4)
     assert f.neighbour[0, NB["coplanarity"]] == pytest.approx(0.005, abs=1e-4)
 
 
 def test_air_between_patches_rules_out_an_edge():
-    _, f = _features([(-0.05, -0.02, -0.02, 0.02, 0.02, RED),
-                      (0.01, 0.04, -0.02, 0.02, 0.02, RED)])
+    _, f = _features([(-0.05, -0.02, -0.02, 0.02, 0.02, RED), (0.01, 0.04, -0.02, 0.02, 0.02, RED)])
     assert f.edges.shape == (0, 2)
     assert len(f.groups) == 2 and f.others.shape == (0, 2)
 
 
 def test_non_touching_pairs_inside_a_group_get_non_neighbour_features():
     # RED | BLUE | GREEN in a row: RED and GREEN share a group but do not touch.
-    _, f = _features([(-0.06, -0.02, -0.02, 0.02, 0.02, RED),
-                      (-0.02, 0.02, -0.02, 0.02, 0.02, BLUE),
-                      (0.02, 0.06, -0.02, 0.02, 0.02, GREEN)])
+    _, f = _features(
+        [
+            (-0.06, -0.02, -0.02, 0.02, 0.02, RED),
+            (-0.02, 0.02, -0.02, 0.02, 0.02, BLUE),
+            (0.02, 0.06, -0.02, 0.02, 0.02, GREEN),
+        ]
+    )
     np.testing.assert_array_equal(f.edges, [[0, 1], [1, 2]])
     np.testing.assert_array_equal(f.others, [[0, 2]])
     x = f.non_neighbour[0]
@@ -91,8 +94,13 @@ def _naive_pair_stats(labels, pts, nrm, depth, rgb, n, radius, touch):
                     if dist < touch:
                         conv = (nrm[v, u].astype(float) - nrm[qv, qu]) @ d / dist
                         crease = 1 - nrm[v, u].astype(float) @ nrm[qv, qu]
-                        st[4:9, i, j] += [1, conv, crease, crease**2,
-                                          np.abs(rgb[v, u].astype(float) - rgb[qv, qu]).mean()]
+                        st[4:9, i, j] += [
+                            1,
+                            conv,
+                            crease,
+                            crease**2,
+                            np.abs(rgb[v, u].astype(float) - rgb[qv, qu]).mean(),
+                        ]
                         st[10, i, j] += conv > 0
                         st[11, i, j] += dist
     return st

@@ -18,8 +18,7 @@ def _data(n_features, n=300, seed=0):
 def _model():
     tc = TrainConfig()
     nb, _ = fit_svm(*_data(len(NEIGHBOUR_FEATURES)), tc, np.random.default_rng(0), 1000)
-    nn, _ = fit_svm(*_data(len(NON_NEIGHBOUR_FEATURES), seed=1), tc, np.random.default_rng(1),
-                    1000)
+    nn, _ = fit_svm(*_data(len(NON_NEIGHBOUR_FEATURES), seed=1), tc, np.random.default_rng(1), 1000)
     return PairModel(nb, nn, {"note": "test", "value": 1.5})
 
 
@@ -27,11 +26,13 @@ def test_numpy_evaluation_reproduces_the_pipeline():
     x, y = _data(5)
     svm, pipe = fit_svm(x, y, TrainConfig(), np.random.default_rng(0), 1000)
     xt = _data(5, n=50, seed=9)[0]
-    np.testing.assert_allclose(svm.predict_proba(xt), pipe.predict_proba(xt)[:, 1],
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        svm.predict_proba(xt), pipe.predict_proba(xt)[:, 1], rtol=0, atol=1e-12
+    )
     svc = pipe[-1].calibrated_classifiers_[0].estimator
-    np.testing.assert_allclose(svm.decision_function(xt),
-                               svc.decision_function(pipe[0].transform(xt)), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        svm.decision_function(xt), svc.decision_function(pipe[0].transform(xt)), rtol=0, atol=1e-10
+    )
 
 
 def test_the_probability_rises_with_the_signal():
@@ -60,8 +61,12 @@ def test_save_and_load_round_trip_exactly(tmp_path):
     for a, b in ((model.neighbour, back.neighbour), (model.non_neighbour, back.non_neighbour)):
         for field in ("scale", "shift", "support", "dual"):
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
-        assert (a.intercept, a.gamma, a.prob_a, a.prob_b) == (b.intercept, b.gamma, b.prob_a,
-                                                              b.prob_b)
+        assert (a.intercept, a.gamma, a.prob_a, a.prob_b) == (
+            b.intercept,
+            b.gamma,
+            b.prob_a,
+            b.prob_b,
+        )
 
 
 def test_load_refuses_files_that_are_not_pair_models(tmp_path):

@@ -110,8 +110,9 @@ def test_normals_and_plane_fit_of_a_tilted_plane_are_exact():
     rgb = np.full((120, 160, 3), 150, dtype=np.uint8)
     cloud = build_cloud(rgb, depth, cam)
     ok = cloud.valid & np.isfinite(cloud.normals[..., 0])
-    np.testing.assert_allclose(cloud.normals[ok], np.broadcast_to(n_world, (ok.sum(), 3)),
-                               atol=1e-3)
+    np.testing.assert_allclose(
+        cloud.normals[ok], np.broadcast_to(n_world, (ok.sum(), 3)), atol=1e-3
+    )
     patches = grow_patches(cloud)
     assert patches.n == 1
     np.testing.assert_allclose(patches.normals[0], n_world, atol=1e-4)

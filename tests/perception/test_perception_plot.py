@@ -20,8 +20,17 @@ def _graph():
     edges = np.array([[0, 1], [0, 2]], dtype=np.int64)
     prob = np.array([[1, 0.9, 0.2], [0.9, 1, 0.1], [0.2, 0.1, 1.0]])
     pts = tuple(np.zeros((int((seg == k).sum()), 3), np.float32) for k in range(3))
-    return SegmentGraph(3, seg, pts, np.zeros((3, 3)), np.tile([0, 0, 1.0], (3, 1)),
-                        np.zeros((3, 3)), edges, prob, connected_groups(3, edges))
+    return SegmentGraph(
+        3,
+        seg,
+        pts,
+        np.zeros((3, 3)),
+        np.tile([0, 0, 1.0], (3, 1)),
+        np.zeros((3, 3)),
+        edges,
+        prob,
+        connected_groups(3, edges),
+    )
 
 
 def test_boundaries_and_image_centroids():

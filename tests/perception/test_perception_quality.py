@@ -13,12 +13,8 @@ from perception.quality import (
 
 
 def test_patch_shares_and_quality_on_a_hand_made_image():
-    seg = np.array([[0, 0, 0, 0, 1, 1],
-                    [0, 0, 0, 0, 1, 1],
-                    [2, 2, -1, -1, 1, 1]])
-    truth = np.array([[5, 5, 5, 5, 5, 7],
-                      [5, 5, 5, 5, 7, 7],
-                      [-1, -1, 7, 7, 7, 7]])
+    seg = np.array([[0, 0, 0, 0, 1, 1], [0, 0, 0, 0, 1, 1], [2, 2, -1, -1, 1, 1]])
+    truth = np.array([[5, 5, 5, 5, 5, 7], [5, 5, 5, 5, 7, 7], [-1, -1, 7, 7, 7, 7]])
     majority, shares = patch_shares(seg, truth)
     np.testing.assert_array_equal(majority, [5, 7, -1])
     np.testing.assert_allclose(shares, [[1.0, 0.0], [5 / 6, 1 / 6], [0.0, 0.0]])
@@ -28,10 +24,10 @@ def test_patch_shares_and_quality_on_a_hand_made_image():
     assert q.covered_pixels == 14 and q.object_pixels == 16
     assert q.coverage == pytest.approx(14 / 16)
     assert q.pure_pixels == 8 + 5 and q.patch_pixels == 16
-    np.testing.assert_array_equal(pair_truth(majority, [[0, 1], [0, 2], [2, 2]]),
-                                  [False, False, False])
-    np.testing.assert_array_equal(pair_truth(np.array([3, 3, 4]), [[0, 1], [1, 2]]),
-                                  [True, False])
+    np.testing.assert_array_equal(
+        pair_truth(majority, [[0, 1], [0, 2], [2, 2]]), [False, False, False]
+    )
+    np.testing.assert_array_equal(pair_truth(np.array([3, 3, 4]), [[0, 1], [1, 2]]), [True, False])
 
 
 def test_reliability_table_counts_and_frequencies():

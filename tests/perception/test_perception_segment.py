@@ -31,8 +31,9 @@ def test_segment_graph_honours_its_contract(model, scene):
     np.testing.assert_array_equal([len(p) for p in g.points], counts)
     cloud = backproject(depth, cam)
     for k in (0, n // 2, n - 1):
-        np.testing.assert_array_equal(np.sort(g.points[k], axis=0),
-                                      np.sort(cloud[g.segment_map == k], axis=0))
+        np.testing.assert_array_equal(
+            np.sort(g.points[k], axis=0), np.sort(cloud[g.segment_map == k], axis=0)
+        )
         np.testing.assert_allclose(g.centroids[k], g.points[k].mean(axis=0), atol=1e-5)
     assert min(p[:, 2].min() for p in g.points) > 0.005  # table removed
     assert g.colors.shape == (n, 3) and (g.colors >= 0).all() and (g.colors <= 1).all()

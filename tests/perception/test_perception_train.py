@@ -26,14 +26,17 @@ def test_recolour_keeps_shading_and_background_and_is_seeded():
 def test_labelled_pairs_mark_same_and_different_objects():
     red, blue = (200, 20, 20), (20, 40, 200)
     # Boxes 0 and 1 touch (different objects); box 2 lies apart.
-    rgb, depth, truth, cam = box_frame([(-0.04, 0.0, -0.02, 0.02, 0.02, red),
-                                        (0.0, 0.04, -0.02, 0.02, 0.02, blue),
-                                        (0.06, 0.09, -0.02, 0.02, 0.02, red)])
+    rgb, depth, truth, cam = box_frame(
+        [
+            (-0.04, 0.0, -0.02, 0.02, 0.02, red),
+            (0.0, 0.04, -0.02, 0.02, 0.02, blue),
+            (0.06, 0.09, -0.02, 0.02, 0.02, red),
+        ]
+    )
     pairs = labelled_pairs(rgb, depth, truth, cam, min_share=0.8)
     assert pairs.neighbour.shape == (1, len(NEIGHBOUR_FEATURES))
     np.testing.assert_array_equal(pairs.neighbour_y, [False])
     assert pairs.non_neighbour.shape[0] == 0  # box 2 is in a group of its own
     # Relabel boxes 0 and 1 as one object: the touching pair becomes a positive.
     merged = np.where(truth == 1, 0, truth)
-    np.testing.assert_array_equal(
-        labelled_pairs(rgb, depth, merged, cam).neighbour_y, [True])
+    np.testing.assert_array_equal(labelled_pairs(rgb, depth, merged, cam).neighbour_y, [True])

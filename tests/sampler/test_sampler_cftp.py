@@ -25,8 +25,7 @@ def test_cftp_from_every_state_draws_exactly_from_the_stationary_law():
     pi = stationary(transition_matrix(4, EDGES, PROB))
     init = all_states(len(EDGES))
     runs = 6000
-    samples = np.array([cftp_sample(4, EDGES, PROB, init=init, seed=s).state
-                        for s in range(runs)])
+    samples = np.array([cftp_sample(4, EDGES, PROB, init=init, seed=s).state for s in range(runs)])
     freq = empirical(samples, len(EDGES))
     # Independent exact draws: E TV <= 1/2 sum sqrt(pi (1 - pi) / R) (Jensen).
     bound = 0.5 * np.sum(np.sqrt(pi * (1 - pi) / runs))

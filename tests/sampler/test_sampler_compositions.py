@@ -25,8 +25,9 @@ FIXED_LENGTH = SamplerConfig(n_ess=10**9, n_start=20, n_particles=512, t_max=409
 
 
 def _pooled(n, edges, prob, runs):
-    return np.concatenate([sample_compositions(n, edges, prob, FIXED_LENGTH, seed=s).delta
-                           for s in range(runs)])
+    return np.concatenate(
+        [sample_compositions(n, edges, prob, FIXED_LENGTH, seed=s).delta for s in range(runs)]
+    )
 
 
 def test_pooled_particles_match_the_stationary_distribution():
@@ -103,8 +104,9 @@ def test_labels_weights_and_reproducibility():
     assert a.labels.dtype == np.int64
     for k in range(0, 300, 7):
         assert a.labels[k].tolist() == objects_of(15, edges.tolist(), a.delta[k].tolist())
-    parallel = sample_compositions(15, edges, prob, SamplerConfig(n_particles=300, n_start=10,
-                                                                  parallel=True), seed=21)
+    parallel = sample_compositions(
+        15, edges, prob, SamplerConfig(n_particles=300, n_start=10, parallel=True), seed=21
+    )
     assert np.array_equal(parallel.delta, a.delta)
 
 

@@ -15,14 +15,31 @@ def _dist() -> CompositionDistribution:
     delta = np.array([[True, False], [True, True], [False, True]])
     labels = np.array([[0, 0, 2, 3], [0, 0, 2, 2], [0, 1, 2, 2]], dtype=np.int64)
     weights = np.array([0.36, 0.30, 0.34])
-    return CompositionDistribution(4, edges, delta, labels, weights, 300.0, 4096, 64, True, 0.1,
-                                   groups=[np.array([0, 1]), np.array([2, 3])])
+    return CompositionDistribution(
+        4,
+        edges,
+        delta,
+        labels,
+        weights,
+        300.0,
+        4096,
+        64,
+        True,
+        0.1,
+        groups=[np.array([0, 1]), np.array([2, 3])],
+    )
 
 
 def test_objects_with_existence_probabilities_in_order():
     objects = _dist().objects()
-    assert list(objects) == [frozenset({0, 1}), frozenset({2, 3}), frozenset({2}),
-                             frozenset({3}), frozenset({0}), frozenset({1})]
+    assert list(objects) == [
+        frozenset({0, 1}),
+        frozenset({2, 3}),
+        frozenset({2}),
+        frozenset({3}),
+        frozenset({0}),
+        frozenset({1}),
+    ]
     assert list(objects.values()) == pytest.approx([0.66, 0.64, 0.36, 0.36, 0.34, 0.34])
 
 
@@ -49,8 +66,18 @@ def test_co_membership_and_compositions():
 def test_mode_ties_are_broken_by_the_smallest_label_vector():
     edges = np.array([[0, 1]])
     dist = CompositionDistribution(
-        2, edges, np.array([[False], [True]]), np.array([[0, 1], [0, 0]], dtype=np.int64),
-        np.array([0.5, 0.5]), 10.0, 2, 2, True, 0.0, groups=[np.array([0, 1])])
+        2,
+        edges,
+        np.array([[False], [True]]),
+        np.array([[0, 1], [0, 0]], dtype=np.int64),
+        np.array([0.5, 0.5]),
+        10.0,
+        2,
+        2,
+        True,
+        0.0,
+        groups=[np.array([0, 1])],
+    )
     assert dist.most_likely().tolist() == [0, 0]
     assert [c[0].tolist() for c in dist.compositions()] == [[0, 0], [0, 1]]
     # Equal probabilities: ordered by the sorted segment tuple, (0,) < (0, 1) < (1,).
@@ -65,8 +92,9 @@ def test_queries_match_brute_force_on_sampled_particles():
     edges = planar_graph(24, rng)
     edges = edges[~((edges[:, 0] < 12) ^ (edges[:, 1] < 12))]  # two groups: 0..11, 12..23
     prob = pair_probabilities(24, "hard", rng)
-    dist = sample_compositions(24, edges, prob, SamplerConfig(n_particles=500, n_start=8,
-                                                             cftp_max_horizon=256), seed=2)
+    dist = sample_compositions(
+        24, edges, prob, SamplerConfig(n_particles=500, n_start=8, cftp_max_horizon=256), seed=2
+    )
     assert len(dist.groups) >= 2
     brute: dict[frozenset[int], float] = {}
     for row, weight in zip(dist.labels, dist.weights, strict=True):

@@ -26,8 +26,10 @@ def test_two_state_chain_ess_is_n_one_minus_p_over_p(stay):
 
 def test_columns_are_independent_and_constants_are_nan():
     rng = np.random.default_rng(1)
-    x = np.stack([_two_state_chain(0.9, 50_000, rng), np.ones(50_000),
-                  _two_state_chain(0.5, 50_000, rng)], axis=1)
+    x = np.stack(
+        [_two_state_chain(0.9, 50_000, rng), np.ones(50_000), _two_state_chain(0.5, 50_000, rng)],
+        axis=1,
+    )
     ess = geyer_ess(x)
     assert ess[0] == pytest.approx(geyer_ess(x[:, 0]))
     assert np.isnan(ess[1])
