@@ -1,5 +1,7 @@
 # brickpile: two entry points. `make demo` runs the main job, `make test` the test suite.
-# Both build .venv from scratch when it is missing.
+# Both build .venv from scratch when it is missing, after tools/setup_check.py has checked Python
+# >= 3.11, venv and Mesa's EGL libraries (installing them with apt-get when run as root, otherwise
+# stopping with the command to run).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -9,6 +11,7 @@ export PYOPENGL_PLATFORM ?= egl
 .PHONY: demo test venv lint clean
 
 $(VENV)/.installed: pyproject.toml
+	$(PYTHON) tools/setup_check.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	# The CPU build of torch must come first, or stable-baselines3 pulls a CUDA build.
@@ -26,6 +29,7 @@ test: venv
 
 lint: venv
 	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 
 clean:
 	rm -rf $(VENV) build *.egg-info
