@@ -10,7 +10,7 @@ import agents
 README = Path(__file__).resolve().parents[2] / "README.md"
 
 
-def test_readme_agent_example_registers_a_working_agent():
+def test_readme_agent_example_registers_a_working_agent(paper_belief):
     text = README.read_text()
     section = text.split("### Adding an agent", 1)[1]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
@@ -18,10 +18,7 @@ def test_readme_agent_example_registers_a_working_agent():
         namespace: dict = {}
         exec(compile(code, "README.md", "exec"), namespace)
         assert "tallest-first" in agents.available_agents()
-        from test_agents_rules import paper_case
-
-        belief = paper_case()
-        d = namespace["agent"].decide(belief)
+        d = namespace["agent"].decide(paper_belief)
         # The merged pair is invalid; of the two 40% bricks (same height) the first wins.
         assert d.segments == frozenset({0}) and d.existence == pytest.approx(0.4)
     finally:

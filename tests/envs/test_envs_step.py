@@ -1,6 +1,5 @@
 """BrickPile-v0 steps: the Gymnasium contract, bad input, outcomes and grasp physics."""
 
-import hashlib
 import os
 import subprocess
 import sys
@@ -53,12 +52,12 @@ def test_async_vector_env_with_spawn():
 
 
 _RUN = """
-import hashlib, numpy as np, envs
+import hashlib, sys, numpy as np, envs
 from envs import BrickPileEnv
 from envs.ik import top_down_rotation
 from envs.oracle import object_rotation, oracle_grasp
 env = BrickPileEnv()
-obs, info = env.reset(seed=11)
+obs, info = env.reset(seed=int(sys.argv[1]))
 h = hashlib.sha256()
 for step in range(2):
     o = info["objects"]
@@ -76,23 +75,25 @@ print(h.hexdigest())
 
 
 def test_same_seed_same_episode_bit_for_bit_in_two_processes():
+    # Seeds 11, 11, 12: the third run shows the digest covers the episode's data (a digest that
+    # ignored it would make the first two agree vacuously).
     environ = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     runs = [
         subprocess.Popen(
-            [sys.executable, "-c", _RUN],
+            [sys.executable, "-c", _RUN, str(seed)],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
             env=environ,
         )
-        for _ in range(2)
+        for seed in (11, 11, 12)
     ]
     digests = []
     for run in runs:
         out, err = run.communicate(timeout=300)
         assert run.returncode == 0, err
         digests.append(out.strip().splitlines()[-1])
-    assert len(digests[0]) == 64 and digests[0] == digests[1]
+    assert len(digests[0]) == 64 and digests[0] == digests[1] != digests[2]
 
 
 @pytest.fixture(scope="module")
@@ -250,9 +251,3 @@ def test_render_modes_show_the_scene_camera():
     assert depth.shape == (480, 640) and depth.dtype == np.float32 and depth.min() > 0
     env.close()
     assert BrickPileEnv(render_sensor=False).render() is None
-
-
-def test_digest_helper_is_sensitive():
-    # The bit-for-bit test above would pass vacuously if hashing ignored the data.
-    a, b = hashlib.sha256(np.zeros(3).tobytes()), hashlib.sha256(np.ones(3).tobytes())
-    assert a.hexdigest() != b.hexdigest()
