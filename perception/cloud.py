@@ -18,6 +18,18 @@ from perception import _kernels
 from perception.config import DEFAULT_CONFIG, SegmentConfig
 
 
+def check_intrinsics(intrinsics: Any, name: str = "intrinsics") -> np.ndarray:
+    """Validates a pinhole matrix K; returns it as a (3, 3) float64 array."""
+    k = np.asarray(intrinsics, dtype=np.float64)
+    if k.shape != (3, 3):
+        raise ValueError(f"{name} has shape {k.shape}, expected (3, 3)")
+    if not np.isfinite(k).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    if k[0, 0] <= 0 or k[1, 1] <= 0 or k[2, 2] != 1 or k[1, 0] != 0 or k[2, 0] != 0 or k[2, 1] != 0:
+        raise ValueError(f"{name} is not a pinhole matrix K: {k.tolist()}")
+    return k
+
+
 def _camera_arrays(camera: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     """Returns (K, cam_to_world) as float64 arrays after checking them."""
     if not isinstance(camera, Mapping):
@@ -25,25 +37,63 @@ def _camera_arrays(camera: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     for key in ("intrinsics", "cam_to_world"):
         if key not in camera:
             raise ValueError(f"camera dict has no {key!r} entry")
-    k = np.asarray(camera["intrinsics"], dtype=np.float64)
+    k = check_intrinsics(camera["intrinsics"], "camera['intrinsics']")
     t = np.asarray(camera["cam_to_world"], dtype=np.float64)
-    if k.shape != (3, 3):
-        raise ValueError(f"camera['intrinsics'] has shape {k.shape}, expected (3, 3)")
     if t.shape != (4, 4):
         raise ValueError(f"camera['cam_to_world'] has shape {t.shape}, expected (4, 4)")
-    if not (np.isfinite(k).all() and np.isfinite(t).all()):
-        raise ValueError("camera intrinsics or cam_to_world contain NaN or inf")
-    if k[0, 0] <= 0 or k[1, 1] <= 0 or k[2, 2] != 1 or k[1, 0] != 0 or k[2, 0] != 0 or k[2, 1] != 0:
-        raise ValueError(f"camera['intrinsics'] is not a pinhole matrix K: {k.tolist()}")
+    if not np.isfinite(t).all():
+        raise ValueError("camera['cam_to_world'] contains NaN or inf")
     rot = t[:3, :3]
     if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) or not np.allclose(t[3], [0, 0, 0, 1]):
         raise ValueError("camera['cam_to_world'] is not a rigid transform")
     return k, t
 
 
-def _check_depth(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
-    if not isinstance(depth, np.ndarray) or depth.ndim != 2:
-        raise ValueError(f"depth must be a 2-D array (H, W), got shape {np.shape(depth)}")
+PLAUSIBLE_DEPTH_M = (0.1, 10.0)
+"""Median depths (m) of real and simulated table-top frames lie well inside this range; a
+median outside it, but inside it after dividing by 1000 or 100, means the image is in mm or cm."""
+
+
+def _unit_hint(depth: np.ndarray) -> str:
+    """'' or a sentence naming the unit the positive values of ``depth`` look like."""
+    pos = depth[depth > 0]
+    if not len(pos):
+        return ""
+    med = float(np.median(pos))
+    lo, hi = PLAUSIBLE_DEPTH_M
+    if lo <= med <= hi:
+        return ""
+    for unit, factor in (("millimetres", 1000.0), ("centimetres", 100.0)):
+        if lo <= med / factor <= hi:
+            return (
+                f"depth looks like {unit} (median valid value {med:g}): convert to metres "
+                f"(depth / {factor:g}; perception.load_rgbd reads uint16 mm images)"
+            )
+    return f"median valid depth {med:g} is not a plausible distance in metres"
+
+
+def check_depth_values(depth: Any, far: float = np.inf) -> np.ndarray:
+    """Validates a depth image in metres; returns it as a C-contiguous float32 array.
+
+    Accepts any array-like of floats (a nested list too).
+
+    Raises:
+        ValueError: On a wrong shape, an integer dtype (sensor units), NaN, negative or
+            infinite values, or values that look like millimetres or centimetres.
+    """
+    if not isinstance(depth, np.ndarray):
+        try:
+            depth = np.asarray(depth)
+        except ValueError as exc:
+            raise ValueError(f"depth must be an (H, W) array of metres: {exc}") from None
+    if depth.ndim != 2:
+        raise ValueError(f"depth must be a 2-D array (H, W), got shape {depth.shape}")
+    if np.issubdtype(depth.dtype, np.integer):
+        hint = _unit_hint(depth)
+        raise ValueError(
+            f"depth has integer dtype {depth.dtype}; expected float metres"
+            + (f" ({hint})" if hint else " (sensor images are usually uint16 millimetres)")
+        )
     if depth.dtype not in (np.float32, np.float64):
         raise ValueError(f"depth must be float32 or float64 metres, got dtype {depth.dtype}")
     if np.isnan(depth).any():
@@ -52,11 +102,19 @@ def _check_depth(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
     if (depth < 0).any() or np.isinf(depth).any():
         bad = np.argwhere((depth < 0) | np.isinf(depth))[0]
         raise ValueError(f"depth[{bad[0]},{bad[1]}]={depth[bad[0], bad[1]]} is not a distance")
-    h, w = depth.shape
+    hint = _unit_hint(depth)
+    if hint:
+        raise ValueError(hint)
+    return np.ascontiguousarray(depth, dtype=np.float32)
+
+
+def _check_depth(depth: Any, camera: Mapping[str, Any]) -> np.ndarray:
+    d = check_depth_values(depth)
+    h, w = d.shape
     for key, size in (("height", h), ("width", w)):
         if key in camera and int(camera[key]) != size:
             raise ValueError(f"camera {key} {camera[key]} does not match the image's {size}")
-    return np.ascontiguousarray(depth, dtype=np.float32)
+    return d
 
 
 def backproject(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
@@ -82,10 +140,20 @@ def backproject(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
     return _kernels._backproject(d, np.linalg.inv(k), t[:3, :3].copy(), t[:3, 3].copy(), near, far)
 
 
-def check_rgb(rgb: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Validates an (H, W, 3) uint8 image of the given size; returns it as float32 in [0, 1]."""
-    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"rgb must be an (H, W, 3) array, got shape {np.shape(rgb)}")
+def check_rgb(rgb: Any, shape: tuple[int, int]) -> np.ndarray:
+    """Validates an (H, W, 3) uint8 image of the given size; returns it as float32 in [0, 1].
+
+    An integer array-like (e.g. a nested list) with values in 0..255 is accepted as uint8.
+    """
+    if not isinstance(rgb, np.ndarray):
+        try:
+            rgb = np.asarray(rgb)
+        except ValueError as exc:
+            raise ValueError(f"rgb must be an (H, W, 3) uint8 array: {exc}") from None
+        if np.issubdtype(rgb.dtype, np.integer) and rgb.size and 0 <= rgb.min() <= rgb.max() <= 255:
+            rgb = rgb.astype(np.uint8)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"rgb must be an (H, W, 3) array, got shape {rgb.shape}")
     if rgb.dtype != np.uint8:
         raise ValueError(f"rgb must be uint8, got dtype {rgb.dtype}")
     if rgb.shape[:2] != shape:
@@ -113,20 +181,21 @@ def fit_support_plane(
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 3:
         raise ValueError(f"need an (m, 3) array with m >= 3 points, got shape {pts.shape}")
-    best_count, best = -1, None
     sample = rng.integers(0, len(pts), size=(iterations, 3))
-    for i0, i1, i2 in sample:
-        n = np.cross(pts[i1] - pts[i0], pts[i2] - pts[i0])
-        norm = np.linalg.norm(n)
-        if norm < 1e-12:
-            continue
-        n /= norm
-        count = int((np.abs((pts - pts[i0]) @ n) < tolerance).sum())
-        if count > best_count:
-            best_count, best = count, (n, -float(n @ pts[i0]))
-    if best is None:
+    p0, p1, p2 = pts[sample[:, 0]], pts[sample[:, 1]], pts[sample[:, 2]]
+    normals = np.cross(p1 - p0, p2 - p0)
+    norm = np.linalg.norm(normals, axis=1)
+    ok = norm > 1e-12
+    if not ok.any():
         raise ValueError("every RANSAC hypothesis was degenerate (collinear points)")
-    n, d = best
+    normals = normals[ok] / norm[ok, None]
+    offsets = -np.einsum("ij,ij->i", normals, p0[ok])
+    counts = np.zeros(len(normals), dtype=np.int64)
+    for start in range(0, len(pts), 4096):  # (chunk, hypotheses) distances, bounded memory
+        chunk = pts[start : start + 4096]
+        counts += (np.abs(chunk @ normals.T + offsets) < tolerance).sum(axis=0)
+    best = int(np.argmax(counts))  # the first of equal counts, as a sequential scan
+    n, d = normals[best], float(offsets[best])
     inliers = pts[np.abs(pts @ n + d) < tolerance]
     centre = inliers.mean(axis=0)
     n = np.linalg.svd(inliers - centre, full_matrices=False)[2][2]
@@ -179,6 +248,23 @@ def above_table(points: np.ndarray, config: SegmentConfig = DEFAULT_CONFIG) -> n
         return finite & (height > config.table_margin)
 
 
+def over_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """(H, W) bool: points whose table-frame (x, y) lies inside a convex polygon.
+
+    Args:
+        points: (H, W, 3) table-frame points (NaN where invalid: outside).
+        polygon: (k, 2) convex polygon, counter-clockwise (``camera["table_hull"]``).
+    """
+    if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
+        raise ValueError(f"camera['table_hull'] must be a (k >= 3, 2) polygon, got {polygon.shape}")
+    x, y = points[..., 0], points[..., 1]
+    inside = np.isfinite(x)
+    for (x0, y0), (x1, y1) in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        with np.errstate(invalid="ignore"):
+            inside &= (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0) >= 0
+    return inside
+
+
 def build_cloud(
     rgb: np.ndarray,
     depth: np.ndarray,
@@ -190,11 +276,17 @@ def build_cloud(
     Raises:
         ValueError: On malformed input, a size mismatch, or an all-invalid depth image.
     """
+    depth = _check_depth(depth, camera)
     points = backproject(depth, camera)
     colour = check_rgb(rgb, depth.shape)
     if not np.isfinite(points[..., 2]).any():
-        raise ValueError("depth is invalid (0 or out of range) at every pixel")
+        rng = camera.get("depth_range", "unbounded")
+        raise ValueError(
+            f"depth is invalid (0 or outside the camera's depth_range {rng} m) at every pixel"
+        )
     mask = above_table(points, config)
+    if "table_hull" in camera:
+        mask &= over_polygon(points, np.asarray(camera["table_hull"], dtype=np.float64))
     # Sensor noise lifts isolated table pixels over the margin: keep pixels with at least
     # four of their 3x3 neighbourhood (themselves included: a box corner) above the table.
     support = cv2.boxFilter(mask.astype(np.uint8), cv2.CV_16U, (3, 3), normalize=False)

@@ -49,7 +49,8 @@ def test_depth_outside_the_sensor_range_is_invalid():
     "make, message",
     [
         (lambda r, d, c: (r, d[None], c), "2-D array"),
-        (lambda r, d, c: (r, d.astype(np.int32), c), "float32 or float64"),
+        (lambda r, d, c: (r, d.astype(np.int32), c), "integer dtype int32; expected float"),
+        (lambda r, d, c: (r, d.astype(np.float16), c), "float32 or float64"),
         (
             lambda r, d, c: (
                 r,

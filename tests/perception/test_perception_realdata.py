@@ -1,0 +1,109 @@
+"""The real-data path: table pose from depth, RGB-D files, unit errors, array-likes."""
+
+import cv2
+import numpy as np
+import pytest
+from perception_flat import box_frame
+
+from perception import (
+    KINECT_INTRINSICS,
+    backproject,
+    camera_from_table,
+    load_rgbd,
+    sample_frame,
+    segment,
+)
+from perception.osd import object_truth
+
+K = np.array([[100.0, 0, 79.5], [0, 100.0, 59.5], [0, 0, 1]])
+
+
+def tilted_table_depth(box=True):
+    """Depth of the plane through (0, 0, 1) with normal n (camera frame), and a 4 cm box."""
+    n = np.array([0.0, -0.6, -0.8])  # faces the camera: n . (0 - p) > 0 on the plane
+    u, v = np.meshgrid(np.arange(160), np.arange(120))
+    ray = np.stack([(u - 79.5) / 100, (v - 59.5) / 100, np.ones_like(u, float)], axis=-1)
+    on = np.array([0.0, 0.0, 1.0])
+    depth = (on @ n) / (ray @ n)  # z of the ray's hit: ray * t with n . (ray t - on) = 0
+    if box:  # a raised square: the plane shifted 4 cm toward the camera
+        inside = (abs(u - 80) < 15) & (abs(v - 60) < 15)
+        depth = np.where(inside, ((on + 0.04 * n) @ n) / (ray @ n), depth)
+    return depth.astype(np.float32), n
+
+
+def test_camera_from_table_puts_the_dominant_plane_at_z_zero():
+    depth, n = tilted_table_depth()
+    cam = camera_from_table(depth, K)
+    assert cam["width"] == 160 and cam["height"] == 120 and cam["depth_range"] == (0.4, 4.0)
+    t = cam["cam_to_world"]
+    np.testing.assert_allclose(t[:3, :3] @ t[:3, :3].T, np.eye(3), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(t[:3, :3]), 1.0, atol=1e-9)
+    np.testing.assert_allclose(t[:3, :3] @ n, [0, 0, 1], atol=1e-6)  # normal -> world +z
+    p = backproject(depth, cam)
+    u, v = np.meshgrid(np.arange(160), np.arange(120))
+    raised = (abs(u - 80) < 15) & (abs(v - 60) < 15)
+    np.testing.assert_allclose(p[~raised][:, 2], 0.0, atol=1e-5)
+    np.testing.assert_allclose(p[raised][:, 2], 0.04, atol=1e-5)
+    assert t[2, 3] > 0  # the camera is above the table
+    again = camera_from_table(depth.copy(), K)
+    np.testing.assert_array_equal(again["cam_to_world"], t)
+
+
+def test_camera_from_table_on_a_real_frame_and_segment_runs_on_it():
+    rgb_path, depth_path, label_path = sample_frame("test20")
+    rgb, depth = load_rgbd(rgb_path, depth_path)
+    assert rgb.dtype == np.uint8 and rgb.shape == (480, 640, 3)
+    np.testing.assert_array_equal(rgb, cv2.imread(str(rgb_path))[..., ::-1])
+    raw = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
+    assert depth.dtype == np.float32
+    np.testing.assert_allclose(depth, raw / 1000.0, rtol=1e-6)
+    labels = cv2.imread(str(label_path), cv2.IMREAD_UNCHANGED)
+    cam = camera_from_table(depth, KINECT_INTRINSICS)
+    z = backproject(depth, cam)[..., 2]
+    table = (labels == 1) & np.isfinite(z)
+    # Kinect noise is ~3 mm at this range: the table's points lie within a few mm of z = 0
+    assert np.median(np.abs(z[table])) < 0.003
+    truth = object_truth(labels)
+    assert np.nanmedian(z[truth >= 0]) > 0.03
+    g = segment(rgb, depth, cam)
+    assert g.n_segments > 0 and (g.segment_map[truth < 0] >= 0).mean() < 0.01
+
+
+@pytest.mark.parametrize(
+    ("factor", "dtype", "unit"),
+    [(1000, np.float32, "millimetres"), (100, np.float64, "centimetres"), (1000, np.uint16, "mm")],
+)
+def test_depth_in_other_units_is_named(factor, dtype, unit):
+    depth, _ = tilted_table_depth()
+    scaled = (depth * factor).astype(dtype)
+    with pytest.raises(ValueError, match=unit if unit != "mm" else "uint16.*millimetres"):
+        camera_from_table(scaled, K)
+    _, _, _, cam = box_frame([])
+    rgb = np.zeros((120, 160, 3), np.uint8)
+    with pytest.raises(ValueError, match="millimetres|centimetres"):
+        segment(rgb, scaled, cam)
+
+
+def test_segment_accepts_nested_lists_like_arrays():
+    boxes = [
+        (-0.03, 0.0, -0.02, 0.02, 0.03, (200, 30, 30)),
+        (0.0, 0.03, -0.02, 0.02, 0.05, (30, 30, 200)),
+    ]
+    rgb, depth, _, cam = box_frame(boxes)
+    a = segment(rgb, depth, cam)
+    b = segment(rgb.tolist(), depth.tolist(), cam)
+    assert a.n_segments == b.n_segments == 2
+    np.testing.assert_array_equal(a.segment_map, b.segment_map)
+    np.testing.assert_array_equal(a.prob, b.prob)
+    with pytest.raises(ValueError, match="2-D array"):
+        segment(rgb, depth.ravel().tolist(), cam)
+
+
+def test_load_rgbd_names_a_bad_file(tmp_path):
+    rgb_path, depth_path, _ = sample_frame("test20")
+    with pytest.raises(ValueError, match="cannot read a depth image"):
+        load_rgbd(rgb_path, tmp_path / "missing.png")
+    with pytest.raises(ValueError, match="16-bit"):
+        load_rgbd(rgb_path, rgb_path)
+    with pytest.raises(ValueError, match="no sample frame"):
+        sample_frame("test99")
