@@ -9,8 +9,9 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     decision = agent.decide(belief)        # decision.action: (4,) grasp, or None to stop
     decision = agent.act(obs, info)        # build_belief + decide
 
-Add an agent by subclassing :class:`Agent` (or any object with ``name`` and ``decide``) and
-calling :func:`register_agent`.
+Add an agent by subclassing :class:`Agent` (or any object with ``name`` and ``decide``: the
+:class:`DecisionRule` protocol) and calling :func:`register_agent`. Rules build their result
+with :meth:`Decision.grasp` or :meth:`Decision.finish`.
 """
 
 from __future__ import annotations
@@ -25,15 +26,16 @@ from agents.rules import (
     BestComposition,
     BestObject,
     Decision,
+    DecisionRule,
     OracleAgent,
     RandomAgent,
 )
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
 
-_REGISTRY: dict[str, Callable[..., Any]] = {}
+_REGISTRY: dict[str, Callable[..., DecisionRule]] = {}
 
 
-def register_agent(name: str, factory: Callable[..., Any]) -> None:
+def register_agent(name: str, factory: Callable[..., DecisionRule]) -> None:
     """Make ``make_agent(name, **kwargs)`` call ``factory(**kwargs)``.
 
     Raises:
@@ -51,7 +53,7 @@ def available_agents() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make_agent(name: str, **kwargs: Any) -> Any:
+def make_agent(name: str, **kwargs: Any) -> DecisionRule:
     """Create a registered agent.
 
     Args:
@@ -67,8 +69,8 @@ def make_agent(name: str, **kwargs: Any) -> Any:
     return _REGISTRY[name](**kwargs)
 
 
-def _policy_factory(algo: str) -> Callable[..., Any]:
-    def make(path: str | None = None, **kwargs: Any) -> Any:
+def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
+    def make(path: str | None = None, **kwargs: Any) -> DecisionRule:
         from agents.learned import PolicyAgent
 
         if path is None:
@@ -93,6 +95,7 @@ __all__ = [
     "BestComposition",
     "BestObject",
     "Decision",
+    "DecisionRule",
     "Grasp",
     "GraspSuccessModel",
     "Hypothesis",

@@ -13,12 +13,16 @@ import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.utility import Utility, load_grasp_model
+
+if TYPE_CHECKING:  # for annotations only: importing perception costs ~1 s of numba set-up
+    from perception import PairModel, SegmentGraph
+    from sampler import CompositionDistribution, SamplerConfig
 
 _MIN_TRUTH_PIXELS = 12
 """Ground-truth objects with fewer visible valid pixels than this are not offered to the oracle."""
@@ -68,8 +72,8 @@ class Belief:
         timings: Seconds spent per stage (``perception``, ``sampler``, ``planning``).
     """
 
-    graph: Any
-    distribution: Any
+    graph: SegmentGraph
+    distribution: CompositionDistribution
     hypotheses: tuple[Hypothesis, ...]
     index: Mapping[frozenset[int], int]
     most_likely: tuple[int, ...]
@@ -92,8 +96,8 @@ def _objects_of(labels: np.ndarray) -> list[frozenset[int]]:
 
 
 def hypotheses_from(
-    graph: Any,
-    distribution: Any,
+    graph: SegmentGraph,
+    distribution: CompositionDistribution,
     utility: Utility,
     *,
     max_spread: float = MAX_SPREAD,
@@ -188,10 +192,10 @@ def temper(prob: np.ndarray, temperature: float) -> np.ndarray:
 def build_belief(
     obs: Mapping[str, np.ndarray],
     info: Mapping[str, Any],
-    sampler_config: Any = None,
+    sampler_config: SamplerConfig | None = None,
     seed: int = 0,
     *,
-    perception_model: Any = None,
+    perception_model: PairModel | None = None,
     utility: Utility | None = None,
     max_spread: float = MAX_SPREAD,
     prob_temperature: float = 1.0,

@@ -13,13 +13,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 from agents.belief import Belief, build_belief
-from agents.rules import Agent, Decision, _choose, _stop
+from agents.rules import Agent, Decision
+
+if TYPE_CHECKING:
+    from sampler import SamplerConfig
 
 TOP_K = 8
 N_FEATURES = 6
@@ -76,7 +79,7 @@ class DecisionEnv(gym.Env):
     def __init__(
         self,
         env_kwargs: Mapping[str, Any] | None = None,
-        sampler_config: Any = None,
+        sampler_config: SamplerConfig | None = None,
         top_k: int = TOP_K,
     ) -> None:
         import envs  # noqa: F401  (registers BrickPile-v0)
@@ -138,7 +141,11 @@ class PolicyAgent(Agent):
     """
 
     def __init__(
-        self, path: str | Path, algo: str = "ppo", sampler_config: Any = None, seed: int = 0
+        self,
+        path: str | Path,
+        algo: str = "ppo",
+        sampler_config: SamplerConfig | None = None,
+        seed: int = 0,
     ) -> None:
         super().__init__(sampler_config, seed)
         import stable_baselines3 as sb3
@@ -159,6 +166,5 @@ class PolicyAgent(Agent):
         a = int(action)
         i = chosen_hypothesis(belief, index, a)
         if i is None:
-            return _stop(self.name, "policy chose to stop")
-        hyps = belief.hypotheses
-        return _choose(self.name, hyps, i, hyps[i].expected_utility, f"policy slot {a}")
+            return Decision.finish(self.name, "policy chose to stop")
+        return Decision.grasp(self.name, belief.hypotheses, i, reason=f"policy slot {a}")

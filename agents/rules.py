@@ -9,16 +9,21 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from agents.belief import Belief, Hypothesis, build_belief
 
+if TYPE_CHECKING:
+    from sampler import SamplerConfig
+
 
 @dataclass(frozen=True)
 class Decision:
     """One agent's choice on one belief.
+
+    Build one with :meth:`grasp` (take a hypothesis of the belief) or :meth:`finish` (stop).
 
     Attributes:
         agent: Name of the agent that decided.
@@ -46,25 +51,62 @@ class Decision:
         """Whether the agent chose to stop."""
         return self.action is None
 
+    @classmethod
+    def grasp(
+        cls,
+        agent: str,
+        hypotheses: Sequence[Hypothesis],
+        index: int,
+        *,
+        value: float | None = None,
+        reason: str = "",
+    ) -> Decision:
+        """Grasp ``hypotheses[index]`` with its planned grasp.
 
-def _stop(agent: str, reason: str) -> Decision:
-    return Decision(agent, None, -1, frozenset(), 0.0, 0.0, 0.0, reason)
+        Args:
+            agent: Name of the deciding agent.
+            hypotheses: ``belief.hypotheses`` (or ``belief.truth`` for an oracle).
+            index: The chosen hypothesis.
+            value: The value the rule maximised (default: the hypothesis' expected utility).
+            reason: Why.
+
+        Raises:
+            ValueError: If ``index`` is out of range or the hypothesis has no valid grasp.
+        """
+        if not 0 <= index < len(hypotheses):
+            raise ValueError(f"hypothesis index {index} is outside [0, {len(hypotheses)})")
+        h = hypotheses[index]
+        if not h.grasp.valid:
+            raise ValueError(f"hypothesis {index} has no valid grasp (spread {h.grasp.spread})")
+        return cls(
+            agent=agent,
+            action=h.grasp.action.copy(),
+            hypothesis=int(index),
+            segments=h.segments,
+            existence=h.probability,
+            success=h.success,
+            expected_utility=float(h.expected_utility if value is None else value),
+            reason=reason,
+        )
+
+    @classmethod
+    def finish(cls, agent: str, reason: str = "") -> Decision:
+        """Stop: the paper's early finish (``action`` None, ``hypothesis`` -1)."""
+        return cls(agent, None, -1, frozenset(), 0.0, 0.0, 0.0, reason)
 
 
-def _choose(
-    agent: str, hyps: Sequence[Hypothesis], index: int, value: float, reason: str
-) -> Decision:
-    h = hyps[index]
-    return Decision(
-        agent,
-        h.grasp.action.copy(),
-        index,
-        h.segments,
-        h.probability,
-        h.success,
-        float(value),
-        reason,
-    )
+@runtime_checkable
+class DecisionRule(Protocol):
+    """What the experiments need of an agent: a ``name`` and ``decide(belief) -> Decision``.
+
+    :class:`Agent` subclasses satisfy it; so does any object with these two members (as
+    stable-baselines3's ``PolicyPredictor`` is anything with ``predict``). ``make_agent``
+    returns one.
+    """
+
+    name: str
+
+    def decide(self, belief: Belief) -> Decision: ...
 
 
 def _argmax(candidates: Sequence[int], values: Sequence[float]) -> int:
@@ -84,9 +126,9 @@ class Agent:
         seed: Seed of the agent's generator (the belief seeds, and the random agent's choices).
     """
 
-    name = "agent"
+    name: str = "agent"
 
-    def __init__(self, sampler_config: Any = None, seed: int = 0) -> None:
+    def __init__(self, sampler_config: SamplerConfig | None = None, seed: int = 0) -> None:
         self.sampler_config = sampler_config
         self.rng = np.random.default_rng(seed)
 
@@ -108,9 +150,9 @@ class BestComposition(Agent):
         hyps = belief.hypotheses
         valid = [i for i in belief.most_likely if hyps[i].grasp.valid]
         if not valid:
-            return _stop(self.name, "no valid grasp in the most likely composition")
+            return Decision.finish(self.name, "no valid grasp in the most likely composition")
         i = _argmax(valid, [hyps[j].success for j in valid])
-        return _choose(self.name, hyps, i, hyps[i].success, "best grasp in h*")
+        return Decision.grasp(self.name, hyps, i, value=hyps[i].success, reason="best grasp in h*")
 
 
 class BestObject(Agent):
@@ -122,9 +164,11 @@ class BestObject(Agent):
         hyps = belief.hypotheses
         valid = [i for i, h in enumerate(hyps) if h.grasp.valid]
         if not valid:
-            return _stop(self.name, "no valid grasp in any hypothesis")
+            return Decision.finish(self.name, "no valid grasp in any hypothesis")
         i = _argmax(valid, [hyps[j].expected_utility for j in valid])
-        return _choose(self.name, hyps, i, hyps[i].expected_utility, "max expected utility")
+        return Decision.grasp(
+            self.name, hyps, i, value=hyps[i].expected_utility, reason="max expected utility"
+        )
 
 
 class RandomAgent(Agent):
@@ -135,7 +179,7 @@ class RandomAgent(Agent):
     def decide(self, belief: Belief) -> Decision:
         hyps = belief.hypotheses
         if not any(h.grasp.valid for h in hyps):
-            return _stop(self.name, "no valid grasp in any hypothesis")
+            return Decision.finish(self.name, "no valid grasp in any hypothesis")
         weights = np.asarray(belief.distribution.weights, dtype=np.float64)
         # Draw particles until one holds a valid grasp; some particle does, so this ends.
         while True:
@@ -143,7 +187,9 @@ class RandomAgent(Agent):
             valid = [i for i in belief.particle_objects(k) if hyps[i].grasp.valid]
             if valid:
                 i = valid[int(self.rng.integers(len(valid)))]
-                return _choose(self.name, hyps, i, hyps[i].success, f"random from particle {k}")
+                return Decision.grasp(
+                    self.name, hyps, i, value=hyps[i].success, reason=f"random from particle {k}"
+                )
 
 
 class OracleAgent(Agent):
@@ -157,6 +203,8 @@ class OracleAgent(Agent):
         truth = belief.truth
         valid = [i for i, h in enumerate(truth) if h.grasp.valid]
         if not valid:
-            return _stop(self.name, "no valid grasp on any true object")
+            return Decision.finish(self.name, "no valid grasp on any true object")
         i = _argmax(valid, [truth[j].success for j in valid])
-        return _choose(self.name, truth, i, truth[i].success, f"true object {truth[i].object_id}")
+        return Decision.grasp(
+            self.name, truth, i, value=truth[i].success, reason=f"true object {truth[i].object_id}"
+        )

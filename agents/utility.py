@@ -17,11 +17,14 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from agents.grasp import FEATURE_NAMES, Grasp
+
+if TYPE_CHECKING:
+    from perception import SegmentGraph
 
 DEFAULT_MODEL_FILE = "grasp_success.json"
 
@@ -30,10 +33,13 @@ class Utility(Protocol):
     """U(h, a) for the grasp ``a`` planned on the object ``segments`` of composition ``h``.
 
     The expected utility of Eq. 3 is then ``P(object exists) * U``: in every composition that does
-    not contain the object, the planned grasp is taken to fail (utility 0).
+    not contain the object, the planned grasp is taken to fail (utility 0). ``graph`` is
+    ``None`` for the oracle's ground-truth objects.
     """
 
-    def __call__(self, grasp: Grasp, segments: frozenset[int], graph: Any) -> float: ...
+    def __call__(
+        self, grasp: Grasp, segments: frozenset[int], graph: SegmentGraph | None
+    ) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -76,7 +82,7 @@ class GraspSuccessModel:
         logit = x @ self.coef + self.intercept
         return 1.0 / (1.0 + np.exp(-logit))
 
-    def __call__(self, grasp: Grasp, segments: frozenset[int], graph: Any) -> float:
+    def __call__(self, grasp: Grasp, segments: frozenset[int], graph: SegmentGraph | None) -> float:
         """Success probability of a valid grasp; 0 for an invalid one."""
         if not grasp.valid:
             return 0.0

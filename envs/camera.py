@@ -20,7 +20,7 @@ perception prototype was measured with (FACTS.md, "Surface patches on simulated 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 from scipy.special import ndtri
@@ -32,6 +32,31 @@ from envs.scene import CameraSpec
 # indexed by uniform 16-bit integers (5-10x cheaper than Generator.standard_normal here; tails
 # are cut at +-4.3 sigma).
 _NORMAL_TABLE = ndtri((np.arange(65536) + 0.5) / 65536.0)
+
+
+class _CameraMatrices(TypedDict):
+    intrinsics: np.ndarray
+    cam_to_world: np.ndarray
+
+
+class CameraInfo(_CameraMatrices, total=False):
+    """The camera dict, ``info["camera"]`` of BrickPile-v0 (ARCHITECTURE.md, "Camera dict").
+
+    Produced by :func:`camera_dict`; consumed by ``perception`` (back-projection) and ``agents``.
+    Hand-built dicts need only the two matrices (the required keys); perception checks the
+    others when present.
+
+    Keys:
+        intrinsics: (3, 3) float64 pinhole matrix K (OpenCV axes, pixels).
+        cam_to_world: (4, 4) float64 rigid transform, OpenCV camera axes -> table frame.
+        width, height: Image size in pixels.
+        depth_range: (near, far) valid depth, metres; depths outside it are invalid.
+    """
+
+    width: int
+    height: int
+    depth_range: tuple[float, float]
+
 
 # MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes (x right, y down, z forward).
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
@@ -81,15 +106,15 @@ def cam_to_world(cam: CameraSpec) -> np.ndarray:
     return t
 
 
-def camera_dict(cam: CameraSpec, width: int, height: int) -> dict[str, Any]:
+def camera_dict(cam: CameraSpec, width: int, height: int) -> CameraInfo:
     """The camera dict of ARCHITECTURE.md for ``cam`` at ``width`` x ``height`` pixels."""
-    return {
-        "intrinsics": intrinsics(cam, width, height),
-        "cam_to_world": cam_to_world(cam),
-        "width": int(width),
-        "height": int(height),
-        "depth_range": (float(cam.depth_range[0]), float(cam.depth_range[1])),
-    }
+    return CameraInfo(
+        intrinsics=intrinsics(cam, width, height),
+        cam_to_world=cam_to_world(cam),
+        width=int(width),
+        height=int(height),
+        depth_range=(float(cam.depth_range[0]), float(cam.depth_range[1])),
+    )
 
 
 def clip_depth(raw: np.ndarray, depth_range: tuple[float, float]) -> np.ndarray:

@@ -13,7 +13,7 @@ import argparse
 import json
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from perception.quality import (
     reliability_table,
 )
 from perception.segment import segment
+
+if TYPE_CHECKING:
+    from envs.camera import CameraInfo
 
 EVAL_FIRST_SEED = 100_000  # training uses seeds 0.. with objects="training"
 
@@ -56,7 +59,7 @@ class Evaluation:
         rgb: np.ndarray,
         depth: np.ndarray,
         truth: np.ndarray,
-        camera: Any,
+        camera: CameraInfo,
         model: PairModel,
         config: SegmentConfig = DEFAULT_CONFIG,
     ) -> None:

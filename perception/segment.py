@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,6 +13,9 @@ from perception.features import PairFeatures, pair_features
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model
 from perception.patches import Patches, grow_patches
+
+if TYPE_CHECKING:  # the camera dict's type; envs is not imported at run time
+    from envs.camera import CameraInfo
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,7 @@ class Frame:
 def analyse(
     rgb: np.ndarray,
     depth: np.ndarray,
-    camera: Mapping[str, Any],
+    camera: CameraInfo,
     config: SegmentConfig = DEFAULT_CONFIG,
 ) -> Frame:
     """Runs the cloud, patch and feature stages (everything but the classifier).
@@ -95,7 +97,7 @@ def _segment_points(frame: Frame) -> tuple[np.ndarray, ...]:
 def segment(
     rgb: np.ndarray,
     depth: np.ndarray,
-    camera: Mapping[str, Any],
+    camera: CameraInfo,
     model: PairModel | None = None,
     config: SegmentConfig = DEFAULT_CONFIG,
 ) -> SegmentGraph:

@@ -5,7 +5,7 @@ import numpy as np
 from agents import Belief
 from agents.belief import hypotheses_from
 from perception import SegmentGraph
-from sampler import CompositionDistribution
+from sampler import CompositionDistribution, sample_compositions
 
 
 def top_face(cx, cy, sx, sy, z, n=21):
@@ -83,3 +83,10 @@ def paper_case():
     g = graph_of([a, b], [[0, 1]])
     d = distribution_of(g, [([0, 0], 0.6), ([0, 1], 0.4)])
     return belief_of(g, d)
+
+
+def empty_case():
+    """A scene with nothing on the table: no segments, one empty composition."""
+    graph = SegmentGraph.empty(4, 4)
+    dist = sample_compositions(0, np.zeros((0, 2), np.int64), np.zeros((0, 0)))
+    return belief_of(graph, dist, truth=())

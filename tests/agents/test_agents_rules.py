@@ -5,8 +5,6 @@ import pytest
 from agents_cases import belief_of, distribution_of, graph_of, paper_case, top_face
 
 from agents import Belief, Hypothesis, available_agents, make_agent, plan_grasp
-from perception import SegmentGraph
-from sampler import sample_compositions
 
 
 def test_paper_case_best_composition_stops_best_object_grasps():
@@ -83,12 +81,9 @@ def test_oracle_plans_on_ground_truth():
         make_agent("oracle").decide(belief)
 
 
-def test_an_empty_scene_gives_stop_decisions():
-    g = SegmentGraph.empty(4, 4)
-    dist = sample_compositions(0, np.zeros((0, 2), np.int64), np.zeros((0, 0)))
-    belief = belief_of(g, dist, truth=())
+def test_an_empty_scene_gives_stop_decisions(empty_belief):
     for name in ("best-object", "best-composition", "random", "oracle"):
-        assert make_agent(name).decide(belief).stop
+        assert make_agent(name).decide(empty_belief).stop
 
 
 def test_registry_names_and_errors():
