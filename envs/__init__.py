@@ -1,7 +1,9 @@
 """brickpile envs: the BrickPile-v0 Gymnasium environment (MuJoCo, Kinova Jaco, Kinect-like camera).
 
 Importing this package registers ``BrickPile-v0``; ``gymnasium.make("envs:BrickPile-v0")``
-imports it first.
+imports it first. It is registered without ``max_episode_steps``: the environment truncates
+itself after its ``max_moves`` argument (default 6, the paper's six moves), so
+``gymnasium.make("BrickPile-v0", max_moves=10)`` plays ten moves.
 """
 
 import os
@@ -19,5 +21,4 @@ if "BrickPile-v0" not in registry:
     register(
         id="BrickPile-v0",
         entry_point="envs.brickpile:BrickPileEnv",
-        max_episode_steps=6,
     )

@@ -104,11 +104,11 @@ class BrickPileEnv(gym.Env):
 
     ## Episode End
 
-    Terminated when no object is left on the table. Truncated after `max_moves` steps: the
-    environment truncates itself, and `gymnasium.make` also wraps it in `TimeLimit` with the
-    registered `max_episode_steps=6` (the paper's six moves). For longer episodes through
-    `make`, pass `max_episode_steps` as well as `max_moves`. `step` after the episode ended
-    raises `RuntimeError`.
+    Terminated when no object is left on the table. Truncated after `max_moves` steps (default
+    6, the paper's six moves): the environment truncates itself, the one mechanism, so
+    `gymnasium.make("BrickPile-v0", max_moves=10)` plays ten (the id is registered without
+    `max_episode_steps`; passing one to `make` adds Gymnasium's `TimeLimit` on top). `step`
+    after the episode ended raises `RuntimeError`.
 
     ## Arguments
 
@@ -149,6 +149,15 @@ class BrickPileEnv(gym.Env):
             raise ValueError(
                 f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']} or None"
             )
+        self._config: dict[str, Any] = {
+            "n_bricks": int(n_bricks),
+            "max_moves": int(max_moves),
+            "depth_noise": bool(depth_noise),
+            "image_size": (int(image_size[0]), int(image_size[1])),
+            "render_mode": render_mode,
+            "objects": objects,
+            "render_sensor": bool(render_sensor),
+        }
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
         self._noise = KinectNoise() if depth_noise else None
@@ -186,6 +195,17 @@ class BrickPileEnv(gym.Env):
     def scene(self) -> Scene:
         """The compiled :class:`envs.scene.Scene` (model and indices)."""
         return self._scene
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The resolved constructor arguments (a copy): ``BrickPileEnv(**env.config)`` rebuilds
+        this environment; record it with every result."""
+        return dict(self._config)
+
+    @property
+    def renderers(self) -> Renderers:
+        """The env's offscreen renderers (sensor captures and scene views, one GL context each)."""
+        return self._renderers
 
     @property
     def controller(self) -> GraspController:
@@ -272,6 +292,14 @@ class BrickPileEnv(gym.Env):
 
     def close(self) -> None:
         self._renderers.close()
+
+    def __reduce_ex__(self, protocol: object) -> Any:
+        raise TypeError(
+            "BrickPileEnv cannot be copied or pickled: it owns OpenGL contexts and a live MuJoCo "
+            "simulation. Make a new one with the same arguments "
+            "(BrickPileEnv(**env.unwrapped.config) or gymnasium.make(env.spec)) and reset it "
+            "with the same seed: episodes are deterministic given the seed and the actions."
+        )
 
     def ground_truth(self) -> dict[str, np.ndarray]:
         """The objects' ground truth now (the ``info["objects"]`` dict), without rendering."""

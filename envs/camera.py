@@ -13,8 +13,7 @@ The depth noise follows the Kinect's measured behaviour:
 * invalid (0) pixels at depth discontinuities (second difference > 8 mm along a row or column),
   in the projector's shadow, and outside the valid range.
 
-RGB gets Gaussian noise of sigma 3 grey levels per channel. These are the settings the
-perception prototype was measured with (FACTS.md, "Surface patches on simulated Kinect piles").
+RGB gets Gaussian noise of sigma 3 grey levels per channel.
 """
 
 from __future__ import annotations

@@ -21,7 +21,8 @@ from envs.scene import BoxDropSpec, Scene
 # Settled = every object's fastest point (|v| + |w| r) below this speed, m/s. Measured piles
 # reach it within ~1 s simulated; the acceptance bound is 5 mm/s.
 _SETTLE_SPEED = 0.002
-# Minimum and maximum simulated time of the settling phase, s (FACTS: 20 boxes settle in ~0.9 s).
+# Minimum and maximum simulated time of the settling phase, s (20 box bricks dropped on a table
+# settled in ~0.9 s simulated in a test before the project).
 _SETTLE_MIN_TIME = 0.3
 _SETTLE_MAX_TIME = 3.0
 # Bound on the settling time inside the box, s (a heap in the box need not be perfectly still).

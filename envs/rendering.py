@@ -1,15 +1,26 @@
 """Offscreen rendering: the Kinect-like sensor (RGB, depth, ground-truth labels) and scene views.
 
 The sensor owns one OpenGL context per image size (:class:`SensorView`) and captures a frame in
-two passes: a lit colour pass without shadows (FACTS.md: 640x480 RGB takes ~75 ms with shadows
-and ~14 ms without on two cores), and one segmentation pass whose colour buffer gives the
+two passes: a lit colour pass without shadows (640x480 RGB of the Jaco and 20 bricks took ~75 ms
+with shadows and ~14 ms without on two cores, measured with MuJoCo's EGL renderer before the
+project started), and one segmentation pass whose colour buffer gives the
 labels and whose depth buffer gives the depth (flat colours, so depth is exact), decoded by
 numba kernels. Scene views for videos use one ``mujoco.Renderer`` per size, with shadows.
 Everything is closed in :meth:`Renderers.close`.
+
+Fork safety: once a process has an OpenGL context, a child it forks cannot render (Mesa's
+llvmpipe rasteriser threads do not survive ``fork``; the child blocks forever in its first
+render). So the first context a process creates makes ``forkserver`` the process's default
+multiprocessing start method, if nothing has fixed one yet (Python 3.14's default on Linux):
+``gymnasium.make_vec(..., vectorization_mode="async")`` and ``multiprocessing.Pool`` then start
+clean workers. Where "fork" was already fixed, a forked child that tries to render raises a
+``RuntimeError`` saying so instead of hanging.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -28,6 +39,34 @@ from envs.scene import BOX_GROUP, CameraSpec, Scene
 
 # Most geoms a scene can hold (BrickPile has ~60).
 _MAX_GEOM = 2000
+# Start method made the default once this process renders (see the module docstring).
+SAFE_START_METHOD = "forkserver"
+# Process id of the process whose OpenGL contexts exist, None before the first one.
+_GL_PID: int | None = None
+
+
+def prepare_gl() -> None:
+    """Call before creating an OpenGL context: keeps later worker processes able to render.
+
+    Raises:
+        RuntimeError: In a process forked from one that had rendered already (rendering here
+            would block forever).
+    """
+    global _GL_PID
+    pid = os.getpid()
+    if _GL_PID == pid:
+        return
+    if _GL_PID is not None:
+        raise RuntimeError(
+            "this process was forked from one that had rendered BrickPile already; OpenGL "
+            "cannot render after fork (it would block forever). Start workers with the "
+            f"'spawn' or '{SAFE_START_METHOD}' multiprocessing context, e.g. "
+            "gymnasium.make_vec(..., vectorization_mode='async', "
+            "vector_kwargs={'context': 'spawn'})"
+        )
+    if multiprocessing.get_start_method(allow_none=True) is None:
+        multiprocessing.set_start_method(SAFE_START_METHOD)
+    _GL_PID = pid
 
 
 class SensorView:
@@ -42,6 +81,7 @@ class SensorView:
     def __init__(self, scene: Scene, camera: str, height: int, width: int) -> None:
         model = scene.model
         _ensure_offscreen(model, height, width)
+        prepare_gl()
         self._model = model
         self._labels_of_geom = scene.geom_to_object
         self._gl = mujoco.GLContext(width, height)
@@ -139,6 +179,7 @@ class Renderers:
         key = (int(height), int(width))
         if key not in self._by_size:
             _ensure_offscreen(self._scene.model, height, width)
+            prepare_gl()
             self._by_size[key] = mujoco.Renderer(self._scene.model, height=height, width=width)
         return self._by_size[key]
 
@@ -159,7 +200,7 @@ class Renderers:
             size: (height, width) in pixels.
             noise: Noise model, or None for clean images.
             rng: Source of noise (required when ``noise`` is given).
-            shadows: Render shadows (off for the sensor: ~5x cheaper, FACTS.md).
+            shadows: Render shadows (off for the sensor: ~5x cheaper, see the module docstring).
         """
         height, width = size
         key = (cam.name, int(height), int(width))

@@ -24,17 +24,19 @@ import numpy as np
 from envs.jaco import ARM_JOINTS, FINGER_JOINTS, add_jaco
 from envs.objects import ObjectShape, ObjectSpec
 
-# --- Solver settings (FACTS.md, "Top-down grasps with the Jaco hand"): the elliptic cone and
-# impratio 10 made grasps hold (pyramidal at friction 0.2 gave 0/40); implicitfast integration.
-_TIMESTEP = 0.004  # s; FACTS: 5 ms steps still grasped and are ~2.5x cheaper than 2 ms.
+# --- Solver settings, from a top-down grasp prototype with the Jaco hand (MuJoCo 4.0.1, run
+# before this project): the elliptic cone and impratio 10 made grasps hold (a pyramidal cone at
+# friction 0.2 lifted 0 of 40 bricks); implicitfast integration.
+# 4 ms: the prototype still grasped at 5 ms steps, ~2.5x cheaper than at 2 ms; 4 ms keeps a margin.
+_TIMESTEP = 0.004  # s
 _INTEGRATOR = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 _CONE = mujoco.mjtCone.mjCONE_ELLIPTIC
 _IMPRATIO = 10.0
 # Contacts of objects and table: the Jaco's own (dm_control kinova/common.xml) values; MuJoCo's
-# defaults gave 1.5-4.6 mm penetration and failed tight grasps (FACTS.md).
+# defaults gave 1.5-4.6 mm penetration and failed tight grasps in the prototype.
 _CONTACT_SOLREF = (0.01, 1.0)
 _CONTACT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
-# condim 4 (torsional friction) on fingers and objects (FACTS.md).
+# condim 4 (torsional friction) on fingers and objects, as in the prototype whose grasps held.
 _OBJECT_CONDIM = 4
 # Sliding, torsional, rolling friction of ABS plastic; the Jaco's finger pads use MuJoCo's
 # default sliding friction 1, so finger-brick contacts get 1 (MuJoCo takes the maximum).
@@ -112,13 +114,13 @@ class ArmSpec:
 
     Attributes:
         base_pos: Position of the arm's base (table frame): on a pedestal just off the table's
-            near edge, base at table height (FACTS.md pedestal pose).
+            near edge, base at table height (the grasp prototype's pedestal pose).
         park_qpos: Joint angles of the parked arm: raised over the table's near corner, above
             the sensor camera's field of view and 0.4 m above the pile, with wrist angles
             close to the grasp and drop poses (the small joints' 6.8 N m limit makes long
             wrist motions slow).
-        seed_qpos: Top-down pose used to seed inverse kinematics (FACTS.md: IK converged from
-            here every time; q5 ~ +-0.94 are two wrist branches).
+        seed_qpos: Top-down pose used to seed inverse kinematics (in the prototype IK
+            converged from here every time; q5 ~ +-0.94 are two wrist branches).
     """
 
     base_pos: tuple[float, float, float] = (-0.45, 0.0, 0.0)
@@ -269,8 +271,8 @@ def apply_objects(scene: Scene, objects: tuple[ObjectSpec, ...]) -> None:
     """Write object specs into the scene's slots in place (size, mass, inertia, colour).
 
     Also updates the geoms' bounding volumes used by collision detection; call
-    ``mujoco.mj_setConst`` afterwards (done by :func:`reset_data`'s caller) so that derived
-    constants follow the new masses.
+    ``mujoco.mj_setConst`` afterwards (``BrickPileEnv.reset`` does) so that derived constants
+    follow the new masses.
 
     Args:
         scene: The scene to edit.

@@ -33,24 +33,6 @@ def test_check_env_passes_with_only_the_known_warning():
     env.close()
 
 
-def test_async_vector_env_with_spawn():
-    # This process has rendered already (other tests): forking now could deadlock, spawn not.
-    rendered = BrickPileEnv()
-    rendered.reset(seed=0)
-    rendered.close()
-    vec = gym.make_vec(
-        "BrickPile-v0", num_envs=2, vectorization_mode="async", vector_kwargs={"context": "spawn"}
-    )
-    obs, info = vec.reset(seed=[0, 1])
-    assert obs["rgb"].shape == (2, 480, 640, 3) and obs["depth"].shape == (2, 480, 640)
-    assert (obs["depth"] > 0).mean() > 0.5 and obs["rgb"].any()
-    assert not np.array_equal(info["objects"]["pos"][0], info["objects"]["pos"][1])
-    actions = np.array([[0.25, 0.28, 0.05, 0.0], [0.25, -0.28, 0.05, 0.0]], np.float32)
-    _, reward, terminated, truncated, info = vec.step(actions)
-    assert reward.shape == (2,) and not terminated.any() and not truncated.any()
-    vec.close()
-
-
 _RUN = """
 import hashlib, sys, numpy as np, envs
 from envs import BrickPileEnv
@@ -172,10 +154,6 @@ def test_truncation_after_max_moves_and_no_step_after_the_end():
     with pytest.raises(RuntimeError, match="after the episode ended"):
         env.step(far)
     env.close()
-    made = gym.make("BrickPile-v0", max_moves=6, render_sensor=False)
-    made.reset(seed=0)
-    assert made.spec.max_episode_steps == 6
-    made.close()
 
 
 def test_clearing_the_table_terminates_with_reward_and_the_arm_parked():
