@@ -4,8 +4,10 @@ The task is a full pose: the grasp-centre site at a position, with its z axis (t
 direction) and x axis (the direction the fingers close along) given. Position and orientation
 errors are stacked, the rotation rows weighted by ``_ROT_WEIGHT``, and each iteration takes the
 damped least-squares step ``dq = J^T (J J^T + lambda^2 I)^-1 e``, clipped to the joint limits.
-Settings from the grasp prototype in FACTS.md (lambda = 0.03, rotation weight 0.3; converged to
-0.1 mm every time from the top-down seed pose).
+The settings (lambda = 0.03, rotation weight 0.3) are those of the grasp prototype run before
+this project on the same dm_control Jaco model (MuJoCo 4.0.1): warm-started, at most 20
+iterations per 10 ms, it converged to 0.1 mm every time from the top-down seed pose, and stalled
+18 cm off from a bad seed (the two wrist branches, q5 ~ +-0.94).
 """
 
 from __future__ import annotations

@@ -13,9 +13,11 @@ import importlib.resources
 import mujoco
 import numpy as np
 
-# --- Arm actuators (FACTS.md prototype): position servos, kp 1000 / 300 N m/rad and kv 150 / 30
-# on the large (1-3) / small (4-6) joints; force limits are dm_control's torque limits
-# +-30.5 / +-6.8 N m (kinova/jaco_arm.py). gravcomp = 1 on every Jaco body: no sag.
+# --- Arm actuators: position servos, kp 1000 / 300 N m/rad and kv 150 / 30 on the large (1-3) /
+# small (4-6) joints, the gains of the grasp prototype run before this project (MuJoCo 4.0.1,
+# 2 ms steps; there the arm held its pose and lagged ~3 mm at grasp time); force limits are
+# dm_control's torque limits +-30.5 / +-6.8 N m (kinova/jaco_arm.py). gravcomp = 1 on every
+# Jaco body: no sag (dm_control's velocity actuators at ctrl 0 let joint 3 drift 0.06 rad in 19 s).
 _ARM_KP = (1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0)
 _ARM_KV = (150.0, 150.0, 150.0, 30.0, 30.0, 30.0)
 _ARM_FORCE = (30.5, 30.5, 30.5, 6.8, 6.8, 6.8)
@@ -25,7 +27,7 @@ _FINGER_FORCE = 1.0
 FINGER_OPEN = 0.15
 FINGER_CLOSED = 1.35
 # Grasp centre: the point between the fingertips when they close on a 16-32 mm object, in the
-# wrist-site frame with z along the approach direction. FACTS.md's prototype site sits at
+# wrist-site frame with z along the approach direction. The pre-project prototype's site sat at
 # (+2.6, 0, 178) mm, level with the top of the finger pads; measured on this model the
 # fingertips end 23-24 mm deeper when closed on a 32 mm brick (and dip at most 1.7 mm lower
 # while closing), so the grasp centre is 23 mm further along the approach axis.
