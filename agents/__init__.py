@@ -10,13 +10,21 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     decision = agent.act(obs, info)        # build_belief + decide
 
 Add an agent by subclassing :class:`Agent` (or any object with ``name`` and ``decide``: the
-:class:`DecisionRule` protocol) and calling :func:`register_agent`. Rules build their result
-with :meth:`Decision.grasp` or :meth:`Decision.finish`.
+:class:`DecisionRule` protocol) and calling :func:`register_agent` (this process only). Rules
+build their result with :meth:`Decision.grasp` or :meth:`Decision.finish`. Other processes,
+such as ``experiments.compare --agents`` and its workers, find an agent by an import path
+``module:Attribute`` (a class or factory taking the keyword arguments of :func:`make_agent`),
+or by name through the ``brickpile.agents`` entry-point group of an installed package::
+
+    [project.entry-points."brickpile.agents"]
+    tallest-first = "my_package.agents:TallestFirst"
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from typing import Any
 
 from agents.belief import Belief, Hypothesis, build_belief
@@ -34,6 +42,9 @@ from agents.utility import GraspSuccessModel, Utility, load_grasp_model
 
 _REGISTRY: dict[str, Callable[..., DecisionRule]] = {}
 
+ENTRY_POINT_GROUP = "brickpile.agents"
+"""Entry-point group through which installed packages offer agents by name."""
+
 
 def register_agent(name: str, factory: Callable[..., DecisionRule]) -> None:
     """Make ``make_agent(name, **kwargs)`` call ``factory(**kwargs)``.
@@ -49,24 +60,59 @@ def register_agent(name: str, factory: Callable[..., DecisionRule]) -> None:
 
 
 def available_agents() -> list[str]:
-    """Names :func:`make_agent` accepts, sorted."""
-    return sorted(_REGISTRY)
+    """Names :func:`make_agent` accepts, sorted: registered ones and entry points (besides
+    any ``module:Attribute`` import path)."""
+    return sorted(set(_REGISTRY) | {ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
+
+
+def _import_factory(path: str) -> Callable[..., DecisionRule]:
+    module_name, _, attr = path.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"agent import path {path!r} is not of the form module:Attribute")
+    try:
+        target: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"agent {path!r}: cannot import {module_name!r} ({exc})") from None
+    for part in attr.split("."):
+        if not hasattr(target, part):
+            raise ValueError(f"agent {path!r}: {module_name!r} has no attribute {attr!r}")
+        target = getattr(target, part)
+    if not callable(target):
+        raise ValueError(f"agent {path!r} is not a class or factory")
+    return target
+
+
+def agent_factory(name: str) -> Callable[..., DecisionRule]:
+    """The factory behind an agent name, an import path ``module:Attribute`` or an entry point.
+
+    Raises:
+        ValueError: For an unknown name or an import path that does not resolve.
+    """
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if ":" in name:
+        return _import_factory(name)
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            return ep.load()
+    raise ValueError(
+        f"unknown agent {name!r}; available: {', '.join(available_agents())}, or an import "
+        "path module:Attribute"
+    )
 
 
 def make_agent(name: str, **kwargs: Any) -> DecisionRule:
-    """Create a registered agent.
+    """Create an agent by registered name, import path ``module:Attribute`` or entry point.
 
     Args:
-        name: One of :func:`available_agents`.
+        name: One of :func:`available_agents`, or e.g. ``"my_module:TallestFirst"``.
         **kwargs: Passed to the agent's factory (e.g. ``seed``, ``sampler_config``, and
             ``path`` for the learned ones).
 
     Raises:
-        ValueError: For an unknown name.
+        ValueError: For an unknown name or an import path that does not resolve.
     """
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown agent {name!r}; available: {', '.join(available_agents())}")
-    return _REGISTRY[name](**kwargs)
+    return agent_factory(name)(**kwargs)
 
 
 def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
@@ -76,7 +122,7 @@ def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
         if path is None:
             raise ValueError(
                 f"make_agent({algo!r}) needs path=... to a trained model "
-                f"(python -m experiments.train_baseline --algo {algo})"
+                f"(python -m experiments.train.baseline --algo {algo})"
             )
         return PolicyAgent(path, algo=algo, **kwargs)
 
@@ -102,6 +148,8 @@ __all__ = [
     "OracleAgent",
     "RandomAgent",
     "Utility",
+    "ENTRY_POINT_GROUP",
+    "agent_factory",
     "available_agents",
     "build_belief",
     "load_grasp_model",

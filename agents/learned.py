@@ -134,7 +134,7 @@ class PolicyAgent(Agent):
     """Decides with a trained stable-baselines3 policy over :func:`belief_features`.
 
     Args:
-        path: A model file saved by ``python -m experiments.train_baseline``.
+        path: A model file saved by ``python -m experiments.train.baseline``.
         algo: ``"ppo"`` or ``"dqn"``.
         sampler_config: Used by :meth:`act`.
         seed: Seed of the agent's generator.

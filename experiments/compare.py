@@ -1,26 +1,43 @@
 """The paper's comparison as one command, at any scale, with any agents.
 
     python -m experiments.compare --agents best-object,best-composition --scenes 10 --seed 0 \\
-        --out runs/paper [--jobs 2] [--sampler n_ess=200,n_start=100]
+        --out runs/paper [--jobs 2] [--sampler n_ess=200,n_start=100] [--env palette=1 ...]
+
+Agents are registered names, import paths (``my_module:TallestFirst``) or names offered by an
+installed package's ``brickpile.agents`` entry points. ``--env KEY=VALUE`` passes any keyword
+argument to ``BrickPile-v0`` (values are read as Python/JSON literals where they parse, else as
+strings); they are recorded in ``config.json`` with the other settings.
 
 Every agent plays the same seeded scenes (a paired design) for up to ``--max-moves`` moves; at
 every decision every agent decides on the same belief, and only the acting agent's grasp is
 executed. Each finished episode is stored atomically in ``--out``, so rerunning the same command
 skips what is done (an interrupted run, even by ``kill -9``, loses only the episodes in flight).
-Then ``episodes.csv``, ``decisions.csv``, ``summary.json``, ``summary.md`` and the figures are
-written, and the summary table is printed.
+Then ``episodes.csv``, ``decisions.csv`` (always covering every episode stored in ``--out``),
+``summary.json``, ``summary.md`` and the figures are written, and the summary table is printed.
+Ctrl-C stops within seconds, keeping every finished episode. Damaged episode files are named;
+``--repair`` moves them aside and plays those episodes again.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import json
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from experiments.protocol import EpisodeSpec, RunConfig, episode_specs
+import gymnasium
+
+import envs  # noqa: F401  (registers BrickPile-v0)
+from agents import available_agents, make_agent
+from experiments import store
+from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig, episode_specs
+from experiments.runner import BACKENDS, EpisodeFailed, run_episodes
+from experiments.stats import analyse, summary_markdown
+from sampler import SamplerConfig
 
 DEFAULT_AGENTS = "best-object,best-composition"
 
@@ -46,6 +63,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="",
         help="sampler settings, e.g. n_ess=200,n_start=100 (default: the paper's)",
     )
+    p.add_argument(
+        "--env",
+        action="extend",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="BrickPile-v0 keyword arguments, e.g. --env palette=1 layout=bin sensor=ideal",
+    )
     p.add_argument("--n-bricks", type=int, default=12, help="bricks per scene (default: 12)")
     p.add_argument("--max-moves", type=int, default=6, help="moves per episode (default: 6)")
     p.add_argument("--no-depth-noise", action="store_true", help="noise-free depth images")
@@ -62,6 +87,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="AGENT=PATH",
         help="model file of a learned agent, e.g. ppo=models/ppo.zip (repeatable)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local processes, or Ray tasks (default: local)",
+    )
+    p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
+    p.add_argument(
+        "--repair",
+        action="store_true",
+        help="move damaged episode files to OUT/damaged and play those episodes again",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -80,6 +117,44 @@ def _agent_kwargs(items: Sequence[str], agents: Sequence[str]) -> dict[str, dict
     return out
 
 
+def parse_literal(text: str) -> Any:
+    """A command-line value: a Python or JSON literal where it parses, else the string."""
+    for parse_one in (ast.literal_eval, json.loads):
+        try:
+            return parse_one(text)
+        except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+            continue
+    return text
+
+
+def parse_env(items: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` items as env kwargs (later items win).
+
+    Raises:
+        ValueError: For an item without ``=`` or with an empty key.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--env {item!r} is not of the form KEY=VALUE")
+        out[key.strip()] = parse_literal(value)
+    return out
+
+
+def check_env(config: RunConfig) -> None:
+    """Construct the env once (no reset), so bad kwargs fail before the run.
+
+    Raises:
+        ValueError: Naming the env's complaint.
+    """
+    try:
+        env = gymnasium.make(ENV_ID, **config.env_options())
+    except TypeError as exc:
+        raise ValueError(f"bad --env kwargs {config.env_kwargs}: {exc}") from None
+    env.close()
+
+
 def parse(
     argv: Sequence[str] | None = None,
 ) -> tuple[argparse.Namespace, RunConfig, list[EpisodeSpec]]:
@@ -96,18 +171,21 @@ def parse(
             max_moves=args.max_moves,
             depth_noise=not args.no_depth_noise,
             sampler=args.sampler.strip(),
+            env_kwargs=parse_env(args.env),
             temperature=args.temperature,
         )
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
         sampler_config = parse_sampler(config.sampler)
         check_agents(agents, sampler_config, kwargs)
+        if config.env_kwargs:
+            check_env(config)
     except ValueError as exc:
         parser.error(str(exc))
     return args, config, specs
 
 
-def parse_sampler(text: str) -> Any:
+def parse_sampler(text: str) -> SamplerConfig | None:
     """The ``SamplerConfig`` of a ``--sampler`` string (``None`` for the paper's defaults).
 
     Raises:
@@ -115,25 +193,24 @@ def parse_sampler(text: str) -> Any:
     """
     if not text:
         return None
-    from sampler import SamplerConfig
-
     return SamplerConfig.from_string(text)
 
 
 def check_agents(
-    agents: Sequence[str], sampler_config: Any, kwargs: dict[str, dict[str, Any]]
+    agents: Sequence[str], sampler_config: SamplerConfig | None, kwargs: dict[str, dict[str, Any]]
 ) -> None:
     """Build every agent once, so bad names or model paths fail before the run.
 
     Raises:
         ValueError: With the problem (unknown agent, missing model).
     """
-    from agents import available_agents, make_agent
-
-    known = available_agents()
-    unknown = [a for a in agents if a not in known]
+    known = set(available_agents())
+    unknown = [a for a in agents if a not in known and ":" not in a]
     if unknown:
-        raise ValueError(f"unknown agent(s) {', '.join(unknown)}; available: {', '.join(known)}")
+        raise ValueError(
+            f"unknown agent(s) {', '.join(unknown)}; available: {', '.join(sorted(known))}, "
+            "or an import path module:Attribute"
+        )
     for name in agents:
         try:
             make_agent(name, seed=0, sampler_config=sampler_config, **kwargs.get(name, {}))
@@ -146,21 +223,42 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     args, config, specs = parse(argv)
-    from experiments.runner import run_episodes
-    from experiments.stats import analyse, summary_markdown
 
     try:
-        report = run_episodes(config, specs, args.out, jobs=args.jobs, progress=not args.quiet)
-    except (RuntimeError, ValueError) as exc:
+        report = run_episodes(
+            config,
+            specs,
+            args.out,
+            jobs=args.jobs,
+            progress=not args.quiet,
+            backend=args.backend,
+            address=args.address,
+            repair=args.repair,
+        )
+        summary = analyse(args.out, figures=not args.no_figures, seed=config.seed)
+    except KeyboardInterrupt:
+        print(interrupted_message(args.out), file=sys.stderr)
+        return 130
+    except (EpisodeFailed, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    summary = analyse(args.out, figures=not args.no_figures, seed=config.seed)
+    if report.repaired:
+        print(f"repaired: moved {len(report.repaired)} damaged episode(s) aside and played them")
     print(
         f"{len(report.ran)} episodes played, {len(report.skipped)} already stored, "
-        f"{report.seconds:.1f} s; results in {args.out}"
+        f"{report.seconds:.1f} s; {len(report.episodes)} episodes in the tables of {args.out}"
     )
     print(summary_markdown(summary), end="")
     return 0
+
+
+def interrupted_message(out: os.PathLike[str] | str) -> str:
+    """What an interrupted run says: what is kept and how to go on."""
+    kept = len(store.finished_keys(out))
+    return (
+        f"\ninterrupted: {kept} finished episode(s) are kept in {out}; run the same command "
+        "again to resume (stored episodes are skipped)"
+    )
 
 
 if __name__ == "__main__":

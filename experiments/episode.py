@@ -12,9 +12,13 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+import gymnasium
 import numpy as np
 
+import envs  # noqa: F401  (registers BrickPile-v0)
+from agents import Belief, Decision, build_belief, make_agent
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
+from sampler import CompositionDistribution, SamplerConfig
 
 CROP_MARGIN = 24
 """Pixels kept around the pile in saved crops."""
@@ -22,75 +26,104 @@ CROP_MARGIN = 24
 N_COMPOSITIONS = 3
 """Sampled compositions saved for the pipeline figure."""
 
+SPAN_MIN_SHARE = 0.1
+"""A true brick counts as part of a hypothesis when it holds at least this share of the
+hypothesis' pixels (so a sliver at a patch edge from depth noise does not make a merge)."""
+
 
 def format_segments(segments: frozenset[int] | set[int]) -> str:
     """A segment set as a stable string, e.g. ``{2,5,9}`` (``{}`` when empty)."""
     return "{" + ",".join(str(s) for s in sorted(segments)) + "}"
 
 
-def describe(decision: Any, belief: Any) -> str:
+def describe(decision: Decision, belief: Belief) -> str:
     """What a decision chose: ``stop``, a segment set, or ``obj<k>`` for a true object."""
     if decision.stop:
         return "stop"
     if decision.segments:
         return format_segments(decision.segments)
-    truth = getattr(belief, "truth", None)
-    if truth is not None and 0 <= decision.hypothesis < len(truth):
-        return f"obj{truth[decision.hypothesis].object_id}"
+    if belief.truth is not None and 0 <= decision.hypothesis < len(belief.truth):
+        return f"obj{belief.truth[decision.hypothesis].object_id}"
     return f"#{decision.hypothesis}"
 
 
-def _reduce(value: Any, how: str) -> float | int | bool | None:
-    """A scalar from a diagnostic that may be per segment group."""
-    if value is None:
-        return None
-    arr = np.asarray(value)
-    if arr.size == 0:
-        return None
-    if arr.dtype == bool:
-        return bool(arr.all())
-    flat = arr.astype(np.float64).ravel()
-    out = {"min": flat.min(), "max": flat.max(), "sum": flat.sum()}[how]
-    return int(out) if np.issubdtype(arr.dtype, np.integer) else float(out)
-
-
-def sampler_diagnostics(distribution: Any) -> dict[str, Any]:
+def sampler_diagnostics(distribution: CompositionDistribution) -> dict[str, Any]:
     """The sampler's diagnostics of one belief, as scalars."""
-    labels = np.asarray(getattr(distribution, "labels", np.zeros((0, 0))))
+    labels = np.asarray(distribution.labels)
     return {
-        "n_particles": int(labels.shape[0]) if labels.ndim == 2 else 0,
+        "n_particles": int(distribution.n_particles),
         "n_compositions": int(len(np.unique(labels, axis=0))) if labels.size else 0,
-        "ess_min": _reduce(getattr(distribution, "ess_min", None), "min"),
-        "n_generated": _reduce(getattr(distribution, "n_generated", None), "sum"),
-        "cftp_horizon": _reduce(getattr(distribution, "cftp_horizon", None), "max"),
-        "cftp_coalesced": _reduce(getattr(distribution, "cftp_coalesced", None), "min"),
+        "ess_min": float(distribution.ess_min),
+        "n_generated": int(distribution.n_generated),
+        "cftp_horizon": int(distribution.cftp_horizon),
+        "cftp_coalesced": bool(distribution.cftp_coalesced),
     }
 
 
-def top_compositions(
-    labels: np.ndarray, weights: np.ndarray, k: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` heaviest distinct label vectors of a particle set.
+def true_bricks_spanned(
+    segments: frozenset[int], segment_map: np.ndarray, truth: np.ndarray
+) -> int:
+    """How many true objects a hypothesis covers (each with >= ``SPAN_MIN_SHARE`` of it).
 
     Args:
-        labels: (K, n) canonical labels per particle.
-        weights: (K,) particle weights.
-        k: How many to return at most.
-
-    Returns:
-        (m, n) int64 label vectors and (m,) total weights, heaviest first (ties: the
-        lexicographically smaller label vector first), m = min(k, distinct).
+        segments: The hypothesis' segment ids.
+        segment_map: (H, W) segment id per pixel, -1 outside every segment.
+        truth: (H, W) true object index per pixel (``info["segmentation"]``), -1 elsewhere.
     """
-    labels = np.asarray(labels, dtype=np.int64)
-    weights = np.asarray(weights, dtype=np.float64)
-    if labels.ndim != 2 or labels.shape[0] != weights.shape[0]:
-        raise ValueError(f"labels {labels.shape} and weights {weights.shape} do not match")
-    if labels.shape[0] == 0:
-        return np.zeros((0, labels.shape[1]), dtype=np.int64), np.zeros(0)
-    uniq, inverse = np.unique(labels, axis=0, return_inverse=True)
-    total = np.bincount(inverse.ravel(), weights=weights, minlength=len(uniq))
-    order = np.lexsort((np.arange(len(uniq)), -total))[:k]
-    return uniq[order], total[order]
+    inside = np.isin(segment_map, np.fromiter(segments, dtype=np.int64, count=len(segments)))
+    ids = truth[inside]
+    ids = ids[ids >= 0]
+    if ids.size == 0:
+        return 0
+    counts = np.bincount(ids)
+    return int(np.count_nonzero(counts >= SPAN_MIN_SHARE * ids.size))
+
+
+def pair_entropy(prob: np.ndarray, edges: np.ndarray) -> float:
+    """Mean binary entropy (bits) of ``P(c_ij)`` over the candidate connections (0 if none).
+
+    0 when the segmenter is certain about every connection, 1 when every one is a coin flip.
+    """
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if not len(edges):
+        return 0.0
+    p = np.clip(np.asarray(prob, dtype=np.float64)[edges[:, 0], edges[:, 1]], 1e-12, 1 - 1e-12)
+    return float(np.mean(-(p * np.log2(p) + (1 - p) * np.log2(1 - p))))
+
+
+def segmentation_columns(
+    belief: Belief, decision: Decision, truth: np.ndarray | None
+) -> dict[str, Any]:
+    """How the most likely composition h* and the chosen object overlap the true objects.
+
+    Columns (``None`` when ``truth`` is missing): ``hstar_objects`` (objects in h*),
+    ``hstar_multi`` (of those, how many span two or more true objects: under-segmented),
+    ``hstar_multi_share`` (their share), ``hstar_existence_median`` (median existence
+    probability of h*'s objects), ``chosen_true_objects`` (true objects the chosen hypothesis
+    spans; 0 when stopping) and ``pair_entropy`` (:func:`pair_entropy`).
+    """
+    hstar = [belief.hypotheses[i] for i in belief.most_likely]
+    row: dict[str, Any] = {
+        "hstar_objects": len(hstar),
+        "hstar_existence_median": (
+            float(np.median([h.probability for h in hstar])) if hstar else None
+        ),
+        "pair_entropy": pair_entropy(belief.graph.prob, belief.graph.edges),
+        "hstar_multi": None,
+        "hstar_multi_share": None,
+        "chosen_true_objects": None,
+    }
+    if truth is None:
+        return row
+    seg = np.asarray(belief.graph.segment_map)
+    truth = np.asarray(truth)
+    multi = sum(true_bricks_spanned(h.segments, seg, truth) >= 2 for h in hstar)
+    row["hstar_multi"] = int(multi)
+    row["hstar_multi_share"] = multi / len(hstar) if hstar else None
+    row["chosen_true_objects"] = (
+        true_bricks_spanned(decision.segments, seg, truth) if decision.segments else 0
+    )
+    return row
 
 
 def crop_box(segment_map: np.ndarray, margin: int = CROP_MARGIN) -> np.ndarray:
@@ -113,18 +146,17 @@ def crop_box(segment_map: np.ndarray, margin: int = CROP_MARGIN) -> np.ndarray:
 def pipeline_arrays(
     obs: Mapping[str, np.ndarray],
     info: Mapping[str, Any],
-    belief: Any,
-    decisions: Mapping[str, Any],
+    belief: Belief,
+    decisions: Mapping[str, Decision],
 ) -> dict[str, np.ndarray]:
     """What the figures need of one decision: the crop, patches, compositions, grasps."""
     graph = belief.graph
     seg = np.asarray(graph.segment_map)
     y0, y1, x0, x1 = box = crop_box(seg)
-    dist = belief.distribution
     n = int(graph.n_segments)
-    comps, comp_w = top_compositions(
-        np.asarray(dist.labels).reshape(-1, n), np.asarray(dist.weights), N_COMPOSITIONS
-    )
+    top = belief.distribution.compositions()[:N_COMPOSITIONS]
+    comps = np.array([labels for labels, _ in top], dtype=np.int64).reshape(-1, n)
+    comp_w = np.array([w for _, w in top], dtype=np.float64)
     names = list(decisions)
     chosen = np.zeros((len(names), n), dtype=bool)
     actions = np.full((len(names), 4), np.nan)
@@ -149,14 +181,14 @@ def pipeline_arrays(
     }
 
 
-def _render_seconds(env: Any) -> float:
-    """Seconds ``env`` spent rendering its last observation (0 if it does not say).
+def _render_seconds(env: gymnasium.Env) -> float:
+    """Seconds ``env`` spent rendering its last observation.
 
     ``BrickPile-v0`` renders inside ``reset`` and ``step`` and reports the time as
     ``last_render_seconds``, which tells the sensor render apart from pile settling and arm
-    execution. For environments without it, render time is counted in the other stages.
+    execution.
     """
-    return float(getattr(env.unwrapped, "last_render_seconds", 0.0))
+    return float(env.unwrapped.last_render_seconds)
 
 
 def _on_table(info: Mapping[str, Any]) -> np.ndarray:
@@ -164,7 +196,13 @@ def _on_table(info: Mapping[str, Any]) -> np.ndarray:
 
 
 def _decision_row(
-    spec: EpisodeSpec, step: int, seed: int, belief: Any, decisions: Mapping[str, Any], bricks: int
+    spec: EpisodeSpec,
+    step: int,
+    seed: int,
+    belief: Belief,
+    decisions: Mapping[str, Decision],
+    bricks: int,
+    truth: np.ndarray | None,
 ) -> dict[str, Any]:
     d = decisions[spec.agent]
     action = np.full(4, np.nan) if d.stop else np.asarray(d.action, dtype=np.float64)
@@ -190,6 +228,7 @@ def _decision_row(
         "n_hypotheses": len(belief.hypotheses),
     }
     row.update(sampler_diagnostics(belief.distribution))
+    row.update(segmentation_columns(belief, d, truth))
     for name in spec.agents:
         other = decisions[name]
         row[f"cf_{name}_choice"] = describe(other, belief)
@@ -212,16 +251,7 @@ def run_episode(
         The record ``{"episode": row, "decisions": [row, ...]}`` and the arrays to keep
         (the initial crop and the first decision's pipeline).
     """
-    import gymnasium
-
-    import envs  # noqa: F401  (registers BrickPile-v0)
-    from agents import build_belief, make_agent
-
-    sampler_config = None
-    if config.sampler:
-        from sampler import SamplerConfig
-
-        sampler_config = SamplerConfig.from_string(config.sampler)
+    sampler_config = SamplerConfig.from_string(config.sampler) if config.sampler else None
     t_start = time.perf_counter()
     env = gymnasium.make(ENV_ID, **config.env_options())
     t_make = time.perf_counter() - t_start
@@ -259,7 +289,9 @@ def run_episode(
                 t0 = time.perf_counter()
                 decisions[name] = agent.decide(belief)
                 t_decide[name] = time.perf_counter() - t0
-            row = _decision_row(spec, step, seed, belief, decisions, int(on_table.sum()))
+            row = _decision_row(
+                spec, step, seed, belief, decisions, int(on_table.sum()), info.get("segmentation")
+            )
             for name, d in decisions.items():
                 cf_early[name] += int(d.stop)
             if step == 0:

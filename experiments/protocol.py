@@ -21,6 +21,9 @@ _SCENE, _AGENT, _BELIEF = 0, 1, 2
 ENV_ID = "BrickPile-v0"
 """The Gymnasium environment the comparison runs in."""
 
+RUN_FIELDS = ("n_bricks", "max_moves", "depth_noise")
+"""Env constructor kwargs that are run settings of their own (``RunConfig`` fields)."""
+
 
 def _name_key(name: str) -> int:
     """A stable integer for a name (CRC-32; Python's ``hash`` is salted per process)."""
@@ -87,6 +90,21 @@ class RunConfig:
             raise ValueError(f"max_moves={self.max_moves!r} must be a positive integer")
         if not (isinstance(self.temperature, int | float) and 0 < self.temperature < float("inf")):
             raise ValueError(f"temperature={self.temperature!r} must be a positive number")
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"env_kwargs={self.env_kwargs!r} must be a dict")
+        owned = sorted(set(self.env_kwargs) & {*RUN_FIELDS, "max_episode_steps"})
+        if owned:
+            raise ValueError(
+                f"env kwargs {', '.join(owned)} are run settings: set them as such "
+                "(e.g. --n-bricks), not as env kwargs"
+            )
+        # Stored as JSON: normalise now (tuples -> lists, sorted keys) so that a config read
+        # back from config.json equals the one it was written from.
+        try:
+            normal = json.loads(json.dumps(self.env_kwargs, sort_keys=True, allow_nan=False))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"env_kwargs must be JSON values: {exc}") from None
+        object.__setattr__(self, "env_kwargs", normal)
 
     def to_json(self) -> str:
         """The settings as sorted, indented JSON."""
@@ -120,6 +138,12 @@ class RunConfig:
         }
 
 
+def episode_key(agent: str, scene: int) -> str:
+    """File-name-safe identity of an episode, e.g. ``best-object__s00003``."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in agent)
+    return f"{safe}__s{int(scene):05d}"
+
+
 @dataclass(frozen=True)
 class EpisodeSpec:
     """One episode: ``agent`` moves the arm in ``scene``; ``agents`` all decide every step.
@@ -138,9 +162,8 @@ class EpisodeSpec:
 
     @property
     def key(self) -> str:
-        """File-name-safe identity of the episode, e.g. ``best-object__s00003``."""
-        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in self.agent)
-        return f"{safe}__s{self.scene:05d}"
+        """File-name-safe identity of the episode (:func:`episode_key`)."""
+        return episode_key(self.agent, self.scene)
 
     def kwargs_for(self, agent: str) -> dict[str, Any]:
         """The extra ``make_agent`` keyword arguments of one agent."""

@@ -1,29 +1,51 @@
-"""Run a set of episodes into a run directory: resumable, optionally over several processes.
+"""Run sets of episodes into run directories: resumable, over processes or a Ray cluster.
 
-Each worker plays one episode and stores it atomically itself (so a finished episode survives
-whatever happens to the parent). Episodes already stored are skipped, which makes a rerun with
-the same ``--out`` resume an interrupted run. Processes are started with ``spawn``: forking a
-process that has rendered with OpenGL deadlocks.
+Local workers play one episode each and store it atomically themselves (so a finished episode
+survives whatever happens to the parent). Episodes already stored are skipped, which makes a
+rerun with the same ``--out`` resume an interrupted run. Processes are started with ``spawn``:
+forking a process that has rendered with OpenGL deadlocks. Every worker watches its parent and
+exits as soon as the parent dies (even by ``kill -9``); workers ignore Ctrl-C, and the parent
+stops them at once on it, so an interrupted run ends within seconds with what it stored.
+
+With ``backend="ray"`` the episodes run as Ray tasks (one CPU each) and the driver stores
+their results as they arrive; ``ray.init()`` starts a local Ray, ``address`` joins a cluster
+(whose nodes need brickpile installed).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.connection
+import os
+import signal
+import threading
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from tqdm.auto import tqdm
 
 from experiments import store
+from experiments.episode import run_episode
 from experiments.protocol import EpisodeSpec, RunConfig
 
 Worker = Callable[[RunConfig, EpisodeSpec], tuple[dict[str, Any], dict[str, np.ndarray]]]
 """Plays one episode: returns its record and the arrays to store with it."""
+
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to play and the run directory it belongs to."""
+
+    config: RunConfig
+    spec: EpisodeSpec
+    out: Path
 
 
 @dataclass(frozen=True)
@@ -31,11 +53,12 @@ class RunReport:
     """What :func:`run_episodes` did.
 
     Attributes:
-        episodes: The episode table of the requested episodes (sorted by agent, scene).
-        decisions: Their decision table (sorted by agent, scene, step).
+        episodes: The episode table of the run directory (every stored episode).
+        decisions: Its decision table.
         ran: Keys of the episodes played by this call.
         skipped: Keys of the requested episodes that were already stored.
         seconds: Wall time of this call.
+        repaired: Keys of damaged episodes moved aside by ``repair=True``.
     """
 
     episodes: pd.DataFrame
@@ -43,20 +66,197 @@ class RunReport:
     ran: tuple[str, ...]
     skipped: tuple[str, ...]
     seconds: float
+    repaired: tuple[str, ...] = ()
 
 
-def _default_worker() -> Worker:
-    from experiments.episode import run_episode
-
-    return run_episode
+class EpisodeFailed(RuntimeError):
+    """An episode raised; the finished ones stay stored."""
 
 
-def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec, out: str) -> tuple[str, int]:
+def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec) -> tuple[dict, dict]:
+    play = worker if worker is not None else run_episode
+    return play(config, spec)
+
+
+def _play_and_store(worker: Worker | None, task: Task) -> tuple[str, int]:
     """Play and store one episode (runs in a worker process)."""
-    play = worker if worker is not None else _default_worker()
-    record, arrays = play(config, spec)
-    store.save_episode(Path(out), spec.key, record, arrays)
-    return spec.key, int(record["episode"]["successes"])
+    record, arrays = _play(worker, task.config, task.spec)
+    store.save_episode(task.out, task.spec.key, record, arrays)
+    return task.spec.key, int(record["episode"]["successes"])
+
+
+def _guarded(worker: Worker | None, task: Task) -> tuple[Task, str, int, str | None]:
+    """:func:`_play_and_store` returning the error text instead of raising."""
+    try:
+        key, successes = _play_and_store(worker, task)
+    except Exception as exc:  # reported in the parent with the episode's key
+        return task, task.spec.key, -1, f"{exc} ({type(exc).__name__})"
+    return task, key, successes, None
+
+
+def _exit_with_parent() -> None:
+    """Worker initializer: ignore Ctrl-C (the parent handles it) and die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _local(worker: Worker | None, tasks: Sequence[Task], jobs: int) -> Iterator[tuple]:
+    """Play ``tasks`` here (``jobs == 1``) or on ``jobs`` spawned processes, as they finish."""
+    if jobs == 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield _guarded(worker, task)
+        return
+    context = multiprocessing.get_context("spawn")
+    # Children inherit an ignored SIGINT through exec, so a Ctrl-C while they start up
+    # cannot print their tracebacks either.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        pool = context.Pool(min(jobs, len(tasks)), initializer=_exit_with_parent)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        jobs_args = [(worker, task) for task in tasks]
+        yield from pool.imap_unordered(_star_guarded, jobs_args)
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def _star_guarded(args: tuple[Worker | None, Task]) -> tuple[Task, str, int, str | None]:
+    return _guarded(*args)
+
+
+def _ray(
+    worker: Worker | None, tasks: Sequence[Task], address: str | None, jobs: int | None
+) -> Iterator[tuple]:
+    """Play ``tasks`` as Ray tasks; the driver stores each result as it arrives."""
+    import ray  # only the Ray backend needs it
+
+    env_vars = {k: os.environ[k] for k in ("MUJOCO_GL", "PYOPENGL_PLATFORM") if k in os.environ}
+    started = not ray.is_initialized()
+    if started:
+        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env_vars}, "log_to_driver": False}
+        if address:
+            kwargs["address"] = address
+        elif jobs:
+            kwargs["num_cpus"] = jobs
+        ray.init(**kwargs)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_play)
+        refs = {remote.remote(worker, t.config, t.spec): t for t in tasks}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            task = refs[done[0]]
+            try:
+                record, arrays = ray.get(done[0])
+            except Exception as exc:
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+                yield task, task.spec.key, -1, f"{exc} ({type(exc).__name__})"
+                return
+            store.save_episode(task.out, task.spec.key, record, arrays)
+            yield task, task.spec.key, int(record["episode"]["successes"]), None
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def play_tasks(
+    tasks: Sequence[Task],
+    *,
+    jobs: int | None = 1,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+    worker: Worker | None = None,
+    initial: int = 0,
+) -> list[str]:
+    """Play and store ``tasks`` (of one or several run directories); stop at the first failure.
+
+    Args:
+        tasks: The episodes to play (none of them stored yet).
+        jobs: Local worker processes, or the CPUs of a local Ray (``None``: all of them).
+        backend: ``"local"`` or ``"ray"``.
+        address: Ray cluster address (``None``: start a local Ray).
+        progress: Show a tqdm progress bar with ETA.
+        worker: The episode function (``None``: :func:`experiments.episode.run_episode`); a
+            module-level function when run in other processes.
+        initial: Episodes already done, for the progress bar.
+
+    Returns:
+        The keys played, in the order they finished.
+
+    Raises:
+        EpisodeFailed: If an episode raised (the finished ones stay stored).
+        KeyboardInterrupt: On Ctrl-C, after the workers were stopped.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r} must be one of {', '.join(BACKENDS)}")
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"jobs={jobs} must be at least 1")
+    if jobs is None and backend == "local":
+        jobs = 1
+    ran: list[str] = []
+    bar = tqdm(
+        total=initial + len(tasks),
+        initial=initial,
+        unit="episode",
+        desc="episodes",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    results = (
+        _local(worker, tasks, jobs) if backend == "local" else _ray(worker, tasks, address, jobs)
+    )
+    try:
+        for task, key, successes, error in results:
+            if error is not None:
+                raise EpisodeFailed(f"episode {key} failed: {error} (run directory {task.out})")
+            ran.append(key)
+            bar.set_postfix_str(f"{key}: {successes} moved")
+            bar.update(1)
+    finally:
+        results.close()
+        bar.close()
+    return ran
+
+
+def pending_tasks(
+    config: RunConfig, specs: Sequence[EpisodeSpec], out: Path, *, repair: bool = False
+) -> tuple[list[Task], tuple[str, ...], tuple[str, ...]]:
+    """Prepare ``out`` for ``specs`` and split them into what to play and what is stored.
+
+    Raises:
+        ValueError: For repeated episodes or an ``out`` made with other settings.
+        store.DamagedRunError: For damaged episode files (``repair=False``), naming them.
+
+    Returns:
+        The tasks to play, the keys already stored, and the keys repaired (moved aside).
+    """
+    keys = [s.key for s in specs]
+    if len(set(keys)) != len(keys):
+        raise ValueError("the same episode is requested twice")
+    out = Path(out)
+    store.prepare_out(out, config)
+    repaired: tuple[str, ...] = ()
+    if repair:
+        repaired = tuple(store.repair(out))
+    else:
+        store.check_episodes(out)
+    done = store.done_keys(out)
+    todo = [Task(config, s, out) for s in specs if s.key not in done]
+    skipped = tuple(s.key for s in specs if s.key in done)
+    return todo, skipped, repaired
 
 
 def run_episodes(
@@ -64,9 +264,12 @@ def run_episodes(
     specs: Sequence[EpisodeSpec],
     out: Path,
     *,
-    jobs: int = 1,
+    jobs: int | None = 1,
     progress: bool = True,
     worker: Worker | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    repair: bool = False,
 ) -> RunReport:
     """Play every episode of ``specs`` not yet stored in ``out``, then assemble the tables.
 
@@ -74,83 +277,36 @@ def run_episodes(
         config: The run's settings (checked against ``out/config.json`` when resuming).
         specs: The episodes wanted.
         out: The run directory.
-        jobs: Worker processes (1: play in this process).
+        jobs: Worker processes (1: play in this process; with Ray, its CPUs).
         progress: Show a tqdm progress bar with ETA.
         worker: The episode function (``None``: :func:`experiments.episode.run_episode`); it
             must be a module-level function when ``jobs > 1``.
+        backend: ``"local"`` processes or ``"ray"`` tasks.
+        address: Ray cluster address (``None``: a local Ray).
+        repair: Move damaged episode files aside first and play those episodes again.
 
     Returns:
-        A :class:`RunReport` whose tables cover exactly ``specs``.
+        A :class:`RunReport` whose tables cover every episode stored in ``out``.
 
     Raises:
         ValueError: For ``jobs < 1``, repeated episodes, or an ``out`` made with other settings.
-        RuntimeError: If an episode failed (the finished ones stay stored).
+        store.DamagedRunError: For damaged episode files without ``repair``.
+        EpisodeFailed: If an episode failed (the finished ones stay stored).
     """
-    from tqdm.auto import tqdm
-
-    if jobs < 1:
+    if jobs is not None and jobs < 1:
         raise ValueError(f"jobs={jobs} must be at least 1")
-    keys = [s.key for s in specs]
-    if len(set(keys)) != len(keys):
-        raise ValueError("the same episode is requested twice")
-    out = Path(out)
-    store.prepare_out(out, config)
     t0 = time.perf_counter()
-    done = store.finished_keys(out)
-    todo = [s for s in specs if s.key not in done]
-    skipped = tuple(s.key for s in specs if s.key in done)
-    ran: list[str] = []
-    bar = tqdm(
-        total=len(specs),
+    todo, skipped, repaired = pending_tasks(config, specs, out, repair=repair)
+    ran = play_tasks(
+        todo,
+        jobs=jobs,
+        backend=backend,
+        address=address,
+        progress=progress,
+        worker=worker,
         initial=len(skipped),
-        unit="episode",
-        desc="episodes",
-        disable=not progress,
-        dynamic_ncols=True,
     )
-    try:
-        if jobs == 1 or len(todo) <= 1:
-            for spec in todo:
-                try:
-                    key, successes = _play(worker, config, spec, str(out))
-                except Exception as exc:
-                    raise RuntimeError(f"episode {spec.key} failed: {exc}") from exc
-                ran.append(key)
-                bar.set_postfix_str(f"{key}: {successes} moved")
-                bar.update(1)
-        else:
-            ran.extend(_run_parallel(worker, config, todo, out, jobs, bar))
-    finally:
-        bar.close()
-    episodes, decisions = store.assemble_tables(out, set(keys))
-    return RunReport(episodes, decisions, tuple(sorted(ran)), skipped, time.perf_counter() - t0)
-
-
-def _run_parallel(
-    worker: Worker | None,
-    config: RunConfig,
-    todo: Sequence[EpisodeSpec],
-    out: Path,
-    jobs: int,
-    bar: Any,
-) -> list[str]:
-    """Play ``todo`` on ``jobs`` spawned processes; stop at the first failure."""
-    ran: list[str] = []
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context) as pool:
-        futures = {pool.submit(_play, worker, config, spec, str(out)): spec for spec in todo}
-        pending = set(futures)
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                spec = futures[future]
-                exc = future.exception()
-                if exc is not None:
-                    for other in pending:
-                        other.cancel()
-                    raise RuntimeError(f"episode {spec.key} failed: {exc}") from exc
-                key, successes = future.result()
-                ran.append(key)
-                bar.set_postfix_str(f"{key}: {successes} moved")
-                bar.update(1)
-    return ran
+    episodes, decisions = store.assemble_tables(Path(out))
+    return RunReport(
+        episodes, decisions, tuple(sorted(ran)), skipped, time.perf_counter() - t0, repaired
+    )

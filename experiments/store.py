@@ -7,33 +7,51 @@ Layout of ``--out``::
     episodes/<key>.npz     arrays saved with it (initial RGB crop, one decision's pipeline)
     episodes.csv           all episode rows, sorted by (agent, scene)
     decisions.csv          all decision rows, sorted by (agent, scene, step)
+    damaged/               damaged episode files moved aside by ``--repair``
 
 An episode counts as finished when its ``.json`` exists. Both files are written to a temporary
 name and moved into place with ``os.replace`` (the ``.npz`` first), so a killed run leaves
-either a whole episode or none of it, and a rerun skips exactly the finished ones.
+either a whole episode or none of it, and a rerun skips exactly the finished ones. Files get the
+permissions the umask allows (as ``open`` would give them), not ``mkstemp``'s 0600.
+
+The tables always cover every episode of the run: the stored ``episodes/`` files, and rows of
+an existing ``episodes.csv`` / ``decisions.csv`` whose episode has no file (shipped results that
+keep only the tables). An episode file, when present, is the authority over its table rows.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
+import zipfile
 from collections.abc import Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from experiments.protocol import RunConfig
+from experiments.protocol import RunConfig, episode_key
 
 EPISODES_DIR = "episodes"
+DAMAGED_DIR = "damaged"
 CONFIG_FILE = "config.json"
 EPISODES_CSV = "episodes.csv"
 DECISIONS_CSV = "decisions.csv"
 
 EPISODE_ORDER = ("agent", "scene")
 DECISION_ORDER = ("agent", "scene", "step")
+
+
+class DamagedRunError(ValueError):
+    """Stored files of a run cannot be read (truncated or corrupt); ``files`` names them."""
+
+    def __init__(self, message: str, files: tuple[Path, ...] = ()) -> None:
+        super().__init__(message)
+        self.files = files
 
 
 def _to_native(value: Any) -> Any:
@@ -45,6 +63,13 @@ def _to_native(value: Any) -> Any:
     raise TypeError(f"cannot store {type(value).__name__} in an episode record")
 
 
+def _file_mode() -> int:
+    """The mode ``open`` would give a new file: 0o666 minus the process's umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old file or the whole new one."""
     path = Path(path)
@@ -54,6 +79,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
+            os.fchmod(f.fileno(), _file_mode())
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
@@ -67,30 +93,53 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def _config_differences(old: RunConfig, new: RunConfig) -> str:
+    diffs = [
+        f"{f.name}: stored {getattr(old, f.name)!r}, requested {getattr(new, f.name)!r}"
+        for f in fields(RunConfig)
+        if getattr(old, f.name) != getattr(new, f.name)
+    ]
+    return "; ".join(diffs)
+
+
 def prepare_out(out: Path, config: RunConfig) -> None:
     """Create ``out`` and its ``config.json``, or check that an existing run used ``config``.
 
     Raises:
         ValueError: If ``out`` holds a run made with different settings (mixing them would
-            corrupt the comparison).
+            corrupt the comparison); the message lists every differing setting.
+        DamagedRunError: If ``config.json`` cannot be read.
     """
     out = Path(out)
     (out / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
-    path = out / CONFIG_FILE
-    if path.exists():
-        old = RunConfig.from_json(path.read_text(encoding="utf-8"))
+    if (out / CONFIG_FILE).exists():
+        old = load_config(out)
         if old != config:
             raise ValueError(
-                f"{out} holds a run with different settings ({old}); "
-                f"use another --out or the same settings ({config})"
+                f"{out} holds a run made with other settings "
+                f"({_config_differences(old, config)}); use another --out, or the stored "
+                "settings to resume it"
             )
         return
-    atomic_write_text(path, config.to_json() + "\n")
+    atomic_write_text(out / CONFIG_FILE, config.to_json() + "\n")
 
 
 def load_config(out: Path) -> RunConfig:
-    """The ``RunConfig`` stored in a run directory."""
-    return RunConfig.from_json((Path(out) / CONFIG_FILE).read_text(encoding="utf-8"))
+    """The ``RunConfig`` stored in a run directory.
+
+    Raises:
+        DamagedRunError: If ``config.json`` is truncated or not a run's settings.
+    """
+    path = Path(out) / CONFIG_FILE
+    try:
+        return RunConfig.from_json(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError, TypeError, ValueError) as exc:
+        raise DamagedRunError(
+            f"{path} is damaged ({exc}); it holds the settings the stored episodes were played "
+            "with: restore it from a copy, or delete it and rerun with exactly the run's "
+            "original command (a different one would mix settings in one run)",
+            (path,),
+        ) from None
 
 
 def save_episode(
@@ -106,8 +155,6 @@ def save_episode(
     """
     folder = Path(out) / EPISODES_DIR
     if arrays:
-        import io
-
         buf = io.BytesIO()
         np.savez_compressed(buf, **dict(arrays))
         atomic_write_bytes(folder / f"{key}.npz", buf.getvalue())
@@ -116,31 +163,153 @@ def save_episode(
 
 
 def finished_keys(out: Path) -> set[str]:
-    """Keys of the episodes stored in ``out``."""
+    """Keys of the episodes stored as files in ``out/episodes``."""
     folder = Path(out) / EPISODES_DIR
     if not folder.is_dir():
         return set()
     return {p.stem for p in folder.glob("*.json") if not p.name.startswith(".")}
 
 
+def table_only_keys(out: Path) -> set[str]:
+    """Keys of episodes that exist only as rows of ``episodes.csv`` (no episode file)."""
+    path = Path(out) / EPISODES_CSV
+    if not path.exists():
+        return set()
+    rows = _read_csv(path)
+    if not len(rows):
+        return set()
+    return set(_row_keys(rows)) - finished_keys(out)
+
+
+def done_keys(out: Path) -> set[str]:
+    """Every episode of the run: stored as files or kept only in the tables."""
+    return finished_keys(out) | table_only_keys(out)
+
+
+def _check_json(path: Path) -> str | None:
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        return str(exc)
+    if not isinstance(record, dict) or "episode" not in record or "decisions" not in record:
+        return "not an episode record"
+    return None
+
+
+def _check_npz(path: Path) -> str | None:
+    try:
+        with zipfile.ZipFile(path) as z:
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        return str(exc)
+    return f"member {bad} is corrupt" if bad is not None else None
+
+
+def damaged_files(out: Path) -> dict[Path, str]:
+    """Episode files of ``out`` that cannot be read, with the reason (empty: all sound).
+
+    Every ``.json`` is parsed and every ``.npz`` is read through (zip CRC check), so this is
+    what a resume and :func:`experiments.analysis.report.analyse` check before trusting them.
+    """
+    folder = Path(out) / EPISODES_DIR
+    if not folder.is_dir():
+        return {}
+    bad: dict[Path, str] = {}
+    for path in sorted(folder.iterdir()):
+        if path.name.startswith("."):
+            continue
+        check = {".json": _check_json, ".npz": _check_npz}.get(path.suffix)
+        reason = check(path) if check is not None else None
+        if reason is not None:
+            bad[path] = reason
+    return bad
+
+
+def check_episodes(out: Path, command: str = "the same command") -> None:
+    """Raise :class:`DamagedRunError` naming every damaged episode file of ``out``."""
+    bad = damaged_files(out)
+    if bad:
+        listing = "; ".join(f"{p} ({why})" for p, why in bad.items())
+        raise DamagedRunError(
+            f"{len(bad)} damaged episode file(s) in {out}: {listing}. Rerun {command} with "
+            f"--repair to move them to {Path(out) / DAMAGED_DIR} and play those episodes again",
+            tuple(bad),
+        )
+
+
+def repair(out: Path) -> list[str]:
+    """Move damaged episode files (and their partner file) to ``out/damaged``.
+
+    Their rows are dropped from ``episodes.csv`` and ``decisions.csv`` too.
+
+    Returns:
+        The keys of the episodes moved aside; they are no longer finished, so the next run
+        plays them again.
+    """
+    out = Path(out)
+    bad = damaged_files(out)
+    keys = sorted({p.stem for p in bad})
+    target = out / DAMAGED_DIR
+    for key in keys:
+        for suffix in (".json", ".npz"):
+            src = out / EPISODES_DIR / f"{key}{suffix}"
+            if src.exists():
+                target.mkdir(exist_ok=True)
+                os.replace(src, target / src.name)
+    if keys:
+        for name in (EPISODES_CSV, DECISIONS_CSV):
+            if (out / name).exists():
+                rows = _read_csv(out / name)
+                if len(rows):
+                    rows = rows[[k not in keys for k in _row_keys(rows)]]
+                atomic_write_text(out / name, rows.to_csv(index=False))
+    return keys
+
+
+def _row_keys(rows: pd.DataFrame) -> list[str]:
+    return [episode_key(a, int(s)) for a, s in zip(rows["agent"], rows["scene"], strict=True)]
+
+
 def load_records(out: Path, keys: set[str] | None = None) -> list[dict[str, Any]]:
-    """The stored episode records (only ``keys`` if given), sorted by (agent, scene)."""
+    """The stored episode records (only ``keys`` if given), sorted by (agent, scene).
+
+    Raises:
+        DamagedRunError: Naming the first record that cannot be read.
+    """
     folder = Path(out) / EPISODES_DIR
     stored = finished_keys(out)
-    records = [
-        json.loads((folder / f"{k}.json").read_text(encoding="utf-8"))
-        for k in (stored if keys is None else stored & set(keys))
-    ]
+    records = []
+    for key in sorted(stored if keys is None else stored & set(keys)):
+        path = folder / f"{key}.json"
+        reason = _check_json(path)
+        if reason is not None:
+            raise DamagedRunError(
+                f"{path} is damaged ({reason}); rerun with --repair to move it aside and play "
+                "the episode again",
+                (path,),
+            )
+        records.append(json.loads(path.read_text(encoding="utf-8")))
     return sorted(records, key=lambda r: tuple(r["episode"][c] for c in EPISODE_ORDER))
 
 
 def load_arrays(out: Path, key: str) -> dict[str, np.ndarray] | None:
-    """The arrays saved with an episode, or ``None`` if it saved none."""
+    """The arrays saved with an episode, or ``None`` if it saved none.
+
+    Raises:
+        DamagedRunError: If the ``.npz`` cannot be read.
+    """
     path = Path(out) / EPISODES_DIR / f"{key}.npz"
     if not path.exists():
         return None
-    with np.load(path, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise DamagedRunError(
+            f"{path} is damaged ({exc}); rerun with --repair to move it aside and play the "
+            "episode again",
+            (path,),
+        ) from None
 
 
 def tables_from_records(records: list[Mapping[str, Any]]) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -151,43 +320,121 @@ def tables_from_records(records: list[Mapping[str, Any]]) -> tuple[pd.DataFrame,
     """
     episodes = pd.DataFrame([dict(r["episode"]) for r in records])
     decisions = pd.DataFrame([dict(d) for r in records for d in r["decisions"]])
-    if len(episodes):
-        episodes = episodes.sort_values(list(EPISODE_ORDER), kind="mergesort")
-        episodes = episodes.reset_index(drop=True)
-    if len(decisions):
-        decisions = decisions.sort_values(list(DECISION_ORDER), kind="mergesort")
-        decisions = decisions.reset_index(drop=True)
-    return episodes, decisions
+    return _sorted(episodes, EPISODE_ORDER), _sorted(decisions, DECISION_ORDER)
 
 
-def assemble_tables(out: Path, keys: set[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Write ``episodes.csv`` and ``decisions.csv`` from the stored episodes and return them.
+def _sorted(df: pd.DataFrame, order: tuple[str, ...]) -> pd.DataFrame:
+    if not len(df):
+        return df
+    return df.sort_values(list(order), kind="mergesort").reset_index(drop=True)
 
-    Args:
-        out: The run directory.
-        keys: Only these episodes (``None``: every stored one).
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path, keep_default_na=False, na_values=[""])
+    except pd.errors.EmptyDataError:
+        return pd.DataFrame()
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise DamagedRunError(
+            f"{path} is damaged ({exc}); rerun experiments.compare (or experiments.stats) to "
+            "write it again from the episode files, if the run has them",
+            (path,),
+        ) from None
+
+
+def _table_rows_without_files(out: Path, name: str, stored: set[str]) -> pd.DataFrame:
+    """Rows of an existing table whose episode has no stored file."""
+    path = Path(out) / name
+    if not path.exists():
+        return pd.DataFrame()
+    rows = _read_csv(path)
+    if not len(rows):
+        return rows
+    return rows[[k not in stored for k in _row_keys(rows)]]
+
+
+def assemble_tables(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Write ``episodes.csv`` and ``decisions.csv`` covering every episode of the run.
+
+    The stored episode files, plus the rows of the existing tables whose episode has no file
+    (kept, never dropped: a run rerun with a subset of agents or scenes keeps the rest).
+
+    Returns:
+        The two tables as written.
     """
     out = Path(out)
-    records = load_records(out, keys)
-    episodes, decisions = tables_from_records(records)
+    stored = finished_keys(out)
+    episodes, decisions = tables_from_records(load_records(out))
+    kept_episodes = _table_rows_without_files(out, EPISODES_CSV, stored)
+    kept_decisions = _table_rows_without_files(out, DECISIONS_CSV, stored)
+    if len(kept_episodes):
+        episodes = _sorted(pd.concat([episodes, kept_episodes], ignore_index=True), EPISODE_ORDER)
+    if len(kept_decisions):
+        decisions = _sorted(
+            pd.concat([decisions, kept_decisions], ignore_index=True), DECISION_ORDER
+        )
     atomic_write_text(out / EPISODES_CSV, episodes.to_csv(index=False))
-    atomic_write_text(out / DECISIONS_CSV, decisions.to_csv(index=False))
+    if stored or (out / DECISIONS_CSV).exists():
+        atomic_write_text(out / DECISIONS_CSV, decisions.to_csv(index=False))
     return episodes, decisions
+
+
+@dataclass(frozen=True)
+class RunTables:
+    """The tables of a run directory and what it lacks.
+
+    Attributes:
+        episodes: One row per episode.
+        decisions: One row per decision (empty when the run kept no ``decisions.csv``).
+        missing: What could not be found, in words (empty: nothing).
+    """
+
+    episodes: pd.DataFrame
+    decisions: pd.DataFrame
+    missing: tuple[str, ...] = ()
+
+
+def load_tables(out: Path) -> RunTables:
+    """The run's tables as stored, saying what is missing instead of failing on it.
+
+    Raises:
+        FileNotFoundError: If there is no ``episodes.csv`` (nothing to analyse).
+        DamagedRunError: If a table cannot be parsed.
+    """
+    out = Path(out)
+    if not (out / EPISODES_CSV).exists():
+        raise FileNotFoundError(
+            f"{out / EPISODES_CSV} does not exist; run experiments.compare with --out {out} first"
+        )
+    episodes = _read_csv(out / EPISODES_CSV)
+    missing = []
+    if (out / DECISIONS_CSV).exists():
+        decisions = _read_csv(out / DECISIONS_CSV)
+    else:
+        decisions = pd.DataFrame()
+        missing.append(
+            f"{DECISIONS_CSV} (stage timings, rule disagreement and the pipeline figure need it)"
+        )
+    if len(decisions) and len(episodes):
+        have = set(zip(decisions["agent"], decisions["scene"], strict=True))
+        lacking = sum(
+            (a, s) not in have for a, s in zip(episodes["agent"], episodes["scene"], strict=True)
+        )
+        if lacking:
+            missing.append(f"the decision rows of {lacking} episode(s) in {DECISIONS_CSV}")
+    if not finished_keys(out):
+        missing.append(
+            f"{EPISODES_DIR}/ (the stored arrays behind scenes.png and pipeline.png, and the "
+            "per-episode records the tables are rebuilt from)"
+        )
+    return RunTables(episodes, decisions, tuple(missing))
 
 
 def read_tables(out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Read ``episodes.csv`` and ``decisions.csv`` of a finished run.
+    """``episodes.csv`` and ``decisions.csv`` of a run (decisions empty if not stored).
 
     Raises:
-        FileNotFoundError: If the run has no assembled tables.
+        FileNotFoundError: If the run has no ``episodes.csv``.
     """
-    out = Path(out)
-    for name in (EPISODES_CSV, DECISIONS_CSV):
-        if not (out / name).exists():
-            raise FileNotFoundError(f"{out / name} does not exist; run experiments.compare first")
-    episodes = pd.read_csv(out / EPISODES_CSV)
-    try:
-        decisions = pd.read_csv(out / DECISIONS_CSV, keep_default_na=False, na_values=[""])
-    except pd.errors.EmptyDataError:
-        decisions = pd.DataFrame()
-    return episodes, decisions
+    tables = load_tables(out)
+    return tables.episodes, tables.decisions

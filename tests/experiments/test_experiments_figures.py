@@ -8,30 +8,15 @@ import pytest
 from matplotlib.image import imread
 
 from experiments import store
-from experiments.episode import crop_box, format_segments, top_compositions
-from experiments.figures import (
+from experiments.analysis.figures import (
     draw_all,
     pick_pipeline_episode,
     project,
     segment_centres,
 )
+from experiments.episode import crop_box, format_segments
 from experiments.protocol import RunConfig
 from experiments.stats import analyse
-
-
-def test_top_compositions_merges_duplicates_and_orders_by_weight():
-    labels = np.array([[0, 1, 1], [0, 0, 0], [0, 1, 1], [0, 1, 2], [0, 0, 0]])
-    weights = np.array([0.1, 0.3, 0.2, 0.15, 0.25])
-    comps, w = top_compositions(labels, weights, 2)
-    assert comps.tolist() == [[0, 0, 0], [0, 1, 1]]
-    assert w == pytest.approx([0.55, 0.3])
-    comps, w = top_compositions(labels, weights, 9)
-    assert comps.tolist()[2] == [0, 1, 2] and len(w) == 3
-    # Equal weights: the lexicographically smaller label vector first.
-    comps, _ = top_compositions(np.array([[0, 1], [0, 0]]), np.array([0.5, 0.5]), 2)
-    assert comps.tolist() == [[0, 0], [0, 1]]
-    with pytest.raises(ValueError, match="do not match"):
-        top_compositions(labels, weights[:2], 1)
 
 
 def test_crop_box_and_segment_formatting():

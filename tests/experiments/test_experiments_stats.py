@@ -8,13 +8,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from experiments.stats import (
+from experiments.analysis.report import summary_markdown
+from experiments.analysis.statistics import (
     counterfactual_early,
     mann_whitney,
     paired_effect,
     paired_successes,
     summarize,
-    summary_markdown,
     timing_summary,
     wilcoxon_paired,
 )

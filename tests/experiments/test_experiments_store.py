@@ -7,41 +7,11 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from fake_runs import CONFIG, pure_episode
 
 from experiments import store
 from experiments.protocol import EpisodeSpec, RunConfig, episode_specs
 from experiments.runner import run_episodes
-
-CONFIG = RunConfig(seed=11, max_moves=3)
-
-
-def pure_episode(config: RunConfig, spec: EpisodeSpec):
-    """A deterministic episode made only of the spec's seeds (module level: spawn-picklable)."""
-    rng = np.random.default_rng(config.agent_seed(spec.scene, spec.agent, spec.agent))
-    rows = []
-    for step in range(config.max_moves):
-        rows.append(
-            {
-                "agent": spec.agent,
-                "scene": spec.scene,
-                "step": step,
-                "belief_seed": config.belief_seed(spec.scene, spec.agent, step),
-                "reward": float(rng.integers(2)),
-                "t_arm": float(rng.random()),
-            }
-        )
-    successes = int(sum(r["reward"] for r in rows))
-    episode = {
-        "agent": spec.agent,
-        "scene": spec.scene,
-        "seed": config.scene_seed(spec.scene),
-        "successes": successes,
-        "attempts": len(rows),
-        "finished_early": False,
-    }
-    return {"episode": episode, "decisions": rows}, {
-        "rgb": np.full((2, 3, 3), spec.scene, dtype=np.uint8)
-    }
 
 
 def _stable(df: pd.DataFrame) -> pd.DataFrame:
@@ -66,7 +36,7 @@ def test_save_episode_is_atomic_and_marks_done(tmp_path):
 def test_prepare_out_refuses_other_settings(tmp_path):
     store.prepare_out(tmp_path, CONFIG)
     store.prepare_out(tmp_path, CONFIG)
-    with pytest.raises(ValueError, match="different settings"):
+    with pytest.raises(ValueError, match="other settings"):
         store.prepare_out(tmp_path, RunConfig(seed=12, max_moves=3))
     assert store.load_config(tmp_path) == CONFIG
 
@@ -97,9 +67,12 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path):
     full = run_episodes(CONFIG, specs, tmp_path / "full", progress=False, worker=pure_episode)
     assert len(full.ran) == 9 and full.skipped == ()
     part = tmp_path / "part"
-    # An interrupted run: a subset finished, one file then lost (as after kill -9).
+    # An interrupted run: a subset finished, one of them not stored (killed before it wrote
+    # its file, and before the tables were written).
     run_episodes(CONFIG, specs[:5], part, progress=False, worker=pure_episode)
     (part / store.EPISODES_DIR / f"{specs[2].key}.json").unlink()
+    for name in (store.EPISODES_CSV, store.DECISIONS_CSV):
+        (part / name).unlink()
     resumed = run_episodes(CONFIG, specs, part, progress=False, worker=pure_episode)
     assert set(resumed.ran) == {s.key for s in specs[5:]} | {specs[2].key}
     assert len(resumed.skipped) == 4
@@ -107,9 +80,11 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path):
         assert (part / name).read_text() == (tmp_path / "full" / name).read_text()
     episodes, decisions = store.read_tables(part)
     assert len(episodes) == 9 and len(decisions) == 27
-    # Tables cover exactly the requested episodes, even when more are stored.
+    # A rerun with a subset still tables every stored episode.
     sub = run_episodes(CONFIG, specs[:2], part, progress=False, worker=pure_episode)
-    assert sub.ran == () and len(sub.episodes) == 2
+    assert sub.ran == () and len(sub.episodes) == 9 and len(sub.decisions) == 27
+    for name in (store.EPISODES_CSV, store.DECISIONS_CSV):
+        assert (part / name).read_text() == (tmp_path / "full" / name).read_text()
 
 
 def test_parallel_spawn_run_equals_serial_run(tmp_path):
@@ -129,7 +104,7 @@ def failing_episode(config: RunConfig, spec: EpisodeSpec):
 
 def test_failed_episode_keeps_the_finished_ones(tmp_path):
     specs = episode_specs(("a",), 3)
-    with pytest.raises(RuntimeError, match=r"a__s00001 failed: boom"):
+    with pytest.raises(RuntimeError, match=r"a__s00001 failed: boom \(ValueError\)"):
         run_episodes(CONFIG, specs, tmp_path, progress=False, worker=failing_episode)
     assert store.finished_keys(tmp_path) == {"a__s00000"}
     with pytest.raises(ValueError, match="jobs=0"):
@@ -140,7 +115,7 @@ _KILLED_RUN = """
 import sys, time
 sys.path.insert(0, {testdir!r})
 from pathlib import Path
-from test_experiments_store import CONFIG, pure_episode
+from fake_runs import CONFIG, pure_episode
 from experiments.protocol import episode_specs
 from experiments.runner import run_episodes
 

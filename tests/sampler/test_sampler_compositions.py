@@ -131,7 +131,7 @@ def test_graphs_without_connections_give_one_composition(n, edges, prob):
 
 @pytest.mark.parametrize("workload", ["confident", "hard"])
 def test_numba_algorithm2_equals_the_pure_python_one_bit_for_bit(workload):
-    from experiments.bench_sampler import python_sample_compositions
+    from experiments.bench.bench_sampler import python_sample_compositions
 
     rng = np.random.default_rng(31)
     edges = planar_graph(9, rng)

@@ -13,8 +13,14 @@ import math
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import MaxNLocator
+
+from experiments.analysis.statistics import agents_of, mann_whitney, successes_by_agent
+from experiments.protocol import episode_key
+from experiments.store import finished_keys, load_arrays
 
 BOXPLOT_PNG = "boxplot.png"
 SCENES_PNG = "scenes.png"
@@ -29,25 +35,15 @@ _FINGER_HALF_SPREAD = 0.03
 
 
 def _pyplot() -> Any:
-    import matplotlib
-
+    """``matplotlib.pyplot`` on the Agg backend (chosen before pyplot is first imported)."""
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
 
 
-def episode_key(agent: str, scene: int) -> str:
-    """The stored file name of an episode (``EpisodeSpec.key``)."""
-    from experiments.protocol import EpisodeSpec
-
-    return EpisodeSpec(agent, int(scene), ()).key
-
-
 def draw_boxplot(episodes: pd.DataFrame, path: Path, title: str | None = None) -> Path:
     """Box plot of successes per episode for every agent, with the episodes as dots."""
-    from experiments.stats import agents_of, successes_by_agent
-
     plt = _pyplot()
     succ = successes_by_agent(episodes)
     names = agents_of(episodes)
@@ -61,16 +57,12 @@ def draw_boxplot(episodes: pd.DataFrame, path: Path, title: str | None = None) -
             idx = np.flatnonzero(y == value)
             offsets[idx] = np.linspace(-0.15, 0.15, len(idx)) if len(idx) > 1 else 0.0
         ax.plot(i + offsets, y, "o", ms=3, alpha=0.5, color="tab:blue")
-    from matplotlib.ticker import MaxNLocator
-
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("bricks moved per scene")
     if title is None:
         title = f"Successful moves over {len(episodes)} episodes"
         pair = ("best-object", "best-composition")
         if all(n in succ for n in pair):
-            from experiments.stats import mann_whitney
-
             p = mann_whitney(succ[pair[0]], succ[pair[1]])["p"]
             title += f"\n{pair[0]} vs {pair[1]}: Mann-Whitney p = {p:.3g}"
     ax.set_title(title, fontsize=10)
@@ -92,9 +84,6 @@ def draw_scenes(
     out: Path, episodes: pd.DataFrame, path: Path, limit: int = MAX_SCENES_PER_AGENT
 ) -> Path:
     """Initial RGB crops of every agent's scenes ordered by success (best first)."""
-    from experiments.stats import agents_of
-    from experiments.store import load_arrays
-
     plt = _pyplot()
     blocks = []
     for agent in agents_of(episodes):
@@ -196,8 +185,6 @@ def draw_pipeline(
 
     Returns ``None`` (and draws nothing) if no episode saved its pipeline arrays.
     """
-    from experiments.store import load_arrays
-
     agent, scene = pick_pipeline_episode(episodes, decisions)
     arrays = load_arrays(out, episode_key(agent, scene))
     if arrays is None or "segment_map" not in arrays:
@@ -256,13 +243,18 @@ def draw_pipeline(
 
 
 def draw_all(out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame) -> list[Path]:
-    """Draw every figure of a run into its directory; returns the files written."""
+    """Draw every figure of a run into its directory; returns the files written.
+
+    ``scenes.png`` and ``pipeline.png`` need the arrays stored with the episodes: a run
+    directory without them (shipped tables only) keeps whatever figures it has.
+    """
     out = Path(out)
-    written = [
-        draw_boxplot(episodes, out / BOXPLOT_PNG),
-        draw_scenes(out, episodes, out / SCENES_PNG),
-    ]
-    pipeline = draw_pipeline(out, episodes, decisions, out / PIPELINE_PNG)
-    if pipeline is not None:
-        written.append(pipeline)
+    written = [draw_boxplot(episodes, out / BOXPLOT_PNG)]
+    if not finished_keys(out):
+        return written
+    written.append(draw_scenes(out, episodes, out / SCENES_PNG))
+    if len(decisions):
+        pipeline = draw_pipeline(out, episodes, decisions, out / PIPELINE_PNG)
+        if pipeline is not None:
+            written.append(pipeline)
     return written

@@ -1,7 +1,7 @@
 """Benchmark of the paper's protocol: scenes x 2 agents x 6 moves, with the time split per stage.
 
-    python -m experiments.bench_protocol            # 2 scenes (a quick check)
-    python -m experiments.bench_protocol --full     # the paper's 10 scenes x 2 agents x 6 moves
+    python -m experiments.bench.bench_protocol          # 2 scenes (a quick check)
+    python -m experiments.bench.bench_protocol --full   # 10 scenes x 2 agents x 6 moves
 
 The protocol is run twice into fresh temporary directories with the same seeds: serially
 (``--jobs 1``, the baseline, whose per-stage times are free of contention) and with ``--jobs``
@@ -23,7 +23,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from experiments.analysis.statistics import timing_summary
 from experiments.protocol import RunConfig, episode_specs
+from experiments.runner import run_episodes
 
 PAPER_CYCLE_SECONDS = 79.9
 PAPER_MCMC_SECONDS = 8.8
@@ -39,7 +41,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     p = argparse.ArgumentParser(
-        prog="python -m experiments.bench_protocol",
+        prog="python -m experiments.bench.bench_protocol",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -52,9 +54,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenes = args.scenes or (10 if args.full else 2)
     if scenes < 1 or args.jobs < 1:
         p.error("--scenes and --jobs must be at least 1")
-
-    from experiments.runner import run_episodes
-    from experiments.stats import timing_summary
 
     config = RunConfig(seed=args.seed, max_moves=6, sampler=args.sampler)
     specs = episode_specs(AGENTS, scenes)

@@ -1,7 +1,7 @@
 """Benchmark the whole decision cycle: observation -> perception -> sampler -> planning -> decision.
 
-    python -m experiments.bench_agents            # 8 scenes, the paper's sampler settings
-    python -m experiments.bench_agents --scenes 20
+    python -m experiments.bench.bench_agents            # 8 scenes, the paper's sampler settings
+    python -m experiments.bench.bench_agents --scenes 20
 
 Each scene is reset once (not timed), then one belief is built at the paper's sampler settings
 and every rule decides on it. Reported: median and 90th percentile per stage, and the share of

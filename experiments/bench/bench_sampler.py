@@ -1,6 +1,6 @@
 """Benchmark of the composition sampler (Algorithms 1-3) against a pure-Python/NumPy version.
 
-Run ``python -m experiments.bench_sampler`` (small default: 3 seeds per graph, pure-Python
+Run ``python -m experiments.bench.bench_sampler`` (small default: 3 seeds per graph, pure-Python
 Algorithm 2 on the 10-segment graphs only) or ``--full`` (11 seeds, pure-Python Algorithm 2 up to
 20 segments). Graphs: planar-like Delaunay graphs (mean degree about 4) of 10, 20, 40 and 80
 segments with the *confident* and *hard* probability workloads of :mod:`sampler.synthetic`.
@@ -27,10 +27,10 @@ from collections import deque
 
 import numpy as np
 
-from sampler import SamplerConfig, _kernels, gibbs_chain, sample_compositions
+from sampler import SamplerConfig, gibbs_chain, sample_compositions
 from sampler.cftp import start_states
 from sampler.ess import indicator_ess
-from sampler.gibbs import draw_steps
+from sampler.gibbs import draw_steps, run_chain
 from sampler.graph import GroupGraph, prepare_graph
 from sampler.synthetic import WORKLOADS, pair_probabilities, planar_graph
 
@@ -169,13 +169,23 @@ def python_sample_compositions(n, edges, prob, config: SamplerConfig, seed: int)
 # --- measurements ----------------------------------------------------------------------------
 
 
+CHAIN_CHUNK = 20_000
+"""Steps per ``run_chain`` call in the kernel-rate measurement (bounds the recorded states)."""
+
+
 def _steps_per_second_numba(group: GroupGraph, n_steps: int) -> float:
+    """Algorithm-1 steps per second through the public ``sampler.gibbs.run_chain``.
+
+    The chain runs in chunks of :data:`CHAIN_CHUNK` steps, each starting where the last ended;
+    ``run_chain`` records every state, which this rate includes.
+    """
     w, r = draw_steps(np.random.default_rng(1), group.n_edges, n_steps)
-    states = np.zeros((1, group.n_edges), dtype=bool)
-    labs = _kernels._all_labels(states, group.ei, group.ej, group.segments.shape[0])
-    _kernels._advance(states.copy(), labs.copy(), w[:100], r[:100], *group.kernel_args())
+    state = np.zeros(group.n_edges, dtype=bool)
+    run_chain(group, state, w[:100], r[:100])  # compile
     t0 = time.perf_counter()
-    _kernels._advance(states, labs, w, r, *group.kernel_args())
+    for k in range(0, n_steps, CHAIN_CHUNK):
+        states = run_chain(group, state, w[k : k + CHAIN_CHUNK], r[k : k + CHAIN_CHUNK])
+        state = states[-1]
     return n_steps / (time.perf_counter() - t0)
 
 
@@ -321,7 +331,7 @@ def main(argv: list[str] | None = None) -> None:
             row = bench_graph(n, workload, seeds, n <= python_limit, chain_steps)
             rows.append(row)
             print(row, flush=True)
-    command = "python -m experiments.bench_sampler" + (" --full" if args.full else "")
+    command = "python -m experiments.bench.bench_sampler" + (" --full" if args.full else "")
     print()
     print(markdown(rows, cold, warm, command))
 

@@ -1,6 +1,6 @@
 """Benchmark of the BrickPile-v0 environment: reset, one grasp step, sensor render, physics speed.
 
-Run ``python -m experiments.bench_env`` (small default: 5 resets and 5 oracle grasp steps) or
+Run ``python -m experiments.bench.bench_env`` (small default: 5 resets and 5 oracle grasp steps) or
 ``--full`` (30 of each). Reported, as median and 90th percentile wall seconds:
 
 * ``reset``: pile generation (pour into the box, settle, lift the box, settle) plus the sensor
@@ -77,7 +77,7 @@ def bench_render(n: int) -> dict[str, list[float]]:
     env = BrickPileEnv()
     env.reset(seed=0)
     scene, data = env.scene, env.data
-    renderers = env._renderers  # the env's own renderer (one GL context)
+    renderers = env.renderers  # the env's own renderers (one GL context)
     rng = np.random.default_rng(0)
     cam = scene.spec.camera
     cases = {

@@ -6,8 +6,8 @@ classifier (both SVMs on all scored pairs) and graph assembly. The baseline, mea
 same run, is a plain vectorised-NumPy back-projection of the full frame (what the cloud stage
 replaces)::
 
-    python -m experiments.bench_perception            # 5 scenes x 5 repeats
-    python -m experiments.bench_perception --full     # 30 scenes x 10 repeats
+    python -m experiments.bench.bench_perception            # 5 scenes x 5 repeats
+    python -m experiments.bench.bench_perception --full     # 30 scenes x 10 repeats
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Train a learned decision baseline with stable-baselines3 on the decision-level BrickPile-v0.
 
-    python -m experiments.train_baseline --algo ppo --timesteps 1024 --out runs/ppo.zip
+    python -m experiments.train.baseline --algo ppo --timesteps 1024 --out runs/ppo.zip
 
 The policy sees the top-K hypotheses of each belief (see ``agents.learned``) and picks one to
 grasp, or stops. Every training step runs the whole pipeline and a real grasp in physics

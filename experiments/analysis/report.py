@@ -1,0 +1,131 @@
+"""The written report of a run: ``summary.json``, ``summary.md`` and the figures.
+
+:func:`analyse` reads a run directory's tables (re-assembling them from ``episodes/`` when it
+has one), computes the statistics and writes the summary and the figures, so a finished or
+shipped run can be re-analysed without re-running it. What a run directory lacks (no
+``decisions.csv``, no stored arrays) is skipped and said in the summary's ``missing`` list.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from experiments import store
+from experiments.analysis.figures import draw_all
+from experiments.analysis.statistics import summarize
+
+SUMMARY_JSON = "summary.json"
+SUMMARY_MD = "summary.md"
+
+
+def _fmt(x: Any, digits: int = 3) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, float):
+        return f"{x:.{digits}g}" if abs(x) < 1e-3 and x != 0 else f"{x:.{digits}f}"
+    return str(x)
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    """``summary.md``: the per-agent table, the tests and the counterfactual early finishes."""
+    lines = [
+        "# Comparison summary",
+        "",
+        "| agent | episodes | mean moved | median | total | attempts | finished early "
+        "| would stop on others' beliefs |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in summary["agents"]:
+        lines.append(
+            f"| {r['agent']} | {r['episodes']} | {r['mean']:.2f} | {r['median']:.1f} "
+            f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} "
+            f"| {r['would_stop_on_others']} |"
+        )
+    cf = summary["counterfactual_early"]
+    if cf:
+        names = sorted({k for v in cf.values() for k in v})
+        lines += [
+            "",
+            "Early finishes (stops with bricks left) on the acting agent's beliefs: "
+            "row = acting agent, column = agent asked (diagonal: real early finishes).",
+            "",
+            "| acting \\ asked | " + " | ".join(names) + " |",
+            "|---|" + "---:|" * len(names),
+        ]
+        for acting, row in cf.items():
+            lines.append(f"| {acting} | " + " | ".join(str(row.get(n, 0)) for n in names) + " |")
+    if summary["mann_whitney"]:
+        lines += [
+            "",
+            "| a | b | Mann-Whitney U | p | rank-biserial | Wilcoxon W | p (paired) "
+            "| mean diff a−b [95% CI] |",
+            "|---|---|---:|---:|---:|---:|---:|---|",
+        ]
+        for mw, wx, ef in zip(
+            summary["mann_whitney"], summary["wilcoxon"], summary["effect_size"], strict=True
+        ):
+            ci = (
+                f"{_fmt(ef['value'], 2)} [{_fmt(ef['ci_low'], 2)}, {_fmt(ef['ci_high'], 2)}]"
+                if ef["value"] is not None
+                else "–"
+            )
+            note = f" ({wx['note']})" if wx.get("note") else ""
+            lines.append(
+                f"| {mw['a']} | {mw['b']} | {mw['U']:.1f} | {_fmt(mw['p'])} "
+                f"| {mw['rank_biserial']:.2f} | {_fmt(wx['statistic'])} "
+                f"| {_fmt(wx['p'])}{note} | {ci} |"
+            )
+    for what in summary.get("missing", ()):
+        lines += ["", f"Not in this run directory: {what}."]
+    t = summary.get("timings") or {}
+    if t.get("decisions"):
+        lines += [
+            "",
+            f"Mean seconds per decision over {t['decisions']} decisions "
+            f"(cycle {t['cycle_seconds']:.2f} s):",
+            "",
+            "| stage | seconds | share |",
+            "|---|---:|---:|",
+        ]
+        for k, v in t["mean_seconds"].items():
+            share = t["share"][k]
+            lines.append(
+                f"| {k} | {v:.3f} | {100 * share:.0f}% |"
+                if share is not None
+                else f"| {k} | {v:.3f} | – |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(out: Path, summary: dict[str, Any]) -> None:
+    """Write ``summary.json`` and ``summary.md`` into ``out``."""
+    out = Path(out)
+    text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+    store.atomic_write_text(out / SUMMARY_JSON, text)
+    store.atomic_write_text(out / SUMMARY_MD, summary_markdown(summary))
+
+
+def analyse(out: Path, *, figures: bool = True, seed: int = 0) -> dict[str, Any]:
+    """Summary and figures of a run directory, from its saved files only.
+
+    Episode files are checked first (nothing is rewritten when one is damaged); when the run
+    has them, the tables are re-assembled from them (keeping table-only rows), so the summary
+    always covers every episode of the run.
+
+    Raises:
+        FileNotFoundError: If the run has no tables and no episode files.
+        store.DamagedRunError: Naming a damaged file and what to do.
+    """
+    out = Path(out)
+    store.check_episodes(out)
+    if store.finished_keys(out):
+        store.assemble_tables(out)
+    tables = store.load_tables(out)
+    summary = summarize(tables.episodes, tables.decisions, seed=seed)
+    summary["missing"] = list(tables.missing)
+    write_summary(out, summary)
+    if figures:
+        draw_all(out, tables.episodes, tables.decisions)
+    return summary

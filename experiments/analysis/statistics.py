@@ -1,0 +1,231 @@
+"""Statistics of a comparison run, computed from its tables alone (no simulation).
+
+Tests (``successes`` = bricks moved per episode):
+- the paper's unpaired two-sided Mann-Whitney U test between every pair of agents;
+- the Wilcoxon signed-rank test on the paired design (same scene, two agents);
+- the mean paired difference in successes with a BCa bootstrap confidence interval.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sst
+
+TIMING_COLUMNS = (
+    "t_reset",
+    "t_render",
+    "t_perception",
+    "t_sampler",
+    "t_planning",
+    "t_decision",
+    "t_counterfactual",
+    "t_arm",
+)
+"""Per-decision stage timings recorded in ``decisions.csv`` (seconds)."""
+
+
+def _float(x: Any) -> float | None:
+    """A JSON-safe float (``None`` for NaN)."""
+    if x is None:
+        return None
+    x = float(x)
+    return None if math.isnan(x) else x
+
+
+def agents_of(episodes: pd.DataFrame) -> list[str]:
+    """The agents of an episode table, sorted by name."""
+    return sorted(episodes["agent"].unique().tolist()) if len(episodes) else []
+
+
+def successes_by_agent(episodes: pd.DataFrame) -> dict[str, np.ndarray]:
+    """Per agent, the successes of its episodes ordered by scene."""
+    out = {}
+    for agent in agents_of(episodes):
+        rows = episodes[episodes["agent"] == agent].sort_values("scene")
+        out[agent] = rows["successes"].to_numpy(dtype=np.float64)
+    return out
+
+
+def paired_successes(episodes: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
+    """Successes of ``a`` and ``b`` on the scenes both played, ordered by scene."""
+    left = episodes[episodes["agent"] == a][["scene", "successes"]]
+    right = episodes[episodes["agent"] == b][["scene", "successes"]]
+    both = left.merge(right, on="scene", suffixes=("_a", "_b")).sort_values("scene")
+    return (
+        both["successes_a"].to_numpy(dtype=np.float64),
+        both["successes_b"].to_numpy(dtype=np.float64),
+    )
+
+
+def mann_whitney(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+    """Two-sided Mann-Whitney U test of ``x`` against ``y``.
+
+    Returns:
+        ``U`` (scipy's statistic for ``x``), ``p``, the sizes and the rank-biserial correlation
+        ``2 U / (n_x n_y) - 1`` (positive when ``x`` tends to be larger).
+    """
+    res = sst.mannwhitneyu(x, y, alternative="two-sided")
+    u = float(res.statistic)
+    return {
+        "U": u,
+        "p": _float(res.pvalue),
+        "n_a": len(x),
+        "n_b": len(y),
+        "rank_biserial": 2.0 * u / (len(x) * len(y)) - 1.0,
+    }
+
+
+def wilcoxon_paired(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+    """Two-sided Wilcoxon signed-rank test on paired ``x - y`` (zero differences dropped).
+
+    All-zero differences give ``statistic=None``, ``p=1.0`` and a ``note`` saying so: there is
+    no evidence of any difference, and scipy's statistic is undefined there.
+    """
+    d = np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64)
+    nonzero = int(np.count_nonzero(d))
+    out: dict[str, Any] = {"n_pairs": len(d), "n_nonzero": nonzero}
+    if len(d) == 0:
+        return {**out, "statistic": None, "p": None, "note": "no scene played by both"}
+    if nonzero == 0:
+        return {**out, "statistic": None, "p": 1.0, "note": "all paired differences are zero"}
+    res = sst.wilcoxon(d, zero_method="wilcox", alternative="two-sided")
+    return {**out, "statistic": float(res.statistic), "p": _float(res.pvalue), "note": ""}
+
+
+def paired_effect(
+    x: np.ndarray,
+    y: np.ndarray,
+    rng: np.random.Generator,
+    confidence_level: float = 0.95,
+    n_resamples: int = 9999,
+) -> dict[str, Any]:
+    """Mean paired difference ``mean(x - y)`` with a BCa bootstrap confidence interval.
+
+    Constant differences have the degenerate interval ``[d, d]``; fewer than two pairs have
+    none (``None``).
+    """
+    d = np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64)
+    out: dict[str, Any] = {
+        "statistic": "mean paired difference in successes (a - b)",
+        "n_pairs": len(d),
+        "confidence_level": confidence_level,
+    }
+    if len(d) == 0:
+        return {**out, "value": None, "ci_low": None, "ci_high": None, "method": "none"}
+    value = float(d.mean())
+    if len(d) < 2:
+        return {**out, "value": value, "ci_low": None, "ci_high": None, "method": "none"}
+    if np.all(d == d[0]):
+        return {**out, "value": value, "ci_low": value, "ci_high": value, "method": "degenerate"}
+    # BCa, or the percentile interval where BCa is undefined (e.g. very few distinct values).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for method in ("BCa", "percentile"):
+            ci = sst.bootstrap(
+                (d,),
+                np.mean,
+                confidence_level=confidence_level,
+                n_resamples=n_resamples,
+                method=method,
+                rng=rng,
+            ).confidence_interval
+            if np.isfinite(ci.low) and np.isfinite(ci.high):
+                break
+    return {
+        **out,
+        "value": value,
+        "ci_low": _float(ci.low),
+        "ci_high": _float(ci.high),
+        "method": method,
+    }
+
+
+def counterfactual_early(episodes: pd.DataFrame) -> dict[str, dict[str, int]]:
+    """Per acting agent, how often each agent stopped (or would have) with bricks left.
+
+    ``result[acting][other]`` sums ``cf_early_<other>`` over ``acting``'s episodes: the
+    paper's "would have finished early" counts (``other == acting``: its real early finishes).
+    """
+    cols = sorted(c for c in episodes.columns if c.startswith("cf_early_"))
+    out: dict[str, dict[str, int]] = {}
+    for agent in agents_of(episodes):
+        rows = episodes[episodes["agent"] == agent]
+        out[agent] = {c[len("cf_early_") :]: int(rows[c].fillna(0).sum()) for c in cols}
+    return out
+
+
+def timing_summary(decisions: pd.DataFrame) -> dict[str, Any]:
+    """Mean seconds per decision of every stage, and the stages' share of the cycle."""
+    cols = [c for c in TIMING_COLUMNS if c in decisions.columns]
+    if not len(decisions) or not cols:
+        return {"decisions": 0}
+    means = {c[2:]: float(decisions[c].mean()) for c in cols}
+    cycle = sum(means.values())
+    return {
+        "decisions": len(decisions),
+        "mean_seconds": means,
+        "cycle_seconds": cycle,
+        "share": {k: (v / cycle if cycle > 0 else None) for k, v in means.items()},
+    }
+
+
+def summarize(
+    episodes: pd.DataFrame, decisions: pd.DataFrame | None = None, seed: int = 0
+) -> dict[str, Any]:
+    """Everything ``summary.json`` holds.
+
+    Args:
+        episodes: The episode table (``agent, scene, successes, attempts, finished_early``, and
+            ``cf_early_<agent>`` columns).
+        decisions: The decision table, for stage timings (``None``: left out).
+        seed: Seed of the bootstrap's generator.
+
+    Returns:
+        ``agents`` (per-agent figures), ``mann_whitney``, ``wilcoxon``, ``effect_size``,
+        ``counterfactual_early`` and ``timings``.
+    """
+    rng = np.random.default_rng(seed)
+    succ = successes_by_agent(episodes)
+    cf = counterfactual_early(episodes)
+    agents = []
+    for agent, x in succ.items():
+        rows = episodes[episodes["agent"] == agent]
+        others = {k: v for k, v in cf[agent].items() if k != agent}
+        agents.append(
+            {
+                "agent": agent,
+                "episodes": len(x),
+                "mean": float(x.mean()),
+                "median": float(np.median(x)),
+                "std": float(x.std(ddof=1)) if len(x) > 1 else 0.0,
+                "min": float(x.min()),
+                "max": float(x.max()),
+                "total": float(x.sum()),
+                "attempts": int(rows["attempts"].sum()),
+                "finished_early": int(rows["finished_early"].astype(bool).sum()),
+                "counterfactual_early": others,
+                "would_stop_on_others": sum(
+                    row.get(agent, 0) for acting, row in cf.items() if acting != agent
+                ),
+            }
+        )
+    mw, wx, eff = [], [], []
+    for a, b in itertools.combinations(succ, 2):
+        mw.append({"a": a, "b": b, **mann_whitney(succ[a], succ[b])})
+        x, y = paired_successes(episodes, a, b)
+        wx.append({"a": a, "b": b, **wilcoxon_paired(x, y)})
+        eff.append({"a": a, "b": b, **paired_effect(x, y, rng)})
+    return {
+        "agents": agents,
+        "mann_whitney": mw,
+        "wilcoxon": wx,
+        "effect_size": eff,
+        "counterfactual_early": cf,
+        "timings": timing_summary(decisions) if decisions is not None else {},
+    }

@@ -1,0 +1,1 @@
+"""Training of the learned baselines: ``python -m experiments.train.baseline --algo ppo``."""
