@@ -12,8 +12,9 @@ from gymnasium import spaces
 
 from envs.camera import KinectNoise, camera_dict
 from envs.grasp import GraspController, GraspResult
-from envs.jaco import FINGER_OPEN
+from envs.jaco import FINGER_OPEN, FINGER_PRECLOSE
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
+from envs.oracle import object_rotation
 from envs.pile import drop_pile, scatter_objects, settle
 from envs.rendering import Renderers, SensorFrame
 from envs.scene import Scene, SceneSpec, apply_objects, build_scene
@@ -30,6 +31,12 @@ _ON_TABLE_MAX_Z = 0.30
 # Objects out of play are parked here (below the floor, out of every camera's view) with
 # collisions off and gravity compensated, so they cost nothing.
 _STORAGE_Z = -3.0
+# Largest pre-close finger angle an action may ask for, rad: beyond it the fingertips of a
+# top-down hand pass below the grasp centre before they close (jaco finger kinematics).
+_PRECLOSE_MAX = 1.0
+# The object "at" a grasp: the one whose footprint (grown by this margin, m) holds the grasp
+# centre, of those whose vertical extent holds it; see _object_at.
+_AT_MARGIN = 0.003
 
 
 class BrickPileEnv(gym.Env):
@@ -53,8 +60,15 @@ class BrickPileEnv(gym.Env):
     | 2 | z of the grasp centre when the fingers close | 0.0 | 0.20 | m |
     | 3 | yaw: the fingers close along (cos yaw, sin yaw, 0) | -pi | pi | rad |
 
-    yaw and yaw + pi are the same grasp. The fingertips sweep down ~25 mm while closing and end
-    at the grasp centre. A good z for an object on the table is 30% of its height below its
+    yaw is taken exactly: finger 1 closes from the (cos yaw, sin yaw) side, fingers 2 and 3
+    from the other, so yaw and yaw + pi close along the same line with the sides swapped.
+    An optional 5th entry (shape (5,); the space stays `Box(4,)`) is the pre-close finger
+    angle in [0.15, 1.0] rad: the fingers descend at that angle and close from it (default:
+    the `preclose` argument). Fully open (0.15) the fingertips sit 28 mm above and 54-97 mm
+    beside the grasp centre and sweep down ~25 mm while closing; at 0.8 rad they sit level with
+    the grasp centre, 47 mm beside it. They end at the grasp centre.
+
+    A good z for an object on the table is 30% of its height below its
     centre (about 4 mm above the table for a flat brick: the pads close on its sides; higher
     grasps pinch the top edge and slip more often); for an object resting on others, about
     35% of its height above its lowest point (`envs.oracle.oracle_grasp`).
@@ -81,11 +95,23 @@ class BrickPileEnv(gym.Env):
     `"moved"` (objects that reached the tray this step), `"lifted"` (objects lifted 3 cm or
     more), `"fell"` (objects that left the table elsewhere this step) and `"collided"`.
 
-    Outcomes: `"success"` an object reached the tray; `"unreachable"` no IK solution, the arm
-    did not move; `"dropped"` an object was lifted but ended off the table outside the tray;
-    `"slipped"` an object was lifted but fell back onto the table; `"collided"` nothing was
-    lifted and, on the way down or while closing, the palm or arm touched the table or an
-    object, or a finger touched the table; `"missed"` nothing was lifted.
+    Step info also has `"touched"` (objects a finger touched on the way down or while
+    closing), `"target"` (the object whose footprint and height span hold the grasp centre,
+    -1 if none), `"close_pose"` ([x, y, z, yaw] of the grasp centre when the close command was
+    given: where the fingertips meet) and `"close_error"` (largest arm-joint distance in rad
+    from the planned grasp pose at that moment; the hand waits until it has arrived).
+
+    Outcomes (`envs.grasp.OUTCOMES`):
+
+    * `"success"`: an object reached the tray;
+    * `"unreachable"`: no IK solution, the arm did not move;
+    * `"dropped"`: an object was lifted but ended off the table outside the tray;
+    * `"slipped"`: an object was lifted but fell back onto the table;
+    * `"collided"`: nothing lifted; descending or closing, the palm or arm touched the table or
+      an object, or a finger touched the table;
+    * `"obstructed"`: nothing lifted, no such collision, but a finger touched an object other
+      than the target (a neighbour in the fingers' way);
+    * `"missed"`: nothing lifted, no collision, no neighbour touched.
 
     ## Rewards
 
@@ -116,11 +142,12 @@ class BrickPileEnv(gym.Env):
     `render_mode` (None, `"rgb_array"` or `"depth_array"`: a scene camera showing the arm and
     the table), `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
     tiles and cylinders of other sizes and colours at every reset), `render_sensor` (True;
-    False skips the sensor render: blank observations, no segmentation, for bulk grasp runs).
+    False skips the sensor render: blank observations, no segmentation, for bulk grasp runs),
+    `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions).
 
     For bulk grasp data without images: `BrickPileEnv(render_sensor=False)`, `reset`,
     `ground_truth()` (the `info["objects"]` dict) and `envs.oracle.oracle_grasp(objects, i)`;
-    a step then costs the physics only (about 9 simulated seconds).
+    a step then costs the physics only (about 11 simulated seconds).
 
     ## Version History
 
@@ -138,6 +165,7 @@ class BrickPileEnv(gym.Env):
         render_mode: str | None = None,
         objects: ObjectSet = "bricks",
         render_sensor: bool = True,
+        preclose: float = FINGER_PRECLOSE,
     ) -> None:
         if int(n_bricks) != n_bricks or n_bricks < 1:
             raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
@@ -149,6 +177,9 @@ class BrickPileEnv(gym.Env):
             raise ValueError(
                 f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']} or None"
             )
+        if not FINGER_OPEN <= preclose <= _PRECLOSE_MAX:
+            raise ValueError(f"preclose={preclose} is outside [{FINGER_OPEN}, {_PRECLOSE_MAX}] rad")
+        self._preclose = float(preclose)
         self._config: dict[str, Any] = {
             "n_bricks": int(n_bricks),
             "max_moves": int(max_moves),
@@ -157,6 +188,7 @@ class BrickPileEnv(gym.Env):
             "render_mode": render_mode,
             "objects": objects,
             "render_sensor": bool(render_sensor),
+            "preclose": float(preclose),
         }
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
@@ -254,8 +286,10 @@ class BrickPileEnv(gym.Env):
         if self._done:
             raise RuntimeError("step() called after the episode ended: call reset() first")
         act = self._validate(action)
+        opening = float(act[4]) if len(act) == 5 else self._preclose
         before = self._in_play.copy()
-        result = self._controller.execute(act)
+        target = self._object_at(act[:3])
+        result = self._controller.execute(act[:4], opening)
         sim = result.sim_seconds
         if result.reachable:
             sim += settle(self._scene, self._data, before, _POST_SETTLE_MAX, 0.0).sim_seconds
@@ -271,11 +305,15 @@ class BrickPileEnv(gym.Env):
         self._done = terminated or truncated
         obs, info = self._observe()
         info.update(
-            outcome=_outcome(result, moved, fell),
+            outcome=_outcome(result, moved, fell, target),
             moved=moved,
             fell=fell,
             lifted=list(result.lifted),
             collided=result.collided,
+            touched=list(result.touched),
+            target=target,
+            close_pose=result.close_pose,
+            close_error=result.close_error,
             sim_seconds=sim,
         )
         return obs, (1.0 if moved else 0.0), terminated, truncated, info
@@ -317,19 +355,43 @@ class BrickPileEnv(gym.Env):
 
     def _validate(self, action: np.ndarray) -> np.ndarray:
         act = np.asarray(action, dtype=np.float64)
-        if act.shape != (4,):
-            raise ValueError(f"action has shape {act.shape}, expected (4,) = [x, y, z, yaw]")
-        names = ("x", "y", "z", "yaw")
-        for k in range(4):
+        if act.shape not in ((4,), (5,)):
+            raise ValueError(
+                f"action has shape {act.shape}, expected (4,) = [x, y, z, yaw] "
+                "or (5,) = [x, y, z, yaw, pre-close finger angle]"
+            )
+        names = ("x", "y", "z", "yaw", "pre-close")
+        low = np.r_[_ACTION_LOW, FINGER_OPEN]
+        high = np.r_[_ACTION_HIGH, _PRECLOSE_MAX]
+        for k in range(len(act)):
             if not np.isfinite(act[k]):
                 raise ValueError(f"action[{k}] ({names[k]}) = {act[k]} is not finite")
-            lo, hi = float(_ACTION_LOW[k]), float(_ACTION_HIGH[k])
+            lo, hi = float(low[k]), float(high[k])
             tol = 1e-6 * max(1.0, abs(hi))
             if not lo - tol <= act[k] <= hi + tol:
                 raise ValueError(
                     f"action[{k}] ({names[k]}) = {act[k]:.6g} is outside [{lo:.6g}, {hi:.6g}]"
                 )
         return act
+
+    def _object_at(self, point: np.ndarray) -> int:
+        """The object in play whose footprint (grown by _AT_MARGIN) holds ``point`` in x, y and
+        whose vertical extent holds its z (the nearest in z if none does); -1 if none."""
+        truth = self.ground_truth()
+        best, best_gap = -1, np.inf
+        for i in np.flatnonzero(self._in_play):
+            rot = object_rotation(truth["quat"][i])
+            half = 0.5 * truth["size"][i]
+            local = rot.T @ (np.asarray(point) - truth["pos"][i])
+            vertical = int(np.argmax(np.abs(rot[2, :])))
+            across = [k for k in range(3) if k != vertical]
+            if np.any(np.abs(local[across]) > half[across] + _AT_MARGIN):
+                continue
+            extent = float(np.abs(rot[2, :]) @ truth["size"][i]) / 2.0
+            gap = max(0.0, abs(point[2] - truth["pos"][i][2]) - extent)
+            if gap < best_gap:
+                best, best_gap = int(i), gap
+        return best
 
     def _positions(self) -> np.ndarray:
         return self._data.qpos[self._scene.object_qpos[:, None] + np.arange(3)].copy()
@@ -370,11 +432,13 @@ class BrickPileEnv(gym.Env):
         return {"rgb": frame.rgb, "depth": frame.depth}, info
 
 
-def _outcome(result: GraspResult, moved: list[int], fell: list[int]) -> str:
+def _outcome(result: GraspResult, moved: list[int], fell: list[int], target: int) -> str:
     if moved:
         return "success"
     if not result.reachable:
         return "unreachable"
     if result.lifted:
         return "dropped" if set(result.lifted) & set(fell) else "slipped"
-    return "collided" if result.collided else "missed"
+    if result.collided:
+        return "collided"
+    return "obstructed" if set(result.touched) - {target} else "missed"

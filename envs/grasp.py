@@ -2,22 +2,27 @@
 
 A grasp cycle, from the parked arm:
 
-1. plan: inverse kinematics for every waypoint (above the work area, above the grasp, the grasp
-   itself, lifted, above the drop zone); if any fails to converge the grasp is *unreachable* and
-   the arm does not move;
-2. move above the work area, then above the grasp point, descend straight down with open
-   fingers, close the fingers until they stop (the "closed" rule below), lift straight up, hold,
-   carry to above the drop-zone tray, open the fingers, return to the parked pose.
+1. plan (:meth:`GraspController.plan`, a :class:`GraspPlan` of named legs): inverse kinematics
+   for the via pose above the work area, the approach pose above the grasp, the descent line
+   ending exactly at the grasp pose of the action, the lift line, and the pose above the
+   drop-zone tray; if any fails to converge the grasp is *unreachable* and the arm does not move;
+2. execute leg by leg: set the fingers to the pre-close opening, move to the via pose, turn the
+   wrist over the grasp (the approach leg), descend straight down, wait until every arm joint
+   has arrived, close the fingers until they stop (the "closed" rule below), lift straight up,
+   hold, carry to above the tray, open the fingers, return to the parked pose.
 
-Arm motions are servo targets interpolated in joint space between IK solutions (a straight
-line is sampled every centimetre); the position actuators and contact physics do the rest. The
-brick is never attached to the hand: what is lifted and what arrives in the tray is decided by
-contact physics alone.
+Each leg is servo targets interpolated in joint space (minimum-jerk timing) and lasts at least
+as long as its own largest joint travel needs (so the wrist, whose travel is all in the approach
+leg, never saturates and swings). Straight lines are sampled with a fixed number of IK solutions
+per leg, so a plan never depends on float rounding of the action. The position actuators and
+contact physics do the rest: the brick is never attached to the hand; what is lifted and what
+arrives in the tray is decided by contact physics alone.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -30,37 +35,48 @@ from envs.scene import Scene
 _CONTROL_STEPS = 3
 # Via point above the work area (grasp centre, table frame) between the parked pose and grasps.
 _VIA_POS = (-0.10, 0.0, 0.30)
-# The hand approaches from and lifts to this height above the grasp point, m.
+# The hand approaches from and lifts to this height above the grasp point, m, sampled with a
+# fixed number of IK solutions each (one per centimetre; fixed, so that float rounding of the
+# action can never change the number of points of a leg).
 _APPROACH_HEIGHT = 0.10
 _LIFT_HEIGHT = 0.15
-# Straight-line moves are sampled with one IK solution per this distance, m.
-_LINE_STEP = 0.01
-# Phase durations, simulated seconds (FACTS.md prototype: pre-grasp 1.5, descend 1, lift 1.5,
-# hold 1; shortened where the arm is free of contact).
-_T_APPROACH = 1.2  # parked -> via -> pre-grasp, one move without stopping at the via point
+_DESCENT_POINTS = 10
+_LIFT_POINTS = 15
+# Nominal leg durations, simulated seconds (the grasp prototype measured before this project:
+# pre-grasp 1.5, descend 1, lift 1.5, hold 1; shortened where the arm is free of contact). A
+# leg lasts longer when its joint travel needs it (_ARM_ACCEL below).
+_T_VIA = 0.6
+_T_APPROACH = 0.6
 _T_DESCEND = 1.0
-# Dwell at the bottom before closing, so the servos catch up (lag ~7 mm at the end of descent).
-_T_DWELL = 0.25
 _T_LIFT = 1.0
 _T_HOLD = 0.3
 _T_CARRY = 1.2
 _T_RELEASE = 0.4
 _T_RETURN = 1.0
-# After carrying and after returning, wait (at most this long, s) until every arm joint is
-# within _ARRIVE_TOL rad of its target and slower than _ARRIVE_SPEED: the small joints'
-# 6.8 N m limit makes them lag and overshoot.
-_ARRIVE_TOL = 0.02
+# Wait (at most _ARRIVE_MAX s) until every arm joint is within _ARRIVE_TOL rad of its target and
+# slower than _ARRIVE_SPEED: before descending, before closing (the descent's servo lag is ~7 mm
+# at its end), after carrying and after returning (the small joints' 6.8 N m limit makes them lag).
+# The joints' dry friction (the Jaco model's frictionloss, 2 / 1 N m) leaves a servo deadband of
+# frictionloss / kp = 2-3 mrad, i.e. 2-3 mm at the grasp centre, which creeps away only slowly;
+# while waiting, the servo target is pushed past the goal by up to that deadband, scaled by
+# how far the joint still is (saturating at _DEADBAND_ERROR rad), so the joints arrive. Measured
+# at grasp poses: _ARRIVE_TOL 0.01 rad left the grasp centre 4-8 mm off, 0.001 rad < 1 mm.
+_DEADBAND_ERROR = 0.001
+_ARRIVE_TOL = 0.001
 _ARRIVE_SPEED = 0.05  # rad/s
 _ARRIVE_MAX = 0.5
+# Before closing wait longer: near the robot's base a descent drives the wrist joints into their
+# force limit and they need up to ~0.8 s to arrive (measured at (-0.25, 0.1, 0.004)).
+_GRASP_ARRIVE_MAX = 1.2
 _PARK_MAX = 1.0
 # Joint accelerations the servos can follow (rad/s^2): force limit / (armature + link inertia)
-# with a margin (measured: a saturated small joint decelerates at ~4 rad/s^2). A move lasts
+# with a margin (measured: a saturated small joint decelerates at ~4 rad/s^2). A leg lasts
 # at least sqrt(5.77 travel / accel) per joint (5.77 = peak acceleration of a unit min-jerk
 # profile), so saturated servos do not lag and overshoot.
 _ARM_ACCEL = np.array([5.0, 5.0, 5.0, 3.0, 3.0, 3.0])
 _MIN_JERK_PEAK_ACC = 5.77
-# "Closed" rule (FACTS.md): every finger slower than 0.05 rad/s for 0.1 s (typically ~1.2 s),
-# at least 0.2 s and at most 2 s after the close command.
+# "Closed" rule (grasp prototype): every finger slower than 0.05 rad/s for 0.1 s (typically
+# ~1.2 s), at least 0.2 s and at most 2 s after the close command.
 _CLOSED_SPEED = 0.05
 _CLOSED_HOLD = 0.1
 _CLOSE_MIN = 0.2
@@ -68,7 +84,40 @@ _CLOSE_MAX = 2.0
 # An object counts as lifted when it rose this much above its pre-grasp height, m.
 _LIFTED_RISE = 0.03
 
-OUTCOMES = ("success", "unreachable", "missed", "slipped", "collided", "dropped")
+OUTCOMES = ("success", "unreachable", "missed", "slipped", "collided", "dropped", "obstructed")
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """Joint-space plan of one grasp cycle, leg by leg (each entry: (6,) arm joint angles).
+
+    Attributes:
+        action: (4,) ``[x, y, z, yaw]`` planned, float64.
+        opening: Finger angle (rad) the hand descends with and closes from.
+        via: Top-down pose above the work area.
+        approach: Pose ``_APPROACH_HEIGHT`` above the grasp, turned to the grasp's yaw.
+        descent: Poses along the straight line down; the last is exactly the grasp pose.
+        lift: Poses along the straight line up from the grasp; the last is the lifted pose.
+        drop: Pose above the drop-zone tray.
+    """
+
+    action: np.ndarray
+    opening: float
+    via: np.ndarray
+    approach: np.ndarray
+    descent: tuple[np.ndarray, ...]
+    lift: tuple[np.ndarray, ...]
+    drop: np.ndarray
+
+    @property
+    def grasp(self) -> np.ndarray:
+        """The pose where the fingers close: the grasp centre at the action's point and yaw."""
+        return self.descent[-1]
+
+    @property
+    def lifted(self) -> np.ndarray:
+        """The pose at the top of the lift."""
+        return self.lift[-1]
 
 
 @dataclass(frozen=True)
@@ -82,12 +131,20 @@ class GraspResult:
         lifted: Indices of objects that rose at least 3 cm above their starting height by the
             end of the lift.
         sim_seconds: Simulated time of the cycle.
+        touched: Indices of the objects a finger touched on the way down or while closing.
+        close_pose: (4,) ``[x, y, z, yaw]`` of the grasp centre (where the fingertips meet)
+            when the close command was given; NaN when unreachable.
+        close_error: Largest arm-joint distance (rad) from the planned grasp pose at that
+            moment; NaN when unreachable.
     """
 
     reachable: bool
     collided: bool
     lifted: tuple[int, ...]
     sim_seconds: float
+    touched: tuple[int, ...] = ()
+    close_pose: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
+    close_error: float = float("nan")
 
 
 class GraspController:
@@ -96,6 +153,10 @@ class GraspController:
     Args:
         scene: The compiled scene.
         data: The simulation state (advanced in place by :meth:`execute`).
+
+    Attributes:
+        on_control_step: Optional callable run with the ``MjData`` after every control update
+            of a grasp cycle (every ``_CONTROL_STEPS`` physics steps), e.g. to record frames.
     """
 
     def __init__(self, scene: Scene, data: mujoco.MjData) -> None:
@@ -116,7 +177,12 @@ class GraspController:
         self._table[scene.table_geom] = True
         self._object = np.zeros(model.ngeom, bool)
         self._object[scene.object_geom] = True
+        self._geom_object = np.full(model.ngeom, -1, np.int64)
+        self._geom_object[scene.object_geom] = np.arange(len(scene.object_geom))
+        gain = model.actuator_gainprm[scene.arm_act, 0]
+        self._deadband = model.dof_frictionloss[scene.arm_dof] / gain
         self._via = self._solve_via()
+        self.on_control_step: Callable[[mujoco.MjData], None] | None = None
 
     @property
     def park_qpos(self) -> np.ndarray:
@@ -128,37 +194,23 @@ class GraspController:
         """Joint angles of the top-down via pose above the work area (a good IK seed)."""
         return self._via.copy()
 
-    def plan(self, action: np.ndarray) -> list[np.ndarray] | None:
-        """IK for every waypoint of the grasp ``action``; None if any is unreachable.
+    def plan(self, action: np.ndarray, opening: float = FINGER_OPEN) -> GraspPlan | None:
+        """IK for every leg of the grasp ``action`` = [x, y, z, yaw]; None if unreachable.
 
-        Returns:
-            Joint-angle waypoints: via, pre-grasp, the descent line (ending at the grasp),
-            the lift line (ending lifted), and above the drop zone.
+        The hand takes the action's yaw exactly: finger 1 closes from the +(cos yaw, sin yaw)
+        side, fingers 2 and 3 from the other (yaw and yaw + pi close along the same line with
+        the fingers' sides swapped).
         """
-        x, y, z, yaw = (float(v) for v in action)
-        best: list[np.ndarray] | None = None
-        best_cost = np.inf
-        for candidate in (yaw, yaw + np.pi):
-            rot = top_down_rotation(candidate)
-            path = self._plan_yaw(np.array([x, y, z]), rot)
-            if path is None:
-                continue
-            cost = float(np.abs(path[1] - self._via).max())
-            if cost < best_cost:
-                best, best_cost = path, cost
-        return best
-
-    def _plan_yaw(self, grasp: np.ndarray, rot: np.ndarray) -> list[np.ndarray] | None:
-        pre = grasp + (0.0, 0.0, _APPROACH_HEIGHT)
-        top = grasp + (0.0, 0.0, _LIFT_HEIGHT)
-        sol = self.ik.solve(pre, rot, self._via)
+        act = np.asarray(action, dtype=np.float64)
+        grasp = act[:3].copy()
+        rot = top_down_rotation(float(act[3]))
+        sol = self.ik.solve(grasp + (0.0, 0.0, _APPROACH_HEIGHT), rot, self._via)
         if not sol.converged:
             return None
-        path = [self._via, sol.qpos]
-        down = self._line(pre, grasp, rot, sol.qpos)
+        down = self._line(grasp, _APPROACH_HEIGHT, _DESCENT_POINTS, rot, sol.qpos, toward=True)
         if down is None:
             return None
-        up = self._line(grasp, top, rot, down[-1])
+        up = self._line(grasp, _LIFT_HEIGHT, _LIFT_POINTS, rot, down[-1], toward=False)
         if up is None:
             return None
         zone = self._scene.spec.drop_zone
@@ -168,51 +220,74 @@ class GraspController:
             drop = self.ik.solve(drop_pos, top_down_rotation(0.0), self._seed)
             if not drop.converged:
                 return None
-        return [*path, *down, *up, drop.qpos]
+        return GraspPlan(act.copy(), float(opening), self._via, sol.qpos, down, up, drop.qpos)
 
     def _line(
-        self, start: np.ndarray, end: np.ndarray, rot: np.ndarray, q0: np.ndarray
-    ) -> list[np.ndarray] | None:
-        n = max(1, int(np.ceil(np.linalg.norm(end - start) / _LINE_STEP)))
+        self,
+        grasp: np.ndarray,
+        height: float,
+        n: int,
+        rot: np.ndarray,
+        q0: np.ndarray,
+        toward: bool,
+    ) -> tuple[np.ndarray, ...] | None:
+        """IK along the vertical line between ``grasp`` and ``height`` above it, n points.
+
+        ``toward``: from above down to the grasp (the last point is exactly ``grasp``), else
+        from the grasp up (the first point is one step above it, the last ``height`` above).
+        """
         out, q = [], q0
         for k in range(1, n + 1):
-            sol = self.ik.solve(start + (end - start) * k / n, rot, q)
+            frac = (n - k) / n if toward else k / n
+            sol = self.ik.solve(grasp + (0.0, 0.0, height * frac), rot, q)
             if not sol.converged:
                 return None
             q = sol.qpos
             out.append(q)
-        return out
+        return tuple(out)
 
-    def execute(self, action: np.ndarray) -> GraspResult:
-        """Run one grasp cycle for ``action`` = [x, y, z, yaw] (validated by the caller)."""
+    def execute(self, action: np.ndarray, opening: float = FINGER_OPEN) -> GraspResult:
+        """Run one grasp cycle for ``action`` = [x, y, z, yaw] (validated by the caller).
+
+        Args:
+            action: The grasp, table frame.
+            opening: Pre-close finger angle (rad, ``FINGER_OPEN`` .. ``FINGER_CLOSED``): the
+                fingers descend at this angle and close from it.
+        """
         t0 = self._data.time
-        plan = self.plan(np.asarray(action, float))
+        plan = self.plan(action, opening)
         if plan is None:
             return GraspResult(False, False, (), 0.0)
-        n_down = int(np.ceil(_APPROACH_HEIGHT / _LINE_STEP))
-        n_up = int(np.ceil((_LIFT_HEIGHT - 0.0) / _LINE_STEP))
-        via, pre = plan[0], plan[1]
-        down = plan[2 : 2 + n_down]
-        up = plan[2 + n_down : 2 + n_down + n_up]
-        drop = plan[-1]
         start_z = self._object_z()
-        collided = False
-        self._set_fingers(FINGER_OPEN)
-        collided |= self._move([self._arm_target(), via, pre], _T_APPROACH)
-        collided |= self._move([pre, *down], _T_DESCEND)
-        collided |= self._move([down[-1]], _T_DWELL)
-        collided |= self._close()
-        self._move([down[-1], *up], _T_LIFT, watch=False)
+        touched: set[int] = set()
+        self._set_fingers(plan.opening)
+        self._move([self._arm_target(), plan.via], _T_VIA, watch=False)
+        self._move([plan.via, plan.approach], _T_APPROACH, watch=False)
+        self._reach(plan.approach, _ARRIVE_MAX)
+        collided = self._move([plan.approach, *plan.descent], _T_DESCEND, touched=touched)
+        collided |= self._reach(plan.grasp, _GRASP_ARRIVE_MAX, touched=touched)
+        close_pose = self._site_pose()
+        close_error = float(np.abs(self._data.qpos[self._scene.arm_qpos] - plan.grasp).max())
+        collided |= self._close(touched)
+        self._move([plan.grasp, *plan.lift], _T_LIFT, watch=False)
         self._hold(_T_HOLD)
         rise = self._object_z() - start_z
         lifted = tuple(int(i) for i in np.flatnonzero(rise > _LIFTED_RISE))
-        self._move([up[-1], drop], _T_CARRY, watch=False)
-        self._reach(drop, _ARRIVE_MAX)
+        self._move([plan.lifted, plan.drop], _T_CARRY, watch=False)
+        self._reach(plan.drop, _ARRIVE_MAX)
         self._set_fingers(FINGER_OPEN)
         self._hold(_T_RELEASE)
-        self._move([drop, self._park], _T_RETURN, watch=False)
+        self._move([plan.drop, self._park], _T_RETURN, watch=False)
         self._reach(self._park, _PARK_MAX)
-        return GraspResult(True, collided, lifted, self._data.time - t0)
+        return GraspResult(
+            True,
+            collided,
+            lifted,
+            self._data.time - t0,
+            tuple(sorted(touched)),
+            close_pose,
+            close_error,
+        )
 
     def _solve_via(self) -> np.ndarray:
         sol = self.ik.solve(np.asarray(_VIA_POS), top_down_rotation(0.0), self._seed)
@@ -229,17 +304,41 @@ class GraspController:
     def _object_z(self) -> np.ndarray:
         return self._data.qpos[self._scene.object_qpos + 2].copy()
 
-    def _move(self, waypoints: list[np.ndarray], duration: float, watch: bool = True) -> bool:
-        """Servo along joint-space waypoints (minimum-jerk timing); True if a contact was bad."""
-        model, data = self._scene.model, self._data
+    def _site_pose(self) -> np.ndarray:
+        """[x, y, z, yaw] of the grasp centre now (yaw of the site's closing axis)."""
+        site = self._scene.grasp_site
+        rot = self._data.site_xmat[site].reshape(3, 3)
+        pos = self._data.site_xpos[site]
+        return np.array([pos[0], pos[1], pos[2], np.arctan2(rot[1, 0], rot[0, 0])])
+
+    def _tick(self) -> None:
+        """One control update: ``_CONTROL_STEPS`` physics steps, then the per-step hook."""
+        mujoco.mj_step(self._scene.model, self._data, nstep=_CONTROL_STEPS)
+        if self.on_control_step is not None:
+            self.on_control_step(self._data)
+
+    def _control_dt(self) -> float:
+        return float(self._scene.model.opt.timestep * _CONTROL_STEPS)
+
+    def _move(
+        self,
+        waypoints: list[np.ndarray],
+        duration: float,
+        watch: bool = True,
+        touched: set[int] | None = None,
+    ) -> bool:
+        """Servo along joint-space waypoints (minimum-jerk timing); True if a contact was bad.
+
+        The leg lasts at least ``duration`` and at least what each joint's own travel over it
+        needs at that joint's acceleration.
+        """
         pts = np.asarray(waypoints)
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = cum[-1]
-        dt = model.opt.timestep * _CONTROL_STEPS
         travel = np.abs(np.diff(pts, axis=0)).sum(axis=0) if len(pts) > 1 else np.zeros(6)
         duration = max(duration, float(np.sqrt(_MIN_JERK_PEAK_ACC * travel / _ARM_ACCEL).max()))
-        n = max(1, int(round(duration / dt)))
+        n = max(1, int(round(duration / self._control_dt())))
         s = np.arange(1, n + 1) / n
         s = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
         if total > 0:
@@ -248,27 +347,27 @@ class GraspController:
             targets = np.repeat(pts[-1:], n, axis=0)
         bad = False
         for target in targets:
-            data.ctrl[self._scene.arm_act] = target
-            mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
-            if watch and not bad:
-                bad = self.collision()
+            self._data.ctrl[self._scene.arm_act] = target
+            self._tick()
+            if watch:
+                bad |= self._watch(touched)
         return bad
 
     def _hold(self, duration: float) -> None:
-        n = max(1, int(round(duration / (self._scene.model.opt.timestep * _CONTROL_STEPS))))
-        mujoco.mj_step(self._scene.model, self._data, nstep=n * _CONTROL_STEPS)
+        for _ in range(max(1, int(round(duration / self._control_dt())))):
+            self._tick()
 
-    def _close(self) -> bool:
+    def _close(self, touched: set[int]) -> bool:
         """Close until the "closed" rule holds; True if a bad contact happened meanwhile."""
-        model, data = self._scene.model, self._data
+        data = self._data
         self._set_fingers(FINGER_CLOSED)
-        dt = model.opt.timestep * _CONTROL_STEPS
+        dt = self._control_dt()
         still, t, bad = 0.0, 0.0, False
         dof = self._scene.finger_dof
         while t < _CLOSE_MAX:
-            mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
+            self._tick()
             t += dt
-            bad = bad or self.collision()
+            bad |= self._watch(touched)
             if np.all(np.abs(data.qvel[dof]) < _CLOSED_SPEED):
                 still += dt
             else:
@@ -277,16 +376,43 @@ class GraspController:
                 break
         return bad
 
-    def _reach(self, target: np.ndarray, max_time: float) -> None:
-        """Hold the servo target until every arm joint is within _ARRIVE_TOL of it, and slow."""
-        model, data = self._scene.model, self._data
+    def _reach(self, target: np.ndarray, max_time: float, touched: set[int] | None = None) -> bool:
+        """Hold the servo target until every arm joint is within _ARRIVE_TOL of it, and slow.
+
+        Returns whether a bad contact happened meanwhile (watched when ``touched`` is given).
+        """
+        data = self._data
+        bad = False
+        for _ in range(int(round(max_time / self._control_dt()))):
+            error = target - data.qpos[self._scene.arm_qpos]
+            slow = np.abs(data.qvel[self._scene.arm_dof]).max() < _ARRIVE_SPEED
+            if np.abs(error).max() < _ARRIVE_TOL and slow:
+                break
+            push = np.clip(error / _DEADBAND_ERROR, -1.0, 1.0) * self._deadband
+            data.ctrl[self._scene.arm_act] = target + push
+            self._tick()
+            if touched is not None:
+                bad |= self._watch(touched)
         data.ctrl[self._scene.arm_act] = target
-        n = int(round(max_time / (model.opt.timestep * _CONTROL_STEPS)))
-        for _ in range(n):
-            error = np.abs(data.qpos[self._scene.arm_qpos] - target).max()
-            if error < _ARRIVE_TOL and np.abs(data.qvel[self._scene.arm_dof]).max() < _ARRIVE_SPEED:
-                return
-            mujoco.mj_step(model, data, nstep=_CONTROL_STEPS)
+        return bad
+
+    def _watch(self, touched: set[int] | None) -> bool:
+        """Record objects the fingers touch now (into ``touched``); True if a contact is bad."""
+        if touched is not None:
+            touched.update(self.finger_contacts())
+        return self.collision()
+
+    def finger_contacts(self) -> list[int]:
+        """Indices of the objects a finger touches now (contacts of the last step)."""
+        data = self._data
+        if data.ncon == 0:
+            return []
+        g = data.contact.geom[: data.ncon]
+        g1, g2 = g[:, 0], g[:, 1]
+        objs = np.concatenate(
+            [self._geom_object[g2[self._finger[g1]]], self._geom_object[g1[self._finger[g2]]]]
+        )
+        return sorted({int(o) for o in objs if o >= 0})
 
     def collision(self) -> bool:
         """Whether the palm or arm touches the table or an object, or a finger the table, now.

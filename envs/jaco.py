@@ -26,6 +26,8 @@ _FINGER_KP = 2.0
 _FINGER_FORCE = 1.0
 FINGER_OPEN = 0.15
 FINGER_CLOSED = 1.35
+# Default pre-close angle: the fingers descend at this angle and close from it.
+FINGER_PRECLOSE = FINGER_OPEN
 # Grasp centre: the point between the fingertips when they close on a 16-32 mm object, in the
 # wrist-site frame with z along the approach direction. The pre-project prototype's site sat at
 # (+2.6, 0, 178) mm, level with the top of the finger pads; measured on this model the
