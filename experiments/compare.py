@@ -42,22 +42,9 @@ from sampler import SamplerConfig
 DEFAULT_AGENTS = "best-object,best-composition"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The command line of ``python -m experiments.compare``."""
-    p = argparse.ArgumentParser(
-        prog="python -m experiments.compare",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument(
-        "--agents",
-        default=DEFAULT_AGENTS,
-        help=f"comma-separated agent names (default: {DEFAULT_AGENTS})",
-    )
-    p.add_argument("--scenes", type=int, default=10, help="scenes per agent (default: 10)")
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """The options :func:`run_config` reads (shared with ``experiments.video``)."""
     p.add_argument("--seed", type=int, default=0, help="root of every seed (default: 0)")
-    p.add_argument("--out", type=Path, required=True, help="run directory (resumed if present)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
     p.add_argument(
         "--sampler",
         default="",
@@ -81,6 +68,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="temperature on the pair probabilities P(c_ij) before sampling: > 1 "
         "softens an over-confident segmenter (default: 1, unchanged)",
     )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m experiments.compare``."""
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.compare",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--agents",
+        default=DEFAULT_AGENTS,
+        help=f"comma-separated agent names (default: {DEFAULT_AGENTS})",
+    )
+    p.add_argument("--scenes", type=int, default=10, help="scenes per agent (default: 10)")
+    p.add_argument("--out", type=Path, required=True, help="run directory (resumed if present)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
+    add_run_options(p)
     p.add_argument(
         "--agent-path",
         action="append",
@@ -142,6 +147,24 @@ def parse_env(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def run_config(args: argparse.Namespace) -> RunConfig:
+    """The run's settings from parsed ``--seed --n-bricks --max-moves --no-depth-noise
+    --sampler --env --temperature`` (also used by ``experiments.video``).
+
+    Raises:
+        ValueError: For an invalid value.
+    """
+    return RunConfig(
+        seed=args.seed,
+        n_bricks=args.n_bricks,
+        max_moves=args.max_moves,
+        depth_noise=not args.no_depth_noise,
+        sampler=args.sampler.strip(),
+        env_kwargs=parse_env(args.env),
+        temperature=args.temperature,
+    )
+
+
 def check_env(config: RunConfig) -> None:
     """Construct the env once (no reset), so bad kwargs fail before the run.
 
@@ -165,15 +188,7 @@ def parse(
     try:
         if args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} must be at least 1")
-        config = RunConfig(
-            seed=args.seed,
-            n_bricks=args.n_bricks,
-            max_moves=args.max_moves,
-            depth_noise=not args.no_depth_noise,
-            sampler=args.sampler.strip(),
-            env_kwargs=parse_env(args.env),
-            temperature=args.temperature,
-        )
+        config = run_config(args)
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
         sampler_config = parse_sampler(config.sampler)

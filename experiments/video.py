@@ -28,13 +28,16 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import cv2
+import gymnasium
 import numpy as np
 
+import envs  # noqa: F401  (registers BrickPile-v0)
+from agents import Belief, Decision, build_belief, make_agent
+from experiments.compare import add_run_options, parse_sampler, run_config
 from experiments.episode import crop_box
 from experiments.protocol import ENV_ID, RunConfig
 
 if TYPE_CHECKING:
-    from agents import Belief, Decision
     from envs.camera import CameraInfo
 
 OUTLINE_RGB = (255, 40, 200)
@@ -224,16 +227,10 @@ def record_episode(
         ValueError: For an unknown agent, a bad ``fps``/``hold``/``height``, or an unwritable
             ``out``.
     """
-    import gymnasium
-
-    import envs  # noqa: F401  (registers BrickPile-v0)
-    from agents import build_belief, make_agent
-    from sampler import SamplerConfig
-
     if not (fps > 0 and hold > 0 and height >= 16):
         raise ValueError(f"fps={fps} and hold={hold} must be > 0, height={height} >= 16")
     n_hold = max(1, int(round(hold * fps)))
-    sampler_config = SamplerConfig.from_string(config.sampler) if config.sampler else None
+    sampler_config = parse_sampler(config.sampler)
     rule = make_agent(
         agent,
         seed=config.agent_seed(scene, agent, agent),
@@ -297,32 +294,14 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--agent", required=True, help="the acting agent, e.g. best-object")
-    p.add_argument("--seed", type=int, default=0, help="the run's root seed (default: 0)")
     p.add_argument("--scene", type=int, default=0, help="scene index in the run (default: 0)")
     p.add_argument("--out", type=Path, required=True, help="the MP4 file to write")
-    p.add_argument("--n-bricks", type=int, default=12, help="bricks per scene (default: 12)")
-    p.add_argument("--max-moves", type=int, default=6, help="moves at most (default: 6)")
-    p.add_argument("--no-depth-noise", action="store_true", help="noise-free depth images")
-    p.add_argument("--temperature", type=float, default=1.0, help="as for experiments.compare")
-    p.add_argument("--sampler", default="", help="as for experiments.compare")
+    add_run_options(p)
     p.add_argument("--agent-path", default=None, help="model file of a learned agent (ppo, dqn)")
     p.add_argument("--fps", type=float, default=15.0, help="frames per second (default: 15)")
     p.add_argument("--hold", type=float, default=1.0, help="seconds per decision (default: 1)")
     p.add_argument("--height", type=int, default=360, help="frame height, px (default: 360)")
-    p.add_argument(
-        "--image-size",
-        default="480x640",
-        metavar="HxW",
-        help="the cameras' image size (default: 480x640, the Kinect's)",
-    )
     return p
-
-
-def _image_size(text: str) -> tuple[int, int]:
-    h, sep, w = text.lower().partition("x")
-    if not sep or not h.isdigit() or not w.isdigit():
-        raise ValueError(f"--image-size {text!r} is not of the form HxW, e.g. 480x640")
-    return int(h), int(w)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -332,15 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.out.suffix.lower() != ".mp4":
             raise ValueError(f"--out {args.out} must end in .mp4")
-        config = RunConfig(
-            seed=args.seed,
-            n_bricks=args.n_bricks,
-            max_moves=args.max_moves,
-            depth_noise=not args.no_depth_noise,
-            sampler=args.sampler.strip(),
-            env_kwargs={"image_size": _image_size(args.image_size)},
-            temperature=args.temperature,
-        )
+        config = run_config(args)
         if args.scene < 0:
             raise ValueError(f"--scene {args.scene} must be non-negative")
         kwargs = {"path": args.agent_path} if args.agent_path else {}

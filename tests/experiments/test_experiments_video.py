@@ -81,7 +81,7 @@ def test_writer_leaves_no_file_when_writing_fails(tmp_path):
     [
         (["--agent", "no-such", "--out", "x.mp4"], "unknown agent 'no-such'"),
         (["--agent", "random", "--out", "x.avi"], "must end in .mp4"),
-        (["--agent", "random", "--out", "x.mp4", "--image-size", "480"], "form HxW"),
+        (["--agent", "random", "--out", "x.mp4", "--env", "image_size"], "form KEY=VALUE"),
     ],
 )
 def test_bad_arguments_exit_with_a_message(args, message, capsys, tmp_path, monkeypatch):
