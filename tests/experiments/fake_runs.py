@@ -39,3 +39,20 @@ def pure_episode(config: RunConfig, spec: EpisodeSpec):
     return {"episode": episode, "decisions": rows}, {
         "rgb": np.full((2, 3, 3), spec.scene, dtype=np.uint8)
     }
+
+
+def stalling_episode(config: RunConfig, spec: EpisodeSpec):
+    """Scene 0 is quick; later scenes stall for a minute (an episode in flight to interrupt).
+
+    Writes ``<pid>`` files into ``$FAKE_RUNS_PIDS`` so a test can find the worker processes.
+    """
+    import os
+    import time
+    from pathlib import Path
+
+    pids = os.environ.get("FAKE_RUNS_PIDS")
+    if pids:
+        Path(pids, str(os.getpid())).touch()
+    if spec.scene > 0:
+        time.sleep(60)
+    return pure_episode(config, spec)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -88,3 +89,26 @@ def test_command_line_error_has_no_traceback(tmp_path):
     )
     assert res.returncode == 2 and "does not exist" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_env_kwargs_are_parsed_as_literals_and_recorded(tmp_path):
+    assert compare.parse_env(["palette=1", "layout=bin", "noise=0.5", "rgb=[[1, 0, 0]]"]) == {
+        "palette": 1,
+        "layout": "bin",
+        "noise": 0.5,
+        "rgb": [[1, 0, 0]],
+    }
+    assert compare.parse_env(['name="x y"', "flag=True", "flag=false"]) == {
+        "name": "x y",
+        "flag": False,  # later items win; JSON's false parses too
+    }
+    args, config, _ = compare.parse(["--env", "image_size=(120, 160)", "--out", str(tmp_path)])
+    assert config.env_kwargs == {"image_size": [120, 160]}
+    assert config.env_options()["image_size"] == [120, 160]
+    assert json.loads(config.to_json())["env_kwargs"] == {"image_size": [120, 160]}
+
+
+def test_bad_env_kwargs_exit_2_naming_them(capsys, tmp_path):
+    assert "KEY=VALUE" in _error(capsys, ["--env", "palette", "--out", str(tmp_path)])
+    assert "--n-bricks" in _error(capsys, ["--env", "n_bricks=3", "--out", str(tmp_path)])
+    assert "bogus" in _error(capsys, ["--env", "bogus=1", "--out", str(tmp_path)])

@@ -1,6 +1,7 @@
 """End to end on the real pipeline: env, perception, sampler, agents; resumable and identical.
 
-Small on purpose: 1 scene, 2 agents, at most 2 moves, a small sampler.
+Small on purpose: 1 scene, 3 agents (one of them a custom agent given by import path, which
+the spawned ``--jobs 2`` workers must load themselves), at most 2 moves, a small sampler.
 """
 
 from __future__ import annotations
@@ -8,15 +9,19 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from experiments import compare, store
 from experiments.stats import main as stats_main
 
+CUSTOM = "custom_agents:TallestFirst"
 ARGS = [
     "--agents",
-    "best-object,best-composition",
+    f"best-object,best-composition,{CUSTOM}",
+    "--jobs",
+    "2",
     "--scenes",
     "1",
     "--seed",
@@ -56,7 +61,7 @@ def run_dir(tmp_path_factory) -> Path:
 
 def test_tables_are_consistent(run_dir):
     episodes, decisions = store.read_tables(run_dir)
-    assert sorted(episodes["agent"]) == ["best-composition", "best-object"]
+    assert sorted(episodes["agent"]) == ["best-composition", "best-object", CUSTOM]
     assert set(episodes.columns) >= {
         "agent",
         "scene",
@@ -66,6 +71,7 @@ def test_tables_are_consistent(run_dir):
         "finished_early",
         "cf_early_best-object",
         "cf_early_best-composition",
+        f"cf_early_{CUSTOM}",
     }
     # Paired design: both agents played the very same pile.
     assert episodes["seed"].nunique() == 1
@@ -91,6 +97,13 @@ def test_tables_are_consistent(run_dir):
     first = decisions[decisions["step"] == 0]
     assert (first["t_reset"] > 0).all() and (first["t_render"] > 0).all()
     assert (decisions["n_particles"] == 200).all()
+    # h*'s overlap with the true objects (ground truth from info["segmentation"]).
+    assert (decisions["hstar_multi"] <= decisions["hstar_objects"]).all()
+    share = decisions["hstar_multi"] / decisions["hstar_objects"]
+    assert np.allclose(decisions["hstar_multi_share"], share)
+    assert ((decisions["chosen_true_objects"] >= 1) | decisions["stop"]).all()
+    assert decisions["pair_entropy"].between(0, 1).all()
+    assert decisions["hstar_existence_median"].between(0, 1).all()
 
 
 def test_resumed_run_reproduces_the_tables(run_dir, tmp_path):
@@ -99,9 +112,10 @@ def test_resumed_run_reproduces_the_tables(run_dir, tmp_path):
     (copy / store.EPISODES_DIR).mkdir(parents=True)
     (copy / store.CONFIG_FILE).write_text((run_dir / store.CONFIG_FILE).read_text())
     kept = "best-composition__s00000"
-    for suffix in (".json", ".npz"):
-        src = run_dir / store.EPISODES_DIR / f"{kept}{suffix}"
-        (copy / store.EPISODES_DIR / src.name).write_bytes(src.read_bytes())
+    for key in (kept, "custom_agents_TallestFirst__s00000"):
+        for suffix in (".json", ".npz"):
+            src = run_dir / store.EPISODES_DIR / f"{key}{suffix}"
+            (copy / store.EPISODES_DIR / src.name).write_bytes(src.read_bytes())
     # best-object's episode is missing, as after a kill -9: the rerun plays only it.
     assert compare.main([*ARGS, "--out", str(copy), "--no-figures"]) == 0
     assert json.loads((copy / store.EPISODES_DIR / f"{kept}.json").read_text()) == json.loads(
@@ -117,7 +131,9 @@ def test_statistics_and_figures_from_saved_files(run_dir, capsys):
     assert "| best-object | 1 |" in capsys.readouterr().out
     summary = json.loads((run_dir / "summary.json").read_text())
     assert [(m["a"], m["b"]) for m in summary["mann_whitney"]] == [
-        ("best-composition", "best-object")
+        ("best-composition", "best-object"),
+        ("best-composition", CUSTOM),
+        ("best-object", CUSTOM),
     ]
     for name in ("boxplot.png", "scenes.png", "pipeline.png", "summary.md"):
         assert (run_dir / name).stat().st_size > 0

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import stat
 
 import numpy as np
 import pandas as pd
@@ -159,3 +162,84 @@ def test_kill_9_loses_only_the_episode_in_flight(tmp_path):
     full = run_episodes(CONFIG, specs, tmp_path / "full", progress=False, worker=pure_episode)
     pd.testing.assert_frame_equal(_stable(resumed.episodes), _stable(full.episodes))
     pd.testing.assert_frame_equal(_stable(resumed.decisions), _stable(full.decisions))
+
+
+def test_written_files_follow_the_umask(tmp_path):
+    old = os.umask(0o027)
+    try:
+        store.prepare_out(tmp_path, CONFIG)
+        store.save_episode(tmp_path, "x__s00000", {"episode": {}, "decisions": []}, {"a": [1]})
+    finally:
+        os.umask(old)
+    for path in (
+        tmp_path / store.CONFIG_FILE,
+        tmp_path / store.EPISODES_DIR / "x__s00000.json",
+        tmp_path / store.EPISODES_DIR / "x__s00000.npz",
+    ):
+        assert stat.S_IMODE(path.stat().st_mode) == 0o640, path
+
+
+def test_tables_keep_rows_of_episodes_without_files(tmp_path):
+    """Shipped results keep only the tables; a rerun with one more scene keeps every row."""
+    specs = episode_specs(("a", "b"), 3)
+    run_episodes(CONFIG, specs[:4], tmp_path, progress=False, worker=pure_episode)
+    before = (tmp_path / store.EPISODES_CSV).read_text()
+    shutil.rmtree(tmp_path / store.EPISODES_DIR)  # as in results/n100: tables only
+    assert store.done_keys(tmp_path) == {s.key for s in specs[:4]}
+    report = run_episodes(CONFIG, specs, tmp_path, progress=False, worker=pure_episode)
+    assert set(report.ran) == {s.key for s in specs[4:]}
+    assert set(report.skipped) == {s.key for s in specs[:4]}
+    full = run_episodes(CONFIG, specs, tmp_path / "full", progress=False, worker=pure_episode)
+    pd.testing.assert_frame_equal(_stable(report.episodes), _stable(full.episodes))
+    pd.testing.assert_frame_equal(_stable(report.decisions), _stable(full.decisions))
+    assert (tmp_path / store.EPISODES_CSV).read_text().startswith(before.splitlines()[0])
+
+
+def test_missing_tables_are_said_not_fatal(tmp_path):
+    run_episodes(CONFIG, episode_specs(("a",), 2), tmp_path, progress=False, worker=pure_episode)
+    (tmp_path / store.DECISIONS_CSV).unlink()
+    shutil.rmtree(tmp_path / store.EPISODES_DIR)
+    tables = store.load_tables(tmp_path)
+    assert len(tables.episodes) == 2 and len(tables.decisions) == 0
+    assert [m.split(" ")[0] for m in tables.missing] == ["decisions.csv", "episodes/"]
+
+
+def test_damaged_files_are_named_and_repair_replays_them(tmp_path):
+    specs = episode_specs(("a", "b"), 2)
+    run_episodes(CONFIG, specs, tmp_path, progress=False, worker=pure_episode)
+    full_tables = [(tmp_path / n).read_text() for n in (store.EPISODES_CSV, store.DECISIONS_CSV)]
+    folder = tmp_path / store.EPISODES_DIR
+    npz = folder / f"{specs[1].key}.npz"
+    npz.write_bytes(npz.read_bytes()[:40])  # truncated, as by a full disk
+    js = folder / f"{specs[2].key}.json"
+    js.write_text(js.read_text()[:30])
+    with pytest.raises(store.DamagedRunError) as exc:
+        run_episodes(CONFIG, specs, tmp_path, progress=False, worker=pure_episode)
+    message = str(exc.value)
+    assert str(npz) in message and str(js) in message and "--repair" in message
+    assert set(exc.value.files) == {npz, js}
+    report = run_episodes(CONFIG, specs, tmp_path, progress=False, worker=pure_episode, repair=True)
+    assert set(report.repaired) == set(report.ran) == {specs[1].key, specs[2].key}
+    assert sorted(p.name for p in (tmp_path / store.DAMAGED_DIR).iterdir()) == sorted(
+        [f"{specs[1].key}.json", npz.name, js.name, f"{specs[2].key}.npz"]
+    )
+    assert store.damaged_files(tmp_path) == {}
+    tables = [(tmp_path / n).read_text() for n in (store.EPISODES_CSV, store.DECISIONS_CSV)]
+    assert tables == full_tables
+
+
+def test_damaged_config_is_named(tmp_path):
+    store.prepare_out(tmp_path, CONFIG)
+    (tmp_path / store.CONFIG_FILE).write_text('{"seed": 1')
+    with pytest.raises(store.DamagedRunError, match=r"config\.json is damaged .*original command"):
+        store.prepare_out(tmp_path, CONFIG)
+
+
+def test_other_env_kwargs_are_refused_naming_them(tmp_path):
+    store.prepare_out(tmp_path, RunConfig(env_kwargs={"palette": 1, "layout": ("a", 2)}))
+    # Read back from JSON (the tuple became a list): the same settings.
+    store.prepare_out(tmp_path, RunConfig(env_kwargs={"layout": ["a", 2], "palette": 1}))
+    with pytest.raises(ValueError, match=r"env_kwargs: stored \{'layout'.*requested \{'palette'"):
+        store.prepare_out(tmp_path, RunConfig(env_kwargs={"palette": 2}))
+    with pytest.raises(ValueError, match="n_bricks are run settings"):
+        RunConfig(env_kwargs={"n_bricks": 3})

@@ -1,0 +1,35 @@
+"""How an episode measures h*'s overlap with the true objects, on hand-made label images."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from experiments.episode import SPAN_MIN_SHARE, pair_entropy, true_bricks_spanned
+
+
+def test_true_bricks_spanned_counts_objects_holding_a_real_share():
+    seg = np.full((4, 10), -1)
+    seg[:, 0:5] = 0  # segment 0: 20 px
+    seg[:, 5:10] = 1  # segment 1: 20 px
+    truth = np.full((4, 10), -1)
+    truth[:, 0:4] = 7  # brick 7 under most of segment 0
+    truth[:, 4:10] = 3  # brick 3 under the rest
+    assert true_bricks_spanned(frozenset({0}), seg, truth) == 2  # 16 + 4 px: 4/20 >= 0.1
+    assert true_bricks_spanned(frozenset({1}), seg, truth) == 1
+    assert true_bricks_spanned(frozenset({0, 1}), seg, truth) == 2
+    truth[0, 4] = 5  # a 1-px sliver of brick 5 inside {0, 1}: 1/40 < SPAN_MIN_SHARE
+    assert 1 / 40 < SPAN_MIN_SHARE
+    assert true_bricks_spanned(frozenset({0, 1}), seg, truth) == 2
+    assert true_bricks_spanned(frozenset({2}), seg, truth) == 0  # no pixels
+    truth[:] = -1
+    assert true_bricks_spanned(frozenset({0}), seg, truth) == 0  # only background under it
+
+
+def test_pair_entropy_in_bits():
+    prob = np.array([[0.0, 0.5, 0.9], [0.5, 0.0, 1.0], [0.9, 1.0, 0.0]])
+    h09 = -(0.9 * np.log2(0.9) + 0.1 * np.log2(0.1))
+    assert pair_entropy(prob, np.array([[0, 1]])) == pytest.approx(1.0)
+    assert pair_entropy(prob, np.array([[0, 1], [0, 2]])) == pytest.approx((1 + h09) / 2)
+    assert pair_entropy(prob, np.array([[1, 2]])) == pytest.approx(0.0, abs=1e-9)
+    assert pair_entropy(prob, np.zeros((0, 2), dtype=int)) == 0.0
