@@ -10,9 +10,10 @@ scene (same scene, agent and belief seeds). Every frame holds two panels side by
   decision written on it: move, existence probability, grasp success U;
 * right, the scene camera's view of the arm (``render_mode="rgb_array"``).
 
-Each decision is shown for ``--hold`` seconds, then the arm's grasp cycle frame by frame (one
-frame per ``render_every`` control steps of the grasp controller, when the environment offers its
-frame hook), then the outcome for ``--hold`` seconds. The file is written with OpenCV's
+Each decision is shown for ``--hold`` seconds, then the arm's grasp cycle as it happens (a scene
+view every ``--speed / --fps`` simulated seconds, rendered from the grasp controller's
+per-control-step hook ``env.unwrapped.controller.on_control_step``), then the outcome for
+``--hold`` seconds. The file is written with OpenCV's
 ``cv2.VideoWriter`` (MPEG-4 part 2, ``mp4v``) to a temporary name and renamed when complete.
 """
 
@@ -63,6 +64,7 @@ class VideoSummary:
         size: (height, width) of a frame in pixels.
         fps: Frames per second.
         outcomes: The outcome of every move (``"stop"`` for an early finish).
+        cycle_frames: Frames of each move's grasp cycle (0 for a stop or an unreachable grasp).
     """
 
     path: Path
@@ -70,6 +72,7 @@ class VideoSummary:
     size: tuple[int, int]
     fps: float
     outcomes: tuple[str, ...]
+    cycle_frames: tuple[int, ...]
 
 
 def outline(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -210,6 +213,7 @@ def record_episode(
     fps: float = 15.0,
     hold: float = 1.0,
     height: int = 360,
+    speed: float = 2.0,
 ) -> VideoSummary:
     """Play one episode of ``agent`` and write it to ``out`` as an MP4.
 
@@ -222,13 +226,16 @@ def record_episode(
         fps: Frames per second of the video.
         hold: Seconds each decision and each outcome stays on screen.
         height: Frame height in pixels (panels are scaled to it).
+        speed: Simulated seconds of the grasp cycle per second of video (2: twice real time).
 
     Raises:
-        ValueError: For an unknown agent, a bad ``fps``/``hold``/``height``, or an unwritable
-            ``out``.
+        ValueError: For an unknown agent, a bad ``fps``/``hold``/``height``/``speed``, or an
+            unwritable ``out``.
     """
-    if not (fps > 0 and hold > 0 and height >= 16):
-        raise ValueError(f"fps={fps} and hold={hold} must be > 0, height={height} >= 16")
+    if not (fps > 0 and hold > 0 and speed > 0 and height >= 16):
+        raise ValueError(
+            f"fps={fps}, hold={hold} and speed={speed} must be > 0, height={height} >= 16"
+        )
     n_hold = max(1, int(round(hold * fps)))
     sampler_config = parse_sampler(config.sampler)
     rule = make_agent(
@@ -241,6 +248,7 @@ def record_episode(
     out.parent.mkdir(parents=True, exist_ok=True)
     env = gymnasium.make(ENV_ID, render_mode="rgb_array", **config.env_options())
     outcomes: list[str] = []
+    cycle_frames: list[int] = []
     frames = 0
 
     def belief_at(step: int) -> Belief:
@@ -249,6 +257,7 @@ def record_episode(
             obs, info, sampler_config, seed=seed, prob_temperature=config.temperature
         )
 
+    controller = env.unwrapped.controller
     try:
         obs, info = env.reset(seed=config.scene_seed(scene))
         belief = belief_at(0)
@@ -258,7 +267,7 @@ def record_episode(
         size = side_by_side(obs["rgb"][y0:y1, x0:x1], env.render(), height).shape[:2]
         with mp4_writer(out, fps, size) as write:
 
-            def show(left: np.ndarray, right: np.ndarray, n: int) -> None:
+            def show(left: np.ndarray, right: np.ndarray, n: int = 1) -> None:
                 nonlocal frames
                 frame = side_by_side(left, right, height)
                 for _ in range(n):
@@ -274,8 +283,25 @@ def record_episode(
                 show(panel, env.render(), n_hold)
                 if decision.stop:
                     outcomes.append("stop")
+                    cycle_frames.append(0)
                     break
-                obs, _, terminated, truncated, info = env.step(decision.action)
+                # The arm's view every speed / fps simulated seconds of the grasp cycle, through
+                # the grasp controller's per-control-step hook (beside the decision's panel).
+                before = frames
+                next_time = float(env.unwrapped.data.time)
+
+                def on_control_step(data: Any, panel: np.ndarray = panel) -> None:
+                    nonlocal next_time
+                    if data.time >= next_time:
+                        show(panel, env.unwrapped.render())
+                        next_time += speed / fps
+
+                controller.on_control_step = on_control_step
+                try:
+                    obs, _, terminated, truncated, info = env.step(decision.action)
+                finally:
+                    controller.on_control_step = None
+                cycle_frames.append(frames - before)
                 outcomes.append(str(info["outcome"]))
                 after = caption(obs["rgb"][y0:y1, x0:x1], [head, f"outcome: {outcomes[-1]}"])
                 show(after, env.render(), n_hold)
@@ -283,7 +309,9 @@ def record_episode(
                     break
     finally:
         env.close()
-    return VideoSummary(out, frames, (int(size[0]), int(size[1])), float(fps), tuple(outcomes))
+    return VideoSummary(
+        out, frames, (int(size[0]), int(size[1])), float(fps), tuple(outcomes), tuple(cycle_frames)
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -301,6 +329,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=15.0, help="frames per second (default: 15)")
     p.add_argument("--hold", type=float, default=1.0, help="seconds per decision (default: 1)")
     p.add_argument("--height", type=int, default=360, help="frame height, px (default: 360)")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=2.0,
+        help="simulated seconds of the grasp cycle per video second (default: 2)",
+    )
     return p
 
 
@@ -324,6 +358,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             fps=args.fps,
             hold=args.hold,
             height=args.height,
+            speed=args.speed,
         )
     except ValueError as exc:
         parser.error(str(exc))

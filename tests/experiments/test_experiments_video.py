@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from experiments import video
-from experiments.protocol import RunConfig
+from experiments.episode import run_episode
+from experiments.protocol import EpisodeSpec, RunConfig
 
 
 def _decode(path):
@@ -23,19 +24,29 @@ def _decode(path):
 def test_a_tiny_episode_decodes_with_the_expected_frames(tmp_path):
     config = RunConfig(seed=3, n_bricks=2, max_moves=1, env_kwargs={"image_size": (240, 320)})
     out = tmp_path / "ep.mp4"
-    s = video.record_episode(out, "best-object", config, fps=4.0, hold=0.5, height=96)
-    # One move: the decision and the outcome, each held 0.5 s * 4 fps = 2 frames.
-    assert len(s.outcomes) == 1
-    assert s.frames == (2 if s.outcomes == ("stop",) else 4)
+    s = video.record_episode(out, "best-object", config, fps=4.0, hold=0.5, height=96, speed=4.0)
+    # One move: the decision and the outcome, each held 0.5 s * 4 fps = 2 frames, and between
+    # them the grasp cycle at one frame per simulated second (speed 4 / 4 fps).
+    assert len(s.outcomes) == len(s.cycle_frames) == 1
+    assert s.outcomes[0] not in ("stop", "unreachable")  # the arm ran a grasp cycle
+    assert 4 <= s.cycle_frames[0] <= 15  # pre-grasp, descent, closing, lift, carry, release...
+    assert s.frames == 2 + s.cycle_frames[0] + 2
     frames = _decode(out)
     assert len(frames) == s.frames
     height, width = s.size
     assert height == 96 and width % 2 == 0
     assert all(f.shape == (96, width, 3) for f in frames)
     # Two panels: the zoomed camera (bright table) beside the arm's view (dark surroundings).
-    left, right = frames[0][:, : width // 2], frames[0][:, width // 2 :]
-    assert left.mean() > right.mean() + 20
+    half = width // 2
+    assert frames[0][:, :half].mean() > frames[0][:, half:].mean() + 20
+    # During the cycle the camera panel stays on the decision while the arm moves.
+    cycle = frames[2 : 2 + s.cycle_frames[0]]
+    assert np.abs(cycle[0][:, :half].astype(int) - cycle[-1][:, :half]).mean() < 2
+    assert np.abs(cycle[0][:, half:].astype(int) - cycle[len(cycle) // 2][:, half:]).mean() > 2
     assert not list(tmp_path.glob(".*partial*"))  # the temporary file was renamed
+    # It is the episode experiments.compare plays with these settings.
+    record, _ = run_episode(config, EpisodeSpec("best-object", 0, ("best-object",)))
+    assert tuple(row["outcome"] for row in record["decisions"]) == s.outcomes
 
 
 def test_outline_draws_the_boundary_of_the_mask_only():
