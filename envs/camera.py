@@ -50,11 +50,15 @@ class CameraInfo(_CameraMatrices, total=False):
         cam_to_world: (4, 4) float64 rigid transform, OpenCV camera axes -> table frame.
         width, height: Image size in pixels.
         depth_range: (near, far) valid depth, metres; depths outside it are invalid.
+        table_hull: (k, 2) convex polygon of the table top in the table frame; only real
+            frames have it (``perception.realdata.camera_from_table``), and perception then
+            keeps only points above it.
     """
 
     width: int
     height: int
     depth_range: tuple[float, float]
+    table_hull: np.ndarray
 
 
 # MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes (x right, y down, z forward).

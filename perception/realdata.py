@@ -14,12 +14,15 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from perception.cloud import check_depth_values, check_intrinsics, fit_support_plane
+
+if TYPE_CHECKING:
+    from envs.camera import CameraInfo
 
 KINECT_INTRINSICS = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
 """The Kinect v1 default intrinsics at 640x480 (fx = fy = 525 px, principal point at the image
@@ -43,7 +46,7 @@ def camera_from_table(
     depth_range: tuple[float, float] = (0.4, 4.0),
     iterations: int = 300,
     seed: int = TABLE_SEED,
-) -> dict[str, Any]:
+) -> CameraInfo:
     """The camera dict of a frame whose table is the dominant plane of its depth image.
 
     The plane is fitted by RANSAC (three-point hypotheses from a generator seeded with

@@ -84,11 +84,16 @@ def test_boundary_annotations_name_the_producing_packages_types():
     assert typing.get_type_hints(segment, localns=names)["camera"] is CameraInfo
 
 
-def test_camera_info_lists_every_key_the_env_produces():
+def test_camera_info_lists_every_key_the_env_and_real_frames_produce():
     from envs.scene import CameraSpec
+    from perception.realdata import camera_from_table
 
     camera = camera_dict(CameraSpec(), 64, 48)
-    assert set(camera) == set(CameraInfo.__annotations__)
+    assert set(CameraInfo.__annotations__) - set(camera) == {"table_hull"}
+    # A real frame: a camera 1 m above a flat table, looking straight down.
+    k = np.array([[52.5, 0.0, 31.5], [0.0, 52.5, 23.5], [0.0, 0.0, 1.0]])
+    real = camera_from_table(np.ones((48, 64)), k)
+    assert set(real) == set(CameraInfo.__annotations__)
     assert CameraInfo.__required_keys__ == {"intrinsics", "cam_to_world"}
     assert camera["intrinsics"].shape == (3, 3) and camera["cam_to_world"].shape == (4, 4)
     assert (camera["width"], camera["height"]) == (64, 48)
