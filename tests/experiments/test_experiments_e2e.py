@@ -34,26 +34,12 @@ ARGS = [
 ]
 
 
-def _pipeline_ready() -> None:
-    """Skip (naming what is missing) while the packages this test drives are not in place."""
-    try:
-        import envs  # noqa: F401
-        from agents import load_grasp_model
-        from perception import segment  # noqa: F401
-        from sampler import sample_compositions  # noqa: F401
-
-        load_grasp_model()
-    except (ImportError, FileNotFoundError) as exc:
-        pytest.skip(f"the pipeline is not complete yet: {exc}")
-
-
 def _stable(df: pd.DataFrame) -> pd.DataFrame:
     return df[[c for c in df.columns if not c.startswith("t_")]]
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
-    _pipeline_ready()
     out = tmp_path_factory.mktemp("e2e") / "run"
     assert compare.main([*ARGS, "--out", str(out), "--no-figures"]) == 0
     return out
