@@ -93,6 +93,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="AGENT=PATH",
         help="model file of a learned agent, e.g. ppo=models/ppo.zip (repeatable)",
     )
+    add_execution_options(p)
+    return p
+
+
+def add_execution_options(p: argparse.ArgumentParser) -> None:
+    """``--backend --address --repair --no-figures --quiet`` (shared with ``experiments.sweep``)."""
     p.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -103,11 +109,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--repair",
         action="store_true",
-        help="move damaged episode files to OUT/damaged and play those episodes again",
+        help="move damaged episode files to <run>/damaged and play those episodes again",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    return p
 
 
 def _agent_kwargs(items: Sequence[str], agents: Sequence[str]) -> dict[str, dict[str, Any]]:
@@ -267,9 +272,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def interrupted_message(out: os.PathLike[str] | str) -> str:
-    """What an interrupted run says: what is kept and how to go on."""
-    kept = len(store.finished_keys(out))
+def interrupted_message(out: os.PathLike[str] | str, kept: int | None = None) -> str:
+    """What an interrupted run says: what is kept (``kept`` episodes, default: those stored in
+    ``out``) and how to go on."""
+    if kept is None:
+        kept = len(store.finished_keys(out))
     return (
         f"\ninterrupted: {kept} finished episode(s) are kept in {out}; run the same command "
         "again to resume (stored episodes are skipped)"

@@ -139,7 +139,12 @@ def _ray(
     worker: Worker | None, tasks: Sequence[Task], address: str | None, jobs: int | None
 ) -> Iterator[tuple]:
     """Play ``tasks`` as Ray tasks; the driver stores each result as it arrives."""
-    import ray  # only the Ray backend needs it
+    try:
+        import ray  # only the Ray backend needs it (the "ray" extra)
+    except ImportError:
+        raise ValueError(
+            "--backend ray needs Ray: pip install 'ray>=2.40' (or the package's [ray] extra)"
+        ) from None
 
     env_vars = {k: os.environ[k] for k in ("MUJOCO_GL", "PYOPENGL_PLATFORM") if k in os.environ}
     started = not ray.is_initialized()
@@ -147,8 +152,10 @@ def _ray(
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env_vars}, "log_to_driver": False}
         if address:
             kwargs["address"] = address
-        elif jobs:
-            kwargs["num_cpus"] = jobs
+        else:
+            kwargs["include_dashboard"] = False
+            if jobs:
+                kwargs["num_cpus"] = jobs
         ray.init(**kwargs)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_play)

@@ -34,7 +34,7 @@ _FINGER_HALF_SPREAD = 0.03
 """Half the drawn finger-closing segment (metres), for the grasp marker."""
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     """``matplotlib.pyplot`` on the Agg backend (chosen before pyplot is first imported)."""
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -44,7 +44,7 @@ def _pyplot() -> Any:
 
 def draw_boxplot(episodes: pd.DataFrame, path: Path, title: str | None = None) -> Path:
     """Box plot of successes per episode for every agent, with the episodes as dots."""
-    plt = _pyplot()
+    plt = pyplot()
     succ = successes_by_agent(episodes)
     names = agents_of(episodes)
     fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(names), 4.0))
@@ -84,7 +84,7 @@ def draw_scenes(
     out: Path, episodes: pd.DataFrame, path: Path, limit: int = MAX_SCENES_PER_AGENT
 ) -> Path:
     """Initial RGB crops of every agent's scenes ordered by success (best first)."""
-    plt = _pyplot()
+    plt = pyplot()
     blocks = []
     for agent in agents_of(episodes):
         rows = _ranked(episodes[episodes["agent"] == agent], limit)
@@ -189,7 +189,7 @@ def draw_pipeline(
     arrays = load_arrays(out, episode_key(agent, scene))
     if arrays is None or "segment_map" not in arrays:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     seg = arrays["segment_map"].astype(np.int64)
     n = int(arrays["chosen"].shape[1])
     comps, weights = arrays["compositions"], arrays["composition_weights"]

@@ -98,31 +98,25 @@ def wilcoxon_paired(x: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     return {**out, "statistic": float(res.statistic), "p": _float(res.pvalue), "note": ""}
 
 
-def paired_effect(
+def mean_ci(
     x: np.ndarray,
-    y: np.ndarray,
     rng: np.random.Generator,
     confidence_level: float = 0.95,
     n_resamples: int = 9999,
 ) -> dict[str, Any]:
-    """Mean paired difference ``mean(x - y)`` with a BCa bootstrap confidence interval.
+    """``mean(x)`` with a BCa bootstrap confidence interval (percentile where BCa fails).
 
-    Constant differences have the degenerate interval ``[d, d]``; fewer than two pairs have
-    none (``None``).
+    Constant samples have the degenerate interval ``[m, m]``; fewer than two values have none
+    (``None``). Returns ``value``, ``ci_low``, ``ci_high`` and the ``method`` used.
     """
-    d = np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64)
-    out: dict[str, Any] = {
-        "statistic": "mean paired difference in successes (a - b)",
-        "n_pairs": len(d),
-        "confidence_level": confidence_level,
-    }
+    d = np.asarray(x, dtype=np.float64)
     if len(d) == 0:
-        return {**out, "value": None, "ci_low": None, "ci_high": None, "method": "none"}
+        return {"value": None, "ci_low": None, "ci_high": None, "method": "none"}
     value = float(d.mean())
     if len(d) < 2:
-        return {**out, "value": value, "ci_low": None, "ci_high": None, "method": "none"}
+        return {"value": value, "ci_low": None, "ci_high": None, "method": "none"}
     if np.all(d == d[0]):
-        return {**out, "value": value, "ci_low": value, "ci_high": value, "method": "degenerate"}
+        return {"value": value, "ci_low": value, "ci_high": value, "method": "degenerate"}
     # BCa, or the percentile interval where BCa is undefined (e.g. very few distinct values).
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -137,12 +131,24 @@ def paired_effect(
             ).confidence_interval
             if np.isfinite(ci.low) and np.isfinite(ci.high):
                 break
+    return {"value": value, "ci_low": _float(ci.low), "ci_high": _float(ci.high), "method": method}
+
+
+def paired_effect(
+    x: np.ndarray,
+    y: np.ndarray,
+    rng: np.random.Generator,
+    confidence_level: float = 0.95,
+    n_resamples: int = 9999,
+) -> dict[str, Any]:
+    """Mean paired difference ``mean(x - y)`` with a BCa bootstrap confidence interval
+    (:func:`mean_ci` of the differences)."""
+    d = np.asarray(x, dtype=np.float64) - np.asarray(y, dtype=np.float64)
     return {
-        **out,
-        "value": value,
-        "ci_low": _float(ci.low),
-        "ci_high": _float(ci.high),
-        "method": method,
+        "statistic": "mean paired difference in successes (a - b)",
+        "n_pairs": len(d),
+        "confidence_level": confidence_level,
+        **mean_ci(d, rng, confidence_level, n_resamples),
     }
 
 

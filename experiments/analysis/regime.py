@@ -1,0 +1,207 @@
+"""The regime table and map of a sweep: one row (one point) per condition.
+
+``regime.csv`` has, per condition (a compare run directory of the sweep):
+
+- ``condition``, ``env`` (its env kwargs as JSON), ``n_bricks``, ``scenes`` (paired scenes);
+- per agent ``<agent>``: ``mean_<agent>`` bricks moved per episode with its 95% BCa bootstrap
+  interval ``mean_<agent>_lo`` / ``mean_<agent>_hi``; ``early_<agent>``, the share of its own
+  episodes it finished early (stopped with bricks left); ``cf_early_<agent>``, the share of all
+  the condition's episodes, whoever acted, in which its rule chose to stop at least once (the
+  paper's "would have finished early"); ``existence_<agent>``, the median existence
+  probability of the objects it chose (its own moves);
+- the paper's comparison: ``effect`` = mean paired (same scene) best-object − best-composition
+  difference in bricks moved, ``effect_lo`` / ``effect_hi`` its 95% BCa interval, ``mw_p`` the
+  two-sided Mann-Whitney U p-value, ``wilcoxon_p`` the paired test's;
+- the mechanism: ``disagreement``, the share of decisions where Eq. 2 and Eq. 3 chose
+  differently on the same belief; ``hstar_multi_share``, the share of the most likely
+  composition h*'s objects that span two or more true objects (ground truth, pooled over
+  decisions); ``pair_entropy``, the mean binary entropy (bits) of P(c_ij) over candidate
+  connections (0: a certain segmenter, 1: coin flips); ``n_compositions``, the mean number
+  of distinct sampled compositions per belief.
+
+``regime_map.png`` puts the effect (with its interval) against the two measures of
+segmentation difficulty, ``pair_entropy`` (what the robot's belief knows) and
+``hstar_multi_share`` (what the ground truth says), one labelled point per condition, coloured
+by best composition's early-finish rate.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from experiments import store
+from experiments.analysis.figures import pyplot
+from experiments.analysis.statistics import (
+    mann_whitney,
+    mean_ci,
+    paired_effect,
+    paired_successes,
+    successes_by_agent,
+    wilcoxon_paired,
+)
+from experiments.protocol import RunConfig
+
+REGIME_CSV = "regime.csv"
+REGIME_MD = "regime.md"
+REGIME_PNG = "regime_map.png"
+
+PAIR = ("best-object", "best-composition")
+"""The paper's comparison: Eq. 3 (best object) against Eq. 2 (best composition)."""
+
+
+def _mean_or_nan(values: pd.Series) -> float:
+    values = pd.to_numeric(values, errors="coerce").dropna()
+    return float(values.mean()) if len(values) else float("nan")
+
+
+def condition_row(
+    name: str, config: RunConfig, tables: store.RunTables, seed: int = 0
+) -> dict[str, Any]:
+    """One row of ``regime.csv`` from a condition's run tables (columns: module docstring)."""
+    rng = np.random.default_rng(seed)
+    episodes, decisions = tables.episodes, tables.decisions
+    row: dict[str, Any] = {
+        "condition": name,
+        "env": json.dumps(config.env_kwargs, sort_keys=True),
+        "n_bricks": config.n_bricks,
+        "scenes": int(episodes["scene"].nunique()) if len(episodes) else 0,
+    }
+    succ = successes_by_agent(episodes)
+    for agent, x in succ.items():
+        ci = mean_ci(x, rng)
+        mine = episodes[episodes["agent"] == agent]
+        row[f"mean_{agent}"] = ci["value"]
+        row[f"mean_{agent}_lo"] = ci["ci_low"]
+        row[f"mean_{agent}_hi"] = ci["ci_high"]
+        row[f"early_{agent}"] = float(mine["finished_early"].astype(bool).mean())
+        col = f"cf_early_{agent}"
+        row[f"cf_early_{agent}"] = (
+            float((episodes[col].fillna(0) > 0).mean()) if col in episodes else None
+        )
+        chosen = (
+            decisions[(decisions["agent"] == agent) & ~decisions["stop"].astype(bool)]
+            if len(decisions)
+            else decisions
+        )
+        row[f"existence_{agent}"] = (
+            float(chosen["existence"].median()) if len(chosen) else float("nan")
+        )
+    a, b = PAIR
+    if a in succ and b in succ:
+        x, y = paired_successes(episodes, a, b)
+        eff = paired_effect(x, y, rng)
+        row.update(effect=eff["value"], effect_lo=eff["ci_low"], effect_hi=eff["ci_high"])
+        row["mw_p"] = mann_whitney(succ[a], succ[b])["p"]
+        row["wilcoxon_p"] = wilcoxon_paired(x, y)["p"]
+    ca, cb = f"cf_{a}_choice", f"cf_{b}_choice"
+    if len(decisions) and ca in decisions and cb in decisions:
+        row["disagreement"] = float((decisions[ca].astype(str) != decisions[cb].astype(str)).mean())
+    else:
+        row["disagreement"] = float("nan")
+    if len(decisions) and "hstar_multi" in decisions:
+        multi = pd.to_numeric(decisions["hstar_multi"], errors="coerce")
+        objects = pd.to_numeric(decisions["hstar_objects"], errors="coerce")
+        known = multi.notna() & objects.notna()
+        total = objects[known].sum()
+        row["hstar_multi_share"] = float(multi[known].sum() / total) if total else float("nan")
+    else:
+        row["hstar_multi_share"] = float("nan")
+    for col in ("pair_entropy", "n_compositions"):
+        row[col] = _mean_or_nan(decisions[col]) if len(decisions) and col in decisions else np.nan
+    return row
+
+
+def regime_table(conditions: Sequence[tuple[str, Path]], seed: int = 0) -> pd.DataFrame:
+    """``regime.csv``'s table from the conditions' run directories, in the given order."""
+    rows = []
+    for name, out in conditions:
+        rows.append(condition_row(name, store.load_config(out), store.load_tables(out), seed))
+    return pd.DataFrame(rows)
+
+
+def _fmt(x: Any, digits: int = 2) -> str:
+    if x is None or (isinstance(x, float) and np.isnan(x)):
+        return "–"
+    return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
+
+
+def regime_markdown(table: pd.DataFrame) -> str:
+    """``regime.md``: the paper's comparison per condition, for reading beside the paper."""
+    a, b = PAIR
+    lines = [
+        "| condition | env | scenes | best object [95% CI] | best composition [95% CI] "
+        "| BO − BC [95% CI] | Mann-Whitney p | BC early (real / cf) | BO early (real / cf) "
+        "| disagreement | h* multi-brick share | pair entropy |",
+        "|---|---|---:|---|---|---|---:|---|---|---:|---:|---:|",
+    ]
+    for _, r in table.iterrows():
+        r = r.to_dict()
+
+        def ci(prefix: str, r: dict[str, Any] = r) -> str:
+            return (
+                f"{_fmt(r.get(prefix))} [{_fmt(r.get(prefix + '_lo'))}, "
+                f"{_fmt(r.get(prefix + '_hi'))}]"
+            )
+
+        lines.append(
+            f"| {r['condition']} | `{r['env']}` | {r['scenes']} | {ci(f'mean_{a}')} "
+            f"| {ci(f'mean_{b}')} | {ci('effect')} | {_fmt(r.get('mw_p'), 3)} "
+            f"| {_fmt(r.get(f'early_{b}'))} / {_fmt(r.get(f'cf_early_{b}'))} "
+            f"| {_fmt(r.get(f'early_{a}'))} / {_fmt(r.get(f'cf_early_{a}'))} "
+            f"| {_fmt(r.get('disagreement'))} | {_fmt(r.get('hstar_multi_share'))} "
+            f"| {_fmt(r.get('pair_entropy'))} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
+    """The effect against segmentation difficulty, one labelled point per condition."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), sharey=True)
+    b = PAIR[1]
+    colour = pd.to_numeric(table.get(f"cf_early_{b}", pd.Series(np.nan)), errors="coerce")
+    effect = pd.to_numeric(table.get("effect", pd.Series(np.nan)), errors="coerce")
+    lo = pd.to_numeric(table.get("effect_lo", pd.Series(np.nan)), errors="coerce")
+    hi = pd.to_numeric(table.get("effect_hi", pd.Series(np.nan)), errors="coerce")
+    measures = (
+        ("pair_entropy", "mean pair entropy of P(c_ij) (bits): the belief's uncertainty"),
+        ("hstar_multi_share", "share of h*'s objects spanning ≥ 2 true bricks (ground truth)"),
+    )
+    scatter = None
+    for ax, (col, label) in zip(axes, measures, strict=True):
+        x = pd.to_numeric(table[col], errors="coerce") if col in table else effect * np.nan
+        yerr = np.vstack([(effect - lo).fillna(0), (hi - effect).fillna(0)])
+        ax.errorbar(x, effect, yerr=yerr, fmt="none", ecolor="0.6", elinewidth=1, capsize=3)
+        scatter = ax.scatter(
+            x, effect, c=colour.fillna(0), cmap="viridis", vmin=0, vmax=1, s=45, zorder=3
+        )
+        for xi, yi, name in zip(x, effect, table["condition"], strict=True):
+            if np.isfinite(xi) and np.isfinite(yi):
+                ax.annotate(str(name), (xi, yi), xytext=(4, 4), textcoords="offset points")
+        ax.axhline(0.0, color="k", lw=0.8, ls="--")
+        ax.set_xlabel(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("best object − best composition\n(bricks moved per scene, 95% CI)")
+    if scatter is not None:
+        bar = fig.colorbar(scatter, ax=list(axes), shrink=0.9)
+        bar.set_label("best composition: share of episodes with a stop (real or counterfactual)")
+    fig.suptitle("Regime map: where Eq. 3 beats Eq. 2, one point per condition", fontsize=11)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return Path(path)
+
+
+def write_regime(conditions: Sequence[tuple[str, Path]], out: Path, seed: int = 0) -> pd.DataFrame:
+    """Write ``regime.csv``, ``regime.md`` and ``regime_map.png`` into ``out``; return the table."""
+    out = Path(out)
+    table = regime_table(conditions, seed)
+    store.atomic_write_text(out / REGIME_CSV, table.to_csv(index=False))
+    store.atomic_write_text(out / REGIME_MD, regime_markdown(table))
+    draw_regime_map(table, out / REGIME_PNG)
+    return table

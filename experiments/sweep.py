@@ -1,0 +1,251 @@
+"""A sweep of the paired comparison over scene and sensor conditions, locally or on Ray.
+
+    python -m experiments.sweep CONFIG.toml --out DIR [--backend local|ray] [--address A] \\
+        [--jobs N] [--repair] [--quiet] [--no-figures]
+
+The config (TOML)::
+
+    agents = ["best-object", "best-composition"]   # or "best-object,best-composition"
+    scenes = 50                                     # paired scenes per condition
+    seed = 0                                        # root of every seed (same in every condition)
+    # optional run settings for every condition: max_moves, sampler, env = { ... }
+
+    [[condition]]
+    name = "one-colour-bin"                         # its run directory: DIR/one-colour-bin
+    env = { palette = 1, layout = "bin", n_bricks = 12 }
+    scenes = 100                                    # optional: this condition's own N
+
+Each condition is an ``experiments.compare`` run in ``DIR/<name>/`` (the same paired seeds,
+tables, summary and figures; resumable: rerunning skips stored episodes). A condition's
+``env`` is merged over the top-level ``env``; ``n_bricks``, ``max_moves`` and ``depth_noise``
+inside it are the run settings of that name. Then ``DIR/regime.csv``, ``DIR/regime.md`` and
+``DIR/regime_map.png`` are written (:mod:`experiments.analysis.regime`).
+
+``--backend local`` plays the episodes on ``--jobs`` spawned processes (default 1);
+``--backend ray`` as Ray tasks, on a local Ray (``ray.init()``, ``--jobs`` CPUs, default all)
+or on the cluster at ``--address``. Both give the same tables (timings aside). A config with an
+unknown key, a duplicate condition name or bad env kwargs exits with status 2 and a message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from experiments import store
+from experiments.analysis.regime import write_regime
+from experiments.compare import (
+    add_execution_options,
+    check_agents,
+    check_env,
+    interrupted_message,
+    parse_sampler,
+)
+from experiments.protocol import RUN_FIELDS, EpisodeSpec, RunConfig, episode_specs
+from experiments.runner import EpisodeFailed, pending_tasks, play_tasks
+from experiments.stats import analyse
+
+TOP_KEYS = frozenset({"agents", "scenes", "seed", "condition", "max_moves", "sampler", "env"})
+CONDITION_KEYS = frozenset({"name", "env", "scenes"})
+_SAFE_NAME = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.")
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One condition of a sweep: its name, run settings and episodes."""
+
+    name: str
+    config: RunConfig
+    specs: tuple[EpisodeSpec, ...]
+
+
+def _agents(value: Any) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = value.split(",")
+    if not isinstance(value, list) or not all(isinstance(a, str) for a in value):
+        raise ValueError(f"agents = {value!r} must be a list of names or a comma-separated string")
+    return tuple(a.strip() for a in value if a.strip())
+
+
+def _int(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{what} = {value!r} must be an integer")
+    return value
+
+
+def parse_config(data: dict[str, Any]) -> list[Condition]:
+    """The conditions of a parsed TOML config.
+
+    Raises:
+        ValueError: For an unknown key, a missing or duplicate condition name, or a bad value.
+    """
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        raise ValueError(
+            f"unknown key(s) {', '.join(unknown)}; a sweep config has {', '.join(sorted(TOP_KEYS))}"
+        )
+    for key in ("agents", "scenes", "seed", "condition"):
+        if key not in data:
+            raise ValueError(f"the config has no {key!r}")
+    agents = _agents(data["agents"])
+    scenes = _int(data["scenes"], "scenes")
+    seed = _int(data["seed"], "seed")
+    base_env = data.get("env", {})
+    if not isinstance(base_env, dict):
+        raise ValueError(f"env = {base_env!r} must be a table of env kwargs")
+    conditions = data["condition"]
+    if not isinstance(conditions, list) or not conditions:
+        raise ValueError("the config needs at least one [[condition]] table")
+    out, seen = [], set()
+    for i, cond in enumerate(conditions):
+        unknown = sorted(set(cond) - CONDITION_KEYS)
+        if unknown:
+            raise ValueError(
+                f"condition {i + 1}: unknown key(s) {', '.join(unknown)}; a condition has "
+                f"{', '.join(sorted(CONDITION_KEYS))}"
+            )
+        name = cond.get("name")
+        if not isinstance(name, str) or not name or not set(name) <= _SAFE_NAME:
+            raise ValueError(
+                f"condition {i + 1}: name = {name!r} must be a non-empty string of letters, "
+                "digits, '-', '_' or '.' (it names the condition's folder)"
+            )
+        if name in seen:
+            raise ValueError(f"duplicate condition name {name!r}")
+        seen.add(name)
+        env = cond.get("env", {})
+        if not isinstance(env, dict):
+            raise ValueError(f"condition {name!r}: env = {env!r} must be a table of env kwargs")
+        env = {**base_env, **env}
+        fields = {k: env.pop(k) for k in RUN_FIELDS if k in env}
+        if "max_moves" in data and "max_moves" not in fields:
+            fields["max_moves"] = _int(data["max_moves"], "max_moves")
+        try:
+            config = RunConfig(
+                seed=seed, sampler=str(data.get("sampler", "")), env_kwargs=env, **fields
+            )
+            n = _int(cond.get("scenes", scenes), f"condition {name!r}: scenes")
+            specs = tuple(episode_specs(agents, n))
+        except ValueError as exc:
+            raise ValueError(f"condition {name!r}: {exc}") from None
+        out.append(Condition(name, config, specs))
+    return out
+
+
+def load_config(path: Path) -> list[Condition]:
+    """Read and check a sweep config file.
+
+    Raises:
+        ValueError: For a file that is not valid TOML or not a valid sweep config.
+    """
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    return parse_config(data)
+
+
+def check_conditions(conditions: Sequence[Condition]) -> None:
+    """Build every agent and env once, so bad names or kwargs fail before any episode.
+
+    Raises:
+        ValueError: Naming the condition and the problem.
+    """
+    first = conditions[0]
+    check_agents(first.specs[0].agents, parse_sampler(first.config.sampler), {})
+    for cond in conditions:
+        try:
+            check_env(cond.config)
+        except ValueError as exc:
+            raise ValueError(f"condition {cond.name!r}: {exc}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m experiments.sweep``."""
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.sweep",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("config", type=Path, help="the sweep's TOML file")
+    p.add_argument("--out", type=Path, required=True, help="sweep directory (resumed if present)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="local worker processes (default 1), or CPUs of a local Ray (default all)",
+    )
+    add_execution_options(p)
+    return p
+
+
+def _interleaved(tasks_per_condition: Sequence[Sequence[Any]]) -> list[Any]:
+    """Tasks scene-major across conditions, so early results cover every condition."""
+    order = {}
+    for c, tasks in enumerate(tasks_per_condition):
+        for t in tasks:
+            order[(t.spec.scene, c, t.spec.agent)] = t
+    return [order[k] for k in sorted(order)]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the sweep, write every condition's tables and the regime table and map."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.jobs is not None and args.jobs < 1:
+            raise ValueError(f"--jobs {args.jobs} must be at least 1")
+        if args.address and args.backend != "ray":
+            raise ValueError("--address needs --backend ray")
+        conditions = load_config(args.config)
+        check_conditions(conditions)
+    except ValueError as exc:
+        parser.error(str(exc))
+    out: Path = args.out
+    dirs = [(c.name, out / c.name) for c in conditions]
+    try:
+        pending = []
+        for cond, (_, folder) in zip(conditions, dirs, strict=True):
+            todo, _, _ = pending_tasks(cond.config, cond.specs, folder, repair=args.repair)
+            pending.append(todo)
+        tasks = _interleaved(pending)
+        total = sum(len(c.specs) for c in conditions)
+        jobs = args.jobs if args.jobs is not None else (1 if args.backend == "local" else None)
+        ran = play_tasks(
+            tasks,
+            jobs=jobs,
+            backend=args.backend,
+            address=args.address,
+            progress=not args.quiet,
+            initial=total - len(tasks),
+        )
+        for _, folder in dirs:
+            store.assemble_tables(folder)
+            analyse(folder, figures=not args.no_figures, seed=conditions[0].config.seed)
+        table = write_regime(dirs, out, seed=conditions[0].config.seed)
+    except KeyboardInterrupt:
+        kept = sum(len(store.finished_keys(folder)) for _, folder in dirs)
+        print(interrupted_message(out, kept), file=sys.stderr)
+        return 130
+    except (EpisodeFailed, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"{len(ran)} episodes played, {total - len(tasks)} already stored; "
+        f"{len(conditions)} conditions in {out} (regime.csv, regime.md, regime_map.png)"
+    )
+    cols = [c for c in ("condition", "effect", "effect_lo", "effect_hi", "mw_p") if c in table]
+    print(table[cols].to_string(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""The sweep: config checks, a tiny real sweep, its resume, and the same sweep on a local Ray.
+
+Tiny on purpose: 2 conditions x 1 scene x 2 agents, one move each, a small sampler.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from experiments import store, sweep
+
+CONFIG = """
+agents = ["best-object", "best-composition"]
+scenes = 1
+seed = 5
+max_moves = 1
+sampler = "n_ess=20,n_start=10,n_particles=200,t_max=4096"
+
+[[condition]]
+name = "three"
+env = { n_bricks = 3 }
+
+[[condition]]
+name = "four-clean"
+env = { n_bricks = 4, depth_noise = false }
+"""
+
+
+def _stable(df: pd.DataFrame) -> pd.DataFrame:
+    return df[[c for c in df.columns if not c.startswith("t_")]]
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (CONFIG + "\nbogus = 1\n", "unknown key(s) bogus"),
+        (CONFIG.replace('name = "four-clean"', 'name = "three"'), "duplicate condition name"),
+        (CONFIG.replace("env = { n_bricks = 3 }", "envs = {}"), "condition 1: unknown key(s) envs"),
+        (CONFIG.replace('name = "three"', 'name = "a/b"'), "names the condition's folder"),
+        (CONFIG.replace("scenes = 1", "scenes = 0"), "scenes=0 must be at least 1"),
+        ("agents = [", "cannot read"),
+    ],
+)
+def test_bad_configs_exit_2_with_a_message(tmp_path, capsys, text, message):
+    with pytest.raises(SystemExit) as exc:
+        sweep.main([str(_write(tmp_path, text)), "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_conditions_take_run_settings_out_of_env():
+    conds = sweep.parse_config(tomllib.loads(CONFIG))
+    assert [c.name for c in conds] == ["three", "four-clean"]
+    assert (conds[1].config.n_bricks, conds[1].config.depth_noise) == (4, False)
+    assert conds[1].config.env_kwargs == {} and conds[0].config.max_moves == 1
+    assert [s.key for s in conds[0].specs] == ["best-object__s00000", "best-composition__s00000"]
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("sweep")
+    out = tmp / "local"
+    assert sweep.main([str(_write(tmp, CONFIG)), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_local_sweep_writes_runs_and_the_regime_table(local_sweep, capsys):
+    regime = pd.read_csv(local_sweep / "regime.csv")
+    assert regime["condition"].tolist() == ["three", "four-clean"]
+    assert regime["scenes"].tolist() == [1, 1]
+    for name, bricks in (("three", 3), ("four-clean", 4)):
+        run = local_sweep / name
+        config = json.loads((run / "config.json").read_text())
+        assert (config["n_bricks"], config["seed"], config["max_moves"]) == (bricks, 5, 1)
+        episodes, decisions = store.read_tables(run)
+        assert sorted(episodes["agent"]) == ["best-composition", "best-object"]
+        assert (episodes["bricks_initial"] <= bricks).all()
+        row = regime[regime["condition"] == name].iloc[0]
+        for agent in ("best-object", "best-composition"):
+            assert row[f"mean_{agent}"] == episodes[episodes["agent"] == agent]["successes"].mean()
+        bo = episodes.set_index("agent")["successes"]
+        assert row["effect"] == bo["best-object"] - bo["best-composition"]
+        share = decisions["hstar_multi"].sum() / decisions["hstar_objects"].sum()
+        assert row["hstar_multi_share"] == pytest.approx(share)
+        assert (run / "summary.md").exists() and (run / "boxplot.png").exists()
+    assert (local_sweep / "regime_map.png").stat().st_size > 0
+    assert "| three |" in (local_sweep / "regime.md").read_text()
+    # Resumed: nothing is played again, the same table comes out.
+    before = (local_sweep / "regime.csv").read_text()
+    config = local_sweep.parent / "sweep.toml"
+    assert sweep.main([str(config), "--out", str(local_sweep), "--quiet", "--no-figures"]) == 0
+    assert capsys.readouterr().out.startswith("0 episodes played, 4 already stored")
+    assert (local_sweep / "regime.csv").read_text() == before
+
+
+def test_ray_backend_gives_the_local_tables(local_sweep):
+    out = local_sweep.parent / "ray"
+    config = local_sweep.parent / "sweep.toml"
+    args = [str(config), "--out", str(out), "--backend", "ray", "--jobs", "2", "--quiet"]
+    assert sweep.main([*args, "--no-figures"]) == 0
+    for name in ("three", "four-clean"):
+        local, remote = store.read_tables(local_sweep / name), store.read_tables(out / name)
+        pd.testing.assert_frame_equal(_stable(local[0]), _stable(remote[0]))
+        pd.testing.assert_frame_equal(_stable(local[1]), _stable(remote[1]))
+    assert (out / "regime.csv").read_text() == (local_sweep / "regime.csv").read_text()
+
+
+def test_shipped_regime_config_is_a_valid_sweep():
+    """The regime sweep the results come from: >= 6 conditions, only scene/sensor kwargs."""
+    root = Path(__file__).resolve().parents[2]
+    conds = sweep.load_config(root / "experiments" / "configs" / "regime.toml")
+    assert len(conds) >= 6 and len({c.name for c in conds}) == len(conds)
+    assert all(c.config.temperature == 1.0 for c in conds)
+    assert all(set(c.config.env_kwargs) <= {"palette", "layout", "sensor"} for c in conds)
+    assert min(len(c.specs) for c in conds) >= 2 * 50
+    assert max(len(c.specs) for c in conds) == 2 * 100
