@@ -189,6 +189,46 @@ def temper(prob: np.ndarray, temperature: float) -> np.ndarray:
     return out
 
 
+_FIXTURE_MARGIN = 0.008
+"""Points this close to a fixture (metres) belong to it: the Kinect model's noise (~1.5 mm at
+0.9 m) and its 1-2 px smoothing ramp (~3 mm) around the walls' edges, with room to spare."""
+
+
+def fixture_points(
+    depth: np.ndarray, info: Mapping[str, Any], margin: float = _FIXTURE_MARGIN
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels and points of the depth image that lie on known fixtures (``info["fixtures"]``).
+
+    Args:
+        depth: (H, W) depth in metres, 0 invalid.
+        info: The step's info with ``camera`` and optionally ``fixtures`` (boxes ``centre``
+            (k, 3), ``size`` (k, 3) full extents, ``yaw`` (k,), table frame).
+        margin: Each box is grown by this much on every side, metres.
+
+    Returns:
+        (H, W) bool mask of the pixels inside a grown fixture box, and their (m, 3) points.
+    """
+    fixtures = info.get("fixtures")
+    if fixtures is None or len(fixtures["centre"]) == 0:
+        return np.zeros(np.shape(depth), bool), np.zeros((0, 3))
+    from perception import backproject
+
+    cloud = backproject(depth, info["camera"]).astype(np.float64)
+    inside = np.zeros(cloud.shape[:2], bool)
+    for centre, size, yaw in zip(
+        np.asarray(fixtures["centre"], float),
+        np.asarray(fixtures["size"], float),
+        np.asarray(fixtures["yaw"], float),
+        strict=True,
+    ):
+        d = cloud - centre
+        c, s = np.cos(yaw), np.sin(yaw)
+        local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]])
+        with np.errstate(invalid="ignore"):
+            inside |= np.all(np.abs(local) <= (0.5 * size + margin)[:, None, None], axis=0)
+    return inside, cloud[inside]
+
+
 def build_belief(
     obs: Mapping[str, np.ndarray],
     info: Mapping[str, Any],
@@ -205,7 +245,8 @@ def build_belief(
     Args:
         obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
         info: The step's info; needs ``camera``; ``segmentation`` (ground truth) is used only
-            for the oracle's ``truth`` hypotheses.
+            for the oracle's ``truth`` hypotheses. Pixels on ``fixtures`` (the bin's walls) are
+            made invalid before perception (:func:`fixture_points`).
         sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
         seed: Seed of the sampler's random numbers.
         perception_model: Patch-pair classifier (``None``: the shipped default).
@@ -232,7 +273,11 @@ def build_belief(
         utility = load_grasp_model()
     timings = {}
     t0 = time.perf_counter()
-    graph = segment(obs["rgb"], obs["depth"], info["camera"], model=perception_model)
+    depth = obs["depth"]
+    on_fixture, _ = fixture_points(depth, info)
+    if on_fixture.any():
+        depth = np.where(on_fixture, 0.0, depth).astype(np.asarray(depth).dtype)
+    graph = segment(obs["rgb"], depth, info["camera"], model=perception_model)
     if prob_temperature != 1.0:
         graph = dataclasses.replace(graph, prob=temper(graph.prob, prob_temperature))
     t1 = time.perf_counter()
@@ -241,7 +286,7 @@ def build_belief(
     )
     t2 = time.perf_counter()
     hyps, index, most_likely = hypotheses_from(graph, dist, utility, max_spread=max_spread)
-    truth = truth_hypotheses(obs["depth"], info, utility, max_spread=max_spread)
+    truth = truth_hypotheses(depth, info, utility, max_spread=max_spread)
     t3 = time.perf_counter()
     timings.update(perception=t1 - t0, sampler=t2 - t1, planning=t3 - t2)
     return Belief(graph, dist, hyps, index, most_likely, truth, int(seed), timings)

@@ -10,14 +10,23 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from envs.camera import KinectNoise, camera_dict
+from envs.camera import camera_dict
+from envs.conditions import (
+    Layout,
+    Palette,
+    check_layout,
+    recolour,
+    resolve_palette,
+    resolve_sensor,
+)
 from envs.grasp import GraspController, GraspResult
 from envs.jaco import FINGER_OPEN, FINGER_PRECLOSE
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
 from envs.oracle import object_rotation
 from envs.pile import drop_pile, scatter_objects, settle
 from envs.rendering import Renderers, SensorFrame
-from envs.scene import Scene, SceneSpec, apply_objects, build_scene
+from envs.scene import Scene, SceneSpec, apply_objects, build_scene, fixtures, set_bin
+from envs.sensor import SensorName, make_sensor
 
 # Reachable workspace of top-down grasps (grasp centre, table frame): x, y, z (m), yaw (rad).
 # Inside these bounds some poses are still out of reach (near the base, far corners): those
@@ -82,18 +91,27 @@ class BrickPileEnv(gym.Env):
 
     `Dict(rgb=Box(0, 255, (H, W, 3), uint8), depth=Box(0, far, (H, W), float32))`, default
     H x W = 480 x 640, fx = fy = 525 px. Depth is the z coordinate in the camera frame (OpenCV
-    axes), metres, 0 where invalid. With `depth_noise=True` (default) depth follows the
-    Kinect's noise (axial noise growing with z^2, 1/8 px disparity quantisation, invalid pixels
-    at discontinuities, in the projector's shadow and outside [0.5, 4] m) and RGB gets sigma 3
-    noise. Every observation is rendered with the arm parked out of the camera's view.
+    axes), metres, 0 where invalid. The `sensor` argument picks the depth model (`envs.sensor`):
+    `"kinect"` (default) is fitted to real Kinect v1 frames (OSD; `python -m
+    envs.sensor_stats`, BENCHMARKS.md): disparity quantised to the real step (0.00289 z^2 m),
+    correlated noise (1.4 mm at 0.9 m, 3.9 mm at 1.5 m), smoothing across small steps (seams
+    between touching bricks blend into a ramp, as on the real sensor), invalid pixels at
+    larger jumps with the real frequency, in the projector's shadow and outside [0.5, 4] m;
+    `"nguyen"` is the previous model (independent axial noise, invalid at every step over
+    ~8 mm: a 1-2 px seam around every brick); `"ideal"` is the exact depth. RGB gets sigma 3
+    noise except with `"ideal"`. Every observation is rendered with the arm parked out of the
+    camera's view.
 
     `info` (reset and step): `"camera"` (intrinsics, cam_to_world, width, height,
     depth_range; see ARCHITECTURE.md), `"segmentation"` (H, W) int32 object index, -1
     elsewhere (clean render; omitted when `render_sensor=False`), `"objects"`: `pos` (n, 3),
     `quat` (n, 4) wxyz, `size` (n, 3) full extents (bounding box for cylinders), `on_table`
-    (n,) bool, `color` (n, 3), and `"sim_seconds"`. Step info adds `"outcome"` (below),
-    `"moved"` (objects that reached the tray this step), `"lifted"` (objects lifted 3 cm or
-    more), `"fell"` (objects that left the table elsewhere this step) and `"collided"`.
+    (n,) bool, `color` (n, 3), `"fixtures"`: the known static obstacles on the table as boxes,
+    `centre` (k, 3), `size` (k, 3) full extents and `yaw` (k,), table frame (the bin's four
+    walls in the `"bin"` layout, k = 0 otherwise), and `"sim_seconds"`. Step info adds
+    `"outcome"` (below), `"moved"` (objects that reached the tray this step), `"lifted"`
+    (objects lifted 3 cm or more), `"fell"` (objects that left the table elsewhere this step)
+    and `"collided"`.
 
     Step info also has `"touched"` (objects a finger touched on the way down or while
     closing), `"target"` (the object whose footprint and height span hold the grasp centre,
@@ -107,8 +125,8 @@ class BrickPileEnv(gym.Env):
     * `"unreachable"`: no IK solution, the arm did not move;
     * `"dropped"`: an object was lifted but ended off the table outside the tray;
     * `"slipped"`: an object was lifted but fell back onto the table;
-    * `"collided"`: nothing lifted; descending or closing, the palm or arm touched the table or
-      an object, or a finger touched the table;
+    * `"collided"`: nothing lifted; descending or closing, the palm or arm touched the table,
+      the bin's walls or an object, or a finger touched the table or the walls;
     * `"obstructed"`: nothing lifted, no such collision, but a finger touched an object other
       than the target (a neighbour in the fingers' way);
     * `"missed"`: nothing lifted, no collision, no neighbour touched.
@@ -125,8 +143,12 @@ class BrickPileEnv(gym.Env):
     the box lifted away, and the pile simulated until every point moves slower than 2 mm/s
     (at most 3 s; a pile that never comes to rest is poured again).
 
-    `reset(options={"layout": "scattered"})` instead lays the objects apart, upright at random
-    yaw, at least 4 cm between their bounding circles (isolated objects; up to about 8).
+    The `layout` argument (or `reset(options={"layout": ...})` for one episode) chooses the
+    scene: `"pile"` (above); `"bin"`: the same pour inside a 20 x 20 cm bin whose 4 cm walls
+    stay on the table (bin picking): the bricks slump against the walls into a compact heap,
+    the walls are seen by the camera, stop bricks and collide with the arm and hand;
+    `"scattered"`: the objects lie apart, upright at random yaw, at least 4 cm between their
+    bounding circles (isolated objects; up to about 8).
 
     ## Episode End
 
@@ -143,7 +165,13 @@ class BrickPileEnv(gym.Env):
     the table), `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
     tiles and cylinders of other sizes and colours at every reset), `render_sensor` (True;
     False skips the sensor render: blank observations, no segmentation, for bulk grasp runs),
-    `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions).
+    `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions),
+    `palette` (None: the set's own colours, four for bricks; 1-4: that many of the four brick
+    colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
+    in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"` or `"scattered"`) and `sensor`
+    (`"kinect"`, `"nguyen"` or `"ideal"`; `depth_noise=False` means `"ideal"`). Unknown values
+    raise `ValueError` naming the argument. `env.unwrapped.config` holds the resolved
+    arguments (`BrickPileEnv(**config)` rebuilds the environment): record it with results.
 
     For bulk grasp data without images: `BrickPileEnv(render_sensor=False)`, `reset`,
     `ground_truth()` (the `info["objects"]` dict) and `envs.oracle.oracle_grasp(objects, i)`;
@@ -166,6 +194,9 @@ class BrickPileEnv(gym.Env):
         objects: ObjectSet = "bricks",
         render_sensor: bool = True,
         preclose: float = FINGER_PRECLOSE,
+        palette: Palette = None,
+        layout: Layout = "pile",
+        sensor: SensorName | None = None,
     ) -> None:
         if int(n_bricks) != n_bricks or n_bricks < 1:
             raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
@@ -180,19 +211,25 @@ class BrickPileEnv(gym.Env):
         if not FINGER_OPEN <= preclose <= _PRECLOSE_MAX:
             raise ValueError(f"preclose={preclose} is outside [{FINGER_OPEN}, {_PRECLOSE_MAX}] rad")
         self._preclose = float(preclose)
+        colours = resolve_palette(palette)
+        sensor_name = resolve_sensor(sensor, bool(depth_noise))
         self._config: dict[str, Any] = {
             "n_bricks": int(n_bricks),
             "max_moves": int(max_moves),
-            "depth_noise": bool(depth_noise),
+            "depth_noise": sensor_name != "ideal",
             "image_size": (int(image_size[0]), int(image_size[1])),
             "render_mode": render_mode,
             "objects": objects,
             "render_sensor": bool(render_sensor),
             "preclose": float(preclose),
+            "palette": palette if colours is None or isinstance(palette, int) else colours,
+            "layout": check_layout(layout),
+            "sensor": sensor_name,
         }
+        self._colours = colours
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
-        self._noise = KinectNoise() if depth_noise else None
+        self._noise = make_sensor(sensor_name)
         self._size = (int(image_size[0]), int(image_size[1]))
         self._objects_kind: ObjectSet = objects
         self._render_sensor = bool(render_sensor)
@@ -219,6 +256,7 @@ class BrickPileEnv(gym.Env):
         self._final_quat = np.zeros((self._n, 4))
         self._moves = 0
         self._done = True
+        self._layout = self._config["layout"]
         # Public: wall seconds the last reset/step spent rendering the sensor observation, for
         # timing breakdowns (kept out of ``info`` so that ``info`` stays deterministic).
         self.last_render_seconds = 0.0
@@ -254,7 +292,11 @@ class BrickPileEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         scene, model, data = self._scene, self._scene.model, self._data
-        self._specs = make_object_set(self._objects_kind, self._n, self.np_random)
+        layout = check_layout(
+            (options or {}).get("layout", self._config["layout"]), "options['layout']"
+        )
+        specs = make_object_set(self._objects_kind, self._n, self.np_random)
+        self._specs = recolour(specs, self._colours)
         apply_objects(scene, self._specs)
         model.geom_contype[scene.object_geom] = self._contype
         model.geom_conaffinity[scene.object_geom] = self._conaffinity
@@ -266,13 +308,12 @@ class BrickPileEnv(gym.Env):
         data.ctrl[scene.arm_act] = park
         data.qpos[scene.finger_qpos] = FINGER_OPEN
         data.ctrl[scene.finger_act] = FINGER_OPEN
-        layout = (options or {}).get("layout", "pile")
-        if layout == "pile":
-            report = drop_pile(scene, data, self._specs, self.np_random)
-        elif layout == "scattered":
+        self._layout = layout
+        set_bin(scene, layout == "bin")
+        if layout == "scattered":
             report = scatter_objects(scene, data, self._specs, self.np_random)
         else:
-            raise ValueError(f"options['layout']={layout!r} is not 'pile' or 'scattered'")
+            report = drop_pile(scene, data, self._specs, self.np_random)
         self._in_play = np.ones(self._n, bool)
         self._moves = 0
         self._done = False
@@ -418,7 +459,11 @@ class BrickPileEnv(gym.Env):
     def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         cam = self._scene.spec.camera
         h, w = self._size
-        info: dict[str, Any] = {"camera": camera_dict(cam, w, h), "objects": self.ground_truth()}
+        info: dict[str, Any] = {
+            "camera": camera_dict(cam, w, h),
+            "objects": self.ground_truth(),
+            "fixtures": fixtures(self._scene, self._layout == "bin"),
+        }
         self.last_render_seconds = 0.0
         if not self._render_sensor:
             obs = {"rgb": np.zeros((h, w, 3), np.uint8), "depth": np.zeros((h, w), np.float32)}

@@ -127,7 +127,7 @@ class GraspResult:
     Attributes:
         reachable: Whether every waypoint had an IK solution (False: the arm did not move).
         collided: Whether, on the way down or while closing, a non-finger part of the arm or
-            hand touched the table or an object, or a finger touched the table.
+            hand touched the table (or the bin's walls) or an object, or a finger touched them.
         lifted: Indices of objects that rose at least 3 cm above their starting height by the
             end of the lift.
         sim_seconds: Simulated time of the cycle.
@@ -175,6 +175,9 @@ class GraspController:
         self._finger = finger
         self._table = np.zeros(model.ngeom, bool)
         self._table[scene.table_geom] = True
+        # The bin's walls count as the table: any arm, hand or finger contact is a collision
+        # (they never touch anything while the bin is away).
+        self._table[scene.bin_geoms] = True
         self._object = np.zeros(model.ngeom, bool)
         self._object[scene.object_geom] = True
         self._geom_object = np.full(model.ngeom, -1, np.int64)

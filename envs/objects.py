@@ -32,15 +32,14 @@ _BRICK_TYPES: tuple[tuple[int, int], ...] = ((4, 2), (2, 2), (3, 2), (2, 1))
 # A hollow ABS brick weighs about 0.3 g per cm^3 of its bounding box (a Duplo 2x4 ~ 12 g).
 _BRICK_DENSITY = 300.0
 # Saturated toy colours (linear RGB in [0, 1]): red, blue, yellow, green.
-_BRICK_PALETTE: tuple[tuple[float, float, float], ...] = (
+BRICK_COLOURS: tuple[tuple[float, float, float], ...] = (
     (0.80, 0.05, 0.05),
     (0.05, 0.20, 0.80),
     (0.95, 0.80, 0.05),
     (0.05, 0.60, 0.15),
 )
-# Colour of brick i is _BRICK_PALETTE[(i + i // 4) % 4]: every colour repeats and, for 12
+# Colour of brick i is BRICK_COLOURS[colour_index(i, 4)]: every colour repeats and, for 12
 # bricks, each colour comes in three different shapes.
-_N_COLOURS = len(_BRICK_PALETTE)
 
 # Training objects: uniform ranges of full extents in metres, and a density (kg/m^3).
 _TRAIN_BOX_SIDE = (0.020, 0.080)
@@ -129,7 +128,7 @@ def brick_set(n_bricks: int) -> tuple[ObjectSpec, ...]:
     """The fixed Duplo-like brick set of ``n_bricks`` bricks (the paper's box of toys).
 
     Brick ``i`` has type ``_BRICK_TYPES[i % 4]`` (2x4, 2x2, 2x3, 1x2 studs) and colour
-    ``_BRICK_PALETTE[(i + i // 4) % 4]``.
+    ``BRICK_COLOURS[colour_index(i, 4)]``.
     """
     _check_set(n_bricks, "bricks")
     specs = []
@@ -138,7 +137,7 @@ def brick_set(n_bricks: int) -> tuple[ObjectSpec, ...]:
         size = (studs * _DUPLO_PITCH * 1.0, rows * _DUPLO_PITCH * 1.0, _DUPLO_HEIGHT)
         size = (round(size[0], 6), round(size[1], 6), size[2])
         mass = _BRICK_DENSITY * size[0] * size[1] * size[2]
-        color = _BRICK_PALETTE[(i + i // len(_BRICK_TYPES)) % _N_COLOURS]
+        color = BRICK_COLOURS[colour_index(i, len(BRICK_COLOURS))]
         specs.append(ObjectSpec("box", size, mass, color, f"duplo_{studs}x{rows}"))
     return tuple(specs)
 
@@ -174,6 +173,14 @@ def training_set(n_objects: int, rng: np.random.Generator) -> tuple[ObjectSpec, 
         size = tuple(float(s) for s in size)
         specs.append(ObjectSpec(shape, size, float(density * volume), color, name))
     return tuple(specs)
+
+
+def colour_index(i: int, k: int) -> int:
+    """Which of ``k`` colours object ``i`` gets: ``(i + i // 4) % k``.
+
+    With the four brick types cycling, every colour repeats and comes in different shapes.
+    """
+    return (i + i // len(_BRICK_TYPES)) % k
 
 
 def make_object_set(

@@ -5,6 +5,8 @@ centre, x away from the robot, y to the robot's left). The scene holds
 
 * a table (:class:`TableSpec`) and a floor below it,
 * a tray beside the table, the drop zone (:class:`DropZoneSpec`),
+* a bin of four walls standing on the table (:class:`BinSpec`), present only in the ``"bin"``
+  layout (otherwise without collisions and hidden from every camera: :func:`set_bin`),
 * ``n`` object slots, free bodies with one box or cylinder geom each (shapes from
   ``envs.objects.slot_shapes``; sizes, masses and colours written in place by
   :func:`apply_objects`),
@@ -109,6 +111,54 @@ class BoxDropSpec:
 
 
 @dataclass(frozen=True)
+class BinSpec:
+    """The bin of the ``"bin"`` layout: four walls standing on the table, no floor.
+
+    The objects are poured into the drop box at the bin's centre; when the box is lifted they
+    slump against the walls instead of spreading (bin picking). The walls are real: they stop
+    objects and collide with the arm and hand.
+
+    Attributes:
+        centre: (x, y) of the bin's centre, table frame (the drop box's centre).
+        footprint: (x, y) inner extents, m (twice the drop box: a 12-brick pile spreads over
+            ~180 cm^2 on the open table, about half of the 400 cm^2 inside).
+        wall_height: Height of the walls above the table, m (two brick layers; the open hand's
+            fingertips hang 28 mm above the grasp centre).
+        wall_thickness: Thickness of the walls, m.
+        rgba: Colour of the walls.
+    """
+
+    centre: tuple[float, float] = (-0.02, 0.0)
+    footprint: tuple[float, float] = (0.20, 0.20)
+    wall_height: float = 0.04
+    wall_thickness: float = 0.01
+    rgba: tuple[float, float, float, float] = (0.30, 0.42, 0.55, 1.0)
+
+    def walls(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (4, 3) and full extents (4, 3) of the walls, table frame: +x, -x, +y, -y."""
+        cx, cy = self.centre
+        hx, hy = 0.5 * self.footprint[0], 0.5 * self.footprint[1]
+        t, h = self.wall_thickness, self.wall_height
+        centre = np.array(
+            [
+                (cx + hx + 0.5 * t, cy, 0.5 * h),
+                (cx - hx - 0.5 * t, cy, 0.5 * h),
+                (cx, cy + hy + 0.5 * t, 0.5 * h),
+                (cx, cy - hy - 0.5 * t, 0.5 * h),
+            ]
+        )
+        size = np.array(
+            [
+                (t, 2 * hy + 2 * t, h),
+                (t, 2 * hy + 2 * t, h),
+                (2 * hx, t, h),
+                (2 * hx, t, h),
+            ]
+        )
+        return centre, size
+
+
+@dataclass(frozen=True)
 class ArmSpec:
     """The Jaco arm's placement and poses.
 
@@ -177,13 +227,14 @@ class SceneSpec:
 
     Attributes:
         slot_shapes: Geom shape of each object slot.
-        table, drop_zone, box_drop, arm, camera, scene_camera: Component specs.
+        table, drop_zone, box_drop, bin, arm, camera, scene_camera: Component specs.
     """
 
     slot_shapes: tuple[ObjectShape, ...]
     table: TableSpec = field(default_factory=TableSpec)
     drop_zone: DropZoneSpec = field(default_factory=DropZoneSpec)
     box_drop: BoxDropSpec = field(default_factory=BoxDropSpec)
+    bin: BinSpec = field(default_factory=BinSpec)
     arm: ArmSpec = field(default_factory=ArmSpec)
     camera: CameraSpec = field(default_factory=CameraSpec)
     scene_camera: CameraSpec = _SCENE_CAMERA
@@ -209,6 +260,7 @@ class Scene:
         grasp_site: Site id of the grasp centre.
         table_geom: Geom id of the table top.
         box_geoms: Geom ids of the drop box's walls.
+        bin_geoms: Geom ids of the bin's walls (order of :meth:`BinSpec.walls`).
         robot_geoms: Geom ids of the arm and hand.
         finger_geoms: Geom ids of the finger links.
         geom_to_object: (ngeom,) object slot per geom, -1 for the rest.
@@ -229,6 +281,7 @@ class Scene:
     grasp_site: int
     table_geom: int
     box_geoms: np.ndarray
+    bin_geoms: np.ndarray
     robot_geoms: np.ndarray
     finger_geoms: np.ndarray
     geom_to_object: np.ndarray
@@ -258,13 +311,18 @@ def build_scene(spec: SceneSpec) -> Scene:
     _add_table(mj, spec.table)
     _add_drop_zone(mj, spec.drop_zone)
     _add_drop_box(mj, spec.box_drop)
+    _add_bin(mj, spec.bin)
     for i, shape in enumerate(spec.slot_shapes):
         _add_object_slot(mj, i, shape)
     add_jaco(mj, spec.arm.base_pos, spec.table.floor_depth)
     for cam in (spec.camera, spec.scene_camera):
         _add_camera(mj, cam)
     model = mj.compile()
-    return _index(spec, model)
+    scene = _index(spec, model)
+    # Compiled colliding (MuJoCo's mid-phase only tests geoms that collide at compile time),
+    # then taken away until a "bin" layout puts it on the table.
+    set_bin(scene, False)
+    return scene
 
 
 def apply_objects(scene: Scene, objects: tuple[ObjectSpec, ...]) -> None:
@@ -394,6 +452,44 @@ def _add_drop_box(mj: mujoco.MjSpec, drop: BoxDropSpec) -> None:
         )
 
 
+def _add_bin(mj: mujoco.MjSpec, spec: BinSpec) -> None:
+    for k, (centre, size) in enumerate(zip(*spec.walls(), strict=True)):
+        mj.worldbody.add_geom(
+            name=f"bin_wall_{k}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=0.5 * size,
+            pos=centre,
+            group=BOX_GROUP,
+            rgba=spec.rgba,
+            friction=_TABLE_FRICTION,
+            condim=_OBJECT_CONDIM,
+            solref=_CONTACT_SOLREF,
+            solimp=_CONTACT_SOLIMP,
+        )
+
+
+def set_bin(scene: Scene, present: bool) -> None:
+    """Put the bin on the table (walls collide and are seen) or take it away (neither)."""
+    flag = 1 if present else 0
+    model = scene.model
+    model.geom_contype[scene.bin_geoms] = flag
+    model.geom_conaffinity[scene.bin_geoms] = flag
+    model.geom_group[scene.bin_geoms] = 0 if present else BOX_GROUP
+
+
+def fixtures(scene: Scene, present: bool) -> dict[str, np.ndarray]:
+    """The static obstacles on the table: ``info["fixtures"]``, the bin's walls if present.
+
+    Returns:
+        ``centre`` (k, 3) and ``size`` (k, 3) full extents of boxes, table frame, and their
+        ``yaw`` (k,) about z; k = 0 without the bin.
+    """
+    if not present:
+        return {"centre": np.zeros((0, 3)), "size": np.zeros((0, 3)), "yaw": np.zeros(0)}
+    centre, size = scene.spec.bin.walls()
+    return {"centre": centre, "size": size, "yaw": np.zeros(len(centre))}
+
+
 def _add_object_slot(mj: mujoco.MjSpec, i: int, shape: ObjectShape) -> None:
     body = mj.worldbody.add_body(name=f"object_{i}", pos=(0.0, 0.0, 1.0 + 0.1 * i))
     body.add_freejoint(name=f"object_{i}")
@@ -463,6 +559,9 @@ def _index(spec: SceneSpec, model: mujoco.MjModel) -> Scene:
         table_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "table"),
         box_geoms=np.array(
             [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"drop_box_{k}") for k in range(4)]
+        ),
+        bin_geoms=np.array(
+            [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"bin_wall_{k}") for k in range(4)]
         ),
         robot_geoms=robot_geoms,
         finger_geoms=finger_geoms,
