@@ -7,6 +7,12 @@ surface. The footprint is the minimum-area rectangle around the points projected
 (OpenCV's rotating calipers on the convex hull): for box-shaped bricks it gives the true sides,
 where principal axes are undefined on square bricks. The paper labels a grasp valid when its
 spread does not exceed 4 cm.
+
+Which of the two closing lines (when both satisfy that rule) and which hand orientation (finger 1
+on either side) is chosen by the hand's own kinematics: the volume the Jaco's fingers sweep on the
+way down and while closing (``agents.hand``) is checked against every point that is not the
+hypothesis, and the grasp with the most clearance wins. The clearance is a grasp attribute the
+success model uses; it never changes validity.
 """
 
 from __future__ import annotations
@@ -16,6 +22,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from agents.hand import CLEARANCE_CAP, FingerSweep, finger_sweep, grasp_frame
+from envs.jaco import FINGER_PRECLOSE
 
 MAX_SPREAD = 0.04
 """The paper's validity rule: a grasp is valid when its spread does not exceed 4 cm."""
@@ -36,17 +45,14 @@ grasps use (the fingertips dip ~2 mm below the centre while closing)."""
 _MIN_POINTS = 12
 """Fewer points than this cannot support a footprint estimate: such a grasp is invalid."""
 
-_FINGERTIP_DIP = 0.002
-"""The open fingertips reach this far below the grasp centre while descending (metres; the
-environment's oracle notes a ~2 mm dip)."""
+_CANDIDATE_MARGIN = 0.001
+"""A candidate closing line or hand orientation replaces an earlier one only if its score is
+larger by more than this (metres): ties keep the footprint's minor axis, in the orientation with
+the smaller wrist turn (yaw in [-pi/2, pi/2))."""
 
-_SQUARE_TOLERANCE = 0.004
-"""Footprints whose sides differ by less than this (metres) are treated as square: both closing
-directions are planned and the less obstructed one is kept."""
-
-_FINGER_ZONE = (0.022, 0.018)
-"""Finger clearance zone beside the footprint: (depth along the closing direction beyond the
-footprint, half-width across it), metres; roughly a Jaco fingertip pad plus margin."""
+_NEAR = 0.16
+"""Only scene points within this horizontal distance (metres) of the grasp centre can meet the
+fingers (they reach at most 97 mm beside it, 0.115 m with the grid margin)."""
 
 
 @dataclass(frozen=True)
@@ -54,15 +60,22 @@ class Grasp:
     """A planned top-down grasp.
 
     Attributes:
-        action: (4,) float ``[x, y, z, yaw]`` in the table frame (see ARCHITECTURE.md).
+        action: (4,) float ``[x, y, z, yaw]`` in the table frame (see ARCHITECTURE.md); the
+            hand takes the yaw exactly (finger 1 on the +(cos yaw, sin yaw) side).
         spread: Footprint extent along the closing direction (metres).
         length: Footprint extent across the closing direction (metres).
         top: Top-surface height above the table (metres).
         n_points: Number of points the plan used.
-        obstruction: How far (metres) points of *other* segments rise above the fingertips' level
-            in the zones where the fingers descend; 0 when the zones are clear.
+        obstruction: How deep (metres) the deepest point that is not the hypothesis lies inside
+            the fingers' path (descent and closing); 0 when the path is clear.
         tilt: Angle (radians) between the hypothesis' mean surface normal and the vertical.
         valid: Whether the paper's rule holds (spread <= max spread) and the plan is well-posed.
+        clearance: Signed distance (metres, within +-:data:`agents.hand.CLEARANCE_CAP`) from
+            the fingers' path to the nearest point that is not the hypothesis (other segments
+            and extra obstacles); negative: a finger would touch it.
+        self_clearance: Signed distance from the descending fingers to the hypothesis' own
+            points; negative: a finger would land on the object instead of beside it.
+        opening: Pre-close finger angle (rad) the plan assumes (``command`` sends it).
     """
 
     action: np.ndarray
@@ -73,6 +86,15 @@ class Grasp:
     obstruction: float
     tilt: float
     valid: bool
+    clearance: float = CLEARANCE_CAP
+    self_clearance: float = CLEARANCE_CAP
+    opening: float = FINGER_PRECLOSE
+
+    @property
+    def command(self) -> np.ndarray:
+        """(5,) ``[x, y, z, yaw, opening]``: the action with its pre-close opening for
+        ``BrickPile-v0`` (the 4-entry ``action`` uses the env's ``preclose``)."""
+        return np.r_[self.action, self.opening]
 
     def features(self) -> np.ndarray:
         """Features for the grasp-success model, in :data:`FEATURE_NAMES` order."""
@@ -109,27 +131,30 @@ def _footprint(xy: np.ndarray) -> tuple[np.ndarray, float, float, float]:
         spread, length, yaw = float(w), float(h), float(theta)
     else:
         spread, length, yaw = float(h), float(w), float(theta + np.pi / 2.0)
-    yaw = (yaw + np.pi / 2.0) % np.pi - np.pi / 2.0  # yaw and yaw + pi are the same grasp
+    yaw = (yaw + np.pi / 2.0) % np.pi - np.pi / 2.0  # the orientation with the smaller wrist turn
     return np.array([cx, cy], dtype=np.float64), spread, length, yaw
 
 
-def _obstruction(
-    centre: np.ndarray, yaw: float, spread: float, z: float, others: np.ndarray | None
-) -> float:
-    if others is None or len(others) == 0:
-        return 0.0
-    close = np.array([np.cos(yaw), np.sin(yaw)])
-    across = np.array([-close[1], close[0]])
-    rel = others[:, :2] - centre
-    a = rel @ close
-    b = rel @ across
-    depth, half_width = _FINGER_ZONE
-    in_zone = (np.abs(a) > spread / 2.0) & (np.abs(a) < spread / 2.0 + depth)
-    in_zone &= np.abs(b) < half_width
-    if not np.any(in_zone):
-        return 0.0
-    fingertip_level = z - _FINGERTIP_DIP
-    return float(max(0.0, np.max(others[in_zone, 2]) - fingertip_level))
+def _wrap(yaw: float) -> float:
+    return float((yaw + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def _clearance(sweep: FingerSweep, action: np.ndarray, pts: np.ndarray, spread: float) -> float:
+    """Clearance of points that are not the hypothesis from the fingers' path.
+
+    Closing fingers stop at the object's sides, so points between those sides (|x| < spread / 2
+    in the grasp frame) can meet only the descending fingers.
+    """
+    if len(pts) == 0:
+        return CLEARANCE_CAP
+    local = grasp_frame(pts, action)
+    between = np.abs(local[:, 0]) < spread / 2.0
+    clear = CLEARANCE_CAP
+    if np.any(between):
+        clear = float(sweep.clearance(local[between], descent_only=True).min())
+    if not np.all(between):
+        clear = min(clear, float(sweep.clearance(local[~between]).min()))
+    return clear
 
 
 def plan_grasp(
@@ -137,29 +162,41 @@ def plan_grasp(
     *,
     normal: np.ndarray | None = None,
     others: np.ndarray | None = None,
+    obstacles: np.ndarray | None = None,
     max_spread: float = MAX_SPREAD,
+    opening: float = FINGER_PRECLOSE,
 ) -> Grasp:
     """Plan a top-down grasp on one object hypothesis.
+
+    The closing line crosses the footprint's minor axis; when the major axis also satisfies the
+    spread rule, closing across it is a candidate too; each line is tried in both hand
+    orientations (finger 1 on either side). The candidate whose finger path (from the hand
+    model, :func:`agents.hand.finger_sweep`) keeps the largest clearance to everything that is
+    not the hypothesis, and whose descending fingers miss the hypothesis itself, wins.
 
     Args:
         points: (m, 3) table-frame points of the hypothesis (finite).
         normal: Optional mean unit surface normal of the hypothesis, for the tilt feature.
-        others: Optional (k, 3) points of the rest of the scene, for the obstruction feature.
+        others: Optional (k, 3) points of the rest of the scene.
+        obstacles: Optional (j, 3) further points the fingers must avoid (e.g. fixtures).
         max_spread: Validity threshold on the spread (metres); the paper's 4 cm by default.
+        opening: Pre-close finger angle (rad) the grasp will be executed with.
 
     Returns:
         The planned :class:`Grasp`.
 
     Raises:
-        ValueError: If the points are malformed or ``max_spread`` is not positive.
+        ValueError: If the points are malformed, ``max_spread`` is not positive or ``opening``
+            is outside the fingers' range.
     """
     if not max_spread > 0:
         raise ValueError(f"max_spread must be positive, got {max_spread}")
     pts = _as_points(points)
     n = len(pts)
+    sweep = finger_sweep(float(opening))
     if n < 3:
         action = np.zeros(4) if n == 0 else np.r_[pts.mean(axis=0), 0.0]
-        return Grasp(action, np.inf, np.inf, float(action[2]), n, 0.0, 0.0, False)
+        return Grasp(action, np.inf, np.inf, float(action[2]), n, 0.0, 0.0, False, opening=opening)
     centre, spread, length, yaw = _footprint(pts[:, :2])
     top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
     z = max(top - _BELOW_TOP, _MIN_GRASP_Z)
@@ -167,15 +204,25 @@ def plan_grasp(
     if normal is not None:
         nz = float(np.clip(abs(np.asarray(normal, dtype=np.float64)[2]), 0.0, 1.0))
         tilt = float(np.arccos(nz))
-    obstruction = _obstruction(centre, yaw, spread, z, others)
-    if length - spread < _SQUARE_TOLERANCE and obstruction > 0.0:
-        turned = (yaw + np.pi) % np.pi - np.pi / 2.0  # yaw + pi/2, wrapped to [-pi/2, pi/2)
-        other = _obstruction(centre, turned, length, z, others)
-        if other < obstruction:
-            yaw, spread, length, obstruction = turned, length, spread, other
-    action = np.array([centre[0], centre[1], z, yaw], dtype=np.float64)
+    rest = [_as_points(p) for p in (others, obstacles) if p is not None]
+    near = np.concatenate(rest) if rest else np.zeros((0, 3))
+    near = near[np.linalg.norm(near[:, :2] - centre, axis=1) < _NEAR]
+    lines = [(yaw, spread, length)]
+    if length <= max_spread:
+        lines.append((yaw + np.pi / 2.0, length, spread))
+    best = None
+    for line_yaw, line_spread, line_length in lines:
+        for flip in (0.0, np.pi):
+            action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip)])
+            clear = _clearance(sweep, action, near, line_spread)
+            own = float(sweep.clearance(grasp_frame(pts, action), descent_only=True).min())
+            score = min(clear, own)
+            if best is None or score > best[0] + _CANDIDATE_MARGIN:
+                best = (score, action, line_spread, line_length, clear, own)
+    _, action, spread, length, clear, own = best
     valid = bool(spread <= max_spread and n >= _MIN_POINTS)
-    return Grasp(action, spread, length, top, n, obstruction, tilt, valid)
+    obstruction = max(0.0, -clear)
+    return Grasp(action, spread, length, top, n, obstruction, tilt, valid, clear, own, opening)
 
 
 def plan_grasps(
@@ -183,7 +230,9 @@ def plan_grasps(
     hypotheses: Sequence[frozenset[int]],
     *,
     normals: np.ndarray | None = None,
+    obstacles: np.ndarray | None = None,
     max_spread: float = MAX_SPREAD,
+    opening: float = FINGER_PRECLOSE,
 ) -> list[Grasp]:
     """Plan one grasp per hypothesis, each a set of segment ids of one scene.
 
@@ -192,7 +241,9 @@ def plan_grasps(
         hypotheses: Object hypotheses as sets of segment ids.
         normals: Optional (n, 3) per-segment unit normals; a hypothesis' normal is their
             point-count-weighted mean.
+        obstacles: Optional (j, 3) further points every grasp's fingers must avoid.
         max_spread: Validity threshold on the spread (metres).
+        opening: Pre-close finger angle (rad) the grasps will be executed with.
 
     Returns:
         The grasps, in the order of ``hypotheses``.
@@ -215,7 +266,12 @@ def plan_grasps(
             normal = weighted / norm if norm > 0 else None
         grasps.append(
             plan_grasp(
-                everything[mask], normal=normal, others=everything[~mask], max_spread=max_spread
+                everything[mask],
+                normal=normal,
+                others=everything[~mask],
+                obstacles=obstacles,
+                max_spread=max_spread,
+                opening=opening,
             )
         )
     return grasps

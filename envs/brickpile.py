@@ -394,6 +394,43 @@ class BrickPileEnv(gym.Env):
             "color": np.array([s.color for s in self._specs], dtype=np.float64),
         }
 
+    def snapshot(self) -> dict[str, Any]:
+        """The episode's full state now, for :meth:`restore` (e.g. to try several grasps on
+        one pile: restore, then step again gives exactly what stepping from here gives)."""
+        model, scene = self._scene.model, self._scene
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, self._data, state, spec)
+        return {
+            "physics": state,
+            "contype": model.geom_contype[scene.object_geom].copy(),
+            "conaffinity": model.geom_conaffinity[scene.object_geom].copy(),
+            "gravcomp": model.body_gravcomp[scene.object_body].copy(),
+            "in_play": self._in_play.copy(),
+            "final_pos": self._final_pos.copy(),
+            "final_quat": self._final_quat.copy(),
+            "moves": self._moves,
+            "done": self._done,
+            "rng": self.np_random.bit_generator.state,
+            "specs": self._specs,
+        }
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Return to a state taken by :meth:`snapshot` in this episode."""
+        if snap["specs"] != self._specs:
+            raise ValueError("the snapshot belongs to another episode (its objects differ)")
+        model, scene = self._scene.model, self._scene
+        mujoco.mj_setState(model, self._data, snap["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
+        model.geom_contype[scene.object_geom] = snap["contype"]
+        model.geom_conaffinity[scene.object_geom] = snap["conaffinity"]
+        model.body_gravcomp[scene.object_body] = snap["gravcomp"]
+        self._in_play = snap["in_play"].copy()
+        self._final_pos = snap["final_pos"].copy()
+        self._final_quat = snap["final_quat"].copy()
+        self._moves, self._done = snap["moves"], snap["done"]
+        self.np_random.bit_generator.state = snap["rng"]
+        mujoco.mj_forward(model, self._data)
+
     def _validate(self, action: np.ndarray) -> np.ndarray:
         act = np.asarray(action, dtype=np.float64)
         if act.shape not in ((4,), (5,)):

@@ -8,6 +8,7 @@ compensation, so the arm holds any pose without sagging.
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 
 import mujoco
@@ -104,3 +105,40 @@ def _add_pedestal(mj: mujoco.MjSpec, base_pos: tuple[float, float, float], depth
         contype=0,
         conaffinity=0,
     )
+
+
+def finger_hulls(angle: float) -> list[np.ndarray]:
+    """Vertices of each finger geom (knuckle and tip links of fingers 1-3) in the grasp-site frame.
+
+    Computed by forward kinematics of dm_control's ``jaco_hand.xml`` with every finger joint at
+    ``angle`` (rad). The hand is attached at the arm's wrist site and the grasp site is that
+    frame moved by ``_GRASP_SITE_POS`` without rotation, so the hand model's own frame minus
+    ``_GRASP_SITE_POS`` is the grasp-site frame: x the closing direction (finger 1 on +x),
+    z the approach direction (down for a top-down grasp). MuJoCo collides meshes as their
+    convex hulls, so these point sets are what contacts see.
+
+    Raises:
+        ValueError: If ``angle`` is outside the finger joints' range.
+    """
+    if not FINGER_OPEN <= angle <= FINGER_CLOSED:
+        raise ValueError(f"angle={angle} is outside [{FINGER_OPEN}, {FINGER_CLOSED}] rad")
+    model, data = _hand_model()
+    data.qpos[:] = angle
+    mujoco.mj_kinematics(model, data)
+    out = []
+    for g in range(model.ngeom):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        if "finger" not in name:
+            continue
+        mesh = model.geom_dataid[g]
+        start = model.mesh_vertadr[mesh]
+        vert = model.mesh_vert[start : start + model.mesh_vertnum[mesh]].astype(np.float64)
+        world = data.geom_xpos[g] + vert @ data.geom_xmat[g].reshape(3, 3).T
+        out.append(world - np.asarray(_GRASP_SITE_POS))
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def _hand_model() -> tuple[mujoco.MjModel, mujoco.MjData]:
+    model = mujoco.MjSpec.from_file(f"{kinova_dir()}/jaco_hand.xml").compile()
+    return model, mujoco.MjData(model)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from agents.grasp import FEATURE_NAMES, MAX_SPREAD, plan_grasp, plan_grasps
+from agents.grasp import FEATURE_NAMES, MAX_SPREAD, _clearance, plan_grasp, plan_grasps
+from agents.hand import CLEARANCE_CAP, finger_sweep
 
 
 def box_top(centre, size, yaw, height, n=1500, seed=0):
@@ -74,16 +75,56 @@ def test_low_objects_are_grasped_no_lower_than_the_safe_height():
     assert g.action[2] == pytest.approx(0.004)
 
 
-def test_obstruction_measures_neighbours_in_the_finger_zones():
-    brick = box_corners_top((0, 0), (0.0636, 0.0318), 0.0, 0.0192)
-    # A taller neighbour right beside the long side: in the way of a finger closing along y.
-    tall = box_corners_top((0, 0.0318), (0.0318, 0.0318), 0.0, 0.0384)
-    far = box_corners_top((0.3, 0.3), (0.0318, 0.0318), 0.0, 0.0384)
-    g_blocked = plan_grasp(brick, others=tall)
-    g_free = plan_grasp(brick, others=far)
-    assert g_free.obstruction == 0.0
-    # fingertips at z - 2 mm = 0.0192 - 0.015 - 0.002; the neighbour's top is 0.0384.
-    assert g_blocked.obstruction == pytest.approx(0.0384 - (0.0192 - 0.015 - 0.002))
+def post(x, y, width=0.01, height=0.04):
+    """A thin tall obstacle (its top face) standing at (x, y)."""
+    return box_corners_top((x, y), (width, width), 0.0, height)
+
+
+# A 2x4 brick lying with its long side along y: the fingers close along x (spread 31.8 mm), and
+# closing along y is not allowed (63.6 mm > 4 cm). Finger 1 comes down alone near y = 0 on one
+# side, fingers 2 and 3 at y = +-17..34 mm on the other, so a thin post on the centre line is
+# missed by fingers 2 and 3 but hit by finger 1, and a post at y = 32 mm the other way round.
+BRICK = box_corners_top((0.0, 0.0), (0.0318, 0.0636), 0.0, 0.0192)
+
+
+@pytest.mark.parametrize("opening", [0.15, 0.8])
+def test_hand_orientation_puts_finger_1_on_the_free_side(opening):
+    alone = plan_grasp(BRICK, opening=opening)
+    assert alone.action[3] == pytest.approx(0.0) and alone.opening == opening
+    assert alone.clearance == CLEARANCE_CAP and alone.self_clearance > 0
+    keep = plan_grasp(BRICK, others=np.r_[post(-0.06, 0.0), post(0.06, 0.032)], opening=opening)
+    flip = plan_grasp(BRICK, others=np.r_[post(0.06, 0.0), post(-0.06, 0.032)], opening=opening)
+    assert keep.action[3] == pytest.approx(0.0)  # finger 1 on +x, away from the centre post
+    assert abs(flip.action[3]) == pytest.approx(np.pi)  # finger 1 on -x
+    assert keep.clearance > 0.005 and flip.clearance > 0.005 and keep.obstruction == 0.0
+    # The orientation not chosen brings a finger much nearer a post (into it when fully open).
+    flipped = np.r_[flip.action[:3], 0.0]
+    others = np.r_[post(0.06, 0.0), post(-0.06, 0.032)]
+    other = _clearance(finger_sweep(opening), flipped, others, flip.spread)
+    assert other < flip.clearance - 0.005 and (other < 0 or opening > 0.15)
+    np.testing.assert_array_equal(keep.command, np.r_[keep.action, opening])
+
+
+def test_neighbour_blocking_one_closing_direction_makes_the_planner_close_along_the_other():
+    # A square 2x2 brick with taller bricks touching it on both x sides: closing along x puts
+    # fingers on them; closing along y (also within 4 cm) is clear.
+    square = box_corners_top((0.0, 0.0), (0.0318, 0.0318), 0.0, 0.0192)
+    sides = np.r_[
+        box_corners_top((0.0318, 0), (0.0318, 0.0318), 0, 0.0384),
+        box_corners_top((-0.0318, 0), (0.0318, 0.0318), 0, 0.0384),
+    ]
+    free = plan_grasp(square)
+    g = plan_grasp(square, others=sides)
+    assert yaw_close(free.action[3], 0.0) < 1e-3 or yaw_close(free.action[3], np.pi / 2) < 1e-3
+    assert yaw_close(g.action[3], np.pi / 2) < 1e-3
+    assert g.clearance > 0 and g.valid
+    # The same blocks given as extra obstacles (e.g. fixtures) act the same way.
+    assert yaw_close(plan_grasp(square, obstacles=sides).action[3], np.pi / 2) < 1e-3
+    # Blocked both ways: the grasp stays valid (the paper's rule) but reports the obstruction.
+    ring = np.r_[sides, box_corners_top((0, 0.0318), (0.0318, 0.0318), 0, 0.0384)]
+    ring = np.r_[ring, box_corners_top((0, -0.0318), (0.0318, 0.0318), 0, 0.0384)]
+    boxed = plan_grasp(square, others=ring)
+    assert boxed.valid and boxed.clearance < 0 and boxed.obstruction == -boxed.clearance
 
 
 def test_plan_grasps_unions_segments_and_checks_ids():
@@ -93,17 +134,9 @@ def test_plan_grasps_unions_segments_and_checks_ids():
     assert both.length == pytest.approx(0.0636, abs=1e-4)
     assert both.spread == pytest.approx(0.0318, abs=1e-4)
     assert only_a.spread == pytest.approx(0.0318, abs=1e-4)
-    # A square brick: of the two closing directions, the planner keeps the one whose finger
-    # zones are clear of the neighbour at +x, i.e. it closes along y.
-    assert only_a.obstruction == 0.0
+    # Closing along x would bring a finger onto the neighbour at +x: the planner closes along y.
+    assert only_a.clearance > 0
     assert yaw_close(only_a.action[3], np.pi / 2) < 1e-3
-    blocked_both = plan_grasp(
-        a,
-        others=np.r_[
-            b, b - [0.0636, 0, 0], box_corners_top((0, 0.0318), (0.0318, 0.0318), 0, 0.0192)
-        ],
-    )
-    assert blocked_both.obstruction > 0
     with pytest.raises(ValueError, match="outside"):
         plan_grasps([a, b], [frozenset({2})])
 

@@ -140,3 +140,19 @@ def test_pre_close_opening_is_a_fifth_action_entry(lone):
         lone.step(np.array([0.15, 0.2, 0.05, 0.3, 1.3]))
     with pytest.raises(ValueError, match="preclose=2"):
         BrickPileEnv(n_bricks=1, preclose=2.0)
+
+
+def test_restore_then_step_repeats_the_step_exactly():
+    env = BrickPileEnv(n_bricks=3, render_sensor=False, max_moves=4)
+    env.reset(seed=4)
+    snap = env.snapshot()
+    action = oracle_grasp(env.ground_truth(), 0)[0]
+    first = env.step(action)[4]
+    env.restore(snap)
+    again = env.step(action)[4]
+    env.close()
+    for key in ("outcome", "moved", "lifted", "touched", "sim_seconds"):
+        assert first[key] == again[key]
+    for key in ("pos", "quat", "on_table"):
+        np.testing.assert_array_equal(first["objects"][key], again["objects"][key])
+    np.testing.assert_array_equal(first["close_pose"], again["close_pose"])

@@ -1,0 +1,241 @@
+"""Simulated grasp attempts for fitting U(h, a), collected exactly as the agents send grasps.
+
+Each scene is a fresh 12-brick ``BrickPile-v0`` pile whose seed is derived from a name. At every
+step of its episode the real pipeline builds a belief (``agents.build_belief``: perception, the
+sampler, the grasp planner), and the grasps that the agents would send are tried one after the
+other from the same simulation state (:meth:`envs.BrickPileEnv.snapshot` / ``restore``): the
+choices of best-object (Eq. 3), best-composition (Eq. 2), the random agent, the oracle and one
+more uniformly drawn hypothesis of a random particle, as the float64 actions ``decide`` returns.
+The belief is built with a flat utility (every valid grasp 1), so the choices do not depend on
+the model being fitted. The episode then continues from the best-object attempt.
+
+Each scene is written as one ``.npz`` (atomic rename) as soon as it is done, so a collection
+can be interrupted and resumed: finished scenes are skipped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.belief import Belief, Hypothesis, build_belief
+from agents.grasp import Grasp
+from agents.hand import grasp_frame
+
+GRASP_FIELDS = (
+    "spread",
+    "length",
+    "top",
+    "n_points",
+    "clearance",
+    "self_clearance",
+    "tilt",
+    "existence",
+    "n_segments",
+)
+"""Per-attempt grasp and hypothesis attributes stored (``existence`` = P(object exists),
+``n_segments`` = segments in the hypothesis, 0 for a ground-truth object)."""
+
+SELECTORS = ("best-object", "best-composition", "random", "oracle", "particle")
+
+MAP_SIZE = 32
+MAP_CELL = 0.004
+"""Height maps: MAP_SIZE x MAP_SIZE cells of MAP_CELL metres (12.8 cm square) in the grasp
+frame (x along the closing direction), centred on the grasp."""
+
+_SAMPLER = {"n_ess": 50, "n_start": 20, "n_particles": 500}
+"""Sampler settings of the collection (a small budget: enough hypotheses, ~0.3 s per belief)."""
+
+_BRICKS = 12
+_MAX_MOVES = 6
+_ABOVE_TABLE = 0.005
+
+
+def scene_seed(name: str, index: int) -> int:
+    """The reset seed of scene ``index`` of the collection ``name`` (SHA-256 of both)."""
+    digest = hashlib.sha256(f"{name}/{index}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+class _Flat:
+    """U = 1 for every valid grasp: choices independent of the model being fitted."""
+
+    def __call__(self, grasp: Grasp, segments: frozenset[int], graph: Any) -> float:
+        return 1.0 if grasp.valid else 0.0
+
+
+def height_maps(cloud: np.ndarray, own: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """(2, MAP_SIZE, MAP_SIZE) float32: the scene's and the hypothesis' heights above the grasp
+    centre (m; max per cell, -0.03 where empty), in the grasp frame of ``action``."""
+    out = np.full((2, MAP_SIZE, MAP_SIZE), -0.03, np.float32)
+    for k, pts in enumerate((cloud, own)):
+        if len(pts) == 0:
+            continue
+        local = grasp_frame(pts, action)
+        idx = np.floor(local[:, :2] / MAP_CELL + MAP_SIZE / 2).astype(np.int64)
+        keep = np.all((idx >= 0) & (idx < MAP_SIZE), axis=1)
+        height = np.clip(-local[keep, 2], -0.03, 0.06).astype(np.float32)
+        np.maximum.at(out[k], (idx[keep, 0], idx[keep, 1]), height)
+    return out
+
+
+def _choices(belief: Belief, rng: np.random.Generator) -> list[tuple[str, Hypothesis]]:
+    from agents import make_agent
+
+    picks: list[tuple[str, Hypothesis]] = []
+    for name in ("random", "oracle", "best-composition", "best-object"):
+        if name == "oracle" and belief.truth is None:
+            continue
+        d = make_agent(name, seed=int(rng.integers(2**31 - 1))).decide(belief)
+        if d.stop:
+            continue
+        pool = belief.truth if name == "oracle" else belief.hypotheses
+        picks.append((name, pool[d.hypothesis]))
+    valid = [h for h in belief.hypotheses if h.grasp.valid]
+    if valid:
+        picks.insert(0, ("particle", valid[int(rng.integers(len(valid)))]))
+    seen, out = set(), []
+    for name, h in reversed(picks):  # keep the later (best-object first) of duplicates
+        key = tuple(np.round(h.grasp.action, 6))
+        if key not in seen:
+            seen.add(key)
+            out.append((name, h))
+    return out[::-1]
+
+
+def collect_scene(env: Any, name: str, index: int) -> dict[str, np.ndarray]:
+    """Run one scene's episode and every attempt on it; arrays of per-attempt records."""
+    from perception import backproject
+    from sampler import SamplerConfig
+
+    seed = scene_seed(name, index)
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed)
+    rows: list[dict[str, Any]] = []
+    for step in range(_MAX_MOVES):
+        belief = build_belief(
+            obs, info, SamplerConfig(**_SAMPLER), seed=int(rng.integers(2**31 - 1)), utility=_Flat()
+        )
+        picks = _choices(belief, rng)
+        if not picks:
+            break
+        cloud = backproject(obs["depth"], info["camera"]).reshape(-1, 3)
+        cloud = cloud[np.isfinite(cloud[:, 2]) & (cloud[:, 2] > _ABOVE_TABLE)]
+        snap = env.snapshot()
+        for k, (selector, h) in enumerate(picks):
+            if k:
+                env.restore(snap)
+            g = h.grasp
+            own = _hypothesis_points(belief, h, obs, info)
+            result = env.step(g.action)
+            out_info = result[4]
+            rows.append(
+                {
+                    "step": step,
+                    "selector": SELECTORS.index(selector),
+                    "action": g.command,
+                    "fields": [
+                        g.spread,
+                        g.length,
+                        g.top,
+                        g.n_points,
+                        g.clearance,
+                        g.self_clearance,
+                        g.tilt,
+                        h.probability,
+                        len(h.segments),
+                    ],
+                    "maps": height_maps(cloud, own, g.action).astype(np.float16),
+                    "reward": float(result[1]),
+                    "outcome": out_info["outcome"],
+                    "touched": len(set(out_info["touched"]) - {out_info["target"]}),
+                }
+            )
+        obs, info = result[0], result[4]
+        if result[2] or result[3]:
+            break
+    return {
+        "scene": np.full(len(rows), index, np.int64),
+        "seed": np.full(len(rows), seed, np.int64),
+        "step": np.array([r["step"] for r in rows], np.int64),
+        "selector": np.array([r["selector"] for r in rows], np.int64),
+        "action": np.array([r["action"] for r in rows], np.float64).reshape(-1, 5),
+        "fields": np.array([r["fields"] for r in rows], np.float64).reshape(-1, len(GRASP_FIELDS)),
+        "maps": np.array([r["maps"] for r in rows], np.float16).reshape(-1, 2, MAP_SIZE, MAP_SIZE),
+        "reward": np.array([r["reward"] for r in rows], np.float64),
+        "outcome": np.array([r["outcome"] for r in rows], dtype="U16"),
+        "neighbours_touched": np.array([r["touched"] for r in rows], np.int64),
+    }
+
+
+def _hypothesis_points(belief: Belief, h: Hypothesis, obs: Any, info: Any) -> np.ndarray:
+    if h.segments:
+        return np.concatenate([np.asarray(belief.graph.points[s]) for s in sorted(h.segments)])
+    from perception import backproject
+
+    seg = np.asarray(info["segmentation"])
+    cloud = backproject(obs["depth"], info["camera"])
+    mine = (seg == h.object_id) & np.isfinite(cloud[..., 2]) & (cloud[..., 2] > _ABOVE_TABLE)
+    return cloud[mine]
+
+
+def collect(directory: Path, attempts: int, name: str, log: Any = None) -> int:
+    """Collect scenes into ``directory`` until it holds at least ``attempts`` attempts.
+
+    Scenes already written are kept (resumable). Returns the number of attempts held.
+    """
+    from envs import BrickPileEnv
+
+    directory.mkdir(parents=True, exist_ok=True)
+    env = BrickPileEnv(n_bricks=_BRICKS, max_moves=_MAX_MOVES)
+    held, index, t0 = count_attempts(directory), 0, time.perf_counter()
+    try:
+        while held < attempts:
+            path = directory / f"scene_{index:05d}.npz"
+            if not path.exists():
+                arrays = collect_scene(env, name, index)
+                tmp = path.with_suffix(".tmp.npz")
+                np.savez_compressed(tmp, **arrays)
+                os.replace(tmp, path)
+                held += len(arrays["reward"])
+                if log is not None:
+                    print(
+                        f"scene {index}: {len(arrays['reward'])} attempts, {held} held, "
+                        f"{time.perf_counter() - t0:.0f} s",
+                        file=log,
+                        flush=True,
+                    )
+            index += 1
+    finally:
+        env.close()
+    return held
+
+
+def count_attempts(directory: Path) -> int:
+    """Attempts held in a collection directory."""
+    total = 0
+    for path in sorted(Path(directory).glob("scene_*.npz")):
+        if path.name.endswith(".tmp.npz"):
+            continue
+        with np.load(path) as data:
+            total += len(data["reward"])
+    return total
+
+
+def load(directory: Path) -> dict[str, np.ndarray]:
+    """All attempts of a collection directory, concatenated (scenes in index order)."""
+    parts: dict[str, list[np.ndarray]] = {}
+    for path in sorted(Path(directory).glob("scene_*.npz")):
+        if path.name.endswith(".tmp.npz"):
+            continue
+        with np.load(path) as data:
+            for key in data.files:
+                parts.setdefault(key, []).append(data[key])
+    if not parts:
+        raise ValueError(f"{directory} holds no collected scenes (scene_*.npz)")
+    return {k: np.concatenate(v) for k, v in parts.items()}
