@@ -1,10 +1,11 @@
 """The comparison's figures, drawn from a run directory's saved files only (matplotlib, Agg).
 
 - ``boxplot.png``: successes per episode for every agent (the paper's Fig. 5).
-- ``scenes.png``: every agent's initial scenes, ordered from most to fewest bricks moved
-  (Fig. 4).
-- ``pipeline.png``: one decision: the RGB crop, the patches with their candidate connections,
-  the three heaviest sampled compositions, and the grasps the agents chose (Figs. 1 and 6).
+- ``scenes.png``: every scene's initial pile once (all agents play the same pile), ordered from
+  most to fewest bricks moved, with the bricks each agent moved (Fig. 4).
+- ``pipeline.png``: one decision, image to grasp: the RGB crop, the patches with their
+  candidate connections, the three heaviest sampled compositions, and the object and grasp
+  every agent chose (Figs. 1 and 6). Every figure is explained in ``experiments/README.md``.
 """
 
 from __future__ import annotations
@@ -26,10 +27,12 @@ BOXPLOT_PNG = "boxplot.png"
 SCENES_PNG = "scenes.png"
 PIPELINE_PNG = "pipeline.png"
 
-MAX_SCENES_PER_AGENT = 30
-"""``scenes.png`` shows at most this many scenes per agent, spread evenly over the ranking."""
+MAX_SCENES = 30
+"""``scenes.png`` shows at most this many scenes, spread evenly over the ranking."""
 
-_COLUMNS = 10
+_COLUMNS = 6
+_THUMB_INCHES = 2.4
+"""Thumbnail size in ``scenes.png`` (at 100 dpi: 240 px, about 3 px per cm of table)."""
 _FINGER_HALF_SPREAD = 0.03
 """Half the drawn finger-closing segment (metres), for the grasp marker."""
 
@@ -73,49 +76,59 @@ def draw_boxplot(episodes: pd.DataFrame, path: Path, title: str | None = None) -
     return Path(path)
 
 
-def _ranked(rows: pd.DataFrame, limit: int) -> pd.DataFrame:
-    rows = rows.sort_values(["successes", "scene"], ascending=[False, True], kind="mergesort")
-    if len(rows) > limit:
-        rows = rows.iloc[np.unique(np.linspace(0, len(rows) - 1, limit).round().astype(int))]
-    return rows
+def scene_order(episodes: pd.DataFrame, limit: int) -> pd.DataFrame:
+    """Bricks moved per scene (rows) and agent (columns), most moved on average first.
+
+    At most ``limit`` scenes, spread evenly over the ranking; ties by scene index.
+    """
+    table = episodes.pivot_table(index="scene", columns="agent", values="successes")
+    table = table.reindex(columns=agents_of(episodes))
+    mean = table.mean(axis=1)
+    order = sorted(table.index, key=lambda s: (-mean[s], s))
+    if len(order) > limit:
+        picks = np.unique(np.linspace(0, len(order) - 1, limit).round().astype(int))
+        order = [order[k] for k in picks]
+    return table.loc[order]
 
 
-def draw_scenes(
-    out: Path, episodes: pd.DataFrame, path: Path, limit: int = MAX_SCENES_PER_AGENT
-) -> Path:
-    """Initial RGB crops of every agent's scenes ordered by success (best first)."""
+def _scene_crop(out: Path, scene: int, agents: list[str]) -> np.ndarray | None:
+    """The initial RGB crop of a scene from whichever agent's episode stored it."""
+    for agent in agents:
+        arrays = load_arrays(out, episode_key(agent, scene))
+        if arrays is not None and "rgb" in arrays:
+            return arrays["rgb"]
+    return None
+
+
+def draw_scenes(out: Path, episodes: pd.DataFrame, path: Path, limit: int = MAX_SCENES) -> Path:
+    """Every scene's initial pile once (all agents play the same one), with each agent's result."""
     plt = pyplot()
-    blocks = []
-    for agent in agents_of(episodes):
-        rows = _ranked(episodes[episodes["agent"] == agent], limit)
-        blocks.append((agent, rows))
-    cols = max(1, min(_COLUMNS, max((len(r) for _, r in blocks), default=1)))
-    n_rows = sum(max(1, math.ceil(len(r) / cols)) for _, r in blocks)
-    fig, axes = plt.subplots(n_rows, cols, figsize=(1.5 * cols, 1.35 * n_rows + 0.3), squeeze=False)
+    table = scene_order(episodes, limit)
+    names = list(table.columns)
+    cols = max(1, min(_COLUMNS, len(table)))
+    n_rows = max(1, math.ceil(len(table) / cols))
+    fig, axes = plt.subplots(
+        n_rows,
+        cols,
+        figsize=(_THUMB_INCHES * cols, (_THUMB_INCHES + 0.35) * n_rows + 0.9),
+        squeeze=False,
+    )
     for ax in axes.ravel():
         ax.axis("off")
-    r0 = 0
-    for agent, rows in blocks:
-        for i, (_, ep) in enumerate(rows.iterrows()):
-            ax = axes[r0 + i // cols, i % cols]
-            arrays = load_arrays(out, episode_key(ep["agent"], ep["scene"]))
-            if arrays is not None and "rgb" in arrays:
-                ax.imshow(arrays["rgb"])
-            ax.set_title(f"s{int(ep['scene'])}: {int(ep['successes'])}", fontsize=7, pad=2)
-        axes[r0, 0].text(
-            -0.1,
-            0.5,
-            agent,
-            transform=axes[r0, 0].transAxes,
-            rotation=90,
-            ha="right",
-            va="center",
-            fontsize=8,
-        )
-        r0 += max(1, math.ceil(len(rows) / cols))
-    fig.suptitle("Initial scenes per agent, most bricks moved first", fontsize=9)
+    for k, (scene, moved) in enumerate(table.iterrows()):
+        ax = axes[k // cols, k % cols]
+        crop = _scene_crop(out, int(scene), names)
+        if crop is not None:
+            ax.imshow(crop)
+        counts = " / ".join("–" if np.isnan(v) else str(int(v)) for v in moved)
+        ax.set_title(f"scene {int(scene)}: {counts}", fontsize=9, pad=3)
+    fig.suptitle(
+        "Initial piles, most bricks moved first (every agent plays the same pile: a paired "
+        "design)\nunder each pile, bricks moved by: " + " / ".join(names),
+        fontsize=10,
+    )
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)
 
@@ -178,10 +191,34 @@ def project(points: np.ndarray, intrinsics: np.ndarray, cam_to_world: np.ndarray
     return uv[:, :2] / uv[:, 2:3]
 
 
+_AGENT_STYLES = (
+    ("tab:red", "o", "-"),
+    ("tab:blue", "s", "--"),
+    ("tab:green", "^", "-."),
+    ("tab:orange", "D", ":"),
+    ("tab:purple", "v", "-"),
+    ("tab:brown", "P", "--"),
+)
+"""Colour, marker and line style per agent in ``pipeline.png``; markers grow with the index,
+so grasps at the same place show as concentric shapes."""
+
+
+def _grasp_pixels(arrays: dict[str, np.ndarray], action: np.ndarray) -> np.ndarray:
+    """(3, 2) crop pixels of a grasp's centre and its two finger-closing ends."""
+    x, y, z, yaw = action[:4]
+    d = _FINGER_HALF_SPREAD * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    centre = np.array([x, y, z])
+    uv = project(
+        np.array([centre, centre - d, centre + d]), arrays["intrinsics"], arrays["cam_to_world"]
+    )
+    y0, _, x0, _ = arrays["crop_box"]
+    return uv - [x0, y0]
+
+
 def draw_pipeline(
     out: Path, episodes: pd.DataFrame, decisions: pd.DataFrame, path: Path
 ) -> Path | None:
-    """RGB, patches, three compositions and the chosen grasps of one first decision.
+    """One decision from image to grasp: RGB, patches, three compositions, the chosen grasps.
 
     Returns ``None`` (and draws nothing) if no episode saved its pipeline arrays.
     """
@@ -193,50 +230,67 @@ def draw_pipeline(
     seg = arrays["segment_map"].astype(np.int64)
     n = int(arrays["chosen"].shape[1])
     comps, weights = arrays["compositions"], arrays["composition_weights"]
-    fig, axes = plt.subplots(
-        1, 3 + len(comps), figsize=(3.0 * (3 + len(comps)), 3.2), squeeze=False
-    )
-    axes = axes[0]
+    fig, grid = plt.subplots(2, 3, figsize=(12.0, 8.6), squeeze=False)
+    axes = grid.ravel()
     for ax in axes:
         ax.axis("off")
     axes[0].imshow(arrays["rgb"])
-    axes[0].set_title(f"RGB ({agent}, scene {scene})", fontsize=8)
+    axes[0].set_title("1. camera image (RGB crop)", fontsize=10)
     axes[1].imshow(_paint(seg, n))
     centres = segment_centres(seg, n)
     for i, j in arrays["edges"]:
-        axes[1].plot(centres[[i, j], 0], centres[[i, j], 1], "-", lw=0.6, color="k", alpha=0.6)
-    axes[1].set_title(f"{n} patches, {len(arrays['edges'])} candidate connections", fontsize=8)
-    for k, (labels, w) in enumerate(zip(comps, weights, strict=True)):
+        axes[1].plot(centres[[i, j], 0], centres[[i, j], 1], "-", lw=0.8, color="k", alpha=0.6)
+    axes[1].set_title(
+        f"2. {n} surface patches, {len(arrays['edges'])} candidate connections", fontsize=10
+    )
+    for k in range(3):
+        ax = axes[2 + k]
+        if k >= len(comps):
+            continue
+        labels, w = comps[k], weights[k]
         per_pixel = np.where(seg >= 0, np.asarray(labels)[np.clip(seg, 0, None)], -1)
-        axes[2 + k].imshow(_paint(per_pixel, int(labels.max()) + 1 if len(labels) else 1))
-        axes[2 + k].set_title(
-            f"composition {k + 1}: weight {w:.3f}, {len(np.unique(labels))} objects", fontsize=8
+        ax.imshow(_paint(per_pixel, int(labels.max()) + 1 if len(labels) else 1))
+        ax.set_title(
+            f"3.{k + 1} composition {k + 1}: weight {w:.3f}, {len(np.unique(labels))} objects",
+            fontsize=10,
         )
-    ax = axes[2 + len(comps)]
+    ax = axes[5]
     ax.imshow(arrays["rgb"])
-    y0, _, x0, _ = arrays["crop_box"]
-    colours = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple"]
+    handles = []
     for i, name in enumerate(arrays["agent_names"]):
-        c = colours[i % len(colours)]
+        colour, marker, style = _AGENT_STYLES[i % len(_AGENT_STYLES)]
         mask = np.isin(seg, np.flatnonzero(arrays["chosen"][i]))
         if mask.any():
-            ax.contour(mask, levels=[0.5], colors=[c], linewidths=1.0)
+            ax.contour(mask, levels=[0.5], colors=[colour], linewidths=1.5, linestyles=[style])
         act = arrays["actions"][i]
-        if np.all(np.isfinite(act)):
-            x, y, z, yaw = act
-            d = _FINGER_HALF_SPREAD * np.array([np.cos(yaw), np.sin(yaw), 0.0])
-            uv = project(
-                np.array([[x, y, z], [x, y, z] - d, [x, y, z] + d]),
-                arrays["intrinsics"],
-                arrays["cam_to_world"],
-            ) - [x0, y0]
-            ax.plot(uv[1:, 0], uv[1:, 1], "-", color=c, lw=2)
-            ax.plot(uv[0, 0], uv[0, 1], "+", color=c, ms=9, label=str(name))
+        if np.all(np.isfinite(act[:4])):
+            uv = _grasp_pixels(arrays, act)
+            ax.plot(uv[1:, 0], uv[1:, 1], style, color=colour, lw=2)
+            (h,) = ax.plot(
+                uv[0, 0],
+                uv[0, 1],
+                marker,
+                ms=7 + 3 * i,
+                mfc="none",
+                mew=2,
+                color=colour,
+                ls=style,
+                label=str(name),
+            )
         else:
-            ax.plot([], [], "x", color=c, label=f"{name}: stop")
-    ax.legend(fontsize=6, loc="lower right")
-    ax.set_title("chosen grasps (outline: chosen object)", fontsize=8)
-    fig.tight_layout()
+            (h,) = ax.plot([], [], "x", color=colour, ms=9, label=f"{name}: stops")
+        handles.append(h)
+    ax.set_title(
+        "4. the agents' choices: outline = object,\nmarker = grasp centre, line = fingers' closing",
+        fontsize=10,
+    )
+    fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=10)
+    fig.suptitle(
+        f"Scene {scene}, first decision (step 0) of {agent}'s episode: all agents decide on "
+        "the same belief",
+        fontsize=11,
+    )
+    fig.tight_layout(rect=(0, 0.04 + 0.03 * math.ceil(len(handles) / 4), 1, 0.96))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)

@@ -12,6 +12,7 @@ from experiments.analysis.figures import (
     draw_all,
     pick_pipeline_episode,
     project,
+    scene_order,
     segment_centres,
 )
 from experiments.episode import crop_box, format_segments
@@ -90,6 +91,18 @@ def _fake_run(out):
     return episodes, decisions
 
 
+def test_scenes_are_shown_once_with_every_agents_result(tmp_path):
+    episodes, _ = _fake_run(tmp_path)
+    table = scene_order(episodes, limit=30)
+    # Means over the two agents: scene 0: 1.5, scene 1: 1.5, scene 2: 1.5 -> ties by scene.
+    assert table.index.tolist() == [0, 1, 2]
+    assert table.columns.tolist() == ["best-composition", "best-object"]
+    assert table.loc[0].tolist() == [0, 3] and table.loc[2].tolist() == [1, 2]
+    more = pd.concat([episodes, episodes.assign(scene=3, successes=5)], ignore_index=True)
+    assert scene_order(more, limit=30).index[0] == 3
+    assert scene_order(more, limit=2).index.tolist() == [3, 2]  # first and last of the ranking
+
+
 def test_pipeline_episode_prefers_disagreement(tmp_path):
     episodes, decisions = _fake_run(tmp_path)
     assert pick_pipeline_episode(episodes, decisions) == ("best-composition", 1)
@@ -106,7 +119,10 @@ def test_figures_from_saved_files(tmp_path):
     box = imread(tmp_path / "boxplot.png")
     scenes = imread(tmp_path / "scenes.png")
     pipe = imread(tmp_path / "pipeline.png")
-    assert box.ndim == 3 and scenes.shape[0] > 100 and pipe.shape[1] > pipe.shape[0]
+    # Three scenes side by side, one row: each thumbnail at least 200 px wide.
+    assert box.ndim == 3 and scenes.shape[1] >= 3 * 200 and scenes.shape[0] < scenes.shape[1]
+    # A 2 x 3 grid, not a strip.
+    assert pipe.shape[1] > pipe.shape[0] > 0.5 * pipe.shape[1]
     written = draw_all(tmp_path, *store.read_tables(tmp_path))
     assert [p.name for p in written] == ["boxplot.png", "scenes.png", "pipeline.png"]
 
