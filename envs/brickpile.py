@@ -24,6 +24,7 @@ from envs.jaco import FINGER_OPEN, FINGER_PRECLOSE
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
 from envs.oracle import object_rotation
 from envs.pile import drop_pile, scatter_objects, settle
+from envs.recording import FrameRecorder
 from envs.rendering import Renderers, SensorFrame
 from envs.scene import Scene, SceneSpec, apply_objects, build_scene, fixtures, set_bin
 from envs.sensor import SensorName, make_sensor
@@ -161,8 +162,13 @@ class BrickPileEnv(gym.Env):
     ## Arguments
 
     `n_bricks` (12), `max_moves` (6), `depth_noise` (True), `image_size` ((480, 640)),
-    `render_mode` (None, `"rgb_array"` or `"depth_array"`: a scene camera showing the arm and
-    the table), `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
+    `render_mode` (None; `"rgb_array"` or `"depth_array"`: a scene camera showing the arm and
+    the table, now; `"rgb_array_list"`: the scene camera's frames since the last `render()`:
+    after a step, one every `1 / render_fps` simulated seconds of the grasp cycle and the
+    settled scene, so that a video at `render_fps` plays in real time; record it with
+    `envs.recording.RecordGraspVideo`, as Gymnasium's `RecordVideo` keeps only the last frame of
+    each list; these frames are rendered without shadows, ~13-30 ms each), `render_fps` (30),
+    `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
     tiles and cylinders of other sizes and colours at every reset), `render_sensor` (True;
     False skips the sensor render: blank observations, no segmentation, for bulk grasp runs),
     `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions),
@@ -182,7 +188,7 @@ class BrickPileEnv(gym.Env):
     * v0: initial version.
     """
 
-    metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}
 
     def __init__(
         self,
@@ -197,6 +203,7 @@ class BrickPileEnv(gym.Env):
         palette: Palette = None,
         layout: Layout = "pile",
         sensor: SensorName | None = None,
+        render_fps: float = 30.0,
     ) -> None:
         if int(n_bricks) != n_bricks or n_bricks < 1:
             raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
@@ -225,7 +232,10 @@ class BrickPileEnv(gym.Env):
             "palette": palette if colours is None or isinstance(palette, int) else colours,
             "layout": check_layout(layout),
             "sensor": sensor_name,
+            "render_fps": float(render_fps),
         }
+        self.metadata = {**type(self).metadata, "render_fps": float(render_fps)}
+        self._recorder = FrameRecorder(self._video_frame, render_fps)
         self._colours = colours
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
@@ -319,6 +329,9 @@ class BrickPileEnv(gym.Env):
         self._done = False
         obs, info = self._observe()
         info["sim_seconds"] = report.sim_seconds
+        if self.render_mode == "rgb_array_list":
+            self._recorder.take()
+            self._recorder.add()
         return obs, info
 
     def step(
@@ -330,7 +343,7 @@ class BrickPileEnv(gym.Env):
         opening = float(act[4]) if len(act) == 5 else self._preclose
         before = self._in_play.copy()
         target = self._object_at(act[:3])
-        result = self._controller.execute(act[:4], opening)
+        result = self._execute(act[:4], opening)
         sim = result.sim_seconds
         if result.reachable:
             sim += settle(self._scene, self._data, before, _POST_SETTLE_MAX, 0.0).sim_seconds
@@ -345,6 +358,8 @@ class BrickPileEnv(gym.Env):
         truncated = not terminated and self._moves >= self._max_moves
         self._done = terminated or truncated
         obs, info = self._observe()
+        if self.render_mode == "rgb_array_list":
+            self._recorder.add()
         info.update(
             outcome=_outcome(result, moved, fell, target),
             moved=moved,
@@ -359,15 +374,42 @@ class BrickPileEnv(gym.Env):
         )
         return obs, (1.0 if moved else 0.0), terminated, truncated, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
         if self.render_mode is None:
             return None
+        if self.render_mode == "rgb_array_list":
+            return self._recorder.take()
+        if self.render_mode == "rgb_array":
+            return self._scene_view()
         return self._renderers.view(
-            self._data,
-            self._scene.spec.scene_camera,
-            self._size,
-            depth=self.render_mode == "depth_array",
+            self._data, self._scene.spec.scene_camera, self._size, depth=True
         )
+
+    def _scene_view(self) -> np.ndarray:
+        return self._renderers.view(self._data, self._scene.spec.scene_camera, self._size)
+
+    def _video_frame(self) -> np.ndarray:
+        cam = self._scene.spec.scene_camera
+        return self._renderers.view(self._data, cam, self._size, shadows=False)
+
+    def _execute(self, action: np.ndarray, opening: float) -> GraspResult:
+        """The grasp cycle; with ``rgb_array_list`` its frames are recorded meanwhile."""
+        if self.render_mode != "rgb_array_list":
+            return self._controller.execute(action, opening)
+        controller, before = self._controller, self._controller.on_control_step
+        self._recorder.start(self._data.time)
+        record = self._recorder.on_control_step
+
+        def hook(data: mujoco.MjData) -> None:
+            record(data)
+            if before is not None:
+                before(data)
+
+        controller.on_control_step = hook
+        try:
+            return controller.execute(action, opening)
+        finally:
+            controller.on_control_step = before
 
     def close(self) -> None:
         self._renderers.close()

@@ -213,11 +213,21 @@ class Renderers:
         return SensorFrame(rgb=rgb, depth=depth, segmentation=labels)
 
     def view(
-        self, data: mujoco.MjData, cam: CameraSpec, size: tuple[int, int], depth: bool = False
+        self,
+        data: mujoco.MjData,
+        cam: CameraSpec,
+        size: tuple[int, int],
+        depth: bool = False,
+        shadows: bool = True,
     ) -> np.ndarray:
-        """Render a scene view (with shadows): (H, W, 3) uint8, or (H, W) float32 depth."""
+        """Render a scene view: (H, W, 3) uint8, or (H, W) float32 depth.
+
+        Shadows cost most of a frame (a 2048 px shadow map: ~100 ms against ~13 ms without at
+        60 x 80 px on two loaded cores); ``shadows=False`` is for long frame sequences.
+        """
         renderer = self._get(*size)
         renderer.update_scene(data, camera=cam.name, scene_option=self._option)
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         if not depth:
             return renderer.render().copy()
         renderer.enable_depth_rendering()
