@@ -101,6 +101,7 @@ def hypotheses_from(
     utility: Utility,
     *,
     max_spread: float = MAX_SPREAD,
+    obstacles: np.ndarray | None = None,
 ) -> tuple[tuple[Hypothesis, ...], dict[frozenset[int], int], tuple[int, ...]]:
     """Plan a grasp for every object hypothesis of a composition distribution.
 
@@ -109,6 +110,7 @@ def hypotheses_from(
         distribution: A ``CompositionDistribution`` over the graph's segments.
         utility: U(h, a) for a planned grasp.
         max_spread: The grasp validity threshold (metres).
+        obstacles: Optional (j, 3) points of fixtures every grasp's fingers must avoid.
 
     Returns:
         The hypotheses (by existence probability, descending), the segment-set → index map, and
@@ -116,7 +118,9 @@ def hypotheses_from(
     """
     objects = distribution.objects()
     keys = list(objects)
-    grasps = plan_grasps(graph.points, keys, normals=graph.normals, max_spread=max_spread)
+    grasps = plan_grasps(
+        graph.points, keys, normals=graph.normals, obstacles=obstacles, max_spread=max_spread
+    )
     hyps = tuple(
         Hypothesis(
             segments=key,
@@ -138,11 +142,13 @@ def truth_hypotheses(
     utility: Utility,
     *,
     max_spread: float = MAX_SPREAD,
+    obstacles: np.ndarray | None = None,
 ) -> tuple[Hypothesis, ...] | None:
     """Ground-truth objects planned from their visible pixels, for the oracle.
 
     Uses ``info["segmentation"]`` and the depth image: each object still on the table with enough
-    valid pixels becomes a hypothesis of probability 1.
+    valid pixels becomes a hypothesis of probability 1. ``obstacles``: (j, 3) fixture points
+    the fingers must also avoid.
     """
     from perception import backproject
 
@@ -163,7 +169,7 @@ def truth_hypotheses(
         mine = owner == obj
         if mine.sum() < _MIN_TRUTH_PIXELS:
             continue
-        g = plan_grasp(scene[mine], others=scene[~mine], max_spread=max_spread)
+        g = plan_grasp(scene[mine], others=scene[~mine], obstacles=obstacles, max_spread=max_spread)
         truth.append(Hypothesis(frozenset(), 1.0, g, float(utility(g, frozenset(), None)), obj))
     return tuple(truth)
 
@@ -229,6 +235,17 @@ def fixture_points(
     return inside, cloud[inside]
 
 
+_OBSTACLE_VOXEL = 0.005
+"""Fixture points are thinned to one per cube of this side (metres) before grasp planning."""
+
+
+def thin_points(points: np.ndarray, voxel: float = _OBSTACLE_VOXEL) -> np.ndarray:
+    """One point per occupied ``voxel``-sided cube (the first in input order), (k, 3)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    _, first = np.unique(np.floor(points / voxel), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
 def build_belief(
     obs: Mapping[str, np.ndarray],
     info: Mapping[str, Any],
@@ -246,7 +263,8 @@ def build_belief(
         obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
         info: The step's info; needs ``camera``; ``segmentation`` (ground truth) is used only
             for the oracle's ``truth`` hypotheses. Pixels on ``fixtures`` (the bin's walls) are
-            made invalid before perception (:func:`fixture_points`).
+            made invalid before perception (:func:`fixture_points`) and their points, thinned
+            to one per 5 mm cube, are obstacles for every grasp.
         sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
         seed: Seed of the sampler's random numbers.
         perception_model: Patch-pair classifier (``None``: the shipped default).
@@ -274,7 +292,8 @@ def build_belief(
     timings = {}
     t0 = time.perf_counter()
     depth = obs["depth"]
-    on_fixture, _ = fixture_points(depth, info)
+    on_fixture, walls = fixture_points(depth, info)
+    obstacles = thin_points(walls) if len(walls) else None
     if on_fixture.any():
         depth = np.where(on_fixture, 0.0, depth).astype(np.asarray(depth).dtype)
     graph = segment(obs["rgb"], depth, info["camera"], model=perception_model)
@@ -285,8 +304,10 @@ def build_belief(
         graph.n_segments, graph.edges, graph.prob, config=sampler_config, seed=seed
     )
     t2 = time.perf_counter()
-    hyps, index, most_likely = hypotheses_from(graph, dist, utility, max_spread=max_spread)
-    truth = truth_hypotheses(depth, info, utility, max_spread=max_spread)
+    hyps, index, most_likely = hypotheses_from(
+        graph, dist, utility, max_spread=max_spread, obstacles=obstacles
+    )
+    truth = truth_hypotheses(depth, info, utility, max_spread=max_spread, obstacles=obstacles)
     t3 = time.perf_counter()
     timings.update(perception=t1 - t0, sampler=t2 - t1, planning=t3 - t2)
     return Belief(graph, dist, hyps, index, most_likely, truth, int(seed), timings)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from agents import build_belief
-from agents.belief import fixture_points
+from agents.belief import fixture_points, hypotheses_from, thin_points
+from agents.utility import load_grasp_model
 from envs import BrickPileEnv
 
 
@@ -14,6 +15,11 @@ def bin_scene():
     obs, info = env.reset(seed=2)
     env.close()
     return obs, info
+
+
+@pytest.fixture(scope="module")
+def bin_belief(bin_scene):
+    return build_belief(*bin_scene, seed=0)
 
 
 def _in_walls(points, fixtures, margin):
@@ -38,9 +44,28 @@ def test_fixture_pixels_are_the_walls_and_not_the_bricks(bin_scene):
     assert fixture_points(depth, {**info, "fixtures": {"centre": np.zeros((0, 3))}})[0].sum() == 0
 
 
-def test_build_belief_sees_no_wall_in_its_segments(bin_scene):
+def test_build_belief_sees_no_wall_in_its_segments(bin_scene, bin_belief):
     obs, info = bin_scene
-    belief = build_belief(obs, info, seed=0)
+    belief = bin_belief
     pts = np.concatenate(belief.graph.points)
     assert len(pts) > 1000 and not _in_walls(pts, info["fixtures"], 0.0).any()
     assert belief.hypotheses  # the bricks are still there to decide on
+
+
+def test_the_walls_are_obstacles_for_the_grasps(bin_scene, bin_belief):
+    obs, info = bin_scene
+    belief = bin_belief
+    _, walls = fixture_points(obs["depth"], info)
+    thin = thin_points(walls)
+    assert 100 < len(thin) < len(walls) / 3
+    # The same hypotheses planned without the walls: clearances only grow, some grasps near
+    # the walls had fingers going into them.
+    blind, _, _ = hypotheses_from(belief.graph, belief.distribution, load_grasp_model())
+    seen = np.array([h.grasp.clearance for h in belief.hypotheses])
+    free = np.array([h.grasp.clearance for h in blind])
+    assert np.all(seen <= free + 1e-12) and np.any(seen < free - 1e-3)
+
+
+def test_thin_points_keeps_one_point_per_cube():
+    pts = np.array([[0.001, 0.001, 0.0], [0.002, 0.003, 0.004], [0.006, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(thin_points(pts), pts[[0, 2]])
