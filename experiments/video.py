@@ -8,18 +8,20 @@ scene (same scene, agent and belief seeds). Every frame holds two panels side by
 * left, the sensor camera's RGB image with the chosen object hypothesis outlined (its segments'
   boundary), the planned grasp drawn across it (the closing direction, finger to finger), and the
   decision written on it: move, existence probability, grasp success U;
-* right, the scene camera's view of the arm (``render_mode="rgb_array"``).
+* right, the scene camera's view of the arm.
 
-Each decision is shown for ``--hold`` seconds, then the arm's grasp cycle as it happens (a scene
-view every ``--speed / --fps`` simulated seconds, rendered from the grasp controller's
-per-control-step hook ``env.unwrapped.controller.on_control_step``), then the outcome for
-``--hold`` seconds. The file is written with OpenCV's
-``cv2.VideoWriter`` (MPEG-4 part 2, ``mp4v``) to a temporary name and renamed when complete.
+Each decision is shown for ``--hold`` seconds, then the arm's grasp cycle as it happens, then
+the outcome for ``--hold`` seconds. The cycle's frames are the env's own
+(``render_mode="rgb_array_list"`` with ``render_fps = fps / speed``: a scene view every
+``--speed / --fps`` simulated seconds, so the cycle plays at ``--speed`` times real time). The
+file is H.264 when imageio-ffmpeg is installed (``pip install 'brickpile[video]'``), else OpenCV's
+MPEG-4 part 2 (``mp4v``), written to a temporary name and renamed when complete.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -50,8 +52,8 @@ FINGER_MARGIN = 0.01
 ZOOM_MARGIN = 48
 """Pixels kept around the first belief's segments in the camera panel (the pile's neighbourhood)."""
 
-FOURCC = "mp4v"
-"""OpenCV's MPEG-4 part 2 encoder: built into opencv-python-headless, readable everywhere."""
+CODECS = ("auto", "h264", "mp4v")
+"""Encoders :func:`mp4_writer` offers (see there)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,9 @@ class VideoSummary:
         size: (height, width) of a frame in pixels.
         fps: Frames per second.
         outcomes: The outcome of every move (``"stop"`` for an early finish).
-        cycle_frames: Frames of each move's grasp cycle (0 for a stop or an unreachable grasp).
+        cycle_frames: Frames of each move's step: the grasp cycle and the settled scene (0 for
+            a stop).
+        sim_seconds: Simulated seconds of each move's step (``info["sim_seconds"]``).
     """
 
     path: Path
@@ -73,6 +77,7 @@ class VideoSummary:
     fps: float
     outcomes: tuple[str, ...]
     cycle_frames: tuple[int, ...]
+    sim_seconds: tuple[float, ...]
 
 
 def outline(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -148,31 +153,78 @@ def side_by_side(left: np.ndarray, right: np.ndarray, height: int) -> np.ndarray
     return np.ascontiguousarray(frame[:, : frame.shape[1] // 2 * 2])
 
 
+def h264_available() -> bool:
+    """Whether imageio-ffmpeg (with its own ffmpeg and libx264) is installed."""
+    return importlib.util.find_spec("imageio_ffmpeg") is not None
+
+
 @contextmanager
-def mp4_writer(path: Path, fps: float, size: tuple[int, int]) -> Iterator[Callable]:
+def mp4_writer(
+    path: Path, fps: float, size: tuple[int, int], codec: str = "auto"
+) -> Iterator[Callable[[np.ndarray], None]]:
     """Yields ``write(rgb_frame)``; the file appears at ``path`` only when writing finished.
 
+    Args:
+        path: The MP4 file.
+        fps: Frames per second.
+        size: (height, width) of every frame; both even (H.264's 4:2:0 colour needs it).
+        codec: ``"h264"`` (imageio-ffmpeg's ffmpeg: plays in browsers and every player),
+            ``"mp4v"`` (OpenCV's MPEG-4 part 2: no extra package, but browsers and QuickTime
+            do not play it) or ``"auto"`` (H.264 when imageio-ffmpeg is installed).
+
     Raises:
-        ValueError: If OpenCV cannot open an ``mp4v`` writer at ``path``.
+        ValueError: For an unknown or unavailable codec, odd sizes, or a writer that cannot
+            open ``path``.
     """
+    if codec not in CODECS:
+        raise ValueError(f"codec {codec!r} is not one of {', '.join(CODECS)}")
+    if codec == "auto":
+        codec = "h264" if h264_available() else "mp4v"
     height, width = size
+    if height % 2 or width % 2:
+        raise ValueError(f"frame size {width}x{height} must be even")
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*FOURCC), fps, (width, height))
-    if not writer.isOpened():
-        raise ValueError(f"OpenCV cannot write an {FOURCC} video at {tmp}")
+    if codec == "h264":
+        if not h264_available():
+            raise ValueError("codec 'h264' needs imageio-ffmpeg: pip install 'brickpile[video]'")
+        import imageio_ffmpeg
+
+        sink = imageio_ffmpeg.write_frames(
+            str(tmp),
+            (width, height),
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+        )
+        sink.send(None)
+        send, close = sink.send, sink.close
+    else:
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
+        if not writer.isOpened():
+            raise ValueError(f"OpenCV cannot write an mp4v video at {tmp}")
+
+        def send(frame: np.ndarray) -> None:
+            writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+
+        close = writer.release
 
     def write(frame: np.ndarray) -> None:
-        if frame.shape != (height, width, 3):
-            raise ValueError(f"frame of shape {frame.shape}, the video is {(height, width, 3)}")
-        writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        if frame.shape != (height, width, 3) or frame.dtype != np.uint8:
+            raise ValueError(
+                f"frame of shape {frame.shape} {frame.dtype}, the video is {(height, width, 3)}"
+                " uint8"
+            )
+        send(np.ascontiguousarray(frame))
 
     try:
         yield write
     except BaseException:
-        writer.release()
+        close()
         tmp.unlink(missing_ok=True)
         raise
-    writer.release()
+    close()
     os.replace(tmp, path)
 
 
@@ -214,28 +266,30 @@ def record_episode(
     hold: float = 1.0,
     height: int = 360,
     speed: float = 2.0,
+    codec: str = "auto",
 ) -> VideoSummary:
     """Play one episode of ``agent`` and write it to ``out`` as an MP4.
 
     Args:
         out: The MP4 file to write (its folder is created).
-        agent: A registered agent name (``agents.available_agents()``).
+        agent: An agent name or import path, as ``agents.make_agent`` takes.
         config: The run's settings; its seeds give the scene, the agent and the beliefs.
         scene: Scene index in the run.
         agent_kwargs: Extra ``make_agent`` arguments (e.g. ``path`` of a learned agent).
         fps: Frames per second of the video.
         hold: Seconds each decision and each outcome stays on screen.
-        height: Frame height in pixels (panels are scaled to it).
+        height: Frame height in pixels (even; panels are scaled to it).
         speed: Simulated seconds of the grasp cycle per second of video (2: twice real time).
+        codec: See :func:`mp4_writer`.
 
     Raises:
-        ValueError: For an unknown agent, a bad ``fps``/``hold``/``height``/``speed``, or an
-            unwritable ``out``.
+        ValueError: For an unknown agent, a bad ``fps``/``hold``/``height``/``speed``/``codec``,
+            or an unwritable ``out``.
     """
-    if not (fps > 0 and hold > 0 and speed > 0 and height >= 16):
-        raise ValueError(
-            f"fps={fps}, hold={hold} and speed={speed} must be > 0, height={height} >= 16"
-        )
+    if not (fps > 0 and hold > 0 and speed > 0):
+        raise ValueError(f"fps={fps}, hold={hold} and speed={speed} must be > 0")
+    if height < 16 or height % 2:
+        raise ValueError(f"height={height} must be an even number >= 16")
     n_hold = max(1, int(round(hold * fps)))
     sampler_config = parse_sampler(config.sampler)
     rule = make_agent(
@@ -246,9 +300,12 @@ def record_episode(
     )
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    env = gymnasium.make(ENV_ID, render_mode="rgb_array", **config.env_options())
+    # The env's frame list: the scene camera every speed / fps simulated seconds of each step.
+    options = {**config.env_options(), "render_mode": "rgb_array_list", "render_fps": fps / speed}
+    env = gymnasium.make(ENV_ID, **options)
     outcomes: list[str] = []
     cycle_frames: list[int] = []
+    sim_seconds: list[float] = []
     frames = 0
 
     def belief_at(step: int) -> Belief:
@@ -257,15 +314,15 @@ def record_episode(
             obs, info, sampler_config, seed=seed, prob_temperature=config.temperature
         )
 
-    controller = env.unwrapped.controller
     try:
         obs, info = env.reset(seed=config.scene_seed(scene))
+        arm = env.render()[-1]
         belief = belief_at(0)
         # The camera panel keeps the first pile's neighbourhood for the whole episode.
         box = zoom_box(belief.graph.segment_map)
         y0, y1, x0, x1 = box
-        size = side_by_side(obs["rgb"][y0:y1, x0:x1], env.render(), height).shape[:2]
-        with mp4_writer(out, fps, size) as write:
+        size = side_by_side(obs["rgb"][y0:y1, x0:x1], arm, height).shape[:2]
+        with mp4_writer(out, fps, size, codec) as write:
 
             def show(left: np.ndarray, right: np.ndarray, n: int = 1) -> None:
                 nonlocal frames
@@ -280,37 +337,34 @@ def record_episode(
                 decision = rule.decide(belief)
                 head = f"{agent}  move {step + 1}/{config.max_moves}"
                 panel = decision_panel(obs, info, belief, decision, head, box)
-                show(panel, env.render(), n_hold)
+                show(panel, arm, n_hold)
                 if decision.stop:
                     outcomes.append("stop")
                     cycle_frames.append(0)
+                    sim_seconds.append(0.0)
                     break
-                # The arm's view every speed / fps simulated seconds of the grasp cycle, through
-                # the grasp controller's per-control-step hook (beside the decision's panel).
-                before = frames
-                next_time = float(env.unwrapped.data.time)
-
-                def on_control_step(data: Any, panel: np.ndarray = panel) -> None:
-                    nonlocal next_time
-                    if data.time >= next_time:
-                        show(panel, env.unwrapped.render())
-                        next_time += speed / fps
-
-                controller.on_control_step = on_control_step
-                try:
-                    obs, _, terminated, truncated, info = env.step(decision.action)
-                finally:
-                    controller.on_control_step = None
-                cycle_frames.append(frames - before)
+                obs, _, terminated, truncated, info = env.step(decision.action)
+                cycle = env.render()  # the grasp cycle, then the settled scene
+                for view in cycle:
+                    show(panel, view)
+                arm = cycle[-1]
+                cycle_frames.append(len(cycle))
+                sim_seconds.append(float(info["sim_seconds"]))
                 outcomes.append(str(info["outcome"]))
                 after = caption(obs["rgb"][y0:y1, x0:x1], [head, f"outcome: {outcomes[-1]}"])
-                show(after, env.render(), n_hold)
+                show(after, arm, n_hold)
                 if terminated or truncated:
                     break
     finally:
         env.close()
     return VideoSummary(
-        out, frames, (int(size[0]), int(size[1])), float(fps), tuple(outcomes), tuple(cycle_frames)
+        path=out,
+        frames=frames,
+        size=(int(size[0]), int(size[1])),
+        fps=float(fps),
+        outcomes=tuple(outcomes),
+        cycle_frames=tuple(cycle_frames),
+        sim_seconds=tuple(sim_seconds),
     )
 
 
@@ -334,6 +388,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=2.0,
         help="simulated seconds of the grasp cycle per video second (default: 2)",
+    )
+    p.add_argument(
+        "--codec",
+        choices=CODECS,
+        default="auto",
+        help="h264 (needs imageio-ffmpeg: brickpile[video]) or OpenCV's mp4v; auto: h264 when "
+        "installed (default)",
     )
     return p
 
@@ -359,6 +420,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             hold=args.hold,
             height=args.height,
             speed=args.speed,
+            codec=args.codec,
         )
     except ValueError as exc:
         parser.error(str(exc))

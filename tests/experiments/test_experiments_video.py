@@ -26,10 +26,11 @@ def test_a_tiny_episode_decodes_with_the_expected_frames(tmp_path):
     out = tmp_path / "ep.mp4"
     s = video.record_episode(out, "best-object", config, fps=4.0, hold=0.5, height=96, speed=4.0)
     # One move: the decision and the outcome, each held 0.5 s * 4 fps = 2 frames, and between
-    # them the grasp cycle at one frame per simulated second (speed 4 / 4 fps).
-    assert len(s.outcomes) == len(s.cycle_frames) == 1
+    # them the env's frames of the step at one per simulated second (speed 4 / 4 fps), plus the
+    # settled scene.
+    assert len(s.outcomes) == len(s.cycle_frames) == len(s.sim_seconds) == 1
     assert s.outcomes[0] not in ("stop", "unreachable")  # the arm ran a grasp cycle
-    assert 4 <= s.cycle_frames[0] <= 15  # pre-grasp, descent, closing, lift, carry, release...
+    assert 4 <= s.cycle_frames[0] <= s.sim_seconds[0] + 1  # the cycle lasts several seconds
     assert s.frames == 2 + s.cycle_frames[0] + 2
     frames = _decode(out)
     assert len(frames) == s.frames
@@ -40,9 +41,12 @@ def test_a_tiny_episode_decodes_with_the_expected_frames(tmp_path):
     half = width // 2
     assert frames[0][:, :half].mean() > frames[0][:, half:].mean() + 20
     # During the cycle the camera panel stays on the decision while the arm moves.
-    cycle = frames[2 : 2 + s.cycle_frames[0]]
-    assert np.abs(cycle[0][:, :half].astype(int) - cycle[-1][:, :half]).mean() < 2
-    assert np.abs(cycle[0][:, half:].astype(int) - cycle[len(cycle) // 2][:, half:]).mean() > 2
+    cycle = [f.astype(int) for f in frames[2 : 2 + s.cycle_frames[0]]]
+    steps = np.abs(np.diff(np.stack(cycle), axis=0))
+    left = steps[:, :, :half].mean(axis=(1, 2, 3))
+    right = steps[:, :, half:].mean(axis=(1, 2, 3))
+    assert max(left) < 0.3  # codec noise only
+    assert (right > 0.5).sum() >= len(right) / 2  # the arm moves between most frames
     assert not list(tmp_path.glob(".*partial*"))  # the temporary file was renamed
     # It is the episode experiments.compare plays with these settings.
     record, _ = run_episode(config, EpisodeSpec("best-object", 0, ("best-object",)))
@@ -78,12 +82,28 @@ def test_zoom_box_keeps_the_image_aspect_ratio_inside_the_image():
     assert 0 <= y0 < 200 and 230 < y1 <= 480 and 0 <= x0 < 300 and 400 < x1 <= 640
 
 
+@pytest.mark.parametrize("codec", ["mp4v", "h264"])
+def test_both_codecs_write_what_opencv_decodes(tmp_path, codec):
+    if codec == "h264" and not video.h264_available():
+        pytest.fail("imageio-ffmpeg (in the test extra) is not installed")
+    out = tmp_path / f"{codec}.mp4"
+    with video.mp4_writer(out, 5.0, (32, 48), codec) as write:
+        for level in (0, 120, 240):
+            write(np.full((32, 48, 3), level, np.uint8))
+    frames = _decode(out)
+    assert [f.shape for f in frames] == [(32, 48, 3)] * 3
+    np.testing.assert_allclose([f.mean() for f in frames], [0, 120, 240], atol=4)
+
+
 def test_writer_leaves_no_file_when_writing_fails(tmp_path):
     out = tmp_path / "bad.mp4"
     with pytest.raises(ValueError, match=r"frame of shape \(8, 8, 3\)"):
         with video.mp4_writer(out, 5.0, (16, 16)) as write:
             write(np.zeros((16, 16, 3), np.uint8))
             write(np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(ValueError, match="must be even"):
+        with video.mp4_writer(out, 5.0, (15, 16)):
+            pass
     assert list(tmp_path.iterdir()) == []
 
 
