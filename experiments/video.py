@@ -21,11 +21,8 @@ MPEG-4 part 2 (``mp4v``), written to a temporary name and renamed when complete.
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import os
 import sys
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,6 +35,7 @@ import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import Belief, Decision, build_belief, make_agent
 from experiments.compare import add_run_options, parse_sampler, run_config
 from experiments.episode import crop_box
+from experiments.mp4 import CODECS, mp4_writer
 from experiments.protocol import ENV_ID, RunConfig
 
 if TYPE_CHECKING:
@@ -51,9 +49,6 @@ FINGER_MARGIN = 0.01
 
 ZOOM_MARGIN = 48
 """Pixels kept around the first belief's segments in the camera panel (the pile's neighbourhood)."""
-
-CODECS = ("auto", "h264", "mp4v")
-"""Encoders :func:`mp4_writer` offers (see there)."""
 
 
 @dataclass(frozen=True)
@@ -151,81 +146,6 @@ def side_by_side(left: np.ndarray, right: np.ndarray, height: int) -> np.ndarray
         panels.append(cv2.resize(img, (w, height), interpolation=cv2.INTER_AREA))
     frame = np.hstack(panels)
     return np.ascontiguousarray(frame[:, : frame.shape[1] // 2 * 2])
-
-
-def h264_available() -> bool:
-    """Whether imageio-ffmpeg (with its own ffmpeg and libx264) is installed."""
-    return importlib.util.find_spec("imageio_ffmpeg") is not None
-
-
-@contextmanager
-def mp4_writer(
-    path: Path, fps: float, size: tuple[int, int], codec: str = "auto"
-) -> Iterator[Callable[[np.ndarray], None]]:
-    """Yields ``write(rgb_frame)``; the file appears at ``path`` only when writing finished.
-
-    Args:
-        path: The MP4 file.
-        fps: Frames per second.
-        size: (height, width) of every frame; both even (H.264's 4:2:0 colour needs it).
-        codec: ``"h264"`` (imageio-ffmpeg's ffmpeg: plays in browsers and every player),
-            ``"mp4v"`` (OpenCV's MPEG-4 part 2: no extra package, but browsers and QuickTime
-            do not play it) or ``"auto"`` (H.264 when imageio-ffmpeg is installed).
-
-    Raises:
-        ValueError: For an unknown or unavailable codec, odd sizes, or a writer that cannot
-            open ``path``.
-    """
-    if codec not in CODECS:
-        raise ValueError(f"codec {codec!r} is not one of {', '.join(CODECS)}")
-    if codec == "auto":
-        codec = "h264" if h264_available() else "mp4v"
-    height, width = size
-    if height % 2 or width % 2:
-        raise ValueError(f"frame size {width}x{height} must be even")
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    if codec == "h264":
-        if not h264_available():
-            raise ValueError("codec 'h264' needs imageio-ffmpeg: pip install 'brickpile[video]'")
-        import imageio_ffmpeg
-
-        sink = imageio_ffmpeg.write_frames(
-            str(tmp),
-            (width, height),
-            fps=fps,
-            codec="libx264",
-            pix_fmt_out="yuv420p",
-            macro_block_size=1,
-            ffmpeg_log_level="error",
-        )
-        sink.send(None)
-        send, close = sink.send, sink.close
-    else:
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
-        if not writer.isOpened():
-            raise ValueError(f"OpenCV cannot write an mp4v video at {tmp}")
-
-        def send(frame: np.ndarray) -> None:
-            writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-
-        close = writer.release
-
-    def write(frame: np.ndarray) -> None:
-        if frame.shape != (height, width, 3) or frame.dtype != np.uint8:
-            raise ValueError(
-                f"frame of shape {frame.shape} {frame.dtype}, the video is {(height, width, 3)}"
-                " uint8"
-            )
-        send(np.ascontiguousarray(frame))
-
-    try:
-        yield write
-    except BaseException:
-        close()
-        tmp.unlink(missing_ok=True)
-        raise
-    close()
-    os.replace(tmp, path)
 
 
 def decision_panel(

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from experiments import video
+from experiments import mp4, video
 from experiments.episode import run_episode
 from experiments.protocol import EpisodeSpec, RunConfig
 
@@ -84,10 +84,10 @@ def test_zoom_box_keeps_the_image_aspect_ratio_inside_the_image():
 
 @pytest.mark.parametrize("codec", ["mp4v", "h264"])
 def test_both_codecs_write_what_opencv_decodes(tmp_path, codec):
-    if codec == "h264" and not video.h264_available():
+    if codec == "h264" and not mp4.h264_available():
         pytest.fail("imageio-ffmpeg (in the test extra) is not installed")
     out = tmp_path / f"{codec}.mp4"
-    with video.mp4_writer(out, 5.0, (32, 48), codec) as write:
+    with mp4.mp4_writer(out, 5.0, (32, 48), codec) as write:
         for level in (0, 120, 240):
             write(np.full((32, 48, 3), level, np.uint8))
     frames = _decode(out)
@@ -98,11 +98,11 @@ def test_both_codecs_write_what_opencv_decodes(tmp_path, codec):
 def test_writer_leaves_no_file_when_writing_fails(tmp_path):
     out = tmp_path / "bad.mp4"
     with pytest.raises(ValueError, match=r"frame of shape \(8, 8, 3\)"):
-        with video.mp4_writer(out, 5.0, (16, 16)) as write:
+        with mp4.mp4_writer(out, 5.0, (16, 16)) as write:
             write(np.zeros((16, 16, 3), np.uint8))
             write(np.zeros((8, 8, 3), np.uint8))
     with pytest.raises(ValueError, match="must be even"):
-        with video.mp4_writer(out, 5.0, (15, 16)):
+        with mp4.mp4_writer(out, 5.0, (15, 16)):
             pass
     assert list(tmp_path.iterdir()) == []
 
