@@ -9,7 +9,7 @@ Real frames (uint16 millimetre depth, no camera pose)::
 
     from perception import KINECT_INTRINSICS, camera_from_table, load_rgbd, sample_frame
     rgb, depth = load_rgbd(*sample_frame("test20"))      # or your own rgb / depth files
-    graph = segment(rgb, depth, camera_from_table(depth, KINECT_INTRINSICS))
+    graph = segment(rgb, depth, camera_from_table(depth, KINECT_INTRINSICS), domain="real")
 
 The method follows the paper's reference [11] (Richtsfeld et al., IROS 2012): region-grown
 surface patches, pair features, and two RBF SVMs (touching / non-touching pairs) with Platt
@@ -17,7 +17,7 @@ probabilities.
 """
 
 from perception.cloud import backproject
-from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig, config_for
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
 from perception.realdata import KINECT_INTRINSICS, camera_from_table, load_rgbd, sample_frame
@@ -26,12 +26,14 @@ from perception.segment import analyse, segment
 __all__ = [
     "DEFAULT_CONFIG",
     "KINECT_INTRINSICS",
+    "REAL_CONFIG",
     "PairModel",
     "SegmentConfig",
     "SegmentGraph",
     "analyse",
     "backproject",
     "camera_from_table",
+    "config_for",
     "load_rgbd",
     "sample_frame",
     "load_default_model",

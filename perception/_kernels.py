@@ -312,27 +312,46 @@ def _reassign(
                 labels[v, u] = -1
 
 
+PAIR_STATS: tuple[str, ...] = (
+    "n2d",  # pixel pairs at image L1 distance <= 2 (the 2-D border)
+    "depth_sum",  # sum of their depth difference (m)
+    "depth_sq_sum",  # its sum of squares
+    "n2d_touch",  # 2-D border pairs closer than ``touch`` in 3-D
+    "n3d",  # pixel pairs (any offset in the window) closer than ``touch`` (the 3-D border)
+    "convexity_sum",  # sum of (n_p - n_q) . (p - q) / |p - q| over the 3-D border
+    "crease_sum",  # sum of 1 - n_p . n_q over the 3-D border
+    "crease_sq_sum",  # its sum of squares
+    "rgb_diff_sum",  # sum of the mean absolute RGB difference over the 3-D border
+    "min_distance",  # smallest 3-D distance over all pixel pairs in the window (inf if none)
+    "n_convex",  # 3-D border pairs with positive convexity
+)
+"""Channels of :func:`_pair_stats`, in order; the constants below index them."""
+N2D = 0
+DEPTH_SUM = 1
+DEPTH_SQ_SUM = 2
+N2D_TOUCH = 3
+N3D = 4
+CONVEXITY_SUM = 5
+CREASE_SUM = 6
+CREASE_SQ_SUM = 7
+RGB_DIFF_SUM = 8
+MIN_DISTANCE = 9
+N_CONVEX = 10
+N_STATS = len(PAIR_STATS)
+
+
 @njit(cache=True)
 def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
     """Border statistics of every patch pair, from pixel pairs within ``radius`` pixels.
 
-    Returns a (12, n, n) float64 array, filled for i < j only:
-    0 n2d: pixel pairs at image L1 distance <= 2 (the 2-D border);
-    1 sum and 2 sum of squares of their depth difference (m);
-    3 n2d_touch: those of them closer than ``touch`` in 3-D;
-    4 n3d: pixel pairs (any offset) closer than ``touch`` in 3-D (the 3-D border);
-    5 sum of the convexity (n_p - n_q) . (p - q) / |p - q| over the 3-D border;
-    6 sum of 1 - n_p . n_q (crease) over the 3-D border, 7 its sum of squares;
-    8 sum of the mean absolute RGB difference over the 3-D border;
-    9 minimum 3-D distance over all pixel pairs seen (inf if none);
-    10 number of 3-D border pairs with positive convexity;
-    11 sum of the 3-D distance over the 3-D border.
+    Returns a (len(PAIR_STATS), n, n) float64 array, filled for i < j only; channel k is
+    ``PAIR_STATS[k]`` (:data:`PAIR_STATS` documents each).
     """
     h, w = labels.shape
-    st = np.zeros((12, nreg, nreg))
+    st = np.zeros((N_STATS, nreg, nreg))
     for i in range(nreg):
         for j in range(nreg):
-            st[9, i, j] = np.inf
+            st[MIN_DISTANCE, i, j] = np.inf
     offs = []
     for dv in range(0, radius + 1):
         for du in range(-radius, radius + 1):
@@ -359,18 +378,18 @@ def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
                 dy = pts[v, u, 1] - pts[qv, qu, 1]
                 dz = pts[v, u, 2] - pts[qv, qu, 2]
                 dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-                if dist < st[9, i, j]:
-                    st[9, i, j] = dist
+                if dist < st[MIN_DISTANCE, i, j]:
+                    st[MIN_DISTANCE, i, j] = dist
                 near = dist < touch
                 if abs(dv) + abs(du) <= 2:
                     dd = abs(depth[v, u] - depth[qv, qu])
-                    st[0, i, j] += 1.0
-                    st[1, i, j] += dd
-                    st[2, i, j] += dd * dd
+                    st[N2D, i, j] += 1.0
+                    st[DEPTH_SUM, i, j] += dd
+                    st[DEPTH_SQ_SUM, i, j] += dd * dd
                     if near:
-                        st[3, i, j] += 1.0
+                        st[N2D_TOUCH, i, j] += 1.0
                 if near:
-                    st[4, i, j] += 1.0
+                    st[N3D, i, j] += 1.0
                     conv = 0.0
                     if dist > 0:
                         conv = (
@@ -378,22 +397,21 @@ def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
                             + (nrm[v, u, 1] - nrm[qv, qu, 1]) * dy
                             + (nrm[v, u, 2] - nrm[qv, qu, 2]) * dz
                         ) / dist
-                    st[5, i, j] += conv
+                    st[CONVEXITY_SUM, i, j] += conv
                     if conv > 0:
-                        st[10, i, j] += 1.0
+                        st[N_CONVEX, i, j] += 1.0
                     crease = 1.0 - (
                         nrm[v, u, 0] * nrm[qv, qu, 0]
                         + nrm[v, u, 1] * nrm[qv, qu, 1]
                         + nrm[v, u, 2] * nrm[qv, qu, 2]
                     )
-                    st[6, i, j] += crease
-                    st[7, i, j] += crease * crease
-                    st[8, i, j] += (
+                    st[CREASE_SUM, i, j] += crease
+                    st[CREASE_SQ_SUM, i, j] += crease * crease
+                    st[RGB_DIFF_SUM, i, j] += (
                         abs(rgb[v, u, 0] - rgb[qv, qu, 0])
                         + abs(rgb[v, u, 1] - rgb[qv, qu, 1])
                         + abs(rgb[v, u, 2] - rgb[qv, qu, 2])
                     ) / 3.0
-                    st[11, i, j] += dist
     return st
 
 
@@ -417,6 +435,30 @@ def _pair_min_distances(pts, starts, counts, pairs):
                 if d < best:
                     best = d
         out[e] = np.sqrt(best)
+    return out
+
+
+@njit(cache=True)
+def _inside_convex(points, mask, poly):
+    """``mask`` restricted to points whose (x, y) lies inside the convex counter-clockwise
+    polygon ``poly`` (k, 2) (on an edge counts as inside)."""
+    h, w = mask.shape
+    out = np.zeros((h, w), dtype=np.bool_)
+    k = poly.shape[0]
+    for v in range(h):
+        for u in range(w):
+            if not mask[v, u]:
+                continue
+            x = points[v, u, 0]
+            y = points[v, u, 1]
+            inside = True
+            for e in range(k):
+                x0, y0 = poly[e, 0], poly[e, 1]
+                x1, y1 = poly[(e + 1) % k, 0], poly[(e + 1) % k, 1]
+                if (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0) < 0:
+                    inside = False
+                    break
+            out[v, u] = inside
     return out
 
 

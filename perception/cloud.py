@@ -248,21 +248,17 @@ def above_table(points: np.ndarray, config: SegmentConfig = DEFAULT_CONFIG) -> n
         return finite & (height > config.table_margin)
 
 
-def over_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """(H, W) bool: points whose table-frame (x, y) lies inside a convex polygon.
+def over_polygon(points: np.ndarray, polygon: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``mask`` restricted to points whose table-frame (x, y) lies inside a convex polygon.
 
     Args:
-        points: (H, W, 3) table-frame points (NaN where invalid: outside).
+        points: (H, W, 3) table-frame points.
         polygon: (k, 2) convex polygon, counter-clockwise (``camera["table_hull"]``).
+        mask: (H, W) bool, the points to test (others stay False).
     """
     if polygon.ndim != 2 or polygon.shape[1] != 2 or len(polygon) < 3:
         raise ValueError(f"camera['table_hull'] must be a (k >= 3, 2) polygon, got {polygon.shape}")
-    x, y = points[..., 0], points[..., 1]
-    inside = np.isfinite(x)
-    for (x0, y0), (x1, y1) in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        with np.errstate(invalid="ignore"):
-            inside &= (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0) >= 0
-    return inside
+    return _kernels._inside_convex(points, mask, np.ascontiguousarray(polygon))
 
 
 def build_cloud(
@@ -286,7 +282,7 @@ def build_cloud(
         )
     mask = above_table(points, config)
     if "table_hull" in camera:
-        mask &= over_polygon(points, np.asarray(camera["table_hull"], dtype=np.float64))
+        mask = over_polygon(points, np.asarray(camera["table_hull"], dtype=np.float64), mask)
     # Sensor noise lifts isolated table pixels over the margin: keep pixels with at least
     # four of their 3x3 neighbourhood (themselves included: a box corner) above the table.
     support = cv2.boxFilter(mask.astype(np.uint8), cv2.CV_16U, (3, 3), normalize=False)

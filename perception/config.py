@@ -116,3 +116,41 @@ class SegmentConfig:
 
 
 DEFAULT_CONFIG = SegmentConfig()
+"""Simulated Kinect-like frames of ``BrickPile-v0``: small, uniformly coloured bricks."""
+
+REAL_CONFIG = SegmentConfig(
+    table_margin=0.01,
+    normal_radius=3,
+    normal_jump=0.015,
+    normal_angle=0.4,
+    plane_distance=0.010,
+    depth_jump=0.015,
+    chroma_limit=10.0,
+    min_patch_pixels=150,
+    window_radius=4,
+)
+"""Real Kinect (v1) frames of household objects (chosen on the OSD learn scenes).
+
+Geometry only: chromaticities lie within sqrt(2) of each other, so ``chroma_limit=10`` never
+stops growing, and colour enters only as pair features: printed packaging otherwise splits an
+object into dozens of patches. The depth thresholds are wider than in simulation because a
+Kinect v1 quantises depth in steps of about 2.85e-3 z^2 m (3 mm at 1 m, 6 mm at 1.5 m; the OSD
+objects lie 0.5-1.7 m away), and the 1 cm table margin is about three noise steps at 1 m.
+Patches under 150 pixels (about 4 cm^2 at 1 m) are dissolved into their neighbours: OSD
+objects are large (boxes, mugs, bowls), and smaller patches were mostly noise on edges. The
+touching window is 4 px (8 mm at 1 m, close to ``touch_distance``) instead of 6: the real
+crops hold ~5x more pixels than the simulated ones."""
+
+DOMAIN_CONFIGS: dict[str, SegmentConfig] = {"sim": DEFAULT_CONFIG, "real": REAL_CONFIG}
+"""Settings per kind of input: ``"sim"`` (``BrickPile-v0``, the default) and ``"real"``."""
+
+
+def config_for(domain: str) -> SegmentConfig:
+    """The settings of a domain of :data:`DOMAIN_CONFIGS`.
+
+    Raises:
+        ValueError: For an unknown domain.
+    """
+    if domain not in DOMAIN_CONFIGS:
+        raise ValueError(f"unknown domain {domain!r}; known: {', '.join(DOMAIN_CONFIGS)}")
+    return DOMAIN_CONFIGS[domain]

@@ -1,10 +1,14 @@
-"""Quality of the shipped pipeline on brick piles the classifiers never saw.
+"""Quality of the shipped pipeline on brick piles and real frames the classifiers never saw.
 
 Runs ``segment`` on ``BrickPile-v0`` scenes with ``objects="bricks"`` and reports patch purity,
-spanning patches, patches per brick, coverage, and ROC AUC, Brier score and a reliability
-table of P(c_ij) on touching pairs (and on non-touching same-group pairs)::
+spanning patches, patches per brick, coverage, and ROC AUC, Brier score, expected calibration
+error and a reliability table of P(c_ij) on touching pairs (and on non-touching same-group
+pairs); with ``--osd DIR``, runs the whole pipeline on the labelled real frames of an OSD folder
+instead (see :mod:`perception.evaluate_osd`: patches, P(c_ij), sampler convergence, times,
+hypotheses matching the objects)::
 
     python -m perception.evaluate --scenes 50 --first-seed 100000
+    python -m perception.evaluate --osd ../shared/data/osd/test --first 0 --count 40
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
 from perception.quality import (
     PatchQuality,
@@ -35,23 +40,83 @@ if TYPE_CHECKING:
 EVAL_FIRST_SEED = 100_000  # training uses seeds 0.. with objects="training"
 
 
+def pair_outcomes(
+    graph: SegmentGraph, truth: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """P(c_ij) and ground truth (same majority object) of the scored pairs of a graph.
+
+    Returns:
+        (touching-pair probabilities, their outcomes, non-touching same-group pair
+        probabilities, their outcomes).
+    """
+    g = graph
+    majority, _ = patch_shares(g.segment_map, truth)
+    iu, ju = np.triu_indices(g.n_segments, k=1)
+    touching = np.zeros((g.n_segments, g.n_segments), dtype=bool)
+    touching[g.edges[:, 0], g.edges[:, 1]] = True
+    group_of = g.group_of()
+    keep = (group_of[iu] == group_of[ju]) & ~touching[iu, ju]
+    others = np.column_stack([iu[keep], ju[keep]])
+    return (
+        g.prob[g.edges[:, 0], g.edges[:, 1]],
+        pair_truth(majority, g.edges),
+        g.prob[others[:, 0], others[:, 1]],
+        pair_truth(majority, others),
+    )
+
+
 @dataclass
-class Evaluation:
-    """Accumulated per-scene results.
+class PairRecord:
+    """Patch quality and scored pairs accumulated over frames.
 
     Attributes:
-        seeds: Scene seeds, in order.
-        patches: Patch quality per scene.
-        edge_prob, edge_truth: P(c_ij) and outcome of every touching pair.
+        patches: Patch quality per frame.
+        edge_prob, edge_truth: P(c_ij) and outcome of every touching pair, per frame.
         other_prob, other_truth: The same for non-touching pairs inside a group.
     """
 
-    seeds: list[int] = field(default_factory=list)
     patches: list[PatchQuality] = field(default_factory=list)
     edge_prob: list[np.ndarray] = field(default_factory=list)
     edge_truth: list[np.ndarray] = field(default_factory=list)
     other_prob: list[np.ndarray] = field(default_factory=list)
     other_truth: list[np.ndarray] = field(default_factory=list)
+
+    def record(self, graph: SegmentGraph, truth: np.ndarray) -> None:
+        """Adds one frame's graph, scored against ``truth`` (object index per pixel, -1)."""
+        self.patches.append(patch_quality(graph.segment_map, truth))
+        ep, et, op, ot = pair_outcomes(graph, truth)
+        self.edge_prob.append(ep)
+        self.edge_truth.append(et)
+        self.other_prob.append(op)
+        self.other_truth.append(ot)
+
+    def pooled(self) -> dict[str, Any]:
+        """Pooled patch and pair figures (JSON-serialisable)."""
+        q = self.patches
+        n = sum(p.n_patches for p in q)
+        ep, et = np.concatenate(self.edge_prob), np.concatenate(self.edge_truth)
+        op, ot = np.concatenate(self.other_prob), np.concatenate(self.other_truth)
+        return {
+            "scenes": len(q),
+            "patches": n,
+            "purity_pooled": sum(p.n_pure for p in q) / max(n, 1),
+            "spanning_pooled": sum(p.n_spanning for p in q) / max(n, 1),
+            "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q), 1),
+            "patches_per_object_pooled": n / max(sum(p.n_objects for p in q), 1),
+            "patches_per_object_median": float(np.median([p.patches_per_object for p in q])),
+            "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q), 1),
+            "touching_pairs": probability_quality(ep, et),
+            "touching_reliability": reliability_table(ep, et).tolist(),
+            "group_pairs": probability_quality(op, ot),
+            "group_reliability": reliability_table(op, ot).tolist(),
+        }
+
+
+@dataclass
+class Evaluation(PairRecord):
+    """Accumulated per-scene results on simulated brick piles (``seeds``: scene seeds)."""
+
+    seeds: list[int] = field(default_factory=list)
 
     def add(
         self,
@@ -64,45 +129,18 @@ class Evaluation:
         config: SegmentConfig = DEFAULT_CONFIG,
     ) -> None:
         """Segments one frame and records its quality against ``truth``."""
-        g = segment(rgb, depth, camera, model, config)
         self.seeds.append(int(seed))
-        self.patches.append(patch_quality(g.segment_map, truth))
-        majority, _ = patch_shares(g.segment_map, truth)
-        self.edge_prob.append(g.prob[g.edges[:, 0], g.edges[:, 1]])
-        self.edge_truth.append(pair_truth(majority, g.edges))
-        iu, ju = np.triu_indices(g.n_segments, k=1)
-        group_of = g.group_of()
-        same = group_of[iu] == group_of[ju]
-        touching = np.zeros((g.n_segments, g.n_segments), dtype=bool)
-        touching[g.edges[:, 0], g.edges[:, 1]] = True
-        keep = same & ~touching[iu, ju]
-        others = np.column_stack([iu[keep], ju[keep]])
-        self.other_prob.append(g.prob[others[:, 0], others[:, 1]])
-        self.other_truth.append(pair_truth(majority, others))
+        self.record(segment(rgb, depth, camera, model, config), truth)
 
     def summary(self) -> dict[str, Any]:
         """Pooled and worst-scene figures as a JSON-serialisable dict."""
-        q = self.patches
-        n = sum(p.n_patches for p in q)
-        per_scene = [p.purity for p in q]
-        ep, et = np.concatenate(self.edge_prob), np.concatenate(self.edge_truth)
-        op, ot = np.concatenate(self.other_prob), np.concatenate(self.other_truth)
-        return {
-            "scenes": len(q),
-            "seeds": [min(self.seeds), max(self.seeds)] if self.seeds else [],
-            "patches": n,
-            "purity_pooled": sum(p.n_pure for p in q) / max(n, 1),
-            "purity_worst_scene": min(per_scene) if per_scene else float("nan"),
-            "worst_scene_seed": self.seeds[int(np.argmin(per_scene))] if per_scene else None,
-            "spanning_pooled": sum(p.n_spanning for p in q) / max(n, 1),
-            "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q), 1),
-            "patches_per_brick": n / max(sum(p.n_objects for p in q), 1),
-            "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q), 1),
-            "touching_pairs": probability_quality(ep, et),
-            "touching_reliability": reliability_table(ep, et).tolist(),
-            "group_pairs": probability_quality(op, ot),
-            "group_reliability": reliability_table(op, ot).tolist(),
-        }
+        out = self.pooled()
+        per_scene = [p.purity for p in self.patches]
+        out["seeds"] = [min(self.seeds), max(self.seeds)] if self.seeds else []
+        out["purity_worst_scene"] = min(per_scene) if per_scene else float("nan")
+        out["worst_scene_seed"] = self.seeds[int(np.argmin(per_scene))] if per_scene else None
+        out["patches_per_brick"] = out["patches_per_object_pooled"]
+        return out
 
 
 def brick_frames(seeds: Iterable[int], n_bricks: int = 12, depth_noise: bool = True):
@@ -130,6 +168,15 @@ def evaluate(
     return ev
 
 
+def _print_summary(summary: dict[str, Any], reliability: str | None) -> None:
+    print(json.dumps(summary, indent=1))
+    if reliability:
+        from perception.plot import reliability_figure
+
+        reliability_figure(summary, reliability)
+        print(f"reliability diagram: {reliability}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=50)
@@ -137,14 +184,27 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--clean", action="store_true", help="no simulated depth noise")
     parser.add_argument(
         "--model",
-        help="model file (default: the shipped one); a file from "
+        help="model file (default: the shipped one of the domain); a file from "
         "elsewhere is read as numbers only (no pickle)",
     )
+    parser.add_argument("--osd", help="folder of OSD scenes (e.g. ../shared/data/osd/test)")
+    parser.add_argument("--first", type=int, default=0, help="with --osd: first scene number")
+    parser.add_argument("--count", type=int, default=None, help="with --osd: number of scenes")
+    parser.add_argument("--reliability", help="write a reliability diagram (PNG) here")
     args = parser.parse_args(argv)
-    seeds = range(args.first_seed, args.first_seed + args.scenes)
     model = load_model(args.model) if args.model else None
+    if args.osd:
+        from perception.evaluate_osd import evaluate_osd
+        from perception.osd import scene_names
+
+        names = scene_names(args.osd)
+        stop = None if args.count is None else args.first + args.count
+        names = names[args.first : stop]
+        _print_summary(evaluate_osd(args.osd, model=model, names=names).summary(), args.reliability)
+        return
+    seeds = range(args.first_seed, args.first_seed + args.scenes)
     ev = evaluate(seeds, model=model, depth_noise=not args.clean)
-    print(json.dumps(ev.summary(), indent=1))
+    _print_summary(ev.summary(), args.reliability)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import numpy as np
 from perception import _kernels
 from perception.cloud import Cloud
 from perception.config import DEFAULT_CONFIG, SegmentConfig
-from perception.graph import connected_groups
+from perception.graph import connected_groups, group_index, segment_boundaries
 from perception.patches import Patches
 
 NEIGHBOUR_FEATURES: tuple[str, ...] = (
@@ -47,6 +47,8 @@ NON_NEIGHBOUR_FEATURES: tuple[str, ...] = (
     "coplanarity",
     "min_distance",  # between the patches' boundary pixels (m)
     "centroid_distance",  # m
+    "front_max",  # larger signed distance of a centroid from the other plane (m, + = camera side)
+    "front_min",  # smaller one: both < 0 when the two patches are mutually convex
 )
 
 _HIST_BINS = 6
@@ -96,28 +98,45 @@ def _unary_pair(p: Patches, hist: np.ndarray, i: np.ndarray, j: np.ndarray) -> n
     return np.column_stack([hs, rgb, chroma, size, align, 0.5 * (d_ij + d_ji)])
 
 
-def _boundary_points(
-    labels: np.ndarray, points: np.ndarray, n: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Boundary pixels of every patch (a 4-neighbour outside the patch), grouped by patch.
+def _front_distances(p: Patches, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(m, 2) signed distances of centroid j from plane i and of centroid i from plane j.
 
-    Returns (points (b, 3) float64 sorted by patch, starts (n,), counts (n,)).
+    Planes face the camera, so a positive distance puts the other centroid in front of the
+    plane: faces of one convex object lie behind each other's planes (both negative), while
+    e.g. the side of a box standing on another box lies in front of the lower box's top.
     """
-    edge = np.zeros(labels.shape, dtype=bool)
-    dv = labels[1:] != labels[:-1]
-    du = labels[:, 1:] != labels[:, :-1]
-    edge[1:] |= dv
-    edge[:-1] |= dv
-    edge[:, 1:] |= du
-    edge[:, :-1] |= du
-    edge[0, :] = edge[-1, :] = True
-    edge[:, 0] = edge[:, -1] = True
+    d_ij = np.einsum("ij,ij->i", p.normals[i], p.centroids[j]) + p.offsets[i]
+    d_ji = np.einsum("ij,ij->i", p.normals[j], p.centroids[i]) + p.offsets[j]
+    return np.column_stack([d_ij, d_ji])
+
+
+BOUNDARY_SAMPLE = 256
+"""Boundary pixels per patch (an even stride over them) for the non-touching pairs' minimum
+distance: the feature needs millimetres, not the exact pixel pair, and the cost is quadratic."""
+
+
+def _boundary_min_distances(
+    labels: np.ndarray, points: np.ndarray, n: int, pairs: np.ndarray
+) -> np.ndarray:
+    """(m,) smallest 3-D distance between the boundary pixels of each pair of patches.
+
+    Boundary pixels have a 4-neighbour outside their patch (or lie on the crop's edge); at
+    most :data:`BOUNDARY_SAMPLE` per patch, evenly spaced in raster order, are compared.
+    """
     lab = labels.ravel()
-    idx = np.flatnonzero(edge.ravel() & (lab >= 0))
+    idx = np.flatnonzero(segment_boundaries(labels, image_edge=True).ravel())
     idx = idx[np.argsort(lab[idx], kind="stable")]
-    counts = np.bincount(lab[idx], minlength=n).astype(np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    return np.ascontiguousarray(points.reshape(-1, 3)[idx], dtype=np.float64), starts, counts
+    counts = np.bincount(lab[idx], minlength=n)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    keep = []
+    for k in range(n):
+        stride = -(-counts[k] // BOUNDARY_SAMPLE)  # ceil
+        keep.append(idx[starts[k] : starts[k] + counts[k] : max(stride, 1)])
+    sub = np.concatenate(keep) if keep else idx[:0]
+    sub_counts = np.array([len(x) for x in keep], dtype=np.int64)
+    sub_starts = np.concatenate([[0], np.cumsum(sub_counts)[:-1]]).astype(np.int64)
+    pts = np.ascontiguousarray(points.reshape(-1, 3)[sub], dtype=np.float64)
+    return _kernels._pair_min_distances(pts, sub_starts, sub_counts, pairs)
 
 
 def pair_features(
@@ -149,48 +168,50 @@ def pair_features(
         config.window_radius,
         config.touch_distance,
     )
-    ii, jj = np.nonzero(np.triu(st[4] >= config.touch_min_pairs, k=1))
+    touching = st[_kernels.N3D] >= config.touch_min_pairs
+    ii, jj = np.nonzero(np.triu(touching, k=1))
     edges = np.column_stack([ii, jj]).astype(np.int64).reshape(-1, 2)
     groups = connected_groups(n, edges)
     hist = _histograms(patches.labels, cloud.chroma, n)
 
-    n3d = st[4, ii, jj]
-    n2d = st[0, ii, jj]
+    def at(channel: int) -> np.ndarray:
+        return st[channel, ii, jj]
+
+    n3d, n2d = at(_kernels.N3D), at(_kernels.N2D)
     has2d = n2d > 0
     safe2d = np.maximum(n2d, 1.0)
-    crease = st[6, ii, jj] / n3d
-    depth_mean = np.where(has2d, st[1, ii, jj] / safe2d, config.touch_distance)
-    depth_var = np.where(has2d, st[2, ii, jj] / safe2d - (st[1, ii, jj] / safe2d) ** 2, 0.0)
+    crease = at(_kernels.CREASE_SUM) / n3d
+    depth_mean = np.where(has2d, at(_kernels.DEPTH_SUM) / safe2d, config.touch_distance)
+    depth_var = np.where(has2d, at(_kernels.DEPTH_SQ_SUM) / safe2d - depth_mean**2, 0.0)
     neighbour = np.column_stack(
         [
             _unary_pair(patches, hist, ii, jj),
-            st[8, ii, jj] / n3d,
+            at(_kernels.RGB_DIFF_SUM) / n3d,
             crease,
-            np.maximum(st[7, ii, jj] / n3d - crease**2, 0.0),
-            st[5, ii, jj] / n3d,
-            st[10, ii, jj] / n3d,
+            np.maximum(at(_kernels.CREASE_SQ_SUM) / n3d - crease**2, 0.0),
+            at(_kernels.CONVEXITY_SUM) / n3d,
+            at(_kernels.N_CONVEX) / n3d,
             depth_mean,
             np.maximum(depth_var, 0.0),
-            np.where(has2d, st[3, ii, jj] / safe2d, 1.0),
+            np.where(has2d, at(_kernels.N2D_TOUCH) / safe2d, 1.0),
             n3d / np.minimum(patches.counts[ii], patches.counts[jj]),
-            st[9, ii, jj],
+            at(_kernels.MIN_DISTANCE),
         ]
     ).reshape(-1, nf)
 
-    group_of = np.empty(n, dtype=np.int64)
-    for g, members in enumerate(groups):
-        group_of[members] = g
+    group_of = group_index(n, groups)
     oi, oj = np.triu_indices(n, k=1)
-    touching = st[4, oi, oj] >= config.touch_min_pairs
-    keep = (group_of[oi] == group_of[oj]) & ~touching
+    keep = (group_of[oi] == group_of[oj]) & ~touching[oi, oj]
     oi, oj = oi[keep], oj[keep]
     others = np.column_stack([oi, oj]).astype(np.int64).reshape(-1, 2)
     if len(others):
-        bpts, starts, counts = _boundary_points(patches.labels, cloud.points, n)
-        mind = _kernels._pair_min_distances(bpts, starts, counts, others)
-        mind = np.minimum(mind, st[9, oi, oj])
+        mind = _boundary_min_distances(patches.labels, cloud.points, n, others)
+        mind = np.minimum(mind, st[_kernels.MIN_DISTANCE, oi, oj])
         cdist = np.linalg.norm(patches.centroids[oi] - patches.centroids[oj], axis=1)
-        non_neighbour = np.column_stack([_unary_pair(patches, hist, oi, oj), mind, cdist])
+        front = _front_distances(patches, oi, oj)
+        non_neighbour = np.column_stack(
+            [_unary_pair(patches, hist, oi, oj), mind, cdist, front.max(axis=1), front.min(axis=1)]
+        )
     else:
         non_neighbour = np.zeros((0, mf))
     return PairFeatures(edges, groups, neighbour, others, non_neighbour.reshape(-1, mf))

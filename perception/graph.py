@@ -57,10 +57,35 @@ class SegmentGraph:
 
     def group_of(self) -> np.ndarray:
         """(n,) int64 index into ``groups`` of every segment."""
-        out = np.empty(self.n_segments, dtype=np.int64)
-        for g, members in enumerate(self.groups):
-            out[members] = g
-        return out
+        return group_index(self.n_segments, self.groups)
+
+
+def group_index(n: int, groups: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(n,) int64 index into ``groups`` (a partition of 0..n-1) of every node."""
+    out = np.empty(n, dtype=np.int64)
+    for g, members in enumerate(groups):
+        out[members] = g
+    return out
+
+
+def segment_boundaries(segment_map: np.ndarray, image_edge: bool = False) -> np.ndarray:
+    """(H, W) bool: pixels of a patch with a 4-neighbour outside that patch.
+
+    With ``image_edge``, patch pixels on the image's outer rows and columns count as boundary
+    too (their outside neighbour is unknown).
+    """
+    m = np.asarray(segment_map)
+    edge = np.zeros(m.shape, dtype=bool)
+    diff_v = m[1:] != m[:-1]
+    diff_u = m[:, 1:] != m[:, :-1]
+    edge[1:] |= diff_v
+    edge[:-1] |= diff_v
+    edge[:, 1:] |= diff_u
+    edge[:, :-1] |= diff_u
+    if image_edge:
+        edge[0, :] = edge[-1, :] = True
+        edge[:, 0] = edge[:, -1] = True
+    return edge & (m >= 0)
 
 
 def connected_groups(n: int, edges: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -24,6 +24,8 @@ from scipy.special import expit
 from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
 
 DEFAULT_MODEL_NAME = "pair_model.npz"
+MODEL_NAMES = {"sim": DEFAULT_MODEL_NAME, "real": "pair_model_real.npz"}
+"""Shipped model file per domain (``sim``: ``BrickPile-v0``, the environment's default)."""
 _FORMAT = "brickpile-perception-pair-model/1"
 
 
@@ -190,21 +192,24 @@ def load_model(path: str | Path) -> PairModel:
         )
 
 
-_DEFAULT: PairModel | None = None
+_DEFAULT: dict[str, PairModel] = {}
 
 
-def default_model_path() -> Path:
-    """Path of the model file shipped inside the package."""
-    return Path(str(resources.files("perception") / DEFAULT_MODEL_NAME))
+def default_model_path(domain: str = "sim") -> Path:
+    """Path of the model file shipped inside the package for ``domain`` ("sim" or "real")."""
+    if domain not in MODEL_NAMES:
+        raise ValueError(f"unknown domain {domain!r}; known: {', '.join(MODEL_NAMES)}")
+    return Path(str(resources.files("perception") / MODEL_NAMES[domain]))
 
 
-def load_default_model() -> PairModel:
-    """Loads (once per process) the shipped model, trained by ``python -m perception.train``.
+def load_default_model(domain: str = "sim") -> PairModel:
+    """Loads (once per process) the shipped model of ``domain``, trained by
+    ``python -m perception.train --domain DOMAIN``.
 
     Raises:
+        ValueError: For an unknown domain.
         FileNotFoundError: If the package was installed without its model file.
     """
-    global _DEFAULT
-    if _DEFAULT is None:
-        _DEFAULT = load_model(default_model_path())
-    return _DEFAULT
+    if domain not in _DEFAULT:
+        _DEFAULT[domain] = load_model(default_model_path(domain))
+    return _DEFAULT[domain]

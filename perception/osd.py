@@ -9,6 +9,7 @@ object id = label // 10 for labels >= 20). Recorded with a Kinect v1 at its defa
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,9 @@ import cv2
 import numpy as np
 
 from perception.realdata import KINECT_INTRINSICS, camera_from_table, load_rgbd
+
+OSD_ENV = "BRICKPILE_OSD"
+"""Environment variable naming the OSD root (folders ``learn/`` and ``test/``)."""
 
 FIRST_OBJECT_LABEL = 20
 """Labels below 20 are no object (0 no depth, 1 table and background)."""
@@ -75,3 +79,11 @@ def scene_names(folder: str | Path) -> list[str]:
         return (m.group(1), int(m.group(2))) if m else (name, -1)
 
     return sorted(names, key=key)
+
+
+def default_osd_root() -> Path:
+    """The OSD root: ``$BRICKPILE_OSD`` when set, else ``shared/data/osd`` beside the repository
+    (the layout of CI, which clones the repository next to a copy of ``shared/``)."""
+    if os.environ.get(OSD_ENV):
+        return Path(os.environ[OSD_ENV])
+    return Path(__file__).resolve().parents[2] / "shared" / "data" / "osd"

@@ -6,20 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from perception.graph import SegmentGraph
+from perception.graph import SegmentGraph, segment_boundaries
 
-
-def segment_boundaries(segment_map: np.ndarray) -> np.ndarray:
-    """(H, W) bool: pixels of a patch with a 4-neighbour outside that patch."""
-    m = np.asarray(segment_map)
-    edge = np.zeros(m.shape, dtype=bool)
-    diff_v = m[1:] != m[:-1]
-    diff_u = m[:, 1:] != m[:, :-1]
-    edge[1:] |= diff_v
-    edge[:-1] |= diff_v
-    edge[:, 1:] |= diff_u
-    edge[:, :-1] |= diff_u
-    return edge & (m >= 0)
+__all__ = ["draw_segments", "image_centroids", "reliability_figure", "segment_boundaries"]
 
 
 def image_centroids(segment_map: np.ndarray, n: int) -> np.ndarray:
@@ -78,3 +67,53 @@ def draw_segments(
             ax.set_ylim(min(v.max() + 20, rgb.shape[0] - 1), max(v.min() - 20, 0))
     ax.set_axis_off()
     return ax
+
+
+def reliability_figure(summary: dict[str, Any], path: str) -> None:
+    """Writes a reliability diagram (PNG) of an evaluation summary's touching and non-touching
+    same-group pairs: observed frequency against mean predicted P(c_ij) per bin, bin sizes.
+
+    Args:
+        summary: A ``summary()`` of :mod:`perception.evaluate` or :mod:`perception.evaluate_osd`
+            (keys ``touching_reliability``, ``group_reliability``, ``touching_pairs``,
+            ``group_pairs``).
+        path: PNG file to write.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.2))
+    for ax, key, title in zip(
+        axes,
+        ("touching", "group"),
+        ("touching pairs", "non-touching same-group pairs"),
+        strict=True,
+    ):
+        table = np.array(summary[f"{key}_reliability"], dtype=float)
+        q = summary[f"{key}_pairs"]
+        full = table[:, 2] > 0
+        ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--")
+        ax.plot(table[full, 3], table[full, 4], "o-", color="C0")
+        for row in table[full]:
+            ax.annotate(
+                f"{int(row[2])}",
+                (row[3], row[4]),
+                fontsize=7,
+                xytext=(3, -9),
+                textcoords="offset points",
+            )
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("mean predicted P(c_ij = 1) in bin")
+        ax.set_ylabel("observed frequency of same object")
+        ax.set_title(
+            f"{title}\nn={int(q['n'])}  AUC {q['auc']:.3f}  Brier {q['brier']:.3f}  "
+            f"ECE {q['ece']:.3f}",
+            fontsize=9,
+        )
+        ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

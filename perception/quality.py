@@ -138,8 +138,21 @@ def reliability_table(prob: np.ndarray, outcome: np.ndarray, bins: int = 10) -> 
     return np.column_stack([edges[:-1], edges[1:], count, mean_p, freq])
 
 
+def expected_calibration_error(prob: np.ndarray, outcome: np.ndarray, bins: int = 10) -> float:
+    """ECE: the pair-weighted mean of |mean predicted - observed frequency| over equal-width
+    probability bins (those of :func:`reliability_table`); NaN without pairs."""
+    table = reliability_table(prob, outcome, bins)
+    count = table[:, 2]
+    if count.sum() == 0:
+        return float("nan")
+    full = count > 0
+    gap = np.abs(table[full, 3] - table[full, 4])
+    return float((count[full] * gap).sum() / count.sum())
+
+
 def probability_quality(prob: np.ndarray, outcome: np.ndarray) -> dict[str, float]:
-    """ROC AUC, Brier score and base rate of pair probabilities against outcomes."""
+    """ROC AUC, Brier score, expected calibration error and base rate of pair probabilities
+    against outcomes."""
     prob = np.asarray(prob, dtype=np.float64)
     outcome = np.asarray(outcome, dtype=bool)
     both = 0 < outcome.sum() < len(outcome)
@@ -148,4 +161,5 @@ def probability_quality(prob: np.ndarray, outcome: np.ndarray) -> dict[str, floa
         "positive_rate": float(outcome.mean()) if len(outcome) else float("nan"),
         "auc": float(roc_auc_score(outcome, prob)) if both else float("nan"),
         "brier": float(brier_score_loss(outcome, prob)) if len(outcome) else float("nan"),
+        "ece": expected_calibration_error(prob, outcome) if len(outcome) else float("nan"),
     }

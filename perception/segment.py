@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from perception.cloud import Cloud, build_cloud
-from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, SegmentConfig, config_for
 from perception.features import PairFeatures, pair_features
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model
@@ -99,7 +99,9 @@ def segment(
     depth: np.ndarray,
     camera: CameraInfo,
     model: PairModel | None = None,
-    config: SegmentConfig = DEFAULT_CONFIG,
+    config: SegmentConfig | None = None,
+    *,
+    domain: str = "sim",
 ) -> SegmentGraph:
     """Over-segments an RGB-D frame into surface patches and scores every patch pair.
 
@@ -108,8 +110,11 @@ def segment(
         depth: (H, W) float32/float64 depth in metres along the optical axis; 0 = invalid.
         camera: Camera dict (``ARCHITECTURE.md``) with at least ``intrinsics`` and
             ``cam_to_world``; ``width``/``height``/``depth_range`` are checked when present.
-        model: Pair classifiers; ``None`` loads the shipped default.
-        config: Pipeline thresholds.
+        model: Pair classifiers; ``None`` loads the shipped model of ``domain``.
+        config: Pipeline thresholds; ``None`` takes those of ``domain``.
+        domain: ``"sim"`` (``BrickPile-v0`` frames) or ``"real"`` (real Kinect frames, e.g.
+            with a camera dict from :func:`perception.camera_from_table`); selects the
+            default ``config`` (:data:`perception.config.DOMAIN_CONFIGS`) and ``model``.
 
     Returns:
         The segment graph; ``n_segments == 0`` when nothing stands on the table.
@@ -118,11 +123,12 @@ def segment(
         ValueError: On wrong shapes or dtypes, NaN or negative depth, depth invalid
             everywhere, a malformed camera dict, or a camera/image size mismatch.
     """
+    config = config_for(domain) if config is None else config
     frame = analyse(rgb, depth, camera, config)
     if frame.cloud is None or frame.patches.n == 0:
         return SegmentGraph.empty(*frame.shape)
     if model is None:
-        model = load_default_model()
+        model = load_default_model(domain)
     p, f = frame.patches, frame.features
     return SegmentGraph(
         n_segments=p.n,

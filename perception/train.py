@@ -1,13 +1,22 @@
-"""Trains the pair classifiers on simulated piles of non-brick objects.
+"""Trains the pair classifiers on real household-object frames or on simulated piles.
 
-As in the paper, the classifiers never see the test objects: training frames come from
-``BrickPile-v0`` with ``objects="training"`` (boxes, cylinders and flat blocks of other sizes
-and colours). Patch pairs are labelled from ``info["segmentation"]``; scenes are split into a
-training and a validation part, the validation part gives the metrics stored in the model.
+As in the paper, the classifiers never see the test objects: training frames are the OSD learn
+scenes (real Kinect frames of boxes, cylinders and bowls, the kind of data the paper's
+classifier was trained on; patches with :data:`perception.config.REAL_CONFIG`) and
+``BrickPile-v0`` frames with ``objects="training"`` (boxes, cylinders and flat blocks of other
+sizes and colours than the bricks; patches with :data:`perception.config.DEFAULT_CONFIG`).
+Patch pairs are labelled from the ground-truth objects. The Platt calibration is fitted on
+decision values cross-validated with folds grouped by scene (pairs of one scene are never on
+both sides of a fold). ``val_fraction`` optionally holds out the last scenes of each domain for
+the metrics stored in the model.
 
-Reproduce the shipped model::
+One classifier pair trained on both domains did not serve the real frames (grouped-CV ROC AUC
+of non-touching same-group pairs on OSD learn 0.81 against 0.93 trained on OSD alone; see
+``BENCHMARKS.md``), so each domain has its own model. Reproduce the shipped models (OSD at
+``../shared/data/osd`` from the repository root, or ``--osd DIR``)::
 
-    python -m perception.train --out perception/pair_model.npz
+    python -m perception.train --domain sim --out perception/pair_model.npz
+    python -m perception.train --domain real --out perception/pair_model_real.npz
 """
 
 from __future__ import annotations
@@ -25,13 +34,15 @@ from typing import Any
 
 import numpy as np
 from sklearn.calibration import CalibratedClassifierCV
+from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import MinMaxScaler
 from sklearn.svm import SVC
 
-from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
 from perception.model import PairModel, RbfSvm
+from perception.osd import default_osd_root, load_scene, scene_names
 from perception.quality import pair_truth, patch_shares, probability_quality
 from perception.segment import analyse
 
@@ -46,7 +57,11 @@ class TrainConfig:
         objects: ``BrickPile-v0`` object set.
         n_bricks: Objects per pile.
         depth_noise: Simulated Kinect depth noise.
-        val_fraction: Share of scenes held out for the stored metrics.
+        val_fraction: Share of each domain's scenes (the last ones) held out for the stored
+            metrics.
+        osd_split: OSD folder of real training scenes (``"learn"``); the OSD root is an
+            argument of :func:`collect_osd`.
+        cv_folds: Folds (grouped by scene) of the calibration's cross-validation.
         min_share: Pairs are used only when both patches have at least this share of their
             pixels on one object (labels from impure patches are noise).
         max_neighbour: Cap on touching-pair training samples (uniform subsample).
@@ -62,15 +77,17 @@ class TrainConfig:
         workers: Processes rendering scenes ("spawn" context; rendering and fork deadlock).
     """
 
-    scenes: int = 240
+    scenes: int = 160
     seed: int = 0
     objects: str = "training"
     n_bricks: int = 12
     depth_noise: bool = True
-    val_fraction: float = 0.2
+    val_fraction: float = 0.0
+    osd_split: str = "learn"
+    cv_folds: int = 5
     min_share: float = 0.8
-    max_neighbour: int = 4000
-    max_non_neighbour: int = 2500
+    max_neighbour: int = 6000
+    max_non_neighbour: int = 4000
     c: float = 1.0
     gamma: float | None = None
     recolour_fraction: float = 0.5
@@ -80,12 +97,13 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class LabelledPairs:
-    """Pair features and same-object labels of one frame."""
+    """Pair features and same-object labels of one frame (``domain``: "sim" or "real")."""
 
     neighbour: np.ndarray
     neighbour_y: np.ndarray
     non_neighbour: np.ndarray
     non_neighbour_y: np.ndarray
+    domain: str = "sim"
 
 
 def labelled_pairs(
@@ -95,6 +113,7 @@ def labelled_pairs(
     camera: Mapping[str, Any],
     config: SegmentConfig = DEFAULT_CONFIG,
     min_share: float = 0.0,
+    domain: str = "sim",
 ) -> LabelledPairs:
     """Features of every scored pair of a frame with its ground-truth label.
 
@@ -103,12 +122,13 @@ def labelled_pairs(
         truth: (H, W) int object index per pixel, -1 elsewhere.
         config: Pipeline settings.
         min_share: Drop pairs whose patches are not at least this pure.
+        domain: Recorded in the result.
     """
     frame = analyse(rgb, depth, camera, config)
     nf, mf = len(NEIGHBOUR_FEATURES), len(NON_NEIGHBOUR_FEATURES)
     if frame.cloud is None or frame.patches.n == 0:
         return LabelledPairs(
-            np.zeros((0, nf)), np.zeros(0, bool), np.zeros((0, mf)), np.zeros(0, bool)
+            np.zeros((0, nf)), np.zeros(0, bool), np.zeros((0, mf)), np.zeros(0, bool), domain
         )
     majority, shares = patch_shares(frame.segment_map(), np.asarray(truth))
     good = (shares[:, 0] >= min_share) & (majority >= 0)
@@ -120,6 +140,7 @@ def labelled_pairs(
         pair_truth(majority, f.edges[keep_e]),
         f.non_neighbour[keep_o],
         pair_truth(majority, f.others[keep_o]),
+        domain,
     )
 
 
@@ -214,16 +235,42 @@ def collect(
     return [by_seed[s] for s in seeds]
 
 
-def _stack(parts: list[LabelledPairs], which: str) -> tuple[np.ndarray, np.ndarray]:
+def collect_osd(root: str | Path, tc: TrainConfig) -> list[LabelledPairs]:
+    """Labelled pairs of every scene of ``root/tc.osd_split`` (patches of ``REAL_CONFIG``)."""
+    folder = Path(root) / tc.osd_split
+    names = scene_names(folder)
+    if not names:
+        raise ValueError(f"no OSD scenes (*_rgb.png) in {folder}")
+    out = []
+    for name in names:
+        sc = load_scene(folder, name)
+        out.append(
+            labelled_pairs(sc.rgb, sc.depth, sc.truth, sc.camera, REAL_CONFIG, tc.min_share, "real")
+        )
+    return out
+
+
+def _stack(parts: list[LabelledPairs], which: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(features, labels, scene index of every pair)."""
     x = np.concatenate([getattr(p, which) for p in parts])
     y = np.concatenate([getattr(p, which + "_y") for p in parts])
-    return x, y
+    g = np.concatenate([np.full(len(getattr(p, which + "_y")), i) for i, p in enumerate(parts)])
+    return x, y, g
 
 
 def fit_svm(
-    x: np.ndarray, y: np.ndarray, tc: TrainConfig, rng: np.random.Generator, cap: int
+    x: np.ndarray,
+    y: np.ndarray,
+    tc: TrainConfig,
+    rng: np.random.Generator,
+    cap: int,
+    groups: np.ndarray | None = None,
 ) -> tuple[RbfSvm, Pipeline]:
     """Fits ``MinMaxScaler(-1, 1) -> sigmoid-calibrated SVC(rbf)`` on at most ``cap`` samples.
+
+    The Platt sigmoid is fitted on cross-validated decision values: ``tc.cv_folds`` folds
+    grouped by ``groups`` (the scene of each sample) when given (at most one fold per group),
+    stratified folds otherwise.
 
     Raises:
         ValueError: If the samples hold only one class.
@@ -231,8 +278,13 @@ def fit_svm(
     if len(x) > cap:
         pick = np.sort(rng.choice(len(x), size=cap, replace=False))
         x, y = x[pick], y[pick]
+        groups = None if groups is None else groups[pick]
     if y.all() or not y.any():
         raise ValueError(f"training pairs hold one class only ({len(y)} samples)")
+    cv: Any = tc.cv_folds
+    if groups is not None and len(np.unique(groups)) >= 2:
+        folds = min(tc.cv_folds, len(np.unique(groups)))
+        cv = list(GroupKFold(n_splits=folds).split(x, y, groups))
     gamma = tc.gamma if tc.gamma is not None else 1.0 / x.shape[1]
     pipe = Pipeline(
         [
@@ -240,7 +292,7 @@ def fit_svm(
             (
                 "svm",
                 CalibratedClassifierCV(
-                    SVC(kernel="rbf", C=tc.c, gamma=gamma), method="sigmoid", ensemble=False, cv=5
+                    SVC(kernel="rbf", C=tc.c, gamma=gamma), method="sigmoid", ensemble=False, cv=cv
                 ),
             ),
         ]
@@ -252,27 +304,38 @@ def fit_svm(
 def fit_pair_model(
     parts: list[LabelledPairs], tc: TrainConfig, config: SegmentConfig = DEFAULT_CONFIG
 ) -> PairModel:
-    """Trains both classifiers on the first scenes and scores them on the held-out rest."""
+    """Trains both classifiers on the scenes ``parts`` (one per scene; calibration folds are
+    grouped by scene) and scores them on the held-out last ``val_fraction`` of each domain."""
     rng = np.random.default_rng(tc.seed)
-    n_val = int(round(tc.val_fraction * len(parts)))
-    train, val = parts[: len(parts) - n_val], parts[len(parts) - n_val :]
-    info: dict[str, Any] = {"train_config": asdict(tc), "segment_config": config.to_dict()}
+    train, val = [], []
+    for domain in sorted({p.domain for p in parts}):
+        mine = [p for p in parts if p.domain == domain]
+        n_val = int(round(tc.val_fraction * len(mine)))
+        train += mine[: len(mine) - n_val]
+        val += mine[len(mine) - n_val :]
+    info: dict[str, Any] = {
+        "train_config": asdict(tc),
+        "segment_config": config.to_dict(),
+    }
     models = {}
     for which, cap in (("neighbour", tc.max_neighbour), ("non_neighbour", tc.max_non_neighbour)):
-        x, y = _stack(train, which)
-        svm, _ = fit_svm(x, y, tc, rng, cap)
+        x, y, g = _stack(train, which)
+        svm, _ = fit_svm(x, y, tc, rng, cap, g)
         models[which] = svm
-        summary = {
+        summary: dict[str, Any] = {
             "train_pairs": int(len(y)),
             "train_positive_rate": float(y.mean()),
             "support_vectors": int(len(svm.support)),
         }
-        if val:
-            xv, yv = _stack(val, which)
+        for domain in sorted({p.domain for p in val}):
+            xv, yv, _ = _stack([p for p in val if p.domain == domain], which)
             if len(yv):
-                summary["validation"] = probability_quality(svm.predict_proba(xv), yv)
+                summary[f"validation_{domain}"] = probability_quality(svm.predict_proba(xv), yv)
         info[which] = summary
-    info["scenes"] = {"train": len(train), "validation": len(val)}
+    info["scenes"] = {
+        "train": {d: sum(p.domain == d for p in train) for d in sorted({p.domain for p in parts})},
+        "validation": len(val),
+    }
     return PairModel(models["neighbour"], models["non_neighbour"], info)
 
 
@@ -308,15 +371,28 @@ def source_version() -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, help="model file to write (.npz)")
-    parser.add_argument("--scenes", type=int, default=TrainConfig.scenes)
+    parser.add_argument(
+        "--domain",
+        choices=("sim", "real"),
+        default="sim",
+        help="sim: simulated training scenes (the environment's model); real: OSD learn scenes",
+    )
+    parser.add_argument("--scenes", type=int, default=TrainConfig.scenes, help="simulated scenes")
     parser.add_argument("--seed", type=int, default=TrainConfig.seed)
     parser.add_argument("--workers", type=int, default=TrainConfig.workers)
+    parser.add_argument(
+        "--osd", default=None, help="OSD root with learn/ (default: ../shared/data/osd)"
+    )
     args = parser.parse_args(argv)
     tc = TrainConfig(scenes=args.scenes, seed=args.seed, workers=args.workers)
     start = time.perf_counter()
-    parts = collect(list(range(tc.seed, tc.seed + tc.scenes)), tc)
+    if args.domain == "sim":
+        parts, config = collect(list(range(tc.seed, tc.seed + tc.scenes)), tc), DEFAULT_CONFIG
+    else:
+        parts, config = collect_osd(args.osd or default_osd_root(), tc), REAL_CONFIG
     rendered = time.perf_counter()
-    model = fit_pair_model(parts, tc)
+    model = fit_pair_model(parts, tc, config)
+    model.info["domain"] = args.domain
     model.info["source"] = source_version()
     model.info["seconds"] = {
         "data": round(rendered - start, 1),

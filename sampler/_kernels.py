@@ -233,6 +233,18 @@ def _replay(start, w, values, index):
 
 
 @njit(cache=True)
+def _advance_row(s, lab, w, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp):
+    """Apply the steps ``w, r`` to one state ``s`` (and its labels) in place.
+
+    ``mark`` entries below ``stamp`` are free; returns the next free stamp.
+    """
+    for t in range(w.shape[0]):
+        _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
+        stamp += 2
+    return stamp
+
+
+@njit(cache=True)
 def _advance(states, labs, w, r, ei, ej, ptr, nbr, eid, lo):
     """Apply the steps ``w, r`` to every row of ``states`` (and its labels) in place."""
     n = ptr.shape[0] - 1
@@ -240,26 +252,19 @@ def _advance(states, labs, w, r, ei, ej, ptr, nbr, eid, lo):
     queue = np.empty(n, dtype=np.int64)
     stamp = 1
     for m in range(states.shape[0]):
-        s = states[m]
-        lab = labs[m]
-        for t in range(w.shape[0]):
-            _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
-            stamp += 2
+        stamp = _advance_row(
+            states[m], labs[m], w, r, ei, ej, ptr, nbr, eid, lo, mark, queue, stamp
+        )
 
 
 @njit(cache=True, parallel=True)
 def _advance_parallel(states, labs, w, r, ei, ej, ptr, nbr, eid, lo):
-    """Like :func:`_advance`, with the rows split over threads."""
+    """Like :func:`_advance`, with the rows split over threads (scratch arrays per row)."""
     n = ptr.shape[0] - 1
     for m in prange(states.shape[0]):
         mark = np.zeros(n, dtype=np.int64)
         queue = np.empty(n, dtype=np.int64)
-        s = states[m]
-        lab = labs[m]
-        stamp = 1
-        for t in range(w.shape[0]):
-            _step(s, lab, w[t], r[t], ei, ej, ptr, nbr, eid, lo, mark, queue, stamp)
-            stamp += 2
+        _advance_row(states[m], labs[m], w, r, ei, ej, ptr, nbr, eid, lo, mark, queue, 1)
 
 
 @njit(cache=True)
@@ -350,11 +355,13 @@ def _labels(delta, ei, ej, n):
 
 
 @njit(cache=True)
-def _cftp_run(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk):
+def _cftp_run(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk, parallel):
     """Run all distinct ``states`` through the steps ``w, r``, merging chains that meet.
 
     Chains that have met stay together (the update is a function of ``(state, w, q)``), so each
-    distinct state is simulated once; duplicates are merged every ``chunk`` steps.
+    distinct state is simulated once; duplicates are merged every ``chunk`` steps. With
+    ``parallel``, the distinct chains of a chunk are split over threads while at least
+    ``_MIN_PARALLEL_CHAINS`` remain (each row's result does not depend on the split).
 
     Returns:
         ``(states, mult, first, work)``: the distinct final states, how many start states
@@ -368,32 +375,10 @@ def _cftp_run(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk):
         stop = min(t + chunk, total)
         if states.shape[0] == 1:
             stop = total
-        _advance(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
-        work += states.shape[0] * (stop - t)
-        t = stop
-        if states.shape[0] > 1:
-            states, labs, mult, first = _dedupe(states, labs, mult, first)
-    return states, mult, first, work
-
-
-@njit(cache=True)
-def _cftp_run_parallel(states, mult, first, w, r, ei, ej, ptr, nbr, eid, lo, chunk):
-    """:func:`_cftp_run` with the distinct chains of each chunk split over threads.
-
-    Threads are used only while at least ``_MIN_PARALLEL_CHAINS`` distinct chains remain.
-    """
-    labs = _all_labels(states, ei, ej, ptr.shape[0] - 1)
-    total = w.shape[0]
-    work = 0
-    t = 0
-    while t < total:
-        stop = min(t + chunk, total)
-        if states.shape[0] == 1:
-            stop = total
-        if states.shape[0] < _MIN_PARALLEL_CHAINS:
-            _advance(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
-        else:
+        if parallel and states.shape[0] >= _MIN_PARALLEL_CHAINS:
             _advance_parallel(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
+        else:
+            _advance(states, labs, w[t:stop], r[t:stop], ei, ej, ptr, nbr, eid, lo)
         work += states.shape[0] * (stop - t)
         t = stop
         if states.shape[0] > 1:

@@ -85,7 +85,6 @@ def cftp_group(
     first0 = np.arange(init.shape[0], dtype=np.int64)
     labs0 = _kernels._all_labels(init, group.ei, group.ej, group.segments.shape[0])
     init, _, mult0, first0 = _kernels._dedupe(init, labs0, mult0, first0)
-    run = _kernels._cftp_run_parallel if parallel else _kernels._cftp_run
     args = group.kernel_args()
     w_past = np.zeros(0, dtype=np.int64)  # w_past[t - 1] is used at time -t
     r_past = np.zeros(0, dtype=np.float64)
@@ -100,7 +99,7 @@ def cftp_group(
         horizon = new_horizon
         if 2 * horizon <= max_horizon and _cannot_coalesce(init, w_past, e_count):
             continue  # certain failure: skip simulating it (the random numbers are kept)
-        states, mult, first, steps = run(
+        states, mult, first, steps = _kernels._cftp_run(
             init.copy(),
             mult0.copy(),
             first0.copy(),
@@ -108,6 +107,7 @@ def cftp_group(
             np.ascontiguousarray(r_past[::-1]),
             *args,
             _MERGE_EVERY,
+            bool(parallel),
         )
         work += int(steps)
         if states.shape[0] == 1:

@@ -30,9 +30,9 @@ def test_shipped_model_is_small_and_carries_its_provenance():
     info = model.info
     assert info["segment_config"] == DEFAULT_CONFIG.to_dict()
     assert info["train_config"]["objects"] == "training"
-    assert info["scenes"]["train"] + info["scenes"]["validation"] == info["train_config"]["scenes"]
-    assert info["neighbour"]["validation"]["auc"] >= 0.95
-    assert info["non_neighbour"]["validation"]["auc"] >= 0.9
+    assert info["domain"] == "sim" and info["train_config"]["val_fraction"] == 0.0
+    assert info["scenes"]["train"] == {"sim": info["train_config"]["scenes"]}
+    assert info["neighbour"]["train_pairs"] > 1000 and info["non_neighbour"]["train_pairs"] > 1000
 
 
 def test_default_model_on_unseen_brick_piles(frames):

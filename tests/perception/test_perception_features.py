@@ -70,7 +70,7 @@ def test_non_touching_pairs_inside_a_group_get_non_neighbour_features():
 
 
 def _naive_pair_stats(labels, pts, nrm, depth, rgb, n, radius, touch):
-    st = np.zeros((12, n, n))
+    st = np.zeros((len(_kernels.PAIR_STATS), n, n))
     st[9] = np.inf
     h, w = labels.shape
     for v in range(h):
@@ -102,7 +102,6 @@ def _naive_pair_stats(labels, pts, nrm, depth, rgb, n, radius, touch):
                             np.abs(rgb[v, u].astype(float) - rgb[qv, qu]).mean(),
                         ]
                         st[10, i, j] += conv > 0
-                        st[11, i, j] += dist
     return st
 
 
@@ -120,3 +119,40 @@ def test_border_kernel_matches_a_naive_loop_over_pixel_pairs():
     upper = np.triu(np.ones((n, n), bool), k=1)
     np.testing.assert_allclose(got[:, upper], want[:, upper], rtol=1e-5, atol=1e-9)
     assert want[4][upper].sum() > 0 and want[0][upper].sum() > 0  # the case exercises both
+
+
+def test_front_distances_are_signed_toward_the_camera():
+    # RED | BLUE | GREEN in a row, GREEN's top 4 mm higher: GREEN's centroid is 4 mm in front
+    # of RED's plane (toward the camera above), RED's centroid 4 mm behind GREEN's.
+    _, f = _features(
+        [
+            (-0.06, -0.02, -0.02, 0.02, 0.02, RED),
+            (-0.02, 0.02, -0.02, 0.02, 0.022, BLUE),
+            (0.02, 0.06, -0.02, 0.02, 0.024, GREEN),
+        ]
+    )
+    np.testing.assert_array_equal(f.others, [[0, 2]])
+    x = f.non_neighbour[0]
+    assert x[NN["front_max"]] == pytest.approx(0.004, abs=2e-4)
+    assert x[NN["front_min"]] == pytest.approx(-0.004, abs=2e-4)
+
+
+def test_min_distance_kernel_matches_brute_force():
+    rng = np.random.default_rng(2)
+    pts = rng.normal(size=(30, 3))
+    starts, counts = np.array([0, 10, 18]), np.array([10, 8, 12])
+    pairs = np.array([[0, 1], [0, 2], [1, 2]])
+    got = _kernels._pair_min_distances(pts, starts, counts, pairs)
+    runs = [pts[s : s + c] for s, c in zip(starts, counts, strict=True)]
+    for (a, b), d in zip(pairs, got, strict=True):
+        want = np.linalg.norm(runs[a][:, None] - runs[b][None], axis=2).min()
+        assert d == pytest.approx(want, rel=1e-12)
+
+
+def test_inside_convex_polygon_kernel_on_hand_placed_points():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # counter-clockwise
+    pts = np.zeros((1, 5, 3), np.float32)
+    pts[0, :, :2] = [[0.5, 0.5], [1.5, 0.5], [0.5, -0.1], [1.0, 0.5], [0.2, 0.9]]
+    mask = np.array([[True, True, True, True, False]])
+    got = _kernels._inside_convex(pts, mask, square)
+    np.testing.assert_array_equal(got, [[True, False, False, True, False]])  # edge = inside

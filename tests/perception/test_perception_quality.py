@@ -48,3 +48,12 @@ def test_probability_quality_exact_auc_and_brier():
     assert q["auc"] == pytest.approx(0.75)
     assert q["brier"] == pytest.approx((0.01 + 0.36 + 0.36 + 0.04) / 4)
     assert q["positive_rate"] == 0.5
+
+
+def test_expected_calibration_error_on_a_hand_computed_case():
+    from perception.quality import expected_calibration_error
+
+    prob = np.array([0.05, 0.05, 0.95, 0.95])
+    # bin 0: mean 0.05, observed 1/2 -> gap 0.45; bin 9: mean 0.95, observed 1 -> gap 0.05
+    assert expected_calibration_error(prob, np.array([0, 1, 1, 1])) == pytest.approx(0.25)
+    assert expected_calibration_error(prob, np.array([0, 0, 1, 1])) == pytest.approx(0.05)

@@ -107,3 +107,18 @@ def test_load_rgbd_names_a_bad_file(tmp_path):
         load_rgbd(rgb_path, rgb_path)
     with pytest.raises(ValueError, match="no sample frame"):
         sample_frame("test99")
+
+
+def test_readme_real_frame_example_runs(capsys):
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = text.split("### Real RGB-D frames", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    graph, dist = namespace["graph"], namespace["compositions"]
+    assert 2 <= graph.n_segments <= 12  # two boxes, at most six patches each
+    assert dist.cftp_coalesced
+    assert re.fullmatch(r"\d+ patches; \d+ object hypotheses\n", capsys.readouterr().out)

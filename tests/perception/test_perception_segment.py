@@ -88,4 +88,4 @@ def test_probabilities_separate_same_and_different_objects_on_unseen_sizes(model
     assert q["n"] > 60 and 0.2 < q["positive_rate"] < 0.9
     assert q["auc"] >= 0.9
     assert q["brier"] < 0.12
-    assert model.info["neighbour"]["validation"]["auc"] >= 0.9
+    assert model.info["neighbour"]["validation_sim"]["auc"] >= 0.9
