@@ -128,3 +128,34 @@ def _linear_depth(zbuf: np.ndarray, c_coef: float, d_coef: float) -> np.ndarray:
         for u in range(w):
             depth[v, u] = np.float32(d_coef / (np.float64(zbuf[src, u]) + c_coef))
     return depth
+
+
+@numba.njit(cache=True)
+def _window_spread(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Max minus min of ``values`` over the valid pixels of each valid pixel's 3 x 3 window.
+
+    0 at invalid pixels (and where a window holds one valid pixel).
+    """
+    h, w = values.shape
+    out = np.zeros((h, w), dtype=values.dtype)
+    for v in range(h):
+        for u in range(w):
+            if not valid[v, u]:
+                continue
+            lo = values[v, u]
+            hi = lo
+            for dv in range(-1, 2):
+                vv = v + dv
+                if vv < 0 or vv >= h:
+                    continue
+                for du in range(-1, 2):
+                    uu = u + du
+                    if uu < 0 or uu >= w or not valid[vv, uu]:
+                        continue
+                    x = values[vv, uu]
+                    if x < lo:
+                        lo = x
+                    elif x > hi:
+                        hi = x
+            out[v, u] = hi - lo
+    return out

@@ -12,8 +12,8 @@ measuring real and simulated frames with the same code (``BENCHMARKS.md``):
 * the depth step between neighbouring values is 0.00289 z^2 m at every range (real frames:
   unique depth values, 0.6-1.6 m), i.e. 346 disparity steps per metre of 1/z;
 * the table-plane noise (residual of local plane fits on 16 x 16 px blocks) is ~0.08 px of
-  disparity at every range (0.84 mm at 0.65 m, 1.9 mm at 1.05 m, 3.7 mm at 1.45 m), with
-  neighbouring residuals correlated (lag-1 correlation ~0.65);
+  disparity at every range (0.91 mm at 0.6-0.8 m, 2.1 mm at 1.0-1.2 m, 3.9 mm at 1.4-1.6 m),
+  with neighbouring residuals correlated (lag-1 correlation 0.65);
 * at a label boundary with a depth step of 10-30 mm a real frame has an invalid gap only 7-9%
   of the time (the previous model, ``sensor="nguyen"``, left one at 66-100% of them), rising
   to ~40% at 50-100 mm and ~60% beyond 10 cm (where the projector's shadow adds most); across
@@ -32,6 +32,7 @@ from typing import Literal
 import numpy as np
 from scipy import ndimage
 
+from envs._kernels import _window_spread
 from envs.camera import KinectNoise, noisy_depth, noisy_rgb, projector_shadow
 
 SensorName = Literal["kinect", "nguyen", "ideal"]
@@ -149,31 +150,36 @@ def kinect_depth(
     if not np.all(np.isfinite(depth)) or depth.min() < 0:
         raise ValueError("depth must be finite and >= 0: clip it with clip_depth first")
     valid = depth > 0
-    disp = np.where(valid, params.steps_per_metre / np.where(valid, depth, 1.0), 0.0)
+    # Disparity in steps; float32 throughout (steps are ~350, float32 resolves 1e-4 of one).
+    disp = np.zeros(depth.shape, np.float32)
+    np.divide(params.steps_per_metre, depth, out=disp, where=valid)
     # Disparity range over each 3 x 3 window of valid pixels: large at jumps.
-    hi = ndimage.maximum_filter(np.where(valid, disp, -np.inf), size=3)
-    lo = ndimage.minimum_filter(np.where(valid, disp, np.inf), size=3)
-    spread = np.where(valid, hi - lo, 0.0)
+    spread = _window_spread(disp, valid)
     jump = spread > params.jump_steps
     # Smooth within surfaces: normalised Gaussian convolution over valid pixels off jumps.
     source = valid & ~jump
-    weight = ndimage.gaussian_filter(source.astype(np.float64), params.smooth_px, truncate=3.0)
-    total = ndimage.gaussian_filter(np.where(source, disp, 0.0), params.smooth_px, truncate=3.0)
-    smooth = np.where(source & (weight > 1e-6), total / np.maximum(weight, 1e-12), disp)
+    weight = ndimage.gaussian_filter(source.astype(np.float32), params.smooth_px, truncate=3.0)
+    total = ndimage.gaussian_filter(np.where(source, disp, 0), params.smooth_px, truncate=3.0)
+    smooth = disp.copy()
+    use = source & (weight > 1e-6)
+    np.divide(total, weight, out=smooth, where=use)
     # Pixels whose window straddles a step fail to match with a probability growing with it.
-    p_invalid = params.invalid_max * (1.0 - np.exp(-spread / params.invalid_scale_steps))
-    drop = valid & (rng.random(depth.shape) < p_invalid)
+    p_invalid = params.invalid_max * -np.expm1(-spread / np.float32(params.invalid_scale_steps))
+    drop = valid & (rng.random(depth.shape, dtype=np.float32) < p_invalid)
     if params.baseline > 0:
         shadow = projector_shadow(depth, fx, params.baseline)
         if params.shadow_min_px > 1:
             row = np.ones((1, int(params.shadow_min_px)), bool)
             shadow = ndimage.binary_opening(shadow, structure=row)
         drop |= shadow
-    noise = ndimage.gaussian_filter(rng.standard_normal(depth.shape), params.noise_corr_px)
-    noise *= params.noise_steps / _filtered_std(params.noise_corr_px)
+    noise = ndimage.gaussian_filter(
+        rng.standard_normal(depth.shape, dtype=np.float32), params.noise_corr_px
+    )
+    noise *= np.float32(params.noise_steps / _filtered_std(params.noise_corr_px))
     steps = np.rint(smooth + noise)
     keep = valid & ~drop & (steps > 0)
-    out = np.where(keep, params.steps_per_metre / np.where(keep, steps, 1.0), 0.0)
+    out = np.zeros(depth.shape, np.float64)
+    np.divide(params.steps_per_metre, steps, out=out, where=keep)
     near, far = depth_range
     out[(out < near) | (out > far)] = 0.0
     return out.astype(np.float32)

@@ -7,7 +7,8 @@ Run ``python -m experiments.bench.bench_env`` (small default: 5 resets and 5 ora
   render, and the same without the render (``render_sensor=False``);
 * ``step``: one whole grasp cycle on the highest graspable brick of a 12-brick pile (oracle
   grasp), including the re-render of the observation;
-* sensor render: RGB + depth + labels at 640x480 with the noise model, without it, and
+* sensor render: RGB + depth + labels at 640x480 with the fitted Kinect model (the default
+  ``sensor="kinect"``), with the previous ``"nguyen"`` model, without noise, and
   without it but with shadows on (the baseline the sensor's shadows-off setting is measured
   against);
 * simulated seconds per wall second: the 12-brick scene with the arm, stepped idle and during
@@ -30,6 +31,7 @@ import numpy as np  # noqa: E402
 from envs import BrickPileEnv  # noqa: E402
 from envs.camera import KinectNoise  # noqa: E402
 from envs.oracle import oracle_grasp  # noqa: E402
+from envs.sensor import KinectSensor  # noqa: E402
 
 
 def _stats(values: list[float]) -> str:
@@ -81,6 +83,7 @@ def bench_render(n: int) -> dict[str, list[float]]:
     rng = np.random.default_rng(0)
     cam = scene.spec.camera
     cases = {
+        "render_kinect": dict(noise=KinectSensor(), rng=rng),
         "render_noise": dict(noise=KinectNoise(), rng=rng),
         "render_clean": dict(noise=None, rng=None),
         "render_shadows": dict(noise=None, rng=None, shadows=True),
@@ -140,7 +143,8 @@ def main() -> None:
         f"oracle successes {int(np.sum(steps['success']))}/{n}"
     )
     renders = bench_render(n)
-    print(f"sensor render, noise on:      {_stats(renders['render_noise'])}")
+    print(f"sensor render, kinect model:  {_stats(renders['render_kinect'])}")
+    print(f"sensor render, nguyen model:  {_stats(renders['render_noise'])}")
     print(f"sensor render, clean:         {_stats(renders['render_clean'])}")
     ratio = np.median(renders["render_shadows"]) / np.median(renders["render_clean"])
     print(

@@ -93,3 +93,18 @@ def test_edge_transitions_on_a_hand_made_row():
     depth = np.array([[1.0, 1.0, 1.0, 0.0, 0.0, 0.9, 0.9, 0.9]])
     labels = np.array([[1, 1, 1, 0, 0, 2, 2, 2]])
     np.testing.assert_allclose(edge_transitions(depth, labels), [[0.1, 2.0]])
+
+
+def test_window_spread_kernel_matches_a_naive_reference():
+    from envs._kernels import _window_spread
+
+    rng = np.random.default_rng(7)
+    for shape in [(1, 1), (2, 3), (7, 5), (16, 20)]:
+        values = rng.uniform(0, 100, shape)
+        valid = rng.random(shape) < 0.7
+        expected = np.zeros(shape)
+        for v, u in zip(*np.nonzero(valid), strict=True):
+            window = (slice(max(v - 1, 0), v + 2), slice(max(u - 1, 0), u + 2))
+            near = values[window][valid[window]]
+            expected[v, u] = near.max() - near.min()
+        np.testing.assert_array_equal(_window_spread(values, valid), expected)
