@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from perception import _kernels
 from perception.config import DEFAULT_CONFIG, SegmentConfig
+
+if TYPE_CHECKING:  # the camera dict's type; envs is not imported at run time
+    from envs.camera import CameraInfo
 
 
 def check_intrinsics(intrinsics: Any, name: str = "intrinsics") -> np.ndarray:
@@ -117,7 +120,7 @@ def _check_depth(depth: Any, camera: Mapping[str, Any]) -> np.ndarray:
     return d
 
 
-def backproject(depth: np.ndarray, camera: Mapping[str, Any]) -> np.ndarray:
+def backproject(depth: np.ndarray, camera: CameraInfo) -> np.ndarray:
     """Back-projects a depth image into table-frame points.
 
     Args:
@@ -264,7 +267,7 @@ def over_polygon(points: np.ndarray, polygon: np.ndarray, mask: np.ndarray) -> n
 def build_cloud(
     rgb: np.ndarray,
     depth: np.ndarray,
-    camera: Mapping[str, Any],
+    camera: CameraInfo,
     config: SegmentConfig = DEFAULT_CONFIG,
 ) -> Cloud | None:
     """Validates a frame and builds the cropped cloud; ``None`` when nothing is above the table.

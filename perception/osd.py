@@ -13,12 +13,15 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from perception.realdata import KINECT_INTRINSICS, camera_from_table, load_rgbd
+
+if TYPE_CHECKING:
+    from envs.camera import CameraInfo
 
 OSD_ENV = "BRICKPILE_OSD"
 """Environment variable naming the OSD root (folders ``learn/`` and ``test/``)."""
@@ -43,7 +46,7 @@ class OsdScene:
     rgb: np.ndarray
     depth: np.ndarray
     truth: np.ndarray
-    camera: dict[str, Any]
+    camera: CameraInfo
 
 
 def object_truth(labels: np.ndarray) -> np.ndarray:

@@ -10,6 +10,8 @@ from agents import Decision, DecisionRule, make_agent, register_agent
 from agents.belief import Belief, build_belief, hypotheses_from
 from envs.camera import CameraInfo, camera_dict
 from perception import PairModel, SegmentGraph, segment
+from perception.cloud import backproject, build_cloud
+from perception.osd import OsdScene
 from sampler import CompositionDistribution, SamplerConfig
 
 
@@ -81,7 +83,9 @@ def test_boundary_annotations_name_the_producing_packages_types():
     assert build["perception_model"] == PairModel | None
     assert typing.get_type_hints(hypotheses_from, localns=names)["graph"] is SegmentGraph
     assert typing.get_type_hints(make_agent, localns=names)["return"] is DecisionRule
-    assert typing.get_type_hints(segment, localns=names)["camera"] is CameraInfo
+    for func in (segment, backproject, build_cloud):
+        assert typing.get_type_hints(func, localns=names)["camera"] is CameraInfo, func
+    assert typing.get_type_hints(OsdScene, localns=names)["camera"] is CameraInfo
 
 
 def test_camera_info_lists_every_key_the_env_and_real_frames_produce():
