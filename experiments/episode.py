@@ -14,6 +14,7 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import Belief, Decision, build_belief, make_agent
@@ -238,10 +239,17 @@ def _decision_row(
     return row
 
 
+EPISODE_BLAS_THREADS = 1
+"""BLAS/OpenMP threads while an episode plays. OpenBLAS splits a matrix product differently
+for different thread counts, which changes the last bits of the pair probabilities (measured:
+``pair_entropy`` 0.15022023602537388 with 2 threads, ...393 with 1); one thread everywhere
+makes an episode bit-identical in this process, a spawned worker or a Ray task."""
+
+
 def run_episode(
     config: RunConfig, spec: EpisodeSpec
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Play one episode and record it.
+    """Play one episode and record it (with :data:`EPISODE_BLAS_THREADS` BLAS threads).
 
     Args:
         config: The run's settings.
@@ -251,6 +259,13 @@ def run_episode(
         The record ``{"episode": row, "decisions": [row, ...]}`` and the arrays to keep
         (the initial crop and the first decision's pipeline).
     """
+    with threadpool_limits(limits=EPISODE_BLAS_THREADS):
+        return _play_episode(config, spec)
+
+
+def _play_episode(
+    config: RunConfig, spec: EpisodeSpec
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     sampler_config = SamplerConfig.from_string(config.sampler) if config.sampler else None
     t_start = time.perf_counter()
     env = gymnasium.make(ENV_ID, **config.env_options())

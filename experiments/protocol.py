@@ -132,7 +132,6 @@ class RunConfig:
         return {
             "n_bricks": self.n_bricks,
             "max_moves": self.max_moves,
-            "max_episode_steps": self.max_moves,
             "depth_noise": self.depth_noise,
             **self.env_kwargs,
         }

@@ -38,6 +38,10 @@ Worker = Callable[[RunConfig, EpisodeSpec], tuple[dict[str, Any], dict[str, np.n
 
 BACKENDS = ("local", "ray")
 
+WORKER_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+"""Thread-pool sizes set to 1 in spawned workers (unless already set), as Ray does for its
+tasks: each worker is one CPU's worth of work, so N workers on N cores do not oversubscribe."""
+
 
 @dataclass(frozen=True)
 class Task:
@@ -118,9 +122,13 @@ def _local(worker: Worker | None, tasks: Sequence[Task], jobs: int) -> Iterator[
     # Children inherit an ignored SIGINT through exec, so a Ctrl-C while they start up
     # cannot print their tracebacks either.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    unset = [k for k in WORKER_THREADS if k not in os.environ]
+    os.environ.update(dict.fromkeys(unset, "1"))  # read by the children as they start
     try:
         pool = context.Pool(min(jobs, len(tasks)), initializer=_exit_with_parent)
     finally:
+        for k in unset:
+            del os.environ[k]
         signal.signal(signal.SIGINT, previous)
     try:
         jobs_args = [(worker, task) for task in tasks]

@@ -14,7 +14,13 @@ import argparse
 import platform
 import time
 
+import gymnasium as gym
 import numpy as np
+
+import envs  # noqa: F401  (registers BrickPile-v0)
+from agents import build_belief, load_grasp_model, make_agent
+from perception import load_default_model
+from sampler import SamplerConfig
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -23,13 +29,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--bricks", type=int, default=12)
     args = parser.parse_args(argv)
-
-    import gymnasium as gym
-
-    import envs  # noqa: F401
-    from agents import build_belief, load_grasp_model, make_agent
-    from perception import load_default_model
-    from sampler import SamplerConfig
 
     config = SamplerConfig()
     model, utility = load_default_model(), load_grasp_model()

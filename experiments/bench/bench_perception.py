@@ -22,6 +22,14 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from perception import load_default_model, segment  # noqa: E402
+from perception.cloud import build_cloud  # noqa: E402
+from perception.config import DEFAULT_CONFIG  # noqa: E402
+from perception.evaluate import brick_frames  # noqa: E402
+from perception.features import pair_features  # noqa: E402
+from perception.patches import grow_patches  # noqa: E402
+from perception.segment import Frame, pair_probabilities  # noqa: E402
+
 
 def _numpy_backproject(depth: np.ndarray, camera: dict) -> np.ndarray:
     k, t = np.asarray(camera["intrinsics"]), np.asarray(camera["cam_to_world"])
@@ -44,14 +52,6 @@ def _best(fn, repeats: int) -> tuple[float, object]:
 
 
 def run(scenes: int, repeats: int, first_seed: int) -> dict[str, float]:
-    from perception import load_default_model, segment
-    from perception.cloud import build_cloud
-    from perception.config import DEFAULT_CONFIG
-    from perception.evaluate import brick_frames
-    from perception.features import pair_features
-    from perception.patches import grow_patches
-    from perception.segment import Frame, pair_probabilities
-
     model = load_default_model()
     rows = []
     frames = list(brick_frames(range(first_seed, first_seed + scenes)))

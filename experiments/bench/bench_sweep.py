@@ -22,11 +22,12 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from experiments import store, sweep
 
-CONDITIONS = ('name = "default"', 'name = "six"\nenv = { n_bricks = 6 }')
+CONDITIONS = ('name = "default"', 'name = "one-colour"\nenv = { palette = 1 }')
 
 
 def _config(scenes: int, max_moves: int) -> str:
@@ -37,9 +38,27 @@ def _config(scenes: int, max_moves: int) -> str:
     return head + "".join(f"\n[[condition]]\n{c}\n" for c in CONDITIONS)
 
 
+TABLE_NAMES = tuple(
+    f"{c}/{t}" for c in ("default", "one-colour") for t in ("episodes.csv", "decisions.csv")
+)
+
+
+def _first_difference(a: pd.DataFrame, b: pd.DataFrame) -> str:
+    """Where two tables first differ: shape, columns, or (row, column, values)."""
+    if a.shape != b.shape or list(a.columns) != list(b.columns):
+        return f"shapes {a.shape} / {b.shape}, columns differ: {set(a.columns) ^ set(b.columns)}"
+    for col in a.columns:
+        differ = ~((a[col] == b[col]) | (a[col].isna() & b[col].isna()))
+        if differ.any():
+            i = int(np.flatnonzero(differ.to_numpy())[0])
+            keys = ", ".join(f"{k}={a[k].iloc[i]}" for k in ("agent", "scene", "step") if k in a)
+            return f"{keys}: {col} = {a[col].iloc[i]!r} / {b[col].iloc[i]!r}"
+    return "dtypes differ"
+
+
 def _tables(out: Path) -> list[pd.DataFrame]:
     frames = []
-    for name in ("default", "six"):
+    for name in ("default", "one-colour"):
         for df in store.read_tables(out / name):
             frames.append(df[[c for c in df.columns if not c.startswith("t_")]])
     return frames
@@ -92,9 +111,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"| {base / seconds:.2f}x |",
                 flush=True,
             )
-    same = all(
-        all(a.equals(b) for a, b in zip(results[0][2], r[2], strict=True)) for r in results[1:]
-    )
+    same = True
+    for label, _, tables in results[1:]:
+        for name, a, b in zip(TABLE_NAMES, results[0][2], tables, strict=True):
+            if not a.equals(b):
+                same = False
+                print(f"{label}: {name} differs from the 1-worker run: {_first_difference(a, b)}")
     print(f"load average {os.getloadavg()[0]:.1f} at the end; identical tables: {same}")
     return 0 if same else 1
 

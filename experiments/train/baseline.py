@@ -16,14 +16,14 @@ import sys
 import time
 from pathlib import Path
 
+from agents.learned import DecisionEnv
+from sampler import SamplerConfig
+
 
 def train(algo: str, timesteps: int, out: Path, seed: int = 0, sampler: str = "") -> dict:
     """Train, save the model to ``out`` and a JSON record beside it; return the record."""
-    import stable_baselines3 as sb3
+    import stable_baselines3 as sb3  # heavy (torch): only when training
     from stable_baselines3.common.monitor import Monitor
-
-    from agents.learned import DecisionEnv
-    from sampler import SamplerConfig
 
     config = (
         SamplerConfig.from_string(sampler)

@@ -70,8 +70,7 @@ def test_run_config_round_trip_and_validation():
     assert RunConfig.from_json(cfg.to_json()) == cfg
     assert cfg.env_options() == {
         "n_bricks": 8,
-        "max_moves": 3,
-        "max_episode_steps": 3,
+        "max_moves": 3,  # the env's one truncation (no TimeLimit on top)
         "depth_noise": False,
     }
     with pytest.raises(ValueError, match="max_moves"):
