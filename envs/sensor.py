@@ -58,6 +58,8 @@ class KinectSensor:
             a step.
         invalid_scale_steps: Step size over which that probability rises:
             ``invalid_max * (1 - exp(-range / invalid_scale_steps))`` for the 3 x 3 range.
+        invalid_min_steps: Ranges up to this never invalidate a pixel (a surface's own slope;
+            real frames have no gaps at steps under 5 mm, and no salt on flat tables).
         baseline: Projector-camera baseline for the projector's shadow, m (Kinect: 7.5 cm).
         shadow_min_px: Shadows narrower than this along a row are filled in (the correlation
             window bridges them).
@@ -71,6 +73,7 @@ class KinectSensor:
     jump_steps: float = 12.0
     invalid_max: float = 0.35
     invalid_scale_steps: float = 60.0
+    invalid_min_steps: float = 2.0
     baseline: float = 0.075
     shadow_min_px: int = 2
     rgb_sigma: float = 3.0
@@ -165,6 +168,7 @@ def kinect_depth(
     np.divide(total, weight, out=smooth, where=use)
     # Pixels whose window straddles a step fail to match with a probability growing with it.
     p_invalid = params.invalid_max * -np.expm1(-spread / np.float32(params.invalid_scale_steps))
+    p_invalid[spread <= params.invalid_min_steps] = 0.0
     drop = valid & (rng.random(depth.shape, dtype=np.float32) < p_invalid)
     if params.baseline > 0:
         shadow = projector_shadow(depth, fx, params.baseline)

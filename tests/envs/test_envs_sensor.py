@@ -28,6 +28,12 @@ def test_plane_noise_matches_the_real_sensor_at_its_range(z):
     assert abs(out.mean() - z) < 3e-4  # unbiased
 
 
+def test_a_tilted_table_loses_no_pixel():
+    # Real frames have no isolated invalid pixels on the table (0.00 of 0-5 mm label steps).
+    tilted = np.linspace(0.9, 1.1, 160)[:, None].repeat(200, 1)
+    assert np.all(_sense(tilted) > 0)
+
+
 def test_depth_is_quantised_to_the_real_disparity_step():
     out = _sense(np.linspace(0.8, 1.6, 200)[None, :].repeat(50, 0)).astype(np.float64)
     steps = KinectSensor().steps_per_metre / out[out > 0]
