@@ -5,6 +5,7 @@ import pytest
 
 from envs import BrickPileEnv
 from envs.objects import BRICK_COLOURS
+from envs.pile import object_speeds
 
 
 @pytest.fixture(scope="module")
@@ -29,9 +30,13 @@ def test_bin_walls_stop_the_bricks_that_spread_beyond_them_without_a_bin(bin_env
         # Every brick's centre lies at least half its narrow side inside the walls.
         assert _inside(bin_env, pos, margin=0.5 * size[:, 1].min() - 1e-3).all(), seed
         assert np.all(pos[:, 2] > 0) and info["objects"]["on_table"].all()
+        assert object_speeds(bin_env.scene, bin_env.data).max() < 0.005  # settled in the bin
         outside += int((~_inside(pile, pile.reset(seed=seed)[1]["objects"]["pos"])).sum())
-    pile.close()
     assert outside >= 1  # the same pours spread past the walls' line on the open table
+    # A pile env puts the bin on the table for one episode when asked.
+    _, info = pile.reset(seed=0, options={"layout": "bin"})
+    assert len(info["fixtures"]["centre"]) == 4 and _inside(pile, info["objects"]["pos"]).all()
+    pile.close()
 
 
 def test_fixtures_are_the_bin_walls_only_in_the_bin_layout(bin_env):
