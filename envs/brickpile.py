@@ -186,6 +186,10 @@ class BrickPileEnv(gym.Env):
     ## Version History
 
     * v0: initial version.
+    * v0, later: `palette`, `layout` (the bin) and `sensor` arguments; the default depth model
+      became the fitted `"kinect"` one, so observations differ from earlier runs at the same
+      seed (`sensor="nguyen"` gives the earlier model's observations); registered without
+      `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle.
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}
