@@ -27,10 +27,10 @@ import multiprocessing
 import os
 import subprocess
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from sklearn.calibration import CalibratedClassifierCV
@@ -45,6 +45,9 @@ from perception.model import PairModel, RbfSvm
 from perception.osd import default_osd_root, load_scene, scene_names
 from perception.quality import pair_truth, patch_shares, probability_quality
 from perception.segment import analyse
+
+if TYPE_CHECKING:
+    from envs.camera import CameraInfo
 
 
 @dataclass(frozen=True)
@@ -110,7 +113,7 @@ def labelled_pairs(
     rgb: np.ndarray,
     depth: np.ndarray,
     truth: np.ndarray,
-    camera: Mapping[str, Any],
+    camera: CameraInfo,
     config: SegmentConfig = DEFAULT_CONFIG,
     min_share: float = 0.0,
     domain: str = "sim",

@@ -12,6 +12,7 @@ from envs.camera import CameraInfo, camera_dict
 from perception import PairModel, SegmentGraph, segment
 from perception.cloud import backproject, build_cloud
 from perception.osd import OsdScene
+from perception.train import labelled_pairs
 from sampler import CompositionDistribution, SamplerConfig
 
 
@@ -83,7 +84,7 @@ def test_boundary_annotations_name_the_producing_packages_types():
     assert build["perception_model"] == PairModel | None
     assert typing.get_type_hints(hypotheses_from, localns=names)["graph"] is SegmentGraph
     assert typing.get_type_hints(make_agent, localns=names)["return"] is DecisionRule
-    for func in (segment, backproject, build_cloud):
+    for func in (segment, backproject, build_cloud, labelled_pairs):
         assert typing.get_type_hints(func, localns=names)["camera"] is CameraInfo, func
     assert typing.get_type_hints(OsdScene, localns=names)["camera"] is CameraInfo
 
