@@ -21,6 +21,9 @@ tables, summary and figures; resumable: rerunning skips stored episodes). A cond
 inside it are the run settings of that name. Then ``DIR/regime.csv``, ``DIR/regime.md`` and
 ``DIR/regime_map.png`` are written (:mod:`experiments.analysis.regime`).
 
+``--only NAME[,NAME...]`` plays a subset of the conditions (e.g. the longest first); the
+regime table covers every condition with stored episodes.
+
 ``--backend local`` plays the episodes on ``--jobs`` spawned processes (default 1);
 ``--backend ray`` as Ray tasks, on a local Ray (``ray.init()``, ``--jobs`` CPUs, default all)
 or on the cluster at ``--address``. Both give the same tables (timings aside). A config with an
@@ -166,6 +169,20 @@ def check_conditions(conditions: Sequence[Condition]) -> None:
             raise ValueError(f"condition {cond.name!r}: {exc}") from None
 
 
+def select(conditions: Sequence[Condition], only: str) -> list[Condition]:
+    """The conditions named in ``only`` (comma-separated; empty: all), in config order.
+
+    Raises:
+        ValueError: For a name that is not a condition of the config.
+    """
+    names = [n.strip() for n in only.split(",") if n.strip()]
+    known = [c.name for c in conditions]
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"--only names {', '.join(unknown)}; the conditions: {', '.join(known)}")
+    return [c for c in conditions if not names or c.name in names]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m experiments.sweep``."""
     p = argparse.ArgumentParser(
@@ -180,6 +197,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="local worker processes (default 1), or CPUs of a local Ray (default all)",
+    )
+    p.add_argument(
+        "--only",
+        default="",
+        metavar="NAME[,NAME...]",
+        help="play only these conditions (the regime table still covers every condition "
+        "with stored episodes)",
     )
     add_execution_options(p)
     return p
@@ -206,18 +230,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.address and args.backend != "ray":
             raise ValueError("--address needs --backend ray")
         conditions = load_config(args.config)
-        check_conditions(conditions)
+        selected = select(conditions, args.only)
+        check_conditions(selected)
     except ValueError as exc:
         parser.error(str(exc))
     out: Path = args.out
     dirs = [(c.name, out / c.name) for c in conditions]
     try:
         pending = []
-        for cond, (_, folder) in zip(conditions, dirs, strict=True):
-            todo, _, _ = pending_tasks(cond.config, cond.specs, folder, repair=args.repair)
+        for cond in selected:
+            todo, _, _ = pending_tasks(cond.config, cond.specs, out / cond.name, repair=args.repair)
             pending.append(todo)
         tasks = _interleaved(pending)
-        total = sum(len(c.specs) for c in conditions)
+        total = sum(len(c.specs) for c in selected)
         jobs = args.jobs if args.jobs is not None else (1 if args.backend == "local" else None)
         ran = play_tasks(
             tasks,
@@ -227,6 +252,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress=not args.quiet,
             initial=total - len(tasks),
         )
+        dirs = [(name, folder) for name, folder in dirs if store.done_keys(folder)]
         for _, folder in dirs:
             store.assemble_tables(folder)
             analyse(folder, figures=not args.no_figures, seed=conditions[0].config.seed)
@@ -240,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     print(
         f"{len(ran)} episodes played, {total - len(tasks)} already stored; "
-        f"{len(conditions)} conditions in {out} (regime.csv, regime.md, regime_map.png)"
+        f"{len(dirs)} of {len(conditions)} conditions in {out} (regime.csv, regime.md, "
+        "regime_map.png)"
     )
     cols = [c for c in ("condition", "effect", "effect_lo", "effect_hi", "mw_p") if c in table]
     print(table[cols].to_string(index=False))

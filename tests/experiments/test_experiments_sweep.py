@@ -126,3 +126,20 @@ def test_shipped_regime_config_is_a_valid_sweep():
     assert all(set(c.config.env_kwargs) <= {"palette", "layout", "sensor"} for c in conds)
     assert min(len(c.specs) for c in conds) >= 2 * 50
     assert max(len(c.specs) for c in conds) == 2 * 100
+
+
+def test_only_plays_the_named_conditions(local_sweep, tmp_path, capsys):
+    config = local_sweep.parent / "sweep.toml"
+    out = tmp_path / "only"
+    (out / "three").mkdir(parents=True)
+    for item in (local_sweep / "three").iterdir():  # condition "three" already done
+        if item.is_file():
+            (out / "three" / item.name).write_bytes(item.read_bytes())
+    with pytest.raises(SystemExit):
+        sweep.main([str(config), "--out", str(out), "--only", "nosuch"])
+    assert "--only names nosuch; the conditions: three, four-clean" in capsys.readouterr().err
+    args = [str(config), "--out", str(out), "--only", "three", "--quiet", "--no-figures"]
+    assert sweep.main(args) == 0
+    assert capsys.readouterr().out.startswith("0 episodes played, 2 already stored; 1 of 2")
+    assert pd.read_csv(out / "regime.csv")["condition"].tolist() == ["three"]
+    assert not (out / "four-clean").exists()
