@@ -64,8 +64,8 @@ class SegmentConfig:
     normal_radius: int = 2
     normal_jump: float = 0.006
     normal_angle: float = 0.3
-    plane_distance: float = 0.005
-    depth_jump: float = 0.006
+    plane_distance: float = 0.004
+    depth_jump: float = 0.004
     chroma_limit: float = 0.08
     min_patch_pixels: int = 20
     reassign_passes: int = 3
@@ -116,7 +116,11 @@ class SegmentConfig:
 
 
 DEFAULT_CONFIG = SegmentConfig()
-"""Simulated Kinect-like frames of ``BrickPile-v0``: small, uniformly coloured bricks."""
+"""Simulated frames of ``BrickPile-v0``: small, uniformly coloured bricks. The 4 mm plane
+distance and depth jump (5 and 6 mm before) were chosen on seeds 100000-100029 with the
+environment's Kinect v1 sensor model: with one colour for all bricks (``palette=1``) they
+lowered the patches spanning two bricks from 7.7% to 4.8%, with four colours from 1.9% to
+1.1%, at the cost of coverage (0.79 -> 0.72 of brick pixels)."""
 
 REAL_CONFIG = SegmentConfig(
     table_margin=0.01,

@@ -143,11 +143,17 @@ class Evaluation(PairRecord):
         return out
 
 
-def brick_frames(seeds: Iterable[int], n_bricks: int = 12, depth_noise: bool = True):
-    """(rgb, depth, segmentation, camera) of ``BrickPile-v0`` brick scenes."""
+def brick_frames(
+    seeds: Iterable[int],
+    n_bricks: int = 12,
+    depth_noise: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
+):
+    """(rgb, depth, segmentation, camera) of ``BrickPile-v0`` brick scenes (``env_kwargs``: more
+    environment arguments, e.g. ``palette=1, sensor="kinect"``)."""
     from perception.train import simulated_frames
 
-    return simulated_frames(seeds, "bricks", n_bricks, depth_noise)
+    return simulated_frames(seeds, "bricks", n_bricks, depth_noise, env_kwargs)
 
 
 def evaluate(
@@ -156,16 +162,27 @@ def evaluate(
     n_bricks: int = 12,
     depth_noise: bool = True,
     config: SegmentConfig = DEFAULT_CONFIG,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> Evaluation:
     """Evaluates the pipeline (``config``, ``model``: default when ``None``) on brick scenes."""
     model = load_default_model() if model is None else model
     ev = Evaluation()
     seeds = list(seeds)
-    for seed, (rgb, depth, seg, cam) in zip(
-        seeds, brick_frames(seeds, n_bricks, depth_noise), strict=True
-    ):
+    frames = brick_frames(seeds, n_bricks, depth_noise, env_kwargs)
+    for seed, (rgb, depth, seg, cam) in zip(seeds, frames, strict=True):
         ev.add(seed, rgb, depth, seg, cam, model, config)
     return ev
+
+
+def _env_argument(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` -> (key, value), the value read as JSON when it parses (1, true, [..])."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise SystemExit(f"--env {text!r} is not KEY=VALUE")
+    try:
+        return key, json.loads(raw)
+    except json.JSONDecodeError:
+        return key, raw
 
 
 def _print_summary(summary: dict[str, Any], reliability: str | None) -> None:
@@ -191,6 +208,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--first", type=int, default=0, help="with --osd: first scene number")
     parser.add_argument("--count", type=int, default=None, help="with --osd: number of scenes")
     parser.add_argument("--reliability", help="write a reliability diagram (PNG) here")
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="more BrickPile-v0 arguments, e.g. --env palette=1 --env sensor=kinect",
+    )
     args = parser.parse_args(argv)
     model = load_model(args.model) if args.model else None
     if args.osd:
@@ -203,7 +227,8 @@ def main(argv: list[str] | None = None) -> None:
         _print_summary(evaluate_osd(args.osd, model=model, names=names).summary(), args.reliability)
         return
     seeds = range(args.first_seed, args.first_seed + args.scenes)
-    ev = evaluate(seeds, model=model, depth_noise=not args.clean)
+    env_kwargs = dict(_env_argument(text) for text in args.env)
+    ev = evaluate(seeds, model=model, depth_noise=not args.clean, env_kwargs=env_kwargs)
     _print_summary(ev.summary(), args.reliability)
 
 

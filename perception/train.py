@@ -75,8 +75,13 @@ class TrainConfig:
             random palette (see :func:`recolour`), so that touching objects of one colour,
             common among the bricks but rare among the environment's training objects (each
             of a random hue), appear in training. Which scenes, and their palettes, follow
-            from the scene seed alone.
+            from the scene seed alone. 0.75 with ``one_colour_fraction`` 0.67 (half of all
+            scenes in one colour) was chosen on brick seeds 100000-100029 against 0.5 / 0: on
+            one-colour piles it raised the touching-pair AUC from 0.934 to 0.946 and lowered
+            the Brier score from 0.070 to 0.055, and it helped four-colour piles too.
         palette_size: Number of colours of such a palette.
+        one_colour_fraction: Share of the repainted scenes painted in a single colour (every
+            object alike, as bricks with ``palette=1``), drawn from the scene seed too.
         workers: Processes rendering scenes ("spawn" context; rendering and fork deadlock).
     """
 
@@ -93,8 +98,9 @@ class TrainConfig:
     max_non_neighbour: int = 4000
     c: float = 1.0
     gamma: float | None = None
-    recolour_fraction: float = 0.5
+    recolour_fraction: float = 0.75
     palette_size: int = 4
+    one_colour_fraction: float = 0.67
     workers: int = 1
 
 
@@ -188,16 +194,27 @@ def _hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
 
 
 def simulated_frames(
-    seeds: Iterable[int], objects: str, n_bricks: int, depth_noise: bool
+    seeds: Iterable[int],
+    objects: str,
+    n_bricks: int,
+    depth_noise: bool,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> Iterator[tuple[np.ndarray, ...]]:
-    """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed."""
+    """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed.
+
+    ``env_kwargs`` go to the environment too (e.g. ``palette=1, sensor="kinect"``).
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium
 
     import envs  # noqa: F401  (registers BrickPile-v0)
 
     env = gymnasium.make(
-        "BrickPile-v0", objects=objects, n_bricks=n_bricks, depth_noise=depth_noise
+        "BrickPile-v0",
+        objects=objects,
+        n_bricks=n_bricks,
+        depth_noise=depth_noise,
+        **dict(env_kwargs or {}),
     )
     try:
         for s in seeds:
@@ -217,7 +234,8 @@ def _collect_chunk(args: tuple) -> list[LabelledPairs]:
     for seed, (rgb, depth, seg, cam) in zip(seeds, frames, strict=True):
         rng = np.random.default_rng([_RECOLOUR_STREAM, int(seed)])
         if rng.uniform() < tc.recolour_fraction:
-            rgb = recolour(rgb, seg, rng, tc.palette_size)
+            one = rng.uniform() < tc.one_colour_fraction
+            rgb = recolour(rgb, seg, rng, 1 if one else tc.palette_size)
         out.append(labelled_pairs(rgb, depth, seg, cam, config, tc.min_share))
     return out
 
