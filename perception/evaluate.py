@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -33,6 +34,7 @@ from perception.quality import (
     reliability_table,
 )
 from perception.segment import segment
+from sampler import sample_compositions
 
 if TYPE_CHECKING:
     from envs.camera import CameraInfo
@@ -117,6 +119,9 @@ class Evaluation(PairRecord):
     """Accumulated per-scene results on simulated brick piles (``seeds``: scene seeds)."""
 
     seeds: list[int] = field(default_factory=list)
+    coalesced: list[bool] = field(default_factory=list)
+    ess_min: list[float] = field(default_factory=list)
+    sampler_seconds: list[float] = field(default_factory=list)
 
     def add(
         self,
@@ -127,10 +132,19 @@ class Evaluation(PairRecord):
         camera: CameraInfo,
         model: PairModel,
         config: SegmentConfig = DEFAULT_CONFIG,
+        sampler: bool = False,
     ) -> None:
-        """Segments one frame and records its quality against ``truth``."""
+        """Segments one frame and records its quality against ``truth``; with ``sampler``,
+        also runs Algorithm 2 (the paper's settings) and records its convergence."""
         self.seeds.append(int(seed))
-        self.record(segment(rgb, depth, camera, model, config), truth)
+        g = segment(rgb, depth, camera, model, config)
+        self.record(g, truth)
+        if sampler:
+            t0 = time.perf_counter()
+            dist = sample_compositions(g.n_segments, g.edges, g.prob, seed=0)
+            self.sampler_seconds.append(time.perf_counter() - t0)
+            self.coalesced.append(bool(dist.cftp_coalesced))
+            self.ess_min.append(float(dist.ess_min))
 
     def summary(self) -> dict[str, Any]:
         """Pooled and worst-scene figures as a JSON-serialisable dict."""
@@ -140,6 +154,12 @@ class Evaluation(PairRecord):
         out["purity_worst_scene"] = min(per_scene) if per_scene else float("nan")
         out["worst_scene_seed"] = self.seeds[int(np.argmin(per_scene))] if per_scene else None
         out["patches_per_brick"] = out["patches_per_object_pooled"]
+        if self.coalesced:
+            ess = np.array(self.ess_min)
+            out["cftp_coalesced_fraction"] = float(np.mean(self.coalesced))
+            out["ess_min_at_least_200_fraction"] = float(np.mean(ess >= 200))
+            out["ess_min_median"] = float(np.median(ess))
+            out["sampler_ms_p90"] = 1e3 * float(np.percentile(self.sampler_seconds, 90))
         return out
 
 
@@ -163,6 +183,7 @@ def evaluate(
     depth_noise: bool = True,
     config: SegmentConfig = DEFAULT_CONFIG,
     env_kwargs: dict[str, Any] | None = None,
+    sampler: bool = False,
 ) -> Evaluation:
     """Evaluates the pipeline (``config``, ``model``: default when ``None``) on brick scenes."""
     model = load_default_model() if model is None else model
@@ -170,7 +191,7 @@ def evaluate(
     seeds = list(seeds)
     frames = brick_frames(seeds, n_bricks, depth_noise, env_kwargs)
     for seed, (rgb, depth, seg, cam) in zip(seeds, frames, strict=True):
-        ev.add(seed, rgb, depth, seg, cam, model, config)
+        ev.add(seed, rgb, depth, seg, cam, model, config, sampler)
     return ev
 
 
@@ -209,6 +230,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--count", type=int, default=None, help="with --osd: number of scenes")
     parser.add_argument("--reliability", help="write a reliability diagram (PNG) here")
     parser.add_argument(
+        "--sampler", action="store_true", help="also run Algorithm 2 on every brick scene"
+    )
+    parser.add_argument(
         "--env",
         action="append",
         default=[],
@@ -228,7 +252,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     seeds = range(args.first_seed, args.first_seed + args.scenes)
     env_kwargs = dict(_env_argument(text) for text in args.env)
-    ev = evaluate(seeds, model=model, depth_noise=not args.clean, env_kwargs=env_kwargs)
+    ev = evaluate(
+        seeds, model=model, depth_noise=not args.clean, env_kwargs=env_kwargs, sampler=args.sampler
+    )
     _print_summary(ev.summary(), args.reliability)
 
 

@@ -59,3 +59,19 @@ def test_pipeline_on_the_shipped_real_frames():
     assert all(ev.coalesced) and min(ev.ess_min) >= 200
     scene = load_scene(SAMPLES, "test20")
     assert scene.camera["depth_range"] == (0.4, 4.0) and scene.truth.max() == 1
+
+
+def test_pipeline_on_osd_test_scenes_beside_the_repository():
+    """Three OSD test scenes with objects stacked or touching, from ``../shared/data/osd``
+    (CI's layout; ``$BRICKPILE_OSD`` points elsewhere). Not skipped when absent: CI has it."""
+    from perception.osd import default_osd_root
+
+    folder = default_osd_root() / "test"
+    assert (folder / "test16_rgb.png").exists(), (
+        f"OSD frames not found in {folder}: set BRICKPILE_OSD to the folder holding test/"
+    )
+    ev = evaluate_osd(folder, names=["test16", "test26", "test33"], warm_up=False)
+    s = ev.summary()
+    assert s["purity_pooled"] >= 0.9 and s["patches_per_object_median"] <= 8
+    assert s["touching_pairs"]["auc"] >= 0.9
+    assert s["cftp_coalesced_fraction"] >= 2 / 3 and s["most_likely_matches_object"] >= 0.5
