@@ -135,10 +135,10 @@ def regime_markdown(table: pd.DataFrame) -> str:
     """``regime.md``: the paper's comparison per condition, for reading beside the paper."""
     a, b = PAIR
     lines = [
-        "| condition | env | scenes | best object [95% CI] | best composition [95% CI] "
+        "| condition | env | bricks | scenes | best object [95% CI] | best composition [95% CI] "
         "| BO − BC [95% CI] | Mann-Whitney p | BC early (real / cf) | BO early (real / cf) "
         "| disagreement | h* multi-brick share | pair entropy |",
-        "|---|---|---:|---|---|---|---:|---|---|---:|---:|---:|",
+        "|---|---|---:|---:|---|---|---|---:|---|---|---:|---:|---:|",
     ]
     for _, r in table.iterrows():
         r = r.to_dict()
@@ -150,7 +150,8 @@ def regime_markdown(table: pd.DataFrame) -> str:
             )
 
         lines.append(
-            f"| {r['condition']} | `{r['env']}` | {r['scenes']} | {ci(f'mean_{a}')} "
+            f"| {r['condition']} | `{r['env']}` | {r['n_bricks']} | {r['scenes']} "
+            f"| {ci(f'mean_{a}')} "
             f"| {ci(f'mean_{b}')} | {ci('effect')} | {_fmt(r.get('mw_p'), 3)} "
             f"| {_fmt(r.get(f'early_{b}'))} / {_fmt(r.get(f'cf_early_{b}'))} "
             f"| {_fmt(r.get(f'early_{a}'))} / {_fmt(r.get(f'cf_early_{a}'))} "
@@ -170,8 +171,8 @@ def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
     lo = pd.to_numeric(table.get("effect_lo", pd.Series(np.nan)), errors="coerce")
     hi = pd.to_numeric(table.get("effect_hi", pd.Series(np.nan)), errors="coerce")
     measures = (
-        ("pair_entropy", "mean pair entropy of P(c_ij) (bits): the belief's uncertainty"),
-        ("hstar_multi_share", "share of h*'s objects spanning ≥ 2 true bricks (ground truth)"),
+        ("pair_entropy", "mean pair entropy of P(c_ij), bits\n(how uncertain the belief is)"),
+        ("hstar_multi_share", "share of h*'s objects spanning ≥ 2 true bricks\n(ground truth)"),
     )
     scatter = None
     for ax, (col, label) in zip(axes, measures, strict=True):
@@ -183,14 +184,22 @@ def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
         )
         for xi, yi, name in zip(x, effect, table["condition"], strict=True):
             if np.isfinite(xi) and np.isfinite(yi):
-                ax.annotate(str(name), (xi, yi), xytext=(4, 4), textcoords="offset points")
+                ax.annotate(
+                    str(name),
+                    (xi, yi),
+                    xytext=(4, 4),
+                    textcoords="offset points",
+                    fontsize=8,
+                    clip_on=False,
+                )
+        ax.margins(x=0.25, y=0.1)
         ax.axhline(0.0, color="k", lw=0.8, ls="--")
         ax.set_xlabel(label, fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("best object − best composition\n(bricks moved per scene, 95% CI)")
     if scatter is not None:
         bar = fig.colorbar(scatter, ax=list(axes), shrink=0.9)
-        bar.set_label("best composition: share of episodes with a stop (real or counterfactual)")
+        bar.set_label("best composition: share of episodes\nwith a stop (real or counterfactual)")
     fig.suptitle("Regime map: where Eq. 3 beats Eq. 2, one point per condition", fontsize=11)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
