@@ -14,6 +14,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from experiments import store
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -24,7 +26,7 @@ sys.path.insert(0, {testdir!r})
 from fake_runs import stalling_episode
 from experiments import compare
 compare.run_episodes = functools.partial(compare.run_episodes, worker=stalling_episode)
-sys.exit(compare.main(["--agents", "random,oracle", "--scenes", "3", "--jobs", "2",
+sys.exit(compare.main(["--agents", "random,oracle", "--scenes", "3", "--jobs", {jobs!r},
                        "--out", {out!r}, "--quiet", "--no-figures"]))
 """
 
@@ -38,10 +40,10 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _start(tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
+def _start(tmp_path: Path, jobs: int = 2) -> tuple[subprocess.Popen, Path, Path]:
     out, pids = tmp_path / "run", tmp_path / "pids"
     pids.mkdir()
-    script = _SCRIPT.format(testdir=str(Path(__file__).parent), out=str(out))
+    script = _SCRIPT.format(testdir=str(Path(__file__).parent), out=str(out), jobs=str(jobs))
     proc = subprocess.Popen(
         [sys.executable, "-c", script],
         cwd=ROOT,
@@ -51,11 +53,11 @@ def _start(tmp_path: Path) -> tuple[subprocess.Popen, Path, Path]:
         text=True,
         start_new_session=True,  # its own process group, as a terminal's foreground job
     )
-    # Wait until scene 0 of both agents is stored and two workers are busy on scene 1.
+    # Wait until scene 0 of both agents is stored and the workers are busy on scene 1.
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
-        if len(store.finished_keys(out)) == 2 and len(list(pids.iterdir())) >= 2:
+        if len(store.finished_keys(out)) == 2 and len(list(pids.iterdir())) >= min(jobs, 2):
             break
         time.sleep(0.1)
     else:
@@ -80,9 +82,10 @@ def _wait_gone(pids: list[int], seconds: float) -> list[int]:
     return alive
 
 
-def test_ctrl_c_stops_within_seconds_and_says_how_to_resume(tmp_path):
-    proc, out, pids = _start(tmp_path)
-    workers = _workers(pids)
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_ctrl_c_stops_within_seconds_and_says_how_to_resume(tmp_path, jobs):
+    proc, out, pids = _start(tmp_path, jobs)
+    workers = [p for p in _workers(pids) if p != proc.pid]
     t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the whole foreground group
     try:
