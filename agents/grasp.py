@@ -98,20 +98,65 @@ class Grasp:
 
     def features(self) -> np.ndarray:
         """Features for the grasp-success model, in :data:`FEATURE_NAMES` order."""
-        return np.array(
-            [
-                self.spread,
-                self.length,
-                self.top,
-                np.log1p(self.n_points),
-                self.obstruction,
-                self.tilt,
-            ],
-            dtype=np.float64,
-        )
+        raw = [
+            self.spread,
+            self.length,
+            self.top,
+            self.n_points,
+            self.clearance,
+            self.self_clearance,
+            self.tilt,
+        ]
+        return grasp_features(np.array([raw], dtype=np.float64))[0]
 
 
-FEATURE_NAMES = ("spread", "length", "top", "log_points", "obstruction", "tilt")
+FEATURE_NAMES = (
+    "spread",
+    "length",
+    "top",
+    "log_points",
+    "obstruction",
+    "tilt",
+    "clearance",
+    "self_blocked",
+    "obstruction_x_top",
+    "obstruction_sq",
+    "clearance_x_spread",
+    "top_sq",
+    "clearance_x_top",
+    "obstruction_x_spread",
+)
+"""Features of :meth:`Grasp.features` (:func:`grasp_features`): ``obstruction`` =
+max(0, -clearance) and ``self_blocked`` = min(0, self_clearance) let a linear model treat
+blocked and clear paths differently; the products are the interactions a second-order logistic
+model weighted most on held-out grasp attempts (``agents.fit_utility``)."""
+
+
+def grasp_features(raw: np.ndarray) -> np.ndarray:
+    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 7): spread,
+    length, top, n_points, clearance, self_clearance, tilt (metres, count, radians)."""
+    raw = np.asarray(raw, dtype=np.float64)
+    spread, length, top, n_points, clearance, self_clearance, tilt = raw[:, :7].T
+    obstruction = np.maximum(0.0, -clearance)
+    return np.stack(
+        [
+            spread,
+            length,
+            top,
+            np.log1p(n_points),
+            obstruction,
+            tilt,
+            clearance,
+            np.minimum(self_clearance, 0.0),
+            obstruction * top,
+            obstruction**2,
+            clearance * spread,
+            top**2,
+            clearance * top,
+            obstruction * spread,
+        ],
+        axis=1,
+    )
 
 
 def _as_points(points: np.ndarray) -> np.ndarray:

@@ -69,6 +69,25 @@ class _Flat:
         return 1.0 if grasp.valid else 0.0
 
 
+def grasp_fields(h: Hypothesis) -> np.ndarray:
+    """The stored :data:`GRASP_FIELDS` of a hypothesis and its planned grasp."""
+    g = h.grasp
+    return np.array(
+        [
+            g.spread,
+            g.length,
+            g.top,
+            g.n_points,
+            g.clearance,
+            g.self_clearance,
+            g.tilt,
+            h.probability,
+            len(h.segments),
+        ],
+        dtype=np.float64,
+    )
+
+
 def height_maps(cloud: np.ndarray, own: np.ndarray, action: np.ndarray) -> np.ndarray:
     """(2, MAP_SIZE, MAP_SIZE) float32: the scene's and the hypothesis' heights above the grasp
     centre (m; max per cell, -0.03 where empty), in the grasp frame of ``action``."""
@@ -108,7 +127,9 @@ def _choices(belief: Belief, rng: np.random.Generator) -> list[tuple[str, Hypoth
     return out[::-1]
 
 
-def collect_scene(env: Any, name: str, index: int) -> dict[str, np.ndarray]:
+def collect_scene(
+    env: Any, name: str, index: int, max_moves: int = _MAX_MOVES
+) -> dict[str, np.ndarray]:
     """Run one scene's episode and every attempt on it; arrays of per-attempt records."""
     from perception import backproject
     from sampler import SamplerConfig
@@ -117,7 +138,7 @@ def collect_scene(env: Any, name: str, index: int) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed)
     rows: list[dict[str, Any]] = []
-    for step in range(_MAX_MOVES):
+    for step in range(max_moves):
         belief = build_belief(
             obs, info, SamplerConfig(**_SAMPLER), seed=int(rng.integers(2**31 - 1)), utility=_Flat()
         )
@@ -139,17 +160,7 @@ def collect_scene(env: Any, name: str, index: int) -> dict[str, np.ndarray]:
                     "step": step,
                     "selector": SELECTORS.index(selector),
                     "action": g.command,
-                    "fields": [
-                        g.spread,
-                        g.length,
-                        g.top,
-                        g.n_points,
-                        g.clearance,
-                        g.self_clearance,
-                        g.tilt,
-                        h.probability,
-                        len(h.segments),
-                    ],
+                    "fields": grasp_fields(h),
                     "maps": height_maps(cloud, own, g.action).astype(np.float16),
                     "reward": float(result[1]),
                     "outcome": out_info["outcome"],
@@ -184,21 +195,29 @@ def _hypothesis_points(belief: Belief, h: Hypothesis, obs: Any, info: Any) -> np
     return cloud[mine]
 
 
-def collect(directory: Path, attempts: int, name: str, log: Any = None) -> int:
+def collect(
+    directory: Path,
+    attempts: int,
+    name: str,
+    log: Any = None,
+    n_bricks: int = _BRICKS,
+    max_moves: int = _MAX_MOVES,
+) -> int:
     """Collect scenes into ``directory`` until it holds at least ``attempts`` attempts.
 
     Scenes already written are kept (resumable). Returns the number of attempts held.
     """
     from envs import BrickPileEnv
 
+    directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    env = BrickPileEnv(n_bricks=_BRICKS, max_moves=_MAX_MOVES)
+    env = BrickPileEnv(n_bricks=n_bricks, max_moves=max_moves)
     held, index, t0 = count_attempts(directory), 0, time.perf_counter()
     try:
         while held < attempts:
             path = directory / f"scene_{index:05d}.npz"
             if not path.exists():
-                arrays = collect_scene(env, name, index)
+                arrays = collect_scene(env, name, index, max_moves)
                 tmp = path.with_suffix(".tmp.npz")
                 np.savez_compressed(tmp, **arrays)
                 os.replace(tmp, path)

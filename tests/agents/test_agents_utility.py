@@ -5,8 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from agents.fit_utility import fit
+from agents.belief import Hypothesis
+from agents.fit_utility import feature_matrix, fit, metrics, split_scenes
 from agents.grasp import FEATURE_NAMES, plan_grasp
+from agents.grasp_data import GRASP_FIELDS, grasp_fields
 from agents.utility import GraspSuccessModel, load_grasp_model
 
 F = len(FEATURE_NAMES)
@@ -58,12 +60,57 @@ def test_json_round_trip_and_validation(tmp_path):
 def test_fit_recovers_a_known_logistic_relation():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(4000, F))
-    true = np.array([-2.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    true = np.zeros(F)
+    true[0], true[3] = -2.0, 1.0
     y = (rng.random(4000) < 1 / (1 + np.exp(-(x @ true + 0.3)))).astype(int)
     m = fit(x, y, {})
     # Standardised features are ~N(0, 1), so the coefficients are close to the true ones.
     assert m.coef == pytest.approx(true, abs=0.2)
-    assert m.meta["metrics"]["roc_auc_cv"] > 0.8
-    assert m.meta["metrics"]["brier_cv"] < m.meta["metrics"]["brier_base_rate"]
+    assert m.intercept == pytest.approx(0.3, abs=0.15)
     with pytest.raises(ValueError, match="all successes"):
         fit(x, np.ones(4000, int), {})
+
+
+def test_metrics_compare_with_the_base_rate_and_bin_by_prediction():
+    m = metrics(np.array([1, 0, 1, 0]), np.array([0.9, 0.25, 0.65, 0.7]))
+    brier = (0.01 + 0.0625 + 0.1225 + 0.49) / 4  # squared errors by hand
+    assert (m["roc_auc"], m["brier"], m["brier_base_rate"]) == pytest.approx((0.75, brier, 0.25))
+    assert m["brier_reduction"] == pytest.approx(1 - brier / 0.25)
+    rows = [(r["bin"][0], r["n"], r["observed"]) for r in m["reliability"]]
+    np.testing.assert_allclose(rows, [(0.2, 1, 0.0), (0.6, 2, 0.5), (0.8, 1, 1.0)])
+
+
+def test_held_out_scenes_are_the_last_quarter():
+    scene = np.repeat(np.arange(8), 3)
+    test = split_scenes(scene)
+    np.testing.assert_array_equal(np.unique(scene[test]), [6, 7])
+
+
+def test_collected_fields_give_the_planners_features():
+    g = plan_grasp(
+        np.c_[np.random.default_rng(1).uniform(-0.015, 0.015, (200, 2)), np.full(200, 0.019)],
+        others=np.array(
+            [[0.06, 0.0, 0.03], [-0.06, 0.0, 0.03], [0.0, 0.06, 0.03], [0.0, -0.06, 0.03]]
+        ),
+    )
+    h = Hypothesis(frozenset({2, 5}), 0.4, g, 0.0)
+    fields = grasp_fields(h)
+    assert fields[GRASP_FIELDS.index("existence")] == 0.4
+    assert fields[GRASP_FIELDS.index("n_segments")] == 2
+    np.testing.assert_allclose(feature_matrix(fields[None])[0], g.features())
+    assert g.clearance < 0 and g.features()[FEATURE_NAMES.index("obstruction")] == -g.clearance
+
+
+def test_shipped_model_predicts_on_held_out_scenes_and_is_reproduced_from_the_data():
+    from pathlib import Path
+
+    from agents import grasp_data
+
+    meta = load_grasp_model().meta
+    held = meta["held_out"]["logistic"]
+    assert meta["attempts"] >= 2000 and meta["held_out"]["held_out_scenes"] >= 20
+    assert held["roc_auc"] >= 0.80 and held["brier_reduction"] >= 0.25
+    data = grasp_data.load(Path(__file__).parents[2] / "results" / "grasp_attempts")
+    assert len(data["reward"]) == meta["attempts"]
+    refit = fit(feature_matrix(data["fields"]), (data["reward"] > 0).astype(int), {})
+    np.testing.assert_allclose(refit.coef, load_grasp_model().coef, rtol=1e-6, atol=1e-9)

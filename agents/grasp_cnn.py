@@ -1,0 +1,124 @@
+"""A small GQ-CNN-like grasp-success network on height maps around the grasp, for comparison.
+
+Input: the two (32, 32) height maps of ``agents.grasp_data.height_maps`` (the scene's and the
+hypothesis' heights above the grasp centre, in the grasp frame, 4 mm cells), scaled to
+centimetres. Two 3x3 convolution + ReLU + 2x2 max-pool stages (16 and 32 channels), a third
+convolution (32), global average pooling and two dense layers give the logit of success. It is
+trained with torch (CPU, Adam, binary cross-entropy, mirror augmentation across the closing
+line: fingers 2 and 3 sit symmetrically about it, finger 1 on it) and evaluated in NumPy from
+its weights, so a saved network (``.npz``) loads without pickle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_EPOCHS = 40
+_BATCH = 64
+_LR = 2e-3
+_WEIGHT_DECAY = 1e-4
+_SCALE = 100.0  # metres -> centimetres
+
+
+@dataclass(frozen=True)
+class GraspCNN:
+    """Weights of the network (torch layout: conv (out, in, kh, kw), dense (out, in))."""
+
+    weights: dict[str, np.ndarray]
+
+    def probability(self, maps: np.ndarray) -> np.ndarray:
+        """P(success) for (k, 2, 32, 32) height maps (NumPy forward pass)."""
+        x = np.asarray(maps, dtype=np.float32) * _SCALE
+        w = self.weights
+        for k in (1, 2):
+            x = _pool(np.maximum(_conv(x, w[f"c{k}.weight"], w[f"c{k}.bias"]), 0.0))
+        x = np.maximum(_conv(x, w["c3.weight"], w["c3.bias"]), 0.0).mean(axis=(2, 3))
+        x = np.maximum(x @ w["f1.weight"].T + w["f1.bias"], 0.0)
+        logit = (x @ w["f2.weight"].T + w["f2.bias"])[:, 0]
+        return 1.0 / (1.0 + np.exp(-logit))
+
+    def save(self, path: str) -> None:
+        np.savez(path, **self.weights)
+
+
+def load_cnn(path: str) -> GraspCNN:
+    """A network saved by :meth:`GraspCNN.save` (plain arrays, no pickle)."""
+    with np.load(path, allow_pickle=False) as data:
+        return GraspCNN({k: data[k] for k in data.files})
+
+
+def _conv(x: np.ndarray, weight: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """3x3 convolution with zero padding 1 (cross-correlation, as torch)."""
+    k, c, h, wd = x.shape
+    pad = np.pad(x, ((0, 0), (0, 0), (1, 1), (1, 1)))
+    cols = np.lib.stride_tricks.sliding_window_view(pad, (3, 3), axis=(2, 3))  # k,c,h,w,3,3
+    out = np.einsum("kchwij,ocij->kohw", cols, weight, optimize=True)
+    return out + bias[None, :, None, None]
+
+
+def _pool(x: np.ndarray) -> np.ndarray:
+    k, c, h, w = x.shape
+    return x[:, :, : h // 2 * 2, : w // 2 * 2].reshape(k, c, h // 2, 2, w // 2, 2).max(axis=(3, 5))
+
+
+def _torch_net():
+    import torch
+    from torch import nn
+
+    class Net(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.c1 = nn.Conv2d(2, 16, 3, padding=1)
+            self.c2 = nn.Conv2d(16, 32, 3, padding=1)
+            self.c3 = nn.Conv2d(32, 32, 3, padding=1)
+            self.f1 = nn.Linear(32, 32)
+            self.f2 = nn.Linear(32, 1)
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            x = torch.max_pool2d(torch.relu(self.c1(x)), 2)
+            x = torch.max_pool2d(torch.relu(self.c2(x)), 2)
+            x = torch.relu(self.c3(x)).mean(dim=(2, 3))
+            return self.f2(torch.relu(self.f1(x)))[:, 0]
+
+    return Net()
+
+
+def train_cnn(
+    maps: np.ndarray, labels: np.ndarray, seed: int = 0, epochs: int = _EPOCHS
+) -> GraspCNN:
+    """Train the network on (k, 2, 32, 32) height maps and 0/1 labels (CPU, one thread,
+    deterministic)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _train(maps, labels, seed, epochs)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(maps: np.ndarray, labels: np.ndarray, seed: int, epochs: int) -> GraspCNN:
+    import torch
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    x = torch.tensor(np.asarray(maps, dtype=np.float32) * _SCALE)
+    y = torch.tensor(np.asarray(labels, dtype=np.float32))
+    net = _torch_net()
+    opt = torch.optim.Adam(net.parameters(), lr=_LR, weight_decay=_WEIGHT_DECAY)
+    loss_fn = torch.nn.BCEWithLogitsLoss()
+    for _ in range(epochs):
+        order = rng.permutation(len(y))
+        for start in range(0, len(order), _BATCH):
+            idx = torch.tensor(order[start : start + _BATCH])
+            xb = x[idx]
+            flip = torch.tensor(rng.random(len(idx)) < 0.5)
+            xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)  # mirror across x axis
+            opt.zero_grad()
+            loss = loss_fn(net(xb), y[idx])
+            loss.backward()
+            opt.step()
+    return GraspCNN({k: v.detach().numpy().copy() for k, v in net.state_dict().items()})

@@ -1,0 +1,120 @@
+"""Grasp success of the agents on fresh piles and on isolated bricks (issue 9's targets).
+
+Run ``python -m experiments.bench.bench_grasps [--piles 30] [--agents oracle,best-object]
+[--isolated 8] [--out grasps.json]``:
+
+* piles: for each agent, one episode (``--max-moves``, default 6) on each of ``--piles`` fresh
+  12-brick piles whose seeds are derived from ``--name``; every step runs the real pipeline
+  (``agents.build_belief`` with ``--sampler`` settings, the agent's ``decide``) and sends the
+  float64 action it returns. Reported: share of attempts that moved a brick (95% Wilson
+  interval), bricks moved per pile, the outcome counts;
+* isolated: ``--isolated`` scattered layouts of 4 bricks (one of each Duplo type), the oracle
+  agent until the table is clear or 6 moves.
+
+Targets (issue 9): oracle >= 85% of pile attempts, best-object >= 70%, isolated bricks 100%.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.stats import binomtest
+
+from agents import build_belief, make_agent
+from envs import BrickPileEnv
+from sampler import SamplerConfig
+
+
+def _seed(name: str, index: int) -> int:
+    digest = hashlib.sha256(f"{name}/{index}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+
+
+def episode(
+    env: BrickPileEnv,
+    agent: str,
+    seed: int,
+    config: SamplerConfig | None,
+    options: dict[str, Any] | None = None,
+) -> list[str]:
+    """Outcomes of one agent's episode on the scene of ``seed``."""
+    obs, info = env.reset(seed=seed, options=options)
+    rule = make_agent(agent, seed=seed)
+    rng = np.random.default_rng(seed)
+    outcomes = []
+    done = False
+    while not done:
+        belief = build_belief(obs, info, config, seed=int(rng.integers(2**31 - 1)))
+        decision = rule.decide(belief)
+        if decision.stop:
+            break
+        obs, _, terminated, truncated, info = env.step(decision.action)
+        outcomes.append(str(info["outcome"]))
+        done = terminated or truncated
+    return outcomes
+
+
+def summarise(runs: list[list[str]]) -> dict[str, Any]:
+    flat = [o for run in runs for o in run]
+    wins = flat.count("success")
+    ci = binomtest(wins, max(1, len(flat))).proportion_ci(method="wilson")
+    return {
+        "attempts": len(flat),
+        "successes": wins,
+        "rate": wins / max(1, len(flat)),
+        "ci95": [float(ci.low), float(ci.high)],
+        "moved_per_scene": wins / max(1, len(runs)),
+        "outcomes": dict(collections.Counter(flat)),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--piles", type=int, default=30)
+    parser.add_argument("--agents", default="oracle,best-object")
+    parser.add_argument("--isolated", type=int, default=8)
+    parser.add_argument("--max-moves", type=int, default=6)
+    parser.add_argument("--name", default="grasp-targets")
+    parser.add_argument("--sampler", default="", help="e.g. n_ess=200,n_start=100")
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args(argv)
+    settings = dict(kv.split("=") for kv in args.sampler.split(",") if kv)
+    config = SamplerConfig(**{k: int(v) for k, v in settings.items()}) if settings else None
+    t0 = time.perf_counter()
+    report: dict[str, Any] = {
+        "command": "python -m experiments.bench.bench_grasps "
+        + " ".join(argv if argv is not None else sys.argv[1:])
+    }
+    env = BrickPileEnv(max_moves=args.max_moves)
+    for agent in args.agents.split(","):
+        runs = [episode(env, agent, _seed(args.name, i), config) for i in range(args.piles)]
+        report[agent] = summarise(runs)
+        print(agent, json.dumps(report[agent]), flush=True)
+    env.close()
+    if args.isolated:
+        env = BrickPileEnv(n_bricks=4, max_moves=6)
+        runs = [
+            episode(
+                env, "oracle", _seed(args.name + "/isolated", i), config, {"layout": "scattered"}
+            )
+            for i in range(args.isolated)
+        ]
+        env.close()
+        report["isolated_oracle"] = summarise(runs)
+        print("isolated oracle", json.dumps(report["isolated_oracle"]), flush=True)
+    report["seconds"] = round(time.perf_counter() - t0, 1)
+    if args.out:
+        args.out.write_text(json.dumps(report, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

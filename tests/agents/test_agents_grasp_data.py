@@ -1,0 +1,59 @@
+"""Grasp-attempt collection: height maps by hand, resumable collection, the CNN's NumPy forward."""
+
+import numpy as np
+import pytest
+
+from agents import grasp_data
+from agents.grasp_cnn import GraspCNN, _torch_net, load_cnn, train_cnn
+from agents.grasp_data import MAP_CELL, MAP_SIZE, height_maps
+
+
+def test_height_maps_put_points_in_their_grasp_frame_cells():
+    action = np.array([0.1, 0.2, 0.01, np.pi / 2])  # closing along +y
+    # 10 mm along the closing direction (+y), 6 mm to the grasp frame's +y (= table +x), 3 cm up.
+    cloud = np.array([[0.1 + 0.006, 0.2 + 0.010, 0.04], [0.5, 0.5, 0.1]])
+    maps = height_maps(cloud, np.zeros((0, 3)), action)
+    i = int(np.floor(0.010 / MAP_CELL + MAP_SIZE / 2))
+    j = int(np.floor(0.006 / MAP_CELL + MAP_SIZE / 2))
+    assert maps[0, i, j] == pytest.approx(0.03)
+    assert (maps[0] > -0.03).sum() == 1  # the far point is outside the map
+    assert np.all(maps[1] == np.float32(-0.03))
+
+
+def test_collection_is_resumable_and_seeded_by_name(tmp_path):
+    held = grasp_data.collect(tmp_path, 1, "test", n_bricks=2, max_moves=1)
+    first = (tmp_path / "scene_00000.npz").read_bytes()
+    assert held == grasp_data.count_attempts(tmp_path) >= 1
+    more = grasp_data.collect(tmp_path, held + 1, "test", n_bricks=2, max_moves=1)
+    assert (tmp_path / "scene_00000.npz").read_bytes() == first  # kept, not redone
+    data = grasp_data.load(tmp_path)
+    assert len(data["reward"]) == more and set(data["scene"]) == {0, 1}
+    assert data["action"].shape == (more, 5) and data["maps"].shape == (more, 2, 32, 32)
+    assert grasp_data.scene_seed("test", 0) != grasp_data.scene_seed("other", 0)
+    with pytest.raises(ValueError, match="no collected scenes"):
+        grasp_data.load(tmp_path / "empty")
+
+
+def test_cnn_numpy_forward_matches_torch_and_loads_without_pickle(tmp_path):
+    import torch
+
+    torch.manual_seed(0)
+    net = _torch_net()
+    cnn = GraspCNN({k: v.detach().numpy().copy() for k, v in net.state_dict().items()})
+    maps = np.random.default_rng(0).normal(0, 0.01, (5, 2, 32, 32)).astype(np.float32)
+    with torch.no_grad():
+        want = torch.sigmoid(net(torch.tensor(maps * 100.0))).numpy()
+    np.testing.assert_allclose(cnn.probability(maps), want, rtol=1e-4, atol=1e-6)
+    cnn.save(tmp_path / "net.npz")
+    np.testing.assert_allclose(load_cnn(tmp_path / "net.npz").probability(maps), want, atol=1e-6)
+
+
+def test_cnn_learns_a_blocked_finger_path():
+    # Label 1 when the finger-1 side of the map is empty, 0 when something tall stands there.
+    rng = np.random.default_rng(1)
+    maps = np.full((128, 2, 32, 32), -0.03, np.float32)
+    blocked = rng.random(128) < 0.5
+    maps[blocked, 0, 26:30, 12:20] = 0.02
+    net = train_cnn(maps, (~blocked).astype(int), seed=0, epochs=30)
+    p = net.probability(maps)
+    assert p[~blocked].min() > 0.8 and p[blocked].max() < 0.2
