@@ -17,7 +17,11 @@
   composition h*'s objects that span two or more true objects (ground truth, pooled over
   decisions); ``pair_entropy``, the mean binary entropy (bits) of P(c_ij) over candidate
   connections (0: a certain segmenter, 1: coin flips); ``n_compositions``, the mean number
-  of distinct sampled compositions per belief.
+  of distinct sampled compositions per belief; ``chosen_multi_share``, the share of executed
+  grasps whose object spans two or more true objects;
+- the arm: ``grasp_success``, the share of executed grasps that moved a brick, and
+  ``collided_share``, the share that ended ``collided`` (palm or arm hit the table, a wall or
+  a brick).
 
 ``regime_map.png`` puts the effect (with its interval) against the two measures of
 segmentation difficulty, ``pair_entropy`` (what the robot's belief knows) and
@@ -112,9 +116,25 @@ def condition_row(
         row["hstar_multi_share"] = float(multi[known].sum() / total) if total else float("nan")
     else:
         row["hstar_multi_share"] = float("nan")
+    row.update(_outcome_columns(decisions))
     for col in ("pair_entropy", "n_compositions"):
         row[col] = _mean_or_nan(decisions[col]) if len(decisions) and col in decisions else np.nan
     return row
+
+
+def _outcome_columns(decisions: pd.DataFrame) -> dict[str, float]:
+    """Grasp outcomes pooled over the condition's executed grasps, and the chosen objects."""
+    nan = float("nan")
+    if not len(decisions) or "outcome" not in decisions:
+        return {"grasp_success": nan, "collided_share": nan, "chosen_multi_share": nan}
+    grasps = decisions[~decisions["stop"].astype(bool)]
+    outcome = grasps["outcome"].astype(str)
+    chosen = pd.to_numeric(grasps.get("chosen_true_objects"), errors="coerce").dropna()
+    return {
+        "grasp_success": float((outcome == "success").mean()) if len(grasps) else nan,
+        "collided_share": float((outcome == "collided").mean()) if len(grasps) else nan,
+        "chosen_multi_share": float((chosen >= 2).mean()) if len(chosen) else nan,
+    }
 
 
 def regime_table(conditions: Sequence[tuple[str, Path]], seed: int = 0) -> pd.DataFrame:
@@ -137,8 +157,8 @@ def regime_markdown(table: pd.DataFrame) -> str:
     lines = [
         "| condition | env | bricks | scenes | best object [95% CI] | best composition [95% CI] "
         "| BO − BC [95% CI] | Mann-Whitney p | BC early (real / cf) | BO early (real / cf) "
-        "| disagreement | h* multi-brick share | pair entropy |",
-        "|---|---|---:|---:|---|---|---|---:|---|---|---:|---:|---:|",
+        "| disagreement | h* multi-brick share | pair entropy | grasps: success / collided |",
+        "|---|---|---:|---:|---|---|---|---:|---|---|---:|---:|---:|---|",
     ]
     for _, r in table.iterrows():
         r = r.to_dict()
@@ -156,7 +176,8 @@ def regime_markdown(table: pd.DataFrame) -> str:
             f"| {_fmt(r.get(f'early_{b}'))} / {_fmt(r.get(f'cf_early_{b}'))} "
             f"| {_fmt(r.get(f'early_{a}'))} / {_fmt(r.get(f'cf_early_{a}'))} "
             f"| {_fmt(r.get('disagreement'))} | {_fmt(r.get('hstar_multi_share'))} "
-            f"| {_fmt(r.get('pair_entropy'))} |"
+            f"| {_fmt(r.get('pair_entropy'))} "
+            f"| {_fmt(r.get('grasp_success'))} / {_fmt(r.get('collided_share'))} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -94,6 +94,9 @@ def test_local_sweep_writes_runs_and_the_regime_table(local_sweep, capsys):
         assert row["effect"] == bo["best-object"] - bo["best-composition"]
         share = decisions["hstar_multi"].sum() / decisions["hstar_objects"].sum()
         assert row["hstar_multi_share"] == pytest.approx(share)
+        grasps = decisions[~decisions["stop"]]
+        assert row["grasp_success"] == (grasps["outcome"] == "success").mean()
+        assert row["collided_share"] == (grasps["outcome"] == "collided").mean()
         assert (run / "summary.md").exists() and (run / "boxplot.png").exists()
     assert (local_sweep / "regime_map.png").stat().st_size > 0
     assert "| three |" in (local_sweep / "regime.md").read_text()
