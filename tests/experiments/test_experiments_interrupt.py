@@ -19,6 +19,9 @@ import pytest
 from experiments import store
 
 ROOT = Path(__file__).resolve().parents[2]
+# Seconds allowed for the run (and its workers) to be gone after the signal: well under the
+# 60 s a stalled episode still has to go, far above the ~1-3 s they take on a quiet machine.
+_EXIT_BOUND = 30
 
 _SCRIPT = """
 import functools, sys
@@ -86,19 +89,20 @@ def _wait_gone(pids: list[int], seconds: float) -> list[int]:
 def test_ctrl_c_stops_within_seconds_and_says_how_to_resume(tmp_path, jobs):
     proc, out, pids = _start(tmp_path, jobs)
     workers = [p for p in _workers(pids) if p != proc.pid]
-    t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the whole foreground group
+    # The stalled episodes have a minute to go: a run that waited for its workers (the old
+    # behaviour, 44 s) cannot exit within this bound, whatever the machine's load. How fast it
+    # exits on a quiet machine is a measurement, not an assertion (no timed tests).
     try:
-        _, err = proc.communicate(timeout=10)
+        _, err = proc.communicate(timeout=_EXIT_BOUND)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert time.monotonic() - t0 < 5
     assert proc.returncode == 130
     assert "Traceback" not in err
     assert f"interrupted: 2 finished episode(s) are kept in {out}" in err
     assert "run the same command again to resume" in err
-    assert _wait_gone(workers, 5) == []
+    assert _wait_gone(workers, _EXIT_BOUND) == []
     assert store.finished_keys(out) == {"oracle__s00000", "random__s00000"}
 
 
@@ -107,7 +111,7 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path):
     workers = _workers(pids)
     assert all(_alive(p) for p in workers)
     os.kill(proc.pid, signal.SIGKILL)
-    proc.communicate(timeout=10)
+    proc.communicate(timeout=_EXIT_BOUND)
     # The workers were mid-episode with a minute to go; they must not outlive the parent.
-    assert _wait_gone(workers, 5) == []
+    assert _wait_gone(workers, _EXIT_BOUND) == []
     assert store.finished_keys(out) == {"oracle__s00000", "random__s00000"}
