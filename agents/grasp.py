@@ -38,6 +38,12 @@ brick. BrickPile-v0's action z is where the closed fingertips meet, and they swe
 closing, so aiming low pinches the brick across its lower half. Tuned on pile grasps at the
 highest true bricks (0.004: 0/16 succeeded; 0.012 / 0.015 / 0.017: 21 / 23 / 24 of 32)."""
 
+_TILTED_FRACTION = 0.35
+"""When the hypothesis' visible points span more height than the grasp's depth below the top
+needs (a brick leaning on others shows its sloping face), the grasp centre goes no higher than
+this fraction of that span above its lowest points (5th percentile), the rule BrickPile-v0's own
+oracle uses for objects resting on others."""
+
 _MIN_GRASP_Z = 0.004
 """Lowest grasp-centre height above the table (metres), the same floor BrickPile-v0's own oracle
 grasps use (the fingertips dip ~2 mm below the centre while closing)."""
@@ -244,7 +250,8 @@ def plan_grasp(
         return Grasp(action, np.inf, np.inf, float(action[2]), n, 0.0, 0.0, False, opening=opening)
     centre, spread, length, yaw = _footprint(pts[:, :2])
     top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
-    z = max(top - _BELOW_TOP, _MIN_GRASP_Z)
+    bottom = float(np.percentile(pts[:, 2], 100.0 - _TOP_PERCENTILE))
+    z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
     tilt = 0.0
     if normal is not None:
         nz = float(np.clip(abs(np.asarray(normal, dtype=np.float64)[2]), 0.0, 1.0))

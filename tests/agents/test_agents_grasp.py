@@ -69,6 +69,17 @@ def test_too_wide_hypothesis_is_invalid_and_threshold_is_configurable():
     assert MAX_SPREAD == 0.04
 
 
+def test_a_leaning_brick_is_grasped_low_on_its_visible_span():
+    # The sloping top face of a brick leaning at 45 degrees: 15 mm below its top would pinch its
+    # upper edge; the grasp goes to 35% of the visible span above its lowest points instead.
+    u, v = np.meshgrid(np.linspace(0, 0.045, 30), np.linspace(-0.016, 0.016, 12))
+    pts = np.c_[u.ravel(), v.ravel(), 0.015 + u.ravel()]
+    g = plan_grasp(pts)
+    top, bottom = np.percentile(pts[:, 2], [95, 5])
+    assert g.action[2] == pytest.approx(bottom + 0.35 * (top - bottom))
+    assert g.action[2] < top - 0.015
+
+
 def test_low_objects_are_grasped_no_lower_than_the_safe_height():
     pts = box_corners_top((0, 0), (0.03, 0.02), 0.0, 0.010)
     g = plan_grasp(pts)
