@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from perception_flat import box_frame
+from perception_flat import CAM_H, box_frame, down_camera
 from perception_synth import render_pile
 
 from perception.cloud import build_cloud
@@ -93,8 +93,6 @@ def test_patch_stage_is_deterministic():
 
 
 def test_normals_and_plane_fit_of_a_tilted_plane_are_exact():
-    from perception_flat import CAM_H, down_camera
-
     cam = down_camera()
     k = cam["intrinsics"]
     tilt = np.radians(25.0)
