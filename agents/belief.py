@@ -235,15 +235,47 @@ def fixture_points(
     return inside, cloud[inside]
 
 
-_OBSTACLE_VOXEL = 0.005
-"""Fixture points are thinned to one per cube of this side (metres) before grasp planning."""
+FIXTURE_SPACING = 0.003
+"""Fixture surfaces are sampled on a grid this fine (metres) for grasp planning: every point of a
+face is within 2.1 mm of a sample, about the 2 mm voxel of the fingers' signed-distance fields
+(``agents.hand``); at 2 mm planning in the bin took 4x as long as on an open pile."""
 
 
-def thin_points(points: np.ndarray, voxel: float = _OBSTACLE_VOXEL) -> np.ndarray:
-    """One point per occupied ``voxel``-sided cube (the first in input order), (k, 3)."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    _, first = np.unique(np.floor(points / voxel), axis=0, return_index=True)
-    return points[np.sort(first)]
+def fixture_surface(
+    fixtures: Mapping[str, Any] | None, spacing: float = FIXTURE_SPACING
+) -> np.ndarray:
+    """Points (m, 3) on the top and the four sides of every fixture box, ``spacing`` apart.
+
+    The fixtures are known geometry (``info["fixtures"]``: ``centre`` (k, 3), ``size`` (k, 3)
+    full extents, ``yaw`` (k,), table frame), so a grasp is checked against the whole of each
+    wall, not only the pixels the camera sees of it.
+    """
+    if fixtures is None or len(fixtures["centre"]) == 0:
+        return np.zeros((0, 3))
+    if not spacing > 0:
+        raise ValueError(f"spacing must be positive, got {spacing}")
+    out = []
+    for centre, size, yaw in zip(
+        np.asarray(fixtures["centre"], float),
+        np.asarray(fixtures["size"], float),
+        np.asarray(fixtures["yaw"], float),
+        strict=True,
+    ):
+        half = 0.5 * size
+        axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / spacing)) + 1)) for h in half]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        on_face = np.isclose(np.abs(grid[:, :2]), half[:2]).any(axis=1) | np.isclose(
+            grid[:, 2], half[2]
+        )
+        local = grid[on_face]
+        c, s = np.cos(yaw), np.sin(yaw)
+        out.append(
+            centre
+            + np.c_[
+                c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]
+            ]
+        )
+    return np.concatenate(out)
 
 
 def build_belief(
@@ -263,8 +295,8 @@ def build_belief(
         obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
         info: The step's info; needs ``camera``; ``segmentation`` (ground truth) is used only
             for the oracle's ``truth`` hypotheses. Pixels on ``fixtures`` (the bin's walls) are
-            made invalid before perception (:func:`fixture_points`) and their points, thinned
-            to one per 5 mm cube, are obstacles for every grasp.
+            made invalid before perception (:func:`fixture_points`) and the fixtures' surfaces
+            (:func:`fixture_surface`) are obstacles for every grasp.
         sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
         seed: Seed of the sampler's random numbers.
         perception_model: Patch-pair classifier (``None``: the shipped default).
@@ -292,8 +324,9 @@ def build_belief(
     timings = {}
     t0 = time.perf_counter()
     depth = obs["depth"]
-    on_fixture, walls = fixture_points(depth, info)
-    obstacles = thin_points(walls) if len(walls) else None
+    on_fixture, _ = fixture_points(depth, info)
+    walls = fixture_surface(info.get("fixtures"))
+    obstacles = walls if len(walls) else None
     if on_fixture.any():
         depth = np.where(on_fixture, 0.0, depth).astype(np.asarray(depth).dtype)
     graph = segment(obs["rgb"], depth, info["camera"], model=perception_model)

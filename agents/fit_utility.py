@@ -171,10 +171,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--collect", type=int, default=0, help="first collect this many attempts")
     parser.add_argument("--name", default="grasp-utility", help="collection name (scene seeds)")
     parser.add_argument("--cnn", action="store_true", help="also evaluate the height-map CNN")
+    parser.add_argument(
+        "--shard",
+        default="0/1",
+        help="K/N: collect scene indices K, K+N, ... (N processes filling one --data side by "
+        "side); with N > 1 only collect, then fit in one more call without --collect",
+    )
     args = parser.parse_args(argv)
+    try:
+        shard = tuple(int(v) for v in args.shard.split("/"))
+        if len(shard) != 2:
+            raise ValueError
+    except ValueError:
+        parser.error(f"--shard {args.shard!r}: expected K/N, e.g. 0/2")
     t0 = time.perf_counter()
     if args.collect:
-        grasp_data.collect(args.data, args.collect, args.name, log=sys.stderr)
+        try:
+            grasp_data.collect(args.data, args.collect, args.name, log=sys.stderr, shard=shard)
+        except ValueError as err:
+            parser.error(str(err))
+        if shard[1] > 1:
+            return 0
     data = grasp_data.load(args.data)
     if len(data["reward"]) < 20:
         parser.error(f"{args.data} holds {len(data['reward'])} attempts; collect at least 20")

@@ -8,11 +8,14 @@ surface. The footprint is the minimum-area rectangle around the points projected
 where principal axes are undefined on square bricks. The paper labels a grasp valid when its
 spread does not exceed 4 cm.
 
-Which of the two closing lines (when both satisfy that rule) and which hand orientation (finger 1
-on either side) is chosen by the hand's own kinematics: the volume the Jaco's fingers sweep on the
-way down and while closing (``agents.hand``) is checked against every point that is not the
-hypothesis, and the grasp with the most clearance wins. The clearance is a grasp attribute the
-success model uses; it never changes validity.
+Which of the two closing lines (when both satisfy that rule), which hand orientation (finger 1
+on either side) and which pre-close finger opening (:data:`OPENINGS`) is chosen by the hand's own
+kinematics: the volume the Jaco's fingers sweep on the way down and while closing
+(``agents.hand``) is checked against every point that is not the hypothesis, and the grasp with
+the most clearance wins. The clearance is a grasp attribute the success model uses; it never
+changes validity. Two things do, because they make a grasp impossible rather than risky: an
+action outside ``BrickPile-v0``'s action bounds (``step`` would refuse it), and fingers that
+would run into a fixture (the bin's walls do not give way as a neighbouring brick may).
 """
 
 from __future__ import annotations
@@ -24,10 +27,18 @@ import cv2
 import numpy as np
 
 from agents.hand import CLEARANCE_CAP, FingerSweep, finger_sweep, grasp_frame
-from envs.jaco import FINGER_PRECLOSE
+from envs.brickpile import ACTION_HIGH, ACTION_LOW, PRECLOSE_MAX
+from envs.jaco import FINGER_OPEN
 
 MAX_SPREAD = 0.04
 """The paper's validity rule: a grasp is valid when its spread does not exceed 4 cm."""
+
+OPENINGS = (FINGER_OPEN, 0.5, 0.8)
+"""Pre-close finger angles (rad) the planner tries, fully open first. With the Jaco's fingers at
+0.15 / 0.5 / 0.8 rad the fingertips reach 97 / 76 / 54 mm beside the grasp centre and stop 28 /
+9 / 0 mm above it (``envs.jaco.finger_hulls``), while the inner tips stay 31 mm or more from it at
+0.8 rad: wider than half the largest valid spread (20 mm). Pre-closing keeps the fingers off
+neighbours and bin walls that the open hand would land on; the clearance decides."""
 
 _TOP_PERCENTILE = 95.0
 """Top surface height = this percentile of the points' z (robust to depth noise spikes)."""
@@ -56,6 +67,13 @@ _CANDIDATE_MARGIN = 0.001
 larger by more than this (metres): ties keep the footprint's minor axis, in the orientation with
 the smaller wrist turn (yaw in [-pi/2, pi/2))."""
 
+FIXTURE_MARGIN = 0.006
+"""The fingers' path must stay at least this far (metres) from fixtures for a grasp to be valid.
+The grasp cycle closes within 3 mm and 3 degrees of the commanded pose (3 mm more at the 54-97
+mm reach of the fingertips); measured in the bin layout (120 attempts of best-object and the
+oracle, walls from ``agents.belief.fixture_surface``): 11 of 25 grasps with 3-6 mm clearance
+to the walls ended "collided" (a fingertip on a wall), 4 of 93 with more."""
+
 _NEAR = 0.16
 """Only scene points within this horizontal distance (metres) of the grasp centre can meet the
 fingers (they reach at most 97 mm beside it, 0.115 m with the grid margin)."""
@@ -75,13 +93,20 @@ class Grasp:
         obstruction: How deep (metres) the deepest point that is not the hypothesis lies inside
             the fingers' path (descent and closing); 0 when the path is clear.
         tilt: Angle (radians) between the hypothesis' mean surface normal and the vertical.
-        valid: Whether the paper's rule holds (spread <= max spread) and the plan is well-posed.
+        valid: Whether the paper's rule holds (spread <= max spread) and the plan is well-posed:
+            enough points, ``in_bounds``, and fingers clear of fixtures.
         clearance: Signed distance (metres, within +-:data:`agents.hand.CLEARANCE_CAP`) from
             the fingers' path to the nearest point that is not the hypothesis (other segments
             and extra obstacles); negative: a finger would touch it.
         self_clearance: Signed distance from the descending fingers to the hypothesis' own
             points; negative: a finger would land on the object instead of beside it.
         opening: Pre-close finger angle (rad) the plan assumes (``command`` sends it).
+        in_bounds: Whether ``action`` lies inside ``BrickPile-v0``'s action bounds
+            (:data:`envs.brickpile.ACTION_LOW` .. ``ACTION_HIGH``); a grasp outside them is not
+            valid (``step`` would refuse it).
+        fixture_clearance: Signed distance from the fingers' path to the ``obstacles`` alone
+            (fixtures such as the bin's walls, which do not give way); a grasp whose fingers
+            would pass nearer than :data:`FIXTURE_MARGIN` to one is not valid.
     """
 
     action: np.ndarray
@@ -94,12 +119,15 @@ class Grasp:
     valid: bool
     clearance: float = CLEARANCE_CAP
     self_clearance: float = CLEARANCE_CAP
-    opening: float = FINGER_PRECLOSE
+    opening: float = FINGER_OPEN
+    in_bounds: bool = True
+    fixture_clearance: float = CLEARANCE_CAP
 
     @property
     def command(self) -> np.ndarray:
-        """(5,) ``[x, y, z, yaw, opening]``: the action with its pre-close opening for
-        ``BrickPile-v0`` (the 4-entry ``action`` uses the env's ``preclose``)."""
+        """(5,) ``[x, y, z, yaw, opening]``: the action with its pre-close opening, what the
+        agents send to ``BrickPile-v0`` (a 4-entry ``action`` would use the env's ``preclose``
+        instead of the opening this grasp was planned with)."""
         return np.r_[self.action, self.opening]
 
     def features(self) -> np.ndarray:
@@ -208,6 +236,26 @@ def _clearance(sweep: FingerSweep, action: np.ndarray, pts: np.ndarray, spread: 
     return clear
 
 
+def _in_bounds(action: np.ndarray) -> bool:
+    """Whether ``action`` lies inside BrickPile-v0's action bounds (the env's own tolerance)."""
+    low, high = ACTION_LOW.astype(np.float64), ACTION_HIGH.astype(np.float64)
+    tol = 1e-6 * np.maximum(1.0, np.abs(high))
+    return bool(np.all((action >= low - tol) & (action <= high + tol)))
+
+
+def _openings(opening: float | Sequence[float] | None) -> tuple[float, ...]:
+    if opening is None:
+        return OPENINGS
+    values = (opening,) if np.isscalar(opening) else tuple(opening)
+    if not values:
+        raise ValueError("opening: give a pre-close angle, a non-empty sequence of them, or None")
+    out = tuple(float(v) for v in values)
+    for v in out:
+        if not FINGER_OPEN <= v <= PRECLOSE_MAX:
+            raise ValueError(f"opening={v} is outside [{FINGER_OPEN}, {PRECLOSE_MAX}] rad")
+    return out
+
+
 def plan_grasp(
     points: np.ndarray,
     *,
@@ -215,15 +263,17 @@ def plan_grasp(
     others: np.ndarray | None = None,
     obstacles: np.ndarray | None = None,
     max_spread: float = MAX_SPREAD,
-    opening: float = FINGER_PRECLOSE,
+    opening: float | Sequence[float] | None = None,
 ) -> Grasp:
     """Plan a top-down grasp on one object hypothesis.
 
     The closing line crosses the footprint's minor axis; when the major axis also satisfies the
     spread rule, closing across it is a candidate too; each line is tried in both hand
-    orientations (finger 1 on either side). The candidate whose finger path (from the hand
-    model, :func:`agents.hand.finger_sweep`) keeps the largest clearance to everything that is
-    not the hypothesis, and whose descending fingers miss the hypothesis itself, wins.
+    orientations (finger 1 on either side) and with each pre-close opening. The candidate whose
+    finger path (from the hand model, :func:`agents.hand.finger_sweep`) keeps clear of the
+    fixtures (``obstacles``) and, among those, keeps the largest clearance to everything that is
+    not the hypothesis while its descending fingers miss the hypothesis itself, wins; near-ties (within 1 mm) keep the earlier candidate: the minor
+    axis, the smaller wrist turn, the wider opening.
 
     Args:
         points: (m, 3) table-frame points of the hypothesis (finite).
@@ -231,23 +281,35 @@ def plan_grasp(
         others: Optional (k, 3) points of the rest of the scene.
         obstacles: Optional (j, 3) further points the fingers must avoid (e.g. fixtures).
         max_spread: Validity threshold on the spread (metres); the paper's 4 cm by default.
-        opening: Pre-close finger angle (rad) the grasp will be executed with.
+        opening: Pre-close finger angle (rad) the grasp will be executed with, a sequence of
+            candidate angles, or ``None`` for :data:`OPENINGS`.
 
     Returns:
         The planned :class:`Grasp`.
 
     Raises:
-        ValueError: If the points are malformed, ``max_spread`` is not positive or ``opening``
+        ValueError: If the points are malformed, ``max_spread`` is not positive or an opening
             is outside the fingers' range.
     """
     if not max_spread > 0:
         raise ValueError(f"max_spread must be positive, got {max_spread}")
     pts = _as_points(points)
     n = len(pts)
-    sweep = finger_sweep(float(opening))
+    sweeps = [finger_sweep(o) for o in _openings(opening)]
     if n < 3:
         action = np.zeros(4) if n == 0 else np.r_[pts.mean(axis=0), 0.0]
-        return Grasp(action, np.inf, np.inf, float(action[2]), n, 0.0, 0.0, False, opening=opening)
+        return Grasp(
+            action,
+            np.inf,
+            np.inf,
+            float(action[2]),
+            n,
+            0.0,
+            0.0,
+            False,
+            opening=sweeps[0].opening,
+            in_bounds=_in_bounds(action),
+        )
     centre, spread, length, yaw = _footprint(pts[:, :2])
     top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
     bottom = float(np.percentile(pts[:, 2], 100.0 - _TOP_PERCENTILE))
@@ -256,9 +318,14 @@ def plan_grasp(
     if normal is not None:
         nz = float(np.clip(abs(np.asarray(normal, dtype=np.float64)[2]), 0.0, 1.0))
         tilt = float(np.arccos(nz))
-    rest = [_as_points(p) for p in (others, obstacles) if p is not None]
-    near = np.concatenate(rest) if rest else np.zeros((0, 3))
-    near = near[np.linalg.norm(near[:, :2] - centre, axis=1) < _NEAR]
+
+    def close_by(p: np.ndarray | None) -> np.ndarray:
+        if p is None:
+            return np.zeros((0, 3))
+        q = _as_points(p)
+        return q[np.linalg.norm(q[:, :2] - centre, axis=1) < _NEAR]
+
+    movable, fixed = close_by(others), close_by(obstacles)
     lines = [(yaw, spread, length)]
     if length <= max_spread:
         lines.append((yaw + np.pi / 2.0, length, spread))
@@ -266,15 +333,38 @@ def plan_grasp(
     for line_yaw, line_spread, line_length in lines:
         for flip in (0.0, np.pi):
             action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip)])
-            clear = _clearance(sweep, action, near, line_spread)
-            own = float(sweep.clearance(grasp_frame(pts, action), descent_only=True).min())
-            score = min(clear, own)
-            if best is None or score > best[0] + _CANDIDATE_MARGIN:
-                best = (score, action, line_spread, line_length, clear, own)
-    _, action, spread, length, clear, own = best
-    valid = bool(spread <= max_spread and n >= _MIN_POINTS)
+            local = grasp_frame(pts, action)
+            for sweep in sweeps:
+                wall = _clearance(sweep, action, fixed, line_spread)
+                clear = min(_clearance(sweep, action, movable, line_spread), wall)
+                own = float(sweep.clearance(local, descent_only=True).min())
+                free = wall >= FIXTURE_MARGIN
+                score = min(clear, own)
+                if (
+                    best is None
+                    or (free and not best[0])
+                    or (free == best[0] and score > best[1] + _CANDIDATE_MARGIN)
+                ):
+                    best = (free, score, action, line_spread, line_length, clear, own, sweep, wall)
+    free, _, action, spread, length, clear, own, sweep, wall = best
+    in_bounds = _in_bounds(action)
+    valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
     obstruction = max(0.0, -clear)
-    return Grasp(action, spread, length, top, n, obstruction, tilt, valid, clear, own, opening)
+    return Grasp(
+        action,
+        spread,
+        length,
+        top,
+        n,
+        obstruction,
+        tilt,
+        valid,
+        clear,
+        own,
+        sweep.opening,
+        in_bounds,
+        wall,
+    )
 
 
 def plan_grasps(
@@ -284,7 +374,7 @@ def plan_grasps(
     normals: np.ndarray | None = None,
     obstacles: np.ndarray | None = None,
     max_spread: float = MAX_SPREAD,
-    opening: float = FINGER_PRECLOSE,
+    opening: float | Sequence[float] | None = None,
 ) -> list[Grasp]:
     """Plan one grasp per hypothesis, each a set of segment ids of one scene.
 
@@ -295,7 +385,8 @@ def plan_grasps(
             point-count-weighted mean.
         obstacles: Optional (j, 3) further points every grasp's fingers must avoid.
         max_spread: Validity threshold on the spread (metres).
-        opening: Pre-close finger angle (rad) the grasps will be executed with.
+        opening: Pre-close finger angle(s) (rad) to plan with, as in :func:`plan_grasp`
+            (``None``: :data:`OPENINGS`).
 
     Returns:
         The grasps, in the order of ``hypotheses``.

@@ -120,7 +120,7 @@ def _choices(belief: Belief, rng: np.random.Generator) -> list[tuple[str, Hypoth
         picks.insert(0, ("particle", valid[int(rng.integers(len(valid)))]))
     seen, out = set(), []
     for name, h in reversed(picks):  # keep the later (best-object first) of duplicates
-        key = tuple(np.round(h.grasp.action, 6))
+        key = tuple(np.round(h.grasp.command, 6))
         if key not in seen:
             seen.add(key)
             out.append((name, h))
@@ -153,7 +153,7 @@ def collect_scene(
                 env.restore(snap)
             g = h.grasp
             own = _hypothesis_points(belief, h, obs, info)
-            result = env.step(g.action)
+            result = env.step(g.command)
             out_info = result[4]
             rows.append(
                 {
@@ -202,17 +202,25 @@ def collect(
     log: Any = None,
     n_bricks: int = _BRICKS,
     max_moves: int = _MAX_MOVES,
+    shard: tuple[int, int] = (0, 1),
 ) -> int:
     """Collect scenes into ``directory`` until it holds at least ``attempts`` attempts.
 
-    Scenes already written are kept (resumable). Returns the number of attempts held.
+    Scenes already written are kept (resumable). ``shard=(k, n)``: this process takes the scene
+    indices ``k, k + n, ...`` and stops when the directory (all shards' scenes) holds enough, so
+    ``n`` processes can fill one directory side by side; which scenes they end with then
+    depends on their speeds, the fit from a given directory does not. Returns the number of
+    attempts held.
     """
+    k, n_shards = shard
+    if not (n_shards >= 1 and 0 <= k < n_shards):
+        raise ValueError(f"shard {k}/{n_shards}: need 0 <= K < N")
     from envs import BrickPileEnv
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     env = BrickPileEnv(n_bricks=n_bricks, max_moves=max_moves)
-    held, index, t0 = count_attempts(directory), 0, time.perf_counter()
+    held, index, t0 = count_attempts(directory), k, time.perf_counter()
     try:
         while held < attempts:
             path = directory / f"scene_{index:05d}.npz"
@@ -221,7 +229,7 @@ def collect(
                 tmp = path.with_suffix(".tmp.npz")
                 np.savez_compressed(tmp, **arrays)
                 os.replace(tmp, path)
-                held += len(arrays["reward"])
+                held = count_attempts(directory)
                 if log is not None:
                     print(
                         f"scene {index}: {len(arrays['reward'])} attempts, {held} held, "
@@ -229,7 +237,7 @@ def collect(
                         file=log,
                         flush=True,
                     )
-            index += 1
+            index += n_shards
     finally:
         env.close()
     return held

@@ -115,7 +115,7 @@ class DecisionEnv(gym.Env):
             self._belief = None
             empty = np.zeros(self._k * N_FEATURES, np.float32)
             return empty, 0.0, True, False, {"stop": True}
-        grasp = self._belief.hypotheses[chosen].grasp.action.astype(np.float32)
+        grasp = self._belief.hypotheses[chosen].grasp.command
         obs, reward, terminated, truncated, info = self._env.step(grasp)
         table = self._observe(obs, info)
         return (

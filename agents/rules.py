@@ -27,7 +27,8 @@ class Decision:
 
     Attributes:
         agent: Name of the agent that decided.
-        action: (4,) grasp ``[x, y, z, yaw]`` for ``BrickPile-v0``, or ``None`` to stop.
+        action: (5,) grasp ``[x, y, z, yaw, pre-close opening]`` to send to ``BrickPile-v0``
+            (the planned grasp's :attr:`agents.grasp.Grasp.command`), or ``None`` to stop.
         hypothesis: Index of the chosen hypothesis in ``belief.hypotheses`` (in ``belief.truth``
             for the oracle), or -1 when stopping.
         segments: Segment ids of the chosen hypothesis.
@@ -80,7 +81,7 @@ class Decision:
             raise ValueError(f"hypothesis {index} has no valid grasp (spread {h.grasp.spread})")
         return cls(
             agent=agent,
-            action=h.grasp.action.copy(),
+            action=h.grasp.command,
             hypothesis=int(index),
             segments=h.segments,
             existence=h.probability,

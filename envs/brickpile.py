@@ -32,8 +32,8 @@ from envs.sensor import SensorName, make_sensor
 # Reachable workspace of top-down grasps (grasp centre, table frame): x, y, z (m), yaw (rad).
 # Inside these bounds some poses are still out of reach (near the base, far corners): those
 # are failed moves with outcome "unreachable", not errors.
-_ACTION_LOW = np.array([-0.30, -0.30, 0.0, -np.pi], dtype=np.float32)
-_ACTION_HIGH = np.array([0.30, 0.30, 0.20, np.pi], dtype=np.float32)
+ACTION_LOW = np.array([-0.30, -0.30, 0.0, -np.pi], dtype=np.float32)
+ACTION_HIGH = np.array([0.30, 0.30, 0.20, np.pi], dtype=np.float32)
 # After a grasp cycle the remaining pile may still move: settle at most this long, s.
 _POST_SETTLE_MAX = 1.0
 # An object is on the table while its centre is over the table top and below this height, m.
@@ -43,7 +43,7 @@ _ON_TABLE_MAX_Z = 0.30
 _STORAGE_Z = -3.0
 # Largest pre-close finger angle an action may ask for, rad: beyond it the fingertips of a
 # top-down hand pass below the grasp centre before they close (jaco finger kinematics).
-_PRECLOSE_MAX = 1.0
+PRECLOSE_MAX = 1.0
 # The object "at" a grasp: the one whose footprint (grown by this margin, m) holds the grasp
 # centre, of those whose vertical extent holds it; see _object_at.
 _AT_MARGIN = 0.003
@@ -219,8 +219,8 @@ class BrickPileEnv(gym.Env):
             raise ValueError(
                 f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']} or None"
             )
-        if not FINGER_OPEN <= preclose <= _PRECLOSE_MAX:
-            raise ValueError(f"preclose={preclose} is outside [{FINGER_OPEN}, {_PRECLOSE_MAX}] rad")
+        if not FINGER_OPEN <= preclose <= PRECLOSE_MAX:
+            raise ValueError(f"preclose={preclose} is outside [{FINGER_OPEN}, {PRECLOSE_MAX}] rad")
         self._preclose = float(preclose)
         colours = resolve_palette(palette)
         sensor_name = resolve_sensor(sensor, bool(depth_noise))
@@ -263,7 +263,7 @@ class BrickPileEnv(gym.Env):
                 "depth": spaces.Box(0.0, far, (h, w), np.float32),
             }
         )
-        self.action_space = spaces.Box(_ACTION_LOW, _ACTION_HIGH, dtype=np.float32)
+        self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
         self._specs: tuple[ObjectSpec, ...] = ()
         self._in_play = np.zeros(self._n, bool)
         self._final_pos = np.zeros((self._n, 3))
@@ -485,8 +485,8 @@ class BrickPileEnv(gym.Env):
                 "or (5,) = [x, y, z, yaw, pre-close finger angle]"
             )
         names = ("x", "y", "z", "yaw", "pre-close")
-        low = np.r_[_ACTION_LOW, FINGER_OPEN]
-        high = np.r_[_ACTION_HIGH, _PRECLOSE_MAX]
+        low = np.r_[ACTION_LOW, FINGER_OPEN]
+        high = np.r_[ACTION_HIGH, PRECLOSE_MAX]
         for k in range(len(act)):
             if not np.isfinite(act[k]):
                 raise ValueError(f"action[{k}] ({names[k]}) = {act[k]} is not finite")

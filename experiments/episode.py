@@ -160,12 +160,12 @@ def pipeline_arrays(
     comp_w = np.array([w for _, w in top], dtype=np.float64)
     names = list(decisions)
     chosen = np.zeros((len(names), n), dtype=bool)
-    actions = np.full((len(names), 4), np.nan)
+    actions = np.full((len(names), 5), np.nan)
     for i, name in enumerate(names):
         d = decisions[name]
         chosen[i, sorted(d.segments)] = True
         if not d.stop:
-            actions[i] = np.asarray(d.action, dtype=np.float64)
+            actions[i] = _action5(d.action)
     cam = info["camera"]
     return {
         "crop_box": box,
@@ -180,6 +180,13 @@ def pipeline_arrays(
         "intrinsics": np.asarray(cam["intrinsics"], dtype=np.float64),
         "cam_to_world": np.asarray(cam["cam_to_world"], dtype=np.float64),
     }
+
+
+def _action5(action: np.ndarray) -> np.ndarray:
+    """A decision's action as 5 entries; a 4-entry action (a custom agent's, which the env runs
+    with its ``preclose``) gets NaN as its opening."""
+    act = np.asarray(action, dtype=np.float64).ravel()
+    return np.r_[act, np.nan] if act.shape == (4,) else act
 
 
 def _render_seconds(env: gymnasium.Env) -> float:
@@ -206,7 +213,7 @@ def _decision_row(
     truth: np.ndarray | None,
 ) -> dict[str, Any]:
     d = decisions[spec.agent]
-    action = np.full(4, np.nan) if d.stop else np.asarray(d.action, dtype=np.float64)
+    action = np.full(5, np.nan) if d.stop else _action5(d.action)
     row: dict[str, Any] = {
         "agent": spec.agent,
         "scene": spec.scene,
@@ -223,6 +230,7 @@ def _decision_row(
         "action_y": float(action[1]),
         "action_z": float(action[2]),
         "action_yaw": float(action[3]),
+        "action_opening": float(action[4]),
         "bricks_before": bricks,
         "n_segments": int(belief.graph.n_segments),
         "n_edges": int(len(belief.graph.edges)),

@@ -96,7 +96,7 @@ def project(points: np.ndarray, camera: CameraInfo) -> np.ndarray:
 
 def draw_grasp(image: np.ndarray, action: np.ndarray, spread: float, camera: CameraInfo) -> None:
     """Draw a top-down grasp in place: a line finger to finger along the closing direction."""
-    x, y, z, yaw = np.asarray(action, dtype=np.float64)
+    x, y, z, yaw = np.asarray(action, dtype=np.float64)[:4]
     half = 0.5 * spread + FINGER_MARGIN
     d = np.array([np.cos(yaw), np.sin(yaw), 0.0]) * half
     centre = np.array([x, y, z])

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from agents import build_belief
-from agents.belief import fixture_points, hypotheses_from, thin_points
+from agents.belief import fixture_points, fixture_surface, hypotheses_from
+from agents.grasp import FIXTURE_MARGIN
+from agents.hand import CLEARANCE_CAP
 from agents.utility import load_grasp_model
 from envs import BrickPileEnv
 
@@ -55,17 +57,44 @@ def test_build_belief_sees_no_wall_in_its_segments(bin_scene, bin_belief):
 def test_the_walls_are_obstacles_for_the_grasps(bin_scene, bin_belief):
     obs, info = bin_scene
     belief = bin_belief
-    _, walls = fixture_points(obs["depth"], info)
-    thin = thin_points(walls)
-    assert 100 < len(thin) < len(walls) / 3
-    # The same hypotheses planned without the walls: clearances only grow, some grasps near
-    # the walls had fingers going into them.
+    _, seen_walls = fixture_points(obs["depth"], info)
+    surface = fixture_surface(info["fixtures"])
+    # The planner's wall points lie on the walls and cover every wall pixel the camera sees
+    # (to within the sampling and the sensor's noise).
+    assert _in_walls(surface, info["fixtures"], 1e-9).all()
+    from scipy.spatial import cKDTree
+
+    gap, _ = cKDTree(surface).query(seen_walls[_in_walls(seen_walls, info["fixtures"], 0.0)])
+    assert np.percentile(gap, 99) < 0.004
+    # Every grasp the agents may send keeps its fingers out of the walls.
+    for h in belief.hypotheses:
+        assert not h.grasp.valid or h.grasp.fixture_clearance >= FIXTURE_MARGIN
+    # The same hypotheses planned without the walls: some grasps near the walls change (another
+    # closing line, orientation or opening) or lose validity, and none gains it.
     blind, _, _ = hypotheses_from(belief.graph, belief.distribution, load_grasp_model())
-    seen = np.array([h.grasp.clearance for h in belief.hypotheses])
-    free = np.array([h.grasp.clearance for h in blind])
-    assert np.all(seen <= free + 1e-12) and np.any(seen < free - 1e-3)
+    assert all(h.grasp.fixture_clearance == CLEARANCE_CAP for h in blind)
+    changed = [
+        not np.array_equal(a.grasp.command, b.grasp.command) or a.grasp.valid != b.grasp.valid
+        for a, b in zip(belief.hypotheses, blind, strict=True)
+    ]
+    assert any(changed)
+    pairs = zip(belief.hypotheses, blind, strict=True)
+    assert not any(a.grasp.valid and not b.grasp.valid for a, b in pairs)
 
 
-def test_thin_points_keeps_one_point_per_cube():
-    pts = np.array([[0.001, 0.001, 0.0], [0.002, 0.003, 0.004], [0.006, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    np.testing.assert_array_equal(thin_points(pts), pts[[0, 2]])
+def test_fixture_surface_samples_the_top_and_sides_of_each_box():
+    # A 1 cm cube sampled every 5 mm: 27 grid points, of which the centre and the bottom centre
+    # are on neither the top nor a side.
+    cube = {"centre": np.array([[0.1, 0.0, 0.005]]), "size": np.full((1, 3), 0.01), "yaw": [0.0]}
+    pts = fixture_surface(cube, spacing=0.005)
+    assert len(pts) == 25
+    assert not np.any(np.all(np.isclose(pts, [0.1, 0.0, 0.005]), axis=1))
+    assert not np.any(np.all(np.isclose(pts, [0.1, 0.0, 0.0]), axis=1))
+    # A wall 4 cm x 1 cm turned by 90 degrees lies along y.
+    wall = {"centre": np.zeros((1, 3)), "size": np.array([[0.04, 0.01, 0.02]]), "yaw": [np.pi / 2]}
+    pts = fixture_surface(wall, spacing=0.005)
+    np.testing.assert_allclose(pts.min(axis=0), [-0.005, -0.02, -0.01], atol=1e-12)
+    np.testing.assert_allclose(pts.max(axis=0), [0.005, 0.02, 0.01], atol=1e-12)
+    assert fixture_surface(None).shape == (0, 3)
+    with pytest.raises(ValueError, match="spacing must be positive"):
+        fixture_surface(cube, spacing=0.0)

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from agents.grasp import FEATURE_NAMES, MAX_SPREAD, _clearance, plan_grasp, plan_grasps
+from agents.grasp import (
+    FEATURE_NAMES,
+    FIXTURE_MARGIN,
+    MAX_SPREAD,
+    _clearance,
+    plan_grasp,
+    plan_grasps,
+)
 from agents.hand import CLEARANCE_CAP, finger_sweep
 
 
@@ -169,3 +176,52 @@ def test_bad_points_raise_value_error(bad):
 def test_degenerate_hypotheses_are_invalid_not_errors():
     assert not plan_grasp(np.zeros((0, 3))).valid
     assert not plan_grasp(np.ones((2, 3))).valid
+
+
+def test_planner_pre_closes_the_fingers_when_open_ones_would_land_on_neighbours():
+    # Posts 65-75 mm either side of the 2x4 brick's closing line: open fingertips (reaching 97 mm
+    # beside the grasp centre) and half-closed ones (76 mm at 0.5 rad) come down on them,
+    # fingers pre-closed to 0.8 rad (54 mm) pass inside them.
+    posts = np.r_[post(0.07, 0.0), post(-0.07, 0.0), post(0.07, 0.03), post(-0.07, 0.03)]
+    g = plan_grasp(BRICK, others=posts)
+    assert g.opening == 0.8 and g.clearance > 0 and g.self_clearance > 0 and g.valid
+    np.testing.assert_array_equal(g.command, np.r_[g.action, 0.8])
+    for fixed in (0.15, 0.5):
+        assert plan_grasp(BRICK, others=posts, opening=fixed).clearance < 0
+    # Alone, the fully open hand keeps the most room around the brick itself and is kept.
+    assert plan_grasp(BRICK).opening == 0.15
+    assert plan_grasp(BRICK, others=posts, opening=(0.15, 0.8)).opening == 0.8
+
+
+def test_planner_openings_are_checked():
+    with pytest.raises(ValueError, match=r"opening=1.2 is outside \[0.15, 1.0\]"):
+        plan_grasp(BRICK, opening=1.2)
+    with pytest.raises(ValueError, match="non-empty"):
+        plan_grasp(BRICK, opening=())
+
+
+def test_grasps_outside_the_action_bounds_are_not_valid():
+    # BrickPile-v0 accepts x, y in [-0.3, 0.3]: a brick whose centre lies beyond cannot be sent.
+    inside = plan_grasp(BRICK + [0.29, 0.0, 0.0])
+    outside = plan_grasp(BRICK + [0.0, -0.31, 0.0])
+    assert inside.valid and inside.in_bounds
+    assert not outside.valid and not outside.in_bounds and outside.spread <= MAX_SPREAD
+
+
+def test_fingers_into_a_fixture_make_the_grasp_invalid_a_movable_neighbour_does_not():
+    # Walls 4 cm high, 1 cm from both long sides of the 2x4 brick (closing along y is not
+    # allowed): every finger path goes into one of them.
+    walls = np.r_[
+        box_corners_top((0.031, 0.0), (0.01, 0.1), 0.0, 0.04),
+        box_corners_top((-0.031, 0.0), (0.01, 0.1), 0.0, 0.04),
+    ]
+    walled = plan_grasp(BRICK, obstacles=walls)
+    assert not walled.valid and walled.fixture_clearance < FIXTURE_MARGIN
+    crowded = plan_grasp(BRICK, others=walls)
+    assert crowded.valid and crowded.clearance < 0 and crowded.fixture_clearance == CLEARANCE_CAP
+    # Walls 49-74 mm beyond the brick's sides: open fingers would land on them, fingers
+    # pre-closed to 0.8 rad pass inside.
+    far = walls * [2.5, 1.0, 1.0]
+    assert plan_grasp(BRICK, obstacles=far, opening=0.15).valid is False
+    spaced = plan_grasp(BRICK, obstacles=far)
+    assert spaced.valid and spaced.opening == 0.8 and spaced.fixture_clearance > 0

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from agents import build_belief, make_agent
+from agents.grasp import OPENINGS
 from envs import BrickPileEnv
 from sampler import SamplerConfig
 
@@ -18,7 +19,8 @@ def test_agents_actions_close_within_3_mm_and_3_degrees(agent):
     decision = make_agent(agent).decide(belief)
     assert not decision.stop
     action = decision.action
-    assert action.dtype == np.float64 and action.shape == (4,)
+    # [x, y, z, yaw, opening]: the pre-close opening the planner chose travels with the grasp.
+    assert action.dtype == np.float64 and action.shape == (5,) and action[4] in OPENINGS
     info = env.step(action)[4]
     env.close()
     pose = info["close_pose"]

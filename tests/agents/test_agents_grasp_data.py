@@ -34,6 +34,18 @@ def test_collection_is_resumable_and_seeded_by_name(tmp_path):
         grasp_data.load(tmp_path / "empty")
 
 
+def test_a_shard_takes_every_nth_scene_and_counts_all_shards(tmp_path):
+    # Shard 1 of 2 starts at scene 1; the directory already holds shard 0's scene 0, which
+    # counts towards the target, so one more scene (scene 1, not 2) suffices.
+    grasp_data.collect(tmp_path, 1, "test", n_bricks=2, max_moves=1, shard=(0, 2))
+    held0 = grasp_data.count_attempts(tmp_path)
+    held = grasp_data.collect(tmp_path, held0 + 1, "test", n_bricks=2, max_moves=1, shard=(1, 2))
+    names = sorted(p.name for p in tmp_path.glob("scene_*.npz"))
+    assert names == ["scene_00000.npz", "scene_00001.npz"] and held > held0
+    with pytest.raises(ValueError, match="shard 2/2"):
+        grasp_data.collect(tmp_path, 1, "test", shard=(2, 2))
+
+
 def test_cnn_numpy_forward_matches_torch_and_loads_without_pickle(tmp_path):
     import torch
 

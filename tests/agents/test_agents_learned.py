@@ -76,6 +76,6 @@ def test_policy_agent_loads_a_saved_model_and_follows_its_choice(env, tmp_path):
         assert d.stop
     else:
         assert d.hypothesis == index[slot]
-        np.testing.assert_array_equal(d.action, belief.hypotheses[index[slot]].grasp.action)
+        np.testing.assert_array_equal(d.action, belief.hypotheses[index[slot]].grasp.command)
     with pytest.raises(ValueError, match="no trained"):
         make_agent("ppo", path=tmp_path / "missing.zip")

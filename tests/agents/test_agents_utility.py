@@ -8,6 +8,7 @@ import pytest
 from agents.belief import Hypothesis
 from agents.fit_utility import feature_matrix, fit, metrics, split_scenes
 from agents.grasp import FEATURE_NAMES, plan_grasp
+from envs.jaco import FINGER_OPEN
 from agents.grasp_data import GRASP_FIELDS, grasp_fields
 from agents.utility import GraspSuccessModel, load_grasp_model
 
@@ -92,6 +93,7 @@ def test_collected_fields_give_the_planners_features():
         others=np.array(
             [[0.06, 0.0, 0.03], [-0.06, 0.0, 0.03], [0.0, 0.06, 0.03], [0.0, -0.06, 0.03]]
         ),
+        opening=FINGER_OPEN,  # open fingers land on the posts; pre-closed ones would clear them
     )
     h = Hypothesis(frozenset({2, 5}), 0.4, g, 0.0)
     fields = grasp_fields(h)
