@@ -6,7 +6,7 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     from agents import build_belief, make_agent, available_agents, Decision
     belief = build_belief(obs, info, sampler_config=None, seed=0)
     agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo", ...
-    decision = agent.decide(belief)        # decision.action: (5,) grasp with its opening, or None to stop
+    decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 
 Add an agent by subclassing :class:`Agent` (or any object with ``name`` and ``decide``: the

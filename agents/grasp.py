@@ -272,8 +272,9 @@ def plan_grasp(
     orientations (finger 1 on either side) and with each pre-close opening. The candidate whose
     finger path (from the hand model, :func:`agents.hand.finger_sweep`) keeps clear of the
     fixtures (``obstacles``) and, among those, keeps the largest clearance to everything that is
-    not the hypothesis while its descending fingers miss the hypothesis itself, wins; near-ties (within 1 mm) keep the earlier candidate: the minor
-    axis, the smaller wrist turn, the wider opening.
+    not the hypothesis while its descending fingers miss the hypothesis itself, wins; near-ties
+    (within 1 mm) keep the earlier candidate: the minor axis, the smaller wrist turn, the wider
+    opening.
 
     Args:
         points: (m, 3) table-frame points of the hypothesis (finite).

@@ -8,9 +8,9 @@ import pytest
 from agents.belief import Hypothesis
 from agents.fit_utility import feature_matrix, fit, metrics, split_scenes
 from agents.grasp import FEATURE_NAMES, plan_grasp
-from envs.jaco import FINGER_OPEN
 from agents.grasp_data import GRASP_FIELDS, grasp_fields
 from agents.utility import GraspSuccessModel, load_grasp_model
+from envs.jaco import FINGER_OPEN
 
 F = len(FEATURE_NAMES)
 
