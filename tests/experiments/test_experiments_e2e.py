@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from agents.grasp import OPENINGS
 from experiments import compare, store
 from experiments.stats import main as stats_main
 
@@ -90,6 +91,12 @@ def test_tables_are_consistent(run_dir):
     assert ((decisions["chosen_true_objects"] >= 1) | decisions["stop"]).all()
     assert decisions["pair_entropy"].between(0, 1).all()
     assert decisions["hstar_existence_median"].between(0, 1).all()
+    # The grasps carry the pre-close opening the planner chose (sent as the 5th action entry).
+    sent = decisions[~decisions["stop"]]
+    assert (
+        sent["action_opening"].isin(OPENINGS).all()
+        and decisions["stop"].eq(decisions["action_opening"].isna()).all()
+    )
 
 
 def test_resumed_run_reproduces_the_tables(run_dir, tmp_path):
