@@ -70,9 +70,9 @@ the smaller wrist turn (yaw in [-pi/2, pi/2))."""
 FIXTURE_MARGIN = 0.006
 """The fingers' path must stay at least this far (metres) from fixtures for a grasp to be valid.
 The grasp cycle closes within 3 mm and 3 degrees of the commanded pose (3 mm more at the 54-97
-mm reach of the fingertips); measured in the bin layout (120 attempts of best-object and the
-oracle, walls from ``agents.belief.fixture_surface``): 11 of 25 grasps with 3-6 mm clearance
-to the walls ended "collided" (a fingertip on a wall), 4 of 93 with more."""
+mm reach of the fingertips); measured in the bin layout (118 attempts of best-object and the
+oracle at a 3 mm margin, walls from ``agents.belief.fixture_surface``): 11 of 25 grasps with 3-6
+mm clearance to the walls ended "collided" (a fingertip on a wall), 5 of 93 with more."""
 
 _NEAR = 0.16
 """Only scene points within this horizontal distance (metres) of the grasp centre can meet the
