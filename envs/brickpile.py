@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import time
 from typing import Any
 
@@ -16,8 +17,8 @@ from envs.conditions import (
     Palette,
     check_layout,
     recolour,
+    resolve_env_args,
     resolve_palette,
-    resolve_sensor,
 )
 from envs.grasp import GraspController, GraspResult
 from envs.jaco import FINGER_OPEN, FINGER_PRECLOSE
@@ -177,7 +178,9 @@ class BrickPileEnv(gym.Env):
     in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"` or `"scattered"`) and `sensor`
     (`"kinect"`, `"nguyen"` or `"ideal"`; `depth_noise=False` means `"ideal"`). Unknown values
     raise `ValueError` naming the argument. `env.unwrapped.config` holds the resolved
-    arguments (`BrickPileEnv(**config)` rebuilds the environment): record it with results.
+    arguments (`BrickPileEnv(**config)` rebuilds the environment): record it with results
+    (`BrickPileEnv.resolve_config(**kwargs)` gives it without building a scene; the
+    experiments write it to each run's `env.json`).
 
     For bulk grasp data without images: `BrickPileEnv(render_sensor=False)`, `reset`,
     `ground_truth()` (the `info["objects"]` dict) and `envs.oracle.oracle_grasp(objects, i)`;
@@ -209,35 +212,13 @@ class BrickPileEnv(gym.Env):
         sensor: SensorName | None = None,
         render_fps: float = 30.0,
     ) -> None:
-        if int(n_bricks) != n_bricks or n_bricks < 1:
-            raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
-        if int(max_moves) != max_moves or max_moves < 1:
-            raise ValueError(f"max_moves={max_moves} must be a positive integer")
-        if len(image_size) != 2 or min(image_size) < 2:
-            raise ValueError(f"image_size={image_size} must be (height, width), each >= 2")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']} or None"
-            )
-        if not FINGER_OPEN <= preclose <= PRECLOSE_MAX:
-            raise ValueError(f"preclose={preclose} is outside [{FINGER_OPEN}, {PRECLOSE_MAX}] rad")
-        self._preclose = float(preclose)
+        # First statement: locals() holds exactly the constructor's arguments here.
+        self._config = self._resolve(
+            {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        )
+        self._preclose = self._config["preclose"]
         colours = resolve_palette(palette)
-        sensor_name = resolve_sensor(sensor, bool(depth_noise))
-        self._config: dict[str, Any] = {
-            "n_bricks": int(n_bricks),
-            "max_moves": int(max_moves),
-            "depth_noise": sensor_name != "ideal",
-            "image_size": (int(image_size[0]), int(image_size[1])),
-            "render_mode": render_mode,
-            "objects": objects,
-            "render_sensor": bool(render_sensor),
-            "preclose": float(preclose),
-            "palette": palette if colours is None or isinstance(palette, int) else colours,
-            "layout": check_layout(layout),
-            "sensor": sensor_name,
-            "render_fps": float(render_fps),
-        }
+        sensor_name = self._config["sensor"]
         self.metadata = {**type(self).metadata, "render_fps": float(render_fps)}
         self._recorder = FrameRecorder(self._video_frame, render_fps)
         self._colours = colours
@@ -279,6 +260,26 @@ class BrickPileEnv(gym.Env):
     def scene(self) -> Scene:
         """The compiled :class:`envs.scene.Scene` (model and indices)."""
         return self._scene
+
+    @classmethod
+    def resolve_config(cls, **kwargs: Any) -> dict[str, Any]:
+        """What ``BrickPileEnv(**kwargs).config`` would be, checked, without building the scene.
+
+        Raises:
+            TypeError: For an argument the constructor does not take.
+            ValueError: For a bad value, naming the argument (as the constructor does).
+        """
+        bound = inspect.signature(cls.__init__).bind(None, **kwargs)
+        bound.apply_defaults()
+        return cls._resolve({k: v for k, v in bound.arguments.items() if k != "self"})
+
+    @classmethod
+    def _resolve(cls, args: dict[str, Any]) -> dict[str, Any]:
+        return resolve_env_args(
+            args,
+            render_modes=tuple(cls.metadata["render_modes"]),
+            preclose_range=(FINGER_OPEN, PRECLOSE_MAX),
+        )
 
     @property
     def config(self) -> dict[str, Any]:

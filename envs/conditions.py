@@ -16,8 +16,8 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
-from typing import Literal
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
 
 import numpy as np
 
@@ -49,6 +49,48 @@ def resolve_sensor(sensor: object, depth_noise: bool) -> str:
     if not depth_noise and sensor != "ideal":
         raise ValueError(f"depth_noise=False means sensor='ideal', not sensor={sensor!r}")
     return sensor
+
+
+def resolve_env_args(
+    args: Mapping[str, Any],
+    *,
+    render_modes: tuple[str, ...],
+    preclose_range: tuple[float, float],
+) -> dict[str, Any]:
+    """``BrickPileEnv``'s constructor arguments checked and resolved: its ``config``.
+
+    Raises:
+        ValueError: Naming the first bad argument.
+    """
+    n_bricks, max_moves, image_size = args["n_bricks"], args["max_moves"], args["image_size"]
+    render_mode, preclose, palette = args["render_mode"], args["preclose"], args["palette"]
+    if int(n_bricks) != n_bricks or n_bricks < 1:
+        raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
+    if int(max_moves) != max_moves or max_moves < 1:
+        raise ValueError(f"max_moves={max_moves} must be a positive integer")
+    if len(image_size) != 2 or min(image_size) < 2:
+        raise ValueError(f"image_size={image_size} must be (height, width), each >= 2")
+    if render_mode is not None and render_mode not in render_modes:
+        raise ValueError(f"render_mode={render_mode!r} is not one of {list(render_modes)} or None")
+    lo, hi = preclose_range
+    if not lo <= preclose <= hi:
+        raise ValueError(f"preclose={preclose} is outside [{lo}, {hi}] rad")
+    colours = resolve_palette(palette)
+    sensor_name = resolve_sensor(args["sensor"], bool(args["depth_noise"]))
+    return {
+        "n_bricks": int(n_bricks),
+        "max_moves": int(max_moves),
+        "depth_noise": sensor_name != "ideal",
+        "image_size": (int(image_size[0]), int(image_size[1])),
+        "render_mode": render_mode,
+        "objects": args["objects"],
+        "render_sensor": bool(args["render_sensor"]),
+        "preclose": float(preclose),
+        "palette": palette if colours is None or isinstance(palette, int) else colours,
+        "layout": check_layout(args["layout"]),
+        "sensor": sensor_name,
+        "render_fps": float(args["render_fps"]),
+    }
 
 
 def resolve_palette(palette: object) -> tuple[Colour, ...] | None:

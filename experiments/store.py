@@ -3,6 +3,8 @@
 Layout of ``--out``::
 
     config.json            the RunConfig (a rerun must match it)
+    env.json               the environment's resolved arguments, defaults included, and the
+                           code's git commit (a rerun must match the arguments)
     episodes/<key>.json    one finished episode: its row and its decision rows
     episodes/<key>.npz     arrays saved with it (initial RGB crop, one decision's pipeline)
     episodes.csv           all episode rows, sorted by (agent, scene)
@@ -39,6 +41,7 @@ from experiments.protocol import RunConfig, episode_key
 EPISODES_DIR = "episodes"
 DAMAGED_DIR = "damaged"
 CONFIG_FILE = "config.json"
+ENV_FILE = "env.json"
 EPISODES_CSV = "episodes.csv"
 DECISIONS_CSV = "decisions.csv"
 
@@ -120,8 +123,57 @@ def prepare_out(out: Path, config: RunConfig) -> None:
                 f"({_config_differences(old, config)}); use another --out, or the stored "
                 "settings to resume it"
             )
+        _check_env_record(out, config)
         return
     atomic_write_text(out / CONFIG_FILE, config.to_json() + "\n")
+    _check_env_record(out, config)
+
+
+def env_record(config: RunConfig) -> dict[str, Any]:
+    """What ``env.json`` holds for ``config``: the environment's id, its resolved constructor
+    arguments (``BrickPileEnv.resolve_config``: every default spelled out) and the git commit
+    of the code (``{}`` outside a git checkout)."""
+    from envs import BrickPileEnv
+    from experiments.protocol import ENV_ID
+    from perception.train import source_version
+
+    resolved = BrickPileEnv.resolve_config(**config.env_options())
+    return {
+        "id": ENV_ID,
+        "kwargs": json.loads(json.dumps(resolved, default=_to_native)),
+        "source": source_version(),
+    }
+
+
+def _check_env_record(out: Path, config: RunConfig) -> None:
+    """Write ``env.json``, or check that the stored one has the same resolved arguments.
+
+    Raises:
+        ValueError: If the environment's defaults changed since the run started (resuming
+            would mix two environments in one run), naming each differing argument.
+    """
+    path = Path(out) / ENV_FILE
+    record = env_record(config)
+    if not path.exists():
+        atomic_write_text(path, json.dumps(record, sort_keys=True, indent=2) + "\n")
+        return
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))["kwargs"]
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+        raise DamagedRunError(
+            f"{path} is damaged ({exc}); delete it to have it written again", (path,)
+        ) from None
+    new = record["kwargs"]
+    diffs = [
+        f"{k}: stored {old.get(k)!r}, now {new.get(k)!r}"
+        for k in sorted(set(old) | set(new))
+        if old.get(k) != new.get(k)
+    ]
+    if diffs:
+        raise ValueError(
+            f"{out} was played with other environment arguments ({'; '.join(diffs)}): the "
+            "defaults changed since the run started; use another --out"
+        )
 
 
 def load_config(out: Path) -> RunConfig:

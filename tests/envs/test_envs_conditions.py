@@ -91,6 +91,16 @@ def test_palette_sets_the_colours_and_one_colour_is_one_colour():
 def test_bad_conditions_raise_value_errors_naming_them(kwargs, message):
     with pytest.raises(ValueError, match=message):
         BrickPileEnv(render_sensor=False, **kwargs)
+    with pytest.raises(ValueError, match=message):  # the same check without building a scene
+        BrickPileEnv.resolve_config(**kwargs)
+
+
+def test_resolve_config_spells_out_the_defaults():
+    config = BrickPileEnv.resolve_config(palette=2, depth_noise=False)
+    assert config["sensor"] == "ideal" and config["layout"] == "pile" and config["palette"] == 2
+    assert config["n_bricks"] == 12 and config["preclose"] == 0.15
+    with pytest.raises(TypeError, match="colour"):
+        BrickPileEnv.resolve_config(colour=1)
 
 
 def test_reset_layout_option_is_validated(bin_env):

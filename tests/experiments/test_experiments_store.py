@@ -173,6 +173,7 @@ def test_written_files_follow_the_umask(tmp_path):
         os.umask(old)
     for path in (
         tmp_path / store.CONFIG_FILE,
+        tmp_path / store.ENV_FILE,
         tmp_path / store.EPISODES_DIR / "x__s00000.json",
         tmp_path / store.EPISODES_DIR / "x__s00000.npz",
     ):
@@ -236,10 +237,39 @@ def test_damaged_config_is_named(tmp_path):
 
 
 def test_other_env_kwargs_are_refused_naming_them(tmp_path):
-    store.prepare_out(tmp_path, RunConfig(env_kwargs={"palette": 1, "layout": ("a", 2)}))
-    # Read back from JSON (the tuple became a list): the same settings.
-    store.prepare_out(tmp_path, RunConfig(env_kwargs={"layout": ["a", 2], "palette": 1}))
+    rgb = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    store.prepare_out(tmp_path, RunConfig(env_kwargs={"palette": rgb, "layout": "bin"}))
+    # Read back from JSON (the tuples became lists): the same settings.
+    store.prepare_out(
+        tmp_path, RunConfig(env_kwargs={"layout": "bin", "palette": [[1, 0, 0], [0, 0, 1]]})
+    )
     with pytest.raises(ValueError, match=r"env_kwargs: stored \{'layout'.*requested \{'palette'"):
         store.prepare_out(tmp_path, RunConfig(env_kwargs={"palette": 2}))
     with pytest.raises(ValueError, match="n_bricks are run settings"):
         RunConfig(env_kwargs={"n_bricks": 3})
+    # A bad value is refused before anything is played, naming the argument.
+    with pytest.raises(ValueError, match="palette=9 is not a number of colours"):
+        store.prepare_out(tmp_path / "bad", RunConfig(env_kwargs={"palette": 9}))
+
+
+def test_env_json_records_every_resolved_argument_and_refuses_changed_defaults(tmp_path):
+    from envs import BrickPileEnv
+
+    config = RunConfig(n_bricks=5, env_kwargs={"palette": 1})
+    store.prepare_out(tmp_path, config)
+    record = json.loads((tmp_path / store.ENV_FILE).read_text())
+    env = BrickPileEnv(**config.env_options())
+    built = json.loads(json.dumps(env.config))
+    env.close()
+    assert record["id"] == "BrickPile-v0" and record["kwargs"] == built
+    assert record["kwargs"]["sensor"] == "kinect" and record["kwargs"]["layout"] == "pile"
+    assert record["kwargs"]["n_bricks"] == 5 and record["kwargs"]["palette"] == 1
+    store.prepare_out(tmp_path, config)  # resuming with the same code: accepted
+    # As if the stored run had been played when the default sensor was another one.
+    record["kwargs"]["sensor"] = "nguyen"
+    (tmp_path / store.ENV_FILE).write_text(json.dumps(record))
+    with pytest.raises(ValueError, match=r"sensor: stored 'nguyen', now 'kinect'.*another --out"):
+        store.prepare_out(tmp_path, config)
+    (tmp_path / store.ENV_FILE).write_text('{"kwargs": ')
+    with pytest.raises(store.DamagedRunError, match=r"env\.json is damaged"):
+        store.prepare_out(tmp_path, config)
