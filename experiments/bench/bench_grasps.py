@@ -9,7 +9,12 @@ Run ``python -m experiments.bench.bench_grasps [--piles 30] [--agents oracle,bes
   float64 action it returns. Reported: share of attempts that moved a brick (95% Wilson
   interval), bricks moved per pile, the outcome counts;
 * isolated: ``--isolated`` scattered layouts of 4 bricks (one of each Duplo type), the oracle
-  agent until the table is clear or 6 moves.
+  agent until the table is clear or 6 moves;
+* ``--alternatives``: at each of the oracle's pile decisions, every other valid true object's
+  grasp is also tried from the same simulation state (``snapshot`` / ``restore``) before the
+  oracle's own is executed, so the episodes are the same; reported: decisions where some true
+  object's grasp succeeds (what a perfect ranking of true objects would reach), failed oracle
+  decisions another object would have rescued, and the mean share of valid grasps that succeed.
 
 Targets (issue 9): oracle >= 85% of pile attempts, best-object >= 70%, isolated bricks 100%.
 """
@@ -44,8 +49,13 @@ def episode(
     seed: int,
     config: SamplerConfig | None,
     options: dict[str, Any] | None = None,
+    alternatives: list[dict[str, Any]] | None = None,
 ) -> list[str]:
-    """Outcomes of one agent's episode on the scene of ``seed``."""
+    """Outcomes of one agent's episode on the scene of ``seed``.
+
+    With ``alternatives`` (a list to append to; the oracle only), every other valid true
+    object's grasp is tried from the same state first, one record per decision.
+    """
     obs, info = env.reset(seed=seed, options=options)
     rule = make_agent(agent, seed=seed)
     rng = np.random.default_rng(seed)
@@ -56,10 +66,44 @@ def episode(
         decision = rule.decide(belief)
         if decision.stop:
             break
+        others = {}
+        if alternatives is not None and belief.truth is not None:
+            snap = env.snapshot()
+            for j, h in enumerate(belief.truth):
+                if h.grasp.valid and j != decision.hypothesis:
+                    env.restore(snap)
+                    others[j] = (str(env.step(h.grasp.command)[4]["outcome"]), h.success)
+            env.restore(snap)
         obs, _, terminated, truncated, info = env.step(decision.action)
         outcomes.append(str(info["outcome"]))
+        if alternatives is not None:
+            others[decision.hypothesis] = (outcomes[-1], decision.success)
+            alternatives.append({"chosen": decision.hypothesis, "tried": others})
         done = terminated or truncated
     return outcomes
+
+
+def summarise_alternatives(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Upper bound of a perfect ranking of true objects, from :func:`episode`'s records."""
+    won = [[o == "success" for o, _ in r["tried"].values()] for r in records]
+    failed = [
+        r for r, w in zip(records, won, strict=True) if r["tried"][r["chosen"]][0] != "success"
+    ]
+    rescued = [r for r in failed if any(o == "success" for o, _ in r["tried"].values())]
+    gaps = [
+        r["tried"][r["chosen"]][1] - max(u for o, u in r["tried"].values() if o == "success")
+        for r in rescued
+    ]
+    return {
+        "decisions": len(records),
+        "some_true_object_succeeds": sum(any(w) for w in won),
+        "oracle_failed": len(failed),
+        "another_object_would_have_succeeded": len(rescued),
+        "mean_share_of_valid_grasps_succeeding": float(np.mean([np.mean(w) for w in won]))
+        if won
+        else float("nan"),
+        "median_U_gap_chosen_minus_best_succeeding": float(np.median(gaps)) if gaps else None,
+    }
 
 
 def summarise(runs: list[list[str]]) -> dict[str, Any]:
@@ -85,6 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", default="grasp-targets")
     parser.add_argument("--sampler", default="", help="e.g. n_ess=200,n_start=100")
     parser.add_argument("--out", type=Path)
+    parser.add_argument(
+        "--alternatives",
+        action="store_true",
+        help="at the oracle's decisions, also try every other valid true object's grasp",
+    )
     args = parser.parse_args(argv)
     settings = dict(kv.split("=") for kv in args.sampler.split(",") if kv)
     config = SamplerConfig(**{k: int(v) for k, v in settings.items()}) if settings else None
@@ -95,9 +144,18 @@ def main(argv: list[str] | None = None) -> int:
     }
     env = BrickPileEnv(max_moves=args.max_moves)
     for agent in args.agents.split(","):
-        runs = [episode(env, agent, _seed(args.name, i), config) for i in range(args.piles)]
+        records: list[dict[str, Any]] | None = (
+            [] if args.alternatives and agent == "oracle" else None
+        )
+        runs = [
+            episode(env, agent, _seed(args.name, i), config, alternatives=records)
+            for i in range(args.piles)
+        ]
         report[agent] = summarise(runs)
         print(agent, json.dumps(report[agent]), flush=True)
+        if records is not None:
+            report["oracle_alternatives"] = summarise_alternatives(records)
+            print("oracle alternatives", json.dumps(report["oracle_alternatives"]), flush=True)
     env.close()
     if args.isolated:
         env = BrickPileEnv(n_bricks=4, max_moves=6)
