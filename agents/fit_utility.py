@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.grasp import FEATURE_NAMES, grasp_features
+from agents.grasp import FEATURE_NAMES, RAW_NAMES, grasp_features
 from agents.utility import GraspSuccessModel
 
 HELD_OUT_FRACTION = 0.25
@@ -44,7 +44,7 @@ scenes: AUC 0.802 / 0.805 on 1964 attempts)."""
 def feature_matrix(fields: np.ndarray) -> np.ndarray:
     """Model features (k, F) from collected grasp fields (``agents.grasp_data.GRASP_FIELDS``),
     the same numbers as :meth:`agents.grasp.Grasp.features`."""
-    return grasp_features(np.asarray(fields, dtype=np.float64)[:, :7])
+    return grasp_features(np.asarray(fields, dtype=np.float64)[:, : len(RAW_NAMES)])
 
 
 def split_scenes(scene: np.ndarray) -> np.ndarray:

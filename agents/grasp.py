@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from agents.hand import CLEARANCE_CAP, FingerSweep, finger_sweep, grasp_frame
-from envs.brickpile import ACTION_HIGH, ACTION_LOW, PRECLOSE_MAX
+from envs.brickpile import PRECLOSE_MAX, in_action_bounds
 from envs.jaco import FINGER_OPEN
 
 MAX_SPREAD = 0.04
@@ -130,18 +130,17 @@ class Grasp:
         instead of the opening this grasp was planned with)."""
         return np.r_[self.action, self.opening]
 
+    def raw(self) -> np.ndarray:
+        """The attributes :func:`grasp_features` takes, in :data:`RAW_NAMES` order (float64)."""
+        return np.array([getattr(self, name) for name in RAW_NAMES], dtype=np.float64)
+
     def features(self) -> np.ndarray:
         """Features for the grasp-success model, in :data:`FEATURE_NAMES` order."""
-        raw = [
-            self.spread,
-            self.length,
-            self.top,
-            self.n_points,
-            self.clearance,
-            self.self_clearance,
-            self.tilt,
-        ]
-        return grasp_features(np.array([raw], dtype=np.float64))[0]
+        return grasp_features(self.raw()[None])[0]
+
+
+RAW_NAMES = ("spread", "length", "top", "n_points", "clearance", "self_clearance", "tilt")
+"""The grasp attributes the success model's features are computed from (:meth:`Grasp.raw`)."""
 
 
 FEATURE_NAMES = (
@@ -167,10 +166,11 @@ model weighted most on held-out grasp attempts (``agents.fit_utility``)."""
 
 
 def grasp_features(raw: np.ndarray) -> np.ndarray:
-    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 7): spread,
-    length, top, n_points, clearance, self_clearance, tilt (metres, count, radians)."""
+    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 7) in
+    :data:`RAW_NAMES` order: spread, length, top, n_points, clearance, self_clearance, tilt
+    (metres, count, radians)."""
     raw = np.asarray(raw, dtype=np.float64)
-    spread, length, top, n_points, clearance, self_clearance, tilt = raw[:, :7].T
+    spread, length, top, n_points, clearance, self_clearance, tilt = raw[:, : len(RAW_NAMES)].T
     obstruction = np.maximum(0.0, -clearance)
     return np.stack(
         [
@@ -218,15 +218,15 @@ def _wrap(yaw: float) -> float:
     return float((yaw + np.pi) % (2.0 * np.pi) - np.pi)
 
 
-def _clearance(sweep: FingerSweep, action: np.ndarray, pts: np.ndarray, spread: float) -> float:
-    """Clearance of points that are not the hypothesis from the fingers' path.
+def _clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> float:
+    """Clearance of points that are not the hypothesis (``local``: in the grasp frame,
+    :func:`agents.hand.grasp_frame`) from the fingers' path.
 
     Closing fingers stop at the object's sides, so points between those sides (|x| < spread / 2
     in the grasp frame) can meet only the descending fingers.
     """
-    if len(pts) == 0:
+    if len(local) == 0:
         return CLEARANCE_CAP
-    local = grasp_frame(pts, action)
     between = np.abs(local[:, 0]) < spread / 2.0
     clear = CLEARANCE_CAP
     if np.any(between):
@@ -234,13 +234,6 @@ def _clearance(sweep: FingerSweep, action: np.ndarray, pts: np.ndarray, spread: 
     if not np.all(between):
         clear = min(clear, float(sweep.clearance(local[~between]).min()))
     return clear
-
-
-def _in_bounds(action: np.ndarray) -> bool:
-    """Whether ``action`` lies inside BrickPile-v0's action bounds (the env's own tolerance)."""
-    low, high = ACTION_LOW.astype(np.float64), ACTION_HIGH.astype(np.float64)
-    tol = 1e-6 * np.maximum(1.0, np.abs(high))
-    return bool(np.all((action >= low - tol) & (action <= high + tol)))
 
 
 def _openings(opening: float | Sequence[float] | None) -> tuple[float, ...]:
@@ -309,7 +302,7 @@ def plan_grasp(
             0.0,
             False,
             opening=sweeps[0].opening,
-            in_bounds=_in_bounds(action),
+            in_bounds=in_action_bounds(action),
         )
     centre, spread, length, yaw = _footprint(pts[:, :2])
     top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
@@ -334,10 +327,13 @@ def plan_grasp(
     for line_yaw, line_spread, line_length in lines:
         for flip in (0.0, np.pi):
             action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip)])
-            local = grasp_frame(pts, action)
+            # The grasp frame depends on the action only: once for all openings.
+            local, movable_local, fixed_local = (
+                grasp_frame(p, action) for p in (pts, movable, fixed)
+            )
             for sweep in sweeps:
-                wall = _clearance(sweep, action, fixed, line_spread)
-                clear = min(_clearance(sweep, action, movable, line_spread), wall)
+                wall = _clearance(sweep, fixed_local, line_spread)
+                clear = min(_clearance(sweep, movable_local, line_spread), wall)
                 own = float(sweep.clearance(local, descent_only=True).min())
                 free = wall >= FIXTURE_MARGIN
                 score = min(clear, own)
@@ -348,7 +344,7 @@ def plan_grasp(
                 ):
                     best = (free, score, action, line_spread, line_length, clear, own, sweep, wall)
     free, _, action, spread, length, clear, own, sweep, wall = best
-    in_bounds = _in_bounds(action)
+    in_bounds = in_action_bounds(action)
     valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
     obstruction = max(0.0, -clear)
     return Grasp(

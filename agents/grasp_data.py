@@ -24,22 +24,13 @@ from typing import Any
 import numpy as np
 
 from agents.belief import Belief, Hypothesis, build_belief
-from agents.grasp import Grasp
+from agents.grasp import RAW_NAMES, Grasp
 from agents.hand import grasp_frame
 
-GRASP_FIELDS = (
-    "spread",
-    "length",
-    "top",
-    "n_points",
-    "clearance",
-    "self_clearance",
-    "tilt",
-    "existence",
-    "n_segments",
-)
-"""Per-attempt grasp and hypothesis attributes stored (``existence`` = P(object exists),
-``n_segments`` = segments in the hypothesis, 0 for a ground-truth object)."""
+GRASP_FIELDS = (*RAW_NAMES, "existence", "n_segments")
+"""Per-attempt grasp and hypothesis attributes stored: the grasp's :data:`agents.grasp.RAW_NAMES`,
+then ``existence`` = P(object exists) and ``n_segments`` = segments in the hypothesis (0 for a
+ground-truth object)."""
 
 SELECTORS = ("best-object", "best-composition", "random", "oracle", "particle")
 
@@ -71,21 +62,7 @@ class _Flat:
 
 def grasp_fields(h: Hypothesis) -> np.ndarray:
     """The stored :data:`GRASP_FIELDS` of a hypothesis and its planned grasp."""
-    g = h.grasp
-    return np.array(
-        [
-            g.spread,
-            g.length,
-            g.top,
-            g.n_points,
-            g.clearance,
-            g.self_clearance,
-            g.tilt,
-            h.probability,
-            len(h.segments),
-        ],
-        dtype=np.float64,
-    )
+    return np.r_[h.grasp.raw(), h.probability, len(h.segments)]
 
 
 def height_maps(cloud: np.ndarray, own: np.ndarray, action: np.ndarray) -> np.ndarray:

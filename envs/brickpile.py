@@ -45,6 +45,22 @@ _STORAGE_Z = -3.0
 # Largest pre-close finger angle an action may ask for, rad: beyond it the fingertips of a
 # top-down hand pass below the grasp centre before they close (jaco finger kinematics).
 PRECLOSE_MAX = 1.0
+
+
+def _bound_tolerance(high: np.ndarray | float) -> np.ndarray | float:
+    """Slack on an action bound: the float32 bounds' rounding (1e-6 relative, at least 1e-6)."""
+    return 1e-6 * np.maximum(1.0, np.abs(high))
+
+
+def in_action_bounds(action: np.ndarray) -> bool:
+    """Whether a ``[x, y, z, yaw]`` action lies inside :data:`ACTION_LOW` .. :data:`ACTION_HIGH`
+    with the tolerance ``step`` allows (what the grasp planner checks before offering it)."""
+    low, high = ACTION_LOW.astype(np.float64), ACTION_HIGH.astype(np.float64)
+    act = np.asarray(action, dtype=np.float64)[:4]
+    tol = _bound_tolerance(high)
+    return bool(np.all((act >= low - tol) & (act <= high + tol)))
+
+
 # The object "at" a grasp: the one whose footprint (grown by this margin, m) holds the grasp
 # centre, of those whose vertical extent holds it; see _object_at.
 _AT_MARGIN = 0.003
@@ -492,7 +508,7 @@ class BrickPileEnv(gym.Env):
             if not np.isfinite(act[k]):
                 raise ValueError(f"action[{k}] ({names[k]}) = {act[k]} is not finite")
             lo, hi = float(low[k]), float(high[k])
-            tol = 1e-6 * max(1.0, abs(hi))
+            tol = _bound_tolerance(hi)
             if not lo - tol <= act[k] <= hi + tol:
                 raise ValueError(
                     f"action[{k}] ({names[k]}) = {act[k]:.6g} is outside [{lo:.6g}, {hi:.6g}]"

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import hashlib
 import json
 import sys
 import time
@@ -34,13 +33,9 @@ import numpy as np
 from scipy.stats import binomtest
 
 from agents import build_belief, make_agent
+from agents.grasp_data import scene_seed
 from envs import BrickPileEnv
 from sampler import SamplerConfig
-
-
-def _seed(name: str, index: int) -> int:
-    digest = hashlib.sha256(f"{name}/{index}".encode()).digest()
-    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
 
 
 def episode(
@@ -135,8 +130,10 @@ def main(argv: list[str] | None = None) -> int:
         help="at the oracle's decisions, also try every other valid true object's grasp",
     )
     args = parser.parse_args(argv)
-    settings = dict(kv.split("=") for kv in args.sampler.split(",") if kv)
-    config = SamplerConfig(**{k: int(v) for k, v in settings.items()}) if settings else None
+    try:
+        config = SamplerConfig.from_string(args.sampler) if args.sampler else None
+    except ValueError as err:
+        parser.error(str(err))
     t0 = time.perf_counter()
     report: dict[str, Any] = {
         "command": "python -m experiments.bench.bench_grasps "
@@ -148,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             [] if args.alternatives and agent == "oracle" else None
         )
         runs = [
-            episode(env, agent, _seed(args.name, i), config, alternatives=records)
+            episode(env, agent, scene_seed(args.name, i), config, alternatives=records)
             for i in range(args.piles)
         ]
         report[agent] = summarise(runs)
@@ -161,7 +158,11 @@ def main(argv: list[str] | None = None) -> int:
         env = BrickPileEnv(n_bricks=4, max_moves=6)
         runs = [
             episode(
-                env, "oracle", _seed(args.name + "/isolated", i), config, {"layout": "scattered"}
+                env,
+                "oracle",
+                scene_seed(args.name + "/isolated", i),
+                config,
+                {"layout": "scattered"},
             )
             for i in range(args.isolated)
         ]

@@ -11,7 +11,7 @@ from agents.grasp import (
     plan_grasp,
     plan_grasps,
 )
-from agents.hand import CLEARANCE_CAP, finger_sweep
+from agents.hand import CLEARANCE_CAP, finger_sweep, grasp_frame
 
 
 def box_top(centre, size, yaw, height, n=1500, seed=0):
@@ -118,7 +118,7 @@ def test_hand_orientation_puts_finger_1_on_the_free_side(opening):
     # The orientation not chosen brings a finger much nearer a post (into it when fully open).
     flipped = np.r_[flip.action[:3], 0.0]
     others = np.r_[post(0.06, 0.0), post(-0.06, 0.032)]
-    other = _clearance(finger_sweep(opening), flipped, others, flip.spread)
+    other = _clearance(finger_sweep(opening), grasp_frame(others, flipped), flip.spread)
     assert other < flip.clearance - 0.005 and (other < 0 or opening > 0.15)
     np.testing.assert_array_equal(keep.command, np.r_[keep.action, opening])
 
