@@ -102,6 +102,51 @@ def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessMod
     )
 
 
+def truth_ranking(data: dict[str, np.ndarray], prob: np.ndarray, mask: np.ndarray) -> dict:
+    """How well ``prob`` ranks the ground-truth objects at each decision of the ``mask``ed
+    attempts: the success rate of the valid true object it ranks first (what the oracle agent
+    would reach from those states), against the best possible (some true object's grasp
+    succeeds) and a uniformly drawn valid true object.
+
+    The true objects' attempts are those of the ``oracle`` and ``truth`` selectors
+    (``agents.grasp_data``: every valid true object tried from the decision's state).
+    """
+    from agents.grasp_data import SELECTORS
+
+    y = data["reward"] > 0
+    truth = np.isin(data["selector"], [SELECTORS.index("oracle"), SELECTORS.index("truth")])
+    rows = np.flatnonzero(mask & truth)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i in rows:
+        groups.setdefault((int(data["scene"][i]), int(data["step"][i])), []).append(i)
+    picked, best, mean = [], [], []
+    for g in groups.values():
+        idx = np.array(g)
+        picked.append(y[idx[np.argmax(prob[idx])]])
+        best.append(y[idx].any())
+        mean.append(y[idx].mean())
+    n = len(groups)
+    return {
+        "decisions": n,
+        "top_ranked_succeeds": float(np.mean(picked)) if n else float("nan"),
+        "some_true_object_succeeds": float(np.mean(best)) if n else float("nan"),
+        "drawn_true_object_succeeds": float(np.mean(mean)) if n else float("nan"),
+    }
+
+
+_BLOCKING_FEATURES = 8
+"""The last eight of :data:`agents.grasp.FEATURE_NAMES` describe what blocks the fingers."""
+
+
+def _logistic(x_fit, y_fit, x_test) -> np.ndarray:
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    pipe = make_pipeline(StandardScaler(), LogisticRegression(C=_C, max_iter=5000))
+    return pipe.fit(x_fit, y_fit).predict_proba(x_test)[:, 1]
+
+
 def _boosted(x_fit, y_fit, x_test) -> np.ndarray:
     from sklearn.ensemble import HistGradientBoostingClassifier
 
@@ -115,18 +160,33 @@ def evaluate(data: dict[str, np.ndarray], cnn: bool = False) -> dict[str, Any]:
     y = (data["reward"] > 0).astype(np.int64)
     test = split_scenes(data["scene"])
     model = fit(x[~test], y[~test], {})
+    p_log, p_gbt = np.zeros(len(y)), np.zeros(len(y))
+    p_log[test] = model.probability(x[test])
+    p_gbt[test] = _boosted(x[~test], y[~test], x[test])
     out: dict[str, Any] = {
         "fit_scenes": int(len(np.unique(data["scene"][~test]))),
         "held_out_scenes": int(len(np.unique(data["scene"][test]))),
-        "logistic": metrics(y[test], model.probability(x[test])),
-        "boosted_trees": metrics(y[test], _boosted(x[~test], y[~test], x[test])),
+        "logistic": metrics(y[test], p_log[test]),
+        "boosted_trees": metrics(y[test], p_gbt[test]),
+        "logistic_truth_ranking": truth_ranking(data, p_log, test),
+        "boosted_trees_truth_ranking": truth_ranking(data, p_gbt, test),
     }
+    # The same model without the features that tell obstructed grasps apart (landing,
+    # blocked, blocked_height, opening and their products: the last eight).
+    k = len(FEATURE_NAMES) - _BLOCKING_FEATURES
+    p_less = np.zeros(len(y))
+    p_less[test] = _logistic(x[~test, :k], y[~test], x[test, :k])
+    out["logistic_without_blocking_features"] = metrics(y[test], p_less[test])
+    out["logistic_without_blocking_features_truth_ranking"] = truth_ranking(data, p_less, test)
     if cnn:
         from agents.grasp_cnn import train_cnn
 
         net = train_cnn(data["maps"][~test], y[~test], seed=0)
         p_cnn = net.probability(data["maps"][test])
         out["cnn"] = metrics(y[test], p_cnn)
+        p_all = np.zeros(len(y))
+        p_all[test] = p_cnn
+        out["cnn_truth_ranking"] = truth_ranking(data, p_all, test)
         out["cnn_minus_logistic_auc_ci95"] = _auc_difference_ci(
             y[test], p_cnn, model.probability(x[test]), data["scene"][test]
         )

@@ -107,6 +107,13 @@ class Grasp:
         fixture_clearance: Signed distance from the fingers' path to the ``obstacles`` alone
             (fixtures such as the bin's walls, which do not give way); a grasp whose fingers
             would pass nearer than :data:`FIXTURE_MARGIN` to one is not valid.
+        landing: Signed distance from the descending (pre-close) fingers to the points that are
+            not the hypothesis, outside the object's sides; negative: a finger would come down
+            on a neighbour rather than push it aside while closing.
+        blocked: How many points that are not the hypothesis lie inside the fingers' path
+            (0 when ``clearance`` >= 0): a sliver of a neighbour or a whole one.
+        blocked_height: Height (metres) of the highest of those points above the grasp centre
+            (0 when none).
     """
 
     action: np.ndarray
@@ -122,6 +129,9 @@ class Grasp:
     opening: float = FINGER_OPEN
     in_bounds: bool = True
     fixture_clearance: float = CLEARANCE_CAP
+    landing: float = CLEARANCE_CAP
+    blocked: int = 0
+    blocked_height: float = 0.0
 
     @property
     def command(self) -> np.ndarray:
@@ -139,7 +149,19 @@ class Grasp:
         return grasp_features(self.raw()[None])[0]
 
 
-RAW_NAMES = ("spread", "length", "top", "n_points", "clearance", "self_clearance", "tilt")
+RAW_NAMES = (
+    "spread",
+    "length",
+    "top",
+    "n_points",
+    "clearance",
+    "self_clearance",
+    "tilt",
+    "landing",
+    "blocked",
+    "blocked_height",
+    "opening",
+)
 """The grasp attributes the success model's features are computed from (:meth:`Grasp.raw`)."""
 
 
@@ -158,20 +180,38 @@ FEATURE_NAMES = (
     "top_sq",
     "clearance_x_top",
     "obstruction_x_spread",
+    "landing_obstruction",
+    "log_blocked",
+    "blocked_height",
+    "log_blocked_sq",
+    "log_blocked_x_obstruction",
+    "opening",
+    "opening_x_obstruction",
+    "opening_x_log_blocked",
 )
 """Features of :meth:`Grasp.features` (:func:`grasp_features`): ``obstruction`` =
 max(0, -clearance) and ``self_blocked`` = min(0, self_clearance) let a linear model treat
 blocked and clear paths differently; the products are the interactions a second-order logistic
-model weighted most on held-out grasp attempts (``agents.fit_utility``)."""
+model weighted most on held-out grasp attempts (``agents.fit_utility``). The last eight tell
+obstructed grasps apart, which the counterfactual attempts (every valid true object tried from
+one state) showed matter for ranking: ``landing_obstruction`` = max(0, -landing) (a finger
+coming down on a neighbour), ``log_blocked`` = log(1 + blocked) (how much of a neighbour is in
+the path), the blocking points' height and the pre-close opening, with their products
+(5-fold grouped cross-validation on 6124 attempts: ROC AUC 0.796 without them, 0.823 with
+them)."""
 
 
 def grasp_features(raw: np.ndarray) -> np.ndarray:
-    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 7) in
-    :data:`RAW_NAMES` order: spread, length, top, n_points, clearance, self_clearance, tilt
-    (metres, count, radians)."""
+    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 11) in
+    :data:`RAW_NAMES` order: spread, length, top, n_points, clearance, self_clearance, tilt,
+    landing, blocked, blocked_height, opening (metres, counts, radians)."""
     raw = np.asarray(raw, dtype=np.float64)
-    spread, length, top, n_points, clearance, self_clearance, tilt = raw[:, : len(RAW_NAMES)].T
+    if raw.ndim != 2 or raw.shape[1] < len(RAW_NAMES):
+        raise ValueError(f"raw grasp attributes must be (k, {len(RAW_NAMES)}), got {raw.shape}")
+    spread, length, top, n_points, clearance, self_clearance, tilt = raw[:, :7].T
+    landing, blocked, blocked_height, opening = raw[:, 7 : len(RAW_NAMES)].T
     obstruction = np.maximum(0.0, -clearance)
+    log_blocked = np.log1p(blocked)
     return np.stack(
         [
             spread,
@@ -188,6 +228,14 @@ def grasp_features(raw: np.ndarray) -> np.ndarray:
             top**2,
             clearance * top,
             obstruction * spread,
+            np.maximum(0.0, -landing),
+            log_blocked,
+            blocked_height,
+            log_blocked**2,
+            log_blocked * obstruction,
+            opening,
+            opening * obstruction,
+            opening * log_blocked,
         ],
         axis=1,
     )
@@ -234,6 +282,24 @@ def _clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> float:
     if not np.all(between):
         clear = min(clear, float(sweep.clearance(local[~between]).min()))
     return clear
+
+
+def _blocking(sweep: FingerSweep, local: np.ndarray, spread: float) -> tuple[float, int, float]:
+    """``landing``, ``blocked`` and ``blocked_height`` of :class:`Grasp` for the points that are
+    not the hypothesis (``local``: grasp frame), counted as :func:`_clearance` does."""
+    if len(local) == 0:
+        return CLEARANCE_CAP, 0, 0.0
+    between = np.abs(local[:, 0]) < spread / 2.0
+    outside = local[~between]
+    landing = CLEARANCE_CAP
+    if len(outside):
+        landing = float(sweep.clearance(outside, descent_only=True).min())
+    path = np.empty(len(local))
+    path[between] = sweep.clearance(local[between], descent_only=True)
+    path[~between] = sweep.clearance(outside)
+    inside = path < 0.0
+    height = float(max(0.0, -local[inside, 2].min())) if np.any(inside) else 0.0
+    return landing, int(inside.sum()), height
 
 
 def _openings(opening: float | Sequence[float] | None) -> tuple[float, ...]:
@@ -344,6 +410,7 @@ def plan_grasp(
                 ):
                     best = (free, score, action, line_spread, line_length, clear, own, sweep, wall)
     free, _, action, spread, length, clear, own, sweep, wall = best
+    landing, blocked, blocked_height = _blocking(sweep, grasp_frame(movable, action), spread)
     in_bounds = in_action_bounds(action)
     valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
     obstruction = max(0.0, -clear)
@@ -361,6 +428,9 @@ def plan_grasp(
         sweep.opening,
         in_bounds,
         wall,
+        landing,
+        blocked,
+        blocked_height,
     )
 
 

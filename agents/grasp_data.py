@@ -5,9 +5,13 @@ step of its episode the real pipeline builds a belief (``agents.build_belief``: 
 sampler, the grasp planner), and the grasps that the agents would send are tried one after the
 other from the same simulation state (:meth:`envs.BrickPileEnv.snapshot` / ``restore``): the
 choices of best-object (Eq. 3), best-composition (Eq. 2), the random agent, the oracle and one
-more uniformly drawn hypothesis of a random particle, as the float64 actions ``decide`` returns.
-The belief is built with a flat utility (every valid grasp 1), so the choices do not depend on
-the model being fitted. The episode then continues from the best-object attempt.
+more uniformly drawn hypothesis of a random particle, as the float64 actions ``decide`` returns,
+and the grasp of every other valid ground-truth object (``truth``): the counterfactuals that
+say which of the objects in one state a model should rank first (U trained without them
+ranked a failing true object above a succeeding one in 31 of the oracle's 32 failed pile
+decisions). The belief is built with a flat utility (every valid grasp 1), so the choices do
+not depend on the model being fitted. The episode then continues from the best-object attempt.
+Attempts with the same command are tried once, under the last selector of that order.
 
 Each scene is written as one ``.npz`` (atomic rename) as soon as it is done, so a collection
 can be interrupted and resumed: finished scenes are skipped.
@@ -32,7 +36,9 @@ GRASP_FIELDS = (*RAW_NAMES, "existence", "n_segments")
 then ``existence`` = P(object exists) and ``n_segments`` = segments in the hypothesis (0 for a
 ground-truth object)."""
 
-SELECTORS = ("best-object", "best-composition", "random", "oracle", "particle")
+SELECTORS = ("best-object", "best-composition", "random", "oracle", "particle", "truth")
+"""Who chose an attempt's grasp; ``truth``: every other valid ground-truth object's grasp, tried
+from the same state (the counterfactuals among which the oracle ranks)."""
 
 MAP_SIZE = 32
 MAP_CELL = 0.004
@@ -95,6 +101,8 @@ def _choices(belief: Belief, rng: np.random.Generator) -> list[tuple[str, Hypoth
     valid = [h for h in belief.hypotheses if h.grasp.valid]
     if valid:
         picks.insert(0, ("particle", valid[int(rng.integers(len(valid)))]))
+    truths = [("truth", h) for h in (belief.truth or ()) if h.grasp.valid]
+    picks = truths + picks
     seen, out = set(), []
     for name, h in reversed(picks):  # keep the later (best-object first) of duplicates
         key = tuple(np.round(h.grasp.command, 6))

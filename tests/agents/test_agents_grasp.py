@@ -225,3 +225,24 @@ def test_fingers_into_a_fixture_make_the_grasp_invalid_a_movable_neighbour_does_
     assert plan_grasp(BRICK, obstacles=far, opening=0.15).valid is False
     spaced = plan_grasp(BRICK, obstacles=far)
     assert spaced.valid and spaced.opening == 0.8 and spaced.fixture_clearance > 0
+
+
+def test_blocking_attributes_tell_landing_on_a_neighbour_from_pushing_one_while_closing():
+    # The 2x4 brick's grasp centre is 4.2 mm above the table (19.2 mm top - 15 mm).
+    alone = plan_grasp(BRICK, opening=0.15)
+    assert (alone.landing, alone.blocked, alone.blocked_height) == (CLEARANCE_CAP, 0, 0.0)
+    # Low rails 40 mm either side, 6 mm high: the open fingers come down above them (their tips
+    # are 28 mm above the centre) and sweep through them while closing.
+    rail = np.c_[np.full(41, 0.04), np.linspace(-0.04, 0.04, 41), np.full(41, 0.006)]
+    low = plan_grasp(BRICK, others=np.r_[rail, rail * [-1, 1, 1]], opening=0.15)
+    assert low.clearance < 0 and low.landing == CLEARANCE_CAP
+    assert 0 < low.blocked < 82 and low.blocked_height == pytest.approx(0.006 - 0.0042)
+    # Slabs 45 mm high under the open fingertips (80-100 mm out): the fingers land on them.
+    slab = np.r_[
+        box_corners_top((0.09, 0), (0.02, 0.08), 0, 0.045),
+        box_corners_top((-0.09, 0), (0.02, 0.08), 0, 0.045),
+    ]
+    high = plan_grasp(BRICK, others=slab, opening=0.15)
+    assert high.landing < 0 and high.clearance <= high.landing
+    assert high.blocked > 0 and high.blocked_height == pytest.approx(0.045 - 0.0042)
+    assert high.raw()[-4:].tolist() == [high.landing, high.blocked, high.blocked_height, 0.15]

@@ -69,3 +69,23 @@ def test_cnn_learns_a_blocked_finger_path():
     net = train_cnn(maps, (~blocked).astype(int), seed=0, epochs=30)
     p = net.probability(maps)
     assert p[~blocked].min() > 0.8 and p[blocked].max() < 0.2
+
+
+def test_every_valid_true_object_is_tried_from_the_decisions_state(tmp_path):
+    from agents import build_belief
+    from envs import BrickPileEnv
+    from sampler import SamplerConfig
+
+    env = BrickPileEnv(n_bricks=8, max_moves=1)
+    try:
+        rows = grasp_data.collect_scene(env, "test", 0, max_moves=1)
+        obs, info = env.reset(seed=grasp_data.scene_seed("test", 0))
+        belief = build_belief(obs, info, SamplerConfig(**grasp_data._SAMPLER), seed=0)
+    finally:
+        env.close()
+    truth = [h.grasp.command for h in belief.truth if h.grasp.valid]
+    sel = rows["selector"]
+    tried = rows["action"][np.isin(sel, [3, 5])]  # the oracle's pick and the other true objects
+    assert len(truth) >= 4 and sorted(map(tuple, tried)) == sorted(map(tuple, truth))
+    assert np.all(rows["fields"][np.isin(sel, [3, 5]), -1] == 0)  # n_segments of a true object
+    assert sel[-1] == grasp_data.SELECTORS.index("best-object")  # the episode goes on from it

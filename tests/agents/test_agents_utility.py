@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from agents.belief import Hypothesis
-from agents.fit_utility import feature_matrix, fit, metrics, split_scenes
+from agents.fit_utility import feature_matrix, fit, metrics, split_scenes, truth_ranking
 from agents.grasp import FEATURE_NAMES, plan_grasp
 from agents.grasp_data import GRASP_FIELDS, grasp_fields
 from agents.utility import GraspSuccessModel, load_grasp_model
@@ -85,6 +85,23 @@ def test_held_out_scenes_are_the_last_quarter():
     scene = np.repeat(np.arange(8), 3)
     test = split_scenes(scene)
     np.testing.assert_array_equal(np.unique(scene[test]), [6, 7])
+
+
+def test_truth_ranking_scores_the_top_ranked_true_object_of_each_decision():
+    # selectors: 3 = oracle, 5 = truth (true objects), 0 = best-object (ignored); scene 1 is not
+    # in the mask. Decision (0, 0): U ranks a failing object first although two succeed;
+    # decision (0, 1): it ranks the succeeding one first.
+    data = {
+        "scene": np.array([0, 0, 0, 0, 0, 0, 1]),
+        "step": np.array([0, 0, 0, 0, 1, 1, 0]),
+        "selector": np.array([3, 5, 5, 0, 5, 3, 3]),
+        "reward": np.array([0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0]),
+    }
+    prob = np.array([0.9, 0.2, 0.5, 0.99, 0.3, 0.6, 0.1])
+    out = truth_ranking(data, prob, data["scene"] == 0)
+    assert out["decisions"] == 2
+    assert out["top_ranked_succeeds"] == 0.5 and out["some_true_object_succeeds"] == 1.0
+    assert out["drawn_true_object_succeeds"] == pytest.approx((2 / 3 + 1 / 2) / 2)
 
 
 def test_collected_fields_give_the_planners_features():
