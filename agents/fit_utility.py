@@ -1,17 +1,19 @@
 """Fit the grasp-success model U(h, a) on simulated grasp attempts in BrickPile-v0.
 
-    python -m agents.fit_utility --data DIR --collect 2600 --out agents/grasp_success.json
+    python -m agents.fit_utility --data DIR --collect 6000 --out agents/grasp_success.json
 
 ``--collect N`` first fills ``DIR`` with at least N attempts (``agents.grasp_data``: fresh piles
 seeded from ``--name``, the grasps best-object, best-composition, random, the oracle and a drawn
-hypothesis send, as float64 actions through ``build_belief`` and ``decide``; resumable, one file
-per scene); without it the model is fitted on what ``DIR`` holds. The label is the environment's
-reward (a brick reached the tray).
+hypothesis send, as float64 actions through ``build_belief`` and ``decide``, and every other
+valid true object's grasp from the same state; resumable, one file per scene); without it the
+model is fitted on what ``DIR`` holds. The label is the environment's reward (a brick reached
+the tray).
 
 Scenes are split by index into fitting (the first 75%) and held-out (the rest) scenes. A
 standardised logistic regression on the planner's grasp features (incl. the fingers' clearance)
 is fitted on the fitting scenes and evaluated on the held-out ones (ROC AUC, Brier score against
-the base rate's, reliability table); a gradient-boosted tree model on the same features and, with
+the base rate's, reliability table, and :func:`truth_ranking`: how often the true object it
+ranks first at a decision succeeds); a gradient-boosted tree model on the same features and, with
 ``--cnn``, a small CNN on height maps around the grasp (``agents.grasp_cnn``) are evaluated on
 the same held-out attempts for comparison. The shipped parameters are then refitted on every
 scene and written as JSON with the metrics and settings.

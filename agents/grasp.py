@@ -197,8 +197,8 @@ obstructed grasps apart, which the counterfactual attempts (every valid true obj
 one state) showed matter for ranking: ``landing_obstruction`` = max(0, -landing) (a finger
 coming down on a neighbour), ``log_blocked`` = log(1 + blocked) (how much of a neighbour is in
 the path), the blocking points' height and the pre-close opening, with their products
-(5-fold grouped cross-validation on 6124 attempts: ROC AUC 0.796 without them, 0.823 with
-them)."""
+(``agents.fit_utility`` on 1535 held-out attempts: ROC AUC 0.769 without them, 0.803 with them;
+the true object ranked first at a decision succeeds in 94.2% / 96.7% of 120)."""
 
 
 def grasp_features(raw: np.ndarray) -> np.ndarray:

@@ -10,8 +10,9 @@ and the grasp of every other valid ground-truth object (``truth``): the counterf
 say which of the objects in one state a model should rank first (U trained without them
 ranked a failing true object above a succeeding one in 31 of the oracle's 32 failed pile
 decisions). The belief is built with a flat utility (every valid grasp 1), so the choices do
-not depend on the model being fitted. The episode then continues from the best-object attempt.
-Attempts with the same command are tried once, under the last selector of that order.
+not depend on the model being fitted. Attempts with the same command are tried once, under the
+last selector of that order. The episode then goes on from one of the attempts that moved a
+brick, drawn uniformly (:func:`continuation`; the best-object attempt if none did).
 
 Each scene is written as one ``.npz`` (atomic rename) as soon as it is done, so a collection
 can be interrupted and resumed: finished scenes are skipped.
@@ -112,6 +113,22 @@ def _choices(belief: Belief, rng: np.random.Generator) -> list[tuple[str, Hypoth
     return out[::-1]
 
 
+def continuation(rewards: list[float], rng: np.random.Generator) -> int:
+    """Which of a decision's attempts the episode goes on from: one drawn uniformly among those
+    that moved a brick, else the last (best-object's).
+
+    Going on from a success, as a good agent would, brings the collection to the states such an
+    agent meets later in its episode: fewer bricks, the easy ones gone (continuing from the flat
+    utility's best-object choice, which succeeds about half the time, the piles stayed fuller,
+    and U ranked the oracle's late decisions worse: 67-80% success at its 4th-6th moves against
+    90-93% at its first three).
+    """
+    won = [k for k, r in enumerate(rewards) if r > 0]
+    if not won:
+        return len(rewards) - 1
+    return won[int(rng.integers(len(won)))]
+
+
 def collect_scene(
     env: Any, name: str, index: int, max_moves: int = _MAX_MOVES
 ) -> dict[str, np.ndarray]:
@@ -133,12 +150,14 @@ def collect_scene(
         cloud = backproject(obs["depth"], info["camera"]).reshape(-1, 3)
         cloud = cloud[np.isfinite(cloud[:, 2]) & (cloud[:, 2] > _ABOVE_TABLE)]
         snap = env.snapshot()
+        after = []
         for k, (selector, h) in enumerate(picks):
             if k:
                 env.restore(snap)
             g = h.grasp
             own = _hypothesis_points(belief, h, obs, info)
             result = env.step(g.command)
+            after.append((env.snapshot(), result))
             out_info = result[4]
             rows.append(
                 {
@@ -150,8 +169,13 @@ def collect_scene(
                     "reward": float(result[1]),
                     "outcome": out_info["outcome"],
                     "touched": len(set(out_info["touched"]) - {out_info["target"]}),
+                    "continued": False,
                 }
             )
+        j = continuation([float(r[1]) for _, r in after], rng)
+        rows[len(rows) - len(picks) + j]["continued"] = True
+        env.restore(after[j][0])
+        result = after[j][1]
         obs, info = result[0], result[4]
         if result[2] or result[3]:
             break
@@ -166,6 +190,7 @@ def collect_scene(
         "reward": np.array([r["reward"] for r in rows], np.float64),
         "outcome": np.array([r["outcome"] for r in rows], dtype="U16"),
         "neighbours_touched": np.array([r["touched"] for r in rows], np.int64),
+        "continued": np.array([r["continued"] for r in rows], bool),
     }
 
 

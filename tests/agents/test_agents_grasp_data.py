@@ -88,4 +88,27 @@ def test_every_valid_true_object_is_tried_from_the_decisions_state(tmp_path):
     tried = rows["action"][np.isin(sel, [3, 5])]  # the oracle's pick and the other true objects
     assert len(truth) >= 4 and sorted(map(tuple, tried)) == sorted(map(tuple, truth))
     assert np.all(rows["fields"][np.isin(sel, [3, 5]), -1] == 0)  # n_segments of a true object
-    assert sel[-1] == grasp_data.SELECTORS.index("best-object")  # the episode goes on from it
+    assert rows["continued"].sum() == 1 and rows["reward"][rows["continued"]][0] == 1.0
+
+
+def test_the_episode_goes_on_from_a_drawn_success_else_from_best_object():
+    rng = np.random.default_rng(0)
+    assert grasp_data.continuation([0.0, 0.0, 0.0], rng) == 2
+    draws = {grasp_data.continuation([0.0, 1.0, 0.0, 1.0, 0.0], rng) for _ in range(200)}
+    assert draws == {1, 3}
+    from envs import BrickPileEnv
+
+    env = BrickPileEnv(n_bricks=5, max_moves=3)
+    try:
+        rows = grasp_data.collect_scene(env, "probe", 1, max_moves=3)
+        in_play = int(env.snapshot()["in_play"].sum())
+    finally:
+        env.close()
+    steps = np.unique(rows["step"])
+    moved = 0
+    for step in steps:
+        at = rows["step"] == step
+        assert rows["continued"][at].sum() == 1
+        moved += int(rows["reward"][at & rows["continued"]][0] > 0)
+        assert rows["reward"][at & rows["continued"]][0] == rows["reward"][at].max()
+    assert moved >= 2 and in_play == 5 - moved  # the state carried on is the chosen attempt's
