@@ -25,8 +25,9 @@
 
 ``regime_map.png`` puts the effect (with its interval) against the two measures of
 segmentation difficulty, ``pair_entropy`` (what the robot's belief knows) and
-``hstar_multi_share`` (what the ground truth says), one labelled point per condition, coloured
-by best composition's early-finish rate.
+``hstar_multi_share`` (what the ground truth says), one numbered point per condition (the key
+below the panels names them, in the table's order), coloured by best composition's
+early-finish rate.
 """
 
 from __future__ import annotations
@@ -182,6 +183,11 @@ def regime_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def condition_names(table: pd.DataFrame) -> list[str]:
+    """The conditions in the order the regime map numbers them (1, 2, ...)."""
+    return [str(name) for name in table["condition"]]
+
+
 def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
     """The effect against segmentation difficulty, one labelled point per condition."""
     plt = pyplot()
@@ -203,12 +209,12 @@ def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
         scatter = ax.scatter(
             x, effect, c=colour.fillna(0), cmap="viridis", vmin=0, vmax=1, s=45, zorder=3
         )
-        for xi, yi, name in zip(x, effect, table["condition"], strict=True):
+        for k, (xi, yi) in enumerate(zip(x, effect, strict=True)):
             if np.isfinite(xi) and np.isfinite(yi):
                 ax.annotate(
-                    str(name),
+                    str(k + 1),
                     (xi, yi),
-                    xytext=(4, 4),
+                    xytext=(4, 3),
                     textcoords="offset points",
                     fontsize=8,
                     clip_on=False,
@@ -222,6 +228,10 @@ def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
         bar = fig.colorbar(scatter, ax=list(axes), shrink=0.9)
         bar.set_label("best composition: share of episodes\nwith a stop (real or counterfactual)")
     fig.suptitle("Regime map: where Eq. 3 beats Eq. 2, one point per condition", fontsize=11)
+    # Numbers at the points, names in one key below: conditions that lie close together would
+    # print their names over each other.
+    key = "   ".join(f"{k + 1} {name}" for k, name in enumerate(condition_names(table)))
+    fig.text(0.45, -0.04, key, ha="center", va="top", fontsize=8, wrap=True)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
