@@ -173,6 +173,12 @@ def evaluate(data: dict[str, np.ndarray], cnn: bool = False) -> dict[str, Any]:
         "logistic_truth_ranking": truth_ranking(data, p_log, test),
         "boosted_trees_truth_ranking": truth_ranking(data, p_gbt, test),
     }
+    # What the perception-based rules send (segment hypotheses) and true objects, apart.
+    from agents.grasp_data import SELECTORS
+
+    truth = np.isin(data["selector"], [SELECTORS.index("oracle"), SELECTORS.index("truth")])
+    out["logistic_on_hypotheses"] = metrics(y[test & ~truth], p_log[test & ~truth])
+    out["logistic_on_true_objects"] = metrics(y[test & truth], p_log[test & truth])
     # The same model without the features that tell obstructed grasps apart (landing,
     # blocked, blocked_height, opening and their products: the last eight).
     k = len(FEATURE_NAMES) - _BLOCKING_FEATURES
