@@ -23,8 +23,12 @@ ROOT = Path(__file__).resolve().parents[2]
 # 60 s a stalled episode still has to go, far above the ~1-3 s they take on a quiet machine.
 _EXIT_BOUND = 30
 
+# A terminal's foreground job starts with SIGINT delivered and at its default, whatever the
+# test process itself inherited (an ignored or blocked SIGINT would pass on through exec).
 _SCRIPT = """
-import functools, sys
+import functools, signal, sys
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {{signal.SIGINT}})
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path.insert(0, {testdir!r})
 from fake_runs import stalling_episode
 from experiments import compare
@@ -70,6 +74,15 @@ def _start(tmp_path: Path, jobs: int = 2) -> tuple[subprocess.Popen, Path, Path]
     return proc, out, pids
 
 
+def _signal_state(pid: int) -> str:
+    """The signal masks of a live process (for a failure message)."""
+    try:
+        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return "gone"
+    return ", ".join(x for x in lines if x.startswith(("SigBlk", "SigIgn", "SigCgt", "State")))
+
+
 def _workers(pids: Path) -> list[int]:
     return [int(p.name) for p in pids.iterdir()]
 
@@ -95,9 +108,11 @@ def test_ctrl_c_stops_within_seconds_and_says_how_to_resume(tmp_path, jobs):
     # exits on a quiet machine is a measurement, not an assertion (no timed tests).
     try:
         _, err = proc.communicate(timeout=_EXIT_BOUND)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    except subprocess.TimeoutExpired:
+        signals = _signal_state(proc.pid)
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f"the run was still going {_EXIT_BOUND} s after SIGINT ({signals}); {err}")
     assert proc.returncode == 130
     assert "Traceback" not in err
     assert f"interrupted: 2 finished episode(s) are kept in {out}" in err
