@@ -83,15 +83,20 @@ def metrics(labels: np.ndarray, prob: np.ndarray) -> dict[str, Any]:
     }
 
 
-def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessModel:
-    """The standardised logistic regression on all given attempts."""
+def _pipeline() -> Any:
+    """The standardised logistic regression (unfitted)."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
+    return make_pipeline(StandardScaler(), LogisticRegression(C=_C, max_iter=5000))
+
+
+def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessModel:
+    """The standardised logistic regression on all given attempts."""
     if len(np.unique(labels)) < 2:
         raise ValueError("grasp attempts were all successes or all failures: cannot fit")
-    pipe = make_pipeline(StandardScaler(), LogisticRegression(C=_C, max_iter=5000))
+    pipe = _pipeline()
     pipe.fit(features, labels)
     scaler, logreg = pipe[0], pipe[1]
     return GraspSuccessModel(
@@ -104,6 +109,13 @@ def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessMod
     )
 
 
+def true_object_attempts(selector: np.ndarray) -> np.ndarray:
+    """Mask of the attempts on ground-truth objects: the ``oracle``'s and ``truth``'s."""
+    from agents.grasp_data import SELECTORS
+
+    return np.isin(selector, [SELECTORS.index("oracle"), SELECTORS.index("truth")])
+
+
 def truth_ranking(data: dict[str, np.ndarray], prob: np.ndarray, mask: np.ndarray) -> dict:
     """How well ``prob`` ranks the ground-truth objects at each decision of the ``mask``ed
     attempts: the success rate of the valid true object it ranks first (what the oracle agent
@@ -113,11 +125,8 @@ def truth_ranking(data: dict[str, np.ndarray], prob: np.ndarray, mask: np.ndarra
     The true objects' attempts are those of the ``oracle`` and ``truth`` selectors
     (``agents.grasp_data``: every valid true object tried from the decision's state).
     """
-    from agents.grasp_data import SELECTORS
-
     y = data["reward"] > 0
-    truth = np.isin(data["selector"], [SELECTORS.index("oracle"), SELECTORS.index("truth")])
-    rows = np.flatnonzero(mask & truth)
+    rows = np.flatnonzero(mask & true_object_attempts(data["selector"]))
     groups: dict[tuple[int, int], list[int]] = {}
     for i in rows:
         groups.setdefault((int(data["scene"][i]), int(data["step"][i])), []).append(i)
@@ -141,12 +150,7 @@ _BLOCKING_FEATURES = 8
 
 
 def _logistic(x_fit, y_fit, x_test) -> np.ndarray:
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
-    pipe = make_pipeline(StandardScaler(), LogisticRegression(C=_C, max_iter=5000))
-    return pipe.fit(x_fit, y_fit).predict_proba(x_test)[:, 1]
+    return _pipeline().fit(x_fit, y_fit).predict_proba(x_test)[:, 1]
 
 
 def _boosted(x_fit, y_fit, x_test) -> np.ndarray:
@@ -174,9 +178,7 @@ def evaluate(data: dict[str, np.ndarray], cnn: bool = False) -> dict[str, Any]:
         "boosted_trees_truth_ranking": truth_ranking(data, p_gbt, test),
     }
     # What the perception-based rules send (segment hypotheses) and true objects, apart.
-    from agents.grasp_data import SELECTORS
-
-    truth = np.isin(data["selector"], [SELECTORS.index("oracle"), SELECTORS.index("truth")])
+    truth = true_object_attempts(data["selector"])
     out["logistic_on_hypotheses"] = metrics(y[test & ~truth], p_log[test & ~truth])
     out["logistic_on_true_objects"] = metrics(y[test & truth], p_log[test & truth])
     # The same model without the features that tell obstructed grasps apart (landing,
@@ -196,10 +198,10 @@ def evaluate(data: dict[str, np.ndarray], cnn: bool = False) -> dict[str, Any]:
         p_all[test] = p_cnn
         out["cnn_truth_ranking"] = truth_ranking(data, p_all, test)
         out["cnn_minus_logistic_auc_ci95"] = _auc_difference_ci(
-            y[test], p_cnn, model.probability(x[test]), data["scene"][test]
+            y[test], p_cnn, p_log[test], data["scene"][test]
         )
     by = {}
-    p_test = model.probability(x[test])
+    p_test = p_log[test]
     for s in np.unique(data["selector"][test]):
         sel = data["selector"][test] == s
         by[int(s)] = {

@@ -266,22 +266,25 @@ def _wrap(yaw: float) -> float:
     return float((yaw + np.pi) % (2.0 * np.pi) - np.pi)
 
 
-def _clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> float:
-    """Clearance of points that are not the hypothesis (``local``: in the grasp frame,
-    :func:`agents.hand.grasp_frame`) from the fingers' path.
+def _path_clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> np.ndarray:
+    """Per-point signed clearance (m) of points that are not the hypothesis (``local``: in the
+    grasp frame, :func:`agents.hand.grasp_frame`) from the fingers' path.
 
     Closing fingers stop at the object's sides, so points between those sides (|x| < spread / 2
     in the grasp frame) can meet only the descending fingers.
     """
+    between = np.abs(local[:, 0]) < spread / 2.0
+    out = np.empty(len(local))
+    out[between] = sweep.clearance(local[between], descent_only=True)
+    out[~between] = sweep.clearance(local[~between])
+    return out
+
+
+def _clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> float:
+    """The smallest :func:`_path_clearance` (CLEARANCE_CAP when there are no points)."""
     if len(local) == 0:
         return CLEARANCE_CAP
-    between = np.abs(local[:, 0]) < spread / 2.0
-    clear = CLEARANCE_CAP
-    if np.any(between):
-        clear = float(sweep.clearance(local[between], descent_only=True).min())
-    if not np.all(between):
-        clear = min(clear, float(sweep.clearance(local[~between]).min()))
-    return clear
+    return float(_path_clearance(sweep, local, spread).min())
 
 
 def _blocking(sweep: FingerSweep, local: np.ndarray, spread: float) -> tuple[float, int, float]:
@@ -289,15 +292,11 @@ def _blocking(sweep: FingerSweep, local: np.ndarray, spread: float) -> tuple[flo
     not the hypothesis (``local``: grasp frame), counted as :func:`_clearance` does."""
     if len(local) == 0:
         return CLEARANCE_CAP, 0, 0.0
-    between = np.abs(local[:, 0]) < spread / 2.0
-    outside = local[~between]
+    outside = local[np.abs(local[:, 0]) >= spread / 2.0]
     landing = CLEARANCE_CAP
     if len(outside):
         landing = float(sweep.clearance(outside, descent_only=True).min())
-    path = np.empty(len(local))
-    path[between] = sweep.clearance(local[between], descent_only=True)
-    path[~between] = sweep.clearance(outside)
-    inside = path < 0.0
+    inside = _path_clearance(sweep, local, spread) < 0.0
     height = float(max(0.0, -local[inside, 2].min())) if np.any(inside) else 0.0
     return landing, int(inside.sum()), height
 
@@ -409,8 +408,9 @@ def plan_grasp(
                     or (free == best[0] and score > best[1] + _CANDIDATE_MARGIN)
                 ):
                     best = (free, score, action, line_spread, line_length, clear, own, sweep, wall)
+                    best_movable = movable_local  # for the chosen grasp's blocking attributes
     free, _, action, spread, length, clear, own, sweep, wall = best
-    landing, blocked, blocked_height = _blocking(sweep, grasp_frame(movable, action), spread)
+    landing, blocked, blocked_height = _blocking(sweep, best_movable, spread)
     in_bounds = in_action_bounds(action)
     valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
     obstruction = max(0.0, -clear)
