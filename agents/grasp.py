@@ -12,10 +12,13 @@ Which of the two closing lines (when both satisfy that rule), which hand orienta
 on either side) and which pre-close finger opening (:data:`OPENINGS`) is chosen by the hand's own
 kinematics: the volume the Jaco's fingers sweep on the way down and while closing
 (``agents.hand``) is checked against every point that is not the hypothesis, and the grasp with
-the most clearance wins. The clearance is a grasp attribute the success model uses; it never
-changes validity. Two things do, because they make a grasp impossible rather than risky: an
-action outside ``BrickPile-v0``'s action bounds (``step`` would refuse it), and fingers that
-would run into a fixture (the bin's walls do not give way as a neighbouring brick may).
+the most clearance wins. When every such straight grasp would put a finger on something, the
+hand is also tried turned about the grasp centre (:data:`TURNS`): its two fingers on one side
+spread 86 mm across the closing line, and a small turn often takes one off a neighbour. The
+clearance is a grasp attribute the success model uses; it never changes validity. Two things
+do, because they make a grasp impossible rather than risky: an action outside
+``BrickPile-v0``'s action bounds (``step`` would refuse it), and fingers that would run into a
+fixture (the bin's walls do not give way as a neighbouring brick may).
 """
 
 from __future__ import annotations
@@ -39,6 +42,19 @@ OPENINGS = (FINGER_OPEN, 0.5, 0.8)
 9 / 0 mm above it (``envs.jaco.finger_hulls``), while the inner tips stay 31 mm or more from it at
 0.8 rad: wider than half the largest valid spread (20 mm). Pre-closing keeps the fingers off
 neighbours and bin walls that the open hand would land on; the clearance decides."""
+
+TURNS = (0.2, -0.2, 0.4, -0.4)
+"""Turns (rad) of the hand about the grasp centre, away from the closing line across the
+footprint, that the planner tries when every straight candidate's fingers would touch a point
+that is not the hypothesis. Measured with the oracle on 30 fresh piles seeded ``grasp-dev``
+(``bench_grasps``, BENCHMARKS.md, U unchanged): 144 of 180 attempts moved a brick without
+turns, 152 with these (149 with +-0.15 / 0.3 / 0.45, 153 trying them on every grasp). On the
+``grasp-targets`` piles, shifting the grasp centre 10 mm along the brick as well turned
+obstructions into misses (151 of 180 against 162 with turns alone, trying them on every grasp)."""
+
+_TURN_MARGIN = 0.002
+"""A turned candidate replaces a straight one only if its clearance is larger by more than this
+(metres) beyond :data:`_CANDIDATE_MARGIN`: a turned hand closes on the brick's corners first."""
 
 _TOP_PERCENTILE = 95.0
 """Top surface height = this percentile of the points' z (robust to depth noise spikes)."""
@@ -114,6 +130,8 @@ class Grasp:
             (0 when ``clearance`` >= 0): a sliver of a neighbour or a whole one.
         blocked_height: Height (metres) of the highest of those points above the grasp centre
             (0 when none).
+        turn: Angle (rad) the hand is turned from the closing line across the footprint
+            (one of :data:`TURNS`, or 0 for a straight grasp).
     """
 
     action: np.ndarray
@@ -132,6 +150,7 @@ class Grasp:
     landing: float = CLEARANCE_CAP
     blocked: int = 0
     blocked_height: float = 0.0
+    turn: float = 0.0
 
     @property
     def command(self) -> np.ndarray:
@@ -161,6 +180,7 @@ RAW_NAMES = (
     "blocked",
     "blocked_height",
     "opening",
+    "turn",
 )
 """The grasp attributes the success model's features are computed from (:meth:`Grasp.raw`)."""
 
@@ -188,6 +208,8 @@ FEATURE_NAMES = (
     "opening",
     "opening_x_obstruction",
     "opening_x_log_blocked",
+    "turn",
+    "turn_x_length",
 )
 """Features of :meth:`Grasp.features` (:func:`grasp_features`): ``obstruction`` =
 max(0, -clearance) and ``self_blocked`` = min(0, self_clearance) let a linear model treat
@@ -202,14 +224,14 @@ the true object ranked first at a decision succeeds in 94.2% / 96.7% of 120)."""
 
 
 def grasp_features(raw: np.ndarray) -> np.ndarray:
-    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 11) in
+    """Model features (k, len(FEATURE_NAMES)) from raw grasp attributes (k, 12) in
     :data:`RAW_NAMES` order: spread, length, top, n_points, clearance, self_clearance, tilt,
-    landing, blocked, blocked_height, opening (metres, counts, radians)."""
+    landing, blocked, blocked_height, opening, turn (metres, counts, radians)."""
     raw = np.asarray(raw, dtype=np.float64)
     if raw.ndim != 2 or raw.shape[1] < len(RAW_NAMES):
         raise ValueError(f"raw grasp attributes must be (k, {len(RAW_NAMES)}), got {raw.shape}")
     spread, length, top, n_points, clearance, self_clearance, tilt = raw[:, :7].T
-    landing, blocked, blocked_height, opening = raw[:, 7 : len(RAW_NAMES)].T
+    landing, blocked, blocked_height, opening, turn = raw[:, 7 : len(RAW_NAMES)].T
     obstruction = np.maximum(0.0, -clearance)
     log_blocked = np.log1p(blocked)
     return np.stack(
@@ -236,6 +258,8 @@ def grasp_features(raw: np.ndarray) -> np.ndarray:
             opening,
             opening * obstruction,
             opening * log_blocked,
+            np.abs(turn),
+            np.abs(turn) * length,
         ],
         axis=1,
     )
@@ -322,6 +346,7 @@ def plan_grasp(
     obstacles: np.ndarray | None = None,
     max_spread: float = MAX_SPREAD,
     opening: float | Sequence[float] | None = None,
+    turns: Sequence[float] = TURNS,
 ) -> Grasp:
     """Plan a top-down grasp on one object hypothesis.
 
@@ -332,7 +357,9 @@ def plan_grasp(
     fixtures (``obstacles``) and, among those, keeps the largest clearance to everything that is
     not the hypothesis while its descending fingers miss the hypothesis itself, wins; near-ties
     (within 1 mm) keep the earlier candidate: the minor axis, the smaller wrist turn, the wider
-    opening.
+    opening. When even the best of these would touch something, the same candidates turned by
+    each of ``turns`` about the grasp centre are tried too; one replaces a straight grasp only
+    with more than :data:`_TURN_MARGIN` more clearance.
 
     Args:
         points: (m, 3) table-frame points of the hypothesis (finite).
@@ -342,16 +369,22 @@ def plan_grasp(
         max_spread: Validity threshold on the spread (metres); the paper's 4 cm by default.
         opening: Pre-close finger angle (rad) the grasp will be executed with, a sequence of
             candidate angles, or ``None`` for :data:`OPENINGS`.
+        turns: Hand turns (rad, each within +-pi/4) tried when every straight candidate is
+            obstructed; ``()`` plans straight grasps only.
 
     Returns:
         The planned :class:`Grasp`.
 
     Raises:
-        ValueError: If the points are malformed, ``max_spread`` is not positive or an opening
-            is outside the fingers' range.
+        ValueError: If the points are malformed, ``max_spread`` is not positive, an opening
+            is outside the fingers' range or a turn is outside +-pi/4.
     """
     if not max_spread > 0:
         raise ValueError(f"max_spread must be positive, got {max_spread}")
+    turns = tuple(float(t) for t in turns)
+    for t in turns:
+        if not abs(t) <= np.pi / 4:
+            raise ValueError(f"turn={t} is outside [-pi/4, pi/4] rad")
     pts = _as_points(points)
     n = len(pts)
     sweeps = [finger_sweep(o) for o in _openings(opening)]
@@ -388,28 +421,36 @@ def plan_grasp(
     lines = [(yaw, spread, length)]
     if length <= max_spread:
         lines.append((yaw + np.pi / 2.0, length, spread))
-    best = None
-    for line_yaw, line_spread, line_length in lines:
-        for flip in (0.0, np.pi):
-            action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip)])
-            # The grasp frame depends on the action only: once for all openings.
-            local, movable_local, fixed_local = (
-                grasp_frame(p, action) for p in (pts, movable, fixed)
-            )
-            for sweep in sweeps:
-                wall = _clearance(sweep, fixed_local, line_spread)
-                clear = min(_clearance(sweep, movable_local, line_spread), wall)
-                own = float(sweep.clearance(local, descent_only=True).min())
-                free = wall >= FIXTURE_MARGIN
-                score = min(clear, own)
-                if (
-                    best is None
-                    or (free and not best[0])
-                    or (free == best[0] and score > best[1] + _CANDIDATE_MARGIN)
-                ):
-                    best = (free, score, action, line_spread, line_length, clear, own, sweep, wall)
-                    best_movable = movable_local  # for the chosen grasp's blocking attributes
-    free, _, action, spread, length, clear, own, sweep, wall = best
+    best: tuple | None = None
+
+    def consider(turn: float, margin: float) -> None:
+        nonlocal best
+        for line_yaw, line_spread, line_length in lines:
+            for flip in (0.0, np.pi):
+                action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip + turn)])
+                # The grasp frame depends on the action only: once for all openings.
+                local, movable_local, fixed_local = (
+                    grasp_frame(p, action) for p in (pts, movable, fixed)
+                )
+                for sweep in sweeps:
+                    wall = _clearance(sweep, fixed_local, line_spread)
+                    clear = min(_clearance(sweep, movable_local, line_spread), wall)
+                    own = float(sweep.clearance(local, descent_only=True).min())
+                    free = wall >= FIXTURE_MARGIN
+                    score = min(clear, own)
+                    if (
+                        best is None
+                        or (free and not best[0])
+                        or (free == best[0] and score > best[1] + margin)
+                    ):
+                        best = (free, score, action, line_spread, line_length, clear, own, sweep)
+                        best = (*best, wall, movable_local, turn)
+
+    consider(0.0, _CANDIDATE_MARGIN)
+    if best[5] < 0.0:  # every straight grasp would touch something: try the hand turned
+        for turn in turns:
+            consider(turn, _CANDIDATE_MARGIN + _TURN_MARGIN)
+    free, _, action, spread, length, clear, own, sweep, wall, best_movable, turn = best
     landing, blocked, blocked_height = _blocking(sweep, best_movable, spread)
     in_bounds = in_action_bounds(action)
     valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
@@ -431,6 +472,7 @@ def plan_grasp(
         landing,
         blocked,
         blocked_height,
+        turn,
     )
 
 
@@ -442,6 +484,7 @@ def plan_grasps(
     obstacles: np.ndarray | None = None,
     max_spread: float = MAX_SPREAD,
     opening: float | Sequence[float] | None = None,
+    turns: Sequence[float] = TURNS,
 ) -> list[Grasp]:
     """Plan one grasp per hypothesis, each a set of segment ids of one scene.
 
@@ -454,6 +497,7 @@ def plan_grasps(
         max_spread: Validity threshold on the spread (metres).
         opening: Pre-close finger angle(s) (rad) to plan with, as in :func:`plan_grasp`
             (``None``: :data:`OPENINGS`).
+        turns: Hand turns tried on obstructed grasps, as in :func:`plan_grasp`.
 
     Returns:
         The grasps, in the order of ``hypotheses``.
@@ -482,6 +526,7 @@ def plan_grasps(
                 obstacles=obstacles,
                 max_spread=max_spread,
                 opening=opening,
+                turns=turns,
             )
         )
     return grasps

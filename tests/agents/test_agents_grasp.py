@@ -245,4 +245,29 @@ def test_blocking_attributes_tell_landing_on_a_neighbour_from_pushing_one_while_
     high = plan_grasp(BRICK, others=slab, opening=0.15)
     assert high.landing < 0 and high.clearance <= high.landing
     assert high.blocked > 0 and high.blocked_height == pytest.approx(0.045 - 0.0042)
-    assert high.raw()[-4:].tolist() == [high.landing, high.blocked, high.blocked_height, 0.15]
+    raw = high.raw()[-5:].tolist()
+    assert raw == [high.landing, high.blocked, high.blocked_height, 0.15, high.turn]
+
+
+def test_a_turned_hand_passes_posts_that_every_straight_grasp_would_hit():
+    # Posts 45 mm out from the 2x4 brick's sides, 30 mm along it, on opposite corners: in either
+    # hand orientation fingers 2 and 3 (spread across the closing line) come down on one of
+    # them, with any opening. Turned by -0.4 rad the hand's fingers pass beside both.
+    posts = np.r_[post(0.045, 0.03), post(-0.045, -0.03)]
+    straight = plan_grasp(BRICK, others=posts, turns=())
+    assert straight.clearance < -0.005 and straight.turn == 0.0
+    g = plan_grasp(BRICK, others=posts)
+    assert g.turn == -0.4 and g.clearance > 0.003 and g.valid
+    assert yaw_close(g.action[3], -0.4) < 1e-9 and g.spread == pytest.approx(0.0318, abs=1e-4)
+    assert g.clearance == pytest.approx(
+        _clearance(finger_sweep(g.opening), grasp_frame(posts, g.action), g.spread)
+    )
+    # The mirror image turns the other way; a clear brick is grasped straight.
+    mirrored = plan_grasp(BRICK, others=posts * [1, -1, 1])
+    assert mirrored.turn == 0.4 and mirrored.clearance == pytest.approx(g.clearance, abs=0.002)
+    assert plan_grasp(BRICK).turn == 0.0
+    f = g.features()
+    assert f[FEATURE_NAMES.index("turn")] == 0.4
+    assert f[FEATURE_NAMES.index("turn_x_length")] == pytest.approx(0.4 * 0.0636, abs=1e-5)
+    with pytest.raises(ValueError, match=r"turn=1.0 is outside \[-pi/4, pi/4\]"):
+        plan_grasp(BRICK, turns=(1.0,))
