@@ -297,23 +297,13 @@ def _path_clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> np.
     Closing fingers stop at the object's sides, so points between those sides (|x| < spread / 2
     in the grasp frame) can meet only the descending fingers.
     """
-    between = np.abs(local[:, 0]) < spread / 2.0
-    out = np.empty(len(local))
-    out[between] = sweep.clearance(local[between], descent_only=True)
-    out[~between] = sweep.clearance(local[~between])
-    return out
-
-
-def _clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> float:
-    """The smallest :func:`_path_clearance` (CLEARANCE_CAP when there are no points)."""
-    if len(local) == 0:
-        return CLEARANCE_CAP
-    return float(_path_clearance(sweep, local, spread).min())
+    return sweep.clearance_where(local, np.abs(local[:, 0]) < spread / 2.0)
 
 
 def _blocking(sweep: FingerSweep, local: np.ndarray, spread: float) -> tuple[float, int, float]:
     """``landing``, ``blocked`` and ``blocked_height`` of :class:`Grasp` for the points that are
-    not the hypothesis (``local``: grasp frame), counted as :func:`_clearance` does."""
+    not the hypothesis (``local``: grasp frame), counted as the clearance is
+    (:meth:`agents.hand.FingerSweep.min_clearance`)."""
     if len(local) == 0:
         return CLEARANCE_CAP, 0, 0.0
     outside = local[np.abs(local[:, 0]) >= spread / 2.0]
@@ -428,14 +418,11 @@ def plan_grasp(
         for line_yaw, line_spread, line_length in lines:
             for flip in (0.0, np.pi):
                 action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip + turn)])
-                # The grasp frame depends on the action only: once for all openings.
-                local, movable_local, fixed_local = (
-                    grasp_frame(p, action) for p in (pts, movable, fixed)
-                )
                 for sweep in sweeps:
-                    wall = _clearance(sweep, fixed_local, line_spread)
-                    clear = min(_clearance(sweep, movable_local, line_spread), wall)
-                    own = float(sweep.clearance(local, descent_only=True).min())
+                    # As _clearance in the grasp frame, one kernel call per point set.
+                    wall = sweep.min_clearance(fixed, action, line_spread)
+                    clear = min(sweep.min_clearance(movable, action, line_spread), wall)
+                    own = sweep.min_clearance(pts, action)
                     free = wall >= FIXTURE_MARGIN
                     score = min(clear, own)
                     if (
@@ -444,14 +431,14 @@ def plan_grasp(
                         or (free == best[0] and score > best[1] + margin)
                     ):
                         best = (free, score, action, line_spread, line_length, clear, own, sweep)
-                        best = (*best, wall, movable_local, turn)
+                        best = (*best, wall, turn)
 
     consider(0.0, _CANDIDATE_MARGIN)
     if best[5] < 0.0:  # every straight grasp would touch something: try the hand turned
         for turn in turns:
             consider(turn, _CANDIDATE_MARGIN + _TURN_MARGIN)
-    free, _, action, spread, length, clear, own, sweep, wall, best_movable, turn = best
-    landing, blocked, blocked_height = _blocking(sweep, best_movable, spread)
+    free, _, action, spread, length, clear, own, sweep, wall, turn = best
+    landing, blocked, blocked_height = _blocking(sweep, grasp_frame(movable, action), spread)
     in_bounds = in_action_bounds(action)
     valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
     obstruction = max(0.0, -clear)

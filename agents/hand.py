@@ -12,10 +12,11 @@ negative inside) then gives the clearance of any point to the fingers' path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.spatial import ConvexHull
 
@@ -55,16 +56,92 @@ class FingerSweep:
     opening: float
     full: np.ndarray
     descent: np.ndarray
+    _table: np.ndarray = field(init=False, repr=False, compare=False)
+    """(2, nx + 2, ny + 2, nz + 2) float64: ``full`` and ``descent`` capped to
+    +-CLEARANCE_CAP, framed by one cell of CLEARANCE_CAP, so that a lookup is a clipped index
+    (points beyond the grid land on the frame) and one gather."""
+
+    def __post_init__(self) -> None:
+        if self.full.shape != self.descent.shape:
+            raise ValueError(f"fields differ in shape: {self.full.shape} vs {self.descent.shape}")
+        table = np.full((2, *(n + 2 for n in self.full.shape)), CLEARANCE_CAP)
+        for k, sdf in enumerate((self.full, self.descent)):
+            inner = np.clip(sdf.astype(np.float64), -CLEARANCE_CAP, CLEARANCE_CAP)
+            table[k, 1:-1, 1:-1, 1:-1] = inner
+        object.__setattr__(self, "_table", table)
+
+    def _cells(self, local: np.ndarray) -> np.ndarray:
+        """Flat indices into one framed field of (m, 3) grasp-frame points."""
+        _, nx, ny, nz = self._table.shape
+        idx = np.floor((np.asarray(local) - _GRID_LO) / _VOXEL).astype(np.int64) + 1
+        np.clip(idx, 0, np.array([nx - 1, ny - 1, nz - 1]), out=idx)
+        return (idx[:, 0] * ny + idx[:, 1]) * nz + idx[:, 2]
 
     def clearance(self, local: np.ndarray, descent_only: bool = False) -> np.ndarray:
         """Signed clearance (m, capped to +-CLEARANCE_CAP) of (m, 3) grasp-frame points."""
-        field = self.descent if descent_only else self.full
-        idx = np.floor((np.asarray(local) - _GRID_LO) / _VOXEL).astype(np.int64)
-        inside = np.all((idx >= 0) & (idx < np.array(field.shape)), axis=1)
-        out = np.full(len(idx), CLEARANCE_CAP)
-        ii = idx[inside]
-        out[inside] = field[ii[:, 0], ii[:, 1], ii[:, 2]]
-        return np.clip(out, -CLEARANCE_CAP, CLEARANCE_CAP)
+        return self._table[int(descent_only)].reshape(-1)[self._cells(local)]
+
+    def min_clearance(
+        self, points: np.ndarray, action: np.ndarray, spread: float | None = None
+    ) -> float:
+        """The smallest clearance of table-frame ``points`` (m, 3) from the fingers' path of a
+        top-down ``action`` ``[x, y, z, yaw, ...]``: :data:`CLEARANCE_CAP` for no points.
+
+        With ``spread`` (the object's extent along the closing line), points between the
+        object's sides (|x| < spread / 2 in the grasp frame) are checked against the descent
+        alone, since the closing fingers stop at the sides; without it, every point is checked
+        against the descent alone. The same value as :func:`grasp_frame` then
+        :meth:`clearance_where` / :meth:`clearance` and a minimum, without the temporaries
+        (a numba kernel; the planner evaluates ~60 candidate poses per hypothesis).
+        """
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must have shape (m, 3), got {pts.shape}")
+        half = np.inf if spread is None else float(spread) / 2.0
+        a = np.asarray(action, dtype=np.float64)
+        return float(
+            _min_clearance(
+                np.ascontiguousarray(pts),
+                a[0],
+                a[1],
+                a[2],
+                np.cos(a[3]),
+                np.sin(a[3]),
+                half,
+                self._table,
+                _GRID_LO,
+                _VOXEL,
+                CLEARANCE_CAP,
+            )
+        )
+
+    def clearance_where(self, local: np.ndarray, descent_only: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` per point, to the descent alone where ``descent_only`` (m,) is
+        true and to the whole path elsewhere."""
+        cells = self._cells(local)
+        flat = self._table.reshape(2, -1)
+        return np.where(descent_only, flat[1, cells], flat[0, cells])
+
+
+@njit(cache=True)
+def _min_clearance(pts, x, y, z, c, s, half, table, lo, voxel, cap):  # pragma: no cover
+    """Kernel of :meth:`FingerSweep.min_clearance`: the grasp frame's arithmetic of
+    :func:`grasp_frame`, the framed lookup of ``FingerSweep._cells`` (same operations, same
+    order, so the same float64 values), the minimum over points."""
+    nx, ny, nz = table.shape[1] - 1, table.shape[2] - 1, table.shape[3] - 1
+    out = cap
+    for k in range(pts.shape[0]):
+        rx, ry, rz = pts[k, 0] - x, pts[k, 1] - y, pts[k, 2] - z
+        lx = c * rx + s * ry
+        ly = s * rx - c * ry
+        lz = -rz
+        i = min(max(int(np.floor((lx - lo[0]) / voxel)) + 1, 0), nx)
+        j = min(max(int(np.floor((ly - lo[1]) / voxel)) + 1, 0), ny)
+        m = min(max(int(np.floor((lz - lo[2]) / voxel)) + 1, 0), nz)
+        v = table[1 if abs(lx) < half else 0, i, j, m]
+        if v < out:
+            out = v
+    return out
 
 
 def grasp_frame(points: np.ndarray, action: np.ndarray) -> np.ndarray:

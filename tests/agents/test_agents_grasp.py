@@ -7,11 +7,10 @@ from agents.grasp import (
     FEATURE_NAMES,
     FIXTURE_MARGIN,
     MAX_SPREAD,
-    _clearance,
     plan_grasp,
     plan_grasps,
 )
-from agents.hand import CLEARANCE_CAP, finger_sweep, grasp_frame
+from agents.hand import CLEARANCE_CAP, finger_sweep
 
 
 def box_top(centre, size, yaw, height, n=1500, seed=0):
@@ -118,7 +117,7 @@ def test_hand_orientation_puts_finger_1_on_the_free_side(opening):
     # The orientation not chosen brings a finger much nearer a post (into it when fully open).
     flipped = np.r_[flip.action[:3], 0.0]
     others = np.r_[post(0.06, 0.0), post(-0.06, 0.032)]
-    other = _clearance(finger_sweep(opening), grasp_frame(others, flipped), flip.spread)
+    other = finger_sweep(opening).min_clearance(others, flipped, flip.spread)
     assert other < flip.clearance - 0.005 and (other < 0 or opening > 0.15)
     np.testing.assert_array_equal(keep.command, np.r_[keep.action, opening])
 
@@ -259,9 +258,7 @@ def test_a_turned_hand_passes_posts_that_every_straight_grasp_would_hit():
     g = plan_grasp(BRICK, others=posts)
     assert g.turn == -0.4 and g.clearance > 0.003 and g.valid
     assert yaw_close(g.action[3], -0.4) < 1e-9 and g.spread == pytest.approx(0.0318, abs=1e-4)
-    assert g.clearance == pytest.approx(
-        _clearance(finger_sweep(g.opening), grasp_frame(posts, g.action), g.spread)
-    )
+    assert g.clearance == finger_sweep(g.opening).min_clearance(posts, g.action, g.spread)
     # The mirror image turns the other way; a clear brick is grasped straight.
     mirrored = plan_grasp(BRICK, others=posts * [1, -1, 1])
     assert mirrored.turn == 0.4 and mirrored.clearance == pytest.approx(g.clearance, abs=0.002)
