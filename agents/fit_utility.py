@@ -145,8 +145,14 @@ def truth_ranking(data: dict[str, np.ndarray], prob: np.ndarray, mask: np.ndarra
     }
 
 
-_BLOCKING_FEATURES = 8
-"""The last eight of :data:`agents.grasp.FEATURE_NAMES` describe what blocks the fingers."""
+_BLOCKING_FEATURES = FEATURE_NAMES[
+    FEATURE_NAMES.index("landing_obstruction") : FEATURE_NAMES.index("opening_x_log_blocked") + 1
+]
+"""The eight :data:`agents.grasp.FEATURE_NAMES` that describe what blocks the fingers (landing,
+blocked, blocked_height, opening and their products)."""
+
+_TURN_FEATURES = ("turn", "turn_x_length")
+"""The features of a hand turned off the closing line (:data:`agents.grasp.TURNS`)."""
 
 
 def _logistic(x_fit, y_fit, x_test) -> np.ndarray:
@@ -181,13 +187,14 @@ def evaluate(data: dict[str, np.ndarray], cnn: bool = False) -> dict[str, Any]:
     truth = true_object_attempts(data["selector"])
     out["logistic_on_hypotheses"] = metrics(y[test & ~truth], p_log[test & ~truth])
     out["logistic_on_true_objects"] = metrics(y[test & truth], p_log[test & truth])
-    # The same model without the features that tell obstructed grasps apart (landing,
-    # blocked, blocked_height, opening and their products: the last eight).
-    k = len(FEATURE_NAMES) - _BLOCKING_FEATURES
-    p_less = np.zeros(len(y))
-    p_less[test] = _logistic(x[~test, :k], y[~test], x[test, :k])
-    out["logistic_without_blocking_features"] = metrics(y[test], p_less[test])
-    out["logistic_without_blocking_features_truth_ranking"] = truth_ranking(data, p_less, test)
+    # The same model without the features that tell obstructed grasps apart, and without the
+    # turn's: what each adds on the same split.
+    for label, names in (("blocking", _BLOCKING_FEATURES), ("turn", _TURN_FEATURES)):
+        keep = [i for i, name in enumerate(FEATURE_NAMES) if name not in names]
+        p_less = np.zeros(len(y))
+        p_less[test] = _logistic(x[~test][:, keep], y[~test], x[test][:, keep])
+        out[f"logistic_without_{label}_features"] = metrics(y[test], p_less[test])
+        out[f"logistic_without_{label}_features_truth_ranking"] = truth_ranking(data, p_less, test)
     if cnn:
         from agents.grasp_cnn import train_cnn
 

@@ -218,9 +218,10 @@ model weighted most on held-out grasp attempts (``agents.fit_utility``). The las
 obstructed grasps apart, which the counterfactual attempts (every valid true object tried from
 one state) showed matter for ranking: ``landing_obstruction`` = max(0, -landing) (a finger
 coming down on a neighbour), ``log_blocked`` = log(1 + blocked) (how much of a neighbour is in
-the path), the blocking points' height and the pre-close opening, with their products
-(``agents.fit_utility`` on 1535 held-out attempts: ROC AUC 0.769 without them, 0.803 with them;
-the true object ranked first at a decision succeeds in 94.2% / 96.7% of 120)."""
+the path), the blocking points' height and the pre-close opening, with their products (the
+ablation ``agents.fit_utility`` reports, without them, is in BENCHMARKS.md). ``turn`` = |turn|
+and its product with the object's length let U price a hand turned off the closing line
+(:data:`TURNS`), which closes on the brick's corners first."""
 
 
 def grasp_features(raw: np.ndarray) -> np.ndarray:

@@ -99,16 +99,31 @@ def test_the_episode_goes_on_from_a_drawn_success_else_from_best_object():
     from envs import BrickPileEnv
 
     env = BrickPileEnv(n_bricks=5, max_moves=3)
+    # Bricks in play before and after every attempt (one row per step call, in order); a
+    # grasp can take out more than its target (two moved together, a neighbour knocked off).
+    before, after, step = [], [], env.step
+
+    def counted(action):
+        before.append(int(env.snapshot()["in_play"].sum()))
+        out = step(action)
+        after.append(int(env.snapshot()["in_play"].sum()))
+        return out
+
+    env.step = counted
     try:
         rows = grasp_data.collect_scene(env, "probe", 1, max_moves=3)
         in_play = int(env.snapshot()["in_play"].sum())
     finally:
         env.close()
     steps = np.unique(rows["step"])
-    moved = 0
-    for step in steps:
-        at = rows["step"] == step
+    moved, carried = 0, 5
+    for step_index in steps:
+        at = rows["step"] == step_index
         assert rows["continued"][at].sum() == 1
-        moved += int(rows["reward"][at & rows["continued"]][0] > 0)
-        assert rows["reward"][at & rows["continued"]][0] == rows["reward"][at].max()
-    assert moved >= 2 and in_play == 5 - moved  # the state carried on is the chosen attempt's
+        # Every attempt of a decision starts from the state the previous one carried on.
+        assert {before[k] for k in np.flatnonzero(at)} == {carried}
+        chosen = int(np.flatnonzero(at & rows["continued"])[0])
+        carried = after[chosen]
+        moved += int(rows["reward"][chosen] > 0)
+        assert rows["reward"][chosen] == rows["reward"][at].max()
+    assert moved >= 2 and in_play == carried  # the state carried on is the chosen attempt's

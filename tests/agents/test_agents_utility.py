@@ -111,6 +111,7 @@ def test_collected_fields_give_the_planners_features():
             [[0.06, 0.0, 0.03], [-0.06, 0.0, 0.03], [0.0, 0.06, 0.03], [0.0, -0.06, 0.03]]
         ),
         opening=FINGER_OPEN,  # open fingers land on the posts; pre-closed ones would clear them
+        turns=(),  # and so would a turned hand
     )
     h = Hypothesis(frozenset({2, 5}), 0.4, g, 0.0)
     fields = grasp_fields(h)
