@@ -431,8 +431,18 @@ def plan_grasp(
                         or (free and not best[0])
                         or (free == best[0] and score > best[1] + margin)
                     ):
-                        best = (free, score, action, line_spread, line_length, clear, own, sweep)
-                        best = (*best, wall, turn)
+                        best = (
+                            free,
+                            score,
+                            action,
+                            line_spread,
+                            line_length,
+                            clear,
+                            own,
+                            sweep,
+                            wall,
+                            turn,
+                        )
 
     consider(0.0, _CANDIDATE_MARGIN)
     if best[5] < 0.0:  # every straight grasp would touch something: try the hand turned
