@@ -421,9 +421,9 @@ def plan_grasp(
                 action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip + turn)])
                 for sweep in sweeps:
                     # As _clearance in the grasp frame, one kernel call per point set.
-                    wall = sweep.min_clearance(fixed, action, line_spread)
-                    clear = min(sweep.min_clearance(movable, action, line_spread), wall)
-                    own = sweep.min_clearance(pts, action)
+                    wall = sweep._min_clearance(fixed, action, line_spread)
+                    clear = min(sweep._min_clearance(movable, action, line_spread), wall)
+                    own = sweep._min_clearance(pts, action, None)
                     free = wall >= FIXTURE_MARGIN
                     score = min(clear, own)
                     if (

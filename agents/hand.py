@@ -97,8 +97,16 @@ class FingerSweep:
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points must have shape (m, 3), got {pts.shape}")
-        half = np.inf if spread is None else float(spread) / 2.0
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("points contain NaN or inf; drop invalid pixels first")
         a = np.asarray(action, dtype=np.float64)
+        if a.ndim != 1 or len(a) < 4 or not np.all(np.isfinite(a[:4])):
+            raise ValueError(f"action must be a finite [x, y, z, yaw, ...], got {a}")
+        return self._min_clearance(pts, a, spread)
+
+    def _min_clearance(self, pts: np.ndarray, a: np.ndarray, spread: float | None) -> float:
+        """:meth:`min_clearance` on inputs already checked (the planner's, every candidate)."""
+        half = np.inf if spread is None else float(spread) / 2.0
         return float(
             _min_clearance(
                 np.ascontiguousarray(pts),

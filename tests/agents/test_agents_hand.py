@@ -47,3 +47,7 @@ def test_a_point_beside_the_object_is_swept_by_the_closing_fingers_not_by_the_de
     assert sweep.min_clearance(far, action, spread=0.0) == CLEARANCE_CAP
     with pytest.raises(ValueError, match=r"points must have shape \(m, 3\)"):
         sweep.min_clearance(np.zeros((4, 2)), action)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        sweep.min_clearance(np.array([[0.0, 0.0, np.nan]]), action)
+    with pytest.raises(ValueError, match="action must be a finite"):
+        sweep.min_clearance(point, action[:3])
