@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -329,6 +330,23 @@ def _openings(opening: float | Sequence[float] | None) -> tuple[float, ...]:
     return out
 
 
+class _Candidate(NamedTuple):
+    """One pose :func:`plan_grasp` weighs: fixture-free, its score (min of ``clear`` and
+    ``own``), the action, the spread and length along/across its closing line, the clearances
+    to other points, to the object itself and to fixtures, its sweep and its turn."""
+
+    free: bool
+    score: float
+    action: np.ndarray
+    spread: float
+    length: float
+    clear: float
+    own: float
+    sweep: FingerSweep
+    wall: float
+    turn: float
+
+
 def plan_grasp(
     points: np.ndarray,
     *,
@@ -412,7 +430,7 @@ def plan_grasp(
     lines = [(yaw, spread, length)]
     if length <= max_spread:
         lines.append((yaw + np.pi / 2.0, length, spread))
-    best: tuple | None = None
+    best: _Candidate | None = None
 
     def consider(turn: float, margin: float) -> None:
         nonlocal best
@@ -420,7 +438,8 @@ def plan_grasp(
             for flip in (0.0, np.pi):
                 action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip + turn)])
                 for sweep in sweeps:
-                    # As _clearance in the grasp frame, one kernel call per point set.
+                    # Points between the sides meet only the descending fingers (see
+                    # FingerSweep.min_clearance); one kernel call per point set.
                     wall = sweep._min_clearance(fixed, action, line_spread)
                     clear = min(sweep._min_clearance(movable, action, line_spread), wall)
                     own = sweep._min_clearance(pts, action, None)
@@ -428,10 +447,10 @@ def plan_grasp(
                     score = min(clear, own)
                     if (
                         best is None
-                        or (free and not best[0])
-                        or (free == best[0] and score > best[1] + margin)
+                        or (free and not best.free)
+                        or (free == best.free and score > best.score + margin)
                     ):
-                        best = (
+                        best = _Candidate(
                             free,
                             score,
                             action,
@@ -445,7 +464,7 @@ def plan_grasp(
                         )
 
     consider(0.0, _CANDIDATE_MARGIN)
-    if best[5] < 0.0:  # every straight grasp would touch something: try the hand turned
+    if best.clear < 0.0:  # every straight grasp would touch something: try the hand turned
         for turn in turns:
             consider(turn, _CANDIDATE_MARGIN + _TURN_MARGIN)
     free, _, action, spread, length, clear, own, sweep, wall, turn = best

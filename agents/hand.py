@@ -108,7 +108,7 @@ class FingerSweep:
         """:meth:`min_clearance` on inputs already checked (the planner's, every candidate)."""
         half = np.inf if spread is None else float(spread) / 2.0
         return float(
-            _min_clearance(
+            _min_clearance_kernel(
                 np.ascontiguousarray(pts),
                 a[0],
                 a[1],
@@ -132,7 +132,7 @@ class FingerSweep:
 
 
 @njit(cache=True)
-def _min_clearance(pts, x, y, z, c, s, half, table, lo, voxel, cap):  # pragma: no cover
+def _min_clearance_kernel(pts, x, y, z, c, s, half, table, lo, voxel, cap):  # pragma: no cover
     """Kernel of :meth:`FingerSweep.min_clearance`: the grasp frame's arithmetic of
     :func:`grasp_frame`, the framed lookup of ``FingerSweep._cells`` (same operations, same
     order, so the same float64 values), the minimum over points."""

@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     env.close()
 
     times: dict[str, list[float]] = {"turns": [], "straight": []}
-    turned = 0
+    planned: list[list] = []
     for _ in range(args.repeats):
         for key, turns in (("turns", TURNS), ("straight", ())):
             t0 = time.perf_counter()
@@ -63,14 +63,15 @@ def main(argv: list[str] | None = None) -> int:
                     points, hyps, normals=normals, obstacles=obstacles, turns=turns
                 )
                 if key == "turns" and not times[key]:
-                    turned += sum(g.turn != 0.0 for g in grasps)
+                    planned.append(grasps)  # the first pass's grasps, for the lookups below
             times[key].append((time.perf_counter() - t0) / len(jobs))
     n_hyp = sum(len(job[1]) for job in jobs)
+    turned = sum(g.turn != 0.0 for grasps in planned for g in grasps)
     lookups = []
-    for points, hyps, normals, _ in jobs:
+    for (points, hyps, _, _), grasps in zip(jobs, planned, strict=True):
         everything = np.concatenate(points)
         owner = np.repeat(np.arange(len(points)), [len(p) for p in points])
-        for hyp, g in zip(hyps, plan_grasps(points, hyps, normals=normals), strict=True):
+        for hyp, g in zip(hyps, grasps, strict=True):
             others = everything[~np.isin(owner, sorted(hyp))]
             lookups.append((finger_sweep(g.opening), others, g.command, g.spread))
     kernel, numpy_path = [], []
