@@ -5,6 +5,8 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
 
     from agents import build_belief, make_agent, available_agents, Decision
     belief = build_belief(obs, info, sampler_config=None, seed=0)
+    pipeline = BeliefPipeline(segmenter="osd", temperature=2.0)   # any perception.Segmenter
+    belief = pipeline.build(obs, info, seed=0)
     agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo", ...
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
@@ -27,8 +29,9 @@ from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
 
-from agents.belief import Belief, Hypothesis, build_belief
+from agents.belief import Belief, Frame, Hypothesis, LazyTruth, build_belief
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
+from agents.pipeline import BeliefPipeline
 from agents.rules import (
     Agent,
     BestComposition,
@@ -138,13 +141,16 @@ __all__ = [
     "MAX_SPREAD",
     "Agent",
     "Belief",
+    "BeliefPipeline",
     "BestComposition",
     "BestObject",
     "Decision",
     "DecisionRule",
+    "Frame",
     "Grasp",
     "GraspSuccessModel",
     "Hypothesis",
+    "LazyTruth",
     "OracleAgent",
     "RandomAgent",
     "Utility",

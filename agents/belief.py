@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
-from agents.utility import Utility, load_grasp_model
+from agents.utility import Utility
 
 if TYPE_CHECKING:  # for annotations only: importing perception costs ~1 s of numba set-up
     from perception import PairModel, SegmentGraph
@@ -26,6 +26,10 @@ if TYPE_CHECKING:  # for annotations only: importing perception costs ~1 s of nu
 
 _MIN_TRUTH_PIXELS = 12
 """Ground-truth objects with fewer visible valid pixels than this are not offered to the oracle."""
+
+MISSING_MIN_EXISTENCE = 0.05
+"""Existence probability from which an object outside h* counts as missing from it
+(``Belief.missing_graspable``): one particle in twenty holds it."""
 
 _ABOVE_TABLE = 0.005
 """Points lower than this above the table are the table itself (metres)."""
@@ -57,6 +61,68 @@ class Hypothesis:
 
 
 @dataclass(frozen=True)
+class Frame:
+    """The observation a belief was built from.
+
+    Attributes:
+        rgb: (H, W, 3) uint8 colour image.
+        depth: (H, W) depth in metres, 0 invalid, with pixels on known fixtures set to 0.
+        camera: The camera dict (``ARCHITECTURE.md``).
+        obstacles: (j, 3) points on the known fixtures' surfaces, or ``None``.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    camera: Mapping[str, Any]
+    obstacles: np.ndarray | None
+
+
+class LazyTruth(Sequence[Hypothesis]):
+    """The oracle's ground-truth hypotheses, planned on first access and kept.
+
+    Args:
+        plan: Returns the hypotheses (called at most once).
+        timings: The belief's timings dict; the planning time is added as ``truth``.
+    """
+
+    def __init__(self, plan: Callable[[], tuple[Hypothesis, ...]], timings: dict[str, float]):
+        self._plan: Callable[[], tuple[Hypothesis, ...]] | None = plan
+        self._timings = timings
+        self._items: tuple[Hypothesis, ...] = ()
+
+    def _resolved(self) -> tuple[Hypothesis, ...]:
+        if self._plan is not None:
+            t0 = time.perf_counter()
+            self._items, self._plan = self._plan(), None
+            self._timings["truth"] = time.perf_counter() - t0
+        return self._items
+
+    @property
+    def planned(self) -> bool:
+        """Whether the hypotheses have been planned yet."""
+        return self._plan is None
+
+    def __getitem__(self, i):  # type: ignore[override]
+        return self._resolved()[i]
+
+    def __len__(self) -> int:
+        return len(self._resolved())
+
+    def __iter__(self) -> Iterator[Hypothesis]:
+        return iter(self._resolved())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, LazyTruth):
+            other = other._resolved()
+        return isinstance(other, tuple) and self._resolved() == other
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"LazyTruth({self._resolved()!r})" if self.planned else "LazyTruth(<not planned>)"
+
+
+@dataclass(frozen=True)
 class Belief:
     """What an agent knows at one decision.
 
@@ -67,9 +133,14 @@ class Belief:
             (descending; ties by sorted segment ids).
         index: Maps a hypothesis' segment set to its position in ``hypotheses``.
         most_likely: Indices into ``hypotheses`` of the objects of the most probable composition.
-        truth: Ground-truth objects for the oracle (``None`` when ``info`` had no segmentation).
+        truth: Ground-truth objects for the oracle (``None`` when ``info`` had no segmentation);
+            from a pipeline a :class:`LazyTruth`, planned the first time it is read, so agents
+            that never look at the truth do not pay for it.
         seed: The seed the belief was built with.
-        timings: Seconds spent per stage (``perception``, ``sampler``, ``planning``).
+        timings: Seconds spent per stage (``perception``, ``sampler``, ``planning``; ``truth``
+            once the truth has been planned).
+        frame: What the sensor gave, after the known fixtures were cut from the depth
+            (:class:`Frame`), for agents that decide on the image itself.
     """
 
     graph: SegmentGraph
@@ -77,9 +148,30 @@ class Belief:
     hypotheses: tuple[Hypothesis, ...]
     index: Mapping[frozenset[int], int]
     most_likely: tuple[int, ...]
-    truth: tuple[Hypothesis, ...] | None
+    truth: Sequence[Hypothesis] | None
     seed: int
     timings: dict[str, float] = field(default_factory=dict)
+    frame: Frame | None = None
+
+    def missing_graspable(self, min_existence: float = MISSING_MIN_EXISTENCE) -> list[int]:
+        """The paper's mechanism: graspable objects that h* does not contain.
+
+        Indices into ``hypotheses`` of the objects with a valid grasp and existence probability
+        at least ``min_existence`` that are not objects of the most likely composition h* (the
+        paper: h* "was often missing graspable objects that were part of other object
+        compositions"), in ``hypotheses`` order.
+
+        Raises:
+            ValueError: If ``min_existence`` is outside [0, 1].
+        """
+        if not 0.0 <= min_existence <= 1.0:
+            raise ValueError(f"min_existence={min_existence} is outside [0, 1]")
+        hstar = set(self.most_likely)
+        return [
+            i
+            for i, h in enumerate(self.hypotheses)
+            if i not in hstar and h.grasp.valid and h.probability >= min_existence
+        ]
 
     def particle_objects(self, k: int) -> list[int]:
         """Indices into ``hypotheses`` of the objects of particle ``k``."""
@@ -200,6 +292,29 @@ _FIXTURE_MARGIN = 0.008
 0.9 m) and its 1-2 px smoothing ramp (~3 mm) around the walls' edges, with room to spare."""
 
 
+def _fixture_boxes(
+    fixtures: Mapping[str, Any],
+) -> Iterator[tuple[np.ndarray, np.ndarray, float, float]]:
+    """Each fixture box as (centre (3,), full size (3,), cos yaw, sin yaw)."""
+    for centre, size, yaw in zip(
+        np.asarray(fixtures["centre"], float),
+        np.asarray(fixtures["size"], float),
+        np.asarray(fixtures["yaw"], float),
+        strict=True,
+    ):
+        yield centre, size, np.cos(yaw), np.sin(yaw)
+
+
+def _to_box(d: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Offsets from a box's centre (..., 3), table frame -> the box's frame (yaw about z)."""
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], -1)
+
+
+def _from_box(local: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Points (m, 3) in a box's frame -> offsets in the table frame (inverse of :func:`_to_box`)."""
+    return np.c_[c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]]
+
+
 def fixture_points(
     depth: np.ndarray, info: Mapping[str, Any], margin: float = _FIXTURE_MARGIN
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -221,17 +336,10 @@ def fixture_points(
 
     cloud = backproject(depth, info["camera"]).astype(np.float64)
     inside = np.zeros(cloud.shape[:2], bool)
-    for centre, size, yaw in zip(
-        np.asarray(fixtures["centre"], float),
-        np.asarray(fixtures["size"], float),
-        np.asarray(fixtures["yaw"], float),
-        strict=True,
-    ):
-        d = cloud - centre
-        c, s = np.cos(yaw), np.sin(yaw)
-        local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]])
+    for centre, size, c, s in _fixture_boxes(fixtures):
+        local = _to_box(cloud - centre, c, s)
         with np.errstate(invalid="ignore"):
-            inside |= np.all(np.abs(local) <= (0.5 * size + margin)[:, None, None], axis=0)
+            inside |= np.all(np.abs(local) <= 0.5 * size + margin, axis=-1)
     return inside, cloud[inside]
 
 
@@ -255,26 +363,14 @@ def fixture_surface(
     if not spacing > 0:
         raise ValueError(f"spacing must be positive, got {spacing}")
     out = []
-    for centre, size, yaw in zip(
-        np.asarray(fixtures["centre"], float),
-        np.asarray(fixtures["size"], float),
-        np.asarray(fixtures["yaw"], float),
-        strict=True,
-    ):
+    for centre, size, c, s in _fixture_boxes(fixtures):
         half = 0.5 * size
         axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / spacing)) + 1)) for h in half]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         on_face = np.isclose(np.abs(grid[:, :2]), half[:2]).any(axis=1) | np.isclose(
             grid[:, 2], half[2]
         )
-        local = grid[on_face]
-        c, s = np.cos(yaw), np.sin(yaw)
-        out.append(
-            centre
-            + np.c_[
-                c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]
-            ]
-        )
+        out.append(centre + _from_box(grid[on_face], c, s))
     return np.concatenate(out)
 
 
@@ -291,12 +387,12 @@ def build_belief(
 ) -> Belief:
     """Run perception, the sampler and grasp planning on one observation.
 
+    The one-line convenience over :class:`agents.BeliefPipeline` with the default segmenter
+    (``perception_model`` replaces its pair classifier); see :meth:`BeliefPipeline.build`.
+
     Args:
         obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
-        info: The step's info; needs ``camera``; ``segmentation`` (ground truth) is used only
-            for the oracle's ``truth`` hypotheses. Pixels on ``fixtures`` (the bin's walls) are
-            made invalid before perception (:func:`fixture_points`) and the fixtures' surfaces
-            (:func:`fixture_surface`) are obstacles for every grasp.
+        info: The step's info; needs ``camera`` (see :meth:`BeliefPipeline.build`).
         sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
         seed: Seed of the sampler's random numbers.
         perception_model: Patch-pair classifier (``None``: the shipped default).
@@ -305,42 +401,21 @@ def build_belief(
         prob_temperature: Temperature applied to the pair probabilities before sampling
             (:func:`temper`; 1 leaves the classifier's output as it is).
 
-    Returns:
-        The :class:`Belief`.
-
     Raises:
         ValueError: If ``obs`` or ``info`` lack what the pipeline needs.
     """
-    from perception import segment
-    from sampler import sample_compositions
+    from agents.pipeline import BeliefPipeline
 
-    for key in ("rgb", "depth"):
-        if key not in obs:
-            raise ValueError(f"observation lacks {key!r}")
-    if "camera" not in info:
-        raise ValueError("info lacks 'camera' (intrinsics and cam_to_world)")
-    if utility is None:
-        utility = load_grasp_model()
-    timings = {}
-    t0 = time.perf_counter()
-    depth = obs["depth"]
-    on_fixture, _ = fixture_points(depth, info)
-    walls = fixture_surface(info.get("fixtures"))
-    obstacles = walls if len(walls) else None
-    if on_fixture.any():
-        depth = np.where(on_fixture, 0.0, depth).astype(np.asarray(depth).dtype)
-    graph = segment(obs["rgb"], depth, info["camera"], model=perception_model)
-    if prob_temperature != 1.0:
-        graph = dataclasses.replace(graph, prob=temper(graph.prob, prob_temperature))
-    t1 = time.perf_counter()
-    dist = sample_compositions(
-        graph.n_segments, graph.edges, graph.prob, config=sampler_config, seed=seed
+    segmenter = None
+    if perception_model is not None:
+        from perception.segmenters import DEFAULT_SEGMENTER, PRESETS
+
+        segmenter = dataclasses.replace(PRESETS[DEFAULT_SEGMENTER], model=perception_model)
+    pipeline = BeliefPipeline(
+        segmenter=segmenter,
+        sampler=sampler_config,
+        utility=utility,
+        temperature=prob_temperature,
+        max_spread=max_spread,
     )
-    t2 = time.perf_counter()
-    hyps, index, most_likely = hypotheses_from(
-        graph, dist, utility, max_spread=max_spread, obstacles=obstacles
-    )
-    truth = truth_hypotheses(depth, info, utility, max_spread=max_spread, obstacles=obstacles)
-    t3 = time.perf_counter()
-    timings.update(perception=t1 - t0, sampler=t2 - t1, planning=t3 - t2)
-    return Belief(graph, dist, hyps, index, most_likely, truth, int(seed), timings)
+    return pipeline.build(obs, info, seed)

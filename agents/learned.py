@@ -11,21 +11,30 @@ step builds a belief (perception + sampler) and runs one real grasp in physics.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Generator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
-from agents.belief import Belief, build_belief
+from agents.belief import Belief
+from agents.episode import Event, episode_steps
+from agents.pipeline import BeliefPipeline
 from agents.rules import Agent, Decision
 
 if TYPE_CHECKING:
+    from perception import Segmenter
     from sampler import SamplerConfig
 
 TOP_K = 8
 N_FEATURES = 6
+
+_ENV_AGENT = "decision-env"
+"""The agent name of the decisions :class:`DecisionEnv` makes from its actions."""
+
+_UNBOUNDED = 2**31 - 1
+"""No move budget of the wrapper's own: the wrapped env truncates after its ``max_moves``."""
 
 
 def ranked(belief: Belief, k: int = TOP_K) -> list[int]:
@@ -72,6 +81,11 @@ class DecisionEnv(gym.Env):
         env_kwargs: Keyword arguments for ``gymnasium.make("BrickPile-v0", ...)``.
         sampler_config: ``sampler.SamplerConfig`` for the beliefs (``None``: the paper's).
         top_k: Number of hypotheses offered per decision.
+        perception: The segmenter: a ``perception.Segmenter`` or a name
+            ``perception.make_segmenter`` resolves (``None``: the ``"sim"`` preset).
+        temperature: Temperature on the pair probabilities.
+        pipeline: A whole :class:`~agents.pipeline.BeliefPipeline` instead of the three
+            arguments above.
     """
 
     metadata = {"render_modes": []}
@@ -81,50 +95,76 @@ class DecisionEnv(gym.Env):
         env_kwargs: Mapping[str, Any] | None = None,
         sampler_config: SamplerConfig | None = None,
         top_k: int = TOP_K,
+        *,
+        perception: Segmenter | str | None = None,
+        temperature: float = 1.0,
+        pipeline: BeliefPipeline | None = None,
     ) -> None:
+        if pipeline is not None and (
+            sampler_config is not None or perception is not None or temperature != 1.0
+        ):
+            raise ValueError("give either pipeline or sampler_config/perception/temperature")
+        if pipeline is None:
+            pipeline = BeliefPipeline(
+                segmenter=perception, sampler=sampler_config, temperature=temperature
+            )
         import envs  # noqa: F401  (registers BrickPile-v0)
 
+        self._pipeline = pipeline
         self._env = gym.make("BrickPile-v0", **dict(env_kwargs or {}))
-        self._sampler_config = sampler_config
         self._k = int(top_k)
         self.observation_space = gym.spaces.Box(0.0, np.inf, (self._k * N_FEATURES,), np.float32)
         self.action_space = gym.spaces.Discrete(self._k + 1)
         self._belief: Belief | None = None
         self._index: list[int] = []
+        self._steps: Generator[Event, Decision | None, None] | None = None
 
-    def _observe(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> np.ndarray:
-        seed = int(self.np_random.integers(2**31 - 1))
-        self._belief = build_belief(obs, info, self._sampler_config, seed=seed)
-        table, self._index = belief_features(self._belief, self._k)
+    def _draw_seed(self, step: int = 0) -> int:
+        return int(self.np_random.integers(2**31 - 1))
+
+    def _observe(self, belief: Belief) -> np.ndarray:
+        self._belief = belief
+        table, self._index = belief_features(belief, self._k)
         return table.ravel()
+
+    def _empty(self) -> np.ndarray:
+        self._belief = None
+        return np.zeros(self._k * N_FEATURES, np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         env_seed = int(self.np_random.integers(2**31 - 1))
-        obs, info = self._env.reset(seed=env_seed)
-        return self._observe(obs, info), {}
+        self._steps = episode_steps(
+            self._env, self._pipeline, seed=env_seed, belief_seed=self._draw_seed,
+            max_moves=_UNBOUNDED,
+        )  # fmt: skip
+        turn = next(self._steps, None)
+        return (self._empty() if turn is None else self._observe(turn.belief)), {}
 
     def step(self, action: int):
-        if self._belief is None:
+        if self._belief is None or self._steps is None:
             raise RuntimeError("call reset() before step()")
         a = int(action)
         if not 0 <= a <= self._k:
             raise ValueError(f"action {action} is outside 0..{self._k}")
         chosen = chosen_hypothesis(self._belief, self._index, a)
         if chosen is None:
-            self._belief = None
-            empty = np.zeros(self._k * N_FEATURES, np.float32)
-            return empty, 0.0, True, False, {"stop": True}
-        grasp = self._belief.hypotheses[chosen].grasp.command
-        obs, reward, terminated, truncated, info = self._env.step(grasp)
-        table = self._observe(obs, info)
-        return (
-            table,
-            float(reward),
-            bool(terminated),
-            bool(truncated),
-            {"outcome": info.get("outcome")},
+            decision = Decision.finish(_ENV_AGENT, f"slot {a}")
+        else:
+            decision = Decision.grasp(_ENV_AGENT, self._belief.hypotheses, chosen)
+        outcome = self._steps.send(decision)
+        if decision.stop:
+            self._steps.close()
+            return self._empty(), 0.0, True, False, {"stop": True}
+        turn = next(self._steps, None)
+        # At the episode's end the last frame's belief is still the final observation.
+        belief = (
+            self._pipeline.build(outcome.obs, outcome.info, self._draw_seed())
+            if turn is None
+            else turn.belief
         )
+        info = {"outcome": outcome.info.get("outcome")}
+        return self._observe(belief), outcome.reward, outcome.terminated, outcome.truncated, info
 
     def close(self) -> None:
         self._env.close()

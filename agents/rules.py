@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from agents.belief import Belief, Hypothesis, build_belief
+from agents.belief import Belief, Hypothesis
+from agents.pipeline import BeliefPipeline
 
 if TYPE_CHECKING:
     from sampler import SamplerConfig
@@ -119,18 +120,29 @@ def _argmax(candidates: Sequence[int], values: Sequence[float]) -> int:
 class Agent:
     """Base class for agents: ``decide`` on a belief, or ``act`` on an observation.
 
-    Subclasses implement :meth:`decide`. ``act`` builds the belief with the agent's sampler
-    settings and a fresh seed from the agent's generator, then decides.
+    Subclasses implement :meth:`decide`. ``act`` builds the belief with the agent's pipeline
+    and a fresh seed from the agent's generator, then decides.
 
     Args:
         sampler_config: ``sampler.SamplerConfig`` used by :meth:`act` (``None``: the paper's).
         seed: Seed of the agent's generator (the belief seeds, and the random agent's choices).
+        pipeline: The belief pipeline of :meth:`act` (``None``: the default one with
+            ``sampler_config``).
     """
 
     name: str = "agent"
 
-    def __init__(self, sampler_config: SamplerConfig | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        sampler_config: SamplerConfig | None = None,
+        seed: int = 0,
+        *,
+        pipeline: BeliefPipeline | None = None,
+    ) -> None:
+        if pipeline is not None and sampler_config is not None:
+            raise ValueError("give either pipeline or sampler_config, not both")
         self.sampler_config = sampler_config
+        self.pipeline = pipeline if pipeline is not None else BeliefPipeline(sampler=sampler_config)
         self.rng = np.random.default_rng(seed)
 
     def decide(self, belief: Belief) -> Decision:  # pragma: no cover - abstract
@@ -139,7 +151,7 @@ class Agent:
     def act(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> Decision:
         """Build a belief from the observation and decide on it."""
         seed = int(self.rng.integers(2**31 - 1))
-        return self.decide(build_belief(obs, info, self.sampler_config, seed=seed))
+        return self.decide(self.pipeline.build(obs, info, seed))
 
 
 class BestComposition(Agent):

@@ -1,12 +1,16 @@
 """The paper's comparison as one command, at any scale, with any agents.
 
     python -m experiments.compare --agents best-object,best-composition --scenes 10 --seed 0 \\
-        --out runs/paper [--jobs 2] [--sampler n_ess=200,n_start=100] [--env palette=1 ...]
+        --out runs/paper [--jobs 2] [--sampler n_ess=200,n_start=100] [--env palette=1 ...] \\
+        [--perception osd] [--temperature 2]
 
 Agents are registered names, import paths (``my_module:TallestFirst``) or names offered by an
 installed package's ``brickpile.agents`` entry points. ``--env KEY=VALUE`` passes any keyword
 argument to ``BrickPile-v0`` (values are read as Python/JSON literals where they parse, else as
-strings); they are recorded in ``config.json`` with the other settings.
+strings); they are recorded in ``config.json`` with the other settings. ``--perception``
+names the segmenter (a preset, ``module:Attribute`` or an entry point); its resolved settings and
+model digest are recorded in ``perception.json``, and a resumed run whose perception resolves
+differently is refused.
 
 Every agent plays the same seeded scenes (a paired design) for up to ``--max-moves`` moves; at
 every decision every agent decides on the same belief, and only the acting agent's grasp is
@@ -67,6 +71,13 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         default=1.0,
         help="temperature on the pair probabilities P(c_ij) before sampling: > 1 "
         "softens an over-confident segmenter (default: 1, unchanged)",
+    )
+    p.add_argument(
+        "--perception",
+        default="sim",
+        help="the segmenter: a preset (sim: trained on simulated objects, the default; osd: "
+        "pair model trained on real household scenes, the paper's condition; real), an import "
+        "path module:Attribute, or a brickpile.segmenters entry point",
     )
 
 
@@ -167,7 +178,35 @@ def run_config(args: argparse.Namespace) -> RunConfig:
         sampler=args.sampler.strip(),
         env_kwargs=parse_env(args.env),
         temperature=args.temperature,
+        perception=args.perception.strip(),
     )
+
+
+def check_perception(config: RunConfig) -> None:
+    """Resolve the run's segmenter, and run one that is not a built-in preset on the first
+    scene's observation, so that a bad name or a malformed graph fails before the run.
+
+    Raises:
+        ValueError: Naming the segmenter and the problem.
+    """
+    from perception import PRESETS
+
+    pipeline = config.pipeline()
+    if config.perception in PRESETS:
+        return
+    env = gymnasium.make(ENV_ID, **config.env_options())
+    try:
+        obs, info = env.reset(seed=config.scene_seed(0))
+        try:
+            pipeline.segment(obs, info)
+        except ValueError:
+            raise
+        except Exception as exc:  # a user's segmenter may fail in any way: say whose it is
+            raise ValueError(
+                f"segmenter {config.perception!r} failed on scene 0: {type(exc).__name__}: {exc}"
+            ) from None
+    finally:
+        env.close()
 
 
 def check_env(config: RunConfig) -> None:
@@ -196,24 +235,13 @@ def parse(
         config = run_config(args)
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
-        sampler_config = parse_sampler(config.sampler)
-        check_agents(agents, sampler_config, kwargs)
+        check_agents(agents, config.sampler, kwargs)
         if config.env_kwargs:
             check_env(config)
+        check_perception(config)
     except ValueError as exc:
         parser.error(str(exc))
     return args, config, specs
-
-
-def parse_sampler(text: str) -> SamplerConfig | None:
-    """The ``SamplerConfig`` of a ``--sampler`` string (``None`` for the paper's defaults).
-
-    Raises:
-        ValueError: For an unknown key or a bad value.
-    """
-    if not text:
-        return None
-    return SamplerConfig.from_string(text)
 
 
 def check_agents(

@@ -17,9 +17,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import envs  # noqa: F401  (registers BrickPile-v0)
-from agents import Belief, Decision, build_belief, make_agent
+from agents import Belief, Decision, make_agent
+from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
-from sampler import CompositionDistribution, SamplerConfig
+from sampler import CompositionDistribution
 
 CROP_MARGIN = 24
 """Pixels kept around the pile in saved crops."""
@@ -127,6 +128,25 @@ def segmentation_columns(
     return row
 
 
+def mechanism_columns(belief: Belief) -> dict[str, Any]:
+    """The paper's mechanism at one decision (columns of ``decisions.csv``).
+
+    ``hstar_valid``: the most likely composition h* holds an object with a valid grasp (else
+    best composition stops); ``missing_graspable``: objects with a valid grasp and existence
+    >= ``agents.belief.MISSING_MIN_EXISTENCE`` that h* does not contain
+    (``Belief.missing_graspable``); ``missing_graspable_eu``: the best expected utility among
+    them (``None`` when there are none).
+    """
+    missing = belief.missing_graspable()
+    return {
+        "hstar_valid": any(belief.hypotheses[i].grasp.valid for i in belief.most_likely),
+        "missing_graspable": len(missing),
+        "missing_graspable_eu": (
+            max(belief.hypotheses[i].expected_utility for i in missing) if missing else None
+        ),
+    }
+
+
 def crop_box(segment_map: np.ndarray, margin: int = CROP_MARGIN) -> np.ndarray:
     """(4,) int ``[y0, y1, x0, x1]`` around the pixels with a segment (whole frame if none)."""
     h, w = segment_map.shape
@@ -189,20 +209,6 @@ def _action5(action: np.ndarray) -> np.ndarray:
     return np.r_[act, np.nan] if act.shape == (4,) else act
 
 
-def _render_seconds(env: gymnasium.Env) -> float:
-    """Seconds ``env`` spent rendering its last observation.
-
-    ``BrickPile-v0`` renders inside ``reset`` and ``step`` and reports the time as
-    ``last_render_seconds``, which tells the sensor render apart from pile settling and arm
-    execution.
-    """
-    return float(env.unwrapped.last_render_seconds)
-
-
-def _on_table(info: Mapping[str, Any]) -> np.ndarray:
-    return np.asarray(info["objects"]["on_table"], dtype=bool)
-
-
 def _decision_row(
     spec: EpisodeSpec,
     step: int,
@@ -238,6 +244,7 @@ def _decision_row(
     }
     row.update(sampler_diagnostics(belief.distribution))
     row.update(segmentation_columns(belief, d, truth))
+    row.update(mechanism_columns(belief))
     for name in spec.agents:
         other = decisions[name]
         row[f"cf_{name}_choice"] = describe(other, belief)
@@ -274,7 +281,6 @@ def run_episode(
 def _play_episode(
     config: RunConfig, spec: EpisodeSpec
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    sampler_config = SamplerConfig.from_string(config.sampler) if config.sampler else None
     t_start = time.perf_counter()
     env = gymnasium.make(ENV_ID, **config.env_options())
     t_make = time.perf_counter() - t_start
@@ -283,88 +289,83 @@ def _play_episode(
             name: make_agent(
                 name,
                 seed=config.agent_seed(spec.scene, spec.agent, name),
-                sampler_config=sampler_config,
+                sampler_config=config.sampler,
                 **spec.kwargs_for(name),
             )
             for name in spec.agents
         }
         scene_seed = config.scene_seed(spec.scene)
-        t0 = time.perf_counter()
-        obs, info = env.reset(seed=scene_seed)
-        t_render = _render_seconds(env)
-        t_reset = time.perf_counter() - t0 - t_render
-        on_table = _on_table(info)
-        bricks_initial = int(on_table.sum())
+        steps = episode_steps(
+            env,
+            config.pipeline(),
+            seed=scene_seed,
+            belief_seed=lambda step: config.belief_seed(spec.scene, spec.agent, step),
+            max_moves=config.max_moves,
+        )
         rows: list[dict[str, Any]] = []
         arrays: dict[str, np.ndarray] = {}
-        successes = attempts = 0
-        finished_early = False
         cf_early = dict.fromkeys(spec.agents, 0)
-        for step in range(config.max_moves):
-            if not on_table.any():
-                break
-            seed = config.belief_seed(spec.scene, spec.agent, step)
-            belief = build_belief(
-                obs, info, sampler_config, seed=seed, prob_temperature=config.temperature
-            )
+        first: list[Turn] = []
+        pending: dict[str, Any] = {}
+
+        def on_turn(turn: Turn) -> Decision:
+            if not first:
+                first.append(turn)
+            belief = turn.belief
             decisions, t_decide = {}, {}
             for name, agent in agents.items():
                 t0 = time.perf_counter()
                 decisions[name] = agent.decide(belief)
                 t_decide[name] = time.perf_counter() - t0
             row = _decision_row(
-                spec, step, seed, belief, decisions, int(on_table.sum()), info.get("segmentation")
-            )
+                spec, turn.step, turn.seed, belief, decisions, turn.bricks,
+                turn.info.get("segmentation"),
+            )  # fmt: skip
             for name, d in decisions.items():
                 cf_early[name] += int(d.stop)
-            if step == 0:
-                arrays = pipeline_arrays(obs, info, belief, decisions)
-            d = decisions[spec.agent]
-            t_arm = t_next_render = 0.0
-            terminated = truncated = False
-            if d.stop:
-                finished_early = True
-                row.update(outcome="stop", reward=0.0, moved="[]", bricks_after=int(on_table.sum()))
+            if turn.step == 0:
+                arrays.update(pipeline_arrays(turn.obs, turn.info, belief, decisions))
+            timings = belief.timings
+            pending["row"] = row
+            pending["times"] = {
+                "t_reset": turn.reset_seconds,
+                "t_render": turn.render_seconds,
+                "t_perception": float(timings.get("perception", 0.0)),
+                "t_sampler": float(timings.get("sampler", 0.0)),
+                "t_planning": float(timings.get("planning", 0.0)),
+                "t_decision": t_decide[spec.agent],
+                "t_counterfactual": sum(v for k, v in t_decide.items() if k != spec.agent),
+            }
+            return decisions[spec.agent]
+
+        def on_outcome(outcome: Outcome) -> None:
+            row = pending.pop("row")
+            if outcome.decision.stop:
+                row.update(outcome="stop", reward=0.0, moved="[]")
             else:
-                t0 = time.perf_counter()
-                obs, reward, terminated, truncated, info = env.step(d.action)
-                t_next_render = _render_seconds(env)
-                t_arm = time.perf_counter() - t0 - t_next_render
-                on_table = _on_table(info)
-                attempts += 1
-                successes += int(reward > 0)
+                info = outcome.info
                 row.update(
                     outcome=str(info.get("outcome", "")),
-                    reward=float(reward),
+                    reward=outcome.reward,
                     moved=str([int(m) for m in info.get("moved", [])]).replace(" ", ""),
-                    bricks_after=int(on_table.sum()),
                 )
-            timings = dict(belief.timings)
-            row.update(
-                t_reset=t_reset,
-                t_render=t_render,
-                t_perception=float(timings.get("perception", 0.0)),
-                t_sampler=float(timings.get("sampler", 0.0)),
-                t_planning=float(timings.get("planning", 0.0)),
-                t_decision=t_decide[spec.agent],
-                t_counterfactual=sum(v for k, v in t_decide.items() if k != spec.agent),
-                t_arm=t_arm,
-            )
+            row.update(bricks_after=outcome.bricks, **pending.pop("times"))
+            row["t_arm"] = outcome.arm_seconds
             rows.append(row)
-            # The next decision's observation was rendered inside env.step.
-            t_reset, t_render = 0.0, t_next_render
-            if d.stop or terminated or truncated:
-                break
+
+        for_each_turn(steps, on_turn, on_outcome)
+        attempts = sum(r["outcome"] != "stop" for r in rows)
         episode = {
             "agent": spec.agent,
             "scene": spec.scene,
             "seed": scene_seed,
-            "successes": successes,
+            "successes": sum(int(r["reward"] > 0) for r in rows),
             "attempts": attempts,
-            "finished_early": finished_early,
+            "finished_early": any(r["stop"] for r in rows),
             "moves": len(rows),
-            "bricks_initial": bricks_initial,
-            "bricks_left": int(on_table.sum()),
+            # No turn at all only when nothing was left on the table after the drop.
+            "bricks_initial": first[0].bricks if first else 0,
+            "bricks_left": rows[-1]["bricks_after"] if rows else 0,
             **{f"cf_early_{name}": count for name, count in cf_early.items()},
             "t_make_env": t_make,
             "t_episode": time.perf_counter() - t_start,

@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import json
 import zlib
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from sampler.config import SamplerConfig
+
+if TYPE_CHECKING:
+    from agents import BeliefPipeline
 
 _SCENE, _AGENT, _BELIEF = 0, 1, 2
 """First spawn-key element: which kind of seed is derived."""
@@ -66,22 +71,34 @@ class RunConfig:
         n_bricks: Bricks dropped on the table per scene.
         max_moves: Moves per episode at most (the paper: 6).
         depth_noise: Whether the simulated Kinect adds depth noise.
-        sampler: The ``--sampler`` string, parsed by ``sampler.SamplerConfig.from_string``
-            (empty: the paper's settings).
+        sampler: The sampler's settings (``None``: the paper's). A ``--sampler`` string such as
+            ``"n_ess=100"`` is parsed once, here (``SamplerConfig.from_string``); settings equal
+            to the paper's are stored as ``None``.
         env_kwargs: Further keyword arguments for ``gymnasium.make``.
         temperature: Temperature on the pair probabilities before sampling
             (``agents.belief.temper``; 1 leaves them unchanged).
+        perception: The segmenter: a preset name (``"sim"``, ``"osd"``, ...), an import path
+            ``module:Attribute`` or an entry-point name (``perception.make_segmenter``).
     """
 
     seed: int = 0
     n_bricks: int = 12
     max_moves: int = 6
     depth_noise: bool = True
-    sampler: str = ""
+    sampler: SamplerConfig | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     temperature: float = 1.0
+    perception: str = "sim"
 
     def __post_init__(self) -> None:
+        sampler = self.sampler
+        if isinstance(sampler, str):
+            sampler = SamplerConfig.from_string(sampler)
+        elif sampler is not None and not isinstance(sampler, SamplerConfig):
+            raise ValueError(f"sampler={sampler!r} must be a SamplerConfig or a settings string")
+        object.__setattr__(self, "sampler", None if sampler == SamplerConfig() else sampler)
+        if not isinstance(self.perception, str) or not self.perception.strip():
+            raise ValueError(f"perception={self.perception!r} must be a non-empty name")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed={self.seed!r} must be a non-negative integer")
         if not isinstance(self.n_bricks, int) or self.n_bricks < 1:
@@ -107,8 +124,18 @@ class RunConfig:
         object.__setattr__(self, "env_kwargs", normal)
 
     def to_json(self) -> str:
-        """The settings as sorted, indented JSON."""
-        return json.dumps(asdict(self), sort_keys=True, indent=2)
+        """The settings as sorted, indented JSON (the sampler as its settings string)."""
+        data = asdict(self)
+        data["sampler"] = sampler_string(self.sampler)
+        return json.dumps(data, sort_keys=True, indent=2)
+
+    def pipeline(self) -> BeliefPipeline:
+        """The belief pipeline of the run's episodes."""
+        from agents import BeliefPipeline
+
+        return BeliefPipeline(
+            segmenter=self.perception, sampler=self.sampler, temperature=self.temperature
+        )
 
     @classmethod
     def from_json(cls, text: str) -> RunConfig:
@@ -135,6 +162,19 @@ class RunConfig:
             "depth_noise": self.depth_noise,
             **self.env_kwargs,
         }
+
+
+def sampler_string(config: SamplerConfig | None) -> str:
+    """The settings that differ from the paper's as ``"name=value,..."`` (empty for none), the
+    form ``SamplerConfig.from_string`` reads back."""
+    if config is None:
+        return ""
+    default = SamplerConfig()
+    return ",".join(
+        f"{f.name}={getattr(config, f.name)}"
+        for f in fields(config)
+        if getattr(config, f.name) != getattr(default, f.name)
+    )
 
 
 def episode_key(agent: str, scene: int) -> str:

@@ -41,6 +41,9 @@ from experiments.protocol import RunConfig, episode_key
 EPISODES_DIR = "episodes"
 DAMAGED_DIR = "damaged"
 CONFIG_FILE = "config.json"
+PERCEPTION_FILE = "perception.json"
+"""The resolved segmenter of a run (``agents.BeliefPipeline.describe``)."""
+
 ENV_FILE = "env.json"
 EPISODES_CSV = "episodes.csv"
 DECISIONS_CSV = "decisions.csv"
@@ -124,9 +127,48 @@ def prepare_out(out: Path, config: RunConfig) -> None:
                 "settings to resume it"
             )
         _check_env_record(out, config)
+        _check_perception_record(out, config)
         return
     atomic_write_text(out / CONFIG_FILE, config.to_json() + "\n")
     _check_env_record(out, config)
+    _check_perception_record(out, config)
+
+
+def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """Where two JSON values differ, as ``key.sub: stored X, now Y`` items."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        return [
+            d
+            for k in sorted(set(old) | set(new))
+            for d in _differences(old.get(k), new.get(k), f"{prefix}{k}.")
+        ]
+    return [] if old == new else [f"{prefix.rstrip('.')}: stored {old!r}, now {new!r}"]
+
+
+def _check_perception_record(out: Path, config: RunConfig) -> None:
+    """Write ``perception.json`` (the resolved segmenter: name, settings, model digest), or
+    check that the stored one describes the same perception.
+
+    Raises:
+        ValueError: If the run's segmenter resolves to other settings or another model than
+            when the run started, naming each difference.
+    """
+    path = Path(out) / PERCEPTION_FILE
+    record = json.loads(json.dumps(config.pipeline().describe()["perception"], default=_to_native))
+    if not path.exists():
+        atomic_write_text(path, json.dumps(record, sort_keys=True, indent=2) + "\n")
+        return
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DamagedRunError(
+            f"{path} is damaged ({exc}); delete it to have it written again", (path,)
+        ) from None
+    diffs = _differences(old, record)
+    if diffs:
+        raise ValueError(
+            f"{out} was played with other perception ({'; '.join(diffs)}); use another --out"
+        )
 
 
 def env_record(config: RunConfig) -> dict[str, Any]:

@@ -8,12 +8,15 @@ The config (TOML)::
     agents = ["best-object", "best-composition"]   # or "best-object,best-composition"
     scenes = 50                                     # paired scenes per condition
     seed = 0                                        # root of every seed (same in every condition)
-    # optional run settings for every condition: max_moves, sampler, env = { ... }
+    # optional run settings for every condition: max_moves, sampler, env = { ... },
+    # perception = "osd", temperature = 2.0
 
     [[condition]]
     name = "one-colour-bin"                         # its run directory: DIR/one-colour-bin
     env = { palette = 1, layout = "bin", n_bricks = 12 }
     scenes = 100                                    # optional: this condition's own N
+    perception = "osd"                              # optional: this condition's segmenter
+    temperature = 2.0                               # optional: and temperature
 
 Each condition is an ``experiments.compare`` run in ``DIR/<name>/`` (the same paired seeds,
 tables, summary and figures; resumable: rerunning skips stored episodes). A condition's
@@ -47,15 +50,18 @@ from experiments.compare import (
     add_execution_options,
     check_agents,
     check_env,
+    check_perception,
     interrupted_message,
-    parse_sampler,
 )
 from experiments.protocol import RUN_FIELDS, EpisodeSpec, RunConfig, episode_specs
 from experiments.runner import EpisodeFailed, pending_tasks, play_tasks
 from experiments.stats import analyse
 
+RUN_KEYS = frozenset({"perception", "temperature"})
+"""Run settings a condition may set for itself, over the top-level value."""
 TOP_KEYS = frozenset({"agents", "scenes", "seed", "condition", "max_moves", "sampler", "env"})
-CONDITION_KEYS = frozenset({"name", "env", "scenes"})
+TOP_KEYS |= RUN_KEYS
+CONDITION_KEYS = frozenset({"name", "env", "scenes"}) | RUN_KEYS
 _SAFE_NAME = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.")
 
 
@@ -129,6 +135,9 @@ def parse_config(data: dict[str, Any]) -> list[Condition]:
         fields = {k: env.pop(k) for k in RUN_FIELDS if k in env}
         if "max_moves" in data and "max_moves" not in fields:
             fields["max_moves"] = _int(data["max_moves"], "max_moves")
+        for key in sorted(RUN_KEYS):
+            if key in cond or key in data:
+                fields[key] = cond.get(key, data.get(key))
         try:
             config = RunConfig(
                 seed=seed, sampler=str(data.get("sampler", "")), env_kwargs=env, **fields
@@ -161,10 +170,11 @@ def check_conditions(conditions: Sequence[Condition]) -> None:
         ValueError: Naming the condition and the problem.
     """
     first = conditions[0]
-    check_agents(first.specs[0].agents, parse_sampler(first.config.sampler), {})
+    check_agents(first.specs[0].agents, first.config.sampler, {})
     for cond in conditions:
         try:
             check_env(cond.config)
+            check_perception(cond.config)
         except ValueError as exc:
             raise ValueError(f"condition {cond.name!r}: {exc}") from None
 

@@ -21,6 +21,7 @@ MPEG-4 part 2 (``mp4v``), written to a temporary name and renamed when complete.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -32,8 +33,9 @@ import gymnasium
 import numpy as np
 
 import envs  # noqa: F401  (registers BrickPile-v0)
-from agents import Belief, Decision, build_belief, make_agent
-from experiments.compare import add_run_options, parse_sampler, run_config
+from agents import Belief, Decision, make_agent
+from agents.episode import Outcome, Turn, episode_steps, for_each_turn
+from experiments.compare import add_run_options, run_config
 from experiments.episode import crop_box
 from experiments.mp4 import CODECS, mp4_writer
 from experiments.protocol import ENV_ID, RunConfig
@@ -211,11 +213,10 @@ def record_episode(
     if height < 16 or height % 2:
         raise ValueError(f"height={height} must be an even number >= 16")
     n_hold = max(1, int(round(hold * fps)))
-    sampler_config = parse_sampler(config.sampler)
     rule = make_agent(
         agent,
         seed=config.agent_seed(scene, agent, agent),
-        sampler_config=sampler_config,
+        sampler_config=config.sampler,
         **(agent_kwargs or {}),
     )
     out = Path(out)
@@ -227,56 +228,65 @@ def record_episode(
     cycle_frames: list[int] = []
     sim_seconds: list[float] = []
     frames = 0
+    state: dict[str, Any] = {}
 
-    def belief_at(step: int) -> Belief:
-        seed = config.belief_seed(scene, agent, step)
-        return build_belief(
-            obs, info, sampler_config, seed=seed, prob_temperature=config.temperature
+    def show(left: np.ndarray, right: np.ndarray, n: int = 1) -> None:
+        nonlocal frames
+        frame = side_by_side(left, right, height)
+        for _ in range(n):
+            state["write"](frame)
+        frames += n
+
+    def on_turn(turn: Turn) -> Decision:
+        if turn.step == 0:
+            state["arm"] = env.render()[-1]
+            # The camera panel keeps the first pile's neighbourhood for the whole episode.
+            state["box"] = y0, y1, x0, x1 = zoom_box(turn.belief.graph.segment_map)
+            crop = turn.obs["rgb"][y0:y1, x0:x1]
+            state["size"] = size = side_by_side(crop, state["arm"], height).shape[:2]
+            state["write"] = files.enter_context(mp4_writer(out, fps, size, codec))
+        decision = rule.decide(turn.belief)
+        state["head"] = head = f"{agent}  move {turn.step + 1}/{config.max_moves}"
+        state["panel"] = decision_panel(
+            turn.obs, turn.info, turn.belief, decision, head, state["box"]
         )
+        show(state["panel"], state["arm"], n_hold)
+        return decision
 
+    def on_outcome(outcome: Outcome) -> None:
+        if outcome.decision.stop:
+            outcomes.append("stop")
+            cycle_frames.append(0)
+            sim_seconds.append(0.0)
+            return
+        cycle = env.render()  # the grasp cycle, then the settled scene
+        for view in cycle:
+            show(state["panel"], view)
+        state["arm"] = cycle[-1]
+        cycle_frames.append(len(cycle))
+        sim_seconds.append(float(outcome.info["sim_seconds"]))
+        outcomes.append(str(outcome.info["outcome"]))
+        y0, y1, x0, x1 = state["box"]
+        after = caption(
+            outcome.obs["rgb"][y0:y1, x0:x1], [state["head"], f"outcome: {outcomes[-1]}"]
+        )
+        show(after, state["arm"], n_hold)
+
+    steps = episode_steps(
+        env,
+        config.pipeline(),
+        seed=config.scene_seed(scene),
+        belief_seed=lambda step: config.belief_seed(scene, agent, step),
+        max_moves=config.max_moves,
+    )
     try:
-        obs, info = env.reset(seed=config.scene_seed(scene))
-        arm = env.render()[-1]
-        belief = belief_at(0)
-        # The camera panel keeps the first pile's neighbourhood for the whole episode.
-        box = zoom_box(belief.graph.segment_map)
-        y0, y1, x0, x1 = box
-        size = side_by_side(obs["rgb"][y0:y1, x0:x1], arm, height).shape[:2]
-        with mp4_writer(out, fps, size, codec) as write:
-
-            def show(left: np.ndarray, right: np.ndarray, n: int = 1) -> None:
-                nonlocal frames
-                frame = side_by_side(left, right, height)
-                for _ in range(n):
-                    write(frame)
-                frames += n
-
-            for step in range(config.max_moves):
-                if step:
-                    belief = belief_at(step)
-                decision = rule.decide(belief)
-                head = f"{agent}  move {step + 1}/{config.max_moves}"
-                panel = decision_panel(obs, info, belief, decision, head, box)
-                show(panel, arm, n_hold)
-                if decision.stop:
-                    outcomes.append("stop")
-                    cycle_frames.append(0)
-                    sim_seconds.append(0.0)
-                    break
-                obs, _, terminated, truncated, info = env.step(decision.action)
-                cycle = env.render()  # the grasp cycle, then the settled scene
-                for view in cycle:
-                    show(panel, view)
-                arm = cycle[-1]
-                cycle_frames.append(len(cycle))
-                sim_seconds.append(float(info["sim_seconds"]))
-                outcomes.append(str(info["outcome"]))
-                after = caption(obs["rgb"][y0:y1, x0:x1], [head, f"outcome: {outcomes[-1]}"])
-                show(after, arm, n_hold)
-                if terminated or truncated:
-                    break
+        with contextlib.ExitStack() as files:
+            for_each_turn(steps, on_turn, on_outcome)
     finally:
         env.close()
+    if "size" not in state:
+        raise ValueError(f"scene {scene} has no brick on the table: nothing to record")
+    size = state["size"]
     return VideoSummary(
         path=out,
         frames=frames,

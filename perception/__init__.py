@@ -11,6 +11,10 @@ Real frames (uint16 millimetre depth, no camera pose)::
     rgb, depth = load_rgbd(*sample_frame("test20"))      # or your own rgb / depth files
     graph = segment(rgb, depth, camera_from_table(depth, KINECT_INTRINSICS), domain="real")
 
+Any callable ``(rgb, depth, camera) -> SegmentGraph`` is a :class:`Segmenter`; named presets
+(``"sim"``, ``"osd"``, ``"real"``), import paths and entry points resolve through
+:func:`make_segmenter`, and :func:`check_graph` refuses a malformed graph naming the field.
+
 The method follows the paper's reference [11] (Richtsfeld et al., IROS 2012): region-grown
 surface patches, pair features, and two RBF SVMs (touching / non-touching pairs) with Platt
 probabilities.
@@ -22,9 +26,29 @@ from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
 from perception.realdata import KINECT_INTRINSICS, camera_from_table, load_rgbd, sample_frame
 from perception.segment import analyse, segment
+from perception.segmenters import (
+    PRESETS,
+    SEGMENTER_ENTRY_POINT_GROUP,
+    PairSegmenter,
+    Segmenter,
+    available_segmenters,
+    check_graph,
+    describe_segmenter,
+    make_segmenter,
+    register_segmenter,
+)
 
 __all__ = [
     "DEFAULT_CONFIG",
+    "PRESETS",
+    "SEGMENTER_ENTRY_POINT_GROUP",
+    "PairSegmenter",
+    "Segmenter",
+    "available_segmenters",
+    "check_graph",
+    "describe_segmenter",
+    "make_segmenter",
+    "register_segmenter",
     "KINECT_INTRINSICS",
     "REAL_CONFIG",
     "PairModel",

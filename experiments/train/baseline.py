@@ -20,8 +20,18 @@ from agents.learned import DecisionEnv
 from sampler import SamplerConfig
 
 
-def train(algo: str, timesteps: int, out: Path, seed: int = 0, sampler: str = "") -> dict:
-    """Train, save the model to ``out`` and a JSON record beside it; return the record."""
+def train(
+    algo: str,
+    timesteps: int,
+    out: Path,
+    seed: int = 0,
+    sampler: str = "",
+    perception: str = "sim",
+) -> dict:
+    """Train, save the model to ``out`` and a JSON record beside it; return the record.
+
+    ``perception`` names the segmenter of the beliefs (``perception.make_segmenter``).
+    """
     import stable_baselines3 as sb3  # heavy (torch): only when training
     from stable_baselines3.common.monitor import Monitor
 
@@ -32,7 +42,7 @@ def train(algo: str, timesteps: int, out: Path, seed: int = 0, sampler: str = ""
     )
     out.parent.mkdir(parents=True, exist_ok=True)
     monitor_file = out.with_suffix(".monitor.csv")
-    env = Monitor(DecisionEnv(sampler_config=config), str(monitor_file))
+    env = Monitor(DecisionEnv(sampler_config=config, perception=perception), str(monitor_file))
     env.reset(seed=seed)
     if algo == "ppo":
         model = sb3.PPO(
@@ -73,6 +83,7 @@ def train(algo: str, timesteps: int, out: Path, seed: int = 0, sampler: str = ""
         "seed": seed,
         "seconds": round(seconds, 1),
         "sampler": str(config),
+        "perception": perception,
         "monitor": monitor_file.name,
     }
     out.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
@@ -85,11 +96,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timesteps", type=int, default=1024)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--sampler", default="", help="e.g. n_ess=50,n_start=20")
+    parser.add_argument("--perception", default="sim", help="the segmenter (default: sim)")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo.zip"))
     args = parser.parse_args(argv)
     if args.timesteps < 1:
         parser.error("--timesteps must be positive")
-    record = train(args.algo, args.timesteps, args.out, args.seed, args.sampler)
+    try:
+        from perception import make_segmenter
+
+        make_segmenter(args.perception)
+        SamplerConfig.from_string(args.sampler)
+    except ValueError as exc:
+        parser.error(str(exc))
+    record = train(args.algo, args.timesteps, args.out, args.seed, args.sampler, args.perception)
     print(json.dumps(record, indent=2), file=sys.stdout)
     return 0
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from experiments import compare
+from sampler import SamplerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -53,7 +54,7 @@ def test_unknown_agent_and_sampler_key(capsys, tmp_path):
             str(tmp_path),
         ]
     )
-    assert (config.seed, config.sampler, len(specs)) == (4, "n_ess=20", 4)
+    assert (config.seed, config.sampler, len(specs)) == (4, SamplerConfig(n_ess=20), 4)
     assert not tmp_path.joinpath("config.json").exists()  # parsing writes nothing
 
 

@@ -1,0 +1,183 @@
+"""The belief pipeline: segmenter -> pair probabilities -> compositions -> planned grasps.
+
+:class:`BeliefPipeline` holds every choice that shapes a belief -- the segmenter (a
+``perception.Segmenter`` or a preset name), the sampler's settings, the utility U(h, a), a
+temperature on the pair probabilities and the grasp validity threshold -- and builds the
+:class:`~agents.belief.Belief` of one observation with :meth:`BeliefPipeline.build`. Episodes,
+videos, the learning environment and the benchmarks all build their beliefs through one, so a
+user's segmenter works everywhere at once::
+
+    from agents import BeliefPipeline
+    pipeline = BeliefPipeline(segmenter="osd", temperature=2.0)
+    belief = pipeline.build(obs, info, seed=0)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agents.belief import (
+    Belief,
+    Frame,
+    LazyTruth,
+    fixture_points,
+    fixture_surface,
+    hypotheses_from,
+    temper,
+    truth_hypotheses,
+)
+from agents.grasp import MAX_SPREAD
+from agents.utility import Utility, load_grasp_model
+
+if TYPE_CHECKING:  # importing perception or the sampler costs ~1 s of numba set-up
+    from perception import Segmenter
+    from sampler import SamplerConfig
+
+
+@dataclass(frozen=True)
+class BeliefPipeline:
+    """Everything that turns an observation into a belief.
+
+    Attributes:
+        segmenter: A ``perception.Segmenter``, or a name ``perception.make_segmenter`` resolves
+            (a preset such as ``"sim"`` or ``"osd"``, ``"module:Attribute"``, an entry point);
+            ``None``: the default preset ``"sim"``, resolved when first used.
+        sampler: ``sampler.SamplerConfig`` of Algorithm 2 (``None``: the paper's settings).
+        utility: U(h, a) of a planned grasp (``None``: the shipped grasp-success model).
+        temperature: Temperature on the pair probabilities before sampling
+            (:func:`agents.belief.temper`; 1 leaves the segmenter's output as it is).
+        max_spread: Grasp validity threshold in metres (the paper's 4 cm).
+
+    Raises:
+        ValueError: For an unknown segmenter name, a temperature that is not a positive finite
+            number, or a non-positive ``max_spread``.
+    """
+
+    segmenter: Segmenter | str | None = None
+    sampler: SamplerConfig | None = None
+    utility: Utility | None = None
+    temperature: float = 1.0
+    max_spread: float = MAX_SPREAD
+    _resolved: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        t = self.temperature
+        if isinstance(t, bool) or not isinstance(t, int | float) or not (np.isfinite(t) and t > 0):
+            raise ValueError(f"temperature={t!r} must be a positive finite number")
+        m = self.max_spread
+        if isinstance(m, bool) or not isinstance(m, int | float) or not (np.isfinite(m) and m > 0):
+            raise ValueError(f"max_spread={m!r} must be a positive number of metres")
+        if self.segmenter is not None:
+            self.perception  # noqa: B018  (resolve a name now: fail before any work)
+
+    @property
+    def perception(self) -> Segmenter:
+        """The resolved segmenter."""
+        if self._resolved is None:
+            from perception.segmenters import make_segmenter
+
+            object.__setattr__(self, "_resolved", make_segmenter(self.segmenter))
+        return self._resolved
+
+    @property
+    def perception_name(self) -> str:
+        """The segmenter's name as given (``"sim"`` when none was)."""
+        if self.segmenter is None or isinstance(self.segmenter, str):
+            return self.segmenter or "sim"
+        name = getattr(self.segmenter, "name", None)
+        return name if isinstance(name, str) else type(self.segmenter).__qualname__
+
+    def describe(self) -> dict[str, Any]:
+        """The resolved settings as JSON-ready values: what a run records of its beliefs."""
+        from perception.segmenters import describe_segmenter
+        from sampler import SamplerConfig
+
+        spec = self.segmenter if isinstance(self.segmenter, str) else None
+        return {
+            "perception": describe_segmenter(self.perception, spec),
+            "sampler": dataclasses.asdict(self.sampler or SamplerConfig()),
+            "temperature": float(self.temperature),
+            "max_spread": float(self.max_spread),
+        }
+
+    def segment(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> tuple[Any, Frame]:
+        """Perception alone: the checked, tempered segment graph and the frame it came from.
+
+        Pixels on known fixtures (``info["fixtures"]``, the bin's walls) are made invalid first
+        (:func:`agents.belief.fixture_points`); the fixtures' surfaces
+        (:func:`agents.belief.fixture_surface`) become the frame's grasp obstacles.
+
+        Raises:
+            ValueError: If ``obs``/``info`` lack what perception needs, or the segmenter returns
+                a malformed graph (naming the segmenter and the field).
+        """
+        from perception.segmenters import check_graph
+
+        for key in ("rgb", "depth"):
+            if key not in obs:
+                raise ValueError(f"observation lacks {key!r}")
+        if "camera" not in info:
+            raise ValueError("info lacks 'camera' (intrinsics and cam_to_world)")
+        depth = obs["depth"]
+        on_fixture, _ = fixture_points(depth, info)
+        walls = fixture_surface(info.get("fixtures"))
+        if on_fixture.any():
+            depth = np.where(on_fixture, 0.0, depth).astype(np.asarray(depth).dtype)
+        graph = check_graph(
+            self.perception(obs["rgb"], depth, info["camera"]),
+            self.perception_name,
+            tuple(np.shape(depth)[:2]),
+        )
+        if self.temperature != 1.0:
+            graph = dataclasses.replace(graph, prob=temper(graph.prob, self.temperature))
+        frame = Frame(obs["rgb"], depth, info["camera"], walls if len(walls) else None)
+        return graph, frame
+
+    def build(
+        self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], seed: int = 0
+    ) -> Belief:
+        """Run perception, the sampler and grasp planning on one observation.
+
+        Args:
+            obs: Observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W) metres.
+            info: The step's info; needs ``camera``. ``segmentation`` (ground truth) is used
+                only for the oracle's truth hypotheses, planned lazily when an agent reads
+                ``belief.truth``.
+            seed: Seed of the sampler's random numbers.
+
+        Raises:
+            ValueError: See :meth:`segment`.
+        """
+        from sampler import sample_compositions
+
+        utility = load_grasp_model() if self.utility is None else self.utility
+        t0 = time.perf_counter()
+        graph, frame = self.segment(obs, info)
+        t1 = time.perf_counter()
+        dist = sample_compositions(
+            graph.n_segments, graph.edges, graph.prob, config=self.sampler, seed=seed
+        )
+        t2 = time.perf_counter()
+        hyps, index, most_likely = hypotheses_from(
+            graph, dist, utility, max_spread=self.max_spread, obstacles=frame.obstacles
+        )
+        t3 = time.perf_counter()
+        timings = {"perception": t1 - t0, "sampler": t2 - t1, "planning": t3 - t2}
+        truth = None
+        if "segmentation" in info:
+            spread, obstacles = self.max_spread, frame.obstacles
+
+            def plan_truth() -> tuple:
+                planned = truth_hypotheses(
+                    frame.depth, info, utility, max_spread=spread, obstacles=obstacles
+                )
+                return () if planned is None else planned
+
+            truth = LazyTruth(plan_truth, timings)
+        return Belief(graph, dist, hyps, index, most_likely, truth, int(seed), timings, frame)
