@@ -3,10 +3,10 @@
 The paper's utility is directly proportional to the probability of a successful grasp. Here that
 probability comes from a logistic-regression model on the planner's grasp features (footprint,
 height, tilt and the fingers' clearance from the hand model, with a few products), fitted on
-simulated grasp attempts in ``BrickPile-v0`` executed exactly as the agents send them
-(``python -m agents.fit_utility --data results/grasp_attempts --out agents/grasp_success.json``
-reproduces the shipped parameters; its held-out-scene metrics travel in the file's ``meta``).
-The parameters are stored as plain JSON — no pickle — so loading a model file runs no code.
+simulated grasp attempts in ``BrickPile-v0`` executed exactly as the agents send them (``python -m
+experiments.train.utility --data results/grasp_attempts --cnn --out agents/grasp_success.json``
+reproduces the shipped parameters; its held-out-scene metrics travel in the file's ``meta``). The
+parameters are stored as plain JSON — no pickle — so loading a model file runs no code.
 
 A utility is any callable ``utility(grasp, segments, graph) -> float`` (see :class:`Utility`):
 users can plug in their own, e.g. the paper's example of a fragile-object task that penalises

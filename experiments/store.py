@@ -135,7 +135,7 @@ def env_record(config: RunConfig) -> dict[str, Any]:
     of the code (``{}`` outside a git checkout)."""
     from envs import BrickPileEnv
     from experiments.protocol import ENV_ID
-    from perception.train import source_version
+    from experiments.train.pair_model import source_version
 
     resolved = BrickPileEnv.resolve_config(**config.env_options())
     return {

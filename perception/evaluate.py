@@ -171,7 +171,7 @@ def brick_frames(
 ):
     """(rgb, depth, segmentation, camera) of ``BrickPile-v0`` brick scenes (``env_kwargs``: more
     environment arguments, e.g. ``palette=1, sensor="kinect"``)."""
-    from perception.train import simulated_frames
+    from perception.frames import simulated_frames
 
     return simulated_frames(seeds, "bricks", n_bricks, depth_noise, env_kwargs)
 

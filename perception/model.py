@@ -204,7 +204,7 @@ def default_model_path(domain: str = "sim") -> Path:
 
 def load_default_model(domain: str = "sim") -> PairModel:
     """Loads (once per process) the shipped model of ``domain``, trained by
-    ``python -m perception.train --domain DOMAIN``.
+    ``python -m experiments.train.pair_model --domain DOMAIN``.
 
     Raises:
         ValueError: For an unknown domain.

@@ -33,8 +33,8 @@ import numpy as np
 from scipy.stats import binomtest
 
 from agents import build_belief, make_agent
-from agents.grasp_data import scene_seed
 from envs import BrickPileEnv
+from experiments.train.grasp_data import scene_seed
 from sampler import SamplerConfig
 
 

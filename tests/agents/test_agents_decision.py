@@ -9,10 +9,10 @@ import agents
 from agents import Decision, DecisionRule, make_agent, register_agent
 from agents.belief import Belief, build_belief, hypotheses_from
 from envs.camera import CameraInfo, camera_dict
+from experiments.train.pair_model import labelled_pairs
 from perception import PairModel, SegmentGraph, segment
 from perception.cloud import backproject, build_cloud
 from perception.osd import OsdScene
-from perception.train import labelled_pairs
 from sampler import CompositionDistribution, SamplerConfig
 
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from agents.belief import Hypothesis
-from agents.fit_utility import feature_matrix, fit, metrics, split_scenes, truth_ranking
 from agents.grasp import FEATURE_NAMES, plan_grasp
-from agents.grasp_data import GRASP_FIELDS, grasp_fields
 from agents.utility import GraspSuccessModel, load_grasp_model
 from envs.jaco import FINGER_OPEN
+from experiments.train.grasp_data import GRASP_FIELDS, grasp_fields
+from experiments.train.utility import feature_matrix, fit, metrics, split_scenes, truth_ranking
 
 F = len(FEATURE_NAMES)
 
@@ -124,7 +124,7 @@ def test_collected_fields_give_the_planners_features():
 def test_shipped_model_predicts_on_held_out_scenes_and_is_reproduced_from_the_data():
     from pathlib import Path
 
-    from agents import grasp_data
+    from experiments.train import grasp_data
 
     meta = load_grasp_model().meta
     held = meta["held_out"]["logistic"]

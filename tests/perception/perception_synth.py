@@ -127,7 +127,7 @@ _MODEL = {}
 def synth_model():
     """A pair model trained (once per session) on 12 rendered piles of non-brick box sizes."""
     if "model" not in _MODEL:
-        from perception.train import TrainConfig, fit_pair_model, labelled_pairs
+        from experiments.train.pair_model import TrainConfig, fit_pair_model, labelled_pairs
 
         parts = []
         for seed in range(500, 512):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from experiments.train.pair_model import TrainConfig, fit_svm
 from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
 from perception.model import PairModel, RbfSvm, load_model
-from perception.train import TrainConfig, fit_svm
 
 
 def _data(n_features, n=300, seed=0):

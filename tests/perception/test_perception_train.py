@@ -3,8 +3,8 @@
 import numpy as np
 from perception_flat import box_frame
 
+from experiments.train.pair_model import labelled_pairs, recolour
 from perception.features import NEIGHBOUR_FEATURES
-from perception.train import labelled_pairs, recolour
 
 
 def test_recolour_keeps_shading_and_background_and_is_seeded():

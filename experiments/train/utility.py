@@ -1,22 +1,21 @@
 """Fit the grasp-success model U(h, a) on simulated grasp attempts in BrickPile-v0.
 
-    python -m agents.fit_utility --data DIR --collect 6000 --out agents/grasp_success.json
+    python -m experiments.train.utility --data DIR --collect 6000 --out agents/grasp_success.json
 
-``--collect N`` first fills ``DIR`` with at least N attempts (``agents.grasp_data``: fresh piles
-seeded from ``--name``, the grasps best-object, best-composition, random, the oracle and a drawn
-hypothesis send, as float64 actions through ``build_belief`` and ``decide``, and every other
-valid true object's grasp from the same state; resumable, one file per scene); without it the
-model is fitted on what ``DIR`` holds. The label is the environment's reward (a brick reached
-the tray).
+``--collect N`` first fills ``DIR`` with at least N attempts (``experiments.train.grasp_data``:
+fresh piles seeded from ``--name``, the grasps best-object, best-composition, random, the oracle and
+a drawn hypothesis send, as float64 actions through ``build_belief`` and ``decide``, and every other
+valid true object's grasp from the same state; resumable, one file per scene); without it the model
+is fitted on what ``DIR`` holds. The label is the environment's reward (a brick reached the tray).
 
 Scenes are split by index into fitting (the first 75%) and held-out (the rest) scenes. A
-standardised logistic regression on the planner's grasp features (incl. the fingers' clearance)
-is fitted on the fitting scenes and evaluated on the held-out ones (ROC AUC, Brier score against
-the base rate's, reliability table, and :func:`truth_ranking`: how often the true object it
-ranks first at a decision succeeds); a gradient-boosted tree model on the same features and, with
-``--cnn``, a small CNN on height maps around the grasp (``agents.grasp_cnn``) are evaluated on
-the same held-out attempts for comparison. The shipped parameters are then refitted on every
-scene and written as JSON with the metrics and settings.
+standardised logistic regression on the planner's grasp features (incl. the fingers' clearance) is
+fitted on the fitting scenes and evaluated on the held-out ones (ROC AUC, Brier score against the
+base rate's, reliability table, and :func:`truth_ranking`: how often the true object it ranks first
+at a decision succeeds); a gradient-boosted tree model on the same features and, with ``--cnn``, a
+small CNN on height maps around the grasp (``experiments.train.grasp_cnn``) are evaluated on the
+same held-out attempts for comparison. The shipped parameters are then refitted on every scene and
+written as JSON with the metrics and settings.
 """
 
 from __future__ import annotations
@@ -44,8 +43,8 @@ scenes: AUC 0.802 / 0.805 on 1964 attempts)."""
 
 
 def feature_matrix(fields: np.ndarray) -> np.ndarray:
-    """Model features (k, F) from collected grasp fields (``agents.grasp_data.GRASP_FIELDS``),
-    the same numbers as :meth:`agents.grasp.Grasp.features`."""
+    """Model features (k, F) from collected grasp fields (:data:`grasp_data.GRASP_FIELDS`), the
+    same numbers as :meth:`agents.grasp.Grasp.features`."""
     return grasp_features(np.asarray(fields, dtype=np.float64)[:, : len(RAW_NAMES)])
 
 
@@ -111,7 +110,7 @@ def fit(features: np.ndarray, labels: np.ndarray, meta: dict) -> GraspSuccessMod
 
 def true_object_attempts(selector: np.ndarray) -> np.ndarray:
     """Mask of the attempts on ground-truth objects: the ``oracle``'s and ``truth``'s."""
-    from agents.grasp_data import SELECTORS
+    from experiments.train.grasp_data import SELECTORS
 
     return np.isin(selector, [SELECTORS.index("oracle"), SELECTORS.index("truth")])
 
@@ -123,7 +122,7 @@ def truth_ranking(data: dict[str, np.ndarray], prob: np.ndarray, mask: np.ndarra
     succeeds) and a uniformly drawn valid true object.
 
     The true objects' attempts are those of the ``oracle`` and ``truth`` selectors
-    (``agents.grasp_data``: every valid true object tried from the decision's state).
+    (``experiments.train.grasp_data``: every valid true object tried from the decision's state).
     """
     y = data["reward"] > 0
     rows = np.flatnonzero(mask & true_object_attempts(data["selector"]))
@@ -196,7 +195,7 @@ def evaluate(data: dict[str, np.ndarray], cnn: bool = False) -> dict[str, Any]:
         out[f"logistic_without_{label}_features"] = metrics(y[test], p_less[test])
         out[f"logistic_without_{label}_features_truth_ranking"] = truth_ranking(data, p_less, test)
     if cnn:
-        from agents.grasp_cnn import train_cnn
+        from experiments.train.grasp_cnn import train_cnn
 
         net = train_cnn(data["maps"][~test], y[~test], seed=0)
         p_cnn = net.probability(data["maps"][test])
@@ -240,7 +239,7 @@ def _auc_difference_ci(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from agents import grasp_data
+    from experiments.train import grasp_data
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, required=True, help="collection directory")
@@ -275,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     report = evaluate(data, cnn=args.cnn)
     outcomes = data["outcome"].tolist()
     meta = {
-        "command": "python -m agents.fit_utility " + " ".join(argv or sys.argv[1:]),
+        "command": "python -m experiments.train.utility " + " ".join(argv or sys.argv[1:]),
         "name": args.name,
         "attempts": int(len(data["reward"])),
         "scenes": int(len(np.unique(data["scene"]))),

@@ -1,12 +1,12 @@
 """A small GQ-CNN-like grasp-success network on height maps around the grasp, for comparison.
 
-Input: the two (32, 32) height maps of ``agents.grasp_data.height_maps`` (the scene's and the
-hypothesis' heights above the grasp centre, in the grasp frame, 4 mm cells), scaled to
+Input: the two (32, 32) height maps of ``experiments.train.grasp_data.height_maps`` (the scene's and
+the hypothesis' heights above the grasp centre, in the grasp frame, 4 mm cells), scaled to
 centimetres. Two 3x3 convolution + ReLU + 2x2 max-pool stages (16 and 32 channels), a third
 convolution (32), global average pooling and two dense layers give the logit of success. It is
-trained with torch (CPU, Adam, binary cross-entropy, mirror augmentation across the closing
-line: fingers 2 and 3 sit symmetrically about it, finger 1 on it) and evaluated in NumPy from
-its weights, so a saved network (``.npz``) loads without pickle.
+trained with torch (CPU, Adam, binary cross-entropy, mirror augmentation across the closing line:
+fingers 2 and 3 sit symmetrically about it, finger 1 on it) and evaluated in NumPy from its weights,
+so a saved network (``.npz``) loads without pickle.
 """
 
 from __future__ import annotations

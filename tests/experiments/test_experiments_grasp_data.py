@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from agents import grasp_data
-from agents.grasp_cnn import GraspCNN, _torch_net, load_cnn, train_cnn
-from agents.grasp_data import MAP_CELL, MAP_SIZE, height_maps
+from experiments.train import grasp_data
+from experiments.train.grasp_cnn import GraspCNN, _torch_net, load_cnn, train_cnn
+from experiments.train.grasp_data import MAP_CELL, MAP_SIZE, height_maps
 
 
 def test_height_maps_put_points_in_their_grasp_frame_cells():

@@ -15,8 +15,8 @@ of non-touching same-group pairs on OSD learn 0.81 against 0.93 trained on OSD a
 ``BENCHMARKS.md``), so each domain has its own model. Reproduce the shipped models (OSD at
 ``../shared/data/osd`` from the repository root, or ``--osd DIR``)::
 
-    python -m perception.train --domain sim --out perception/pair_model.npz
-    python -m perception.train --domain real --out perception/pair_model_real.npz
+    python -m experiments.train.pair_model --domain sim --out perception/pair_model.npz
+    python -m experiments.train.pair_model --domain real --out perception/pair_model_real.npz
 """
 
 from __future__ import annotations
@@ -24,10 +24,8 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
-import os
 import subprocess
 import time
-from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -41,6 +39,7 @@ from sklearn.svm import SVC
 
 from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
+from perception.frames import simulated_frames
 from perception.model import PairModel, RbfSvm
 from perception.osd import default_osd_root, load_scene, scene_names
 from perception.quality import pair_truth, patch_shares, probability_quality
@@ -193,37 +192,6 @@ def _hsv_to_rgb(h: float, s: float, v: float) -> tuple[float, float, float]:
     return [(v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q)][i]
 
 
-def simulated_frames(
-    seeds: Iterable[int],
-    objects: str,
-    n_bricks: int,
-    depth_noise: bool,
-    env_kwargs: Mapping[str, Any] | None = None,
-) -> Iterator[tuple[np.ndarray, ...]]:
-    """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed.
-
-    ``env_kwargs`` go to the environment too (e.g. ``palette=1, sensor="kinect"``).
-    """
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import gymnasium
-
-    import envs  # noqa: F401  (registers BrickPile-v0)
-
-    env = gymnasium.make(
-        "BrickPile-v0",
-        objects=objects,
-        n_bricks=n_bricks,
-        depth_noise=depth_noise,
-        **dict(env_kwargs or {}),
-    )
-    try:
-        for s in seeds:
-            obs, info = env.reset(seed=int(s))
-            yield obs["rgb"], obs["depth"], info["segmentation"], info["camera"]
-    finally:
-        env.close()
-
-
 _RECOLOUR_STREAM = 0x5EED  # separates the recolouring generator from the scene's own seed
 
 
@@ -366,7 +334,7 @@ def source_version() -> dict[str, Any]:
     The training scenes depend on the environment's code, so the model records which one made
     them. Empty when git or the repository is unavailable.
     """
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
 
     def git(*args: str) -> str:
         run = subprocess.run(
