@@ -20,8 +20,8 @@ from perception.cloud import backproject
 from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig, config_for
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
+from perception.pipeline import analyse, segment
 from perception.realdata import KINECT_INTRINSICS, camera_from_table, load_rgbd, sample_frame
-from perception.segment import analyse, segment
 
 __all__ = [
     "DEFAULT_CONFIG",

@@ -25,6 +25,7 @@ import numpy as np
 from perception.config import DEFAULT_CONFIG, SegmentConfig
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
+from perception.pipeline import segment
 from perception.quality import (
     PatchQuality,
     pair_truth,
@@ -33,7 +34,6 @@ from perception.quality import (
     probability_quality,
     reliability_table,
 )
-from perception.segment import segment
 from sampler import sample_compositions
 
 if TYPE_CHECKING:

@@ -21,7 +21,7 @@ from perception.config import REAL_CONFIG, SegmentConfig
 from perception.evaluate import PairRecord
 from perception.model import PairModel, load_default_model
 from perception.osd import OsdScene, load_scene, scene_names
-from perception.segment import segment
+from perception.pipeline import segment
 from sampler import SamplerConfig, sample_compositions
 
 MATCH_IOU = 0.8

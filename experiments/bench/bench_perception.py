@@ -28,7 +28,7 @@ from perception.config import DEFAULT_CONFIG  # noqa: E402
 from perception.evaluate import brick_frames  # noqa: E402
 from perception.features import pair_features  # noqa: E402
 from perception.patches import grow_patches  # noqa: E402
-from perception.segment import Frame, pair_probabilities  # noqa: E402
+from perception.pipeline import Frame, pair_probabilities  # noqa: E402
 
 
 def _numpy_backproject(depth: np.ndarray, camera: dict) -> np.ndarray:

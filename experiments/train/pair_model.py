@@ -42,8 +42,8 @@ from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
 from perception.frames import simulated_frames
 from perception.model import PairModel, RbfSvm
 from perception.osd import default_osd_root, load_scene, scene_names
+from perception.pipeline import analyse
 from perception.quality import pair_truth, patch_shares, probability_quality
-from perception.segment import analyse
 
 if TYPE_CHECKING:
     from envs.camera import CameraInfo

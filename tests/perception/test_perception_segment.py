@@ -89,3 +89,14 @@ def test_probabilities_separate_same_and_different_objects_on_unseen_sizes(model
     assert q["auc"] >= 0.9
     assert q["brier"] < 0.12
     assert model.info["neighbour"]["validation_sim"]["auc"] >= 0.9
+
+
+def test_perception_segment_is_the_function_not_a_module():
+    from pathlib import Path
+
+    import perception
+    from perception import pipeline
+
+    assert perception.segment is pipeline.segment and callable(perception.segment)
+    package = Path(perception.__file__).parent
+    assert not (package / "segment.py").exists() and not (package / "segment").exists()
