@@ -1,4 +1,4 @@
-"""Grasp success of the agents on fresh piles and on isolated bricks (issue 9's targets).
+"""Grasp success of the agents on fresh piles and on isolated bricks, against their targets.
 
 Run ``python -m experiments.bench.bench_grasps [--piles 30] [--agents oracle,best-object]
 [--isolated 8] [--out grasps.json]``:
@@ -16,7 +16,7 @@ Run ``python -m experiments.bench.bench_grasps [--piles 30] [--agents oracle,bes
   object's grasp succeeds (what a perfect ranking of true objects would reach), failed oracle
   decisions another object would have rescued, and the mean share of valid grasps that succeed.
 
-Targets (issue 9): oracle >= 85% of pile attempts, best-object >= 70%, isolated bricks 100%.
+Targets: oracle >= 85% of pile attempts, best-object >= 70%, isolated bricks 100%.
 """
 
 from __future__ import annotations

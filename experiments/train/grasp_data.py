@@ -2,17 +2,16 @@
 
 Each scene is a fresh 12-brick ``BrickPile-v0`` pile whose seed is derived from a name. At every
 step of its episode the real pipeline builds a belief (``agents.build_belief``: perception, the
-sampler, the grasp planner), and the grasps that the agents would send are tried one after the
-other from the same simulation state (:meth:`envs.BrickPileEnv.snapshot` / ``restore``): the
-choices of best-object (Eq. 3), best-composition (Eq. 2), the random agent, the oracle and one
-more uniformly drawn hypothesis of a random particle, as the float64 actions ``decide`` returns,
-and the grasp of every other valid ground-truth object (``truth``): the counterfactuals that
-say which of the objects in one state a model should rank first (U trained without them
-ranked a failing true object above a succeeding one in 31 of the oracle's 32 failed pile
-decisions). The belief is built with a flat utility (every valid grasp 1), so the choices do
-not depend on the model being fitted. Attempts with the same command are tried once, under the
-last selector of that order. The episode then goes on from one of the attempts that moved a
-brick, drawn uniformly (:func:`continuation`; the best-object attempt if none did).
+sampler, the grasp planner), and the grasps that the agents would send are tried one after the other
+from the same simulation state (:meth:`envs.BrickPileEnv.snapshot` / ``restore``): the choices of
+best-object (Eq. 3), best-composition (Eq. 2), the random agent, the oracle and one more uniformly
+drawn hypothesis of a random particle, as the float64 actions ``decide`` returns, and the grasp of
+every other valid ground-truth object (``truth``): the counterfactuals that say which of the objects
+in one state a model should rank first (why they are needed is measured in BENCHMARKS.md, "Grasps").
+The belief is built with a flat utility (every valid grasp 1), so the choices do not depend on the
+model being fitted. Attempts with the same command are tried once, under the last selector of that
+order. The episode then goes on from one of the attempts that moved a brick, drawn uniformly
+(:func:`continuation`; the best-object attempt if none did).
 
 Each scene is written as one ``.npz`` (atomic rename) as soon as it is done, so a collection
 can be interrupted and resumed: finished scenes are skipped.
@@ -119,9 +118,8 @@ def continuation(rewards: list[float], rng: np.random.Generator) -> int:
 
     Going on from a success, as a good agent would, brings the collection to the states such an
     agent meets later in its episode: fewer bricks, the easy ones gone (continuing from the flat
-    utility's best-object choice, which succeeds about half the time, the piles stayed fuller,
-    and U ranked the oracle's late decisions worse: 67-80% success at its 4th-6th moves against
-    90-93% at its first three).
+    utility's best-object choice, which succeeds about half the time, kept the piles fuller and
+    U ranked the oracle's late decisions worse: BENCHMARKS.md, "Grasp attempts for U").
     """
     won = [k for k, r in enumerate(rewards) if r > 0]
     if not won:

@@ -10,10 +10,10 @@ decision values cross-validated with folds grouped by scene (pairs of one scene 
 both sides of a fold). ``val_fraction`` optionally holds out the last scenes of each domain for
 the metrics stored in the model.
 
-One classifier pair trained on both domains did not serve the real frames (grouped-CV ROC AUC
-of non-touching same-group pairs on OSD learn 0.81 against 0.93 trained on OSD alone; see
-``BENCHMARKS.md``), so each domain has its own model. Reproduce the shipped models (OSD at
-``../shared/data/osd`` from the repository root, or ``--osd DIR``)::
+One classifier pair trained on both domains served the real frames worse than one trained on
+OSD alone (grouped cross-validation on OSD learn, ``BENCHMARKS.md``), so each domain has its own
+model. Reproduce the shipped models (OSD at ``../shared/data/osd`` from the repository root, or
+``--osd DIR``)::
 
     python -m experiments.train.pair_model --domain sim --out perception/pair_model.npz
     python -m experiments.train.pair_model --domain real --out perception/pair_model_real.npz

@@ -103,9 +103,9 @@ def test_ctrl_c_stops_within_seconds_and_says_how_to_resume(tmp_path, jobs):
     proc, out, pids = _start(tmp_path, jobs)
     workers = [p for p in _workers(pids) if p != proc.pid]
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C sends: the whole foreground group
-    # The stalled episodes have a minute to go: a run that waited for its workers (the old
-    # behaviour, 44 s) cannot exit within this bound, whatever the machine's load. How fast it
-    # exits on a quiet machine is a measurement, not an assertion (no timed tests).
+    # The stalled episodes have a minute to go: a run that waited for its workers cannot exit
+    # within this bound, whatever the machine's load. How fast it exits on a quiet machine is a
+    # measurement, not an assertion (no timed tests).
     try:
         _, err = proc.communicate(timeout=_EXIT_BOUND)
     except subprocess.TimeoutExpired:
