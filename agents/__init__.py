@@ -29,9 +29,9 @@ from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
 
-from agents.belief import Belief, Frame, Hypothesis, LazyTruth, build_belief
+from agents.belief import Belief, Frame, Hypothesis, LazyTruth
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
-from agents.pipeline import BeliefPipeline
+from agents.pipeline import BeliefPipeline, build_belief
 from agents.rules import (
     Agent,
     BestComposition,

@@ -1,15 +1,15 @@
 """The belief every agent decides on: segments, compositions, hypotheses and their grasps.
 
-``build_belief`` runs the paper's pipeline once per step: over-segmentation and pair
-probabilities (``perception.segment``), the distribution over object compositions
-(``sampler.sample_compositions``), and a planned top-down grasp with its utility for every object
-hypothesis that appears in any particle. Several agents can then decide on the very same belief,
+``agents.BeliefPipeline`` (and ``agents.build_belief`` over it) runs the paper's pipeline once
+per step: over-segmentation and pair probabilities (a ``perception.Segmenter``), the distribution
+over object compositions (``sampler.sample_compositions``), and a planned top-down grasp with its
+utility for every object hypothesis that appears in any particle; this module holds the records
+and the pieces it is made of. Several agents can then decide on the very same belief,
 which is how the experiments record counterfactual decisions.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -21,8 +21,8 @@ from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.utility import Utility
 
 if TYPE_CHECKING:  # for annotations only: importing perception costs ~1 s of numba set-up
-    from perception import PairModel, SegmentGraph
-    from sampler import CompositionDistribution, SamplerConfig
+    from perception import SegmentGraph
+    from sampler import CompositionDistribution
 
 _MIN_TRUTH_PIXELS = 12
 """Ground-truth objects with fewer visible valid pixels than this are not offered to the oracle."""
@@ -372,50 +372,3 @@ def fixture_surface(
         )
         out.append(centre + _from_box(grid[on_face], c, s))
     return np.concatenate(out)
-
-
-def build_belief(
-    obs: Mapping[str, np.ndarray],
-    info: Mapping[str, Any],
-    sampler_config: SamplerConfig | None = None,
-    seed: int = 0,
-    *,
-    perception_model: PairModel | None = None,
-    utility: Utility | None = None,
-    max_spread: float = MAX_SPREAD,
-    prob_temperature: float = 1.0,
-) -> Belief:
-    """Run perception, the sampler and grasp planning on one observation.
-
-    The one-line convenience over :class:`agents.BeliefPipeline` with the default segmenter
-    (``perception_model`` replaces its pair classifier); see :meth:`BeliefPipeline.build`.
-
-    Args:
-        obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
-        info: The step's info; needs ``camera`` (see :meth:`BeliefPipeline.build`).
-        sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
-        seed: Seed of the sampler's random numbers.
-        perception_model: Patch-pair classifier (``None``: the shipped default).
-        utility: U(h, a) (``None``: the shipped grasp-success model).
-        max_spread: Grasp validity threshold in metres (the paper's 4 cm by default).
-        prob_temperature: Temperature applied to the pair probabilities before sampling
-            (:func:`temper`; 1 leaves the classifier's output as it is).
-
-    Raises:
-        ValueError: If ``obs`` or ``info`` lack what the pipeline needs.
-    """
-    from agents.pipeline import BeliefPipeline
-
-    segmenter = None
-    if perception_model is not None:
-        from perception.segmenters import DEFAULT_SEGMENTER, PRESETS
-
-        segmenter = dataclasses.replace(PRESETS[DEFAULT_SEGMENTER], model=perception_model)
-    pipeline = BeliefPipeline(
-        segmenter=segmenter,
-        sampler=sampler_config,
-        utility=utility,
-        temperature=prob_temperature,
-        max_spread=max_spread,
-    )
-    return pipeline.build(obs, info, seed)

@@ -36,7 +36,7 @@ from agents.grasp import MAX_SPREAD
 from agents.utility import Utility, load_grasp_model
 
 if TYPE_CHECKING:  # importing perception or the sampler costs ~1 s of numba set-up
-    from perception import Segmenter
+    from perception import PairModel, Segmenter
     from sampler import SamplerConfig
 
 
@@ -181,3 +181,48 @@ class BeliefPipeline:
 
             truth = LazyTruth(plan_truth, timings)
         return Belief(graph, dist, hyps, index, most_likely, truth, int(seed), timings, frame)
+
+
+def build_belief(
+    obs: Mapping[str, np.ndarray],
+    info: Mapping[str, Any],
+    sampler_config: SamplerConfig | None = None,
+    seed: int = 0,
+    *,
+    perception_model: PairModel | None = None,
+    utility: Utility | None = None,
+    max_spread: float = MAX_SPREAD,
+    prob_temperature: float = 1.0,
+) -> Belief:
+    """Run perception, the sampler and grasp planning on one observation.
+
+    The one-line convenience over :class:`agents.BeliefPipeline` with the default segmenter
+    (``perception_model`` replaces its pair classifier); see :meth:`BeliefPipeline.build`.
+
+    Args:
+        obs: ``BrickPile-v0`` observation with ``rgb`` (H, W, 3) uint8 and ``depth`` (H, W).
+        info: The step's info; needs ``camera`` (see :meth:`BeliefPipeline.build`).
+        sampler_config: A ``sampler.SamplerConfig`` (``None``: the paper's settings).
+        seed: Seed of the sampler's random numbers.
+        perception_model: Patch-pair classifier (``None``: the shipped default).
+        utility: U(h, a) (``None``: the shipped grasp-success model).
+        max_spread: Grasp validity threshold in metres (the paper's 4 cm by default).
+        prob_temperature: Temperature applied to the pair probabilities before sampling
+            (:func:`temper`; 1 leaves the classifier's output as it is).
+
+    Raises:
+        ValueError: If ``obs`` or ``info`` lack what the pipeline needs.
+    """
+    segmenter = None
+    if perception_model is not None:
+        from perception.segmenters import DEFAULT_SEGMENTER, PRESETS
+
+        segmenter = dataclasses.replace(PRESETS[DEFAULT_SEGMENTER], model=perception_model)
+    pipeline = BeliefPipeline(
+        segmenter=segmenter,
+        sampler=sampler_config,
+        utility=utility,
+        temperature=prob_temperature,
+        max_spread=max_spread,
+    )
+    return pipeline.build(obs, info, seed)

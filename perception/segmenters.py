@@ -90,7 +90,7 @@ class PairSegmenter:
             )
 
     def __call__(self, rgb: np.ndarray, depth: np.ndarray, camera: CameraInfo) -> SegmentGraph:
-        from perception.segment import segment
+        from perception.pipeline import segment
 
         model = self.model if self.model is not None else load_default_model(self.model_domain)
         return segment(rgb, depth, camera, model=model, config=self.config)
