@@ -3,6 +3,7 @@
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from agents_cases import distribution_of, graph_of, top_face
 
@@ -47,7 +48,10 @@ def test_every_example_of_how_to_add_runs():
             for code in blocks:
                 exec(compile(code, f"ARCHITECTURE.md ({title})", "exec"), {})
     finally:
+        from perception import segmenters
+
         agents._REGISTRY.pop("tallest-first", None)
+        segmenters._REGISTRY.pop("grey-osd", None)
 
 
 def test_agent_example_registers_a_working_agent(paper_belief, empty_belief):
@@ -83,3 +87,36 @@ def test_utility_example_zeroes_tall_objects_and_keeps_the_shipped_value_otherwi
     hyps, index, _ = hypotheses_from(graph, dist, below_shelf(max_top=0.07))
     assert hyps[index[frozenset({1})]].success == shipped(h_tall.grasp, h_tall.segments, graph)
     assert hyps[index[frozenset({0})]].success == h_low.success
+
+
+def _flat_frames():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "perception" / "perception_flat.py"
+    spec = importlib.util.spec_from_file_location("perception_flat", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_segmenter_example_is_the_osd_preset_on_grey_images():
+    from perception import make_segmenter, segmenters
+
+    try:
+        namespace = run_example("A segmenter")
+        flat = _flat_frames()
+        grey = (90, 90, 90)
+        boxes = [(-0.05, 0.0, -0.02, 0.02, 0.02, grey), (0.0, 0.05, -0.02, 0.02, 0.03, grey)]
+        rgb, depth, _, camera = flat.box_frame(boxes)
+        mine = make_segmenter("grey-osd")(rgb, depth, camera)
+        osd = make_segmenter("osd")(rgb, depth, camera)
+        assert mine.n_segments == osd.n_segments >= 2
+        assert np.array_equal(mine.prob, osd.prob) and np.array_equal(mine.edges, osd.edges)
+        record = namespace["pipeline"].describe()["perception"]
+        assert (record["name"], record["spec"], record["model"]) == (
+            "grey-osd",
+            "grey-osd",
+            "pair_model_real.npz",
+        )
+    finally:
+        segmenters._REGISTRY.pop("grey-osd", None)
