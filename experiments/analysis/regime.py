@@ -19,15 +19,21 @@
   connections (0: a certain segmenter, 1: coin flips); ``n_compositions``, the mean number
   of distinct sampled compositions per belief; ``chosen_multi_share``, the share of executed
   grasps whose object spans two or more true objects;
+- the paper's mechanism per decision: ``hstar_valid_share``, the share of decisions where h*
+  holds an object with a valid grasp; ``missing_graspable``, the mean number of graspable
+  objects (valid grasp, existence >= 0.05) that h* does not contain; ``missing_graspable_eu``,
+  the mean of their best expected utility where there are any; and, with ``random`` among the
+  agents, ``random_p``, the Mann-Whitney p-value of best object against random;
+- ``perception`` and ``temperature``: the condition's segmenter and temperature on P(c_ij);
 - the arm: ``grasp_success``, the share of executed grasps that moved a brick, and
   ``collided_share``, the share that ended ``collided`` (palm or arm hit the table, a wall or
   a brick).
 
-``regime_map.png`` puts the effect (with its interval) against the two measures of
-segmentation difficulty, ``pair_entropy`` (what the robot's belief knows) and
-``hstar_multi_share`` (what the ground truth says), one numbered point per condition (the key
-below the panels names them, in the table's order), coloured by best composition's
-early-finish rate.
+``regime_map.png`` puts the effect (with its interval) against the paper's mechanism
+(``missing_graspable``) and two measures of segmentation difficulty, ``pair_entropy`` (what the
+robot's belief knows) and ``hstar_multi_share`` (what the ground truth says), one numbered
+point per condition (the key below the panels names them, in the table's order), coloured by
+best composition's early-finish rate.
 """
 
 from __future__ import annotations
@@ -59,6 +65,9 @@ REGIME_PNG = "regime_map.png"
 PAIR = ("best-object", "best-composition")
 """The paper's comparison: Eq. 3 (best object) against Eq. 2 (best composition)."""
 
+RANDOM = "random"
+"""The floor best object is also tested against (``random_p``)."""
+
 
 def _mean_or_nan(values: pd.Series) -> float:
     values = pd.to_numeric(values, errors="coerce").dropna()
@@ -74,6 +83,8 @@ def condition_row(
     row: dict[str, Any] = {
         "condition": name,
         "env": json.dumps(config.env_kwargs, sort_keys=True),
+        "perception": config.perception,
+        "temperature": config.temperature,
         "n_bricks": config.n_bricks,
         "scenes": int(episodes["scene"].nunique()) if len(episodes) else 0,
     }
@@ -120,7 +131,24 @@ def condition_row(
     row.update(_outcome_columns(decisions))
     for col in ("pair_entropy", "n_compositions"):
         row[col] = _mean_or_nan(decisions[col]) if len(decisions) and col in decisions else np.nan
+    row.update(_mechanism_columns(decisions))
+    if a in succ and RANDOM in succ:
+        row["random_p"] = mann_whitney(succ[a], succ[RANDOM])["p"]
     return row
+
+
+def _mechanism_columns(decisions: pd.DataFrame) -> dict[str, float]:
+    """The paper's mechanism pooled over the condition's decisions (``NaN`` for runs made
+    before the columns existed)."""
+    nan = float("nan")
+    if not len(decisions) or "missing_graspable" not in decisions:
+        return {"hstar_valid_share": nan, "missing_graspable": nan, "missing_graspable_eu": nan}
+    valid = decisions["hstar_valid"].map({True: 1.0, False: 0.0, "True": 1.0, "False": 0.0})
+    return {
+        "hstar_valid_share": _mean_or_nan(valid),
+        "missing_graspable": _mean_or_nan(decisions["missing_graspable"]),
+        "missing_graspable_eu": _mean_or_nan(decisions["missing_graspable_eu"]),
+    }
 
 
 def _outcome_columns(decisions: pd.DataFrame) -> dict[str, float]:
@@ -191,13 +219,17 @@ def condition_names(table: pd.DataFrame) -> list[str]:
 def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
     """The effect against segmentation difficulty, one labelled point per condition."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), sharey=True)
+    fig, axes = plt.subplots(1, 3, figsize=(15.0, 4.6), sharey=True)
     b = PAIR[1]
     colour = pd.to_numeric(table.get(f"cf_early_{b}", pd.Series(np.nan)), errors="coerce")
     effect = pd.to_numeric(table.get("effect", pd.Series(np.nan)), errors="coerce")
     lo = pd.to_numeric(table.get("effect_lo", pd.Series(np.nan)), errors="coerce")
     hi = pd.to_numeric(table.get("effect_hi", pd.Series(np.nan)), errors="coerce")
     measures = (
+        (
+            "missing_graspable",
+            "graspable objects missing from h* per decision\n(the paper's mechanism)",
+        ),
         ("pair_entropy", "mean pair entropy of P(c_ij), bits\n(how uncertain the belief is)"),
         ("hstar_multi_share", "share of h*'s objects spanning ≥ 2 true bricks\n(ground truth)"),
     )
