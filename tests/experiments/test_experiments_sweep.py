@@ -9,6 +9,7 @@ import json
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -97,6 +98,9 @@ def test_local_sweep_writes_runs_and_the_regime_table(local_sweep, capsys):
         grasps = decisions[~decisions["stop"]]
         assert row["grasp_success"] == (grasps["outcome"] == "success").mean()
         assert row["collided_share"] == (grasps["outcome"] == "collided").mean()
+        assert row["hstar_valid_share"] == decisions["hstar_valid"].astype(float).mean()
+        assert row["missing_graspable"] == decisions["missing_graspable"].mean()
+        assert (row["perception"], row["temperature"]) == ("sim", 1.0)
         assert (run / "summary.md").exists() and (run / "boxplot.png").exists()
     assert (local_sweep / "regime_map.png").stat().st_size > 0
     assert "| three |" in (local_sweep / "regime.md").read_text()
@@ -118,6 +122,24 @@ def test_ray_backend_gives_the_local_tables(local_sweep):
         pd.testing.assert_frame_equal(_stable(local[0]), _stable(remote[0]))
         pd.testing.assert_frame_equal(_stable(local[1]), _stable(remote[1]))
     assert (out / "regime.csv").read_text() == (local_sweep / "regime.csv").read_text()
+
+
+def test_shipped_perception_config_crosses_the_four_axes():
+    root = Path(__file__).resolve().parents[2]
+    conds = sweep.load_config(root / "experiments" / "configs" / "perception.toml")
+    axes = {
+        (
+            c.config.perception,
+            c.config.temperature,
+            c.config.env_kwargs.get("layout", "pile"),
+            c.config.env_kwargs.get("palette"),
+        )
+        for c in conds
+    }
+    assert len(conds) == len(axes) == 2 * 3 * 2 * 2
+    assert {a[0] for a in axes} == {"sim", "osd"} and {a[1] for a in axes} == {1.0, 2.0, 4.0}
+    assert all(c.specs[0].agents == ("best-object", "best-composition", "random") for c in conds)
+    assert min(len(c.specs) for c in conds) == 3 * 30
 
 
 def test_shipped_regime_config_is_a_valid_sweep():
@@ -146,3 +168,22 @@ def test_only_plays_the_named_conditions(local_sweep, tmp_path, capsys):
     assert capsys.readouterr().out.startswith("0 episodes played, 2 already stored; 1 of 2")
     assert pd.read_csv(out / "regime.csv")["condition"].tolist() == ["three"]
     assert not (out / "four-clean").exists()
+
+
+def test_mechanism_columns_pool_the_decisions():
+    from experiments.analysis.regime import _mechanism_columns
+
+    decisions = pd.DataFrame(
+        {
+            "hstar_valid": [True, False, False, True],
+            "missing_graspable": [0, 2, 1, 0],
+            "missing_graspable_eu": [None, 0.4, 0.2, None],
+        }
+    )
+    assert _mechanism_columns(decisions) == {
+        "hstar_valid_share": 0.5,
+        "missing_graspable": 0.75,
+        "missing_graspable_eu": pytest.approx(0.3),
+    }
+    old = _mechanism_columns(decisions.drop(columns=["missing_graspable"]))
+    assert all(np.isnan(v) for v in old.values())
