@@ -9,7 +9,10 @@ For each independent segment group (see :mod:`sampler.distribution`):
    ``T`` doubles; this repeats while the minimum ESS over the group's direct connections (see
    :mod:`sampler.ess`) is below ``n_ess`` — or fewer than ``n_particles`` compositions exist,
    so that pruning can keep ``n_particles`` of them — and fewer than ``t_max`` were generated;
-3. the generated sequence is pruned evenly to ``n_particles``: particle ``k`` is composition
+3. if it stopped at ``t_max`` with the ESS still below ``n_ess``, the group is marked not
+   converged (``GroupStats.converged``, ``CompositionDistribution.converged``) and
+   :func:`sample_compositions` warns (``UserWarning``) naming the ESS reached and the target;
+4. the generated sequence is pruned evenly to ``n_particles``: particle ``k`` is composition
    ``floor(k t / n_particles)`` (``h_1`` is always kept).
 
 The loop's conditions differ from the paper's in two documented ways: ``t_max`` caps the number
@@ -29,6 +32,7 @@ from the caller's in group order, so results are reproducible bit for bit.
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -89,6 +93,7 @@ def _sample_group(
         start.coalesced,
         start.chain_steps,
         cftp_seconds,
+        converged=bool(ess_min >= config.n_ess),
     )
     return particles, stats
 
@@ -114,6 +119,11 @@ def sample_compositions(
 
     Raises:
         ValueError: invalid graph, naming the problem.
+
+    Warns:
+        UserWarning: some group's run stopped at ``t_max`` with its minimum ESS below
+            ``n_ess``, naming the ESS reached and the target; the result then has
+            ``converged=False``.
     """
     t0 = time.perf_counter()
     config = SamplerConfig() if config is None else config
@@ -132,17 +142,28 @@ def sample_compositions(
         delta[:, group.edge_index] = particles
         stats.append(group_stats)
     labels = _kernels._labels(delta, graph.edges[:, 0].copy(), graph.edges[:, 1].copy(), n)
+    ess_min = min((s.ess_min for s in stats), default=float("inf"))
+    short = [s for s in stats if not s.converged]
+    if short:
+        warnings.warn(
+            f"the sampler stopped at t_max={config.t_max} with minimum ESS {ess_min:.1f}, below "
+            f"the target n_ess={config.n_ess} ({len(short)} of {len(stats)} segment group(s) "
+            "short); the particles are autocorrelated (CompositionDistribution.converged=False)",
+            UserWarning,
+            stacklevel=2,
+        )
     return CompositionDistribution(
         n_segments=n,
         edges=graph.edges,
         delta=delta,
         labels=labels,
         weights=np.full(k_count, 1.0 / k_count),
-        ess_min=min((s.ess_min for s in stats), default=float("inf")),
+        ess_min=ess_min,
         n_generated=max((s.n_generated for s in stats), default=0),
         cftp_horizon=max((s.cftp_horizon for s in stats), default=0),
         cftp_coalesced=all(s.cftp_coalesced for s in stats),
         seconds=time.perf_counter() - t0,
         groups=[g.segments.copy() for g in graph.groups],
         group_stats=tuple(stats),
+        converged=not short,
     )

@@ -41,6 +41,8 @@ class GroupStats:
         cftp_coalesced: whether CFTP coalesced.
         cftp_chain_steps: Algorithm-1 steps CFTP simulated over all horizons and chains.
         cftp_seconds: wall time of the group's CFTP.
+        converged: whether ``ess_min`` reached the target ``n_ess``; False when the run stopped
+            at ``t_max`` below it.
     """
 
     segments: np.ndarray
@@ -51,6 +53,7 @@ class GroupStats:
     cftp_coalesced: bool
     cftp_chain_steps: int
     cftp_seconds: float = 0.0
+    converged: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +73,9 @@ class CompositionDistribution:
         seconds: wall time of :func:`sampler.sample_compositions`.
         groups: the independent segment groups (sorted int64 arrays, by smallest segment).
         group_stats: per-group diagnostics for groups with at least one connection.
+        converged: whether every group's minimum ESS reached the target ``n_ess``; False when
+            some group's run stopped at ``t_max`` below it (``sample_compositions`` then also
+            issues a ``UserWarning``). True without connections.
     """
 
     n_segments: int
@@ -84,6 +90,7 @@ class CompositionDistribution:
     seconds: float
     groups: list[np.ndarray] = field(default_factory=list)
     group_stats: tuple[GroupStats, ...] = ()
+    converged: bool = True
 
     @property
     def n_particles(self) -> int:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import warnings
+
 import numpy as np
 import pytest
 from sampler_reference import (
@@ -22,6 +25,8 @@ EDGES, PROB = CYCLE_EDGES, CYCLE_PROB
 # Never reach the ESS target: every run generates exactly t_max states, so particles are every
 # 8th state of the chain (4096 / 512) and their law has an exact variance via P^8.
 FIXED_LENGTH = SamplerConfig(n_ess=10**9, n_start=20, n_particles=512, t_max=4096)
+# Those runs stop at t_max below their (unreachable) ESS target by design, and say so.
+below_target_is_expected = pytest.mark.filterwarnings("ignore:the sampler stopped at t_max")
 
 
 def _pooled(n, edges, prob, runs):
@@ -30,6 +35,7 @@ def _pooled(n, edges, prob, runs):
     )
 
 
+@below_target_is_expected
 def test_pooled_particles_match_the_stationary_distribution():
     P = transition_matrix(5, EDGES, PROB)
     pi = stationary(P)
@@ -49,6 +55,7 @@ def test_pooled_particles_match_the_stationary_distribution():
     assert 0.5 * np.abs(wrong - pi).sum() > 5 * bound
 
 
+@below_target_is_expected
 def test_independent_groups_are_sampled_separately_and_combined():
     # Groups {0, 1, 2} (triangle) and {3, 4}; segment 5 is isolated.
     edges = np.array([[0, 1], [1, 2], [0, 2], [3, 4]])
@@ -68,8 +75,11 @@ def test_independent_groups_are_sampled_separately_and_combined():
 
 
 def test_stops_when_the_ess_target_is_reached():
-    dist = sample_compositions(5, EDGES, PROB, SamplerConfig(n_ess=200), seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # reaching the target is silent
+        dist = sample_compositions(5, EDGES, PROB, SamplerConfig(n_ess=200), seed=4)
     assert dist.ess_min >= 200
+    assert dist.converged and all(s.converged for s in dist.group_stats)
     assert 2000 <= dist.n_generated < 131072
     assert dist.n_generated & (dist.n_generated - 1) == 0  # a doubled horizon
     assert dist.cftp_coalesced
@@ -83,10 +93,48 @@ def test_t_max_is_a_hard_limit():
     edges = planar_graph(40, rng)
     prob = pair_probabilities(40, "confident", rng)
     config = SamplerConfig(t_max=8192, n_particles=1000, cftp_max_horizon=1024)
-    dist = sample_compositions(40, edges, prob, config, seed=0)
+    with pytest.warns(UserWarning, match=r"stopped at t_max=8192 with minimum ESS ") as caught:
+        dist = sample_compositions(40, edges, prob, config, seed=0)
     assert dist.n_generated == 8192
     assert dist.ess_min < 200
     assert dist.delta.shape == (1000, len(edges))
+    # The warning names the ESS reached and the target; the result records it.
+    assert len(caught) == 1
+    message = str(caught[0].message)
+    assert f"minimum ESS {dist.ess_min:.1f}, below the target n_ess=200" in message
+    assert caught[0].filename == __file__  # points at the caller, not the sampler
+    assert not dist.converged
+    assert [s.converged for s in dist.group_stats] == [False]
+
+
+def test_only_groups_below_the_target_count_as_not_converged():
+    # A triangle mixes fast; a 30-segment hard graph does not within 4096 steps.
+    rng = np.random.default_rng(9)
+    big = planar_graph(30, rng)
+    edges = np.concatenate([[[0, 1], [1, 2], [0, 2]], big + 3])
+    prob = np.full((33, 33), 0.5)
+    prob[:3, :3] = PROB[:3, :3]
+    prob[3:, 3:] = pair_probabilities(30, "hard", rng)
+    config = SamplerConfig(n_ess=100, t_max=4096, n_particles=500, n_start=10, cftp_max_horizon=256)
+    with pytest.warns(UserWarning, match=r"\(1 of 2 segment group\(s\) short\)"):
+        dist = sample_compositions(33, edges, prob, config, seed=0)
+    small, large = dist.group_stats
+    assert small.converged and small.ess_min >= 100
+    assert not large.converged and large.ess_min < 100
+    assert not dist.converged and dist.ess_min == large.ess_min
+
+
+def test_default_settings_replay_the_particles_of_the_paper_sampler_bit_for_bit():
+    # Digest of ``delta`` computed with the code before the convergence report was added
+    # (commit b700bd8): the default Algorithm 2 must keep giving exactly these particles.
+    rng = np.random.default_rng(77)
+    edges = planar_graph(12, rng)
+    prob = pair_probabilities(12, "hard", rng)
+    dist = sample_compositions(12, edges, prob, SamplerConfig(n_particles=500, n_start=16), seed=3)
+    assert (dist.n_generated, dist.cftp_horizon, dist.delta.shape) == (32768, 512, (500, 24))
+    assert dist.converged and dist.ess_min == pytest.approx(265.4965196757387, rel=1e-12)
+    digest = hashlib.sha256(dist.delta.tobytes()).hexdigest()
+    assert digest == "853e3d8387726cd1d5376d2389040dba3059b34965d8c03b7050e4c48db61944"
 
 
 def test_labels_weights_and_reproducibility():
@@ -129,6 +177,7 @@ def test_graphs_without_connections_give_one_composition(n, edges, prob):
     assert dist.cftp_coalesced and dist.n_generated == 0 and dist.ess_min == float("inf")
 
 
+@below_target_is_expected
 @pytest.mark.parametrize("workload", ["confident", "hard"])
 def test_numba_algorithm2_equals_the_pure_python_one_bit_for_bit(workload):
     from experiments.bench.bench_sampler import python_sample_compositions
