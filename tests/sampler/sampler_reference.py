@@ -71,20 +71,38 @@ def state_index(states: np.ndarray) -> np.ndarray:
     return (np.asarray(states, dtype=np.int64) * weights).sum(axis=-1)
 
 
+def update_matrix(n: int, edges, prob, w: int) -> np.ndarray:
+    """Exact (2^E, 2^E) kernel K_w of one Algorithm-1 update of connection ``w``."""
+    states = all_states(len(edges))
+    size = states.shape[0]
+    K = np.zeros((size, size))
+    for s in range(size):
+        p_on = conditional_on(n, edges, prob, states[s], w)
+        K[s, s | (1 << w)] += p_on
+        K[s, s & ~(1 << w)] += 1.0 - p_on
+    return K
+
+
 def transition_matrix(n: int, edges, prob) -> np.ndarray:
     """Exact (2^E, 2^E) transition matrix of Algorithm 1 (uniform pick of the connection)."""
     e_count = len(edges)
-    states = all_states(e_count)
-    size = states.shape[0]
-    P = np.zeros((size, size))
-    for s in range(size):
-        for w in range(e_count):
-            p_on = conditional_on(n, edges, prob, states[s], w)
-            on = s | (1 << w)
-            off = s & ~(1 << w)
-            P[s, on] += p_on / e_count
-            P[s, off] += (1.0 - p_on) / e_count
-    return P
+    return sum(update_matrix(n, edges, prob, w) for w in range(e_count)) / e_count
+
+
+def composition_law(n: int, edges, prob) -> dict[tuple[int, ...], float]:
+    """The closed-form law over compositions the paper describes, over the labelings reachable
+    with ``edges``: Q(h) proportional to prod_{u, v together} p_uv prod_{u, v apart} (1 - p_uv)."""
+    out: dict[tuple[int, ...], float] = {}
+    for state in all_states(len(edges)):
+        h = tuple(objects_of(n, edges, state.tolist()))
+        if h not in out:
+            value = 1.0
+            for u in range(n):
+                for v in range(u + 1, n):
+                    value *= prob[u][v] if h[u] == h[v] else 1.0 - prob[u][v]
+            out[h] = value
+    total = sum(out.values())
+    return {h: value / total for h, value in out.items()}
 
 
 def stationary(P: np.ndarray) -> np.ndarray:
