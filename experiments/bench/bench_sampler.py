@@ -12,6 +12,14 @@ time of Algorithm 2 at the paper's settings, single-threaded and with ``parallel
 where it is run, the pure-Python Algorithm 2's time, its ratio, and whether its particles are
 bit-identical to the numba ones (they use the same random numbers). First-call (compile) time is
 measured once in a fresh process with an empty numba cache, and again with the cache warm.
+
+``--coupled`` instead measures the coupled graphs of the ESS target (40 patches, mean degree 4
+and the densest planar-like graph, about 5.4, confident probabilities): Algorithm 2 at the
+paper's settings, then with ``t_max`` raised until the minimum ESS reaches 200. The long run
+gives the chain's steps per unit of ESS (steps generated / ESS reached), hence the steps it needs
+for an ESS of 200 and, at the measured step rate, the least time any kernel built from
+Algorithm 1's steps needs for it (see :mod:`sampler.gibbs` for why no other move keeps the
+chain's law).
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections import deque
 
 import numpy as np
@@ -281,6 +290,73 @@ def bench_graph(n: int, workload: str, seeds: int, python_alg2: bool, chain_step
     return row
 
 
+COUPLED_N = 40
+COUPLED_DEGREES = (4.0, 6.0)
+"""The issue's coupled graphs: 40 patches, mean degree 4 and 6 requested (a planar-like graph of
+40 points tops out near 5.4, which the second one reaches)."""
+COUPLED_LONG_T_MAX = 2**23
+"""``t_max`` of the long runs: 64 times the paper's 131072."""
+
+
+def bench_coupled(seeds: int, long_t_max: int = COUPLED_LONG_T_MAX) -> list[dict]:
+    """Algorithm 2 on the coupled graphs, at the paper's ``t_max`` and at ``long_t_max``."""
+    rows = []
+    for degree in COUPLED_DEGREES:
+        n, workload = COUPLED_N, "confident"
+        edges = planar_graph(n, np.random.default_rng(1000 + n), mean_degree=degree)
+        prob = pair_probabilities(n, workload, np.random.default_rng(2000 + n + len(workload)))
+        graph = prepare_graph(n, edges, prob)
+        rate = _steps_per_second_numba(graph.whole, 400_000)
+        long_config = SamplerConfig(t_max=long_t_max)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # runs below the target are the point
+            sample_compositions(n, edges, prob, seed=10_000)  # compile
+            for seed in range(seeds):
+                paper = sample_compositions(n, edges, prob, seed=seed)
+                long = sample_compositions(n, edges, prob, long_config, seed=seed)
+                rows.append(
+                    {
+                        "degree": 2 * len(edges) / n,
+                        "E": len(edges),
+                        "seed": seed,
+                        "Msps": rate / 1e6,
+                        "paper_ms": 1e3 * paper.seconds,
+                        "cftp_ms": 1e3 * sum(g.cftp_seconds for g in paper.group_stats),
+                        "coalesced": paper.cftp_coalesced,
+                        "paper_ess": paper.ess_min,
+                        "long_steps": long.n_generated,
+                        "long_ess": long.ess_min,
+                        "long_ms": 1e3 * long.seconds,
+                        "long_converged": long.converged,
+                        "steps_200": 200 * long.n_generated / long.ess_min,
+                        "floor_ms": 1e3 * 200 * long.n_generated / long.ess_min / rate,
+                    }
+                )
+                print(rows[-1], flush=True)
+    return rows
+
+
+def coupled_markdown(rows: list[dict], command: str) -> str:
+    lines = [
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}; command: `{command}`.",
+        "",
+        "| mean degree (E) | seed | paper: ms (CFTP ms, coalesced) | paper: ESS min | "
+        f"t_max {COUPLED_LONG_T_MAX}: steps generated | ESS min | ms | "
+        "steps for ESS 200 | their time at the measured rate (M steps/s): ms |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['degree']:.1f} ({r['E']}) | {r['seed']} | {r['paper_ms']:.0f} "
+            f"({r['cftp_ms']:.0f}, {'yes' if r['coalesced'] else 'no'}) | {r['paper_ess']:.0f} | "
+            f"{r['long_steps']} | {r['long_ess']:.0f}{'' if r['long_converged'] else ' (short)'} "
+            f"| {r['long_ms']:.0f} | {r['steps_200'] / 1e6:.1f} M "
+            f"| {r['floor_ms']:.0f} ({r['Msps']:.1f}) |"
+        )
+    return "\n".join(lines)
+
+
 def markdown(rows: list[dict], compile_cold: float, compile_warm: float, command: str) -> str:
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -320,8 +396,21 @@ def main(argv: list[str] | None = None) -> None:
         help="11 seeds per graph and pure-Python Algorithm 2 up to 20 segments",
     )
     parser.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
+    parser.add_argument(
+        "--coupled",
+        action="store_true",
+        help="only the coupled 40-patch graphs of the ESS target, with long runs",
+    )
     args = parser.parse_args(argv)
     seeds = 11 if args.full else 3
+    if args.coupled:
+        rows = bench_coupled(seeds)
+        command = "python -m experiments.bench.bench_sampler --coupled" + (
+            " --full" if args.full else ""
+        )
+        print()
+        print(coupled_markdown(rows, command))
+        return
     python_limit = 20 if args.full else 10
     chain_steps = 2_000_000 if args.full else 400_000
     cold, warm = compile_times()
