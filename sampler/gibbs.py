@@ -17,7 +17,7 @@ Which law that is (checked by exact enumeration in ``tests/sampler/test_sampler_
 ``K_e`` for one update of connection ``e`` (it redraws ``delta_e`` from ``c_e(delta_-e)``, the
 probability of step 4) and ``P = (1/E) sum_e K_e`` for the chain; ``pi`` is its fixed point,
 ``pi P = pi``. Let ``Q(h) = prod_{u,v together} p_uv prod_{u,v apart} (1 - p_uv) / Z`` be the
-composition law the paper describes.
+composition law whose conditionals the paper's lines 6-8 (step 4 here) write down.
 
 * Forest: every enabled connection is the only link between its ``U`` and ``V``, ``delta`` and
   the composition ``h`` determine each other, and ``c_e = Q(h_on) / (Q(h_on) + Q(h_off))``. So
@@ -29,12 +29,12 @@ composition law the paper describes.
   ``h`` it is not a product of bond factors ``p^delta (1 - p)^(1 - delta)``.
 * What can keep ``pi``: a Metropolis correction needs ratios ``pi(x') / pi(x)``, and a blocked
   or Swendsen-Wang update needs ``pi``'s conditionals; neither has a closed form here. Single
-  updates ``K_e`` move ``pi`` (by up to 0.09 in total variation on the test graphs), and so
-  does a fixed-order sweep of them (0.08-0.13). The kernels that keep ``pi`` without knowing it
-  are the ones built from ``P`` itself: mixtures of its powers, and the product over
-  independent segment groups that :mod:`sampler.compositions` uses. None of them mixes faster
-  per Algorithm-1 step than ``P``, so the chain's law can only be reached faster by making its
-  steps cheaper, not by a different move.
+  updates ``K_e`` move ``pi`` (the most-moving one by 0.06-0.09 in total variation on the test
+  graphs), and so does a fixed-order sweep of them (0.08-0.13). The kernels that keep ``pi``
+  without knowing it are the ones built from ``P`` itself: mixtures of its powers, and the
+  product over independent segment groups that :mod:`sampler.compositions` uses. None of them
+  mixes faster per Algorithm-1 step than ``P``, so the chain's law can only be reached faster
+  by making its steps cheaper, not by a different move.
 """
 
 from __future__ import annotations
