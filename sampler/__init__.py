@@ -9,7 +9,8 @@ Pieces, one module each:
 * :mod:`sampler.gibbs` — Algorithm 1, one Gibbs update of one direct connection, with line 8
   computed in log space (``sigmoid`` of a sum of log-odds over ``U x V``); :func:`gibbs_chain`
   runs the literal whole-scene chain. The chain is not reversible in general; its target is its
-  own stationary distribution (unique when 0 < P < 1).
+  own stationary distribution (unique when 0 < P < 1), which has no closed form once the graph
+  has a cycle, so no other move kind can be shown to keep it (see the module).
 * :mod:`sampler.cftp` — Algorithm 3, coupling from the past from all-connected,
   all-disconnected and random start states, reusing the recent random numbers when the horizon
   doubles, simulating each distinct state once, with a horizon cap reported honestly.
@@ -17,7 +18,8 @@ Pieces, one module each:
   single-chain estimator); a connection whose indicator never changed counts with ESS equal to
   the number of times the chain re-drew it.
 * :mod:`sampler.compositions` — Algorithm 2: CFTP, then horizon doubling until the minimum ESS
-  over the direct connections reaches ``n_ess`` (or ``t_max``), then even pruning. Independent
+  over the direct connections reaches ``n_ess`` (or ``t_max``: then a ``UserWarning`` names
+  the ESS reached and the result has ``converged=False``), then even pruning. Independent
   segment groups (no candidate connection between them) are sampled separately; the stationary
   law is the product of the groups' laws, and particle ``k`` combines every group's ``k``-th
   sample.
