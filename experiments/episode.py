@@ -9,6 +9,7 @@ does can never change another's results, and any episode re-runs identically on 
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,7 +21,7 @@ import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import Belief, Decision, make_agent
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
-from sampler import CompositionDistribution
+from sampler import CompositionDistribution, SamplerConvergenceWarning
 
 CROP_MARGIN = 24
 """Pixels kept around the pile in saved crops."""
@@ -59,6 +60,7 @@ def sampler_diagnostics(distribution: CompositionDistribution) -> dict[str, Any]
         "n_generated": int(distribution.n_generated),
         "cftp_horizon": int(distribution.cftp_horizon),
         "cftp_coalesced": bool(distribution.cftp_coalesced),
+        "converged": bool(distribution.converged),
     }
 
 
@@ -274,7 +276,9 @@ def run_episode(
         The record ``{"episode": row, "decisions": [row, ...]}`` and the arrays to keep
         (the initial crop and the first decision's pipeline).
     """
-    with threadpool_limits(limits=EPISODE_BLAS_THREADS):
+    with threadpool_limits(limits=EPISODE_BLAS_THREADS), warnings.catch_warnings():
+        # Recorded per decision instead (the ``converged`` column).
+        warnings.simplefilter("ignore", SamplerConvergenceWarning)
         return _play_episode(config, spec)
 
 

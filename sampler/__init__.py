@@ -37,7 +37,7 @@ the same result bit for bit, with or without threads.
 """
 
 from sampler.cftp import CFTPResult, cftp_sample
-from sampler.compositions import sample_compositions
+from sampler.compositions import SamplerConvergenceWarning, sample_compositions
 from sampler.config import SamplerConfig
 from sampler.distribution import CompositionDistribution, GroupStats
 from sampler.ess import geyer_ess, indicator_ess
@@ -45,6 +45,7 @@ from sampler.gibbs import gibbs_chain, sample_step
 from sampler.graph import DEFAULT_EPS, prepare_graph
 
 __all__ = [
+    "SamplerConvergenceWarning",
     "DEFAULT_EPS",
     "CFTPResult",
     "CompositionDistribution",

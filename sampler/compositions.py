@@ -46,6 +46,12 @@ from sampler.gibbs import as_generator, draw_steps
 from sampler.graph import GroupGraph, prepare_graph
 
 
+class SamplerConvergenceWarning(UserWarning):
+    """A run of :func:`sample_compositions` stopped at ``t_max`` below its ESS target (its
+    ``CompositionDistribution.converged`` is ``False``). A ``UserWarning``, so it shows by
+    default; filter it by this category where the flag is recorded instead."""
+
+
 def _sample_group(
     group: GroupGraph, config: SamplerConfig, rng: np.random.Generator
 ) -> tuple[np.ndarray, GroupStats]:
@@ -149,7 +155,7 @@ def sample_compositions(
             f"the sampler stopped at t_max={config.t_max} with minimum ESS {ess_min:.1f}, below "
             f"the target n_ess={config.n_ess} ({len(short)} of {len(stats)} segment group(s) "
             "short); the particles are autocorrelated (CompositionDistribution.converged=False)",
-            UserWarning,
+            SamplerConvergenceWarning,
             stacklevel=2,
         )
     return CompositionDistribution(
