@@ -10,13 +10,16 @@ export PYOPENGL_PLATFORM ?= egl
 
 .PHONY: demo test venv lint clean
 
-$(VENV)/.installed: pyproject.toml
+# requirements.lock pins every package to the version the shipped results/ were made with (a fresh
+# install of the pyproject ranges gets newer releases, and a newer MuJoCo builds different piles).
+$(VENV)/.installed: pyproject.toml requirements.lock
 	$(PYTHON) tools/setup_check.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	# The CPU build of torch must come first, or stable-baselines3 pulls a CUDA build.
-	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -c requirements.lock torch==2.13.0
+	$(PY) -m pip install --quiet -c requirements.lock -e '.[test]'
+	$(PY) -m pip check
 	touch $@
 
 venv: $(VENV)/.installed
