@@ -8,7 +8,7 @@ Public API::
 Real frames (uint16 millimetre depth, no camera pose)::
 
     from perception import KINECT_INTRINSICS, camera_from_table, load_rgbd, sample_frame
-    rgb, depth = load_rgbd(*sample_frame("test20"))      # or your own rgb / depth files
+    rgb, depth = load_rgbd(*sample_frame("test20")[:2])  # or your own rgb / depth files
     graph = segment(rgb, depth, camera_from_table(depth, KINECT_INTRINSICS), domain="real")
 
 The method follows the paper's reference [11] (Richtsfeld et al., IROS 2012): region-grown

@@ -35,6 +35,12 @@ TABLE_TOLERANCE = 0.008
 """Inlier distance (m) of the table fit: a Kinect v1 quantises depth in steps of about
 2.85e-3 z^2 m (z in m), 6 mm at 1.5 m, so tighter tolerances lose the far table."""
 
+TABLE_MIN_SHARE = 0.3
+"""Least share of the in-range pixels the fitted table plane must hold for a frame to have a
+table. Measured with this fit: 77-93% on the 85 OSD frames (lowest test19, 0.769), 1.4% on
+uniformly random depth; 0.3 keeps a 2.5x margin below the real frames, and a frame whose
+largest plane holds less than that has no table to put at z = 0."""
+
 TABLE_SAMPLE = 20_000
 """Points (an even stride over the valid pixels) the RANSAC hypotheses are scored on."""
 
@@ -69,7 +75,8 @@ def camera_from_table(
 
     Raises:
         ValueError: On malformed depth (including depth that looks like millimetres or
-            centimetres), bad intrinsics, or fewer than 100 pixels in range.
+            centimetres), bad intrinsics, fewer than 100 pixels in range, or no dominant plane
+            (the best plane holds less than :data:`TABLE_MIN_SHARE` of the pixels in range).
     """
     k = check_intrinsics(intrinsics)
     near, far = (float(x) for x in depth_range)
@@ -91,6 +98,13 @@ def camera_from_table(
     # Refine on the inliers of the whole cloud; orient the normal toward the camera (the
     # camera frame's origin: n . (0 - p) > 0 on the plane, i.e. a positive offset).
     inl = np.abs(pts @ normal + offset) < TABLE_TOLERANCE
+    share = float(inl.mean())
+    if share < TABLE_MIN_SHARE:
+        raise ValueError(
+            f"no table in the depth image: its best plane holds {share:.1%} of the {len(v)} "
+            f"pixels in {depth_range} m, less than the {TABLE_MIN_SHARE:.0%} a table top "
+            "needs (real table-top frames: 77-93%)"
+        )
     centre = pts[inl].mean(axis=0)
     normal = np.linalg.svd(pts[inl] - centre, full_matrices=False)[2][2]
     if normal @ centre > 0:

@@ -1,7 +1,8 @@
 """The real-frame path end to end: OSD labels, the shipped real model, the OSD evaluation.
 
-Runs on the two OSD frames shipped in ``perception/samples``; the full figures (OSD test0-39)
-are in BENCHMARKS.md (``python -m perception.evaluate --osd ../shared/data/osd/test``).
+Runs on the two OSD frames shipped in ``perception/samples`` and three in ``tests/data/osd``;
+the full figures (OSD test0-39) are in BENCHMARKS.md
+(``python -m perception.evaluate --osd ../shared/data/osd/test``).
 """
 
 from pathlib import Path
@@ -61,15 +62,11 @@ def test_pipeline_on_the_shipped_real_frames():
     assert scene.camera["depth_range"] == (0.4, 4.0) and scene.truth.max() == 1
 
 
-def test_pipeline_on_osd_test_scenes_beside_the_repository():
-    """Three OSD test scenes with objects stacked or touching, from ``../shared/data/osd``
-    (CI's layout; ``$BRICKPILE_OSD`` points elsewhere). Not skipped when absent: CI has it."""
-    from perception.osd import default_osd_root
-
-    folder = default_osd_root() / "test"
-    assert (folder / "test16_rgb.png").exists(), (
-        f"OSD frames not found in {folder}: set BRICKPILE_OSD to the folder holding test/"
-    )
+def test_pipeline_on_three_osd_test_scenes():
+    """Three OSD test scenes with objects stacked or touching, shipped in ``tests/data/osd``
+    (copies of ``test16``, ``test26`` and ``test33`` of the OSD test split, pixel for pixel), so
+    the test needs nothing outside the repository."""
+    folder = Path(__file__).resolve().parents[1] / "data" / "osd"
     ev = evaluate_osd(folder, names=["test16", "test26", "test33"], warm_up=False)
     s = ev.summary()
     assert s["purity_pooled"] >= 0.9 and s["patches_per_object_median"] <= 8

@@ -1,5 +1,7 @@
 """The real-data path: table pose from depth, RGB-D files, unit errors, array-likes."""
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -122,3 +124,41 @@ def test_readme_real_frame_example_runs(capsys):
     assert 2 <= graph.n_segments <= 12  # two boxes, at most six patches each
     assert dist.cftp_coalesced
     assert re.fullmatch(r"\d+ patches; \d+ object hypotheses\n", capsys.readouterr().out)
+
+
+def test_package_docstring_real_frame_example_runs():
+    """The ``Real frames`` block of ``perception``'s docstring, run as written."""
+    import textwrap
+
+    import perception
+
+    block = perception.__doc__.split("Real frames", 1)[1].split("::\n", 1)[1]
+    code = textwrap.dedent(block.split("\n\n", 1)[0])
+    namespace: dict = {"segment": segment}
+    exec(compile(code, "perception/__init__.py", "exec"), namespace)
+    assert namespace["graph"].n_segments > 0
+
+
+def test_camera_from_table_refuses_a_frame_without_a_dominant_plane():
+    # Uniformly random depth: the best plane holds ~1.5% of the pixels, not a table.
+    noise = np.random.default_rng(0).uniform(0.5, 3.0, (120, 160)).astype(np.float32)
+    with pytest.raises(ValueError, match=r"no table in the depth image: its best plane holds 1\."):
+        camera_from_table(noise, K)
+    # A table with a box on it keeps its plane (the box's top is 7% of the pixels).
+    depth, _ = tilted_table_depth()
+    assert camera_from_table(depth, K)["width"] == 160
+
+
+def test_camera_from_table_keeps_the_table_of_the_least_planar_real_frames():
+    """The three OSD frames whose table holds the smallest share of the pixels (of all 85:
+    test19 0.769, test12 0.773, learn39 0.775), from ``../shared/data/osd`` (CI's layout):
+    still far above the threshold. Skipped, saying why, where the frames are absent."""
+    from perception.osd import default_osd_root
+
+    root = default_osd_root()
+    frames = [root / "test" / "test19", root / "test" / "test12", root / "learn" / "learn39"]
+    if not all(Path(f"{f}_depth.png").exists() for f in frames):
+        pytest.skip(f"no OSD frames in {root} (set BRICKPILE_OSD to the folder holding test/)")
+    for f in frames:
+        depth = load_rgbd(f"{f}_rgb.png", f"{f}_depth.png")[1]
+        assert camera_from_table(depth, KINECT_INTRINSICS)["width"] == 640, f.name
