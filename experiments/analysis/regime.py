@@ -7,8 +7,12 @@
   interval ``mean_<agent>_lo`` / ``mean_<agent>_hi``; ``early_<agent>``, the share of its own
   episodes it finished early (stopped with bricks left); ``cf_early_<agent>``, the share of all
   the condition's episodes, whoever acted, in which its rule chose to stop at least once (the
-  paper's "would have finished early"); ``existence_<agent>``, the median existence
-  probability of the objects it chose (its own moves);
+  paper's "would have finished early"; over the episodes that asked it); ``existence_<agent>``,
+  the median existence probability of the objects it chose (its own moves);
+- per agent, the clutter-removal figures of its own episodes
+  (:func:`experiments.analysis.statistics.clearing_metrics`): ``grasp_success_<agent>``,
+  ``cleared_percent_<agent>``, ``completion_<agent>``, ``action_efficiency_<agent>`` and
+  ``picks_per_hour_<agent>``;
 - the paper's comparison: ``effect`` = mean paired (same scene) best-object − best-composition
   difference in bricks moved, ``effect_lo`` / ``effect_hi`` its 95% BCa interval, ``mw_p`` the
   two-sided Mann-Whitney U p-value, ``wilcoxon_p`` the paired test's;
@@ -43,6 +47,7 @@ import pandas as pd
 from experiments import store
 from experiments.analysis.figures import pyplot
 from experiments.analysis.statistics import (
+    clearing_metrics,
     mann_whitney,
     mean_ci,
     paired_effect,
@@ -86,9 +91,9 @@ def condition_row(
         row[f"mean_{agent}_hi"] = ci["ci_high"]
         row[f"early_{agent}"] = float(mine["finished_early"].astype(bool).mean())
         col = f"cf_early_{agent}"
-        row[f"cf_early_{agent}"] = (
-            float((episodes[col].fillna(0) > 0).mean()) if col in episodes else None
-        )
+        asked = episodes[col].dropna() if col in episodes else ()  # episodes that asked it
+        row[f"cf_early_{agent}"] = float((asked > 0).mean()) if len(asked) else None
+        row.update({f"{k}_{agent}": v for k, v in clearing_metrics(mine).items()})
         chosen = (
             decisions[(decisions["agent"] == agent) & ~decisions["stop"].astype(bool)]
             if len(decisions)
@@ -106,7 +111,10 @@ def condition_row(
         row["wilcoxon_p"] = wilcoxon_paired(x, y)["p"]
     ca, cb = f"cf_{a}_choice", f"cf_{b}_choice"
     if len(decisions) and ca in decisions and cb in decisions:
-        row["disagreement"] = float((decisions[ca].astype(str) != decisions[cb].astype(str)).mean())
+        both = decisions[decisions[ca].notna() & decisions[cb].notna()]  # both were asked
+        row["disagreement"] = (
+            float((both[ca].astype(str) != both[cb].astype(str)).mean()) if len(both) else np.nan
+        )
     else:
         row["disagreement"] = float("nan")
     if len(decisions) and "hstar_multi" in decisions:
@@ -193,10 +201,12 @@ def draw_regime_map(table: pd.DataFrame, path: Path) -> Path:
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), sharey=True)
     b = PAIR[1]
-    colour = pd.to_numeric(table.get(f"cf_early_{b}", pd.Series(np.nan)), errors="coerce")
-    effect = pd.to_numeric(table.get("effect", pd.Series(np.nan)), errors="coerce")
-    lo = pd.to_numeric(table.get("effect_lo", pd.Series(np.nan)), errors="coerce")
-    hi = pd.to_numeric(table.get("effect_hi", pd.Series(np.nan)), errors="coerce")
+
+    def column(name: str) -> pd.Series:  # NaN for every condition where the table lacks it
+        return pd.to_numeric(table.get(name, pd.Series(np.nan, index=table.index)), errors="coerce")
+
+    colour, effect = column(f"cf_early_{b}"), column("effect")
+    lo, hi = column("effect_lo"), column("effect_hi")
     measures = (
         ("pair_entropy", "mean pair entropy of P(c_ij), bits\n(how uncertain the belief is)"),
         ("hstar_multi_share", "share of h*'s objects spanning ≥ 2 true bricks\n(ground truth)"),

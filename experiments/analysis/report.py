@@ -28,6 +28,14 @@ def _fmt(x: Any, digits: int = 3) -> str:
     return str(x)
 
 
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.1f}%"
+
+
+def _pct_of(x: float | None) -> str:
+    return "–" if x is None else f"{x:.1f}%"
+
+
 def summary_markdown(summary: dict[str, Any]) -> str:
     """``summary.md``: the per-agent table, the tests and the counterfactual early finishes."""
     lines = [
@@ -43,9 +51,34 @@ def summary_markdown(summary: dict[str, Any]) -> str:
             f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} "
             f"| {r['would_stop_on_others']} |"
         )
+    if summary["agents"] and "grasp_success" in summary["agents"][0]:
+        pick = summary.get("pick_seconds")
+        lines += [
+            "",
+            "Clutter removal, pooled over each agent's episodes (cleared: off the table at the "
+            f"end; picks per hour at {pick:g} s per attempt, the paper's robot):",
+            "",
+            "| agent | grasp success | pile cleared | completed | bricks cleared per attempt "
+            "| picks per hour |",
+            "|---|---:|---:|---:|---:|---:|",
+        ]
+        for r in summary["agents"]:
+            lines.append(
+                f"| {r['agent']} | {_pct(r['grasp_success'])} | {_pct_of(r['cleared_percent'])} "
+                f"| {_pct(r['completion'])} | {_fmt(r['action_efficiency'], 2)} "
+                f"| {_fmt(r['picks_per_hour'], 1)} |"
+            )
     cf = summary["counterfactual_early"]
     if cf:
         names = sorted({k for v in cf.values() for k in v})
+        asked = summary.get("counterfactual_asked", {})
+        total = {r["agent"]: r["episodes"] for r in summary["agents"]}
+
+        def cell(acting: str, name: str) -> str:
+            count = str(cf[acting].get(name, 0))
+            n = asked.get(acting, {}).get(name, total.get(acting))
+            return count if n == total.get(acting) else f"{count} ({n} of {total[acting]} asked)"
+
         lines += [
             "",
             "Early finishes (stops with bricks left) on the acting agent's beliefs: "
@@ -54,8 +87,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
             "| acting \\ asked | " + " | ".join(names) + " |",
             "|---|" + "---:|" * len(names),
         ]
-        for acting, row in cf.items():
-            lines.append(f"| {acting} | " + " | ".join(str(row.get(n, 0)) for n in names) + " |")
+        for acting in cf:
+            lines.append(f"| {acting} | " + " | ".join(cell(acting, n) for n in names) + " |")
     if summary["mann_whitney"]:
         lines += [
             "",
@@ -124,7 +157,7 @@ def analyse(out: Path, *, figures: bool = True, seed: int = 0) -> dict[str, Any]
         store.assemble_tables(out)
     tables = store.load_tables(out)
     summary = summarize(tables.episodes, tables.decisions, seed=seed)
-    summary["missing"] = list(tables.missing)
+    summary["missing"] = [*tables.missing, *summary["counterfactual_missing"]]
     write_summary(out, summary)
     if figures:
         draw_all(out, tables.episodes, tables.decisions)

@@ -4,6 +4,10 @@ Tests (``successes`` = bricks moved per episode):
 - the paper's unpaired two-sided Mann-Whitney U test between every pair of agents;
 - the Wilcoxon signed-rank test on the paired design (same scene, two agents);
 - the mean paired difference in successes with a BCa bootstrap confidence interval.
+
+Clutter-removal figures, as clearing benchmarks report them (:func:`clearing_metrics`, from
+``episodes.csv`` alone): grasp success per attempt, percent of the pile cleared, completion
+rate, action efficiency and picks per hour on the paper's robot (:data:`PICK_SECONDS`).
 """
 
 from __future__ import annotations
@@ -28,6 +32,13 @@ TIMING_COLUMNS = (
     "t_arm",
 )
 """Per-decision stage timings recorded in ``decisions.csv`` (seconds)."""
+
+
+PICK_SECONDS = 79.9
+"""Seconds per executed grasp on the reference robot: the paper's measured average of one
+complete object-moving operation (image processing, segmentation, sampling and moving the
+object; Sec. V-c). The time model of :func:`clearing_metrics`: every attempt, successful or not,
+takes this long, and a stop takes no time (the episode ends there)."""
 
 
 def _float(x: Any) -> float | None:
@@ -152,18 +163,95 @@ def paired_effect(
     }
 
 
+def _ratio(num: float, den: float) -> float | None:
+    return float(num) / float(den) if den else None
+
+
+def clearing_metrics(rows: pd.DataFrame, pick_seconds: float = PICK_SECONDS) -> dict[str, Any]:
+    """The clutter-removal figures of a set of episodes (one agent's), pooled over them.
+
+    A brick is *cleared* when it is no longer on the table at the end of the episode
+    (``bricks_initial - bricks_left``: in the tray, or knocked off the table).
+
+    Returns:
+        ``grasp_success`` = successes / attempts (attempts that put a brick in the tray);
+        ``cleared_percent`` = 100 * cleared / bricks_initial; ``completion`` = share of
+        episodes that cleared every brick within the move budget (``bricks_left == 0``);
+        ``action_efficiency`` = cleared / attempts (bricks per attempt; above the grasp
+        success when grasps clear two bricks); ``picks_per_hour`` = successes per hour when
+        every attempt takes ``pick_seconds`` (:data:`PICK_SECONDS`), i.e.
+        ``3600 / pick_seconds * grasp_success``. ``None`` where a denominator is 0, and for
+        the pile figures of a table without ``bricks_initial`` / ``bricks_left``.
+
+    Raises:
+        ValueError: For ``pick_seconds <= 0``.
+    """
+    if not pick_seconds > 0:
+        raise ValueError(f"pick_seconds={pick_seconds} must be positive")
+    successes = float(rows["successes"].sum())
+    attempts = float(rows["attempts"].sum())
+    out: dict[str, Any] = {
+        "grasp_success": _ratio(successes, attempts),
+        "cleared_percent": None,
+        "completion": None,
+        "action_efficiency": None,
+        "picks_per_hour": _ratio(successes, attempts * pick_seconds / 3600.0),
+    }
+    if {"bricks_initial", "bricks_left"} <= set(rows.columns):  # every run since they exist
+        initial = float(rows["bricks_initial"].sum())
+        cleared = initial - float(rows["bricks_left"].sum())
+        out["cleared_percent"] = None if not initial else 100.0 * cleared / initial
+        out["completion"] = _ratio(int((rows["bricks_left"] == 0).sum()), len(rows))
+        out["action_efficiency"] = _ratio(cleared, attempts)
+    return out
+
+
 def counterfactual_early(episodes: pd.DataFrame) -> dict[str, dict[str, int]]:
     """Per acting agent, how often each agent stopped (or would have) with bricks left.
 
-    ``result[acting][other]`` sums ``cf_early_<other>`` over ``acting``'s episodes: the
-    paper's "would have finished early" counts (``other == acting``: its real early finishes).
+    ``result[acting][other]`` sums ``cf_early_<other>`` over ``acting``'s episodes that asked
+    ``other`` (an empty cell: the episode was played before ``other`` was in the run, see
+    :func:`counterfactual_asked`): the paper's "would have finished early" counts
+    (``other == acting``: its real early finishes).
     """
     cols = sorted(c for c in episodes.columns if c.startswith("cf_early_"))
     out: dict[str, dict[str, int]] = {}
     for agent in agents_of(episodes):
         rows = episodes[episodes["agent"] == agent]
-        out[agent] = {c[len("cf_early_") :]: int(rows[c].fillna(0).sum()) for c in cols}
+        out[agent] = {c[len("cf_early_") :]: int(rows[c].dropna().sum()) for c in cols}
     return out
+
+
+def counterfactual_asked(episodes: pd.DataFrame) -> dict[str, dict[str, int]]:
+    """``result[acting][other]``: how many of ``acting``'s episodes asked ``other`` (have a
+    ``cf_early_<other>`` value); fewer than its episodes when ``other`` joined the run later."""
+    cols = sorted(c for c in episodes.columns if c.startswith("cf_early_"))
+    return {
+        agent: {
+            c[len("cf_early_") :]: int(episodes.loc[episodes["agent"] == agent, c].notna().sum())
+            for c in cols
+        }
+        for agent in agents_of(episodes)
+    }
+
+
+def counterfactual_gaps(episodes: pd.DataFrame) -> list[str]:
+    """In words, the counterfactual cells a run lacks (empty: every episode asked every agent).
+
+    Episodes played before an agent was added to the run never asked it; its counts on them
+    are unknown, not 0.
+    """
+    gaps = []
+    total = episodes["agent"].value_counts().to_dict() if len(episodes) else {}
+    for acting, row in counterfactual_asked(episodes).items():
+        for other, asked in row.items():
+            if asked < total[acting]:
+                gaps.append(
+                    f"the decisions {other} would have made in {total[acting] - asked} of the "
+                    f"{total[acting]} episodes of {acting} (played before {other} was in the "
+                    f"run): its counterfactual early finishes count only the {asked} that asked it"
+                )
+    return gaps
 
 
 def timing_summary(decisions: pd.DataFrame) -> dict[str, Any]:
@@ -193,12 +281,15 @@ def summarize(
         seed: Seed of the bootstrap's generator.
 
     Returns:
-        ``agents`` (per-agent figures), ``mann_whitney``, ``wilcoxon``, ``effect_size``,
-        ``counterfactual_early`` and ``timings``.
+        ``agents`` (per-agent figures, :func:`clearing_metrics` among them),
+        ``mann_whitney``, ``wilcoxon``, ``effect_size``, ``counterfactual_early``,
+        ``counterfactual_asked`` (:func:`counterfactual_asked`), ``counterfactual_missing``
+        (:func:`counterfactual_gaps`), ``pick_seconds`` and ``timings``.
     """
     rng = np.random.default_rng(seed)
     succ = successes_by_agent(episodes)
     cf = counterfactual_early(episodes)
+    asked = counterfactual_asked(episodes)
     agents = []
     for agent, x in succ.items():
         rows = episodes[episodes["agent"] == agent]
@@ -215,6 +306,7 @@ def summarize(
                 "total": float(x.sum()),
                 "attempts": int(rows["attempts"].sum()),
                 "finished_early": int(rows["finished_early"].astype(bool).sum()),
+                **clearing_metrics(rows),
                 "counterfactual_early": others,
                 "would_stop_on_others": sum(
                     row.get(agent, 0) for acting, row in cf.items() if acting != agent
@@ -233,5 +325,8 @@ def summarize(
         "wilcoxon": wx,
         "effect_size": eff,
         "counterfactual_early": cf,
+        "counterfactual_asked": asked,
+        "counterfactual_missing": counterfactual_gaps(episodes),
+        "pick_seconds": PICK_SECONDS,
         "timings": timing_summary(decisions) if decisions is not None else {},
     }

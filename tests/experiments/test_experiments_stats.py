@@ -10,7 +10,10 @@ import pytest
 
 from experiments.analysis.report import summary_markdown
 from experiments.analysis.statistics import (
+    clearing_metrics,
+    counterfactual_asked,
     counterfactual_early,
+    counterfactual_gaps,
     mann_whitney,
     paired_effect,
     paired_successes,
@@ -135,3 +138,80 @@ def test_timing_summary_share():
     t = timing_summary(pd.DataFrame({"t_sampler": [1.0, 3.0], "t_arm": [2.0, 2.0]}))
     assert t["cycle_seconds"] == 4.0
     assert t["share"] == {"sampler": 0.5, "arm": 0.5}
+
+
+CLUTTER = pd.DataFrame(
+    [
+        # agent, scene, successes, attempts, finished_early, bricks_initial, bricks_left
+        ("a", 0, 3, 4, False, 5, 1),  # 3 in the tray and 1 knocked off: 4 cleared
+        ("a", 1, 2, 2, False, 2, 0),  # all cleared within the budget
+        ("a", 2, 0, 3, False, 6, 6),
+        ("b", 0, 0, 0, True, 5, 5),  # stopped at once: no attempt
+    ],
+    columns="agent scene successes attempts finished_early bricks_initial bricks_left".split(),
+)
+
+
+def test_clearing_metrics_on_a_hand_made_table():
+    a = clearing_metrics(CLUTTER[CLUTTER["agent"] == "a"])
+    # a: 5 successes in 9 attempts; 13 bricks, 7 left -> 6 cleared; 1 of 3 episodes complete.
+    assert a["grasp_success"] == 5 / 9
+    assert a["cleared_percent"] == 100 * 6 / 13
+    assert a["completion"] == 1 / 3
+    assert a["action_efficiency"] == 6 / 9
+    # 9 attempts of 79.9 s are 0.19975 h: 5 / 0.19975 = 25.03 picks per hour.
+    assert a["picks_per_hour"] == 5 / (9 * 79.9 / 3600)
+    assert round(a["picks_per_hour"], 2) == 25.03
+    b = clearing_metrics(CLUTTER[CLUTTER["agent"] == "b"])
+    assert b == {
+        "grasp_success": None,
+        "cleared_percent": 0.0,
+        "completion": 0.0,
+        "action_efficiency": None,
+        "picks_per_hour": None,
+    }
+    assert clearing_metrics(CLUTTER, pick_seconds=3600)["picks_per_hour"] == 5 / 9
+    with pytest.raises(ValueError, match="pick_seconds=0 must be positive"):
+        clearing_metrics(CLUTTER, pick_seconds=0)
+    # Tables from before bricks_initial / bricks_left: the grasp figures only.
+    old = clearing_metrics(TABLE[TABLE["agent"] == "a"])
+    assert old["grasp_success"] == 9 / 10 and old["cleared_percent"] is None
+
+
+def test_summary_reports_the_clearing_metrics():
+    s = summarize(CLUTTER)
+    a, b = s["agents"]
+    assert (a["grasp_success"], a["completion"], s["pick_seconds"]) == (5 / 9, 1 / 3, 79.9)
+    md = summary_markdown(s)
+    assert "| a | 55.6% | 46.2% | 33.3% | 0.67 | 25.0 |" in md
+    assert "| b | – | 0.0% | 0.0% | – | – |" in md
+    assert "79.9 s per attempt" in md
+
+
+def test_counterfactuals_of_an_agent_added_later_are_unknown_not_zero(tmp_path):
+    """Agent c joined the run after a's first two episodes: their cf_early_c cells are empty."""
+    table = _episodes(
+        [
+            ("a", 0, 3, 3, False, 0, 2),
+            ("a", 1, 4, 5, False, 0, 1),
+            ("a", 2, 2, 2, True, 1, 2),
+        ]
+    ).assign(cf_early_c=[np.nan, np.nan, 1])
+    table = pd.concat([table, pd.DataFrame([("c", 2, 1, 2, True, 0, 0, 1)], columns=table.columns)])
+    assert counterfactual_early(table)["a"] == {"a": 1, "b": 5, "c": 1}
+    assert counterfactual_asked(table) == {
+        "a": {"a": 3, "b": 3, "c": 1},
+        "c": {"a": 1, "b": 1, "c": 1},
+    }
+    (gap,) = counterfactual_gaps(table)
+    assert gap.startswith("the decisions c would have made in 2 of the 3 episodes of a")
+    s = summarize(table)
+    assert s["counterfactual_missing"] == [gap]
+    assert "| a | 1 | 5 | 1 (1 of 3 asked) |" in summary_markdown(s)
+    # Through a run directory: analyse says it in summary.json's missing list.
+    from experiments.analysis.report import analyse
+
+    table.to_csv(tmp_path / "episodes.csv", index=False)
+    summary = analyse(tmp_path, figures=False)
+    assert gap in summary["missing"]
+    assert f"Not in this run directory: {gap}." in (tmp_path / "summary.md").read_text()
