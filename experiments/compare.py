@@ -25,6 +25,7 @@ import ast
 import json
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import available_agents, make_agent
 from experiments import store
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig, episode_specs
-from experiments.runner import BACKENDS, EpisodeFailed, run_episodes
+from experiments.runner import BACKENDS, EpisodeFailed, check_ray_address, run_episodes
 from experiments.stats import analyse, summary_markdown
 from sampler import SamplerConfig
 
@@ -170,12 +171,23 @@ def run_config(args: argparse.Namespace) -> RunConfig:
     )
 
 
+UNUSED_RENDER_MODES = {
+    "rgb_array_list": "it films every grasp cycle (each step about 20x slower) and the "
+    "comparison never reads the frames; python -m experiments.video films episodes",
+}
+"""``render_mode`` values a comparison refuses, and why (it never calls ``env.render``)."""
+
+
 def check_env(config: RunConfig) -> None:
     """Construct the env once (no reset), so bad kwargs fail before the run.
 
     Raises:
-        ValueError: Naming the env's complaint.
+        ValueError: Naming the env's complaint, or a ``render_mode`` of
+            :data:`UNUSED_RENDER_MODES`.
     """
+    mode = config.env_kwargs.get("render_mode")
+    if isinstance(mode, str) and mode in UNUSED_RENDER_MODES:
+        raise ValueError(f"--env render_mode={mode} is refused: {UNUSED_RENDER_MODES[mode]}")
     try:
         env = gymnasium.make(ENV_ID, **config.env_options())
     except TypeError as exc:
@@ -193,6 +205,8 @@ def parse(
     try:
         if args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} must be at least 1")
+        check_execution(args)
+        store.check_out(args.out)
         config = run_config(args)
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
@@ -203,6 +217,41 @@ def parse(
     except ValueError as exc:
         parser.error(str(exc))
     return args, config, specs
+
+
+def check_execution(args: argparse.Namespace) -> None:
+    """``--address`` only with ``--backend ray``, and something listening there
+    (:func:`experiments.runner.check_ray_address`: a bounded wait, not Ray's minutes).
+
+    Raises:
+        ValueError: Naming the problem and the address.
+    """
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
+    if args.address:
+        check_ray_address(args.address)
+
+
+def show_version_warnings() -> None:
+    """Print :class:`experiments.store.VersionWarning` as ``warning: ...`` lines on stderr
+    (other warnings as usual); for a command's ``main`` inside ``warnings.catch_warnings``."""
+    default = warnings.showwarning
+
+    def show(
+        message: Warning | str,
+        category: type[Warning],
+        filename: str,
+        lineno: int,
+        file: Any = None,
+        line: str | None = None,
+    ) -> None:
+        if issubclass(category, store.VersionWarning):
+            print(f"warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    warnings.simplefilter("always", store.VersionWarning)  # once per run folder, not per line
 
 
 def parse_sampler(text: str) -> SamplerConfig | None:
@@ -240,6 +289,12 @@ def check_agents(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the comparison, write the tables, summary and figures, print the summary."""
+    with warnings.catch_warnings():
+        show_version_warnings()
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     args, config, specs = parse(argv)
@@ -262,6 +317,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (EpisodeFailed, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:  # e.g. the disk filled up or --out became read-only meanwhile
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if report.repaired:
         print(f"repaired: moved {len(report.repaired)} damaged episode(s) aside and played them")
     print(

@@ -18,6 +18,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import signal
+import socket
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -37,6 +38,12 @@ Worker = Callable[[RunConfig, EpisodeSpec], tuple[dict[str, Any], dict[str, np.n
 """Plays one episode: returns its record and the arrays to store with it."""
 
 BACKENDS = ("local", "ray")
+
+RAY_CONNECT_SECONDS = 10.0
+"""How long :func:`check_ray_address` waits for a TCP connection to a Ray address. Joining a
+cluster at an address where nothing listens can keep ``ray.init`` retrying for minutes (it has
+no timeout of its own; over 95 s here for 127.0.0.1:1 without token authentication), so the
+address is tried first; a reachable head answers in milliseconds, 10 s allows a slow network."""
 
 WORKER_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 """Thread-pool sizes set to 1 in spawned workers (unless already set), as Ray does for its
@@ -143,6 +150,38 @@ def _star_guarded(args: tuple[Worker | None, Task]) -> tuple[Task, str, int, str
     return _guarded(*args)
 
 
+def check_ray_address(address: str, timeout: float = RAY_CONNECT_SECONDS) -> None:
+    """Check that something listens at a Ray cluster address before joining it.
+
+    ``host:port`` (the GCS address ``ray start --head`` prints) and ``ray://host:port`` (Ray
+    Client) are tried with a TCP connection of at most ``timeout`` seconds; ``auto`` and
+    ``local`` are left to Ray (it finds, or says it cannot find, a cluster on this machine).
+
+    Raises:
+        ValueError: For an address that is not ``host:port``, or one where no connection can
+            be made in ``timeout`` seconds, naming it.
+    """
+    if address in ("auto", "local"):
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(
+            f"--address {address!r} is not host:port (e.g. 10.0.0.5:6379, the address "
+            "'ray start --head' prints) or ray://host:port"
+        )
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise ValueError(
+            f"no Ray cluster at --address {address}: a connection to it failed ({reason}, "
+            f"within {timeout:g} s); start one with 'ray start --head' and pass the address "
+            "it prints, or leave --address out for a local Ray"
+        ) from None
+
+
 def _ray(
     worker: Worker | None, tasks: Sequence[Task], address: str | None, jobs: int | None
 ) -> Iterator[tuple]:
@@ -159,12 +198,17 @@ def _ray(
     if started:
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env_vars}, "log_to_driver": False}
         if address:
+            check_ray_address(address)
             kwargs["address"] = address
         else:
             kwargs["include_dashboard"] = False
             if jobs:
                 kwargs["num_cpus"] = jobs
-        ray.init(**kwargs)
+        try:
+            ray.init(**kwargs)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            where = f"the Ray cluster at {address}" if address else "a local Ray"
+            raise ValueError(f"cannot start or join {where}: {exc}") from None
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_play)
         refs = {remote.remote(worker, t.config, t.spec): t for t in tasks}

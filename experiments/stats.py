@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from experiments import store
 from experiments.analysis.report import analyse, summary_markdown
 
 __all__ = ["analyse", "main"]
@@ -30,8 +31,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-figures", action="store_true", help="only the summary files")
     args = parser.parse_args(argv)
     try:
+        if args.out.is_dir():
+            store.check_out(args.out)  # it rewrites the tables and the summary
         summary = analyse(args.out, figures=not args.no_figures)
-    except (FileNotFoundError, ValueError) as exc:
+    except (OSError, ValueError) as exc:
         parser.exit(2, f"error: {exc}\n")
     print(summary_markdown(summary), end="")
     return 0

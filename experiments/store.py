@@ -3,8 +3,9 @@
 Layout of ``--out``::
 
     config.json            the RunConfig (a rerun must match it)
-    env.json               the environment's resolved arguments, defaults included, and the
-                           code's git commit (a rerun must match the arguments)
+    env.json               the environment's resolved arguments, defaults included, the code's
+                           git commit and the versions of Python and the packages that decide
+                           the results (a rerun must match the arguments; other versions warn)
     episodes/<key>.json    one finished episode: its row and its decision rows
     episodes/<key>.npz     arrays saved with it (initial RGB crop, one decision's pipeline)
     episodes.csv           all episode rows, sorted by (agent, scene)
@@ -26,10 +27,13 @@ from __future__ import annotations
 import io
 import json
 import os
+import platform
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -45,8 +49,16 @@ ENV_FILE = "env.json"
 EPISODES_CSV = "episodes.csv"
 DECISIONS_CSV = "decisions.csv"
 
+RECORDED_PACKAGES = ("gymnasium", "mujoco", "numba", "numpy", "scikit-learn", "torch")
+"""Packages whose versions ``env.json`` records: the physics (a newer MuJoCo builds other piles
+from the same seed), the numerical kernels, the pair classifier and the learned agents."""
+
 EPISODE_ORDER = ("agent", "scene")
 DECISION_ORDER = ("agent", "scene", "step")
+
+
+class VersionWarning(UserWarning):
+    """A run directory was played with other package versions than the running ones."""
 
 
 class DamagedRunError(ValueError):
@@ -105,15 +117,53 @@ def _config_differences(old: RunConfig, new: RunConfig) -> str:
     return "; ".join(diffs)
 
 
+def _probe_writable(folder: Path) -> None:
+    """Create and remove a temporary file in ``folder`` (an existing directory)."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise ValueError(
+            f"cannot write in {folder} ({exc.strerror or exc}); use another --out"
+        ) from None
+
+
+def check_out(out: Path) -> None:
+    """Check, before any episode is played, that ``out`` can hold a run: it and its
+    ``episodes/`` are folders or can be made, and files can be written in it. Leaves nothing
+    behind.
+
+    Raises:
+        ValueError: Naming the path that is a file, or the folder that cannot be written.
+    """
+    out = Path(out)
+    for path in (out, out / EPISODES_DIR):
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{path} is a file, not a folder: --out needs a run folder")
+    if out.is_dir():
+        _probe_writable(out)
+        if (out / EPISODES_DIR).is_dir():
+            _probe_writable(out / EPISODES_DIR)
+        return
+    parent = out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{parent} is a file, not a folder: --out {out} cannot be made")
+    _probe_writable(parent)
+
+
 def prepare_out(out: Path, config: RunConfig) -> None:
     """Create ``out`` and its ``config.json``, or check that an existing run used ``config``.
 
     Raises:
         ValueError: If ``out`` holds a run made with different settings (mixing them would
-            corrupt the comparison); the message lists every differing setting.
+            corrupt the comparison); the message lists every differing setting. Also if
+            ``out`` cannot hold a run (:func:`check_out`).
         DamagedRunError: If ``config.json`` cannot be read.
     """
     out = Path(out)
+    check_out(out)
     (out / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
     if (out / CONFIG_FILE).exists():
         old = load_config(out)
@@ -129,10 +179,41 @@ def prepare_out(out: Path, config: RunConfig) -> None:
     _check_env_record(out, config)
 
 
+def package_versions() -> dict[str, str | None]:
+    """The running Python's version, those of :data:`RECORDED_PACKAGES` (``None``: not
+    installed) and the BLAS kernels (:func:`blas_kernels`), e.g. ``{"python": "3.11.7",
+    "mujoco": "4.0.1", "torch": "2.13.0+cpu", ..., "blas": "openblas 0.3.31 Haswell"}``."""
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for name in RECORDED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    versions["blas"] = blas_kernels()
+    return versions
+
+
+def blas_kernels() -> str | None:
+    """The BLAS libraries loaded and the CPU kernels they chose, e.g. ``"openblas 0.3.31
+    Haswell"``: OpenBLAS picks its kernels from the CPU, and other kernels change the last
+    bits of P(c_ij) (and so, through the piles, the episodes) with the same versions.
+    ``None`` when numpy's BLAS is not seen."""
+    from threadpoolctl import threadpool_info  # numpy, imported above, has loaded its BLAS
+
+    found = sorted(  # numpy's own (scipy's, loaded or not, picks its kernels alike)
+        {
+            f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}"
+            for i in threadpool_info()
+            if i.get("user_api") == "blas" and "numpy" in str(i.get("filepath", ""))
+        }
+    )
+    return "; ".join(found) or None
+
+
 def env_record(config: RunConfig) -> dict[str, Any]:
     """What ``env.json`` holds for ``config``: the environment's id, its resolved constructor
-    arguments (``BrickPileEnv.resolve_config``: every default spelled out) and the git commit
-    of the code (``{}`` outside a git checkout)."""
+    arguments (``BrickPileEnv.resolve_config``: every default spelled out), the git commit
+    of the code (``{}`` outside a git checkout) and :func:`package_versions`."""
     from envs import BrickPileEnv
     from experiments.protocol import ENV_ID
     from perception.train import source_version
@@ -142,7 +223,44 @@ def env_record(config: RunConfig) -> dict[str, Any]:
         "id": ENV_ID,
         "kwargs": json.loads(json.dumps(resolved, default=_to_native)),
         "source": source_version(),
+        "versions": package_versions(),
     }
+
+
+def version_differences(stored: Mapping[str, Any] | None, now: Mapping[str, Any]) -> list[str]:
+    """``"<package> <stored> (stored), <now> (now)"`` for every recorded version that differs
+    (empty when ``stored`` is ``None``: a run made before versions were recorded)."""
+    if stored is None:
+        return []
+    return [
+        f"{name} {stored.get(name)} (stored), {now.get(name)} (now)"
+        for name in sorted(set(stored) | set(now))
+        if stored.get(name) != now.get(name)
+    ]
+
+
+def check_versions(out: Path) -> list[str]:
+    """Warn (:class:`VersionWarning`) when ``out/env.json`` records other package versions
+    than the running ones; results may then differ from the stored episodes bit for bit.
+
+    Returns:
+        The differences (empty: same versions, or none recorded, or no ``env.json``).
+    """
+    path = Path(out) / ENV_FILE
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8")).get("versions")
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        return []
+    diffs = version_differences(stored if isinstance(stored, dict) else None, package_versions())
+    if diffs:
+        warnings.warn(
+            f"{out} was played with other package versions: {'; '.join(diffs)}. Episodes played "
+            "now may differ from the stored ones (install with the lock file, "
+            "requirements.lock, to reproduce them)",
+            VersionWarning,
+            stacklevel=2,
+        )
+    return diffs
 
 
 def _check_env_record(out: Path, config: RunConfig) -> None:
@@ -169,6 +287,7 @@ def _check_env_record(out: Path, config: RunConfig) -> None:
         for k in sorted(set(old) | set(new))
         if old.get(k) != new.get(k)
     ]
+    check_versions(out)
     if diffs:
         raise ValueError(
             f"{out} was played with other environment arguments ({'; '.join(diffs)}): the "

@@ -27,7 +27,10 @@ regime table covers every condition with stored episodes.
 ``--backend local`` plays the episodes on ``--jobs`` spawned processes (default 1);
 ``--backend ray`` as Ray tasks, on a local Ray (``ray.init()``, ``--jobs`` CPUs, default all)
 or on the cluster at ``--address``. Both give the same tables (timings aside). A config with an
-unknown key, a duplicate condition name or bad env kwargs exits with status 2 and a message.
+unknown key, a duplicate or unsafe condition name (:func:`check_name`), ``agents`` without both
+rules of the paper's comparison, or bad env kwargs exits with status 2 and a message, before any
+episode is played. ``CONFIG`` may name a config shipped with the package (``regime``, or the
+README's ``experiments/configs/regime.toml`` from any directory; :func:`find_config`).
 """
 
 from __future__ import annotations
@@ -36,19 +39,23 @@ import argparse
 import os
 import sys
 import tomllib
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from experiments import store
-from experiments.analysis.regime import write_regime
+from experiments.analysis.regime import PAIR, REGIME_CSV, REGIME_MD, REGIME_PNG, write_regime
 from experiments.compare import (
     add_execution_options,
     check_agents,
     check_env,
+    check_execution,
     interrupted_message,
     parse_sampler,
+    show_version_warnings,
 )
 from experiments.protocol import RUN_FIELDS, EpisodeSpec, RunConfig, episode_specs
 from experiments.runner import EpisodeFailed, pending_tasks, play_tasks
@@ -57,6 +64,64 @@ from experiments.stats import analyse
 TOP_KEYS = frozenset({"agents", "scenes", "seed", "condition", "max_moves", "sampler", "env"})
 CONDITION_KEYS = frozenset({"name", "env", "scenes"})
 _SAFE_NAME = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_.")
+RESERVED_NAMES = frozenset(
+    {REGIME_CSV, REGIME_MD, REGIME_PNG}
+    | {"con", "prn", "aux", "nul"}
+    | {f"{d}{i}" for d in ("com", "lpt") for i in range(1, 10)}
+)
+"""Condition names that cannot name a condition's folder: the sweep's own output files, and
+the device names Windows reserves (``nul``, ``com1``, ... with any extension), all compared
+case-insensitively (case-insensitive file systems)."""
+
+CONFIG_DIR = "configs"
+"""The folder of ``experiments`` holding the shipped sweep configs (package data)."""
+
+
+def check_name(name: Any) -> str:
+    """A condition name that can safely name a folder inside ``--out``.
+
+    Raises:
+        ValueError: For a name that is not a non-empty string of letters, digits, ``-``, ``_``
+            and ``.``, starts with ``.`` (``.``, ``..``, hidden folders), or is in
+            :data:`RESERVED_NAMES`.
+    """
+    if not isinstance(name, str) or not name or not set(name) <= _SAFE_NAME:
+        raise ValueError(
+            f"name = {name!r} must be a non-empty string of letters, digits, '-', '_' or '.' "
+            "(it names the condition's folder)"
+        )
+    if name.startswith("."):
+        raise ValueError(
+            f"name = {name!r} must not start with '.' (it names the condition's folder inside "
+            "--out: '.' and '..' are not inside it)"
+        )
+    lowered = name.lower()
+    if lowered in RESERVED_NAMES or lowered.split(".", 1)[0] in RESERVED_NAMES:
+        raise ValueError(
+            f"name = {name!r} is reserved (the sweep's own files: {REGIME_CSV}, {REGIME_MD}, "
+            f"{REGIME_PNG}; device names such as nul or com1): choose another"
+        )
+    return name
+
+
+def shipped_configs() -> list[str]:
+    """Names of the sweep configs shipped with the package (``regime``, ...)."""
+    folder = resources.files("experiments") / CONFIG_DIR
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def find_config(path: Path) -> Path:
+    """The config file ``path`` names: the file itself when it exists, else the shipped config
+    of that name -- given bare (``regime``, ``regime.toml``) or as its path in the source tree
+    (``experiments/configs/regime.toml``, the README's, from any directory). A path that
+    names neither is returned as given (reading it then fails, naming the shipped configs)."""
+    path = Path(path)
+    if path.exists() or (len(path.parts) > 1 and path.parent.name != CONFIG_DIR):
+        return path
+    shipped = resources.files("experiments") / CONFIG_DIR / f"{path.stem}.toml"
+    if path.suffix in ("", ".toml") and shipped.is_file():
+        return Path(str(shipped))
+    return path
 
 
 @dataclass(frozen=True)
@@ -97,6 +162,13 @@ def parse_config(data: dict[str, Any]) -> list[Condition]:
         if key not in data:
             raise ValueError(f"the config has no {key!r}")
     agents = _agents(data["agents"])
+    lacking = [a for a in PAIR if a not in agents]
+    if lacking:
+        raise ValueError(
+            f"agents = {list(agents)} lacks {', '.join(lacking)}: every condition of a sweep "
+            f"compares {' with '.join(PAIR)} (regime.csv's effect, the regime map); add "
+            f"{'it' if len(lacking) == 1 else 'them'} (other agents may come along)"
+        )
     scenes = _int(data["scenes"], "scenes")
     seed = _int(data["seed"], "seed")
     base_env = data.get("env", {})
@@ -113,12 +185,10 @@ def parse_config(data: dict[str, Any]) -> list[Condition]:
                 f"condition {i + 1}: unknown key(s) {', '.join(unknown)}; a condition has "
                 f"{', '.join(sorted(CONDITION_KEYS))}"
             )
-        name = cond.get("name")
-        if not isinstance(name, str) or not name or not set(name) <= _SAFE_NAME:
-            raise ValueError(
-                f"condition {i + 1}: name = {name!r} must be a non-empty string of letters, "
-                "digits, '-', '_' or '.' (it names the condition's folder)"
-            )
+        try:
+            name = check_name(cond.get("name"))
+        except ValueError as exc:
+            raise ValueError(f"condition {i + 1}: {exc}") from None
         if name in seen:
             raise ValueError(f"duplicate condition name {name!r}")
         seen.add(name)
@@ -148,8 +218,13 @@ def load_config(path: Path) -> list[Condition]:
         ValueError: For a file that is not valid TOML or not a valid sweep config.
     """
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+        data = tomllib.loads(find_config(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(
+            f"cannot read {path}: no such file, and no shipped config of that name (shipped: "
+            f"{', '.join(shipped_configs())})"
+        ) from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"cannot read {path}: {exc}") from None
     return parse_config(data)
 
@@ -190,7 +265,11 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("config", type=Path, help="the sweep's TOML file")
+    p.add_argument(
+        "config",
+        type=Path,
+        help="the sweep's TOML file, or the name of a shipped one (e.g. regime)",
+    )
     p.add_argument("--out", type=Path, required=True, help="sweep directory (resumed if present)")
     p.add_argument(
         "--jobs",
@@ -220,6 +299,12 @@ def _interleaved(tasks_per_condition: Sequence[Sequence[Any]]) -> list[Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the sweep, write every condition's tables and the regime table and map."""
+    with warnings.catch_warnings():
+        show_version_warnings()
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     parser = build_parser()
@@ -227,10 +312,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.jobs is not None and args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} must be at least 1")
-        if args.address and args.backend != "ray":
-            raise ValueError("--address needs --backend ray")
+        check_execution(args)
         conditions = load_config(args.config)
         selected = select(conditions, args.only)
+        store.check_out(args.out)
+        for cond in selected:
+            store.check_out(args.out / cond.name)
         check_conditions(selected)
     except ValueError as exc:
         parser.error(str(exc))
@@ -264,6 +351,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (EpisodeFailed, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:  # e.g. the disk filled up or --out became read-only meanwhile
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(
         f"{len(ran)} episodes played, {total - len(tasks)} already stored; "
         f"{len(dirs)} of {len(conditions)} conditions in {out} (regime.csv, regime.md, "

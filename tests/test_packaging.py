@@ -13,6 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("envs", "agents", "sampler", "perception", "experiments")
 # The models the code loads with importlib.resources (agents.utility, perception.model).
 SHIPPED_MODELS = ("agents/grasp_success.json", "perception/pair_model.npz")
+# The sweep configs the README runs (experiments.sweep finds them by name).
+SHIPPED_CONFIGS = ("experiments/configs/regime.toml",)
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +39,7 @@ def wheel(tmp_path_factory) -> Path:
 
 def test_wheel_holds_every_module_and_the_shipped_models(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    for model in SHIPPED_MODELS:
+    for model in (*SHIPPED_MODELS, *SHIPPED_CONFIGS):
         assert model in names
     # Every module of the source tree, subpackages included (a folder without __init__.py is
     # left out of the wheel by setuptools' package discovery).
@@ -62,6 +64,11 @@ from agents.utility import load_grasp_model
 from perception.model import default_model_path, load_default_model
 assert site in default_model_path().resolve().parents
 load_default_model(), load_grasp_model()
+from experiments.sweep import load_config
+for name in ("regime", "experiments/configs/regime.toml"):  # the README's path, from elsewhere
+    assert len(load_config(Path(name))) >= 6
+from experiments.sweep import find_config
+assert site in find_config(Path("regime")).resolve().parents
 print(gymnasium.spec("BrickPile-v0").entry_point)
 """
 

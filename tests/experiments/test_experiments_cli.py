@@ -112,3 +112,95 @@ def test_bad_env_kwargs_exit_2_naming_them(capsys, tmp_path):
     assert "KEY=VALUE" in _error(capsys, ["--env", "palette", "--out", str(tmp_path)])
     assert "--n-bricks" in _error(capsys, ["--env", "n_bricks=3", "--out", str(tmp_path)])
     assert "bogus" in _error(capsys, ["--env", "bogus=1", "--out", str(tmp_path)])
+
+
+def test_render_mode_that_films_every_step_is_refused(capsys, tmp_path):
+    err = _error(capsys, ["--env", "render_mode=rgb_array_list", "--out", str(tmp_path / "r")])
+    assert "--env render_mode=rgb_array_list is refused" in err and "experiments.video" in err
+    compare.parse(["--env", "render_mode=rgb_array", "--out", str(tmp_path / "r")])  # free
+
+
+def test_unreachable_ray_address_is_refused_at_once_naming_it(capsys, tmp_path):
+    """Nothing listens on port 1: refused while parsing (ray.init would retry for minutes)."""
+    out = str(tmp_path / "r")
+    err = _error(capsys, ["--backend", "ray", "--address", "127.0.0.1:1", "--out", out])
+    assert "no Ray cluster at --address 127.0.0.1:1" in err and "connection refused" in err.lower()
+    assert "--address needs --backend ray" in _error(capsys, ["--address", "h:1", "--out", out])
+    err = _error(capsys, ["--backend", "ray", "--address", "nohost", "--out", out])
+    assert "--address 'nohost' is not host:port" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_unreachable_ray_address_times_out_within_the_bound(monkeypatch):
+    """An address that never answers (a dropped SYN) fails after RAY_CONNECT_SECONDS."""
+    import socket
+
+    from experiments import runner
+
+    seen = {}
+
+    def silent(address, timeout):
+        seen.update(address=address, timeout=timeout)
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr(socket, "create_connection", silent)
+    with pytest.raises(ValueError, match=r"10\.0\.0\.9:6379: .*\(timed out, within 10 s\)"):
+        runner.check_ray_address("ray://10.0.0.9:6379")
+    assert seen == {"address": ("10.0.0.9", 6379), "timeout": runner.RAY_CONNECT_SECONDS}
+    assert runner.RAY_CONNECT_SECONDS <= 60
+    runner.check_ray_address("auto")  # left to Ray
+
+
+def test_unusable_out_exits_2_without_a_traceback(tmp_path):
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "run" / "episodes").parent.mkdir()
+    (tmp_path / "run" / "episodes").write_text("x")
+    for out, message in ((tmp_path / "file", "is a file"), (tmp_path / "run", "episodes is a")):
+        res = subprocess.run(
+            [sys.executable, "-m", "experiments.compare", "--agents", "random", "--out", str(out)],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert res.returncode == 2 and message in res.stderr, res.stderr
+        assert "Traceback" not in res.stderr
+
+
+def test_stats_on_a_folder_it_cannot_write_exits_2(tmp_path, monkeypatch, capsys):
+    from experiments import stats, store
+
+    (tmp_path / "episodes.csv").write_text("agent,scene,successes,attempts,finished_early\n")
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(store.tempfile, "TemporaryFile", refuse)
+    with pytest.raises(SystemExit) as exc:
+        stats.main([str(tmp_path), "--no-figures"])
+    assert exc.value.code == 2
+    assert f"error: cannot write in {tmp_path} (Permission denied)" in capsys.readouterr().err
+
+
+def test_run_episodes_on_an_unreachable_ray_address_fails_naming_it(tmp_path):
+    pytest.importorskip("ray")
+    from fake_runs import CONFIG, pure_episode
+
+    from experiments import store
+    from experiments.protocol import episode_specs
+    from experiments.runner import run_episodes
+
+    specs = episode_specs(("a",), 1)
+    with pytest.raises(ValueError, match=r"no Ray cluster at --address 127\.0\.0\.1:1"):
+        run_episodes(
+            CONFIG,
+            specs,
+            tmp_path,
+            progress=False,
+            worker=pure_episode,
+            backend="ray",
+            address="127.0.0.1:1",
+        )
+    assert store.finished_keys(tmp_path) == set()

@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 import stat
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -273,3 +274,78 @@ def test_env_json_records_every_resolved_argument_and_refuses_changed_defaults(t
     (tmp_path / store.ENV_FILE).write_text('{"kwargs": ')
     with pytest.raises(store.DamagedRunError, match=r"env\.json is damaged"):
         store.prepare_out(tmp_path, config)
+
+
+def test_env_json_records_package_versions_and_other_versions_warn(tmp_path):
+    from importlib import metadata
+
+    store.prepare_out(tmp_path, CONFIG)
+    record = json.loads((tmp_path / store.ENV_FILE).read_text())
+    versions = dict(record["versions"])
+    assert set(versions) == {"python", "blas", *store.RECORDED_PACKAGES}
+    assert versions["mujoco"] == metadata.version("mujoco")
+    assert versions["scikit-learn"] == metadata.version("scikit-learn")
+    assert versions["python"].count(".") == 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        store.prepare_out(tmp_path, CONFIG)  # the same versions: silent
+    # As if the stored run had been made with another MuJoCo and without torch.
+    record["versions"].update(mujoco="3.2.0", torch=None)
+    (tmp_path / store.ENV_FILE).write_text(json.dumps(record))
+    with pytest.warns(store.VersionWarning) as caught:
+        store.prepare_out(tmp_path, CONFIG)  # warned, not refused
+    (message,) = [str(w.message) for w in caught]
+    assert f"mujoco 3.2.0 (stored), {versions['mujoco']} (now)" in message
+    assert f"torch None (stored), {versions['torch']} (now)" in message
+    assert "requirements.lock" in message and "numpy" not in message
+    # Runs made before versions were recorded (the shipped results): nothing to compare.
+    del record["versions"]
+    (tmp_path / store.ENV_FILE).write_text(json.dumps(record))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        store.prepare_out(tmp_path, CONFIG)
+
+
+def test_compare_resuming_a_run_of_other_versions_prints_a_warning(tmp_path, capsys):
+    from experiments import compare
+
+    out = tmp_path / "run"
+    run_episodes(CONFIG, episode_specs(("random",), 1), out, progress=False, worker=pure_episode)
+    record = json.loads((out / store.ENV_FILE).read_text())
+    now = record["versions"]["numpy"]
+    record["versions"]["numpy"] = "1.26.4"
+    (out / store.ENV_FILE).write_text(json.dumps(record))
+    argv = ["--agents", "random", "--scenes", "1", "--seed", "11", "--max-moves", "3"]
+    assert compare.main([*argv, "--out", str(out), "--quiet", "--no-figures"]) == 0
+    captured = capsys.readouterr()
+    assert f"warning: {out} was played with other package versions: numpy 1.26.4" in captured.err
+    assert f"numpy 1.26.4 (stored), {now} (now)" in captured.err
+    assert captured.err.startswith("warning: ") and "0 episodes played" in captured.out
+
+
+@pytest.mark.parametrize("case", ["out-is-a-file", "episodes-is-a-file", "read-only"])
+def test_an_unusable_out_is_refused_before_anything_is_written(tmp_path, monkeypatch, case):
+    out = tmp_path / "run"
+    if case == "out-is-a-file":
+        out.write_text("x")
+        match = "is a file, not a folder"
+    elif case == "episodes-is-a-file":
+        out.mkdir()
+        (out / store.EPISODES_DIR).write_text("x")
+        match = r"episodes is a file, not a folder"
+    else:  # a read-only folder (as root, chmod does not stop writes: the write fails instead)
+        out.mkdir()
+
+        def refuse(*args, **kwargs):
+            raise PermissionError(13, "Permission denied")
+
+        monkeypatch.setattr(store.tempfile, "TemporaryFile", refuse)
+        match = r"cannot write in .*run \(Permission denied\)"
+    with pytest.raises(ValueError, match=match):
+        store.check_out(out)
+    with pytest.raises(ValueError, match=match):
+        store.prepare_out(out, CONFIG)
+    assert not (out.is_dir() and (out / store.CONFIG_FILE).exists())
+    monkeypatch.undo()
+    store.check_out(tmp_path / "new" / "deeper")  # not there yet: its parent is writable
+    assert not (tmp_path / "new").exists()

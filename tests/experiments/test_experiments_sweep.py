@@ -50,6 +50,20 @@ def _write(tmp_path: Path, text: str) -> Path:
         (CONFIG.replace('name = "three"', 'name = "a/b"'), "names the condition's folder"),
         (CONFIG.replace("scenes = 1", "scenes = 0"), "scenes=0 must be at least 1"),
         ("agents = [", "cannot read"),
+        # Names that would write outside --out, over the sweep's files, or on a device.
+        (CONFIG.replace('name = "three"', 'name = ".."'), "must not start with '.'"),
+        (CONFIG.replace('name = "three"', 'name = "."'), "must not start with '.'"),
+        (CONFIG.replace('name = "three"', 'name = ".hidden"'), "must not start with '.'"),
+        (CONFIG.replace('name = "three"', 'name = "regime.csv"'), "'regime.csv' is reserved"),
+        (CONFIG.replace('name = "three"', 'name = "Regime_Map.png"'), "is reserved"),
+        (CONFIG.replace('name = "three"', 'name = "nul.txt"'), "'nul.txt' is reserved"),
+        (CONFIG.replace('name = "three"', 'name = "COM1"'), "'COM1' is reserved"),
+        # Without both rules the regime table has no effect to map: refused before any episode.
+        (
+            CONFIG.replace('"best-composition"]', '"random"]'),
+            "lacks best-composition: every condition of a sweep compares best-object",
+        ),
+        ('agents = "oracle"\n' + CONFIG.split("\n", 2)[2], "lacks best-object, best-composition"),
     ],
 )
 def test_bad_configs_exit_2_with_a_message(tmp_path, capsys, text, message):
@@ -146,3 +160,46 @@ def test_only_plays_the_named_conditions(local_sweep, tmp_path, capsys):
     assert capsys.readouterr().out.startswith("0 episodes played, 2 already stored; 1 of 2")
     assert pd.read_csv(out / "regime.csv")["condition"].tolist() == ["three"]
     assert not (out / "four-clean").exists()
+
+
+def test_unusable_out_and_unreachable_ray_exit_2_before_any_episode(tmp_path, capsys):
+    config = str(_write(tmp_path, CONFIG))
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "three").write_text("x")  # a condition's folder is a file
+    cases = [
+        (["--out", str(tmp_path / "file")], "file is a file, not a folder"),
+        (["--out", str(tmp_path / "out")], "three is a file, not a folder"),
+        (["--out", str(tmp_path / "new"), "--address", "127.0.0.1:1"], "needs --backend ray"),
+        (
+            ["--out", str(tmp_path / "new"), "--backend", "ray", "--address", "127.0.0.1:1"],
+            "no Ray cluster at --address 127.0.0.1:1",
+        ),
+    ]
+    for args, message in cases:
+        with pytest.raises(SystemExit) as exc:
+            sweep.main([config, *args])
+        assert exc.value.code == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+
+
+def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # anywhere, e.g. after pip install outside the repository
+    assert sweep.shipped_configs() == ["regime"]
+    shipped = sweep.find_config(Path("regime"))
+    assert shipped.name == "regime.toml" and shipped.is_file()
+    for given in ("regime.toml", "experiments/configs/regime.toml"):
+        assert sweep.find_config(Path(given)) == shipped
+    assert len(sweep.load_config(Path("experiments/configs/regime.toml"))) >= 6
+    (tmp_path / "regime.toml").write_text(CONFIG)  # a file of that name here wins
+    assert [c.name for c in sweep.load_config(Path("regime.toml"))] == ["three", "four-clean"]
+    with pytest.raises(ValueError, match=r"cannot read nosuch: no such file.*shipped: regime"):
+        sweep.load_config(Path("nosuch"))
+
+
+def test_the_regime_map_draws_conditions_without_the_pair(tmp_path):
+    from experiments.analysis.regime import draw_regime_map
+
+    table = pd.DataFrame({"condition": ["a", "b"], "pair_entropy": [0.1, 0.2]})
+    assert draw_regime_map(table, tmp_path / "map.png").stat().st_size > 0
