@@ -158,7 +158,7 @@ def test_camera_from_table_keeps_the_table_of_the_least_planar_real_frames():
     root = default_osd_root()
     frames = [root / "test" / "test19", root / "test" / "test12", root / "learn" / "learn39"]
     if not all(Path(f"{f}_depth.png").exists() for f in frames):
-        pytest.skip(f"no OSD frames in {root} (set BRICKPILE_OSD to the folder holding test/)")
+        pytest.skip(f"no OSD frames in {root} (set BRICKPILE_OSD to the root of learn/, test/)")
     for f in frames:
         depth = load_rgbd(f"{f}_rgb.png", f"{f}_depth.png")[1]
         assert camera_from_table(depth, KINECT_INTRINSICS)["width"] == 640, f.name
