@@ -31,8 +31,7 @@ import cv2
 import numpy as np
 
 from agents.hand import CLEARANCE_CAP, FingerSweep, finger_sweep, grasp_frame
-from envs.brickpile import PRECLOSE_MAX, in_action_bounds
-from envs.jaco import FINGER_OPEN
+from brickpile.interface import FINGER_OPEN, PRECLOSE_MAX, in_action_bounds
 
 MAX_SPREAD = 0.04
 """The paper's validity rule: a grasp is valid when its spread does not exceed 4 cm."""

@@ -20,7 +20,7 @@ from numba import njit
 from scipy import ndimage
 from scipy.spatial import ConvexHull
 
-from envs.jaco import FINGER_CLOSED, FINGER_OPEN, finger_hulls
+from brickpile.interface import FINGER_CLOSED, FINGER_OPEN
 
 _VOXEL = 0.002
 """Grid resolution, metres."""
@@ -189,6 +189,8 @@ def finger_sweep(opening: float) -> FingerSweep:
 
 def _fill_between(grid: np.ndarray, centres: list[np.ndarray], a: float, b: float) -> None:
     """Mark the cells inside each finger link's hull spanning angles a and b."""
+    from envs.jaco import finger_hulls  # the hand model's kinematics: MuJoCo, only when building
+
     for va, vb in zip(finger_hulls(a), finger_hulls(b), strict=True):
         pts = np.concatenate([va, vb])
         hull = ConvexHull(pts)

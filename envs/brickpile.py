@@ -4,13 +4,25 @@ from __future__ import annotations
 
 import inspect
 import time
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from brickpile.interface import (
+    ACTION_FIELDS,
+    ACTION_HIGH,
+    ACTION_LOW,
+    ACTION_SPACE_HIGH,
+    ACTION_SPACE_LOW,
+    FINGER_OPEN,
+    FINGER_PRECLOSE,
+    PRECLOSE_MAX,
+    StepInfo,
+    in_action_bounds,
+)
 from envs.camera import camera_dict
 from envs.conditions import (
     Layout,
@@ -21,7 +33,6 @@ from envs.conditions import (
     resolve_palette,
 )
 from envs.grasp import GraspController, GraspResult
-from envs.jaco import FINGER_OPEN, FINGER_PRECLOSE
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
 from envs.oracle import object_rotation
 from envs.pile import drop_pile, scatter_objects, settle
@@ -30,11 +41,14 @@ from envs.rendering import Renderers, SensorFrame
 from envs.scene import Scene, SceneSpec, apply_objects, build_scene, fixtures, set_bin
 from envs.sensor import SensorName, make_sensor
 
-# Reachable workspace of top-down grasps (grasp centre, table frame): x, y, z (m), yaw (rad).
-# Inside these bounds some poses are still out of reach (near the base, far corners): those
-# are failed moves with outcome "unreachable", not errors.
-ACTION_LOW = np.array([-0.30, -0.30, 0.0, -np.pi], dtype=np.float32)
-ACTION_HIGH = np.array([0.30, 0.30, 0.20, np.pi], dtype=np.float32)
+__all__ = [
+    "ACTION_HIGH",
+    "ACTION_LOW",
+    "PRECLOSE_MAX",
+    "BrickPileEnv",
+    "in_action_bounds",
+]
+
 # After a grasp cycle the remaining pile may still move: settle at most this long, s.
 _POST_SETTLE_MAX = 1.0
 # An object is on the table while its centre is over the table top and below this height, m.
@@ -42,25 +56,6 @@ _ON_TABLE_MAX_Z = 0.30
 # Objects out of play are parked here (below the floor, out of every camera's view) with
 # collisions off and gravity compensated, so they cost nothing.
 _STORAGE_Z = -3.0
-# Largest pre-close finger angle an action may ask for, rad: beyond it the fingertips of a
-# top-down hand pass below the grasp centre before they close (jaco finger kinematics).
-PRECLOSE_MAX = 1.0
-
-
-def _bound_tolerance(high: np.ndarray | float) -> np.ndarray | float:
-    """Slack on an action bound: the float32 bounds' rounding (1e-6 relative, at least 1e-6)."""
-    return 1e-6 * np.maximum(1.0, np.abs(high))
-
-
-def in_action_bounds(action: np.ndarray) -> bool:
-    """Whether a ``[x, y, z, yaw]`` action lies inside :data:`ACTION_LOW` .. :data:`ACTION_HIGH`
-    with the tolerance ``step`` allows (what the grasp planner checks before offering it)."""
-    low, high = ACTION_LOW.astype(np.float64), ACTION_HIGH.astype(np.float64)
-    act = np.asarray(action, dtype=np.float64)[:4]
-    tol = _bound_tolerance(high)
-    return bool(np.all((act >= low - tol) & (act <= high + tol)))
-
-
 # The object "at" a grasp: the one whose footprint (grown by this margin, m) holds the grasp
 # centre, of those whose vertical extent holds it; see _object_at.
 _AT_MARGIN = 0.003
@@ -77,8 +72,9 @@ class BrickPileEnv(gym.Env):
 
     ## Action Space
 
-    A top-down grasp, `Box(4,)` float32, in the table frame (origin at the centre of the
-    table top, z up, x away from the robot, y to its left):
+    A top-down grasp, `Box(5,)` float64, in the table frame (origin at the centre of the
+    table top, z up, x away from the robot, y to its left; `brickpile.interface`, which
+    agents import without the simulator):
 
     | Num | Action | Min | Max | Unit |
     |-----|--------|-----|-----|------|
@@ -86,14 +82,21 @@ class BrickPileEnv(gym.Env):
     | 1 | y of the grasp centre | -0.30 | 0.30 | m |
     | 2 | z of the grasp centre when the fingers close | 0.0 | 0.20 | m |
     | 3 | yaw: the fingers close along (cos yaw, sin yaw, 0) | -pi | pi | rad |
+    | 4 | opening: the pre-close finger angle | 0.15 | 1.0 | rad |
 
+    The space's bounds are these (as float32 values) widened by 1e-6 relative
+    (`brickpile.interface.ACTION_SPACE_LOW`, `ACTION_SPACE_HIGH`): exactly the actions `step`
+    accepts. It is float64 so that the agents' float64 commands are inside it as they are
+    executed (`step` computes in float64; a float32 action is widened exactly).
     yaw is taken exactly: finger 1 closes from the (cos yaw, sin yaw) side, fingers 2 and 3
     from the other, so yaw and yaw + pi close along the same line with the sides swapped.
-    An optional 5th entry (shape (5,); the space stays `Box(4,)`) is the pre-close finger
-    angle in [0.15, 1.0] rad: the fingers descend at that angle and close from it (default:
-    the `preclose` argument). Fully open (0.15) the fingertips sit 28 mm above and 54-97 mm
-    beside the grasp centre and sweep down ~25 mm while closing; at 0.8 rad they sit level with
-    the grasp centre, 47 mm beside it. They end at the grasp centre.
+    The opening's range is the hand's: from fully open (`FINGER_OPEN`, 0.15 rad, the finger
+    joints' lower limit) to 1.0 rad, beyond which the fingertips of a top-down hand pass below
+    the grasp centre before they close. The fingers descend at that angle and close from it.
+    Fully open the fingertips sit 28 mm above and 54-97 mm beside the grasp centre and sweep
+    down ~25 mm while closing; at 0.8 rad they sit level with the grasp centre, 47 mm beside
+    it. They end at the grasp centre. 4-entry actions `[x, y, z, yaw]` still work: the
+    `preclose` argument is their opening (default 0.15, fully open).
 
     A good z for an object on the table is 30% of its height below its
     centre (about 4 mm above the table for a flat brick: the pads close on its sides; higher
@@ -103,7 +106,7 @@ class BrickPileEnv(gym.Env):
     The step runs a whole grasp cycle: approach above, descend, close until the fingers stop,
     lift, carry to the tray, release, return to the parked pose. Poses inside the bounds that
     the arm cannot reach are failed moves (outcome `"unreachable"`), never errors; actions with
-    NaN/inf or outside the bounds raise `ValueError`.
+    NaN/inf or outside the bounds raise `ValueError`; so does `step` before `reset`.
 
     ## Observation Space
 
@@ -174,7 +177,7 @@ class BrickPileEnv(gym.Env):
     6, the paper's six moves): the environment truncates itself, the one mechanism, so
     `gymnasium.make("BrickPile-v0", max_moves=10)` plays ten (the id is registered without
     `max_episode_steps`; passing one to `make` adds Gymnasium's `TimeLimit` on top). `step`
-    after the episode ended raises `RuntimeError`.
+    after the episode ended, or before the first `reset`, raises `RuntimeError`.
 
     ## Arguments
 
@@ -204,11 +207,19 @@ class BrickPileEnv(gym.Env):
 
     ## Version History
 
+    From now on a change of what `BrickPile-v0` produces at a given seed (observations,
+    ground truth, grasp outcomes for the same actions) registers a new version,
+    `BrickPile-v1`, then `BrickPile-v2`, ..., as Gymnasium versions its environments, so
+    that results made with one version can always be replayed with it. New arguments whose
+    defaults keep every episode as it was are not a new version.
+
     * v0: initial version.
     * v0, later: `palette`, `layout` (the bin) and `sensor` arguments; the default depth model
       became the fitted `"kinect"` one, so observations differ from earlier runs at the same
       seed (`sensor="nguyen"` gives the earlier model's observations); registered without
-      `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle.
+      `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle;
+      the action space became `Box(5,)` float64 with the opening (the executed grasps and
+      the accepted actions are unchanged; 4-entry actions still work).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}
@@ -241,7 +252,7 @@ class BrickPileEnv(gym.Env):
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
         self._noise = make_sensor(sensor_name)
-        self._size = (int(image_size[0]), int(image_size[1]))
+        self._size = self._config["image_size"]
         self._objects_kind: ObjectSet = objects
         self._render_sensor = bool(render_sensor)
         self.render_mode = render_mode
@@ -260,7 +271,8 @@ class BrickPileEnv(gym.Env):
                 "depth": spaces.Box(0.0, far, (h, w), np.float32),
             }
         )
-        self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
+        # float64, so that the agents' float64 commands are inside it as they are executed.
+        self.action_space = spaces.Box(ACTION_SPACE_LOW, ACTION_SPACE_HIGH, dtype=np.float64)
         self._specs: tuple[ObjectSpec, ...] = ()
         self._in_play = np.zeros(self._n, bool)
         self._final_pos = np.zeros((self._n, 3))
@@ -355,11 +367,10 @@ class BrickPileEnv(gym.Env):
             self._recorder.add()
         return obs, info
 
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, StepInfo]:
         if self._done:
-            raise RuntimeError("step() called after the episode ended: call reset() first")
+            when = "after the episode ended" if self._specs else "before reset()"
+            raise RuntimeError(f"step() called {when}: call reset() first")
         act = self._validate(action)
         opening = float(act[4]) if len(act) == 5 else self._preclose
         before = self._in_play.copy()
@@ -393,7 +404,7 @@ class BrickPileEnv(gym.Env):
             close_error=result.close_error,
             sim_seconds=sim,
         )
-        return obs, (1.0 if moved else 0.0), terminated, truncated, info
+        return obs, (1.0 if moved else 0.0), terminated, truncated, cast(StepInfo, info)
 
     def render(self) -> np.ndarray | list[np.ndarray] | None:
         if self.render_mode is None:
@@ -498,20 +509,16 @@ class BrickPileEnv(gym.Env):
         act = np.asarray(action, dtype=np.float64)
         if act.shape not in ((4,), (5,)):
             raise ValueError(
-                f"action has shape {act.shape}, expected (4,) = [x, y, z, yaw] "
-                "or (5,) = [x, y, z, yaw, pre-close finger angle]"
+                f"action has shape {act.shape}, expected (5,) = [x, y, z, yaw, pre-close "
+                "finger angle] or (4,) = [x, y, z, yaw] (the env's preclose applies)"
             )
-        names = ("x", "y", "z", "yaw", "pre-close")
-        low = np.r_[ACTION_LOW, FINGER_OPEN]
-        high = np.r_[ACTION_HIGH, PRECLOSE_MAX]
         for k in range(len(act)):
             if not np.isfinite(act[k]):
-                raise ValueError(f"action[{k}] ({names[k]}) = {act[k]} is not finite")
-            lo, hi = float(low[k]), float(high[k])
-            tol = _bound_tolerance(hi)
-            if not lo - tol <= act[k] <= hi + tol:
+                raise ValueError(f"action[{k}] ({ACTION_FIELDS[k]}) = {act[k]} is not finite")
+            if not ACTION_SPACE_LOW[k] <= act[k] <= ACTION_SPACE_HIGH[k]:
                 raise ValueError(
-                    f"action[{k}] ({names[k]}) = {act[k]:.6g} is outside [{lo:.6g}, {hi:.6g}]"
+                    f"action[{k}] ({ACTION_FIELDS[k]}) = {act[k]:.6g} is outside "
+                    f"[{ACTION_LOW[k]:.6g}, {ACTION_HIGH[k]:.6g}]"
                 )
         return act
 

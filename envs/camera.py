@@ -19,11 +19,11 @@ RGB gets Gaussian noise of sigma 3 grey levels per channel.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypedDict
 
 import numpy as np
 from scipy.special import ndtri
 
+from brickpile.interface import CameraInfo
 from envs._kernels import _add_rgb_noise, _linear_depth, _noisy_depth, _projector_shadow
 from envs.scene import CameraSpec
 
@@ -31,34 +31,6 @@ from envs.scene import CameraSpec
 # indexed by uniform 16-bit integers (5-10x cheaper than Generator.standard_normal here; tails
 # are cut at +-4.3 sigma).
 _NORMAL_TABLE = ndtri((np.arange(65536) + 0.5) / 65536.0)
-
-
-class _CameraMatrices(TypedDict):
-    intrinsics: np.ndarray
-    cam_to_world: np.ndarray
-
-
-class CameraInfo(_CameraMatrices, total=False):
-    """The camera dict, ``info["camera"]`` of BrickPile-v0 (ARCHITECTURE.md, "Camera dict").
-
-    Produced by :func:`camera_dict`; consumed by ``perception`` (back-projection) and ``agents``.
-    Hand-built dicts need only the two matrices (the required keys); perception checks the
-    others when present.
-
-    Keys:
-        intrinsics: (3, 3) float64 pinhole matrix K (OpenCV axes, pixels).
-        cam_to_world: (4, 4) float64 rigid transform, OpenCV camera axes -> table frame.
-        width, height: Image size in pixels.
-        depth_range: (near, far) valid depth, metres; depths outside it are invalid.
-        table_hull: (k, 2) convex polygon of the table top in the table frame; only real
-            frames have it (``perception.realdata.camera_from_table``), and perception then
-            keeps only points above it.
-    """
-
-    width: int
-    height: int
-    depth_range: tuple[float, float]
-    table_hull: np.ndarray
 
 
 # MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes (x right, y down, z forward).

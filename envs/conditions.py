@@ -68,8 +68,7 @@ def resolve_env_args(
         raise ValueError(f"n_bricks={n_bricks} must be a positive integer")
     if int(max_moves) != max_moves or max_moves < 1:
         raise ValueError(f"max_moves={max_moves} must be a positive integer")
-    if len(image_size) != 2 or min(image_size) < 2:
-        raise ValueError(f"image_size={image_size} must be (height, width), each >= 2")
+    image_size = check_image_size(image_size)
     if render_mode is not None and render_mode not in render_modes:
         raise ValueError(f"render_mode={render_mode!r} is not one of {list(render_modes)} or None")
     lo, hi = preclose_range
@@ -81,7 +80,7 @@ def resolve_env_args(
         "n_bricks": int(n_bricks),
         "max_moves": int(max_moves),
         "depth_noise": sensor_name != "ideal",
-        "image_size": (int(image_size[0]), int(image_size[1])),
+        "image_size": image_size,
         "render_mode": render_mode,
         "objects": args["objects"],
         "render_sensor": bool(args["render_sensor"]),
@@ -91,6 +90,21 @@ def resolve_env_args(
         "sensor": sensor_name,
         "render_fps": float(args["render_fps"]),
     }
+
+
+def check_image_size(image_size: object) -> tuple[int, int]:
+    """``image_size`` as ``(height, width)`` ints, or ``ValueError`` saying what it must be."""
+    message = f"image_size={image_size!r} must be (height, width), two integers >= 2"
+    if isinstance(image_size, (str, bytes)):
+        raise ValueError(message)
+    try:
+        h, w = image_size  # type: ignore[misc]
+        size = (int(h), int(w))
+    except (TypeError, ValueError):
+        raise ValueError(message) from None
+    if size != (h, w) or isinstance(h, bool) or isinstance(w, bool) or min(size) < 2:
+        raise ValueError(message)
+    return size
 
 
 def resolve_palette(palette: object) -> tuple[Colour, ...] | None:

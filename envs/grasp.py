@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from brickpile.interface import OUTCOMES  # noqa: F401  (re-exported: envs.grasp.OUTCOMES)
 from envs.ik import ArmIK, top_down_rotation
 from envs.jaco import FINGER_CLOSED, FINGER_OPEN
 from envs.scene import Scene
@@ -83,8 +84,6 @@ _CLOSE_MIN = 0.2
 _CLOSE_MAX = 2.0
 # An object counts as lifted when it rose this much above its pre-grasp height, m.
 _LIFTED_RISE = 0.03
-
-OUTCOMES = ("success", "unreachable", "missed", "slipped", "collided", "dropped", "obstructed")
 
 
 @dataclass(frozen=True)

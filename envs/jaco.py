@@ -14,6 +14,19 @@ import importlib.resources
 import mujoco
 import numpy as np
 
+from brickpile.interface import FINGER_CLOSED, FINGER_OPEN, FINGER_PRECLOSE
+
+__all__ = [
+    "ARM_JOINTS",
+    "FINGER_CLOSED",
+    "FINGER_JOINTS",
+    "FINGER_OPEN",
+    "FINGER_PRECLOSE",
+    "add_jaco",
+    "finger_hulls",
+    "kinova_dir",
+]
+
 # --- Arm actuators: position servos, kp 1000 / 300 N m/rad and kv 150 / 30 on the large (1-3) /
 # small (4-6) joints, the gains of the grasp prototype run before this project (MuJoCo 4.0.1,
 # 2 ms steps; there the arm held its pose and lagged ~3 mm at grasp time); force limits are
@@ -22,13 +35,10 @@ import numpy as np
 _ARM_KP = (1000.0, 1000.0, 1000.0, 300.0, 300.0, 300.0)
 _ARM_KV = (150.0, 150.0, 150.0, 30.0, 30.0, 30.0)
 _ARM_FORCE = (30.5, 30.5, 30.5, 6.8, 6.8, 6.8)
-# Fingers: position servos kp 2, force +-1 N m; joints range 0.15 (open) .. 1.35 rad (closed).
+# Fingers: position servos kp 2, force +-1 N m; joints range FINGER_OPEN (0.15) .. FINGER_CLOSED
+# (1.35 rad), defined in brickpile.interface with the default pre-close angle FINGER_PRECLOSE.
 _FINGER_KP = 2.0
 _FINGER_FORCE = 1.0
-FINGER_OPEN = 0.15
-FINGER_CLOSED = 1.35
-# Default pre-close angle: the fingers descend at this angle and close from it.
-FINGER_PRECLOSE = FINGER_OPEN
 # Grasp centre: the point between the fingertips when they close on a 16-32 mm object, in the
 # wrist-site frame with z along the approach direction. The pre-project prototype's site sat at
 # (+2.6, 0, 178) mm, level with the top of the finger pads; measured on this model the

@@ -18,7 +18,7 @@ from perception import _kernels
 from perception.config import DEFAULT_CONFIG, SegmentConfig
 
 if TYPE_CHECKING:  # the camera dict's type; envs is not imported at run time
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 
 def check_intrinsics(intrinsics: Any, name: str = "intrinsics") -> np.ndarray:

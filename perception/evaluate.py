@@ -37,7 +37,7 @@ from perception.segment import segment
 from sampler import sample_compositions
 
 if TYPE_CHECKING:
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 EVAL_FIRST_SEED = 100_000  # training uses seeds 0.. with objects="training"
 

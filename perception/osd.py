@@ -21,7 +21,7 @@ import numpy as np
 from perception.realdata import KINECT_INTRINSICS, camera_from_table, load_rgbd
 
 if TYPE_CHECKING:
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 OSD_ENV = "BRICKPILE_OSD"
 """Environment variable naming the OSD root (folders ``learn/`` and ``test/``)."""

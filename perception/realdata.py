@@ -22,7 +22,7 @@ import numpy as np
 from perception.cloud import check_depth_values, check_intrinsics, fit_support_plane
 
 if TYPE_CHECKING:
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 KINECT_INTRINSICS = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
 """The Kinect v1 default intrinsics at 640x480 (fx = fy = 525 px, principal point at the image

@@ -15,7 +15,7 @@ from perception.model import PairModel, load_default_model
 from perception.patches import Patches, grow_patches
 
 if TYPE_CHECKING:  # the camera dict's type; envs is not imported at run time
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 
 @dataclass(frozen=True)

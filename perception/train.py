@@ -47,7 +47,7 @@ from perception.quality import pair_truth, patch_shares, probability_quality
 from perception.segment import analyse
 
 if TYPE_CHECKING:
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 
 @dataclass(frozen=True)

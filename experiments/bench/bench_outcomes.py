@@ -2,8 +2,9 @@
 
 Run ``python -m experiments.bench.bench_outcomes [--steps 300] [--layout pile] [--oracle]``:
 
-* default: episodes of ``--steps`` actions drawn uniformly from the action space (seeded), the
-  default 12 bricks and 6 moves: the reward an untrained RL agent sees;
+* default: episodes of ``--steps`` poses ``[x, y, z, yaw]`` drawn uniformly from the action
+  space's first four bounds (seeded; the env's default opening), the default 12 bricks and
+  6 moves: the reward an untrained RL agent sees;
 * ``--oracle``: one oracle grasp (``envs.oracle.oracle_grasp``) of the highest graspable
   brick (closing width <= 4 cm) in each of ``--steps`` fresh scenes: what the arm can do in
   the layout (e.g. ``--layout bin``: whether the bin's walls leave its bricks reachable).
@@ -18,8 +19,11 @@ import argparse
 import collections
 import time
 
+import numpy as np
+from gymnasium import spaces
 from scipy.stats import binomtest
 
+from brickpile.interface import ACTION_HIGH, ACTION_LOW
 from envs import BrickPileEnv
 from envs.oracle import oracle_grasp
 
@@ -27,7 +31,10 @@ from envs.oracle import oracle_grasp
 def random_outcomes(steps: int, layout: str, seed: int = 0) -> collections.Counter[str]:
     """Outcome counts of ``steps`` uniformly random actions in fresh 6-move episodes."""
     env = BrickPileEnv(render_sensor=False, layout=layout)
-    env.action_space.seed(seed)
+    # The pose part of the space, float32 as the whole space was before the opening joined it:
+    # the same draws as the figures in BENCHMARKS.md.
+    poses = spaces.Box(ACTION_LOW[:4].astype(np.float32), ACTION_HIGH[:4].astype(np.float32))
+    poses.seed(seed)
     counts: collections.Counter[str] = collections.Counter()
     episode = 0
     while sum(counts.values()) < steps:
@@ -35,7 +42,7 @@ def random_outcomes(steps: int, layout: str, seed: int = 0) -> collections.Count
         episode += 1
         done = False
         while not done and sum(counts.values()) < steps:
-            _, _, terminated, truncated, info = env.step(env.action_space.sample())
+            _, _, terminated, truncated, info = env.step(poses.sample())
             counts[info["outcome"]] += 1
             done = terminated or truncated
     env.close()

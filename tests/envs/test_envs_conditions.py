@@ -85,6 +85,11 @@ def test_palette_sets_the_colours_and_one_colour_is_one_colour():
         ({"palette": True}, r"palette=True"),
         ({"layout": "heap"}, r"layout='heap' is not one of \('pile', 'bin', 'scattered'\)"),
         ({"sensor": "lidar"}, r"sensor='lidar' is not one of"),
+        ({"image_size": 5}, r"image_size=5 must be \(height, width\), two integers >= 2"),
+        ({"image_size": (480,)}, r"image_size=\(480,\) must be \(height, width\)"),
+        ({"image_size": (48.5, 64)}, r"image_size=\(48.5, 64\) must be"),
+        ({"image_size": (1, 64)}, r"image_size=\(1, 64\) must be"),
+        ({"image_size": "480x640"}, r"image_size='480x640' must be"),
         ({"sensor": "kinect", "depth_noise": False}, r"depth_noise=False means sensor='ideal'"),
     ],
 )

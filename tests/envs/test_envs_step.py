@@ -156,6 +156,13 @@ def test_truncation_after_max_moves_and_no_step_after_the_end():
     env.close()
 
 
+def test_step_before_reset_says_so():
+    env = BrickPileEnv(render_sensor=False)
+    with pytest.raises(RuntimeError, match=r"step\(\) called before reset\(\): call reset"):
+        env.step(np.array([0.2, 0.25, 0.05, 0.0]))
+    env.close()
+
+
 def test_clearing_the_table_terminates_with_reward_and_the_arm_parked():
     env = BrickPileEnv(n_bricks=1)
     _, info = env.reset(seed=2, options={"layout": "scattered"})
