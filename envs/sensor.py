@@ -30,9 +30,14 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import ndimage
 
-from envs._kernels import _window_spread
+from envs._kernels import (
+    _gaussian_blur,
+    _keep_runs,
+    _kinect_disparity,
+    _kinect_finish,
+    _kinect_smooth,
+)
 from envs.camera import KinectNoise, noisy_depth, noisy_rgb, projector_shadow
 
 SensorName = Literal["kinect", "nguyen", "ideal"]
@@ -152,41 +157,57 @@ def kinect_depth(
         raise ValueError(f"depth has shape {depth.shape}, expected (H, W)")
     if not np.all(np.isfinite(depth)) or depth.min() < 0:
         raise ValueError("depth must be finite and >= 0: clip it with clip_depth first")
-    valid = depth > 0
     # Disparity in steps; float32 throughout (steps are ~350, float32 resolves 1e-4 of one).
-    disp = np.zeros(depth.shape, np.float32)
-    np.divide(params.steps_per_metre, depth, out=disp, where=valid)
-    # Disparity range over each 3 x 3 window of valid pixels: large at jumps.
-    spread = _window_spread(disp, valid)
-    jump = spread > params.jump_steps
-    # Smooth within surfaces: normalised Gaussian convolution over valid pixels off jumps.
-    source = valid & ~jump
-    weight = ndimage.gaussian_filter(source.astype(np.float32), params.smooth_px, truncate=3.0)
-    total = ndimage.gaussian_filter(np.where(source, disp, 0), params.smooth_px, truncate=3.0)
-    smooth = disp.copy()
-    use = source & (weight > 1e-6)
-    np.divide(total, weight, out=smooth, where=use)
-    # Pixels whose window straddles a step fail to match with a probability growing with it.
-    p_invalid = params.invalid_max * -np.expm1(-spread / np.float32(params.invalid_scale_steps))
-    p_invalid[spread <= params.invalid_min_steps] = 0.0
-    drop = valid & (rng.random(depth.shape, dtype=np.float32) < p_invalid)
+    # Its range over each 3 x 3 window of valid pixels is large at jumps; smoothing stays
+    # within surfaces (valid pixels off jumps: ``source``).
+    valid, disp, spread, source, masked = _kinect_disparity(
+        depth, params.steps_per_metre, np.float32(params.jump_steps)
+    )
+    # Normalised Gaussian convolution over the source pixels.
+    smooth_weights = _gaussian_weights(params.smooth_px, 3.0)
+    weight = _gaussian_blur(source, smooth_weights)
+    total = _gaussian_blur(masked, smooth_weights)
+    smooth = _kinect_smooth(disp, source, weight, total)
+    # Pixels whose window straddles a step fail to match with a probability growing with it
+    # (0 for ranges up to invalid_min_steps: only those pixels need the probability).
+    at_step = np.flatnonzero(spread > np.float32(params.invalid_min_steps))
+    ranges = spread.ravel()[at_step]
+    p_invalid = params.invalid_max * -np.expm1(-ranges / np.float32(params.invalid_scale_steps))
+    draws = rng.random(depth.shape, dtype=np.float32).ravel()
+    drop = np.zeros(depth.size, bool)
+    drop[at_step] = draws[at_step] < p_invalid
+    drop = drop.reshape(depth.shape)
     if params.baseline > 0:
         shadow = projector_shadow(depth, fx, params.baseline)
         if params.shadow_min_px > 1:
-            row = np.ones((1, int(params.shadow_min_px)), bool)
-            shadow = ndimage.binary_opening(shadow, structure=row)
+            shadow = _keep_runs(shadow, int(params.shadow_min_px))
         drop |= shadow
-    noise = ndimage.gaussian_filter(
-        rng.standard_normal(depth.shape, dtype=np.float32), params.noise_corr_px
+    noise = _gaussian_blur(
+        rng.standard_normal(depth.shape, dtype=np.float32),
+        _gaussian_weights(params.noise_corr_px, 4.0),
     )
-    noise *= np.float32(params.noise_steps / _filtered_std(params.noise_corr_px))
-    steps = np.rint(smooth + noise)
-    keep = valid & ~drop & (steps > 0)
-    out = np.zeros(depth.shape, np.float64)
-    np.divide(params.steps_per_metre, steps, out=out, where=keep)
+    scale = np.float32(params.noise_steps / _filtered_std(params.noise_corr_px))
     near, far = depth_range
-    out[(out < near) | (out > far)] = 0.0
-    return out.astype(np.float32)
+    return _kinect_finish(
+        smooth,
+        noise,
+        scale,
+        valid,
+        drop,
+        np.float32(params.steps_per_metre),
+        float(near),
+        float(far),
+    )
+
+
+def _gaussian_weights(sigma: float, truncate: float) -> np.ndarray:
+    """The 1-D Gaussian kernel ``scipy.ndimage.gaussian_filter(..., sigma, truncate=...)``
+    correlates with: radius ``int(truncate * sigma + 0.5)``, ``exp(-x^2 / (2 sigma^2))``
+    normalised to sum 1, computed as SciPy computes it (float64)."""
+    radius = int(truncate * float(sigma) + 0.5)
+    x = np.arange(-radius, radius + 1)
+    phi = np.exp(-0.5 / (sigma * sigma) * x**2)
+    return phi / phi.sum()
 
 
 def _filtered_std(sigma: float) -> float:

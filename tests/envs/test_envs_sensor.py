@@ -102,15 +102,21 @@ def test_edge_transitions_on_a_hand_made_row():
 
 
 def test_window_spread_kernel_matches_a_naive_reference():
-    from envs._kernels import _window_spread
+    from envs._kernels import _kinect_disparity
 
     rng = np.random.default_rng(7)
     for shape in [(1, 1), (2, 3), (7, 5), (16, 20)]:
-        values = rng.uniform(0, 100, shape)
-        valid = rng.random(shape) < 0.7
-        expected = np.zeros(shape)
+        depth = rng.uniform(0.5, 2.0, shape)
+        depth[rng.random(shape) >= 0.7] = 0.0
+        valid, disp, spread, source, masked = _kinect_disparity(depth, 346.1, np.float32(12.0))
+        np.testing.assert_array_equal(valid, depth > 0)
+        np.testing.assert_array_equal(disp[valid], (346.1 / depth[valid]).astype(np.float32))
+        expected = np.zeros(shape, np.float32)
         for v, u in zip(*np.nonzero(valid), strict=True):
             window = (slice(max(v - 1, 0), v + 2), slice(max(u - 1, 0), u + 2))
-            near = values[window][valid[window]]
+            near = disp[window][valid[window]]
             expected[v, u] = near.max() - near.min()
-        np.testing.assert_array_equal(_window_spread(values, valid), expected)
+        np.testing.assert_array_equal(spread, expected)
+        smooth = valid & (spread <= 12.0)
+        np.testing.assert_array_equal(source, smooth.astype(np.float32))
+        np.testing.assert_array_equal(masked, np.where(smooth, disp, 0))
