@@ -24,22 +24,16 @@ from brickpile.interface import (
     in_action_bounds,
 )
 from envs.camera import camera_dict
-from envs.conditions import (
-    Layout,
-    Palette,
-    check_layout,
-    recolour,
-    resolve_env_args,
-    resolve_palette,
-)
+from envs.conditions import Palette, recolour, resolve_env_args, resolve_palette
 from envs.grasp import GraspController, GraspResult
+from envs.layouts import Layout, LayoutName, make_layout
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
 from envs.oracle import object_rotation
-from envs.pile import drop_pile, scatter_objects, settle
+from envs.pile import settle
 from envs.recording import FrameRecorder
 from envs.rendering import Renderers, SensorFrame
-from envs.scene import Scene, SceneSpec, apply_objects, build_scene, fixtures, set_bin
-from envs.sensor import SensorName, make_sensor
+from envs.scene import Scene, SceneSpec, apply_objects, build_scene
+from envs.sensor import Sensor, SensorName, make_sensor
 
 __all__ = [
     "ACTION_HIGH",
@@ -118,8 +112,10 @@ class BrickPileEnv(gym.Env):
     correlated noise (1.4 mm at 0.9 m, 3.9 mm at 1.5 m), smoothing across small steps (seams
     between touching bricks blend into a ramp, as on the real sensor), invalid pixels at
     larger jumps with the real frequency, in the projector's shadow and outside [0.5, 4] m;
-    `"nguyen"` is the previous model (independent axial noise, invalid at every step over
-    ~8 mm: a 1-2 px seam around every brick); `"ideal"` is the exact depth. RGB gets sigma 3
+    `"nguyen"` is the axial noise model of Nguyen, Izadi and Lovell ("Modeling Kinect Sensor
+    Noise for Improved 3D Reconstruction and Tracking", 3DIMPVT 2012; independent per pixel,
+    with invalid pixels at every step over ~8 mm: a 1-2 px seam around every brick; the
+    default before the fitted model); `"ideal"` is the exact depth. RGB gets sigma 3
     noise except with `"ideal"`. Every observation is rendered with the arm parked out of the
     camera's view.
 
@@ -171,6 +167,11 @@ class BrickPileEnv(gym.Env):
     `"scattered"`: the objects lie apart, upright at random yaw, at least 4 cm between their
     bounding circles (isolated objects; up to about 8).
 
+    Layouts and sensors are plug-ins: `layout` and `sensor` take a registered name or an
+    instance (an `envs.layouts.Layout`: fixtures and placement; an `envs.sensor.Sensor`: what
+    the camera makes of the clean render). Adding one is one class and one
+    `envs.layouts.register_layout` / `envs.sensor.register_sensor` call.
+
     ## Episode End
 
     Terminated when no object is left on the table. Truncated after `max_moves` steps (default
@@ -181,7 +182,7 @@ class BrickPileEnv(gym.Env):
 
     ## Arguments
 
-    `n_bricks` (12), `max_moves` (6), `depth_noise` (True), `image_size` ((480, 640)),
+    `n_bricks` (12), `max_moves` (6), `image_size` ((480, 640)),
     `render_mode` (None; `"rgb_array"` or `"depth_array"`: a scene camera showing the arm and
     the table, now; `"rgb_array_list"`: the scene camera's frames since the last `render()`:
     after a step, one every `1 / render_fps` simulated seconds of the grasp cycle and the
@@ -194,12 +195,16 @@ class BrickPileEnv(gym.Env):
     `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions),
     `palette` (None: the set's own colours, four for bricks; 1-4: that many of the four brick
     colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
-    in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"` or `"scattered"`) and `sensor`
-    (`"kinect"`, `"nguyen"` or `"ideal"`; `depth_noise=False` means `"ideal"`). Unknown values
-    raise `ValueError` naming the argument. `env.unwrapped.config` holds the resolved
-    arguments (`BrickPileEnv(**config)` rebuilds the environment): record it with results
-    (`BrickPileEnv.resolve_config(**kwargs)` gives it without building a scene; the
-    experiments write it to each run's `env.json`).
+    in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"`, `"scattered"`, another
+    registered name or a `Layout`) and `sensor` (`"kinect"`, `"nguyen"`, `"ideal"`, another
+    registered name or a `Sensor`). `depth_noise` chooses nothing: `config` records whether
+    the sensor adds noise under that name (as runs made before the `sensor` argument record
+    it); `depth_noise=False` with a sensor that adds noise, the default one included, is a
+    `ValueError` (ask for `sensor="ideal"`). Unknown values raise `ValueError`
+    naming the argument. `env.unwrapped.config` holds the resolved arguments (a plug-in by
+    its registered name when it has its default parameters; `BrickPileEnv(**config)`
+    rebuilds the environment): record it with results (`BrickPileEnv.resolve_config(**kwargs)`
+    gives it without building a scene; the experiments write it to each run's `env.json`).
 
     For bulk grasp data without images: `BrickPileEnv(render_sensor=False)`, `reset`,
     `ground_truth()` (the `info["objects"]` dict) and `envs.oracle.oracle_grasp(objects, i)`;
@@ -219,7 +224,9 @@ class BrickPileEnv(gym.Env):
       seed (`sensor="nguyen"` gives the earlier model's observations); registered without
       `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle;
       the action space became `Box(5,)` float64 with the opening (the executed grasps and
-      the accepted actions are unchanged; 4-entry actions still work).
+      the accepted actions are unchanged; 4-entry actions still work); `depth_noise` became a
+      record of the sensor instead of a second way to choose it; layouts and sensors became
+      plug-ins (the observations at a seed are unchanged).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}
@@ -228,16 +235,16 @@ class BrickPileEnv(gym.Env):
         self,
         n_bricks: int = 12,
         max_moves: int = 6,
-        depth_noise: bool = True,
         image_size: tuple[int, int] = (480, 640),
         render_mode: str | None = None,
         objects: ObjectSet = "bricks",
         render_sensor: bool = True,
         preclose: float = FINGER_PRECLOSE,
         palette: Palette = None,
-        layout: Layout = "pile",
-        sensor: SensorName | None = None,
+        layout: LayoutName | Layout = "pile",
+        sensor: SensorName | Sensor = "kinect",
         render_fps: float = 30.0,
+        depth_noise: bool | None = None,
     ) -> None:
         # First statement: locals() holds exactly the constructor's arguments here.
         self._config = self._resolve(
@@ -245,13 +252,12 @@ class BrickPileEnv(gym.Env):
         )
         self._preclose = self._config["preclose"]
         colours = resolve_palette(palette)
-        sensor_name = self._config["sensor"]
         self.metadata = {**type(self).metadata, "render_fps": float(render_fps)}
         self._recorder = FrameRecorder(self._video_frame, render_fps)
         self._colours = colours
         self._n = int(n_bricks)
         self._max_moves = int(max_moves)
-        self._noise = make_sensor(sensor_name)
+        self._sensor: Sensor = make_sensor(self._config["sensor"])
         self._size = self._config["image_size"]
         self._objects_kind: ObjectSet = objects
         self._render_sensor = bool(render_sensor)
@@ -279,7 +285,7 @@ class BrickPileEnv(gym.Env):
         self._final_quat = np.zeros((self._n, 4))
         self._moves = 0
         self._done = True
-        self._layout = self._config["layout"]
+        self._layout: Layout = make_layout(self._config["layout"])
         # Public: wall seconds the last reset/step spent rendering the sensor observation, for
         # timing breakdowns (kept out of ``info`` so that ``info`` stays deterministic).
         self.last_render_seconds = 0.0
@@ -335,7 +341,7 @@ class BrickPileEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         scene, model, data = self._scene, self._scene.model, self._data
-        layout = check_layout(
+        layout = make_layout(
             (options or {}).get("layout", self._config["layout"]), "options['layout']"
         )
         specs = make_object_set(self._objects_kind, self._n, self.np_random)
@@ -352,11 +358,8 @@ class BrickPileEnv(gym.Env):
         data.qpos[scene.finger_qpos] = FINGER_OPEN
         data.ctrl[scene.finger_act] = FINGER_OPEN
         self._layout = layout
-        set_bin(scene, layout == "bin")
-        if layout == "scattered":
-            report = scatter_objects(scene, data, self._specs, self.np_random)
-        else:
-            report = drop_pile(scene, data, self._specs, self.np_random)
+        layout.setup(scene)
+        report = layout.place(scene, data, self._specs, self.np_random)
         self._in_play = np.ones(self._n, bool)
         self._moves = 0
         self._done = False
@@ -569,7 +572,7 @@ class BrickPileEnv(gym.Env):
         info: dict[str, Any] = {
             "camera": camera_dict(cam, w, h),
             "objects": self.ground_truth(),
-            "fixtures": fixtures(self._scene, self._layout == "bin"),
+            "fixtures": self._layout.fixtures(self._scene),
         }
         self.last_render_seconds = 0.0
         if not self._render_sensor:
@@ -577,7 +580,7 @@ class BrickPileEnv(gym.Env):
             return obs, info
         t0 = time.perf_counter()
         frame: SensorFrame = self._renderers.sensor(
-            self._data, cam, self._size, self._noise, self.np_random
+            self._data, cam, self._size, self._sensor, self.np_random
         )
         self.last_render_seconds = time.perf_counter() - t0
         info["segmentation"] = frame.segmentation

@@ -1,4 +1,5 @@
-"""The Kinect-like sensor: pinhole geometry, the camera dict, depth clipping and the noise model.
+"""The Kinect-like camera: pinhole geometry, the camera dict, depth clipping, the projector's
+shadow and colour noise (the depth models are in ``envs.sensor``).
 
 Conventions (ARCHITECTURE.md): OpenCV camera axes (x right, y down, z forward), depth = z in the
 camera frame in metres, 0 for an invalid pixel. MuJoCo cameras look along -z with +y up, so the
@@ -6,60 +7,26 @@ OpenCV rotation is MuJoCo's with its y and z axes negated. MuJoCo renders with a
 frustum and pixel centres at half-integers, so for integer OpenCV pixel indices the principal
 point is ((W - 1) / 2, (H - 1) / 2).
 
-The depth noise follows the Kinect's measured behaviour:
-
-* axial noise, Nguyen et al. (3DIMPVT 2012): sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m;
-* disparity quantisation to 1/8 px with a 7.5 cm projector-camera baseline;
-* invalid (0) pixels at depth discontinuities (second difference > 8 mm along a row or column),
-  in the projector's shadow, and outside the valid range.
-
-RGB gets Gaussian noise of sigma 3 grey levels per channel.
+RGB noise: Gaussian, per channel, drawn by table look-up (:func:`noisy_rgb`).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import ndtri
 
 from brickpile.interface import CameraInfo
-from envs._kernels import _add_rgb_noise, _linear_depth, _noisy_depth, _projector_shadow
+from envs._kernels import _add_rgb_noise, _linear_depth, _projector_shadow
 from envs.scene import CameraSpec
 
 # Standard normal draws by table look-up: the 65536 quantiles (k + 1/2) / 65536 of N(0, 1),
 # indexed by uniform 16-bit integers (5-10x cheaper than Generator.standard_normal here; tails
 # are cut at +-4.3 sigma).
-_NORMAL_TABLE = ndtri((np.arange(65536) + 0.5) / 65536.0)
+NORMAL_TABLE = ndtri((np.arange(65536) + 0.5) / 65536.0)
 
 
 # MuJoCo camera axes (x right, y up, z backward) -> OpenCV axes (x right, y down, z forward).
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
-
-
-@dataclass(frozen=True)
-class KinectNoise:
-    """Parameters of the depth and colour noise model.
-
-    Attributes:
-        sigma_const: Constant term of the axial noise sigma, metres.
-        sigma_quad: Quadratic coefficient of the axial noise sigma, metres per metre^2.
-        sigma_z0: Depth at which the quadratic term vanishes, metres.
-        baseline: Projector-camera baseline, metres (Kinect: 7.5 cm).
-        subpixel: Disparity quantisation step, pixels (Kinect: 1/8).
-        edge_threshold: Second difference of depth above which a pixel is invalid, metres.
-        shadow: Whether pixels in the projector's shadow are invalid.
-        rgb_sigma: Standard deviation of the colour noise, grey levels.
-    """
-
-    sigma_const: float = 0.0012
-    sigma_quad: float = 0.0019
-    sigma_z0: float = 0.4
-    baseline: float = 0.075
-    subpixel: float = 0.125
-    edge_threshold: float = 0.008
-    shadow: bool = True
-    rgb_sigma: float = 3.0
 
 
 def intrinsics(cam: CameraSpec, width: int, height: int) -> np.ndarray:
@@ -141,62 +108,6 @@ def depth_from_zbuffer(zbuf: np.ndarray, znear: float, zfar: float) -> np.ndarra
     return _linear_depth(zbuf, c_coef, d_coef)
 
 
-def axial_sigma(z: np.ndarray, noise: KinectNoise) -> np.ndarray:
-    """Standard deviation (metres) of the Kinect's axial depth noise at depth ``z``."""
-    return noise.sigma_const + noise.sigma_quad * (np.asarray(z) - noise.sigma_z0) ** 2
-
-
-def noisy_depth(
-    depth: np.ndarray,
-    fx: float,
-    depth_range: tuple[float, float],
-    noise: KinectNoise,
-    rng: np.random.Generator,
-) -> np.ndarray:
-    """Apply the Kinect noise model to a clean, clipped depth image.
-
-    Invalid pixels (discontinuities, projector shadow) are found on the clean image, then axial
-    noise is added and disparity quantised; pixels that leave the range become 0.
-
-    Args:
-        depth: (H, W) float32 clean depth, 0 where invalid (output of :func:`clip_depth`).
-        fx: Horizontal focal length in pixels.
-        depth_range: (near, far) valid range, metres.
-        noise: Model parameters.
-        rng: Source of the noise.
-
-    Returns:
-        (H, W) float32 noisy depth, 0 where invalid.
-    """
-    depth = np.ascontiguousarray(depth, dtype=np.float64)
-    if depth.ndim != 2:
-        raise ValueError(f"depth has shape {depth.shape}, expected (H, W)")
-    if not np.all(np.isfinite(depth)):
-        raise ValueError("depth has non-finite values: clip it with clip_depth first")
-    if not fx > 0:
-        raise ValueError(f"fx={fx} must be positive")
-    if noise.shadow:
-        shadow = projector_shadow(depth, fx, noise.baseline)
-    else:
-        shadow = np.zeros(depth.shape, dtype=bool)
-    draws = rng.integers(0, _NORMAL_TABLE.size, size=depth.shape, dtype=np.uint16)
-    near, far = depth_range
-    return _noisy_depth(
-        depth,
-        shadow,
-        draws,
-        _NORMAL_TABLE,
-        noise.edge_threshold,
-        noise.sigma_const,
-        noise.sigma_quad,
-        noise.sigma_z0,
-        fx * noise.baseline,
-        noise.subpixel,
-        near,
-        far,
-    )
-
-
 def projector_shadow(depth: np.ndarray, fx: float, baseline: float) -> np.ndarray:
     """Pixels that the Kinect's projector, ``baseline`` metres along camera +x, cannot light.
 
@@ -220,15 +131,15 @@ def projector_shadow(depth: np.ndarray, fx: float, baseline: float) -> np.ndarra
     return _projector_shadow(depth, float(fx * baseline), 0.5)
 
 
-def noisy_rgb(rgb: np.ndarray, noise: KinectNoise, rng: np.random.Generator) -> np.ndarray:
-    """Add Gaussian colour noise of ``noise.rgb_sigma`` grey levels to an (H, W, 3) uint8 image."""
+def noisy_rgb(rgb: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Add Gaussian colour noise of ``sigma`` grey levels to an (H, W, 3) uint8 image."""
     rgb = np.asarray(rgb)
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise ValueError(f"rgb is {rgb.dtype} {rgb.shape}, expected uint8 (H, W, 3)")
-    if noise.rgb_sigma <= 0:
+    if sigma <= 0:
         return rgb.copy()
-    draws = rng.integers(0, _NORMAL_TABLE.size, size=rgb.shape, dtype=np.uint16)
-    return _add_rgb_noise(np.ascontiguousarray(rgb), draws, _NORMAL_TABLE, float(noise.rgb_sigma))
+    draws = rng.integers(0, NORMAL_TABLE.size, size=rgb.shape, dtype=np.uint16)
+    return _add_rgb_noise(np.ascontiguousarray(rgb), draws, NORMAL_TABLE, float(sigma))
 
 
 def _check_size(width: int, height: int) -> None:

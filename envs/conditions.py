@@ -7,48 +7,63 @@
   RGB triples in [0, 1] gives them explicitly. Object ``i`` gets colour
   ``palette[envs.objects.colour_index(i, k)]`` (the brick set's own rule), so ``palette=1`` is
   one colour for all: the paper's setting, where segmentation may not rely on colour.
-* ``layout``: ``"pile"`` (poured from a box that is then lifted away), ``"bin"`` (poured into a
-  bin whose walls stay on the table) or ``"scattered"`` (apart, upright).
-* ``sensor``: ``"kinect"`` (fitted to real Kinect frames), ``"nguyen"`` (the previous model) or
-  ``"ideal"`` (exact depth, clean colour); ``envs.sensor``.
+* ``layout``: a plug-in of ``envs.layouts`` by name or instance: ``"pile"`` (poured from a box
+  that is then lifted away), ``"bin"`` (poured into a bin whose walls stay on the table) or
+  ``"scattered"`` (apart, upright), or any registered one.
+* ``sensor``: a plug-in of ``envs.sensor`` by name or instance: ``"kinect"`` (fitted to real
+  Kinect frames), ``"nguyen"`` (Nguyen, Izadi and Lovell's axial noise model) or ``"ideal"``
+  (exact depth, clean colour), or any registered one.
+
+The resolved ``config`` records a plug-in by its name when it is a registered one with its
+default parameters, else the instance itself.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
+from envs.layouts import Layout, layout_name, make_layout
 from envs.objects import BRICK_COLOURS, ObjectSpec, colour_index
-from envs.sensor import SENSORS
+from envs.sensor import IdealSensor, Sensor, make_sensor, sensor_name
 
-Layout = Literal["pile", "bin", "scattered"]
-LAYOUTS: tuple[str, ...] = ("pile", "bin", "scattered")
 Palette = int | Sequence[Sequence[float]] | None
 Colour = tuple[float, float, float]
 
 
-def check_layout(layout: object, name: str = "layout") -> str:
-    """``layout`` if it is one of :data:`LAYOUTS`, else ``ValueError`` naming ``name``."""
-    if not isinstance(layout, str) or layout not in LAYOUTS:
-        raise ValueError(f"{name}={layout!r} is not one of {LAYOUTS}")
-    return layout
+def resolve_layout(layout: object, name: str = "layout") -> tuple[Layout, str | Layout]:
+    """The layout and what ``config`` records of it (its name if it has one), or
+    ``ValueError`` naming ``name``."""
+    plugin = make_layout(layout, name)  # type: ignore[arg-type]
+    return plugin, layout if isinstance(layout, str) else (layout_name(plugin) or plugin)
 
 
-def resolve_sensor(sensor: object, depth_noise: bool) -> str:
-    """The sensor model's name: ``sensor``, or from ``depth_noise`` when ``sensor`` is None.
+def resolve_sensor(sensor: object, depth_noise: object = None) -> tuple[Sensor, str | Sensor]:
+    """The sensor and what ``config`` records of it (its name if it has one).
 
-    ``depth_noise=False`` means ``"ideal"``; with another explicit sensor it is a contradiction.
+    ``depth_noise`` is not an option: it is recorded in ``config`` (whether the sensor adds
+    noise, as runs recorded before the sensor argument hold it). ``depth_noise=False`` with a
+    sensor that adds noise is a contradiction; ``True`` (its old default) with the ideal
+    sensor is not (the sensor chooses, as it always did).
+
+    Raises:
+        ValueError: For an unknown sensor, or ``depth_noise=False`` with a noisy one.
     """
-    if sensor is None:
-        return "kinect" if depth_noise else "ideal"
-    if not isinstance(sensor, str) or sensor not in SENSORS:
-        raise ValueError(f"sensor={sensor!r} is not one of {SENSORS}")
-    if not depth_noise and sensor != "ideal":
-        raise ValueError(f"depth_noise=False means sensor='ideal', not sensor={sensor!r}")
-    return sensor
+    plugin = make_sensor(sensor)  # type: ignore[arg-type]
+    if depth_noise is not None and not depth_noise and adds_noise(plugin):
+        raise ValueError(
+            f"depth_noise={depth_noise!r} contradicts sensor={sensor!r}: the sensor chooses the "
+            "depth model (depth_noise=False means sensor='ideal'; depth_noise is only recorded)"
+        )
+    return plugin, sensor if isinstance(sensor, str) else (sensor_name(plugin) or plugin)
+
+
+def adds_noise(sensor: Sensor) -> bool:
+    """What ``config["depth_noise"]`` records: whether ``sensor`` is not the ideal one."""
+    return not isinstance(sensor, IdealSensor)
 
 
 def resolve_env_args(
@@ -75,19 +90,20 @@ def resolve_env_args(
     if not lo <= preclose <= hi:
         raise ValueError(f"preclose={preclose} is outside [{lo}, {hi}] rad")
     colours = resolve_palette(palette)
-    sensor_name = resolve_sensor(args["sensor"], bool(args["depth_noise"]))
+    _, layout = resolve_layout(args["layout"])
+    sensor, sensor_record = resolve_sensor(args["sensor"], args.get("depth_noise"))
     return {
         "n_bricks": int(n_bricks),
         "max_moves": int(max_moves),
-        "depth_noise": sensor_name != "ideal",
+        "depth_noise": adds_noise(sensor),
         "image_size": image_size,
         "render_mode": render_mode,
         "objects": args["objects"],
         "render_sensor": bool(args["render_sensor"]),
         "preclose": float(preclose),
         "palette": palette if colours is None or isinstance(palette, int) else colours,
-        "layout": check_layout(args["layout"]),
-        "sensor": sensor_name,
+        "layout": layout,
+        "sensor": sensor_record,
         "render_fps": float(args["render_fps"]),
     }
 

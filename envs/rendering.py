@@ -27,9 +27,9 @@ import mujoco
 import numpy as np
 
 from envs._kernels import _decode_ids
-from envs.camera import KinectNoise, camera_dict, clip_depth, depth_from_zbuffer
+from envs.camera import camera_dict, clip_depth, depth_from_zbuffer
 from envs.scene import BOX_GROUP, CameraSpec, Scene
-from envs.sensor import NguyenSensor, Sensor
+from envs.sensor import Sensor
 
 # Most geoms a scene can hold (BrickPile has ~60).
 _MAX_GEOM = 2000
@@ -182,7 +182,7 @@ class Renderers:
         data: mujoco.MjData,
         cam: CameraSpec,
         size: tuple[int, int],
-        noise: Sensor | KinectNoise | None,
+        noise: Sensor | None,
         rng: np.random.Generator | None,
         shadows: bool = False,
     ) -> SensorFrame:
@@ -192,8 +192,7 @@ class Renderers:
             data: Current state (``mj_forward`` must have run).
             cam: The sensor camera's spec (its ``name`` is the MuJoCo camera).
             size: (height, width) in pixels.
-            noise: Sensor model (``envs.sensor``; a bare ``KinectNoise`` is the ``"nguyen"``
-                model), or None for exact depth and clean colour.
+            noise: Sensor model (``envs.sensor``), or None for exact depth and clean colour.
             rng: Source of noise (required when ``noise`` is given).
             shadows: Render shadows (off for the sensor: ~5x cheaper, see the module docstring).
         """
@@ -206,10 +205,9 @@ class Renderers:
         if noise is not None:
             if rng is None:
                 raise ValueError("rng is required when noise is given")
-            model = NguyenSensor(noise) if isinstance(noise, KinectNoise) else noise
             fx = camera_dict(cam, width, height)["intrinsics"][0, 0]
-            depth = model.depth(depth, fx, cam.depth_range, rng)
-            rgb = model.rgb(rgb, rng)
+            depth = noise.depth(depth, fx, cam.depth_range, rng)
+            rgb = noise.rgb(rgb, rng)
         return SensorFrame(rgb=rgb, depth=depth, segmentation=labels)
 
     def view(

@@ -128,13 +128,18 @@ class RunConfig:
         return derive_seed(self.seed, _BELIEF, scene, acting, step)
 
     def env_options(self) -> dict[str, Any]:
-        """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``."""
-        return {
-            "n_bricks": self.n_bricks,
-            "max_moves": self.max_moves,
-            "depth_noise": self.depth_noise,
-            **self.env_kwargs,
-        }
+        """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``; ``depth_noise=False`` is
+        ``sensor="ideal"`` (the env's sensor chooses the depth model).
+
+        Raises:
+            ValueError: If ``depth_noise=False`` meets another sensor in ``env_kwargs``.
+        """
+        options = {"n_bricks": self.n_bricks, "max_moves": self.max_moves, **self.env_kwargs}
+        if not self.depth_noise and options.setdefault("sensor", "ideal") != "ideal":
+            raise ValueError(
+                f"depth_noise=False means sensor='ideal', not sensor={options['sensor']!r}"
+            )
+        return options
 
 
 def episode_key(agent: str, scene: int) -> str:

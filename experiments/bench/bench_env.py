@@ -8,7 +8,7 @@ Run ``python -m experiments.bench.bench_env`` (small default: 5 resets and 5 ora
 * ``step``: one whole grasp cycle on the highest graspable brick of a 12-brick pile (oracle
   grasp), including the re-render of the observation;
 * sensor render: RGB + depth + labels at 640x480 with the fitted Kinect model (the default
-  ``sensor="kinect"``), with the previous ``"nguyen"`` model, without noise, and
+  ``sensor="kinect"``), with the Nguyen et al. ``"nguyen"`` model, without noise, and
   without it but with shadows on (the baseline the sensor's shadows-off setting is measured
   against);
 * simulated seconds per wall second: the 12-brick scene with the arm, stepped idle and during
@@ -29,9 +29,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from envs import BrickPileEnv  # noqa: E402
-from envs.camera import KinectNoise  # noqa: E402
 from envs.oracle import oracle_grasp  # noqa: E402
-from envs.sensor import KinectSensor  # noqa: E402
+from envs.sensor import KinectSensor, NguyenSensor  # noqa: E402
 
 
 def _stats(values: list[float]) -> str:
@@ -84,7 +83,7 @@ def bench_render(n: int) -> dict[str, list[float]]:
     cam = scene.spec.camera
     cases = {
         "render_kinect": dict(noise=KinectSensor(), rng=rng),
-        "render_noise": dict(noise=KinectNoise(), rng=rng),
+        "render_noise": dict(noise=NguyenSensor(), rng=rng),
         "render_clean": dict(noise=None, rng=None),
         "render_shadows": dict(noise=None, rng=None, shadows=True),
     }

@@ -64,7 +64,7 @@ def test_copy_and_pickle_raise_a_clear_type_error():
 
 
 def test_config_rebuilds_the_same_environment():
-    env = BrickPileEnv(n_bricks=2, max_moves=3, depth_noise=False, image_size=(60, 80))
+    env = BrickPileEnv(n_bricks=2, max_moves=3, sensor="ideal", image_size=(60, 80))
     config = env.unwrapped.config
     assert config["n_bricks"] == 2 and config["max_moves"] == 3 and config["image_size"] == (60, 80)
     again = BrickPileEnv(**config)

@@ -1,20 +1,19 @@
-"""Camera geometry, depth clipping and the Kinect noise model of envs.camera."""
+"""Camera geometry, depth clipping and colour noise of envs.camera; the Nguyen et al. model."""
 
 import numpy as np
 import pytest
 
 from envs.camera import (
-    KinectNoise,
-    axial_sigma,
     cam_to_world,
     camera_dict,
     clip_depth,
     intrinsics,
-    noisy_depth,
     noisy_rgb,
     projector_shadow,
 )
 from envs.scene import CameraSpec
+from envs.sensor import NguyenSensor, axial_sigma
+from envs.sensor import nguyen_depth as noisy_depth
 
 
 def test_intrinsics_kinect_and_scaled():
@@ -53,7 +52,7 @@ def test_clip_depth_zeroes_out_of_range_and_non_finite():
 
 
 def test_axial_sigma_matches_nguyen():
-    noise = KinectNoise()
+    noise = NguyenSensor()
     np.testing.assert_allclose(axial_sigma(np.array([0.4, 1.4]), noise), [0.0012, 0.0031])
 
 
@@ -76,7 +75,7 @@ def test_projector_shadow_of_a_step_is_exactly_its_disparity_width():
 
 def test_noisy_depth_on_a_plane_is_quantised_unbiased_and_of_the_right_spread():
     rng = np.random.default_rng(0)
-    noise = KinectNoise()
+    noise = NguyenSensor()
     fx = 525.0
     depth = np.full((200, 300), 1.2, np.float32)
     out = noisy_depth(depth, fx, (0.5, 4.0), noise, rng)
@@ -96,7 +95,7 @@ def test_noisy_depth_invalidates_discontinuities_and_keeps_invalid_pixels():
     depth = np.full((10, 20), 1.0, np.float32)
     depth[:, 10:] = 1.05  # 5 cm jump: farther on the right, so no projector shadow
     depth[0, 0] = 0.0
-    out = noisy_depth(depth, 525.0, (0.5, 4.0), KinectNoise(), rng)
+    out = noisy_depth(depth, 525.0, (0.5, 4.0), NguyenSensor(), rng)
     assert np.all(out[1:-1, 9:11] == 0)
     assert out[0, 0] == 0
     assert np.all(out[2:-2, 2:8] > 0) and np.all(out[2:-2, 12:18] > 0)
@@ -105,11 +104,11 @@ def test_noisy_depth_invalidates_discontinuities_and_keeps_invalid_pixels():
 def test_noise_is_deterministic_given_the_generator():
     depth = np.full((20, 20), 1.0, np.float32)
     rgb = np.full((20, 20, 3), 128, np.uint8)
-    a = noisy_depth(depth, 525.0, (0.5, 4.0), KinectNoise(), np.random.default_rng(5))
-    b = noisy_depth(depth, 525.0, (0.5, 4.0), KinectNoise(), np.random.default_rng(5))
+    a = noisy_depth(depth, 525.0, (0.5, 4.0), NguyenSensor(), np.random.default_rng(5))
+    b = noisy_depth(depth, 525.0, (0.5, 4.0), NguyenSensor(), np.random.default_rng(5))
     np.testing.assert_array_equal(a, b)
-    c = noisy_rgb(rgb, KinectNoise(), np.random.default_rng(5))
-    np.testing.assert_array_equal(c, noisy_rgb(rgb, KinectNoise(), np.random.default_rng(5)))
+    c = noisy_rgb(rgb, 3.0, np.random.default_rng(5))
+    np.testing.assert_array_equal(c, noisy_rgb(rgb, 3.0, np.random.default_rng(5)))
     assert 2.5 < c.astype(float).std() < 3.5
     with pytest.raises(ValueError, match="uint8"):
-        noisy_rgb(rgb.astype(float), KinectNoise(), np.random.default_rng(5))
+        noisy_rgb(rgb.astype(float), 3.0, np.random.default_rng(5))

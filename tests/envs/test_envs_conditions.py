@@ -6,6 +6,7 @@ import pytest
 from envs import BrickPileEnv
 from envs.objects import BRICK_COLOURS
 from envs.pile import object_speeds
+from envs.sensor import IdealSensor
 
 
 @pytest.fixture(scope="module")
@@ -83,14 +84,16 @@ def test_palette_sets_the_colours_and_one_colour_is_one_colour():
         ({"palette": [[255, 0, 0]]}, r"outside \[0, 1\] \(0-255 values"),
         ({"palette": [[0.1, 0.2]]}, r"RGB triples"),
         ({"palette": True}, r"palette=True"),
-        ({"layout": "heap"}, r"layout='heap' is not one of \('pile', 'bin', 'scattered'\)"),
-        ({"sensor": "lidar"}, r"sensor='lidar' is not one of"),
+        ({"layout": "heap"}, r"layout='heap' is not one of \('pile', 'bin', 'scattered'"),
+        ({"layout": 3}, r"layout=3 is not one of .* nor a layout"),
+        ({"sensor": "lidar"}, r"sensor='lidar' is not one of \('kinect', 'nguyen', 'ideal'"),
+        ({"sensor": object()}, r"sensor=<object .* nor a sensor"),
+        ({"depth_noise": False}, r"depth_noise=False contradicts sensor='kinect'.*'ideal'"),
         ({"image_size": 5}, r"image_size=5 must be \(height, width\), two integers >= 2"),
         ({"image_size": (480,)}, r"image_size=\(480,\) must be \(height, width\)"),
         ({"image_size": (48.5, 64)}, r"image_size=\(48.5, 64\) must be"),
         ({"image_size": (1, 64)}, r"image_size=\(1, 64\) must be"),
         ({"image_size": "480x640"}, r"image_size='480x640' must be"),
-        ({"sensor": "kinect", "depth_noise": False}, r"depth_noise=False means sensor='ideal'"),
     ],
 )
 def test_bad_conditions_raise_value_errors_naming_them(kwargs, message):
@@ -101,7 +104,10 @@ def test_bad_conditions_raise_value_errors_naming_them(kwargs, message):
 
 
 def test_resolve_config_spells_out_the_defaults():
-    config = BrickPileEnv.resolve_config(palette=2, depth_noise=False)
+    # depth_noise is recorded from the sensor; True, its old default, never contradicts one.
+    assert BrickPileEnv.resolve_config(sensor="ideal", depth_noise=True)["depth_noise"] is False
+    assert BrickPileEnv.resolve_config(sensor="nguyen")["depth_noise"] is True
+    config = BrickPileEnv.resolve_config(palette=2, sensor="ideal")
     assert config["sensor"] == "ideal" and config["layout"] == "pile" and config["palette"] == 2
     assert config["n_bricks"] == 12 and config["preclose"] == 0.15
     with pytest.raises(TypeError, match="colour"):
@@ -113,7 +119,7 @@ def test_reset_layout_option_is_validated(bin_env):
         bin_env.reset(seed=0, options={"layout": "tower"})
 
 
-def test_conditions_are_deterministic_and_ideal_is_depth_noise_false():
+def test_conditions_are_deterministic_and_ideal_records_depth_noise_false():
     kwargs = dict(n_bricks=6, palette=1, layout="bin", image_size=(120, 160))
     a, b = BrickPileEnv(**kwargs), BrickPileEnv(**kwargs)
     (oa, ia), (ob, ib) = a.reset(seed=5), b.reset(seed=5)
@@ -122,7 +128,7 @@ def test_conditions_are_deterministic_and_ideal_is_depth_noise_false():
     np.testing.assert_array_equal(ia["objects"]["pos"], ib["objects"]["pos"])
     assert a.config == {**b.config} and a.config["sensor"] == "kinect"
     ideal = BrickPileEnv(**kwargs, sensor="ideal")
-    clean = BrickPileEnv(**kwargs, depth_noise=False)
+    clean = BrickPileEnv(**kwargs, sensor=IdealSensor(), depth_noise=False)  # as recorded
     np.testing.assert_array_equal(ideal.reset(seed=5)[0]["depth"], clean.reset(seed=5)[0]["depth"])
     assert ideal.config == clean.config and ideal.config["depth_noise"] is False
     for env in (a, b, ideal, clean):

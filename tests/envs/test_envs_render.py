@@ -9,7 +9,7 @@ from envs.camera import clip_depth, depth_from_zbuffer
 
 
 def test_sensor_capture_matches_mujoco_renderer():
-    env = BrickPileEnv(depth_noise=False)
+    env = BrickPileEnv(sensor="ideal")
     obs, info = env.reset(seed=5)
     scene, data = env.scene, env.data
     renderer = mujoco.Renderer(scene.model, 480, 640)

@@ -30,7 +30,7 @@ def test_make_both_ids_and_the_observation(env):
     assert objects["pos"].shape == (12, 3) and objects["quat"].shape == (12, 4)
     assert objects["size"].shape == (12, 3) and objects["color"].shape == (12, 3)
     assert objects["on_table"].dtype == bool and objects["on_table"].all()
-    other = gym.make("envs:BrickPile-v0", depth_noise=False)
+    other = gym.make("envs:BrickPile-v0", sensor="ideal")
     obs2, _ = other.reset(seed=0)
     assert other.observation_space.contains(obs2)
     other.close()
@@ -57,7 +57,7 @@ def _back_project(depth, camera, mask):
 
 
 def test_clean_depth_back_projects_onto_the_table_and_into_each_object():
-    e = BrickPileEnv(depth_noise=False)
+    e = BrickPileEnv(sensor="ideal")
     obs, info = e.reset(seed=3)
     depth, seg, cam = obs["depth"], info["segmentation"], info["camera"]
     objects = info["objects"]
@@ -106,7 +106,7 @@ def test_render_sensor_false_gives_ground_truth_without_images():
     e = BrickPileEnv(render_sensor=False)
     obs, info = e.reset(seed=4)
     assert "segmentation" not in info and not obs["rgb"].any()
-    full = BrickPileEnv(depth_noise=False)
+    full = BrickPileEnv(sensor="ideal")
     _, info_full = full.reset(seed=4)
     np.testing.assert_array_equal(info["objects"]["pos"], info_full["objects"]["pos"])
     e.close()

@@ -224,7 +224,7 @@ def test_grasps_come_from_friction_not_from_a_scripted_attachment():
 
 
 def test_render_modes_show_the_scene_camera():
-    env = BrickPileEnv(render_mode="rgb_array", depth_noise=False)
+    env = BrickPileEnv(render_mode="rgb_array", sensor="ideal")
     obs, _ = env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8

@@ -71,7 +71,7 @@ def test_run_config_round_trip_and_validation():
     assert cfg.env_options() == {
         "n_bricks": 8,
         "max_moves": 3,  # the env's one truncation (no TimeLimit on top)
-        "depth_noise": False,
+        "sensor": "ideal",  # depth_noise=False: the exact-depth sensor
     }
     with pytest.raises(ValueError, match="max_moves"):
         RunConfig(max_moves=0)
