@@ -1,4 +1,4 @@
-"""The built wheel holds the five packages with their shipped models, and works outside the repo."""
+"""The built wheel holds the packages with their shipped models, and works outside the repo."""
 
 import os
 import shutil
@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("envs", "agents", "sampler", "perception", "experiments")
+PACKAGES = ("brickpile", "envs", "agents", "sampler", "perception", "experiments")
 # The models the code loads with importlib.resources (agents.utility, perception.model).
 SHIPPED_MODELS = ("agents/grasp_success.json", "perception/pair_model.npz")
 
