@@ -22,20 +22,18 @@ def simulated_frames(
 ) -> Iterator[tuple[np.ndarray, ...]]:
     """Yields (rgb, depth, segmentation, camera) of ``BrickPile-v0`` resets, one per seed.
 
-    ``env_kwargs`` go to the environment too (e.g. ``palette=1, sensor="kinect"``).
+    ``depth_noise=False`` renders with the ``"ideal"`` sensor; ``env_kwargs`` go to the
+    environment too (e.g. ``palette=1, sensor="kinect"``) and win over both.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     import gymnasium
 
     import envs  # noqa: F401  (registers BrickPile-v0)
 
-    env = gymnasium.make(
-        "BrickPile-v0",
-        objects=objects,
-        n_bricks=n_bricks,
-        depth_noise=depth_noise,
-        **dict(env_kwargs or {}),
-    )
+    kwargs = {"objects": objects, "n_bricks": n_bricks}
+    if not depth_noise:
+        kwargs["sensor"] = "ideal"
+    env = gymnasium.make("BrickPile-v0", **{**kwargs, **dict(env_kwargs or {})})
     try:
         for s in seeds:
             obs, info = env.reset(seed=int(s))

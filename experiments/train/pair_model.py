@@ -46,7 +46,7 @@ from perception.pipeline import analyse
 from perception.quality import pair_truth, patch_shares, probability_quality
 
 if TYPE_CHECKING:
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 
 @dataclass(frozen=True)

@@ -156,6 +156,13 @@ def test_truncation_after_max_moves_and_no_step_after_the_end():
     env.close()
 
 
+def test_step_before_reset_says_so():
+    env = BrickPileEnv(render_sensor=False)
+    with pytest.raises(RuntimeError, match=r"step\(\) called before reset\(\): call reset"):
+        env.step(np.array([0.2, 0.25, 0.05, 0.0]))
+    env.close()
+
+
 def test_clearing_the_table_terminates_with_reward_and_the_arm_parked():
     env = BrickPileEnv(n_bricks=1)
     _, info = env.reset(seed=2, options={"layout": "scattered"})
@@ -217,7 +224,7 @@ def test_grasps_come_from_friction_not_from_a_scripted_attachment():
 
 
 def test_render_modes_show_the_scene_camera():
-    env = BrickPileEnv(render_mode="rgb_array", depth_noise=False)
+    env = BrickPileEnv(render_mode="rgb_array", sensor="ideal")
     obs, _ = env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
