@@ -30,7 +30,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from agents.hand import CLEARANCE_CAP, FingerSweep, finger_sweep, grasp_frame
+from agents.hand import CLEARANCE_CAP, FingerPaths, FingerSweep, finger_paths, grasp_frame
 from envs.brickpile import PRECLOSE_MAX, in_action_bounds
 from envs.jaco import FINGER_OPEN
 
@@ -330,21 +330,127 @@ def _openings(opening: float | Sequence[float] | None) -> tuple[float, ...]:
     return out
 
 
-class _Candidate(NamedTuple):
-    """One pose :func:`plan_grasp` weighs: fixture-free, its score (min of ``clear`` and
-    ``own``), the action, the spread and length along/across its closing line, the clearances
-    to other points, to the object itself and to fixtures, its sweep and its turn."""
+class _Frame(NamedTuple):
+    """What :func:`plan_grasp` reads off the hypothesis' points: the grasp centre ``[x, y,
+    z]``, the top surface's height, and the closing lines ``(yaw, spread, length)`` it tries
+    (the footprint's minor axis first)."""
 
-    free: bool
-    score: float
+    centre: np.ndarray
+    top: float
+    lines: tuple[tuple[float, float, float], ...]
+
+
+class _Pose(NamedTuple):
+    """One hand pose of a closing line: the action, the spread and length along / across its
+    closing line, and the turn off that line."""
+
     action: np.ndarray
     spread: float
     length: float
+    turn: float
+
+
+class _Candidate(NamedTuple):
+    """One pose and opening :func:`plan_grasp` weighs: fixture-free, its score (min of ``clear``
+    and ``own``), the clearances to other points, to the object itself and to fixtures."""
+
+    pose: _Pose
+    sweep: FingerSweep
+    free: bool
+    score: float
     clear: float
     own: float
-    sweep: FingerSweep
     wall: float
-    turn: float
+
+
+def _frame(pts: np.ndarray, max_spread: float) -> _Frame:
+    """The grasp centre, top and closing lines of a hypothesis' (m >= 3, 3) points."""
+    centre, spread, length, yaw = _footprint(pts[:, :2])
+    top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
+    bottom = float(np.percentile(pts[:, 2], 100.0 - _TOP_PERCENTILE))
+    z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
+    lines = [(yaw, spread, length)]
+    if length <= max_spread:
+        lines.append((yaw + np.pi / 2.0, length, spread))
+    return _Frame(np.array([centre[0], centre[1], z]), top, tuple(lines))
+
+
+def _tilt(normal: np.ndarray | None) -> float:
+    """Angle (rad) between a mean surface normal and the vertical (0 without one)."""
+    if normal is None:
+        return 0.0
+    nz = float(np.clip(abs(np.asarray(normal, dtype=np.float64)[2]), 0.0, 1.0))
+    return float(np.arccos(nz))
+
+
+def _near(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """The (checked) points within :data:`_NEAR` of the grasp centre horizontally."""
+    return points[np.linalg.norm(points[:, :2] - centre[:2], axis=1) < _NEAR]
+
+
+def _poses(frame: _Frame, turn: float) -> list[_Pose]:
+    """Every closing line in both hand orientations (finger 1 on either side), turned by
+    ``turn``: the candidates' order, minor axis and smaller wrist turn first."""
+    x, y, z = frame.centre
+    return [
+        _Pose(np.array([x, y, z, _wrap(line_yaw + flip + turn)]), spread, length, turn)
+        for line_yaw, spread, length in frame.lines
+        for flip in (0.0, np.pi)
+    ]
+
+
+def _score(
+    paths: FingerPaths,
+    poses: list[_Pose],
+    pts: np.ndarray,
+    movable: np.ndarray,
+    fixed: np.ndarray,
+) -> list[_Candidate]:
+    """Every pose with every opening, in that order (openings innermost), with its
+    clearances: one pass of the clearance kernel over the three point sets. Points between the
+    object's sides meet only the descending fingers (see ``FingerSweep.min_clearance``); the
+    object's own points are checked against the descent alone."""
+    out = paths.min_clearances(
+        [movable, fixed, pts],
+        poses[0].action[:3],
+        [pose.action[3] for pose in poses],
+        [pose.spread for pose in poses],
+        sides=(True, True, False),
+    )
+    candidates = []
+    for p, pose in enumerate(poses):
+        for o, sweep in enumerate(paths.sweeps):
+            near, wall, own = (float(v) for v in out[p, o])
+            clear = min(near, wall)
+            score = min(clear, own)
+            candidates.append(
+                _Candidate(pose, sweep, wall >= FIXTURE_MARGIN, score, clear, own, wall)
+            )
+    return candidates
+
+
+def _select(
+    candidates: list[_Candidate], margin: float, best: _Candidate | None = None
+) -> _Candidate:
+    """The best of ``candidates`` (and ``best``, already chosen), taken in order: a
+    fixture-free candidate beats one that is not, and one replaces the best so far only with a
+    score larger by more than ``margin``."""
+    for c in candidates:
+        if (
+            best is None
+            or (c.free and not best.free)
+            or (c.free == best.free and c.score > best.score + margin)
+        ):
+            best = c
+    return best
+
+
+def _check_turns(turns: Sequence[float]) -> tuple[float, ...]:
+    out = tuple(float(t) for t in turns)
+    for t in out:
+        if not abs(t) <= np.pi / 4:
+            raise ValueError(f"turn={t} is outside [-pi/4, pi/4] rad")
+    return out
 
 
 def plan_grasp(
@@ -390,106 +496,80 @@ def plan_grasp(
     """
     if not max_spread > 0:
         raise ValueError(f"max_spread must be positive, got {max_spread}")
-    turns = tuple(float(t) for t in turns)
-    for t in turns:
-        if not abs(t) <= np.pi / 4:
-            raise ValueError(f"turn={t} is outside [-pi/4, pi/4] rad")
-    pts = _as_points(points)
+    return _plan(
+        _as_points(points),
+        normal=normal,
+        others=np.zeros((0, 3)) if others is None else _as_points(others),
+        obstacles=np.zeros((0, 3)) if obstacles is None else _as_points(obstacles),
+        max_spread=max_spread,
+        paths=finger_paths(_openings(opening)),
+        turns=_check_turns(turns),
+    )
+
+
+def _plan(
+    pts: np.ndarray,
+    *,
+    normal: np.ndarray | None,
+    others: np.ndarray,
+    obstacles: np.ndarray,
+    max_spread: float,
+    paths: FingerPaths,
+    turns: tuple[float, ...],
+) -> Grasp:
+    """:func:`plan_grasp` on checked inputs: generate the candidates, score them, select."""
     n = len(pts)
-    sweeps = [finger_sweep(o) for o in _openings(opening)]
     if n < 3:
         action = np.zeros(4) if n == 0 else np.r_[pts.mean(axis=0), 0.0]
         return Grasp(
-            action,
-            np.inf,
-            np.inf,
-            float(action[2]),
-            n,
-            0.0,
-            0.0,
-            False,
-            opening=sweeps[0].opening,
+            action=action,
+            spread=np.inf,
+            length=np.inf,
+            top=float(action[2]),
+            n_points=n,
+            obstruction=0.0,
+            tilt=0.0,
+            valid=False,
+            opening=paths.sweeps[0].opening,
             in_bounds=in_action_bounds(action),
         )
-    centre, spread, length, yaw = _footprint(pts[:, :2])
-    top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
-    bottom = float(np.percentile(pts[:, 2], 100.0 - _TOP_PERCENTILE))
-    z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
-    tilt = 0.0
-    if normal is not None:
-        nz = float(np.clip(abs(np.asarray(normal, dtype=np.float64)[2]), 0.0, 1.0))
-        tilt = float(np.arccos(nz))
+    frame = _frame(pts, max_spread)
+    movable, fixed = _near(others, frame.centre), _near(obstacles, frame.centre)
+    best = _select(_score(paths, _poses(frame, 0.0), pts, movable, fixed), _CANDIDATE_MARGIN)
+    if best.clear < 0.0 and turns:  # every straight grasp would touch something: try turning
+        turned = [pose for turn in turns for pose in _poses(frame, turn)]
+        candidates = _score(paths, turned, pts, movable, fixed)
+        best = _select(candidates, _CANDIDATE_MARGIN + _TURN_MARGIN, best)
+    return _grasp(best, frame, movable, n=n, tilt=_tilt(normal), max_spread=max_spread)
 
-    def close_by(p: np.ndarray | None) -> np.ndarray:
-        if p is None:
-            return np.zeros((0, 3))
-        q = _as_points(p)
-        return q[np.linalg.norm(q[:, :2] - centre, axis=1) < _NEAR]
 
-    movable, fixed = close_by(others), close_by(obstacles)
-    lines = [(yaw, spread, length)]
-    if length <= max_spread:
-        lines.append((yaw + np.pi / 2.0, length, spread))
-    best: _Candidate | None = None
-
-    def consider(turn: float, margin: float) -> None:
-        nonlocal best
-        for line_yaw, line_spread, line_length in lines:
-            for flip in (0.0, np.pi):
-                action = np.array([centre[0], centre[1], z, _wrap(line_yaw + flip + turn)])
-                for sweep in sweeps:
-                    # Points between the sides meet only the descending fingers (see
-                    # FingerSweep.min_clearance); one kernel call per point set.
-                    wall = sweep._min_clearance(fixed, action, line_spread)
-                    clear = min(sweep._min_clearance(movable, action, line_spread), wall)
-                    own = sweep._min_clearance(pts, action, None)
-                    free = wall >= FIXTURE_MARGIN
-                    score = min(clear, own)
-                    if (
-                        best is None
-                        or (free and not best.free)
-                        or (free == best.free and score > best.score + margin)
-                    ):
-                        best = _Candidate(
-                            free,
-                            score,
-                            action,
-                            line_spread,
-                            line_length,
-                            clear,
-                            own,
-                            sweep,
-                            wall,
-                            turn,
-                        )
-
-    consider(0.0, _CANDIDATE_MARGIN)
-    if best.clear < 0.0:  # every straight grasp would touch something: try the hand turned
-        for turn in turns:
-            consider(turn, _CANDIDATE_MARGIN + _TURN_MARGIN)
-    free, _, action, spread, length, clear, own, sweep, wall, turn = best
-    landing, blocked, blocked_height = _blocking(sweep, grasp_frame(movable, action), spread)
-    in_bounds = in_action_bounds(action)
-    valid = bool(spread <= max_spread and n >= _MIN_POINTS and in_bounds and free)
-    obstruction = max(0.0, -clear)
+def _grasp(
+    best: _Candidate, frame: _Frame, movable: np.ndarray, *, n: int, tilt: float, max_spread: float
+) -> Grasp:
+    """The :class:`Grasp` of the chosen candidate."""
+    pose = best.pose
+    landing, blocked, blocked_height = _blocking(
+        best.sweep, grasp_frame(movable, pose.action), pose.spread
+    )
+    in_bounds = in_action_bounds(pose.action)
     return Grasp(
-        action,
-        spread,
-        length,
-        top,
-        n,
-        obstruction,
-        tilt,
-        valid,
-        clear,
-        own,
-        sweep.opening,
-        in_bounds,
-        wall,
-        landing,
-        blocked,
-        blocked_height,
-        turn,
+        action=pose.action,
+        spread=pose.spread,
+        length=pose.length,
+        top=frame.top,
+        n_points=n,
+        obstruction=max(0.0, -best.clear),
+        tilt=tilt,
+        valid=bool(pose.spread <= max_spread and n >= _MIN_POINTS and in_bounds and best.free),
+        clearance=best.clear,
+        self_clearance=best.own,
+        opening=best.sweep.opening,
+        in_bounds=in_bounds,
+        fixture_clearance=best.wall,
+        landing=landing,
+        blocked=blocked,
+        blocked_height=blocked_height,
+        turn=pose.turn,
     )
 
 
@@ -519,11 +599,15 @@ def plan_grasps(
     Returns:
         The grasps, in the order of ``hypotheses``.
     """
+    if not max_spread > 0:
+        raise ValueError(f"max_spread must be positive, got {max_spread}")
     n_seg = len(segment_points)
     pts = [_as_points(p) for p in segment_points]
     sizes = np.array([len(p) for p in pts], dtype=np.int64)
     owner = np.repeat(np.arange(n_seg), sizes)
     everything = np.concatenate(pts) if n_seg else np.zeros((0, 3))
+    fixed = np.zeros((0, 3)) if obstacles is None else _as_points(obstacles)
+    paths, turns = finger_paths(_openings(opening)), _check_turns(turns)
     grasps = []
     for hyp in hypotheses:
         ids = np.array(sorted(hyp), dtype=np.int64)
@@ -535,15 +619,14 @@ def plan_grasps(
             weighted = (normals[ids] * sizes[ids, None]).sum(axis=0)
             norm = np.linalg.norm(weighted)
             normal = weighted / norm if norm > 0 else None
-        grasps.append(
-            plan_grasp(
-                everything[mask],
-                normal=normal,
-                others=everything[~mask],
-                obstacles=obstacles,
-                max_spread=max_spread,
-                opening=opening,
-                turns=turns,
-            )
+        grasp = _plan(
+            everything[mask],
+            normal=normal,
+            others=everything[~mask],
+            obstacles=fixed,
+            max_spread=max_spread,
+            paths=paths,
+            turns=turns,
         )
+        grasps.append(grasp)
     return grasps

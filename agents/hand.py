@@ -8,12 +8,27 @@ angles, rasterised on a voxel grid in the grasp-site frame (x the closing direct
 on +x, y across, z down along the approach). The descent part is the pre-close fingers extruded
 upwards; the closing part the union over the closing angles. A signed distance field (metres,
 negative inside) then gives the clearance of any point to the fingers' path.
+
+Building the fields takes seconds per opening, so they are stored on disk once built
+(:func:`cache_dir`, one ``.npz`` per opening) under a digest of everything they are built from:
+the grid, the angles, the code that builds them, the hand model's files and the numerical
+libraries' versions. A stored field whose digest differs is rebuilt and replaced atomically, so
+two processes may build the same one at once.
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
+import os
+import tempfile
+import warnings
+import zipfile
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -42,6 +57,16 @@ _ANGLE_STEP = 0.05
 """Closing angles are sampled this far apart (rad); consecutive samples are joined by the convex
 hull of both, which contains the arc between them up to a chord error below 0.1 mm."""
 
+CACHE_ENV = "BRICKPILE_CACHE"
+"""Environment variable naming the directory the built fields are stored in (see
+:func:`cache_dir`)."""
+
+_CACHE_FORMAT = "finger-sweep 1"
+"""Part of every stored field's digest: change it when the stored arrays change meaning."""
+
+_LIBRARIES = ("numpy", "scipy", "mujoco", "dm_control")
+"""Packages whose versions enter the digest: they compute the hulls and distance transforms."""
+
 
 @dataclass(frozen=True)
 class FingerSweep:
@@ -57,29 +82,34 @@ class FingerSweep:
     full: np.ndarray
     descent: np.ndarray
     _table: np.ndarray = field(init=False, repr=False, compare=False)
-    """(2, nx + 2, ny + 2, nz + 2) float64: ``full`` and ``descent`` capped to
-    +-CLEARANCE_CAP, framed by one cell of CLEARANCE_CAP, so that a lookup is a clipped index
-    (points beyond the grid land on the frame) and one gather."""
+    """The framed table of :func:`_framed_table` for this opening alone."""
+    _paths: list = field(init=False, repr=False, compare=False)
+    """This sweep's :class:`FingerPaths`, made on the first :meth:`min_clearance`."""
 
     def __post_init__(self) -> None:
         if self.full.shape != self.descent.shape:
             raise ValueError(f"fields differ in shape: {self.full.shape} vs {self.descent.shape}")
-        table = np.full((2, *(n + 2 for n in self.full.shape)), CLEARANCE_CAP)
-        for k, sdf in enumerate((self.full, self.descent)):
-            inner = np.clip(sdf.astype(np.float64), -CLEARANCE_CAP, CLEARANCE_CAP)
-            table[k, 1:-1, 1:-1, 1:-1] = inner
-        object.__setattr__(self, "_table", table)
+        object.__setattr__(self, "_table", _framed_table([self]))
+        object.__setattr__(self, "_paths", [])
 
-    def _cells(self, local: np.ndarray) -> np.ndarray:
-        """Flat indices into one framed field of (m, 3) grasp-frame points."""
-        _, nx, ny, nz = self._table.shape
+    def _values(self, local: np.ndarray, path: np.ndarray | int) -> np.ndarray:
+        """Capped clearances of (m, 3) grasp-frame points to the whole path (``path`` 0) or the
+        descent (1): the framed table's cell of each point, as the kernel finds it."""
+        nx, ny, nz = self._table.shape[:3]
         idx = np.floor((np.asarray(local) - _GRID_LO) / _VOXEL).astype(np.int64) + 1
         np.clip(idx, 0, np.array([nx - 1, ny - 1, nz - 1]), out=idx)
-        return (idx[:, 0] * ny + idx[:, 1]) * nz + idx[:, 2]
+        cells = ((idx[:, 0] * ny + idx[:, 1]) * nz + idx[:, 2]) * 2 + path
+        raw = self._table.reshape(-1)[cells].astype(np.float64)
+        return np.clip(raw, -CLEARANCE_CAP, CLEARANCE_CAP)
 
     def clearance(self, local: np.ndarray, descent_only: bool = False) -> np.ndarray:
         """Signed clearance (m, capped to +-CLEARANCE_CAP) of (m, 3) grasp-frame points."""
-        return self._table[int(descent_only)].reshape(-1)[self._cells(local)]
+        return self._values(local, int(descent_only))
+
+    def clearance_where(self, local: np.ndarray, descent_only: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` per point, to the descent alone where ``descent_only`` (m,) is
+        true and to the whole path elsewhere."""
+        return self._values(local, np.asarray(descent_only, dtype=np.int64))
 
     def min_clearance(
         self, points: np.ndarray, action: np.ndarray, spread: float | None = None
@@ -92,64 +122,197 @@ class FingerSweep:
         alone, since the closing fingers stop at the sides; without it, every point is checked
         against the descent alone. The same value as :func:`grasp_frame` then
         :meth:`clearance_where` / :meth:`clearance` and a minimum, without the temporaries
-        (a numba kernel; the planner evaluates ~60 candidate poses per hypothesis).
+        (the kernel of :meth:`FingerPaths.min_clearances`).
         """
-        pts = np.asarray(points, dtype=np.float64)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ValueError(f"points must have shape (m, 3), got {pts.shape}")
-        if not np.all(np.isfinite(pts)):
-            raise ValueError("points contain NaN or inf; drop invalid pixels first")
         a = np.asarray(action, dtype=np.float64)
         if a.ndim != 1 or len(a) < 4 or not np.all(np.isfinite(a[:4])):
             raise ValueError(f"action must be a finite [x, y, z, yaw, ...], got {a}")
-        return self._min_clearance(pts, a, spread)
+        if not self._paths:
+            self._paths.append(FingerPaths((self,)))
+        paths = self._paths[0]
+        out = _min_clearances(paths.codes, paths.values, [points], a[:3], a[3:4], [spread], [True])
+        return float(out[0, 0, 0])
 
-    def _min_clearance(self, pts: np.ndarray, a: np.ndarray, spread: float | None) -> float:
-        """:meth:`min_clearance` on inputs already checked (the planner's, every candidate)."""
-        half = np.inf if spread is None else float(spread) / 2.0
-        return float(
-            _min_clearance_kernel(
-                np.ascontiguousarray(pts),
-                a[0],
-                a[1],
-                a[2],
-                np.cos(a[3]),
-                np.sin(a[3]),
-                half,
-                self._table,
-                _GRID_LO,
-                _VOXEL,
-                CLEARANCE_CAP,
-            )
+
+@dataclass(frozen=True)
+class FingerPaths:
+    """The fingers' paths of several pre-close openings in one table, for many poses at once.
+
+    Attributes:
+        sweeps: The openings' :class:`FingerSweep`, in the order of the results' axis 1.
+        codes: (nx + 2, ny + 2, nz + 2, len(sweeps), 2) uint8 (uint16 if need be): per grid
+            cell, framed by one cell of the cap, the index into ``values`` of each opening's
+            clearance to its whole path (last index 0) and to its descent (1); ``None``: made
+            from the sweeps (:func:`compact_table`).
+        values: The distinct clearances (float64, capped to +-:data:`CLEARANCE_CAP`).
+    """
+
+    sweeps: tuple[FingerSweep, ...]
+    codes: np.ndarray | None = field(default=None, repr=False, compare=False)
+    values: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.sweeps:
+            raise ValueError("FingerPaths needs at least one FingerSweep")
+        if self.codes is None or self.values is None:
+            table = compact_table(self.sweeps)
+            object.__setattr__(self, "codes", table["codes"])
+            object.__setattr__(self, "values", table["values"])
+        want = (*(n + 2 for n in self.sweeps[0].full.shape), len(self.sweeps), 2)
+        if self.codes.shape != want or int(self.codes.max()) >= len(self.values):
+            raise ValueError(f"codes must be {want} indices into values, got {self.codes.shape}")
+
+    @property
+    def openings(self) -> tuple[float, ...]:
+        """The pre-close finger angles (rad), in the order of the results' axis 1."""
+        return tuple(s.opening for s in self.sweeps)
+
+    def min_clearances(
+        self,
+        groups: Sequence[np.ndarray],
+        centre: np.ndarray,
+        yaws: Sequence[float],
+        spreads: Sequence[float],
+        sides: Sequence[bool],
+    ) -> np.ndarray:
+        """Smallest clearances of point groups from the fingers' paths of many top-down poses.
+
+        Args:
+            groups: Table-frame point sets (m_g, 3), finite.
+            centre: The grasp centre ``[x, y, z]`` every pose shares.
+            yaws: (P,) the poses' yaws.
+            spreads: (P,) each pose's spread (the object's extent along its closing line).
+            sides: (G,) per group: True to check its points between the object's sides against
+                the descent alone and the rest against the whole path (``spread`` given to
+                :meth:`FingerSweep.min_clearance`), False to check every point against the
+                descent alone (``spread=None``).
+
+        Returns:
+            (P, len(sweeps), G) float64: entry [p, o, g] is
+            ``sweeps[o].min_clearance(groups[g], [*centre, yaws[p]], spreads[p] if sides[g]
+            else None)``, bit for bit, from one pass over the points.
+
+        Raises:
+            ValueError: If a group is not finite (m, 3), or the poses are malformed.
+        """
+        return _min_clearances(self.codes, self.values, groups, centre, yaws, spreads, sides)
+
+
+@lru_cache(maxsize=4)
+def finger_paths(openings: tuple[float, ...]) -> FingerPaths:
+    """The :class:`FingerPaths` of ``openings`` (rad): its table read from :func:`cache_dir`
+    when stored under the digest of its sweeps, else made and stored.
+
+    Raises:
+        ValueError: If an opening is outside [FINGER_OPEN, FINGER_CLOSED).
+    """
+    sweeps = tuple(finger_sweep(o) for o in openings)
+    h = hashlib.sha256(inspect.getsource(compact_table).encode())
+    for o in openings:
+        h.update(sweep_digest(o).encode())
+    name = "_".join(repr(float(o)) for o in openings)
+    path = cache_dir() / f"finger_paths_{name}.npz"
+    table = load_or_build(path, h.hexdigest(), lambda: compact_table(sweeps))
+    return FingerPaths(sweeps, table["codes"], table["values"])
+
+
+def compact_table(sweeps: Sequence[FingerSweep]) -> dict[str, np.ndarray]:
+    """``codes`` and ``values`` of :class:`FingerPaths` for ``sweeps``: the framed table of
+    :func:`_framed_table` capped in float64, as indices into its distinct values (229 for
+    :data:`agents.grasp.OPENINGS`: one byte per entry, a quarter of float32)."""
+    capped = np.clip(_framed_table(sweeps).astype(np.float64), -CLEARANCE_CAP, CLEARANCE_CAP)
+    values, inverse = np.unique(capped, return_inverse=True)
+    dtype = np.uint8 if len(values) <= 256 else np.uint16
+    return {"codes": inverse.reshape(capped.shape).astype(dtype), "values": values}
+
+
+def _min_clearances(codes, values, groups, centre, yaws, spreads, sides) -> np.ndarray:
+    """Check the inputs of :meth:`FingerPaths.min_clearances` and run its kernel."""
+    pts = []
+    for g, points in enumerate(groups):
+        p = np.asarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"points must have shape (m, 3), got {p.shape} (group {g})")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"points contain NaN or inf (group {g}); drop invalid pixels first")
+        pts.append(p)
+    c = np.asarray(centre, dtype=np.float64)
+    yaw = np.asarray(yaws, dtype=np.float64)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"centre must be a finite [x, y, z], got {c}")
+    if yaw.ndim != 1 or not np.all(np.isfinite(yaw)):
+        raise ValueError(f"yaws must be finite, one per pose, got {yaw}")
+    if len(spreads) != len(yaw) or len(sides) != len(pts):
+        raise ValueError(
+            f"{len(yaw)} yaws need as many spreads (got {len(spreads)}); "
+            f"{len(pts)} groups need as many sides flags (got {len(sides)})"
         )
-
-    def clearance_where(self, local: np.ndarray, descent_only: np.ndarray) -> np.ndarray:
-        """:meth:`clearance` per point, to the descent alone where ``descent_only`` (m,) is
-        true and to the whole path elsewhere."""
-        cells = self._cells(local)
-        flat = self._table.reshape(2, -1)
-        return np.where(descent_only, flat[1, cells], flat[0, cells])
+    # np.cos of each yaw alone: the value grasp_frame uses for that pose.
+    cos = np.array([np.cos(v) for v in yaw])
+    sin = np.array([np.sin(v) for v in yaw])
+    # Half the spread where a group is checked against the object's sides, inf elsewhere.
+    half = np.full((len(yaw), len(pts)), np.inf)
+    for p, spread in enumerate(spreads):
+        if spread is not None:
+            half[p, np.asarray(sides, dtype=bool)] = float(spread) / 2.0
+    out = np.full((len(yaw), codes.shape[3], len(pts)), CLEARANCE_CAP)
+    if pts:
+        owner = np.repeat(np.arange(len(pts)), [len(p) for p in pts])
+        every = np.ascontiguousarray(np.concatenate(pts))
+        _clearance_kernel(every, owner, c, cos, sin, half, codes, values, _GRID_LO, _VOXEL, out)
+    return out
 
 
 @njit(cache=True)
-def _min_clearance_kernel(pts, x, y, z, c, s, half, table, lo, voxel, cap):  # pragma: no cover
-    """Kernel of :meth:`FingerSweep.min_clearance`: the grasp frame's arithmetic of
-    :func:`grasp_frame`, the framed lookup of ``FingerSweep._cells`` (same operations, same
-    order, so the same float64 values), the minimum over points."""
-    nx, ny, nz = table.shape[1] - 1, table.shape[2] - 1, table.shape[3] - 1
-    out = cap
+def _clearance_kernel(
+    pts, owner, centre, cos, sin, half, codes, values, lo, voxel, out
+):  # pragma: no cover
+    """Kernel of :meth:`FingerPaths.min_clearances`, lowering ``out`` (P, O, G) in place.
+
+    Per point and pose: the grasp frame's arithmetic of :func:`grasp_frame` and the cell of
+    ``FingerSweep._values`` (same operations in the same order, so the same float64 values),
+    then every opening's value from that one cell (``values[codes[...]]``: the capped float64
+    values). Points on the table's frame (beyond the grid) are skipped: their clearance is the
+    cap, which lowers no minimum.
+    """
+    nx, ny, nz = codes.shape[0] - 1, codes.shape[1] - 1, codes.shape[2] - 1
     for k in range(pts.shape[0]):
-        rx, ry, rz = pts[k, 0] - x, pts[k, 1] - y, pts[k, 2] - z
-        lx = c * rx + s * ry
-        ly = s * rx - c * ry
-        lz = -rz
-        i = min(max(int(np.floor((lx - lo[0]) / voxel)) + 1, 0), nx)
-        j = min(max(int(np.floor((ly - lo[1]) / voxel)) + 1, 0), ny)
-        m = min(max(int(np.floor((lz - lo[2]) / voxel)) + 1, 0), nz)
-        v = table[1 if abs(lx) < half else 0, i, j, m]
-        if v < out:
-            out = v
-    return out
+        g = owner[k]
+        rx, ry, rz = pts[k, 0] - centre[0], pts[k, 1] - centre[1], pts[k, 2] - centre[2]
+        fm = np.floor((-rz - lo[2]) / voxel) + 1.0
+        if not 0.0 < fm < nz:
+            continue
+        m = int(fm)
+        for p in range(cos.shape[0]):
+            lx = cos[p] * rx + sin[p] * ry
+            ly = sin[p] * rx - cos[p] * ry
+            fi = np.floor((lx - lo[0]) / voxel) + 1.0
+            fj = np.floor((ly - lo[1]) / voxel) + 1.0
+            if not (0.0 < fi < nx and 0.0 < fj < ny):
+                continue
+            i, j = int(fi), int(fj)
+            path = 1 if abs(lx) < half[p, g] else 0
+            for o in range(codes.shape[3]):
+                v = values[codes[i, j, m, o, path]]
+                if v < out[p, o, g]:
+                    out[p, o, g] = v
+
+
+def _framed_table(sweeps: Sequence[FingerSweep]) -> np.ndarray:
+    """(nx + 2, ny + 2, nz + 2, len(sweeps), 2) float32: each sweep's ``full`` (last index 0)
+    and ``descent`` (1) side by side per cell, framed by one cell beyond the cap, so that a
+    lookup is a clipped index (points beyond the grid land on the frame) and one cell holds
+    every opening's values. Lookups cap the float32 values to +-CLEARANCE_CAP in float64 (the
+    frame holds twice the cap: float32(CLEARANCE_CAP) lies below the float64 cap)."""
+    nx, ny, nz = sweeps[0].full.shape
+    shape = (nx + 2, ny + 2, nz + 2, len(sweeps), 2)
+    table = np.full(shape, 2.0 * CLEARANCE_CAP, dtype=np.float32)
+    for o, sweep in enumerate(sweeps):
+        if sweep.full.shape != (nx, ny, nz):
+            raise ValueError(f"sweeps differ in shape: {sweep.full.shape} vs {(nx, ny, nz)}")
+        table[1:-1, 1:-1, 1:-1, o, 0] = sweep.full
+        table[1:-1, 1:-1, 1:-1, o, 1] = sweep.descent
+    return table
 
 
 def grasp_frame(points: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -165,13 +328,89 @@ def grasp_frame(points: np.ndarray, action: np.ndarray) -> np.ndarray:
 
 @lru_cache(maxsize=8)
 def finger_sweep(opening: float) -> FingerSweep:
-    """The fingers' path for a pre-close ``opening`` (rad), computed once per opening.
+    """The fingers' path for a pre-close ``opening`` (rad): read from :func:`cache_dir` when
+    stored there under the current digest, else built and stored.
 
     Raises:
         ValueError: If ``opening`` is outside [FINGER_OPEN, FINGER_CLOSED).
     """
     if not FINGER_OPEN <= opening < FINGER_CLOSED:
         raise ValueError(f"opening={opening} is outside [{FINGER_OPEN}, {FINGER_CLOSED}) rad")
+    opening = float(opening)
+    path = cache_dir() / f"finger_sweep_{opening!r}.npz"
+    fields = load_or_build(path, sweep_digest(opening), lambda: _build_fields(opening))
+    return FingerSweep(opening, fields["full"], fields["descent"])
+
+
+def cache_dir() -> Path:
+    """Where built finger-sweep fields are stored: ``$BRICKPILE_CACHE`` if set, else
+    ``$XDG_CACHE_HOME/brickpile``, else ``~/.cache/brickpile``."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "brickpile"
+
+
+def sweep_digest(opening: float) -> str:
+    """SHA-256 (hex) of everything :func:`finger_sweep`'s fields for ``opening`` are built
+    from: the grid and angle constants, the building code, the hand model's files, the
+    versions of the libraries that compute them."""
+    return hashlib.sha256(f"{_inputs_digest()} {float(opening)!r}".encode()).hexdigest()
+
+
+@lru_cache(maxsize=1)
+def _inputs_digest() -> str:
+    from envs.jaco import kinova_dir
+
+    h = hashlib.sha256(_CACHE_FORMAT.encode())
+    constants = (_VOXEL, *_GRID_LO, *_GRID_HI, _SERVO_SHORT, _ANGLE_STEP)
+    h.update(repr((constants, FINGER_OPEN, FINGER_CLOSED)).encode())
+    for fn in (_build_fields, _fill_between, _signed_distance):
+        h.update(inspect.getsource(fn).encode())
+    h.update(inspect.getsource(inspect.getmodule(finger_hulls)).encode())
+    model = Path(kinova_dir())
+    for f in sorted(p for p in model.rglob("*") if p.is_file()):
+        h.update(f.relative_to(model).as_posix().encode())
+        h.update(f.read_bytes())
+    h.update(repr([metadata.version(name) for name in _LIBRARIES]).encode())
+    return h.hexdigest()
+
+
+def load_or_build(
+    path: Path, digest: str, build: Callable[[], dict[str, np.ndarray]]
+) -> dict[str, np.ndarray]:
+    """The arrays stored at ``path`` (an ``.npz``) if it holds ``digest``, else ``build()``'s,
+    stored there atomically (a temporary file in the same directory, then ``os.replace``):
+    a reader sees the old file or the new one, never part of one, and processes building at
+    once each store a complete file. A file that cannot be read is rebuilt; a directory that
+    cannot be written to leaves the arrays unstored, with a warning."""
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            if "digest" in stored.files and str(stored["digest"]) == digest:
+                return {k: stored[k] for k in stored.files if k != "digest"}
+    except FileNotFoundError:
+        pass
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        pass  # damaged or foreign: rebuilt below
+    arrays = build()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, digest=np.array(digest), **arrays)
+            os.chmod(tmp, 0o644)  # mkstemp makes it private; the fields are not secret
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError as err:
+        warnings.warn(f"finger-sweep fields not stored at {path}: {err}", stacklevel=2)
+    return arrays
+
+
+def _build_fields(opening: float) -> dict[str, np.ndarray]:
+    """The signed distance fields ``full`` and ``descent`` of :class:`FingerSweep`."""
     shape = tuple(np.round((_GRID_HI - _GRID_LO) / _VOXEL).astype(int))
     centres = [_GRID_LO[k] + _VOXEL * (np.arange(shape[k]) + 0.5) for k in range(3)]
     low = max(FINGER_OPEN, opening - _SERVO_SHORT)
@@ -184,7 +423,7 @@ def finger_sweep(opening: float) -> FingerSweep:
     angles = np.linspace(low, FINGER_CLOSED, n + 1)
     for a, b in zip(angles[:-1], angles[1:], strict=True):
         _fill_between(full, centres, float(a), float(b))
-    return FingerSweep(float(opening), _signed_distance(full), _signed_distance(descent))
+    return {"full": _signed_distance(full), "descent": _signed_distance(descent)}
 
 
 def _fill_between(grid: np.ndarray, centres: list[np.ndarray], a: float, b: float) -> None:

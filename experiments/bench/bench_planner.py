@@ -1,31 +1,44 @@
-"""Cost of the grasp planner's turned candidates (``agents.grasp.TURNS``), as a same-run ratio.
+"""Grasp planning per belief against a baseline checkout, and a new process's first belief.
 
-    python -m experiments.bench.bench_planner [--scenes 6] [--repeats 5]
+    python -m experiments.bench.bench_planner [--scenes 5] [--bin-scenes 2] [--repeats 5]
+        [--baseline DIR]
+    python -m experiments.bench.bench_planner --first-belief [--runs 3] [--cold-numba]
 
-Each of ``--scenes`` fresh 12-brick piles is reset once and one belief is built at the paper's
-sampler settings (not timed). Then ``plan_grasps`` replans every hypothesis of every belief with
-the shipped turns and with none (``turns=()``), alternating, ``--repeats`` times. Reported: the
-median time per belief of each, their ratio (the machine's load affects both alike), and how
-many of the grasps the planner turned. Then the finger-path lookup itself: for every planned
-grasp, the clearance of all other points from its path, by the numba kernel
-(``FingerSweep.min_clearance``) and by the numpy path (``grasp_frame``, ``clearance_where``, a
-minimum), alternating; both must agree exactly.
+Planning: each of ``--scenes`` fresh 12-brick piles (and ``--bin-scenes`` in the bin layout,
+whose walls are obstacles of every grasp) is reset once and one belief is built at the paper's
+sampler settings (not timed). Then ``plan_grasps`` replans every hypothesis of every belief,
+``--repeats`` times after one untimed pass (which loads the finger-sweep tables); reported is
+the median time per belief. With ``--baseline`` (a source checkout of other code, e.g. ``git
+worktree add /tmp/base main``), a worker process running that checkout's planner on the same
+hypotheses is timed in alternation with this one, and both planners' grasps are compared field
+by field: they must be identical.
+
+First belief: one observation is stored, then new processes each import ``agents`` and run
+``build_belief`` on it (the paper's settings, the shipped models); reported is the wall time
+from starting the process to its first belief, its import and ``build_belief`` shares, and the
+second belief in the same process. Runs are made with the finger-sweep tables stored (the
+usual case), with an empty table cache (``BRICKPILE_CACHE``: the tables built once), and with
+``--cold-numba`` also with an empty numba cache (``NUMBA_CACHE_DIR``: a new machine's first
+run).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import os
+import pickle
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from agents import build_belief
-from agents.belief import fixture_surface
-from agents.grasp import TURNS, plan_grasps
-from agents.hand import CLEARANCE_CAP, finger_sweep, grasp_frame
-from envs import BrickPileEnv
-from sampler import SamplerConfig
+_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _flat(grasp, segments, graph) -> float:
@@ -33,76 +46,207 @@ def _flat(grasp, segments, graph) -> float:
     return 0.0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenes", type=int, default=6)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    if args.scenes < 1 or args.repeats < 1:
-        parser.error("--scenes and --repeats must be at least 1")
+def _jobs(scenes: int, bin_scenes: int, seed: int) -> list[tuple]:
+    """(layout, points, hypotheses, normals, obstacles) of one belief per scene."""
+    from agents import build_belief
+    from agents.belief import fixture_surface
+    from envs import BrickPileEnv
+    from sampler import SamplerConfig
+
+    jobs = []
+    for layout, count in (("pile", scenes), ("bin", bin_scenes)):
+        if not count:
+            continue
+        env = BrickPileEnv(n_bricks=12, layout=layout)
+        for s in range(count):
+            obs, info = env.reset(seed=seed + s)
+            belief = build_belief(obs, info, SamplerConfig(), seed=s, utility=_flat)
+            walls = fixture_surface(info.get("fixtures"))
+            hyps = [h.segments for h in belief.hypotheses]
+            graph = belief.graph
+            jobs.append((layout, graph.points, hyps, graph.normals, walls if len(walls) else None))
+        env.close()
+    return jobs
+
+
+def _plan_pass(jobs: list[tuple]) -> tuple[list[float], list[list[dict]]]:
+    """One planning pass over every belief: seconds per belief and the grasps' fields."""
+    from agents.grasp import plan_grasps
+
+    times, grasps = [], []
+    for _, points, hyps, normals, obstacles in jobs:
+        t0 = time.perf_counter()
+        planned = plan_grasps(points, hyps, normals=normals, obstacles=obstacles)
+        times.append(time.perf_counter() - t0)
+        grasps.append([dataclasses.asdict(g) for g in planned])
+    return times, grasps
+
+
+def _worker(jobs_path: str, grasps_path: str) -> int:
+    """Plan on request (a line ``time`` on stdin: one pass, its times as a JSON line)."""
+    with open(jobs_path, "rb") as fh:
+        jobs = pickle.load(fh)
+    _, grasps = _plan_pass(jobs)
+    with open(grasps_path, "wb") as fh:
+        pickle.dump(grasps, fh)
+    print(json.dumps({"ready": True}), flush=True)
+    for line in sys.stdin:
+        if line.strip() == "time":
+            print(json.dumps(_plan_pass(jobs)[0]), flush=True)
+    return 0
+
+
+def _differences(ours: list[list[dict]], theirs: list[list[dict]]) -> list[str]:
+    out = []
+    for b, (mine, other) in enumerate(zip(ours, theirs, strict=True)):
+        for h, (g, o) in enumerate(zip(mine, other, strict=True)):
+            for name, value in g.items():
+                if name not in o or not np.array_equal(value, o[name]):
+                    out.append(f"belief {b} hypothesis {h}: {name} {value} vs {o.get(name)}")
+    return out
+
+
+def _planning(args: argparse.Namespace) -> int:
+    jobs = _jobs(args.scenes, args.bin_scenes, args.seed)
+    _, grasps = _plan_pass(jobs)  # loads the tables
+    worker = None
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.baseline:
+            jobs_path, grasps_path = Path(tmp) / "jobs.pkl", Path(tmp) / "grasps.pkl"
+            jobs_path.write_bytes(pickle.dumps(jobs))
+            env = {**os.environ, "PYTHONPATH": str(Path(args.baseline).resolve())}
+            worker = subprocess.Popen(
+                [sys.executable, __file__, "--worker", str(jobs_path), str(grasps_path)],
+                cwd=args.baseline,
+                env=env,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            json.loads(worker.stdout.readline())
+            baseline_grasps = pickle.loads(grasps_path.read_bytes())
+        ours, theirs = [], []
+        for _ in range(args.repeats):
+            ours.append(_plan_pass(jobs)[0])
+            if worker is not None:
+                worker.stdin.write("time\n")
+                worker.stdin.flush()
+                theirs.append(json.loads(worker.stdout.readline()))
+        if worker is not None:
+            worker.stdin.close()
+            worker.wait()
+    n_hyp = sum(len(job[2]) for job in jobs)
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}; "
+        f"{len(jobs)} beliefs, {n_hyp} hypotheses, {args.repeats} repeats"
+    )
+    layouts = [job[0] for job in jobs]
+    for layout in dict.fromkeys(layouts):
+        rows = [i for i, name in enumerate(layouts) if name == layout]
+        mine = float(np.mean(np.median(np.array(ours)[:, rows], axis=0)))
+        line = f"{layout} ({len(rows)} beliefs): this code {mine * 1e3:.1f} ms per belief"
+        if theirs:
+            other = float(np.mean(np.median(np.array(theirs)[:, rows], axis=0)))
+            line += f", baseline {other * 1e3:.1f} ms, ratio {other / mine:.2f}"
+        print(line)
+    turned = sum(g["turn"] != 0.0 for planned in grasps for g in planned)
+    print(f"{turned} of {n_hyp} grasps turned")
+    if worker is not None:
+        diffs = _differences(grasps, baseline_grasps)
+        print(f"grasps identical to the baseline's: {n_hyp - len(diffs)} of {n_hyp}")
+        for d in diffs[:10]:
+            print("  differs:", d)
+        return 1 if diffs else 0
+    return 0
+
+
+def _first_belief_worker(obs_path: str) -> int:
+    t0 = time.perf_counter()
+    from agents import build_belief
+
+    t1 = time.perf_counter()
+    with open(obs_path, "rb") as fh:
+        obs, info = pickle.load(fh)
+    t2 = time.perf_counter()
+    belief = build_belief(obs, info, seed=0)
+    t3 = time.perf_counter()
+    done = time.time()
+    build_belief(obs, info, seed=0)
+    t4 = time.perf_counter()
+    shares = {"import": t1 - t0, "first": t3 - t2, "second": t4 - t3, "done": done}
+    print(json.dumps({**shares, "timings": belief.timings}), flush=True)
+    return 0
+
+
+def _first_belief(args: argparse.Namespace) -> int:
+    from envs import BrickPileEnv
 
     env = BrickPileEnv(n_bricks=12)
-    jobs = []
-    for s in range(args.scenes):
-        obs, info = env.reset(seed=args.seed + s)
-        belief = build_belief(obs, info, SamplerConfig(), seed=s, utility=_flat)
-        hyps = [h.segments for h in belief.hypotheses]
-        graph = belief.graph
-        jobs.append((graph.points, hyps, graph.normals, fixture_surface(info.get("fixtures"))))
+    obs, info = env.reset(seed=args.seed)
     env.close()
-
-    times: dict[str, list[float]] = {"turns": [], "straight": []}
-    planned: list[list] = []
-    for _ in range(args.repeats):
-        for key, turns in (("turns", TURNS), ("straight", ())):
-            t0 = time.perf_counter()
-            for points, hyps, normals, walls in jobs:
-                obstacles = walls if len(walls) else None
-                grasps = plan_grasps(
-                    points, hyps, normals=normals, obstacles=obstacles, turns=turns
+    cases = [("tables stored", {}), ("empty table cache", {"tables": True})]
+    if args.cold_numba:
+        cases.append(("empty table and numba caches", {"tables": True, "numba": True}))
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cpus; {args.runs} runs per case")
+    with tempfile.TemporaryDirectory() as tmp:
+        obs_path = Path(tmp) / "obs.pkl"
+        obs_path.write_bytes(pickle.dumps((obs, info)))
+        for name, cold in cases:
+            runs = []
+            for _ in range(args.runs):
+                env = {**os.environ, "PYTHONPATH": str(_ROOT)}
+                if cold.get("tables"):
+                    env["BRICKPILE_CACHE"] = tempfile.mkdtemp(dir=tmp)
+                if cold.get("numba"):
+                    env["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(dir=tmp)
+                start = time.time()
+                out = subprocess.run(
+                    [sys.executable, "-m", "experiments.bench.bench_planner"]
+                    + ["--first-belief-worker", str(obs_path)],
+                    cwd=_ROOT,
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
                 )
-                if key == "turns" and not times[key]:
-                    planned.append(grasps)  # the first pass's grasps, for the lookups below
-            times[key].append((time.perf_counter() - t0) / len(jobs))
-    n_hyp = sum(len(job[1]) for job in jobs)
-    turned = sum(g.turn != 0.0 for grasps in planned for g in grasps)
-    lookups = []
-    for (points, hyps, _, _), grasps in zip(jobs, planned, strict=True):
-        everything = np.concatenate(points)
-        owner = np.repeat(np.arange(len(points)), [len(p) for p in points])
-        for hyp, g in zip(hyps, grasps, strict=True):
-            others = everything[~np.isin(owner, sorted(hyp))]
-            lookups.append((finger_sweep(g.opening), others, g.command, g.spread))
-    kernel, numpy_path = [], []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        fast = [sweep.min_clearance(p, a, spread) for sweep, p, a, spread in lookups]
-        t1 = time.perf_counter()
-        slow = []
-        for sweep, p, a, spread in lookups:
-            local = grasp_frame(p, a)
-            values = sweep.clearance_where(local, np.abs(local[:, 0]) < spread / 2.0)
-            slow.append(float(values.min()) if len(values) else CLEARANCE_CAP)
-        t2 = time.perf_counter()
-        if fast != slow:
-            raise AssertionError("the kernel and the numpy path disagree")
-        kernel.append((t1 - t0) / len(lookups))
-        numpy_path.append((t2 - t1) / len(lookups))
-    with_turns, straight = (float(np.median(times[k])) for k in ("turns", "straight"))
-    print(
-        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}; "
-        f"{args.scenes} beliefs, {n_hyp} hypotheses, {args.repeats} repeats"
-    )
-    print(f"with turns {with_turns * 1e3:.1f} ms per belief, straight only {straight * 1e3:.1f} ms")
-    print(f"ratio {with_turns / straight:.2f}; {turned} of {n_hyp} grasps turned")
-    k, n = float(np.median(kernel)), float(np.median(numpy_path))
-    points = np.mean([len(p) for _, p, _, _ in lookups])
-    print(
-        f"path lookup of {points:.0f} points: kernel {k * 1e6:.0f} us, numpy {n * 1e6:.0f} us, "
-        f"ratio {n / k:.1f} (identical values)"
-    )
+                row = json.loads(out.stdout.strip().splitlines()[-1])
+                runs.append({**row, "wall": row["done"] - start})
+            med = {k: float(np.median([r[k] for r in runs])) for k in ("wall", "import", "first")}
+            second = float(np.median([r["second"] for r in runs]))
+            plan = float(np.median([r["timings"].get("planning", np.nan) for r in runs]))
+            print(
+                f"{name}: first belief {med['wall']:.2f} s after the process started "
+                f"(import {med['import']:.2f} s, build_belief {med['first']:.2f} s, of it "
+                f"planning {plan:.2f} s); second belief {second:.2f} s; "
+                f"load {os.getloadavg()[0]:.1f}"
+            )
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=5)
+    parser.add_argument("--bin-scenes", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--baseline", help="a source checkout to compare with")
+    parser.add_argument("--first-belief", action="store_true")
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--cold-numba", action="store_true")
+    parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
+    parser.add_argument("--first-belief-worker", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        return _worker(*args.worker)
+    if args.first_belief_worker:
+        return _first_belief_worker(args.first_belief_worker)
+    if args.scenes < 0 or args.bin_scenes < 0 or args.scenes + args.bin_scenes < 1:
+        parser.error("--scenes and --bin-scenes must be >= 0, and not both 0")
+    if args.repeats < 1 or args.runs < 1:
+        parser.error("--repeats and --runs must be at least 1")
+    if args.baseline and not (Path(args.baseline) / "agents" / "grasp.py").is_file():
+        parser.error(f"--baseline {args.baseline} holds no agents/grasp.py")
+    return _first_belief(args) if args.first_belief else _planning(args)
 
 
 if __name__ == "__main__":
