@@ -30,7 +30,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from agents.hand import CLEARANCE_CAP, FingerPaths, FingerSweep, finger_paths, grasp_frame
+from agents.hand import CLEARANCE_CAP, FingerPaths, finger_paths
 from envs.brickpile import PRECLOSE_MAX, in_action_bounds
 from envs.jaco import FINGER_OPEN
 
@@ -292,31 +292,6 @@ def _wrap(yaw: float) -> float:
     return float((yaw + np.pi) % (2.0 * np.pi) - np.pi)
 
 
-def _path_clearance(sweep: FingerSweep, local: np.ndarray, spread: float) -> np.ndarray:
-    """Per-point signed clearance (m) of points that are not the hypothesis (``local``: in the
-    grasp frame, :func:`agents.hand.grasp_frame`) from the fingers' path.
-
-    Closing fingers stop at the object's sides, so points between those sides (|x| < spread / 2
-    in the grasp frame) can meet only the descending fingers.
-    """
-    return sweep.clearance_where(local, np.abs(local[:, 0]) < spread / 2.0)
-
-
-def _blocking(sweep: FingerSweep, local: np.ndarray, spread: float) -> tuple[float, int, float]:
-    """``landing``, ``blocked`` and ``blocked_height`` of :class:`Grasp` for the points that are
-    not the hypothesis (``local``: grasp frame), counted as the clearance is
-    (:meth:`agents.hand.FingerSweep.min_clearance`)."""
-    if len(local) == 0:
-        return CLEARANCE_CAP, 0, 0.0
-    outside = local[np.abs(local[:, 0]) >= spread / 2.0]
-    landing = CLEARANCE_CAP
-    if len(outside):
-        landing = float(sweep.clearance(outside, descent_only=True).min())
-    inside = _path_clearance(sweep, local, spread) < 0.0
-    height = float(max(0.0, -local[inside, 2].min())) if np.any(inside) else 0.0
-    return landing, int(inside.sum()), height
-
-
 def _openings(opening: float | Sequence[float] | None) -> tuple[float, ...]:
     if opening is None:
         return OPENINGS
@@ -351,11 +326,12 @@ class _Pose(NamedTuple):
 
 
 class _Candidate(NamedTuple):
-    """One pose and opening :func:`plan_grasp` weighs: fixture-free, its score (min of ``clear``
-    and ``own``), the clearances to other points, to the object itself and to fixtures."""
+    """One pose and opening (an index into the :class:`agents.hand.FingerPaths`' sweeps)
+    :func:`plan_grasp` weighs: fixture-free, its score (min of ``clear`` and ``own``), the
+    clearances to other points, to the object itself and to fixtures."""
 
     pose: _Pose
-    sweep: FingerSweep
+    opening: int
     free: bool
     score: float
     clear: float
@@ -366,8 +342,9 @@ class _Candidate(NamedTuple):
 def _frame(pts: np.ndarray, max_spread: float) -> _Frame:
     """The grasp centre, top and closing lines of a hypothesis' (m >= 3, 3) points."""
     centre, spread, length, yaw = _footprint(pts[:, :2])
-    top = float(np.percentile(pts[:, 2], _TOP_PERCENTILE))
-    bottom = float(np.percentile(pts[:, 2], 100.0 - _TOP_PERCENTILE))
+    top, bottom = (
+        float(v) for v in np.percentile(pts[:, 2], [_TOP_PERCENTILE, 100.0 - _TOP_PERCENTILE])
+    )
     z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
     lines = [(yaw, spread, length)]
     if length <= max_spread:
@@ -405,27 +382,37 @@ def _score(
     pts: np.ndarray,
     movable: np.ndarray,
     fixed: np.ndarray,
+    losing: float | None = None,
 ) -> list[_Candidate]:
     """Every pose with every opening, in that order (openings innermost), with its
     clearances: one pass of the clearance kernel over the three point sets. Points between the
     object's sides meet only the descending fingers (see ``FingerSweep.min_clearance``); the
-    object's own points are checked against the descent alone."""
+    object's own points are checked against the descent alone.
+
+    With ``losing``, a candidate is of interest only if fixture-free with a score above it:
+    the kernel may leave one as soon as it is not (its values are then minima over the points
+    seen so far, no smaller than the exact ones, but the value that left it already makes it
+    not fixture-free or scored no higher than ``losing``, so it loses as it would have).
+    """
+    stop = None
+    if losing is not None:
+        above = float(np.nextafter(losing, np.inf))  # a score below this is at most losing
+        stop = [above, max(above, FIXTURE_MARGIN), above]
     out = paths.min_clearances(
         [movable, fixed, pts],
         poses[0].action[:3],
         [pose.action[3] for pose in poses],
         [pose.spread for pose in poses],
         sides=(True, True, False),
+        stop_below=stop,
     )
     candidates = []
     for p, pose in enumerate(poses):
-        for o, sweep in enumerate(paths.sweeps):
+        for o in range(len(paths.sweeps)):
             near, wall, own = (float(v) for v in out[p, o])
             clear = min(near, wall)
             score = min(clear, own)
-            candidates.append(
-                _Candidate(pose, sweep, wall >= FIXTURE_MARGIN, score, clear, own, wall)
-            )
+            candidates.append(_Candidate(pose, o, wall >= FIXTURE_MARGIN, score, clear, own, wall))
     return candidates
 
 
@@ -537,19 +524,29 @@ def _plan(
     movable, fixed = _near(others, frame.centre), _near(obstacles, frame.centre)
     best = _select(_score(paths, _poses(frame, 0.0), pts, movable, fixed), _CANDIDATE_MARGIN)
     if best.clear < 0.0 and turns:  # every straight grasp would touch something: try turning
+        margin = _CANDIDATE_MARGIN + _TURN_MARGIN
         turned = [pose for turn in turns for pose in _poses(frame, turn)]
-        candidates = _score(paths, turned, pts, movable, fixed)
-        best = _select(candidates, _CANDIDATE_MARGIN + _TURN_MARGIN, best)
-    return _grasp(best, frame, movable, n=n, tilt=_tilt(normal), max_spread=max_spread)
+        # A fixture-free best is replaced only by fixture-free candidates scoring above
+        # best.score + margin, a bound that only rises as the selection goes on.
+        losing = best.score + margin if best.free else None
+        best = _select(_score(paths, turned, pts, movable, fixed, losing), margin, best)
+    return _grasp(best, frame, movable, paths, n=n, tilt=_tilt(normal), max_spread=max_spread)
 
 
 def _grasp(
-    best: _Candidate, frame: _Frame, movable: np.ndarray, *, n: int, tilt: float, max_spread: float
+    best: _Candidate,
+    frame: _Frame,
+    movable: np.ndarray,
+    paths: FingerPaths,
+    *,
+    n: int,
+    tilt: float,
+    max_spread: float,
 ) -> Grasp:
     """The :class:`Grasp` of the chosen candidate."""
     pose = best.pose
-    landing, blocked, blocked_height = _blocking(
-        best.sweep, grasp_frame(movable, pose.action), pose.spread
+    landing, blocked, blocked_height = paths.blocking(
+        movable, pose.action, pose.spread, best.opening
     )
     in_bounds = in_action_bounds(pose.action)
     return Grasp(
@@ -563,7 +560,7 @@ def _grasp(
         valid=bool(pose.spread <= max_spread and n >= _MIN_POINTS and in_bounds and best.free),
         clearance=best.clear,
         self_clearance=best.own,
-        opening=best.sweep.opening,
+        opening=paths.sweeps[best.opening].opening,
         in_bounds=in_bounds,
         fixture_clearance=best.wall,
         landing=landing,

@@ -174,6 +174,7 @@ class FingerPaths:
         yaws: Sequence[float],
         spreads: Sequence[float],
         sides: Sequence[bool],
+        stop_below: Sequence[float] | None = None,
     ) -> np.ndarray:
         """Smallest clearances of point groups from the fingers' paths of many top-down poses.
 
@@ -186,16 +187,53 @@ class FingerPaths:
                 the descent alone and the rest against the whole path (``spread`` given to
                 :meth:`FingerSweep.min_clearance`), False to check every point against the
                 descent alone (``spread=None``).
+            stop_below: Optional (G,) bounds: once some group g of a pose and opening has a
+                clearance below ``stop_below[g]``, that pose and opening may be left there
+                (its entries then hold minima over the points seen so far, no smaller than the
+                exact ones, one of them below its bound); a pose whose every opening is left is
+                no longer looked up.
 
         Returns:
             (P, len(sweeps), G) float64: entry [p, o, g] is
             ``sweeps[o].min_clearance(groups[g], [*centre, yaws[p]], spreads[p] if sides[g]
-            else None)``, bit for bit, from one pass over the points.
+            else None)``, bit for bit, from one pass over the points (for every pose and
+            opening that ``stop_below`` did not leave).
 
         Raises:
             ValueError: If a group is not finite (m, 3), or the poses are malformed.
         """
-        return _min_clearances(self.codes, self.values, groups, centre, yaws, spreads, sides)
+        stop = np.full(len(groups), -np.inf) if stop_below is None else stop_below
+        return _min_clearances(self.codes, self.values, groups, centre, yaws, spreads, sides, stop)
+
+    def blocking(
+        self, points: np.ndarray, action: np.ndarray, spread: float, opening: int
+    ) -> tuple[float, int, float]:
+        """What of table-frame ``points`` (m, 3, finite) lies in the fingers' path of a
+        top-down ``action`` ``[x, y, z, yaw]`` with the pre-close opening ``sweeps[opening]``,
+        counted as :meth:`min_clearances` counts (the object's ``spread`` along the closing
+        line): the smallest clearance from the descending fingers of the points outside the
+        object's sides (|x| >= spread / 2 in the grasp frame; :data:`CLEARANCE_CAP` if none),
+        how many points have a negative clearance, and the height of the highest of those
+        above the grasp centre (0 if none)."""
+        pts = _checked(points, 0)
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be a finite [x, y, z, yaw], got {a}")
+        if not 0 <= opening < len(self.sweeps):
+            raise ValueError(f"opening index {opening} is outside 0..{len(self.sweeps) - 1}")
+        landing, blocked, height = _blocking_kernel(
+            pts,
+            a[:3],
+            np.cos(a[3]),
+            np.sin(a[3]),
+            float(spread) / 2.0,
+            self.codes[..., opening, :],
+            self.values,
+            _GRID_LO,
+            _VOXEL,
+            CLEARANCE_CAP,
+        )
+        return float(landing), int(blocked), float(height)
 
 
 @lru_cache(maxsize=4)
@@ -226,26 +264,32 @@ def compact_table(sweeps: Sequence[FingerSweep]) -> dict[str, np.ndarray]:
     return {"codes": inverse.reshape(capped.shape).astype(dtype), "values": values}
 
 
-def _min_clearances(codes, values, groups, centre, yaws, spreads, sides) -> np.ndarray:
+def _checked(points: np.ndarray, g: int) -> np.ndarray:
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points must have shape (m, 3), got {p.shape} (group {g})")
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"points contain NaN or inf (group {g}); drop invalid pixels first")
+    return p
+
+
+def _min_clearances(
+    codes, values, groups, centre, yaws, spreads, sides, stop_below=None
+) -> np.ndarray:
     """Check the inputs of :meth:`FingerPaths.min_clearances` and run its kernel."""
-    pts = []
-    for g, points in enumerate(groups):
-        p = np.asarray(points, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 3:
-            raise ValueError(f"points must have shape (m, 3), got {p.shape} (group {g})")
-        if not np.all(np.isfinite(p)):
-            raise ValueError(f"points contain NaN or inf (group {g}); drop invalid pixels first")
-        pts.append(p)
+    pts = [_checked(points, g) for g, points in enumerate(groups)]
     c = np.asarray(centre, dtype=np.float64)
     yaw = np.asarray(yaws, dtype=np.float64)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise ValueError(f"centre must be a finite [x, y, z], got {c}")
     if yaw.ndim != 1 or not np.all(np.isfinite(yaw)):
         raise ValueError(f"yaws must be finite, one per pose, got {yaw}")
-    if len(spreads) != len(yaw) or len(sides) != len(pts):
+    stop = np.full(len(pts), -np.inf) if stop_below is None else np.asarray(stop_below, float)
+    if len(spreads) != len(yaw) or len(sides) != len(pts) or stop.shape != (len(pts),):
         raise ValueError(
             f"{len(yaw)} yaws need as many spreads (got {len(spreads)}); "
-            f"{len(pts)} groups need as many sides flags (got {len(sides)})"
+            f"{len(pts)} groups need as many sides flags (got {len(sides)}) "
+            f"and stop_below bounds (got {stop.shape})"
         )
     # np.cos of each yaw alone: the value grasp_frame uses for that pose.
     cos = np.array([np.cos(v) for v in yaw])
@@ -259,13 +303,15 @@ def _min_clearances(codes, values, groups, centre, yaws, spreads, sides) -> np.n
     if pts:
         owner = np.repeat(np.arange(len(pts)), [len(p) for p in pts])
         every = np.ascontiguousarray(np.concatenate(pts))
-        _clearance_kernel(every, owner, c, cos, sin, half, codes, values, _GRID_LO, _VOXEL, out)
+        _clearance_kernel(
+            every, owner, c, cos, sin, half, stop, codes, values, _GRID_LO, _VOXEL, out
+        )
     return out
 
 
 @njit(cache=True)
 def _clearance_kernel(
-    pts, owner, centre, cos, sin, half, codes, values, lo, voxel, out
+    pts, owner, centre, cos, sin, half, stop, codes, values, lo, voxel, out
 ):  # pragma: no cover
     """Kernel of :meth:`FingerPaths.min_clearances`, lowering ``out`` (P, O, G) in place.
 
@@ -273,10 +319,17 @@ def _clearance_kernel(
     ``FingerSweep._values`` (same operations in the same order, so the same float64 values),
     then every opening's value from that one cell (``values[codes[...]]``: the capped float64
     values). Points on the table's frame (beyond the grid) are skipped: their clearance is the
-    cap, which lowers no minimum.
+    cap, which lowers no minimum. A pose and opening with a value below its group's ``stop``
+    bound is left; a pose with every opening left is skipped, and the pass ends when all are.
     """
     nx, ny, nz = codes.shape[0] - 1, codes.shape[1] - 1, codes.shape[2] - 1
+    n_open = codes.shape[3]
+    left = np.zeros((cos.shape[0], n_open), dtype=np.bool_)
+    open_left = np.zeros(cos.shape[0], dtype=np.int64)
+    poses_left = 0
     for k in range(pts.shape[0]):
+        if poses_left == cos.shape[0]:
+            break
         g = owner[k]
         rx, ry, rz = pts[k, 0] - centre[0], pts[k, 1] - centre[1], pts[k, 2] - centre[2]
         fm = np.floor((-rz - lo[2]) / voxel) + 1.0
@@ -284,6 +337,8 @@ def _clearance_kernel(
             continue
         m = int(fm)
         for p in range(cos.shape[0]):
+            if open_left[p] == n_open:
+                continue
             lx = cos[p] * rx + sin[p] * ry
             ly = sin[p] * rx - cos[p] * ry
             fi = np.floor((lx - lo[0]) / voxel) + 1.0
@@ -292,10 +347,40 @@ def _clearance_kernel(
                 continue
             i, j = int(fi), int(fj)
             path = 1 if abs(lx) < half[p, g] else 0
-            for o in range(codes.shape[3]):
+            for o in range(n_open):
                 v = values[codes[i, j, m, o, path]]
                 if v < out[p, o, g]:
                     out[p, o, g] = v
+                    if v < stop[g] and not left[p, o]:
+                        left[p, o] = True
+                        open_left[p] += 1
+                        if open_left[p] == n_open:
+                            poses_left += 1
+
+
+@njit(cache=True)
+def _blocking_kernel(pts, centre, c, s, half, codes, values, lo, voxel, cap):  # pragma: no cover
+    """Kernel of :meth:`FingerPaths.blocking` (``codes`` of one opening: (nx, ny, nz, 2)):
+    the cells of :func:`_clearance_kernel`, the landing minimum, the count and height."""
+    nx, ny, nz = codes.shape[0] - 1, codes.shape[1] - 1, codes.shape[2] - 1
+    landing, blocked, height = cap, 0, 0.0
+    for k in range(pts.shape[0]):
+        rx, ry, rz = pts[k, 0] - centre[0], pts[k, 1] - centre[1], pts[k, 2] - centre[2]
+        lx = c * rx + s * ry
+        ly = s * rx - c * ry
+        fi = np.floor((lx - lo[0]) / voxel) + 1.0
+        fj = np.floor((ly - lo[1]) / voxel) + 1.0
+        fm = np.floor((-rz - lo[2]) / voxel) + 1.0
+        if not (0.0 < fi < nx and 0.0 < fj < ny and 0.0 < fm < nz):
+            continue
+        i, j, m = int(fi), int(fj), int(fm)
+        between = abs(lx) < half
+        if not between:
+            landing = min(landing, values[codes[i, j, m, 1]])
+        if values[codes[i, j, m, 1 if between else 0]] < 0.0:
+            blocked += 1
+            height = max(height, rz)
+    return landing, blocked, height
 
 
 def _framed_table(sweeps: Sequence[FingerSweep]) -> np.ndarray:

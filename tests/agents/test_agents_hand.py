@@ -21,21 +21,42 @@ from agents.hand import (
 )
 
 
-def naive_min(sweep, points, action, spread):
-    """Per point: the grasp frame by hand, the raw field's cell (CLEARANCE_CAP off the grid),
-    the cap, the minimum."""
+def naive_local(point, action):
+    """The grasp frame of one point, by hand."""
     c, s = np.cos(action[3]), np.sin(action[3])
+    r = point - action[:3]
+    return np.array([c * r[0] + s * r[1], s * r[0] - c * r[1], -r[2]])
+
+
+def naive_value(field, local):
+    """The raw field's cell (CLEARANCE_CAP off the grid), capped."""
+    idx = np.floor((local - _GRID_LO) / _VOXEL).astype(int)
+    if np.all(idx >= 0) and np.all(idx < field.shape):
+        return min(max(float(field[tuple(idx)]), -CLEARANCE_CAP), CLEARANCE_CAP)
+    return CLEARANCE_CAP
+
+
+def naive_min(sweep, points, action, spread):
+    """Per point: the grasp frame, the field's cell, the cap; the minimum."""
     out = CLEARANCE_CAP
     for p in points:
-        r = p - action[:3]
-        local = np.array([c * r[0] + s * r[1], s * r[0] - c * r[1], -r[2]])
+        local = naive_local(p, action)
         field = sweep.descent if spread is None or abs(local[0]) < spread / 2 else sweep.full
-        idx = np.floor((local - _GRID_LO) / _VOXEL).astype(int)
-        value = CLEARANCE_CAP
-        if np.all(idx >= 0) and np.all(idx < field.shape):
-            value = min(max(float(field[tuple(idx)]), -CLEARANCE_CAP), CLEARANCE_CAP)
-        out = min(out, value)
+        out = min(out, naive_value(field, local))
     return out
+
+
+def naive_blocking(sweep, points, action, spread):
+    """Landing (descent, outside the sides), count and height of the points in the path."""
+    landing, blocked, height = CLEARANCE_CAP, 0, 0.0
+    for p in points:
+        local = naive_local(p, action)
+        between = abs(local[0]) < spread / 2
+        if not between:
+            landing = min(landing, naive_value(sweep.descent, local))
+        if naive_value(sweep.descent if between else sweep.full, local) < 0:
+            blocked, height = blocked + 1, max(height, -local[2])
+    return landing, blocked, height
 
 
 @pytest.mark.parametrize("opening", [0.15, 0.8])
@@ -88,6 +109,40 @@ def test_one_pass_over_poses_and_openings_is_the_naive_lookup_of_each():
             want = naive_min(paths.sweeps[o], groups[g], action, spread)
             assert out[p, o, g] == want
             assert paths.sweeps[o].min_clearance(groups[g], action, spread) == want
+
+
+def test_blocking_is_the_naive_count_exactly():
+    paths = finger_paths((0.15, 0.5, 0.8))
+    rng = np.random.default_rng(3)
+    seen = 0
+    for _ in range(12):
+        pts = rng.uniform([-0.12, -0.12, 0.0], [0.12, 0.12, 0.05], (int(rng.integers(0, 400)), 3))
+        action = np.r_[rng.uniform(-0.02, 0.02, 2), rng.uniform(0.004, 0.02), rng.uniform(-4, 4)]
+        spread = float(rng.uniform(0.01, 0.04))
+        for o, sweep in enumerate(paths.sweeps):
+            got = paths.blocking(pts, action, spread, o)
+            assert got == naive_blocking(sweep, pts, action, spread)
+            seen += got[1] > 0
+    assert seen > 5  # the random points do fall in the fingers' path
+    with pytest.raises(ValueError, match="opening index 3"):
+        paths.blocking(pts, action, spread, 3)
+    with pytest.raises(ValueError, match=r"action must be a finite \[x, y, z, yaw\]"):
+        paths.blocking(pts, action[:3], spread, 0)
+
+
+def test_stop_below_leaves_only_poses_and_openings_below_their_bound():
+    paths = finger_paths((0.15, 0.5, 0.8))
+    rng = np.random.default_rng(5)
+    groups = [rng.uniform([-0.1, -0.1, 0.0], [0.1, 0.1, 0.05], (60, 3)) for _ in range(2)]
+    centre, yaws, spreads = np.array([0.0, 0.0, 0.01]), rng.uniform(-4, 4, 8), [0.03] * 8
+    exact = paths.min_clearances(groups, centre, yaws, spreads, (True, False))
+    stop = np.array([-0.004, 0.0])
+    got = paths.min_clearances(groups, centre, yaws, spreads, (True, False), stop_below=stop)
+    below = np.any(exact < stop, axis=2)  # (pose, opening) pairs the bound may leave
+    assert below.any() and not below.all()
+    np.testing.assert_array_equal(got[~below], exact[~below])  # the others are exact
+    assert np.all(got >= exact) and np.all(np.any(got[below] < stop, axis=1))
+    assert np.any(got[below] > exact[below])  # and some were left early
 
 
 def test_the_compact_table_holds_the_capped_fields_exactly():
