@@ -19,6 +19,7 @@ two processes may build the same one at once.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import inspect
 import os
 import tempfile
@@ -27,13 +28,10 @@ import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy import ndimage
-from scipy.spatial import ConvexHull
 
 from envs.jaco import FINGER_CLOSED, FINGER_OPEN, finger_hulls
 
@@ -64,8 +62,9 @@ CACHE_ENV = "BRICKPILE_CACHE"
 _CACHE_FORMAT = "finger-sweep 1"
 """Part of every stored field's digest: change it when the stored arrays change meaning."""
 
-_LIBRARIES = ("numpy", "scipy", "mujoco", "dm_control")
-"""Packages whose versions enter the digest: they compute the hulls and distance transforms."""
+_LIBRARIES = ("numpy", "scipy", "mujoco")
+"""Packages whose versions enter the digest: they compute the kinematics, hulls and distance
+transforms (dm_control's model files enter it by their contents)."""
 
 
 @dataclass(frozen=True)
@@ -81,25 +80,27 @@ class FingerSweep:
     opening: float
     full: np.ndarray
     descent: np.ndarray
-    _table: np.ndarray = field(init=False, repr=False, compare=False)
-    """The framed table of :func:`_framed_table` for this opening alone."""
-    _paths: list = field(init=False, repr=False, compare=False)
-    """This sweep's :class:`FingerPaths`, made on the first :meth:`min_clearance`."""
+    _made: dict = field(init=False, repr=False, compare=False)
+    """Made on first use: ``"table"``, the framed table of :func:`_framed_table` for this
+    opening alone, and ``"paths"``, this sweep's :class:`FingerPaths` (the planner needs
+    neither: it looks up :func:`finger_paths`)."""
 
     def __post_init__(self) -> None:
         if self.full.shape != self.descent.shape:
             raise ValueError(f"fields differ in shape: {self.full.shape} vs {self.descent.shape}")
-        object.__setattr__(self, "_table", _framed_table([self]))
-        object.__setattr__(self, "_paths", [])
+        object.__setattr__(self, "_made", {})
 
     def _values(self, local: np.ndarray, path: np.ndarray | int) -> np.ndarray:
         """Capped clearances of (m, 3) grasp-frame points to the whole path (``path`` 0) or the
         descent (1): the framed table's cell of each point, as the kernel finds it."""
-        nx, ny, nz = self._table.shape[:3]
+        if "table" not in self._made:
+            self._made["table"] = _framed_table([self])
+        table = self._made["table"]
+        nx, ny, nz = table.shape[:3]
         idx = np.floor((np.asarray(local) - _GRID_LO) / _VOXEL).astype(np.int64) + 1
         np.clip(idx, 0, np.array([nx - 1, ny - 1, nz - 1]), out=idx)
         cells = ((idx[:, 0] * ny + idx[:, 1]) * nz + idx[:, 2]) * 2 + path
-        raw = self._table.reshape(-1)[cells].astype(np.float64)
+        raw = table.reshape(-1)[cells].astype(np.float64)
         return np.clip(raw, -CLEARANCE_CAP, CLEARANCE_CAP)
 
     def clearance(self, local: np.ndarray, descent_only: bool = False) -> np.ndarray:
@@ -127,9 +128,9 @@ class FingerSweep:
         a = np.asarray(action, dtype=np.float64)
         if a.ndim != 1 or len(a) < 4 or not np.all(np.isfinite(a[:4])):
             raise ValueError(f"action must be a finite [x, y, z, yaw, ...], got {a}")
-        if not self._paths:
-            self._paths.append(FingerPaths((self,)))
-        paths = self._paths[0]
+        if "paths" not in self._made:
+            self._made["paths"] = FingerPaths((self,))
+        paths = self._made["paths"]
         out = _min_clearances(paths.codes, paths.values, [points], a[:3], a[3:4], [spread], [True])
         return float(out[0, 0, 0])
 
@@ -268,7 +269,9 @@ def _checked(points: np.ndarray, g: int) -> np.ndarray:
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points must have shape (m, 3), got {p.shape} (group {g})")
-    if not np.all(np.isfinite(p)):
+    # A finite sum means every entry is finite (NaN and inf propagate); only a sum that is
+    # not needs the per-entry check, which a huge finite cloud could also reach.
+    if not np.isfinite(p.sum()) and not np.all(np.isfinite(p)):
         raise ValueError(f"points contain NaN or inf (group {g}); drop invalid pixels first")
     return p
 
@@ -445,6 +448,7 @@ def sweep_digest(opening: float) -> str:
 
 @lru_cache(maxsize=1)
 def _inputs_digest() -> str:
+    """The part of :func:`sweep_digest` that every opening shares."""
     from envs.jaco import kinova_dir
 
     h = hashlib.sha256(_CACHE_FORMAT.encode())
@@ -457,7 +461,8 @@ def _inputs_digest() -> str:
     for f in sorted(p for p in model.rglob("*") if p.is_file()):
         h.update(f.relative_to(model).as_posix().encode())
         h.update(f.read_bytes())
-    h.update(repr([metadata.version(name) for name in _LIBRARIES]).encode())
+    versions = [importlib.import_module(name).__version__ for name in _LIBRARIES]
+    h.update(repr(versions).encode())
     return h.hexdigest()
 
 
@@ -513,6 +518,8 @@ def _build_fields(opening: float) -> dict[str, np.ndarray]:
 
 def _fill_between(grid: np.ndarray, centres: list[np.ndarray], a: float, b: float) -> None:
     """Mark the cells inside each finger link's hull spanning angles a and b."""
+    from scipy.spatial import ConvexHull  # only building needs it: stored fields load without
+
     for va, vb in zip(finger_hulls(a), finger_hulls(b), strict=True):
         pts = np.concatenate([va, vb])
         hull = ConvexHull(pts)
@@ -541,6 +548,8 @@ def _fill_between(grid: np.ndarray, centres: list[np.ndarray], a: float, b: floa
 
 
 def _signed_distance(occupied: np.ndarray) -> np.ndarray:
+    from scipy import ndimage  # only building needs it: stored fields load without
+
     outside = ndimage.distance_transform_edt(~occupied) * _VOXEL
     inside = ndimage.distance_transform_edt(occupied) * _VOXEL
     return np.where(occupied, -inside, outside).astype(np.float32)

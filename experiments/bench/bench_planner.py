@@ -69,15 +69,16 @@ def _jobs(scenes: int, bin_scenes: int, seed: int) -> list[tuple]:
     return jobs
 
 
-def _plan_pass(jobs: list[tuple]) -> tuple[list[float], list[list[dict]]]:
-    """One planning pass over every belief: seconds per belief and the grasps' fields."""
+def _plan_pass(jobs: list[tuple]) -> tuple[list[list[float]], list[list[dict]]]:
+    """One planning pass over every belief: [wall, CPU] seconds per belief and the grasps'
+    fields (CPU time is what a loaded machine distorts least)."""
     from agents.grasp import plan_grasps
 
     times, grasps = [], []
     for _, points, hyps, normals, obstacles in jobs:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         planned = plan_grasps(points, hyps, normals=normals, obstacles=obstacles)
-        times.append(time.perf_counter() - t0)
+        times.append([time.perf_counter() - t0, time.process_time() - c0])
         grasps.append([dataclasses.asdict(g) for g in planned])
     return times, grasps
 
@@ -143,12 +144,13 @@ def _planning(args: argparse.Namespace) -> int:
     layouts = [job[0] for job in jobs]
     for layout in dict.fromkeys(layouts):
         rows = [i for i, name in enumerate(layouts) if name == layout]
-        mine = float(np.mean(np.median(np.array(ours)[:, rows], axis=0)))
-        line = f"{layout} ({len(rows)} beliefs): this code {mine * 1e3:.1f} ms per belief"
-        if theirs:
-            other = float(np.mean(np.median(np.array(theirs)[:, rows], axis=0)))
-            line += f", baseline {other * 1e3:.1f} ms, ratio {other / mine:.2f}"
-        print(line)
+        for k, clock in enumerate(("wall", "CPU")):
+            mine = float(np.mean(np.median(np.array(ours)[:, rows, k], axis=0)))
+            line = f"{layout} ({len(rows)} beliefs), {clock}: this code {mine * 1e3:.1f} ms"
+            if theirs:
+                other = float(np.mean(np.median(np.array(theirs)[:, rows, k], axis=0)))
+                line += f", baseline {other * 1e3:.1f} ms, ratio {other / mine:.2f}"
+            print(line + " per belief")
     turned = sum(g["turn"] != 0.0 for planned in grasps for g in planned)
     print(f"{turned} of {n_hyp} grasps turned")
     if worker is not None:
@@ -170,10 +172,10 @@ def _first_belief_worker(obs_path: str) -> int:
     t2 = time.perf_counter()
     belief = build_belief(obs, info, seed=0)
     t3 = time.perf_counter()
-    done = time.time()
+    done, cpu = time.time(), time.process_time()
     build_belief(obs, info, seed=0)
     t4 = time.perf_counter()
-    shares = {"import": t1 - t0, "first": t3 - t2, "second": t4 - t3, "done": done}
+    shares = {"import": t1 - t0, "first": t3 - t2, "second": t4 - t3, "done": done, "cpu": cpu}
     print(json.dumps({**shares, "timings": belief.timings}), flush=True)
     return 0
 
@@ -211,12 +213,14 @@ def _first_belief(args: argparse.Namespace) -> int:
                 )
                 row = json.loads(out.stdout.strip().splitlines()[-1])
                 runs.append({**row, "wall": row["done"] - start})
-            med = {k: float(np.median([r[k] for r in runs])) for k in ("wall", "import", "first")}
+            keys = ("wall", "cpu", "import", "first")
+            med = {k: float(np.median([r[k] for r in runs])) for k in keys}
             second = float(np.median([r["second"] for r in runs]))
             plan = float(np.median([r["timings"].get("planning", np.nan) for r in runs]))
             print(
-                f"{name}: first belief {med['wall']:.2f} s after the process started "
-                f"(import {med['import']:.2f} s, build_belief {med['first']:.2f} s, of it "
+                f"{name}: first belief {med['wall']:.2f} s after the process started, "
+                f"{med['cpu']:.2f} s of its CPU time (import {med['import']:.2f} s, "
+                f"build_belief {med['first']:.2f} s, of it "
                 f"planning {plan:.2f} s); second belief {second:.2f} s; "
                 f"load {os.getloadavg()[0]:.1f}"
             )
