@@ -60,8 +60,11 @@ def _tangent(pts, depth, valid, v, u, dv, du, r, jump, out):
 
 
 @njit(cache=True)
-def _normals(pts, depth, valid, cam_pos, r, jump):
+def _normals(pts, depth, valid, cam_pos, radius_u, radius_v, jump):
     """Per-pixel unit normals facing the camera, lightly smoothed, and a curvature score.
+
+    The tangents are finite differences over ``radius_u[v, u]`` pixels along the row and
+    ``radius_v[v, u]`` along the column (int64 (H, W)), shortened where the far pixel is missing.
 
     Returns (normals (H, W, 3) float32, NaN where none; curvature (H, W) float32 in [0, 1],
     1 where no normal exists).
@@ -74,9 +77,9 @@ def _normals(pts, depth, valid, cam_pos, r, jump):
         for u in range(w):
             if not valid[v, u]:
                 continue
-            if not _tangent(pts, depth, valid, v, u, 0, 1, r, jump, tu):
+            if not _tangent(pts, depth, valid, v, u, 0, 1, radius_u[v, u], jump, tu):
                 continue
-            if not _tangent(pts, depth, valid, v, u, 1, 0, r, jump, tv):
+            if not _tangent(pts, depth, valid, v, u, 1, 0, radius_v[v, u], jump, tv):
                 continue
             nx = tu[1] * tv[2] - tu[2] * tv[1]
             ny = tu[2] * tv[0] - tu[0] * tv[2]
@@ -131,11 +134,14 @@ def _normals(pts, depth, valid, cam_pos, r, jump):
 
 
 @njit(cache=True)
-def _grow(pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chroma_lim, min_px):
+def _grow(
+    pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chroma_lim, weight, min_total
+):
     """Region growing over the 4-neighbourhood against each patch's running mean.
 
-    Seeds are taken in ``order``. Patches under ``min_px`` pixels are dissolved: their pixels
-    get label -2 (never a seed again, but still absorbable by later patches).
+    Seeds are taken in ``order``. Patches whose summed pixel ``weight`` ((H, W) float64: 1 per
+    pixel, or each pixel's area) is under ``min_total`` are dissolved: their pixels get label
+    -2 (never a seed again, but still absorbable by later patches).
     Returns (labels (H, W) int32 with -1 invalid / -2 leftover, number of patches).
     """
     h, w = depth.shape
@@ -151,6 +157,7 @@ def _grow(pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chr
         queue[0] = idx
         head = 0
         tail = 1
+        total = weight[sv, su]
         sn = np.zeros(3)
         sp = np.zeros(3)
         sc = np.zeros(3)
@@ -196,13 +203,14 @@ def _grow(pts, nrm, chroma, depth, valid, order, cos_angle, plane_tol, jump, chr
                 labels[qv, qu] = nreg
                 queue[tail] = qv * w + qu
                 tail += 1
+                total += weight[qv, qu]
                 inv = 1.0 / tail
                 for k in range(3):
                     sn[k] += nrm[qv, qu, k]
                     sp[k] += pts[qv, qu, k]
                     sc[k] += chroma[qv, qu, k]
                 nn = np.sqrt(sn[0] * sn[0] + sn[1] * sn[1] + sn[2] * sn[2])
-        if tail < min_px:
+        if total < min_total:
             for i in range(tail):
                 labels[queue[i] // w, queue[i] % w] = -2
         else:
@@ -341,8 +349,12 @@ N_STATS = len(PAIR_STATS)
 
 
 @njit(cache=True)
-def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
+def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch, step_u, step_v, reach):
     """Border statistics of every patch pair, from pixel pairs within ``radius`` pixels.
+
+    Of the offsets (dv, du) within ``radius``, a pixel (v, u) pairs only with those where
+    (du step_u[v, u])^2 + (dv step_v[v, u])^2 <= reach^2 (``step_*``: (H, W) float64, the
+    metres per pixel at the pixel's depth; all 1 with ``reach = radius``: every offset).
 
     Returns a (len(PAIR_STATS), n, n) float64 array, filled for i < j only; channel k is
     ``PAIR_STATS[k]`` (:data:`PAIR_STATS` documents each).
@@ -364,10 +376,14 @@ def _pair_stats(labels, pts, nrm, depth, rgb, nreg, radius, touch):
             a = labels[v, u]
             if a < 0:
                 continue
+            su = step_u[v, u]
+            sv = step_v[v, u]
             for dv, du in offs:
                 qv = v + dv
                 qu = u + du
                 if qv >= h or qu < 0 or qu >= w:
+                    continue
+                if (du * su) * (du * su) + (dv * sv) * (dv * sv) > reach * reach:
                     continue
                 b = labels[qv, qu]
                 if b < 0 or b == a:

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from perception import _kernels
-from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, MAX_PIXEL_RADIUS, SegmentConfig
 
 if TYPE_CHECKING:  # the camera dict's type; envs is not imported at run time
     from envs.camera import CameraInfo
@@ -221,6 +221,7 @@ class Cloud:
         curvature: (h, w) float32 normal spread, 0 on a perfect plane.
         chroma: (h, w, 3) float32 chromaticity ``rgb / max(sum(rgb), 0.15)``.
         cam_pos: (3,) camera position in the table frame.
+        focal: (fx, fy) focal lengths (px) of the camera, for the metric settings.
     """
 
     box: tuple[int, int, int, int]
@@ -232,6 +233,51 @@ class Cloud:
     curvature: np.ndarray
     chroma: np.ndarray
     cam_pos: np.ndarray
+    focal: tuple[float, float] = (1.0, 1.0)
+
+    def pixel_areas(self) -> np.ndarray:
+        """(h, w) float64 footprint (m^2) of each pixel at its depth (:func:`pixel_areas`)."""
+        return pixel_areas(self.depth, self.focal)
+
+
+def pixel_areas(depth: np.ndarray, focal: tuple[float, float]) -> np.ndarray:
+    """The area (m^2) each pixel covers on a surface facing the camera at its depth.
+
+    A pixel at depth z spans z / fx metres across and z / fy metres down, so it covers
+    (z / fx)(z / fy) m^2; 0 where the depth is 0.
+
+    Args:
+        depth: (h, w) depth in metres.
+        focal: (fx, fy) in pixels.
+    """
+    z = np.asarray(depth, dtype=np.float64)
+    return z * z / (float(focal[0]) * float(focal[1]))
+
+
+def pixel_radii(length: float, depth: np.ndarray, f: float) -> np.ndarray:
+    """(h, w) int64 number of pixels spanning ``length`` metres at each pixel's depth.
+
+    ``round(length * f / z)``, at least 1 and at most :data:`MAX_PIXEL_RADIUS` (also where the
+    depth is 0).
+    """
+    z = np.asarray(depth, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        px = np.where(z > 0, length * float(f) / np.where(z > 0, z, 1.0), 1.0)
+    return np.clip(np.rint(px), 1, MAX_PIXEL_RADIUS).astype(np.int64)
+
+
+def normal_radii(
+    depth: np.ndarray, focal: tuple[float, float], config: SegmentConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """(h, w) int64 finite-difference offsets along rows (u) and columns (v) for the normals:
+    ``config.normal_radius`` everywhere, or ``config.normal_offset`` at each pixel's depth."""
+    if config.normal_offset is None:
+        r = np.full(np.shape(depth), config.normal_radius, dtype=np.int64)
+        return r, r
+    return (
+        pixel_radii(config.normal_offset, depth, focal[0]),
+        pixel_radii(config.normal_offset, depth, focal[1]),
+    )
 
 
 def above_table(points: np.ndarray, config: SegmentConfig = DEFAULT_CONFIG) -> np.ndarray:
@@ -304,8 +350,11 @@ def build_cloud(
     dep = np.ascontiguousarray(depth[crop], dtype=np.float32)
     col = np.ascontiguousarray(colour[crop])
     cam_pos = np.asarray(camera["cam_to_world"], dtype=np.float64)[:3, 3].copy()
+    k = np.asarray(camera["intrinsics"], dtype=np.float64)
+    focal = (float(k[0, 0]), float(k[1, 1]))
+    radius_u, radius_v = normal_radii(dep, focal, config)
     normals, curvature = _kernels._normals(
-        pts, dep, valid, cam_pos, config.normal_radius, config.normal_jump
+        pts, dep, valid, cam_pos, radius_u, radius_v, config.normal_jump
     )
     chroma = col / np.maximum(col.sum(axis=2, keepdims=True), np.float32(0.15))
     return Cloud(
@@ -318,4 +367,5 @@ def build_cloud(
         curvature,
         np.ascontiguousarray(chroma, dtype=np.float32),
         cam_pos,
+        focal,
     )

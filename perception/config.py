@@ -9,8 +9,18 @@ Richtsfeld et al. (IROS 2012), the paper's reference [11] (0.6 rad, 20 mm, at le
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 from typing import Any
+
+import numpy as np
+
+PHYSICAL_FIELDS = ("min_patch_area", "normal_offset", "window_distance")
+"""Settings in metric units that, when set, replace a pixel setting (see :class:`SegmentConfig`)."""
+
+MAX_PIXEL_RADIUS = 64
+"""Cap (px) on the pixel radii derived from metric settings: a window of 1 cm seen from 8 cm
+with f = 525 px; nearer surfaces are outside any sensor's depth range."""
 
 
 @dataclass(frozen=True)
@@ -25,8 +35,13 @@ class SegmentConfig:
             to the cloud with RANSAC first (for cameras whose pose relative to the table is
             only approximate).
         crop_margin: Pixels added around the bounding box of above-table points before the
-            patch stage, which runs on that crop only.
+            patch stage, which runs on that crop only. It pads the crop with pixels no stage
+            reads (every stage looks at valid pixels only), so it has no physical counterpart.
         normal_radius: Pixel offset of the finite differences used for normals.
+        normal_offset: When set, replaces ``normal_radius``: the offset (m) of the finite
+            differences at each pixel's depth z, ``round(normal_offset * f / z)`` pixels (at
+            least 1, at most :data:`MAX_PIXEL_RADIUS`) with f = fx along rows and fy along
+            columns.
         normal_jump: Depth difference (m) beyond which a neighbour is treated as another
             surface when computing and smoothing normals.
         normal_angle: Largest angle (rad) between a pixel normal and a growing patch's mean
@@ -38,6 +53,10 @@ class SegmentConfig:
             the patch's mean chromaticity.
         min_patch_pixels: Patches smaller than this are dissolved and their pixels offered to
             neighbouring patches.
+        min_patch_area: When set, replaces ``min_patch_pixels``: patches whose area (m^2) is
+            below this are dissolved, the area being the sum of their pixels' footprints at
+            their depth z, (z / fx) (z / fy) (the area a pixel covers on a surface facing the
+            camera), so a patch's fate does not depend on image size or distance.
         reassign_passes: Number of dilation passes that hand leftover pixels to neighbouring
             patches (each pass grows patches by at most one pixel).
         reassign_plane_factor: Leftover pixels join a neighbour patch when within this
@@ -52,6 +71,10 @@ class SegmentConfig:
             closer than this (m) in 3-D.
         touch_min_pairs: See ``touch_distance``.
         window_radius: Image radius (px) searched for touching pixel pairs.
+        window_distance: When set, replaces ``window_radius``: pixel pairs are searched within
+            this lateral distance (m) at the first pixel's depth z, i.e. offsets (du, dv) with
+            (du z / fx)^2 + (dv z / fy)^2 <= window_distance^2 (at most
+            :data:`MAX_PIXEL_RADIUS` pixels either way).
         prob_floor: Probabilities are clipped to ``[prob_floor, 1 - prob_floor]`` so that
             every P(c_ij) is strictly inside (0, 1), which the sampler's ergodicity needs.
         ransac_iterations: RANSAC hypotheses for ``table_mode="ransac"``.
@@ -75,6 +98,9 @@ class SegmentConfig:
     touch_distance: float = 0.01
     touch_min_pairs: int = 3
     window_radius: int = 6
+    min_patch_area: float | None = None
+    normal_offset: float | None = None
+    window_distance: float | None = None
     prob_floor: float = 1e-3
     ransac_iterations: int = 200
     ransac_seed: int = 0
@@ -96,6 +122,10 @@ class SegmentConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)} must be positive")
+        for name in PHYSICAL_FIELDS:
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, int | float) and 0 < value < np.inf):
+                raise ValueError(f"{name}={value!r} must be None or a positive length/area")
         for name in (
             "normal_radius",
             "min_patch_pixels",
@@ -111,8 +141,21 @@ class SegmentConfig:
             raise ValueError(f"prob_floor={self.prob_floor} is outside (0, 0.5)")
 
     def to_dict(self) -> dict[str, Any]:
-        """Returns the settings as a JSON-serialisable dict."""
-        return asdict(self)
+        """Returns the settings as a JSON-serialisable dict.
+
+        The metric settings appear only when set, so the dict of a pixel-only config is the
+        one recorded with the shipped models before they existed.
+        """
+        out = asdict(self)
+        for name in PHYSICAL_FIELDS:
+            if out[name] is None:
+                del out[name]
+        return out
+
+    @property
+    def metric(self) -> bool:
+        """Whether any metric setting (:data:`PHYSICAL_FIELDS`) is set."""
+        return any(getattr(self, name) is not None for name in PHYSICAL_FIELDS)
 
 
 DEFAULT_CONFIG = SegmentConfig()
@@ -140,10 +183,35 @@ stops growing, and colour enters only as pair features: printed packaging otherw
 object into dozens of patches. The depth thresholds are wider than in simulation because a
 Kinect v1 quantises depth in steps of about 2.85e-3 z^2 m (3 mm at 1 m, 6 mm at 1.5 m; the OSD
 objects lie 0.5-1.7 m away), and the 1 cm table margin is about three noise steps at 1 m.
-Patches under 150 pixels (about 4 cm^2 at 1 m) are dissolved into their neighbours: OSD
+Patches under 150 pixels (5.4 cm^2 at 1 m) are dissolved into their neighbours: OSD
 objects are large (boxes, mugs, bowls), and smaller patches were mostly noise on edges. The
 touching window is 4 px (8 mm at 1 m, close to ``touch_distance``) instead of 6: the real
 crops hold ~5x more pixels than the simulated ones."""
+
+OSD_REFERENCE_DEPTH = 1.0
+"""Depth (m) at which :data:`REAL_CONFIG`'s pixel settings are converted to metric ones for
+:data:`OSD_CONFIG` (the OSD objects lie 0.5-1.7 m from a Kinect v1 with f = 525 px)."""
+
+_KINECT_PIXEL = OSD_REFERENCE_DEPTH / 525.0  # m across one Kinect v1 pixel at the reference depth
+
+OSD_CONFIG = dataclasses.replace(
+    REAL_CONFIG,
+    normal_offset=3 * _KINECT_PIXEL,
+    window_distance=4 * _KINECT_PIXEL,
+    min_patch_area=1e-4,
+)
+"""The real-frame settings in metric units: the same patches at any image size or distance.
+
+:data:`REAL_CONFIG` with its pixel settings converted at 1 m from a Kinect v1 (f = 525 px):
+normals over +-5.7 mm (3 px) and a touching window of 7.6 mm (4 px). The smallest patch is
+1 cm^2 (28 px at 1 m, 33 px at the simulated bricks' 0.92 m, 142 px at 0.44 m) instead of
+150 px (5.4 cm^2 at 1 m), chosen on the OSD learn scenes and on 30 simulated ``BrickPile-v0``
+scenes (reset seeds from SHA-256 of ``"osd-config/tune/<i>"``): with 150 px a simulated brick
+got 0.59 patches and 30% of the bricks none at all; with 1 cm^2, 2.16 patches and 1.1% (0.85
+cm^2: 2.37, but 6.0 patches per object on OSD learn, median over scenes, against 5.5).
+Everything else, geometry only (no colour limit), is :data:`REAL_CONFIG`'s. Use it with the
+real pair model (``load_default_model("real")``), which was trained on :data:`REAL_CONFIG`'s
+patches."""
 
 DOMAIN_CONFIGS: dict[str, SegmentConfig] = {"sim": DEFAULT_CONFIG, "real": REAL_CONFIG}
 """Settings per kind of input: ``"sim"`` (``BrickPile-v0``, the default) and ``"real"``."""

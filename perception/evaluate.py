@@ -96,6 +96,7 @@ class PairRecord:
         """Pooled patch and pair figures (JSON-serialisable)."""
         q = self.patches
         n = sum(p.n_patches for p in q)
+        objects = sum(p.n_objects for p in q)
         ep, et = np.concatenate(self.edge_prob), np.concatenate(self.edge_truth)
         op, ot = np.concatenate(self.other_prob), np.concatenate(self.other_truth)
         return {
@@ -104,9 +105,11 @@ class PairRecord:
             "purity_pooled": sum(p.n_pure for p in q) / max(n, 1),
             "spanning_pooled": sum(p.n_spanning for p in q) / max(n, 1),
             "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q), 1),
-            "patches_per_object_pooled": n / max(sum(p.n_objects for p in q), 1),
+            "patches_per_object_pooled": n / max(objects, 1),
             "patches_per_object_median": float(np.median([p.patches_per_object for p in q])),
             "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q), 1),
+            "objects_without_patch": sum(p.n_uncovered for p in q) / max(objects, 1),
+            "objects_no_patch_majority": sum(p.n_unmatched for p in q) / max(objects, 1),
             "touching_pairs": probability_quality(ep, et),
             "touching_reliability": reliability_table(ep, et).tolist(),
             "group_pairs": probability_quality(op, ot),

@@ -15,7 +15,7 @@ import numpy as np
 
 from perception import _kernels
 from perception.cloud import Cloud
-from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, MAX_PIXEL_RADIUS, SegmentConfig
 from perception.graph import connected_groups, group_index, segment_boundaries
 from perception.patches import Patches
 
@@ -139,6 +139,28 @@ def _boundary_min_distances(
     return _kernels._pair_min_distances(pts, sub_starts, sub_counts, pairs)
 
 
+def touch_window(
+    cloud: Cloud, mask: np.ndarray, config: SegmentConfig
+) -> tuple[int, np.ndarray, np.ndarray, float]:
+    """The window searched for touching pixel pairs, as :func:`_kernels._pair_stats` takes it.
+
+    Returns:
+        (largest pixel radius, metres per pixel along rows and columns at each pixel's depth,
+        reach): ``window_radius`` pixels with unit steps, or ``window_distance`` metres with
+        steps z / fx and z / fy and the radius that reach needs at the nearest pixel of
+        ``mask`` (at most :data:`perception.config.MAX_PIXEL_RADIUS`).
+    """
+    shape = cloud.depth.shape
+    if config.window_distance is None:
+        ones = np.ones(shape)
+        return config.window_radius, ones, ones, float(config.window_radius)
+    z = cloud.depth.astype(np.float64)
+    step_u, step_v = z / cloud.focal[0], z / cloud.focal[1]
+    near = float(z[mask].min()) if mask.any() else 1.0
+    px = config.window_distance * max(cloud.focal) / max(near, 1e-9)
+    return int(min(np.ceil(px), MAX_PIXEL_RADIUS)), step_u, step_v, float(config.window_distance)
+
+
 def pair_features(
     cloud: Cloud, patches: Patches, config: SegmentConfig = DEFAULT_CONFIG
 ) -> PairFeatures:
@@ -147,7 +169,8 @@ def pair_features(
     Args:
         cloud: The cropped cloud the patches were grown on.
         patches: Output of :func:`perception.patches.grow_patches`.
-        config: ``touch_distance``, ``touch_min_pairs`` and ``window_radius``.
+        config: ``touch_distance``, ``touch_min_pairs`` and ``window_radius`` (or, when
+            set, ``window_distance``).
 
     Returns:
         The pair features of the frame.
@@ -158,6 +181,7 @@ def pair_features(
         z = np.zeros((0, 2), dtype=np.int64)
         return PairFeatures(z, (), np.zeros((0, nf)), z.copy(), np.zeros((0, mf)))
     normals = np.nan_to_num(cloud.normals)
+    radius, step_u, step_v, reach = touch_window(cloud, patches.labels >= 0, config)
     st = _kernels._pair_stats(
         patches.labels,
         cloud.points,
@@ -165,8 +189,11 @@ def pair_features(
         cloud.depth,
         cloud.rgb,
         n,
-        config.window_radius,
+        radius,
         config.touch_distance,
+        step_u,
+        step_v,
+        reach,
     )
     touching = st[_kernels.N3D] >= config.touch_min_pairs
     ii, jj = np.nonzero(np.triu(touching, k=1))

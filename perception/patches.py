@@ -5,7 +5,8 @@ Seeds are taken from the flattest pixels first (lowest normal spread). A patch g
 normal, the pixel is within ``plane_distance`` of the plane through the running mean point, its
 depth differs from the neighbour it is reached from by at most ``depth_jump``, and its
 chromaticity is within ``chroma_limit`` of the patch's mean. Patches under
-``min_patch_pixels`` are dissolved; their pixels are handed to touching patches whose refitted
+``min_patch_pixels`` (or, when set, an area under ``min_patch_area`` at their depth) are
+dissolved; their pixels are handed to touching patches whose refitted
 (PCA) plane, normal and colour they fit, and otherwise dropped: the normal check keeps crease
 pixels of a neighbouring same-coloured object from joining as thin strips, the main source of
 impure patches before it. Finally boundary pixels move to a neighbouring patch whose plane
@@ -78,13 +79,24 @@ def _relabel(labels: np.ndarray) -> tuple[np.ndarray, int]:
     return out, len(uniq)
 
 
+def patch_weights(cloud: Cloud, config: SegmentConfig) -> tuple[np.ndarray, float]:
+    """(h, w) float64 weight per pixel and the smallest total weight of a kept patch.
+
+    1 per pixel against ``min_patch_pixels``, or each pixel's footprint at its depth
+    (:meth:`Cloud.pixel_areas`, m^2) against ``min_patch_area`` when that is set.
+    """
+    if config.min_patch_area is None:
+        return np.ones(cloud.depth.shape), float(config.min_patch_pixels)
+    return cloud.pixel_areas(), float(config.min_patch_area)
+
+
 def grow_patches(cloud: Cloud, config: SegmentConfig = DEFAULT_CONFIG) -> Patches:
     """Over-segments a cropped cloud into surface patches.
 
     Args:
         cloud: Output of :func:`perception.cloud.build_cloud`.
         config: Thresholds (``normal_angle``, ``plane_distance``, ``depth_jump``,
-            ``chroma_limit``, ``min_patch_pixels``, ``reassign_*``).
+            ``chroma_limit``, ``min_patch_pixels`` or ``min_patch_area``, ``reassign_*``).
 
     Returns:
         The patches, numbered in raster order of their first pixel.
@@ -92,6 +104,7 @@ def grow_patches(cloud: Cloud, config: SegmentConfig = DEFAULT_CONFIG) -> Patche
     seedable = cloud.valid & np.isfinite(cloud.normals[..., 0])
     curv = np.where(seedable, cloud.curvature, np.float32(2.0)).ravel()
     order = np.argsort(curv, kind="stable")[: int(seedable.sum())]
+    weight, min_weight = patch_weights(cloud, config)
     labels, n = _kernels._grow(
         cloud.points,
         cloud.normals,
@@ -103,7 +116,8 @@ def grow_patches(cloud: Cloud, config: SegmentConfig = DEFAULT_CONFIG) -> Patche
         config.plane_distance,
         config.depth_jump,
         config.chroma_limit,
-        config.min_patch_pixels,
+        weight,
+        min_weight,
     )
     # Valid pixels that never joined a patch are leftovers too (e.g. no normal).
     labels[(labels == -1) & cloud.valid] = -2

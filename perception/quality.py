@@ -66,6 +66,9 @@ class PatchQuality:
         object_pixels: Visible object pixels.
         pure_pixels: Patch pixels on their patch's majority object.
         patch_pixels: Pixels in patches.
+        n_uncovered: Visible objects with no pixel in any patch.
+        n_unmatched: Visible objects that are no patch's majority object (merged into a patch
+            of another object, or uncovered).
     """
 
     n_patches: int
@@ -76,6 +79,8 @@ class PatchQuality:
     object_pixels: int
     pure_pixels: int
     patch_pixels: int
+    n_uncovered: int = 0
+    n_unmatched: int = 0
 
     @property
     def purity(self) -> float:
@@ -99,15 +104,19 @@ def patch_quality(segment_map: np.ndarray, truth: np.ndarray) -> PatchQuality:
     majority, shares = patch_shares(segment_map, truth)
     sizes = np.bincount(segment_map[segment_map >= 0], minlength=len(majority))
     objects = truth >= 0
+    visible = np.unique(truth[objects])
+    covered = np.unique(truth[objects & (segment_map >= 0)])
     return PatchQuality(
         n_patches=len(majority),
-        n_objects=len(np.unique(truth[objects])),
+        n_objects=len(visible),
         n_pure=int((shares[:, 0] >= PURE_SHARE).sum()),
         n_spanning=int((shares[:, 1] >= SPAN_SHARE).sum()),
         covered_pixels=int((objects & (segment_map >= 0)).sum()),
         object_pixels=int(objects.sum()),
         pure_pixels=int(np.rint(shares[:, 0] * sizes).sum()),
         patch_pixels=int(sizes.sum()),
+        n_uncovered=len(np.setdiff1d(visible, covered)),
+        n_unmatched=len(np.setdiff1d(visible, majority)),
     )
 
 

@@ -69,7 +69,9 @@ def test_non_touching_pairs_inside_a_group_get_non_neighbour_features():
     assert x[NN["normal_alignment"]] == pytest.approx(1.0, abs=1e-6)
 
 
-def _naive_pair_stats(labels, pts, nrm, depth, rgb, n, radius, touch):
+def _naive_pair_stats(labels, pts, nrm, depth, rgb, n, radius, touch, steps=None, reach=None):
+    """The kernel's sums by brute force; with ``steps`` ((step_u, step_v) arrays) only pairs
+    whose offset spans at most ``reach`` metres at the first pixel count."""
     st = np.zeros((len(_kernels.PAIR_STATS), n, n))
     st[9] = np.inf
     h, w = labels.shape
@@ -79,6 +81,11 @@ def _naive_pair_stats(labels, pts, nrm, depth, rgb, n, radius, touch):
                 for qu in range(w):
                     dv, du = qv - v, qu - u
                     if dv < 0 or (dv == 0 and du <= 0) or dv * dv + du * du > radius * radius:
+                        continue
+                    if (
+                        steps is not None
+                        and np.hypot(du * steps[0][v, u], dv * steps[1][v, u]) > reach
+                    ):
                         continue
                     a, b = labels[v, u], labels[qv, qu]
                     if a < 0 or b < 0 or a == b:
@@ -114,11 +121,20 @@ def test_border_kernel_matches_a_naive_loop_over_pixel_pairs():
     nrm = (nrm / np.linalg.norm(nrm, axis=2, keepdims=True)).astype(np.float32)
     depth = rng.uniform(0.6, 0.7, size=(h, w)).astype(np.float32)
     rgb = rng.uniform(size=(h, w, 3)).astype(np.float32)
-    got = _kernels._pair_stats(labels, pts, nrm, depth, rgb, n, 3, 0.015)
+    ones = np.ones((h, w))
+    got = _kernels._pair_stats(labels, pts, nrm, depth, rgb, n, 3, 0.015, ones, ones, 3.0)
     want = _naive_pair_stats(labels, pts, nrm, depth, rgb, n, 3, 0.015)
     upper = np.triu(np.ones((n, n), bool), k=1)
     np.testing.assert_allclose(got[:, upper], want[:, upper], rtol=1e-5, atol=1e-9)
     assert want[4][upper].sum() > 0 and want[0][upper].sum() > 0  # the case exercises both
+    # A metric window: s per pixel across, 2 s down, reach 3 s at every pixel keeps the
+    # offsets with du^2 + 4 dv^2 <= 9 of the radius-3 disc (s = 2^-10 m: exact in binary).
+    s = 2.0**-10
+    steps = (ones * s, ones * 2 * s)
+    got = _kernels._pair_stats(labels, pts, nrm, depth, rgb, n, 3, 0.015, *steps, 3 * s)
+    want_metric = _naive_pair_stats(labels, pts, nrm, depth, rgb, n, 3, 0.015, steps, 3 * s)
+    np.testing.assert_allclose(got[:, upper], want_metric[:, upper], rtol=1e-5, atol=1e-9)
+    assert 0 < want_metric[0][upper].sum() < want[0][upper].sum()
 
 
 def test_front_distances_are_signed_toward_the_camera():
