@@ -9,6 +9,13 @@ hypotheses matching the objects)::
 
     python -m perception.evaluate --scenes 50 --first-seed 100000
     python -m perception.evaluate --osd ../shared/data/osd/test --first 0 --count 40
+    python -m perception.evaluate --osd ../shared/data/osd/test --count 40 --config osd
+    python -m perception.evaluate --osd ../shared/data/osd/test --count 40 --decisions
+
+``--config`` names the settings (``sim``: ``DEFAULT_CONFIG`` with the simulated pair model;
+``real``: ``REAL_CONFIG``, ``osd``: the metric ``OSD_CONFIG``, both with the real pair model);
+``--decisions`` runs the best-object and best-composition rules on every OSD frame
+(:func:`perception.evaluate_osd.evaluate_decisions`, ``osd`` settings unless given).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
 from perception.quality import (
@@ -40,6 +47,25 @@ if TYPE_CHECKING:
     from envs.camera import CameraInfo
 
 EVAL_FIRST_SEED = 100_000  # training uses seeds 0.. with objects="training"
+
+SETTINGS: dict[str, tuple[SegmentConfig, str]] = {
+    "sim": (DEFAULT_CONFIG, "sim"),
+    "real": (REAL_CONFIG, "real"),
+    "osd": (OSD_CONFIG, "real"),
+}
+"""``--config`` names: the settings and the domain of the pair model they go with."""
+
+
+def named_seeds(name: str, count: int) -> list[int]:
+    """``count`` reset seeds derived from a name (the first 31 bits of SHA-256 of
+    ``"name/i"``), so that a set of evaluation scenes is named rather than numbered."""
+    import hashlib
+
+    out = []
+    for i in range(count):
+        digest = hashlib.sha256(f"{name}/{i}".encode()).digest()
+        out.append(int.from_bytes(digest[:4], "little") & 0x7FFFFFFF)
+    return out
 
 
 def pair_outcomes(
@@ -233,6 +259,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--count", type=int, default=None, help="with --osd: number of scenes")
     parser.add_argument("--reliability", help="write a reliability diagram (PNG) here")
     parser.add_argument(
+        "--config",
+        choices=sorted(SETTINGS),
+        help="settings and pair model (default: sim for brick scenes, real for --osd, "
+        "osd for --decisions)",
+    )
+    parser.add_argument(
+        "--decisions",
+        action="store_true",
+        help="with --osd: the paper's mechanism per frame (h* misses, rules' choices)",
+    )
+    parser.add_argument(
+        "--seed-name",
+        help="brick scenes with reset seeds derived from this name (see named_seeds) "
+        "instead of --first-seed",
+    )
+    parser.add_argument(
         "--sampler", action="store_true", help="also run Algorithm 2 on every brick scene"
     )
     parser.add_argument(
@@ -243,20 +285,37 @@ def main(argv: list[str] | None = None) -> None:
         help="more BrickPile-v0 arguments, e.g. --env palette=1 --env sensor=kinect",
     )
     args = parser.parse_args(argv)
-    model = load_model(args.model) if args.model else None
+    if args.decisions and not args.osd:
+        raise SystemExit("--decisions needs --osd DIR")
+    default = "osd" if args.decisions else "real" if args.osd else "sim"
+    config, domain = SETTINGS[args.config or default]
+    model = load_model(args.model) if args.model else load_default_model(domain)
     if args.osd:
-        from perception.evaluate_osd import evaluate_osd
+        from perception.evaluate_osd import decisions_summary, evaluate_decisions, evaluate_osd
         from perception.osd import scene_names
 
         names = scene_names(args.osd)
         stop = None if args.count is None else args.first + args.count
         names = names[args.first : stop]
-        _print_summary(evaluate_osd(args.osd, model=model, names=names).summary(), args.reliability)
+        if args.decisions:
+            frames = evaluate_decisions(args.osd, model=model, config=config, names=names)
+            print(json.dumps(decisions_summary(frames), indent=1))
+            return
+        ev = evaluate_osd(args.osd, model=model, config=config, names=names)
+        _print_summary(ev.summary(), args.reliability)
         return
-    seeds = range(args.first_seed, args.first_seed + args.scenes)
+    if args.seed_name:
+        seeds = named_seeds(args.seed_name, args.scenes)
+    else:
+        seeds = range(args.first_seed, args.first_seed + args.scenes)
     env_kwargs = dict(_env_argument(text) for text in args.env)
     ev = evaluate(
-        seeds, model=model, depth_noise=not args.clean, env_kwargs=env_kwargs, sampler=args.sampler
+        seeds,
+        model=model,
+        depth_noise=not args.clean,
+        config=config,
+        env_kwargs=env_kwargs,
+        sampler=args.sampler,
     )
     _print_summary(ev.summary(), args.reliability)
 

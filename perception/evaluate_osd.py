@@ -1,15 +1,21 @@
 """The whole pipeline on real labelled frames (OSD): patches, P(c_ij), sampler, hypotheses.
 
-Per scene: :func:`perception.segment` with ``domain="real"`` on the frame and the camera dict of
+Per scene: :func:`perception.segment` with the real-frame settings (:data:`REAL_CONFIG`, or
+the metric :data:`OSD_CONFIG`) and the real pair model on the frame and the camera dict of
 :func:`perception.camera_from_table`; patch quality against the labelled objects; the pair
 probabilities of touching and of non-touching same-group pairs against the truth; Algorithm 2
 (:func:`sampler.sample_compositions`, the paper's settings) with its convergence diagnostics;
 and the downstream quality the agents rely on: does the most likely composition contain each
 labelled object (IoU >= 0.8), and does some hypothesis of existence >= 0.5 match it.
+
+:func:`evaluate_decisions` asks the paper's question on the same frames: which true objects
+does the most likely composition h* miss although some composition holds them, and do the
+best-object (Eq. 3) and best-composition (Eq. 2) rules choose a true object.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from perception.config import REAL_CONFIG, SegmentConfig
+from perception.config import OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.evaluate import PairRecord
 from perception.model import PairModel, load_default_model
 from perception.osd import OsdScene, load_scene, scene_names
@@ -164,3 +170,197 @@ def evaluate_osd(
     for name in names:
         ev.add(load_scene(folder, name), model, config, sampler_config)
     return ev
+
+
+HELD_EXISTENCE = 0.1
+"""Issue 19's threshold: a true object is *held* by the distribution when a hypothesis of
+existence >= 0.1 matches it (IoU >= :data:`MATCH_IOU`)."""
+
+
+def missed_by_hstar(
+    hypotheses: list[frozenset[int]] | list[tuple[int, ...]],
+    existence: np.ndarray,
+    most_likely: list[frozenset[int]] | list[tuple[int, ...]],
+    overlap: np.ndarray,
+    patch_sizes: np.ndarray,
+    object_sizes: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which true objects the distribution holds, and which of those h* misses.
+
+    Args:
+        hypotheses: Every object hypothesis (patch sets) of the distribution.
+        existence: (len(hypotheses),) their existence probabilities.
+        most_likely: The objects of the most likely composition h*.
+        overlap, patch_sizes, object_sizes: As for :func:`matched_objects`.
+
+    Returns:
+        (held, missed): (m,) bool; ``held[o]`` when a hypothesis of existence >=
+        :data:`HELD_EXISTENCE` matches object o, ``missed[o]`` when o is held and no object of
+        h* matches it. Objects without visible pixels are neither.
+    """
+    existence = np.asarray(existence, dtype=np.float64)
+    if len(existence) != len(hypotheses):
+        raise ValueError(f"{len(existence)} existence values for {len(hypotheses)} hypotheses")
+    visible = np.asarray(object_sizes) > 0
+    likely = [h for h, p in zip(hypotheses, existence, strict=True) if p >= HELD_EXISTENCE]
+    held = matched_objects(likely, overlap, patch_sizes, object_sizes) & visible
+    in_hstar = matched_objects(most_likely, overlap, patch_sizes, object_sizes)
+    return held, held & ~in_hstar
+
+
+def is_true_object(
+    segments: frozenset[int] | tuple[int, ...],
+    overlap: np.ndarray,
+    patch_sizes: np.ndarray,
+    object_sizes: np.ndarray,
+) -> bool:
+    """Whether a hypothesis matches a labelled object (IoU >= :data:`MATCH_IOU`)."""
+    if not len(segments):
+        return False
+    return bool(matched_objects([segments], overlap, patch_sizes, object_sizes).any())
+
+
+DECISION_RULES = ("best-object", "best-composition")
+"""The rules :func:`evaluate_decisions` runs (``agents.BestObject``, ``agents.BestComposition``)."""
+
+
+@dataclass(frozen=True)
+class FrameDecisions:
+    """The paper's mechanism on one labelled frame.
+
+    Attributes:
+        name: Scene name.
+        objects: Labelled objects with visible pixels.
+        held: Objects matched by a hypothesis of existence >= :data:`HELD_EXISTENCE`.
+        missed: Held objects that no object of h* matches.
+        hypotheses: Object hypotheses in the distribution.
+        valid: Hypotheses with a valid grasp (spread within the paper's 4 cm).
+        chosen: Per rule, the chosen hypothesis' sorted segment ids, ``None`` when it stopped.
+        true_object: Per rule, whether the choice matches a labelled object (``None``: stopped).
+    """
+
+    name: str
+    objects: int
+    held: int
+    missed: int
+    hypotheses: int
+    valid: int
+    chosen: dict[str, tuple[int, ...] | None]
+    true_object: dict[str, bool | None]
+
+
+def frame_decisions(
+    scene: OsdScene,
+    model: PairModel,
+    utility: Any,
+    config: SegmentConfig = OSD_CONFIG,
+    sampler_config: SamplerConfig | None = None,
+    seed: int = 0,
+) -> FrameDecisions:
+    """Perception, Algorithm 2, grasp planning and both rules on one labelled frame.
+
+    ``utility``: U(h, a) (``agents.utility.load_grasp_model()``). The belief is built from the
+    public pieces of ``agents`` (``hypotheses_from``, ``Belief``) as ``agents.build_belief``
+    does, without the simulator-only steps (fixtures, ground-truth hypotheses).
+    """
+    from agents import Belief, BestComposition, BestObject
+    from agents.belief import hypotheses_from
+
+    g = segment(scene.rgb, scene.depth, scene.camera, model, config)
+    dist = sample_compositions(g.n_segments, g.edges, g.prob, sampler_config, seed)
+    hyps, index, most_likely = hypotheses_from(g, dist, utility)
+    belief = Belief(
+        graph=g,
+        distribution=dist,
+        hypotheses=hyps,
+        index=index,
+        most_likely=most_likely,
+        truth=None,
+        seed=int(seed),
+    )
+    truth = scene.truth
+    visible = np.bincount(truth[truth >= 0], minlength=int(truth.max()) + 1)
+    overlap = object_overlap(g.segment_map, truth, g.n_segments)
+    sizes = np.bincount(g.segment_map[g.segment_map >= 0], minlength=g.n_segments)
+    held, missed = missed_by_hstar(
+        [h.segments for h in hyps],
+        np.array([h.probability for h in hyps]),
+        [hyps[i].segments for i in most_likely],
+        overlap,
+        sizes,
+        visible,
+    )
+    chosen: dict[str, tuple[int, ...] | None] = {}
+    true_object: dict[str, bool | None] = {}
+    for rule in (BestObject(), BestComposition()):
+        d = rule.decide(belief)
+        chosen[rule.name] = None if d.stop else tuple(sorted(d.segments))
+        true_object[rule.name] = (
+            None if d.stop else is_true_object(d.segments, overlap, sizes, visible)
+        )
+    return FrameDecisions(
+        name=scene.name,
+        objects=int((visible > 0).sum()),
+        held=int(held.sum()),
+        missed=int(missed.sum()),
+        hypotheses=len(hyps),
+        valid=sum(h.grasp.valid for h in hyps),
+        chosen=chosen,
+        true_object=true_object,
+    )
+
+
+def decisions_summary(frames: list[FrameDecisions]) -> dict[str, Any]:
+    """Pooled figures of :func:`frame_decisions` results (JSON-serialisable, with every frame).
+
+    ``missed_share``: missed objects over all labelled objects; ``missed_share_of_held``: over
+    the held ones; per rule, the frames where it grasped, where it stopped, and the share of
+    its grasps that target a true object.
+    """
+    objects = sum(f.objects for f in frames)
+    held = sum(f.held for f in frames)
+    missed = sum(f.missed for f in frames)
+    out: dict[str, Any] = {
+        "scenes": len(frames),
+        "objects": objects,
+        "held": held,
+        "missed": missed,
+        "missed_share": missed / max(objects, 1),
+        "missed_share_of_held": missed / max(held, 1),
+        "frames_with_missed": sum(f.missed > 0 for f in frames),
+        "frames_with_valid_grasp": sum(f.valid > 0 for f in frames),
+    }
+    for rule in DECISION_RULES:
+        outcomes = [f.true_object[rule] for f in frames]
+        grasps = [o for o in outcomes if o is not None]
+        out[rule] = {
+            "grasps": len(grasps),
+            "stops": len(outcomes) - len(grasps),
+            "true_object": sum(grasps),
+            "true_object_share": sum(grasps) / len(grasps) if grasps else float("nan"),
+        }
+    out["frames"] = [dataclasses.asdict(f) for f in frames]
+    return out
+
+
+def evaluate_decisions(
+    folder: str | Path,
+    model: PairModel | None = None,
+    config: SegmentConfig = OSD_CONFIG,
+    sampler_config: SamplerConfig | None = None,
+    names: list[str] | None = None,
+    utility: Any = None,
+) -> list[FrameDecisions]:
+    """:func:`frame_decisions` on the OSD scenes of ``folder`` (all, or ``names``), with the
+    real pair model and the shipped grasp-success model unless given."""
+    from agents.utility import load_grasp_model
+
+    model = load_default_model("real") if model is None else model
+    utility = load_grasp_model() if utility is None else utility
+    names = scene_names(folder) if names is None else names
+    if not names:
+        raise ValueError(f"no OSD scenes (*_rgb.png) in {folder}")
+    return [
+        frame_decisions(load_scene(folder, name), model, utility, config, sampler_config)
+        for name in names
+    ]
