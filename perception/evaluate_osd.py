@@ -27,6 +27,7 @@ from perception.config import OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.evaluate import PairRecord
 from perception.model import PairModel, load_default_model
 from perception.osd import OsdScene, load_scene, scene_names
+from perception.quality import PURE_SHARE
 from perception.segment import segment
 from sampler import SamplerConfig, sample_compositions
 
@@ -220,6 +221,18 @@ def is_true_object(
     return bool(matched_objects([segments], overlap, patch_sizes, object_sizes).any())
 
 
+def within_one_object(
+    segments: frozenset[int] | tuple[int, ...], overlap: np.ndarray, patch_sizes: np.ndarray
+) -> bool:
+    """Whether at least :data:`perception.quality.PURE_SHARE` (95%) of a hypothesis' pixels lie
+    on one labelled object (a part of it, e.g. its top face, or all of it)."""
+    if not len(segments):
+        return False
+    idx = np.fromiter(segments, dtype=np.int64)
+    size = patch_sizes[idx].sum()
+    return bool(size > 0 and overlap[idx].sum(axis=0).max(initial=0) >= PURE_SHARE * size)
+
+
 DECISION_RULES = ("best-object", "best-composition")
 """The rules :func:`evaluate_decisions` runs (``agents.BestObject``, ``agents.BestComposition``)."""
 
@@ -237,6 +250,8 @@ class FrameDecisions:
         valid: Hypotheses with a valid grasp (spread within the paper's 4 cm).
         chosen: Per rule, the chosen hypothesis' sorted segment ids, ``None`` when it stopped.
         true_object: Per rule, whether the choice matches a labelled object (``None``: stopped).
+        within_object: Per rule, whether the choice lies on one labelled object
+            (:func:`within_one_object`; ``None``: stopped).
     """
 
     name: str
@@ -247,6 +262,7 @@ class FrameDecisions:
     valid: int
     chosen: dict[str, tuple[int, ...] | None]
     true_object: dict[str, bool | None]
+    within_object: dict[str, bool | None]
 
 
 def frame_decisions(
@@ -292,12 +308,14 @@ def frame_decisions(
     )
     chosen: dict[str, tuple[int, ...] | None] = {}
     true_object: dict[str, bool | None] = {}
+    within: dict[str, bool | None] = {}
     for rule in (BestObject(), BestComposition()):
         d = rule.decide(belief)
         chosen[rule.name] = None if d.stop else tuple(sorted(d.segments))
         true_object[rule.name] = (
             None if d.stop else is_true_object(d.segments, overlap, sizes, visible)
         )
+        within[rule.name] = None if d.stop else within_one_object(d.segments, overlap, sizes)
     return FrameDecisions(
         name=scene.name,
         objects=int((visible > 0).sum()),
@@ -307,6 +325,7 @@ def frame_decisions(
         valid=sum(h.grasp.valid for h in hyps),
         chosen=chosen,
         true_object=true_object,
+        within_object=within,
     )
 
 
@@ -315,7 +334,7 @@ def decisions_summary(frames: list[FrameDecisions]) -> dict[str, Any]:
 
     ``missed_share``: missed objects over all labelled objects; ``missed_share_of_held``: over
     the held ones; per rule, the frames where it grasped, where it stopped, and the share of
-    its grasps that target a true object.
+    its grasps that target a true object, and the share that target one object (all or part).
     """
     objects = sum(f.objects for f in frames)
     held = sum(f.held for f in frames)
@@ -333,11 +352,14 @@ def decisions_summary(frames: list[FrameDecisions]) -> dict[str, Any]:
     for rule in DECISION_RULES:
         outcomes = [f.true_object[rule] for f in frames]
         grasps = [o for o in outcomes if o is not None]
+        within = [f.within_object[rule] for f in frames if f.within_object[rule] is not None]
         out[rule] = {
             "grasps": len(grasps),
             "stops": len(outcomes) - len(grasps),
             "true_object": sum(grasps),
             "true_object_share": sum(grasps) / len(grasps) if grasps else float("nan"),
+            "within_object": sum(within),
+            "within_object_share": sum(within) / len(within) if within else float("nan"),
         }
     out["frames"] = [dataclasses.asdict(f) for f in frames]
     return out

@@ -10,6 +10,7 @@ from perception.evaluate_osd import (
     is_true_object,
     missed_by_hstar,
     object_overlap,
+    within_one_object,
 )
 
 # One row of 9 pixels: patches 0 0 1 1 2 2 2 2 3 over objects 0 0 0 0 1 1 1 1 1.
@@ -31,6 +32,10 @@ def test_true_object_means_iou_at_least_0_8():
     assert not is_true_object((0,), overlap, PATCHES, OBJECTS)  # 2/4
     assert not is_true_object((1, 2), overlap, PATCHES, OBJECTS)  # 4/(5+6-4) and 2/(4+6-2)
     assert not is_true_object((), overlap, PATCHES, OBJECTS)
+    # A part of one object: {0} (2 px, all on object 0) and {3} are; {1, 2} (2 + 4 px) is not.
+    assert within_one_object((0,), overlap, PATCHES) and within_one_object((3,), overlap, PATCHES)
+    assert not within_one_object((1, 2), overlap, PATCHES)
+    assert not within_one_object((), overlap, PATCHES)
 
 
 def test_hstar_misses_a_held_object():
@@ -58,20 +63,29 @@ def test_summary_pools_frames():
         chosen = {"best-object": None if bo is None else (0,), "best-composition": None}
         if bc is not None:
             chosen["best-composition"] = (1,)
-        return FrameDecisions(
-            name, objects, held, missed, 5, 2, chosen, {"best-object": bo, "best-composition": bc}
-        )
+        true = {"best-object": bo, "best-composition": bc}
+        within = {k: None if v is None else True for k, v in true.items()}
+        return FrameDecisions(name, objects, held, missed, 5, 2, chosen, true, within)
 
     frames = [frame("a", 3, 2, 1, True, None), frame("b", 2, 2, 0, False, False)]
     s = decisions_summary(frames)
     assert (s["objects"], s["held"], s["missed"]) == (5, 4, 1)
     assert s["missed_share"] == 0.2 and s["missed_share_of_held"] == 0.25
-    assert s["best-object"] == {"grasps": 2, "stops": 0, "true_object": 1, "true_object_share": 0.5}
+    assert s["best-object"] == {
+        "grasps": 2,
+        "stops": 0,
+        "true_object": 1,
+        "true_object_share": 0.5,
+        "within_object": 2,
+        "within_object_share": 1.0,
+    }
     assert s["best-composition"] == {
         "grasps": 1,
         "stops": 1,
         "true_object": 0,
         "true_object_share": 0.0,
+        "within_object": 1,
+        "within_object_share": 1.0,
     }
     assert s["frames"][1]["name"] == "b" and s["frames_with_missed"] == 1
 
