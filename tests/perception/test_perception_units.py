@@ -118,3 +118,14 @@ def test_twice_the_resolution_of_a_rendered_pile_keeps_the_patch_count():
     assert one >= 8 and abs(two - one) <= 0.2 * one, counts
     one, two = counts["pixels"]
     assert two > 1.2 * one, counts  # what the metric settings fix
+
+
+def test_the_crop_margin_pads_with_pixels_no_stage_reads():
+    # Hence no metric counterpart: margins 0 and 8 give the same patches and pair statistics.
+    boxes = [(-0.04, 0.0, -0.02, 0.02, 0.02, RED), (0.0, 0.014, 0.0, 0.014, 0.026, BLUE)]
+    rgb, depth, _, cam = box_frame(boxes)
+    metric = replace(DEFAULT_CONFIG, min_patch_area=1e-4, window_distance=0.01, normal_offset=0.006)
+    frames = [analyse(rgb, depth, cam, replace(metric, crop_margin=m)) for m in (0, 8)]
+    assert frames[0].cloud.box != frames[1].cloud.box and len(frames[0].features.edges) == 1
+    np.testing.assert_array_equal(frames[0].segment_map(), frames[1].segment_map())
+    np.testing.assert_array_equal(frames[0].features.neighbour, frames[1].features.neighbour)
