@@ -21,7 +21,7 @@ probabilities.
 """
 
 from perception.cloud import backproject
-from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig, config_for
+from perception.config import DEFAULT_CONFIG, OSD_CONFIG, REAL_CONFIG, SegmentConfig, config_for
 from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
 from perception.pipeline import analyse, segment
@@ -50,6 +50,7 @@ __all__ = [
     "make_segmenter",
     "register_segmenter",
     "KINECT_INTRINSICS",
+    "OSD_CONFIG",
     "REAL_CONFIG",
     "PairModel",
     "SegmentConfig",

@@ -9,6 +9,13 @@ hypotheses matching the objects)::
 
     python -m perception.evaluate --scenes 50 --first-seed 100000
     python -m perception.evaluate --osd ../shared/data/osd/test --first 0 --count 40
+    python -m perception.evaluate --osd ../shared/data/osd/test --count 40 --config osd
+    python -m perception.evaluate --osd ../shared/data/osd/test --count 40 --decisions
+
+``--config`` names the settings (``sim``: ``DEFAULT_CONFIG`` with the simulated pair model;
+``real``: ``REAL_CONFIG``, ``osd``: the metric ``OSD_CONFIG``, both with the real pair model);
+``--decisions`` runs the best-object and best-composition rules on every OSD frame
+(:func:`perception.evaluate_osd.evaluate_decisions`, ``osd`` settings unless given).
 """
 
 from __future__ import annotations
@@ -34,12 +41,30 @@ from perception.quality import (
     probability_quality,
     reliability_table,
 )
+from perception.segmenters import PRESETS
 from sampler import sample_compositions
 
 if TYPE_CHECKING:
     from brickpile.interface import CameraInfo
 
 EVAL_FIRST_SEED = 100_000  # training uses seeds 0.. with objects="training"
+
+SETTINGS: dict[str, tuple[SegmentConfig, str]] = {
+    name: (preset.config, preset.model_domain) for name, preset in PRESETS.items()
+}
+"""``--config`` names: the perception presets' settings and the domain of their pair model."""
+
+
+def named_seeds(name: str, count: int) -> list[int]:
+    """``count`` reset seeds derived from a name (the first 31 bits of SHA-256 of
+    ``"name/i"``), so that a set of evaluation scenes is named rather than numbered."""
+    import hashlib
+
+    out = []
+    for i in range(count):
+        digest = hashlib.sha256(f"{name}/{i}".encode()).digest()
+        out.append(int.from_bytes(digest[:4], "little") & 0x7FFFFFFF)
+    return out
 
 
 def pair_outcomes(
@@ -96,6 +121,7 @@ class PairRecord:
         """Pooled patch and pair figures (JSON-serialisable)."""
         q = self.patches
         n = sum(p.n_patches for p in q)
+        objects = sum(p.n_objects for p in q)
         ep, et = np.concatenate(self.edge_prob), np.concatenate(self.edge_truth)
         op, ot = np.concatenate(self.other_prob), np.concatenate(self.other_truth)
         return {
@@ -104,9 +130,11 @@ class PairRecord:
             "purity_pooled": sum(p.n_pure for p in q) / max(n, 1),
             "spanning_pooled": sum(p.n_spanning for p in q) / max(n, 1),
             "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q), 1),
-            "patches_per_object_pooled": n / max(sum(p.n_objects for p in q), 1),
+            "patches_per_object_pooled": n / max(objects, 1),
             "patches_per_object_median": float(np.median([p.patches_per_object for p in q])),
             "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q), 1),
+            "objects_without_patch": sum(p.n_uncovered for p in q) / max(objects, 1),
+            "objects_no_patch_majority": sum(p.n_unmatched for p in q) / max(objects, 1),
             "touching_pairs": probability_quality(ep, et),
             "touching_reliability": reliability_table(ep, et).tolist(),
             "group_pairs": probability_quality(op, ot),
@@ -230,6 +258,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--count", type=int, default=None, help="with --osd: number of scenes")
     parser.add_argument("--reliability", help="write a reliability diagram (PNG) here")
     parser.add_argument(
+        "--config",
+        choices=sorted(SETTINGS),
+        help="settings and pair model (default: sim for brick scenes, real for --osd, "
+        "osd for --decisions)",
+    )
+    parser.add_argument(
+        "--decisions",
+        action="store_true",
+        help="with --osd: the paper's mechanism per frame (h* misses, rules' choices)",
+    )
+    parser.add_argument(
+        "--seed-name",
+        help="brick scenes with reset seeds derived from this name (see named_seeds) "
+        "instead of --first-seed",
+    )
+    parser.add_argument(
         "--sampler", action="store_true", help="also run Algorithm 2 on every brick scene"
     )
     parser.add_argument(
@@ -240,20 +284,37 @@ def main(argv: list[str] | None = None) -> None:
         help="more BrickPile-v0 arguments, e.g. --env palette=1 --env sensor=kinect",
     )
     args = parser.parse_args(argv)
-    model = load_model(args.model) if args.model else None
+    if args.decisions and not args.osd:
+        raise SystemExit("--decisions needs --osd DIR")
+    default = "osd" if args.decisions else "real" if args.osd else "sim"
+    config, domain = SETTINGS[args.config or default]
+    model = load_model(args.model) if args.model else load_default_model(domain)
     if args.osd:
-        from perception.evaluate_osd import evaluate_osd
+        from perception.evaluate_osd import decisions_summary, evaluate_decisions, evaluate_osd
         from perception.osd import scene_names
 
         names = scene_names(args.osd)
         stop = None if args.count is None else args.first + args.count
         names = names[args.first : stop]
-        _print_summary(evaluate_osd(args.osd, model=model, names=names).summary(), args.reliability)
+        if args.decisions:
+            frames = evaluate_decisions(args.osd, model=model, config=config, names=names)
+            print(json.dumps(decisions_summary(frames), indent=1))
+            return
+        ev = evaluate_osd(args.osd, model=model, config=config, names=names)
+        _print_summary(ev.summary(), args.reliability)
         return
-    seeds = range(args.first_seed, args.first_seed + args.scenes)
+    if args.seed_name:
+        seeds = named_seeds(args.seed_name, args.scenes)
+    else:
+        seeds = range(args.first_seed, args.first_seed + args.scenes)
     env_kwargs = dict(_env_argument(text) for text in args.env)
     ev = evaluate(
-        seeds, model=model, depth_noise=not args.clean, env_kwargs=env_kwargs, sampler=args.sampler
+        seeds,
+        model=model,
+        depth_noise=not args.clean,
+        config=config,
+        env_kwargs=env_kwargs,
+        sampler=args.sampler,
     )
     _print_summary(ev.summary(), args.reliability)
 

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig
+from perception.config import DEFAULT_CONFIG, OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.graph import SegmentGraph
 from perception.model import MODEL_NAMES, PairModel, default_model_path, load_default_model
 
@@ -110,15 +110,17 @@ class PairSegmenter:
 
 PRESETS: dict[str, PairSegmenter] = {
     "sim": PairSegmenter("sim", DEFAULT_CONFIG, "sim"),
-    "osd": PairSegmenter("osd", DEFAULT_CONFIG, "real"),
+    "osd": PairSegmenter("osd", OSD_CONFIG, "real"),
     "real": PairSegmenter("real", REAL_CONFIG, "real"),
 }
 """Built-in perception presets.
 
 ``"sim"``: settings and pair model made for ``BrickPile-v0`` frames (the default).
-``"osd"``: the paper's condition: an over-segmentation suited to the frame, scored by the pair
-model trained on the OSD household scenes -- objects other than the bricks it is applied to.
-``"real"``: the settings chosen on real OSD frames with the OSD model, as for real Kinect input.
+``"osd"``: the paper's condition: the real-frame settings in metric units (:data:`OSD_CONFIG`:
+the same patches at any image size or distance), scored by the pair model trained on the OSD
+household scenes -- objects other than the bricks it is applied to.
+``"real"``: the settings chosen on real OSD frames in pixels (:data:`REAL_CONFIG`) with the OSD
+model, as for real Kinect v1 input at 640 x 480; on simulated bricks it dissolves most patches.
 """
 
 _REGISTRY: dict[str, Callable[[], Segmenter]] = {}
