@@ -24,9 +24,7 @@ or by name through the ``brickpile.agents`` entry-point group of an installed pa
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
-from importlib.metadata import entry_points
 from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
@@ -42,6 +40,7 @@ from agents.rules import (
     RandomAgent,
 )
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
+from brickpile.plugins import entry_point_names, entry_point_target, import_target
 
 _REGISTRY: dict[str, Callable[..., DecisionRule]] = {}
 
@@ -65,21 +64,11 @@ def register_agent(name: str, factory: Callable[..., DecisionRule]) -> None:
 def available_agents() -> list[str]:
     """Names :func:`make_agent` accepts, sorted: registered ones and entry points (besides
     any ``module:Attribute`` import path)."""
-    return sorted(set(_REGISTRY) | {ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
+    return sorted(set(_REGISTRY) | entry_point_names(ENTRY_POINT_GROUP))
 
 
 def _import_factory(path: str) -> Callable[..., DecisionRule]:
-    module_name, _, attr = path.partition(":")
-    if not module_name or not attr:
-        raise ValueError(f"agent import path {path!r} is not of the form module:Attribute")
-    try:
-        target: Any = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"agent {path!r}: cannot import {module_name!r} ({exc})") from None
-    for part in attr.split("."):
-        if not hasattr(target, part):
-            raise ValueError(f"agent {path!r}: {module_name!r} has no attribute {attr!r}")
-        target = getattr(target, part)
+    target = import_target(path, "agent")
     if not callable(target):
         raise ValueError(f"agent {path!r} is not a class or factory")
     return target
@@ -95,9 +84,9 @@ def agent_factory(name: str) -> Callable[..., DecisionRule]:
         return _REGISTRY[name]
     if ":" in name:
         return _import_factory(name)
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name == name:
-            return ep.load()
+    target = entry_point_target(ENTRY_POINT_GROUP, name)
+    if target is not None:
+        return target
     raise ValueError(
         f"unknown agent {name!r}; available: {', '.join(available_agents())}, or an import "
         "path module:Attribute"

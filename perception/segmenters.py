@@ -20,17 +20,16 @@ refused with a ``ValueError`` naming the segmenter and the field.
 from __future__ import annotations
 
 import hashlib
-import importlib
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
-from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from brickpile.plugins import entry_point_names, entry_point_target, import_target
 from perception.config import DEFAULT_CONFIG, OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.graph import SegmentGraph
 from perception.model import MODEL_NAMES, PairModel, default_model_path, load_default_model
@@ -142,7 +141,7 @@ def register_segmenter(name: str, factory: Callable[[], Segmenter]) -> None:
 def available_segmenters() -> list[str]:
     """Names :func:`make_segmenter` accepts (besides import paths), sorted."""
     names = set(PRESETS) | set(_REGISTRY)
-    names |= {ep.name for ep in entry_points(group=SEGMENTER_ENTRY_POINT_GROUP)}
+    names |= entry_point_names(SEGMENTER_ENTRY_POINT_GROUP)
     return sorted(names)
 
 
@@ -156,21 +155,6 @@ def _from_target(spec: str, target: Any) -> Segmenter:
             ) from None
     if not callable(target):
         raise ValueError(f"segmenter {spec!r} is not callable (rgb, depth, camera) -> SegmentGraph")
-    return target
-
-
-def _import(spec: str) -> Any:
-    module_name, _, attr = spec.partition(":")
-    if not module_name or not attr:
-        raise ValueError(f"segmenter import path {spec!r} is not of the form module:Attribute")
-    try:
-        target: Any = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"segmenter {spec!r}: cannot import {module_name!r} ({exc})") from None
-    for part in attr.split("."):
-        if not hasattr(target, part):
-            raise ValueError(f"segmenter {spec!r}: {module_name!r} has no attribute {attr!r}")
-        target = getattr(target, part)
     return target
 
 
@@ -194,10 +178,10 @@ def make_segmenter(spec: str | Segmenter | None = None) -> Segmenter:
     if spec in _REGISTRY:
         return _from_target(spec, _REGISTRY[spec]())
     if ":" in spec:
-        return _from_target(spec, _import(spec))
-    for ep in entry_points(group=SEGMENTER_ENTRY_POINT_GROUP):
-        if ep.name == spec:
-            return _from_target(spec, ep.load())
+        return _from_target(spec, import_target(spec, "segmenter"))
+    target = entry_point_target(SEGMENTER_ENTRY_POINT_GROUP, spec)
+    if target is not None:
+        return _from_target(spec, target)
     raise ValueError(
         f"unknown perception {spec!r}; available: {', '.join(available_segmenters())}, or an "
         "import path module:Attribute"
