@@ -227,7 +227,7 @@ def test_unusable_out_and_unreachable_ray_exit_2_before_any_episode(tmp_path, ca
 
 def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # anywhere, e.g. after pip install outside the repository
-    assert sweep.shipped_configs() == ["perception", "regime"]
+    assert sweep.shipped_configs() == ["paper", "perception", "regime"]
     shipped = sweep.find_config(Path("regime"))
     assert shipped.name == "regime.toml" and shipped.is_file()
     for given in ("regime.toml", "experiments/configs/regime.toml"):
@@ -235,7 +235,7 @@ def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monk
     assert len(sweep.load_config(Path("experiments/configs/regime.toml"))) >= 6
     (tmp_path / "regime.toml").write_text(CONFIG)  # a file of that name here wins
     assert [c.name for c in sweep.load_config(Path("regime.toml"))] == ["three", "four-clean"]
-    with pytest.raises(ValueError, match=r"no such file.*shipped: perception, regime"):
+    with pytest.raises(ValueError, match=r"no such file.*shipped: paper, perception, regime"):
         sweep.load_config(Path("nosuch"))
 
 
