@@ -41,6 +41,13 @@ from agents.rules import (
     OracleAgent,
     RandomAgent,
 )
+from agents.tracking import (
+    BeliefTracker,
+    BestCompositionTracked,
+    BestObjectTracked,
+    TrackedBelief,
+    episode_pipeline,
+)
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
 
 _REGISTRY: dict[str, Callable[..., DecisionRule]] = {}
@@ -132,7 +139,14 @@ def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
     return make
 
 
-for _cls in (BestComposition, BestObject, RandomAgent, OracleAgent):
+for _cls in (
+    BestComposition,
+    BestObject,
+    RandomAgent,
+    OracleAgent,
+    BestObjectTracked,
+    BestCompositionTracked,
+):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
 register_agent("dqn", _policy_factory("dqn"))
@@ -142,6 +156,10 @@ __all__ = [
     "Agent",
     "Belief",
     "BeliefPipeline",
+    "BeliefTracker",
+    "BestCompositionTracked",
+    "BestObjectTracked",
+    "TrackedBelief",
     "BestComposition",
     "BestObject",
     "Decision",
@@ -158,6 +176,7 @@ __all__ = [
     "agent_factory",
     "available_agents",
     "build_belief",
+    "episode_pipeline",
     "load_grasp_model",
     "make_agent",
     "plan_grasp",

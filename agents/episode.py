@@ -120,7 +120,8 @@ def episode_steps(
 
     Args:
         env: A ``BrickPile-v0`` env (or one with the same observation and info).
-        pipeline: Builds each turn's belief.
+        pipeline: Builds each turn's belief; one with an ``observe`` method (an
+            ``agents.BeliefTracker``) is also given each grasp's :class:`Outcome`.
         seed: The seed of ``env.reset``.
         belief_seed: The sampler seed of the belief of decision ``step``.
         max_moves: Decisions at most.
@@ -157,6 +158,9 @@ def episode_steps(
             step, decision, float(reward), bool(terminated), bool(truncated), obs, info, bricks,
             arm, render,
         )  # fmt: skip
+        observe = getattr(pipeline, "observe", None)
+        if observe is not None:  # a BeliefTracker takes in what the robot knows of its step
+            observe(outcome)
         yield outcome
         if outcome.ends:
             return

@@ -17,8 +17,9 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import envs  # noqa: F401  (registers BrickPile-v0)
-from agents import Belief, Decision, make_agent
+from agents import Belief, Decision, episode_pipeline, make_agent
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
+from agents.tracking import same_grasp
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
 from sampler import CompositionDistribution
 
@@ -147,6 +148,30 @@ def mechanism_columns(belief: Belief) -> dict[str, Any]:
     }
 
 
+def tracker_columns(belief: Belief, decision: Decision) -> dict[str, Any]:
+    """The belief tracker's figures at one decision (none when the run has no tracker).
+
+    ``track_carried``: edges with appearance evidence carried from earlier frames;
+    ``track_motion``: edges motion evidence changed this step; ``track_outcome``: previous
+    edges the last outcome settled; ``track_discounted``: hypotheses whose U a failed grasp
+    lowered; ``repeated_failed``: the decision repeats an earlier failed grasp of the episode
+    (``agents.tracking.same_grasp``); ``t_tracking``: seconds the tracking took.
+    """
+    track = getattr(belief, "track", None)
+    if track is None:
+        return {}
+    repeated = not decision.stop and any(same_grasp(decision.action, f) for f in track.failed)
+    return {
+        "track_carried": track.carried,
+        "track_motion": track.motion,
+        "track_outcome": track.outcome_pairs,
+        "track_discounted": track.discounted,
+        "track_failed_before": len(track.failed),
+        "repeated_failed": bool(repeated),
+        "t_tracking": track.seconds,
+    }
+
+
 def crop_box(segment_map: np.ndarray, margin: int = CROP_MARGIN) -> np.ndarray:
     """(4,) int ``[y0, y1, x0, x1]`` around the pixels with a segment (whole frame if none)."""
     h, w = segment_map.shape
@@ -245,6 +270,7 @@ def _decision_row(
     row.update(sampler_diagnostics(belief.distribution))
     row.update(segmentation_columns(belief, d, truth))
     row.update(mechanism_columns(belief))
+    row.update(tracker_columns(belief, d))
     for name in spec.agents:
         other = decisions[name]
         row[f"cf_{name}_choice"] = describe(other, belief)
@@ -297,7 +323,7 @@ def _play_episode(
         scene_seed = config.scene_seed(spec.scene)
         steps = episode_steps(
             env,
-            config.pipeline(),
+            episode_pipeline(config.pipeline(), agents.values()),
             seed=scene_seed,
             belief_seed=lambda step: config.belief_seed(spec.scene, spec.agent, step),
             max_moves=config.max_moves,

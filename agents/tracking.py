@@ -1,0 +1,679 @@
+"""Belief across the steps of an episode: frames before, what moved, and each grasp's outcome.
+
+A :class:`BeliefTracker` is carried through one episode. It wraps a
+:class:`~agents.pipeline.BeliefPipeline`, is fed every new observation with :meth:`build` and
+what the robot itself knows of the last step -- the :class:`~agents.episode.Outcome` of its own
+decision: the action, the grasped segments, the reward -- with :meth:`observe`. It never reads
+``info["segmentation"]``, ``info["objects"]`` or any other simulator truth.
+
+Each :meth:`build` returns a :class:`TrackedBelief`: the single-frame belief of the pipeline
+(bit for bit what ``pipeline.build`` gives, so untracked agents and counterfactual columns are
+unchanged) with the tracked belief as its ``tracked`` attribute, on which the tracked agents
+(``best-object-tracked``, ``best-composition-tracked``) decide.
+
+Evidence, per candidate connection (edge) of the current frame's segment graph:
+
+* **Patch correspondence.** The camera is fixed, so a surface that stayed gives the same depth
+  at the same pixel up to the sensor's noise. Each patch of the previous frame is classified by
+  the share of its pixels now *revealed* (the depth there grew by more than
+  :data:`DEPTH_CHANGE_STEPS` disparity steps: the surface left): ``still``, ``moved`` or
+  ambiguous. Still patches are carried to the current frame by nearest-neighbour overlap of
+  their table-frame points (radius :data:`MATCH_RADIUS`); moved ones after a translation fitted
+  to the current cloud (:func:`_fit_translation`), or not at all when no fit holds (lifted
+  away). ``w[i, j]``: the share of current patch ``i``'s points that previous patch ``j``
+  explains.
+* **Motion evidence.** For a previous edge (j, l): one patch moved while its touching neighbour
+  stayed -> :data:`LLR_APART`; both moved with one translation (within
+  :data:`SAME_MOTION`) -> :data:`LLR_TOGETHER`; both moved with clearly different ones ->
+  :data:`LLR_APART`. Carried to the current edges through ``w``.
+* **Outcome evidence.** A failed grasp lowers U of every current hypothesis whose grasp lies
+  within :data:`SAME_GRASP_XY` and :data:`SAME_GRASP_YAW` of it (:func:`failure_discount`).
+  A successful grasp's departed patches were one object (hindsight on the previous frame,
+  :attr:`TrackStats.outcome_pairs`; these surfaces are gone, so they change no current pair).
+
+Combination rule (pair log-odds, stated exactly): with ``a_t = logit p_t(c_ik)`` the segmenter's
+output on frame t,
+
+    logit P_t(c_ik) = mean over the frames that saw the pair of a_tau  +  sum of physical LLRs.
+
+Appearance is averaged, not summed: the frames come from one fixed camera, see the same
+surfaces from the same side and differ only by sensor noise, so an unchanged view repeats one
+measurement rather than adding an independent one (summing T identical views would raise the
+odds to the T-th power: certainty from staring). Motion and outcome are physical events that
+the segmenter's appearance cues do not see, so they enter as independent likelihood ratios
+(Bayes' rule with the evidence conditionally independent given c_ik). Consequence, exact: when
+nothing changes between frames the tracked law *is* the single-frame law, bit for bit (the
+tracked probabilities equal the segmenter's and the sampler, with the same seed, returns the
+same distribution). Averaging lowers the variance of a_t across noisy views; the tracked
+P(c_ij) is therefore calibrated at least as well as one frame's (``bench_tracking``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agents.belief import Belief, Hypothesis, hypotheses_from
+from agents.grasp import plan_grasps
+from agents.rules import BestComposition, BestObject, Decision
+
+if TYPE_CHECKING:
+    from agents.episode import Outcome
+    from agents.pipeline import BeliefPipeline
+    from perception import SegmentGraph
+
+DISPARITY_STEP_PER_Z2 = 1.0 / 346.1
+"""Depth step of the Kinect's disparity quantisation, metres per metre^2 of depth
+(``envs.sensor.KinectSensor.steps_per_metre`` = 346.1, fitted to real Kinect v1 frames): at
+0.9 m one step is 2.3 mm."""
+
+DEPTH_CHANGE_STEPS = 3.0
+"""A pixel's depth changed when two frames differ by more than this many disparity steps. The
+sensor's per-frame noise is 0.58 steps (``KinectSensor.noise_steps``); the difference of two
+quantised noisy readings has a standard deviation of about 0.92 steps, so a same-surface pixel
+passes 3 steps (2.7 sigma) in about 0.7% of pixels."""
+
+REVEALED_MOVED = 0.10
+"""A previous patch moved when at least this share of its compared pixels is revealed. With
+0.7% false reveals per pixel, a 30-pixel patch shows 3 or more by chance with probability
+1.4e-3 (Poisson); a brick top shifted by 5 mm (about 2.5 px of a 17 px top) reveals ~15%."""
+
+REVEALED_STILL = 0.02
+"""A previous patch stayed when at most this share of its compared pixels is revealed (about
+three times the noise rate)."""
+
+MIN_COMPARED = 12
+"""Pixels a previous patch needs with valid depth in both frames to be classified at all."""
+
+MATCH_RADIUS = 0.006
+"""Nearest-neighbour radius (m) of patch correspondence in the table frame: at the pile's
+~0.9 m, one pixel is 1.7 mm apart (fx = 525 px) and the axial noise is 1.4 mm, so a point of
+an unchanged surface has a neighbour within 1.7 + 3 x 1.4 = 5.9 mm."""
+
+FIT_SEARCH = 0.03
+"""A moved patch is looked for among the current patches within this distance (m): a pushed
+brick moves by up to a brick width; farther (lifted, carried, fallen) it is a new patch."""
+
+FIT_SIZE_RATIO = 1.5
+"""A current patch can be a moved one's new view when their point counts differ by at most
+this factor (a patch's pixel count changes with partial occlusion and the boundary noise)."""
+
+FIT_MAX_RESIDUAL = 0.003
+"""A moved patch's translation fit holds when the median distance of its shifted points to
+the current cloud is at most this (m): about twice the axial noise at 0.9 m."""
+
+FIT_MIN_INLIERS = 0.6
+"""...and at least this share of its shifted points has a neighbour within
+:data:`MATCH_RADIUS`."""
+
+SAME_MOTION = 0.01
+"""Two moved patches moved with one rigid motion when their fitted translations differ by at
+most this (m): two fits each good to ~3 mm, plus the lever of a rotation up to 0.2 rad over a
+patch spacing of ~1.5 cm."""
+
+LLR_APART = -3.0
+"""Log likelihood ratio of 'one moved, its touching neighbour stayed' (or 'both moved,
+differently'): a rigid brick cannot do it; what remains is misclassified motion (a few % of
+classified patches: REVEALED thresholds), odds about 1:20."""
+
+LLR_TOGETHER = 1.4
+"""Log likelihood ratio of 'both moved with one translation': one object must, but a pushed
+brick often carries its neighbour along (the pile shifts), odds about 4:1."""
+
+LLR_LEFT_TOGETHER = 2.2
+"""Hindsight log likelihood ratio that two touching patches which both left with a successful
+grasp were one object: one grasp sometimes carries two bricks, odds about 9:1."""
+
+SAME_GRASP_XY = 0.01
+"""Two grasps are the same when their centres are within this (m)..."""
+
+SAME_GRASP_YAW = 0.15
+"""...and their yaws within this (rad, modulo 2 pi: yaw + pi puts finger 1 on the other side)."""
+
+FAILURE_CONCENTRATION = 1.5
+"""Concentration kappa of the Beta prior on a grasp's success around U: after n failures of
+the same grasp the success estimate is kappa U / (kappa + n). From the shipped runs
+(results/n100 and the one-colour-bin regime condition): 72 repeats of a failed grasp succeeded
+33 times (0.46) at a mean U of 0.76, and 0.46 = kappa 0.76 / (kappa + 1) gives kappa = 1.5."""
+
+P_LIMIT = 1e-6
+"""Tracked probabilities are kept in [P_LIMIT, 1 - P_LIMIT] (the sampler needs (0, 1))."""
+
+
+@dataclass(frozen=True)
+class TrackStats:
+    """The tracker's figures at one decision.
+
+    Attributes:
+        step: The decision's index in the episode.
+        carried: Current edges with appearance evidence carried from earlier frames.
+        motion: Current edges whose log-odds motion evidence changed this step.
+        outcome_pairs: Previous-frame edges the last grasp's outcome settled in hindsight.
+        discounted: Current hypotheses whose U a failed grasp lowered.
+        failed: The failed grasps so far, (k, 4) ``[x, y, z, yaw]``.
+        moved: Previous patches classified as moved.
+        still: Previous patches classified as still.
+        seconds: Time the tracking itself took (evidence, second sampler and planner run).
+    """
+
+    step: int
+    carried: int
+    motion: int
+    outcome_pairs: int
+    discounted: int
+    failed: np.ndarray
+    moved: int
+    still: int
+    seconds: float
+
+
+@dataclass(frozen=True)
+class TrackedBelief(Belief):
+    """The single-frame belief with the tracked belief alongside.
+
+    Attributes:
+        tracked: The belief from every frame and outcome so far (the single-frame belief
+            itself at step 0).
+        track: The tracker's figures of this step.
+    """
+
+    tracked: Belief | None = None
+    track: TrackStats | None = None
+
+
+def tracked_view(belief: Belief) -> Belief:
+    """The tracked belief of ``belief``, or ``belief`` itself when it carries none."""
+    tracked = getattr(belief, "tracked", None)
+    return belief if tracked is None else tracked
+
+
+def same_grasp(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two actions ``[x, y, z, yaw, ...]`` are the same grasp (:data:`SAME_GRASP_XY`,
+    :data:`SAME_GRASP_YAW`)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    dyaw = abs((a[3] - b[3] + np.pi) % (2 * np.pi) - np.pi)
+    return bool(np.hypot(a[0] - b[0], a[1] - b[1]) <= SAME_GRASP_XY and dyaw <= SAME_GRASP_YAW)
+
+
+def failure_discount(success: float, failures: int) -> float:
+    """U after ``failures`` failures of the same grasp: ``kappa U / (kappa + n)``
+    (:data:`FAILURE_CONCENTRATION`)."""
+    if failures == 0:
+        return success
+    return FAILURE_CONCENTRATION * success / (FAILURE_CONCENTRATION + failures)
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    return np.log(p) - np.log1p(-p)
+
+
+@dataclass
+class _Frame:
+    """What the tracker keeps of one frame."""
+
+    graph: SegmentGraph
+    depth: np.ndarray
+    mean: np.ndarray  # (n, n) mean appearance log-odds over the frames that saw the pair
+    count: np.ndarray  # (n, n) how many frames (fractional through correspondence)
+    physical: np.ndarray  # (n, n) summed motion log likelihood ratios
+
+
+def _revealed_share(prev: _Frame, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n_prev,) share of each previous patch's compared pixels whose surface left, and
+    (n_prev,) how many pixels were compared."""
+    seg = np.asarray(prev.graph.segment_map)
+    d0 = np.asarray(prev.depth, dtype=np.float64)
+    d1 = np.asarray(depth, dtype=np.float64)
+    both = (seg >= 0) & (d0 > 0) & (d1 > 0)
+    tol = DEPTH_CHANGE_STEPS * DISPARITY_STEP_PER_Z2 * d0**2
+    revealed = both & (d1 > d0 + tol)
+    n = prev.graph.n_segments
+    compared = np.bincount(seg[both], minlength=n)[:n]
+    left = np.bincount(seg[revealed], minlength=n)[:n]
+    share = np.where(compared > 0, left / np.maximum(compared, 1), 0.0)
+    return share, compared
+
+
+def _fit_translation(
+    points: np.ndarray, graph: SegmentGraph, tree: Any, owner: np.ndarray
+) -> np.ndarray | None:
+    """Translation carrying a moved patch's ``points`` onto the current frame, or ``None``.
+
+    Candidates are the current patches within :data:`FIT_SEARCH` of the patch and of a similar
+    size (:data:`FIT_SIZE_RATIO`); a candidate proposes the shift of its centroid, and the
+    proposal holds when the shifted points lie on the current cloud (:data:`FIT_MIN_INLIERS`
+    within :data:`MATCH_RADIUS`, median distance <= :data:`FIT_MAX_RESIDUAL`); of the proposals
+    that hold, the smallest shift wins (a push moves a brick a little; an equal neighbour
+    further on would fit as well, but further). Centroids, not
+    nearest-neighbour ICP: a flat top slid along its neighbour's equal-height top would find
+    neighbours at every shift (the aperture problem), so ICP would stay at zero.
+    """
+    dist, idx = tree.query(points, distance_upper_bound=FIT_SEARCH)
+    ok = np.isfinite(dist)
+    if not ok.any():
+        return None
+    centre = points.mean(axis=0)
+    best, best_shift = None, np.inf
+    for i in np.unique(owner[idx[ok]]).tolist():
+        cand = np.asarray(graph.points[i], dtype=np.float64)
+        ratio = len(cand) / len(points)
+        if not 1.0 / FIT_SIZE_RATIO <= ratio <= FIT_SIZE_RATIO:
+            continue
+        t = cand.mean(axis=0) - centre
+        d, _ = tree.query(points + t, distance_upper_bound=MATCH_RADIUS)
+        hit = np.isfinite(d)
+        if hit.mean() < FIT_MIN_INLIERS:
+            continue
+        shift = float(np.linalg.norm(t))
+        if float(np.median(np.where(hit, d, np.inf))) <= FIT_MAX_RESIDUAL and shift < best_shift:
+            best, best_shift = t, shift
+    return best
+
+
+@dataclass(frozen=True)
+class _Motion:
+    """Per previous patch: moved / still, and the translation carrying it to now."""
+
+    moved: np.ndarray  # (n_prev,) bool
+    still: np.ndarray  # (n_prev,) bool
+    shift: list  # n_prev translations (3,) or None (no correspondence)
+
+
+def _motion(
+    prev: _Frame, graph: SegmentGraph, depth: np.ndarray, tree: Any, owner: np.ndarray
+) -> _Motion:
+    share, compared = _revealed_share(prev, depth)
+    known = compared >= MIN_COMPARED
+    moved = known & (share >= REVEALED_MOVED)
+    still = known & (share <= REVEALED_STILL)
+    shift: list = []
+    for j in range(prev.graph.n_segments):
+        if moved[j]:
+            pts = np.asarray(prev.graph.points[j], dtype=np.float64)
+            fit = tree is not None and len(pts) > 0
+            shift.append(_fit_translation(pts, graph, tree, owner) if fit else None)
+        else:
+            shift.append(np.zeros(3))
+    return _Motion(moved, still, shift)
+
+
+def _correspondence(
+    prev: _Frame, graph: SegmentGraph, motion: _Motion, tree: Any, owner: np.ndarray
+) -> np.ndarray:
+    """(n_cur, n_prev) share of each current patch's points that each previous patch explains
+    (after its translation; rows sum to at most 1)."""
+    n0, n1 = prev.graph.n_segments, graph.n_segments
+    counts = np.zeros((n1, n0))
+    if tree is None or n0 == 0:
+        return counts
+    for j in range(n0):
+        t = motion.shift[j]
+        pts = np.asarray(prev.graph.points[j], dtype=np.float64)
+        if t is None or not len(pts):
+            continue
+        dist, idx = tree.query(pts + t, distance_upper_bound=MATCH_RADIUS)
+        ok = np.isfinite(dist)
+        counts[:, j] = np.bincount(owner[idx[ok]], minlength=n1)[:n1]
+    sizes = np.array([len(p) for p in graph.points], dtype=np.float64)
+    norm = np.maximum(np.maximum(sizes, counts.sum(axis=1)), 1.0)
+    return counts / norm[:, None]
+
+
+def _pair_motion(prev: _Frame, motion: _Motion) -> np.ndarray:
+    """(n_prev, n_prev) motion log likelihood ratio of every previous edge."""
+    n = prev.graph.n_segments
+    out = np.zeros((n, n))
+    for j, l in np.asarray(prev.graph.edges, dtype=np.int64).reshape(-1, 2).tolist():
+        mj, ml = motion.moved[j], motion.moved[l]
+        llr = 0.0
+        if (mj and motion.still[l]) or (ml and motion.still[j]):
+            llr = LLR_APART
+        elif mj and ml and motion.shift[j] is not None and motion.shift[l] is not None:
+            gap = float(np.linalg.norm(motion.shift[j] - motion.shift[l]))
+            if gap <= SAME_MOTION:
+                llr = LLR_TOGETHER
+            elif gap > 2 * SAME_MOTION:
+                llr = LLR_APART
+        out[j, l] = out[l, j] = llr
+    return out
+
+
+def _carry(w: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """``sum_{j != l} w[i, j] w[k, l] values[j, l]`` for every current edge (i, k)."""
+    v = values.copy()
+    np.fill_diagonal(v, 0.0)
+    return np.einsum("ej,jl,el->e", w[edges[:, 0]], v, w[edges[:, 1]])
+
+
+class BeliefTracker:
+    """The belief of one episode's frames, carried from step to step.
+
+    Use one tracker per episode: :meth:`build` on every observation, :meth:`observe` on the
+    outcome of every decision (``agents.episode.episode_steps`` calls it), in that order.
+
+    Args:
+        pipeline: The belief pipeline of every frame (``None``: the default one).
+
+    Raises:
+        ValueError: From :meth:`build`/:meth:`observe` when frames or outcomes come out of
+            order, the frame's size or camera changes, or the env was reset without a new
+            tracker.
+    """
+
+    tracked = True
+
+    def __init__(self, pipeline: BeliefPipeline | None = None) -> None:
+        from agents.pipeline import BeliefPipeline
+
+        if isinstance(pipeline, BeliefTracker):
+            pipeline = pipeline.pipeline
+        self.pipeline = BeliefPipeline() if pipeline is None else pipeline
+        self._prev: _Frame | None = None
+        self._shape: tuple[int, int] | None = None
+        self._camera: tuple[np.ndarray, np.ndarray] | None = None
+        self._step = 0
+        self._outcome: Outcome | None = None  # observed, not yet built on
+        self._awaiting = False  # built, outcome not yet observed
+        self._failed: list[np.ndarray] = []
+        self.history: list[TrackStats] = []
+        self.hindsight: tuple[SegmentGraph, np.ndarray] | None = None
+        """The previous frame's graph and pair log-odds with what the last step revealed."""
+
+    def fresh(self) -> BeliefTracker:
+        """A new tracker over the same pipeline (for the next episode)."""
+        return BeliefTracker(self.pipeline)
+
+    # The pipeline's read-only settings, so a tracker stands in for a pipeline.
+    def describe(self) -> dict[str, Any]:
+        """The pipeline's settings (``BeliefPipeline.describe``) with ``tracked: true``."""
+        return {**self.pipeline.describe(), "tracked": True}
+
+    def segment(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]):
+        """The pipeline's :meth:`~agents.pipeline.BeliefPipeline.segment` (no tracking)."""
+        return self.pipeline.segment(obs, info)
+
+    def _check_frame(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> None:
+        depth = obs.get("depth") if isinstance(obs, Mapping) else None
+        if depth is None or "camera" not in info:
+            raise ValueError("the tracker needs obs['depth'] and info['camera']")
+        shape = tuple(np.shape(depth)[:2])
+        cam = info["camera"]
+        k = np.asarray(cam["intrinsics"], dtype=np.float64)
+        c2w = np.asarray(cam["cam_to_world"], dtype=np.float64)
+        if self._shape is None:
+            self._shape, self._camera = shape, (k.copy(), c2w.copy())
+            return
+        if shape != self._shape:
+            raise ValueError(
+                f"frame of size {shape} mid-episode; the episode's frames are {self._shape}"
+            )
+        if not (np.array_equal(k, self._camera[0]) and np.array_equal(c2w, self._camera[1])):
+            raise ValueError("the camera changed mid-episode (intrinsics or cam_to_world)")
+
+    def _check_order(self, obs: Mapping[str, np.ndarray]) -> None:
+        if self._awaiting:
+            raise ValueError(
+                f"build() at step {self._step} before observe() of step {self._step - 1}'s "
+                "outcome: an observation out of order, or an env reset without a new tracker "
+                "(use BeliefTracker.fresh())"
+            )
+        if self._outcome is not None:
+            seen = self._outcome.obs["depth"]
+            if not (obs["depth"] is seen or np.array_equal(obs["depth"], seen)):
+                raise ValueError(
+                    f"the observation at step {self._step} is not the one step "
+                    f"{self._step - 1}'s outcome returned: out of order, or an env reset "
+                    "without a new tracker (use BeliefTracker.fresh())"
+                )
+
+    def observe(self, outcome: Outcome) -> None:
+        """Take in what the robot knows of its last step: its decision and its reward.
+
+        Raises:
+            ValueError: If no belief was built for this outcome's step, or it comes twice.
+        """
+        if not self._awaiting:
+            raise ValueError(
+                f"observe() of step {getattr(outcome, 'step', '?')} without a belief built for "
+                "it (outcomes out of order)"
+            )
+        if int(outcome.step) != self._step - 1:
+            raise ValueError(
+                f"outcome of step {outcome.step}, but the last belief was built for step "
+                f"{self._step - 1}"
+            )
+        self._awaiting = False
+        self._outcome = outcome
+        d = outcome.decision
+        if not d.stop and not outcome.reward > 0:
+            self._failed.append(np.asarray(d.action, dtype=np.float64)[:4].copy())
+
+    def build(
+        self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], seed: int = 0
+    ) -> TrackedBelief:
+        """The belief of this frame: single-frame, with the tracked one as ``tracked``.
+
+        Raises:
+            ValueError: See the class; and the pipeline's own (``BeliefPipeline.build``).
+        """
+        self._check_order(obs)
+        self._check_frame(obs, info)
+        base = self.pipeline.build(obs, info, seed)
+        return self._track(base, seed)
+
+    def _track(self, base: Belief, seed: int) -> TrackedBelief:
+        t0 = time.perf_counter()
+        graph = base.graph
+        depth = base.frame.depth if base.frame is not None else None
+        if depth is None:
+            raise ValueError("the belief has no frame (depth) to track")
+        n = graph.n_segments
+        edges = np.asarray(graph.edges, dtype=np.int64).reshape(-1, 2)
+        prob = np.asarray(graph.prob, dtype=np.float64)
+        a = _logit(prob[edges[:, 0], edges[:, 1]]) if len(edges) else np.zeros(0)
+        mean = np.zeros((n, n))
+        count = np.zeros((n, n))
+        physical = np.zeros((n, n))
+        carried = motion_pairs = outcome_pairs = n_moved = n_still = 0
+        new_mean, new_phys = a, np.zeros(len(edges))
+        if self._prev is not None:
+            prev = self._prev
+            tree, owner = _cloud_tree(graph)
+            motion = _motion(prev, graph, depth, tree, owner)
+            n_moved, n_still = int(motion.moved.sum()), int(motion.still.sum())
+            w = _correspondence(prev, graph, motion, tree, owner)
+            pair_llr = _pair_motion(prev, motion)
+            outcome_pairs = self._hindsight(prev, motion)
+            self.hindsight = (prev.graph, prev.mean + prev.physical + pair_llr)
+            c_count = _carry(w, prev.count, edges)
+            c_sum = _carry(w, prev.count * prev.mean, edges)
+            c_phys = _carry(w, prev.physical, edges)
+            d_phys = _carry(w, pair_llr, edges)
+            has = c_count > 0
+            carried = int(has.sum())
+            c_mean = np.where(has, c_sum / np.where(has, c_count, 1.0), a)
+            # one-to-one correspondence: the carried mean is the previous one exactly
+            new_mean = c_mean + (a - c_mean) / (c_count + 1.0)
+            new_phys = c_phys + d_phys
+            motion_pairs = int(np.count_nonzero(d_phys))
+            count[edges[:, 0], edges[:, 1]] = c_count + 1.0
+        else:
+            count[edges[:, 0], edges[:, 1]] = 1.0
+        for m, v in ((mean, new_mean), (physical, new_phys)):
+            m[edges[:, 0], edges[:, 1]] = v
+            m[edges[:, 1], edges[:, 0]] = v
+        count = np.maximum(count, count.T)
+        self._prev = _Frame(graph, np.asarray(depth), mean, count, physical)
+        tracked = self._tracked_belief(base, seed, edges, a, new_mean + new_phys)
+        discounted = 0
+        if self._failed:
+            tracked, discounted = _discount(tracked, self._failed)
+        stats = TrackStats(
+            self._step, carried, motion_pairs, outcome_pairs, discounted,
+            np.array(self._failed).reshape(-1, 4), n_moved, n_still, time.perf_counter() - t0,
+        )  # fmt: skip
+        self.history.append(stats)
+        self._step += 1
+        self._awaiting = True
+        self._outcome = None
+        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(Belief)}
+        return TrackedBelief(**fields, tracked=tracked, track=stats)
+
+    def _hindsight(self, prev: _Frame, motion: _Motion) -> int:
+        """Previous edges settled by the last outcome: both patches left with a success."""
+        outcome = self._outcome
+        if outcome is None or outcome.decision.stop or not outcome.reward > 0:
+            return 0
+        gone = motion.moved & np.array([s is None for s in motion.shift], dtype=bool)
+        settled = 0
+        for j, l in np.asarray(prev.graph.edges, dtype=np.int64).reshape(-1, 2).tolist():
+            if gone[j] and gone[l]:
+                prev.physical[j, l] = prev.physical[l, j] = prev.physical[j, l] + LLR_LEFT_TOGETHER
+                settled += 1
+        return settled
+
+    def _tracked_belief(
+        self, base: Belief, seed: int, edges: np.ndarray, a: np.ndarray, logit: np.ndarray
+    ) -> Belief:
+        """The belief sampled from the tracked pair log-odds (``base`` when they are the
+        segmenter's exactly)."""
+        if np.array_equal(logit, a):
+            return base
+        from sampler import sample_compositions
+
+        graph = base.graph
+        p = np.asarray(graph.prob, dtype=np.float64).copy()
+        tracked_p = np.clip(1.0 / (1.0 + np.exp(-logit)), P_LIMIT, 1.0 - P_LIMIT)
+        same = logit == a
+        vals = np.where(same, p[edges[:, 0], edges[:, 1]], tracked_p)
+        p[edges[:, 0], edges[:, 1]] = vals
+        p[edges[:, 1], edges[:, 0]] = vals
+        tgraph = dataclasses.replace(graph, prob=p)
+        pipe = self.pipeline
+        t0 = time.perf_counter()
+        dist = sample_compositions(tgraph.n_segments, tgraph.edges, p, pipe.sampler, seed=seed)
+        t1 = time.perf_counter()
+        utility = pipe.utility
+        if utility is None:
+            from agents.utility import load_grasp_model
+
+            utility = load_grasp_model()
+        obstacles = base.frame.obstacles if base.frame is not None else None
+        hyps, index, most_likely = _hypotheses_reusing(
+            base, tgraph, dist, utility, max_spread=pipe.max_spread, obstacles=obstacles
+        )
+        timings = {**base.timings, "sampler": t1 - t0, "planning": time.perf_counter() - t1}
+        return Belief(
+            tgraph, dist, hyps, index, most_likely, base.truth, base.seed, timings, base.frame
+        )
+
+
+def _hypotheses_reusing(
+    base: Belief, graph: SegmentGraph, dist: Any, utility: Any, **plan: Any
+) -> tuple[tuple[Hypothesis, ...], dict[frozenset[int], int], tuple[int, ...]]:
+    """:func:`agents.belief.hypotheses_from` for the tracked distribution, planning only the
+    objects the single-frame belief has not planned (a grasp and its U depend on the patches'
+    points, not on the pair probabilities, so the others are the base's exactly; existence
+    probabilities are the tracked distribution's, as hypotheses_from sets them)."""
+    objects = dist.objects()
+    new = {k: p for k, p in objects.items() if k not in base.index}
+    if len(new) == len(objects):
+        return hypotheses_from(graph, dist, utility, **plan)
+    keys = list(new)
+    grasps = [] if not keys else plan_grasps(
+        graph.points, keys, normals=graph.normals, obstacles=plan.get("obstacles"),
+        max_spread=plan["max_spread"],
+    )  # fmt: skip
+    fresh = {
+        k: Hypothesis(k, new[k], g, float(utility(g, k, graph)))
+        for k, g in zip(keys, grasps, strict=True)
+    }
+    hyps = tuple(
+        fresh[k]
+        if k in fresh
+        else dataclasses.replace(base.hypotheses[base.index[k]], probability=p)
+        for k, p in objects.items()
+    )
+    index = {h.segments: i for i, h in enumerate(hyps)}
+    labels = dist.most_likely() if graph.n_segments else np.zeros(0, dtype=np.int64)
+    groups: dict[int, list[int]] = {}
+    for seg, lab in enumerate(np.asarray(labels).tolist()):
+        groups.setdefault(lab, []).append(seg)
+    most_likely = tuple(sorted(index[frozenset(v)] for v in groups.values()))
+    return hyps, index, most_likely
+
+
+def _cloud_tree(graph: SegmentGraph) -> tuple[Any, np.ndarray]:
+    """KD tree of the current frame's patch points and each point's patch."""
+    from scipy.spatial import cKDTree
+
+    pts = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in graph.points]
+    if not pts or sum(len(p) for p in pts) == 0:
+        return None, np.zeros(0, dtype=np.int64)
+    owner = np.concatenate([np.full(len(p), i, dtype=np.int64) for i, p in enumerate(pts)])
+    return cKDTree(np.concatenate(pts)), owner
+
+
+def _discount(belief: Belief, failed: list[np.ndarray]) -> tuple[Belief, int]:
+    """Lower U of the hypotheses whose grasp repeats a failed one (:func:`failure_discount`)."""
+    hyps: list[Hypothesis] = []
+    changed = 0
+    for h in belief.hypotheses:
+        if h.grasp.valid:
+            act = np.asarray(h.grasp.command, dtype=np.float64)
+            k = sum(same_grasp(act, f) for f in failed)
+            if k:
+                h = dataclasses.replace(h, success=failure_discount(h.success, k))
+                changed += 1
+        hyps.append(h)
+    if not changed:
+        return belief, 0
+    return dataclasses.replace(belief, hypotheses=tuple(hyps)), changed
+
+
+def episode_pipeline(
+    pipeline: BeliefPipeline | BeliefTracker, agents: Iterable[Any] = ()
+) -> BeliefPipeline | BeliefTracker:
+    """The pipeline of one episode: a fresh :class:`BeliefTracker` when ``pipeline`` is a
+    tracker or any of ``agents`` decides on the tracked belief (``tracked = True``), else
+    ``pipeline`` itself."""
+    if isinstance(pipeline, BeliefTracker):
+        return pipeline.fresh()
+    if any(getattr(a, "tracked", False) for a in agents):
+        return BeliefTracker(pipeline)
+    return pipeline
+
+
+def _needs_tracked(name: str, belief: Belief) -> Belief:
+    tracked = getattr(belief, "tracked", None)
+    if tracked is None:
+        raise ValueError(
+            f"{name} decides on the tracked belief, but this belief has none: build beliefs "
+            "with agents.BeliefTracker (agents.tracking.episode_pipeline)"
+        )
+    return tracked
+
+
+class BestObjectTracked(BestObject):
+    """Eq. 3 on the tracked belief."""
+
+    name = "best-object-tracked"
+    tracked = True
+
+    def decide(self, belief: Belief) -> Decision:
+        return super().decide(_needs_tracked(self.name, belief))
+
+
+class BestCompositionTracked(BestComposition):
+    """Eq. 2 on the tracked belief."""
+
+    name = "best-composition-tracked"
+    tracked = True
+
+    def decide(self, belief: Belief) -> Decision:
+        return super().decide(_needs_tracked(self.name, belief))
