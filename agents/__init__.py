@@ -8,6 +8,9 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     pipeline = BeliefPipeline(segmenter="osd", temperature=2.0)   # any perception.Segmenter
     belief = pipeline.build(obs, info, seed=0)
     agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo", ...
+    tracker = BeliefTracker(pipeline)      # one per episode: the belief across its frames;
+    belief = tracker.build(obs, info, 0)   # tracker.observe(outcome) after each grasp, and
+    make_agent("best-object-tracked")      # "best-composition-tracked" decide on belief.tracked
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 

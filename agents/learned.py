@@ -22,6 +22,7 @@ from agents.belief import Belief
 from agents.episode import Event, episode_steps
 from agents.pipeline import BeliefPipeline
 from agents.rules import Agent, Decision
+from agents.tracking import episode_pipeline, tracked_view
 
 if TYPE_CHECKING:
     from perception import Segmenter
@@ -85,7 +86,8 @@ class DecisionEnv(gym.Env):
             ``perception.make_segmenter`` resolves (``None``: the ``"sim"`` preset).
         temperature: Temperature on the pair probabilities.
         pipeline: A whole :class:`~agents.pipeline.BeliefPipeline` instead of the three
-            arguments above.
+            arguments above, or an ``agents.BeliefTracker``: each episode then gets a fresh
+            one and the policy sees the tracked belief.
     """
 
     metadata = {"render_modes": []}
@@ -118,11 +120,13 @@ class DecisionEnv(gym.Env):
         self._belief: Belief | None = None
         self._index: list[int] = []
         self._steps: Generator[Event, Decision | None, None] | None = None
+        self._episode: Any = pipeline
 
     def _draw_seed(self, step: int = 0) -> int:
         return int(self.np_random.integers(2**31 - 1))
 
     def _observe(self, belief: Belief) -> np.ndarray:
+        belief = tracked_view(belief)  # the tracked belief when the pipeline is a tracker
         self._belief = belief
         table, self._index = belief_features(belief, self._k)
         return table.ravel()
@@ -134,8 +138,9 @@ class DecisionEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         env_seed = int(self.np_random.integers(2**31 - 1))
+        self._episode = episode_pipeline(self._pipeline)  # a fresh tracker per episode
         self._steps = episode_steps(
-            self._env, self._pipeline, seed=env_seed, belief_seed=self._draw_seed,
+            self._env, self._episode, seed=env_seed, belief_seed=self._draw_seed,
             max_moves=_UNBOUNDED,
         )  # fmt: skip
         turn = next(self._steps, None)
@@ -159,7 +164,7 @@ class DecisionEnv(gym.Env):
         turn = next(self._steps, None)
         # At the episode's end the last frame's belief is still the final observation.
         belief = (
-            self._pipeline.build(outcome.obs, outcome.info, self._draw_seed())
+            self._episode.build(outcome.obs, outcome.info, self._draw_seed())
             if turn is None
             else turn.belief
         )

@@ -33,7 +33,7 @@ import gymnasium
 import numpy as np
 
 import envs  # noqa: F401  (registers BrickPile-v0)
-from agents import Belief, Decision, make_agent
+from agents import Belief, Decision, episode_pipeline, make_agent
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from experiments.compare import add_run_options, run_config
 from experiments.episode import crop_box
@@ -274,7 +274,7 @@ def record_episode(
 
     steps = episode_steps(
         env,
-        config.pipeline(),
+        episode_pipeline(config.pipeline(), [rule]),
         seed=config.scene_seed(scene),
         belief_seed=lambda step: config.belief_seed(scene, agent, step),
         max_moves=config.max_moves,

@@ -1,0 +1,223 @@
+"""Calibration and cost of the belief tracker on held-out simulated episodes.
+
+    python -m experiments.bench.bench_tracking                  # 4 scenes per condition
+    python -m experiments.bench.bench_tracking --scenes 8 --conditions one-colour-bin
+
+``best-object-tracked`` plays each scene (seeds from the name :data:`SEED_NAME`, disjoint from
+the shipped results' root seed 0). At every decision from step 1 on, every candidate
+connection (i, j) of the frame's graph is scored twice -- the single-frame P(c_ij) and the
+tracked one, on the same pairs -- against the truth: whether the two patches' majority true
+objects (``info["segmentation"]``, read here and only here) are one. Reported per condition:
+the Brier score of both, their paired difference with a 95% bootstrap interval over
+episodes, a reliability table (10 bins of predicted probability: pairs, mean prediction,
+observed frequency, for both), and the decision cost: the single-frame belief (perception,
+sampler, planning) against the tracked one (the same plus the tracker's own time), both in
+the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+import envs  # noqa: F401  (registers BrickPile-v0)
+from agents import BeliefTracker, make_agent
+from agents.episode import episode_steps, for_each_turn
+from experiments.protocol import ENV_ID, RunConfig
+
+SEED_NAME = "bench-tracking-calibration"
+"""Name the run's root seed is drawn from (held out: the shipped results use root seed 0)."""
+
+CONDITIONS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "one-colour-bin": {"palette": 1, "layout": "bin"},
+}
+"""Env settings of the conditions (as in the regime sweep)."""
+
+N_BINS = 10
+"""Bins of the reliability table."""
+
+N_BOOT = 2000
+"""Bootstrap resamples (episodes) of the Brier difference's interval."""
+
+
+def name_seed(name: str) -> int:
+    """A root seed from a name (the first 4 bytes of its SHA-256, little endian)."""
+    return int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "little") & 0x7FFFFFFF
+
+
+def majority_objects(segment_map: np.ndarray, truth: np.ndarray, n: int) -> np.ndarray:
+    """(n,) each patch's most frequent true object (-1 for a patch with no object pixel)."""
+    seg = np.asarray(segment_map).ravel()
+    obj = np.asarray(truth).ravel()
+    keep = (seg >= 0) & (obj >= 0)
+    out = np.full(n, -1, dtype=np.int64)
+    if not keep.any():
+        return out
+    k = int(obj[keep].max()) + 1
+    counts = np.bincount(seg[keep] * k + obj[keep], minlength=n * k).reshape(n, k)
+    has = counts.sum(axis=1) > 0
+    out[has] = counts[has].argmax(axis=1)
+    return out
+
+
+def episode_pairs(config: RunConfig, scene: int) -> dict[str, Any]:
+    """Play one scene with ``best-object-tracked``; the scored pairs and the costs."""
+    env = gymnasium.make(ENV_ID, **config.env_options())
+    agent = make_agent("best-object-tracked")
+    single, tracked, label, cost_single, cost_tracked = [], [], [], [], []
+
+    def on_turn(turn):
+        belief = turn.belief
+        t = belief.timings
+        base = t.get("perception", 0.0) + t.get("sampler", 0.0) + t.get("planning", 0.0)
+        cost_single.append(base)
+        cost_tracked.append(base + belief.track.seconds)
+        if turn.step >= 1 and len(belief.graph.edges):
+            e = np.asarray(belief.graph.edges)
+            owner = majority_objects(
+                belief.graph.segment_map, turn.info["segmentation"], belief.graph.n_segments
+            )
+            ok = (owner[e[:, 0]] >= 0) & (owner[e[:, 1]] >= 0)
+            e = e[ok]
+            single.extend(belief.graph.prob[e[:, 0], e[:, 1]].tolist())
+            tracked.extend(belief.tracked.graph.prob[e[:, 0], e[:, 1]].tolist())
+            label.extend((owner[e[:, 0]] == owner[e[:, 1]]).astype(float).tolist())
+        return agent.decide(belief)
+
+    try:
+        steps = episode_steps(
+            env,
+            BeliefTracker(config.pipeline()),
+            seed=config.scene_seed(scene),
+            belief_seed=lambda step: config.belief_seed(scene, agent.name, step),
+            max_moves=config.max_moves,
+        )
+        for_each_turn(steps, on_turn)
+    finally:
+        env.close()
+    return {
+        "single": np.array(single),
+        "tracked": np.array(tracked),
+        "label": np.array(label),
+        "cost_single": np.array(cost_single[1:]),  # step 0 compiles and warms caches
+        "cost_tracked": np.array(cost_tracked[1:]),
+    }
+
+
+def reliability(p: np.ndarray, y: np.ndarray) -> list[tuple[int, float, float]]:
+    """Per bin of predicted probability: pairs, mean prediction, observed frequency."""
+    b = np.minimum((p * N_BINS).astype(int), N_BINS - 1)
+    out = []
+    for k in range(N_BINS):
+        m = b == k
+        n = int(m.sum())
+        out.append(
+            (
+                n,
+                float(p[m].mean()) if n else float("nan"),
+                float(y[m].mean()) if n else float("nan"),
+            )
+        )
+    return out
+
+
+def summarise(name: str, episodes: Sequence[dict[str, Any]], rng: np.random.Generator) -> dict:
+    """Brier scores, their bootstrap interval, the reliability table and the costs."""
+    p1 = np.concatenate([e["single"] for e in episodes])
+    p2 = np.concatenate([e["tracked"] for e in episodes])
+    y = np.concatenate([e["label"] for e in episodes])
+    d = [(e["tracked"] - e["label"]) ** 2 - (e["single"] - e["label"]) ** 2 for e in episodes]
+    sums = np.array([x.sum() for x in d])
+    counts = np.array([len(x) for x in d])
+    boot = []
+    for _ in range(N_BOOT):
+        idx = rng.integers(len(episodes), size=len(episodes))
+        boot.append(sums[idx].sum() / max(counts[idx].sum(), 1))
+    c1 = np.concatenate([e["cost_single"] for e in episodes])
+    c2 = np.concatenate([e["cost_tracked"] for e in episodes])
+    return {
+        "condition": name,
+        "episodes": len(episodes),
+        "pairs": int(len(y)),
+        "positive_share": float(y.mean()) if len(y) else float("nan"),
+        "brier_single": float(np.mean((p1 - y) ** 2)),
+        "brier_tracked": float(np.mean((p2 - y) ** 2)),
+        "brier_diff_ci": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
+        "changed_pairs": int(np.count_nonzero(p1 != p2)),
+        "reliability_single": reliability(p1, y),
+        "reliability_tracked": reliability(p2, y),
+        "decisions": int(len(c1)),
+        "cost_single_median": float(np.median(c1)),
+        "cost_tracked_median": float(np.median(c2)),
+        "cost_ratio_total": float(c2.sum() / c1.sum()),
+    }
+
+
+def markdown(s: dict) -> str:
+    """One condition's figures as Markdown."""
+    lo, hi = s["brier_diff_ci"]
+    lines = [
+        f"**{s['condition']}**: {s['episodes']} episodes, {s['pairs']} pairs at steps >= 1 "
+        f"({100 * s['positive_share']:.1f}% one object; {s['changed_pairs']} changed by tracking)",
+        "",
+        f"Brier single-frame {s['brier_single']:.4f}, tracked {s['brier_tracked']:.4f} "
+        f"(tracked - single {s['brier_tracked'] - s['brier_single']:+.4f}, 95% bootstrap "
+        f"interval over episodes {lo:+.4f} .. {hi:+.4f})",
+        "",
+        "| P bin | pairs | single: mean P | single: observed | pairs | tracked: mean P | "
+        "tracked: observed |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for k, (a, b) in enumerate(zip(s["reliability_single"], s["reliability_tracked"], strict=True)):
+        lines.append(
+            f"| {k / N_BINS:.1f}-{(k + 1) / N_BINS:.1f} | {a[0]} | {a[1]:.3f} | {a[2]:.3f} | "
+            f"{b[0]} | {b[1]:.3f} | {b[2]:.3f} |"
+        )
+    lines += [
+        "",
+        f"Decision cost ({s['decisions']} decisions at steps >= 1): single-frame belief median "
+        f"{s['cost_single_median']:.3f} s, tracked {s['cost_tracked_median']:.3f} s; "
+        f"tracked / single (totals) {s['cost_ratio_total']:.2f}x",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=4, help="scenes per condition (4)")
+    parser.add_argument("--conditions", default=",".join(CONDITIONS), help="comma-separated")
+    parser.add_argument("--json", default=None, help="also write the figures to this file")
+    args = parser.parse_args(argv)
+    names = [c for c in args.conditions.split(",") if c]
+    unknown = sorted(set(names) - set(CONDITIONS))
+    if unknown or args.scenes < 1:
+        raise SystemExit(f"unknown conditions {unknown} or --scenes < 1")
+    rng = np.random.default_rng(name_seed(SEED_NAME + "/bootstrap"))
+    print(f"# bench_tracking on {platform.node()} ({os.cpu_count()} cores, shared)")
+    out = []
+    for name in names:
+        config = RunConfig(seed=name_seed(f"{SEED_NAME}/{name}"), env_kwargs=CONDITIONS[name])
+        t0 = time.perf_counter()
+        episodes = [episode_pairs(config, scene) for scene in range(args.scenes)]
+        summary = summarise(name, episodes, rng)
+        summary["seconds"] = time.perf_counter() - t0
+        out.append(summary)
+        print(markdown(summary), "\n", flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
