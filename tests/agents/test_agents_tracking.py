@@ -312,3 +312,18 @@ def test_bad_input_is_refused():
     t3.observe(outcome(0, obs, {"camera": moved_cam}, reward=0.0))
     with pytest.raises(ValueError, match="camera changed"):
         t3.build(obs, {"camera": moved_cam})
+
+
+def test_tracker_columns_flag_a_repeated_failed_grasp():
+    from experiments.episode import tracker_columns
+
+    tracker, obs, info, _ = one_frame(0.3)
+    first = tracker.build(obs, info, seed=1)
+    best = make_agent("best-object").decide(first)
+    assert tracker_columns(first, best)["repeated_failed"] is False
+    tracker.observe(outcome(0, obs, info, reward=0.0, action=best.action))
+    again = tracker.build(obs, info, seed=1)
+    cols = tracker_columns(again, make_agent("best-object").decide(again))
+    assert cols["repeated_failed"] is True and cols["track_failed_before"] == 1
+    assert cols["track_carried"] == 1 and cols["track_discounted"] >= 1
+    assert tracker_columns(tracker.pipeline.build(obs, info), best) == {}  # no tracker
