@@ -159,6 +159,8 @@ class TrackStats:
         moved: Previous patches classified as moved.
         still: Previous patches classified as still.
         seconds: Time the tracking itself took (evidence, second sampler and planner run).
+        appearance: (E,) the mean appearance log-odds of every current edge (graph order).
+        physical: (E,) the summed motion log likelihood ratios of every current edge.
     """
 
     step: int
@@ -170,6 +172,8 @@ class TrackStats:
     moved: int
     still: int
     seconds: float
+    appearance: np.ndarray | None = None
+    physical: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -516,6 +520,7 @@ class BeliefTracker:
         stats = TrackStats(
             self._step, carried, motion_pairs, outcome_pairs, discounted,
             np.array(self._failed).reshape(-1, 4), n_moved, n_still, time.perf_counter() - t0,
+            np.asarray(new_mean), np.asarray(new_phys),
         )  # fmt: skip
         self.history.append(stats)
         self._step += 1

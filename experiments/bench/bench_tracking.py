@@ -10,7 +10,8 @@ tracked one, on the same pairs -- against the truth: whether the two patches' ma
 objects (``info["segmentation"]``, read here and only here) are one. Reported per condition:
 the Brier score of both, their paired difference with a 95% bootstrap interval over
 episodes, a reliability table (10 bins of predicted probability: pairs, mean prediction,
-observed frequency, for both), and the decision cost: the single-frame belief (perception,
+observed frequency, for both), the Brier score of the appearance evidence alone (the
+tracked rule without its motion term), and the decision cost: the single-frame belief (perception,
 sampler, planning) against the tracked one (the same plus the tracker's own time), both in
 the same run.
 """
@@ -74,7 +75,8 @@ def episode_pairs(config: RunConfig, scene: int) -> dict[str, Any]:
     """Play one scene with ``best-object-tracked``; the scored pairs and the costs."""
     env = gymnasium.make(ENV_ID, **config.env_options())
     agent = make_agent("best-object-tracked")
-    single, tracked, label, cost_single, cost_tracked = [], [], [], [], []
+    single, tracked, appearance, label = [], [], [], []
+    cost_single, cost_tracked = [], []
 
     def on_turn(turn):
         belief = turn.belief
@@ -89,6 +91,7 @@ def episode_pairs(config: RunConfig, scene: int) -> dict[str, Any]:
             )
             ok = (owner[e[:, 0]] >= 0) & (owner[e[:, 1]] >= 0)
             e = e[ok]
+            appearance.extend(belief.track.appearance[ok].tolist())
             single.extend(belief.graph.prob[e[:, 0], e[:, 1]].tolist())
             tracked.extend(belief.tracked.graph.prob[e[:, 0], e[:, 1]].tolist())
             label.extend((owner[e[:, 0]] == owner[e[:, 1]]).astype(float).tolist())
@@ -108,6 +111,7 @@ def episode_pairs(config: RunConfig, scene: int) -> dict[str, Any]:
     return {
         "single": np.array(single),
         "tracked": np.array(tracked),
+        "appearance": 1.0 / (1.0 + np.exp(-np.array(appearance))),
         "label": np.array(label),
         "cost_single": np.array(cost_single[1:]),  # step 0 compiles and warms caches
         "cost_tracked": np.array(cost_tracked[1:]),
@@ -135,6 +139,7 @@ def summarise(name: str, episodes: Sequence[dict[str, Any]], rng: np.random.Gene
     """Brier scores, their bootstrap interval, the reliability table and the costs."""
     p1 = np.concatenate([e["single"] for e in episodes])
     p2 = np.concatenate([e["tracked"] for e in episodes])
+    pa = np.concatenate([e["appearance"] for e in episodes])
     y = np.concatenate([e["label"] for e in episodes])
     d = [(e["tracked"] - e["label"]) ** 2 - (e["single"] - e["label"]) ** 2 for e in episodes]
     sums = np.array([x.sum() for x in d])
@@ -152,6 +157,7 @@ def summarise(name: str, episodes: Sequence[dict[str, Any]], rng: np.random.Gene
         "positive_share": float(y.mean()) if len(y) else float("nan"),
         "brier_single": float(np.mean((p1 - y) ** 2)),
         "brier_tracked": float(np.mean((p2 - y) ** 2)),
+        "brier_appearance_only": float(np.mean((pa - y) ** 2)),
         "brier_diff_ci": [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))],
         "changed_pairs": int(np.count_nonzero(p1 != p2)),
         "reliability_single": reliability(p1, y),
@@ -172,7 +178,8 @@ def markdown(s: dict) -> str:
         "",
         f"Brier single-frame {s['brier_single']:.4f}, tracked {s['brier_tracked']:.4f} "
         f"(tracked - single {s['brier_tracked'] - s['brier_single']:+.4f}, 95% bootstrap "
-        f"interval over episodes {lo:+.4f} .. {hi:+.4f})",
+        f"interval over episodes {lo:+.4f} .. {hi:+.4f}); appearance evidence alone (mean "
+        f"log-odds over the frames, no motion) {s['brier_appearance_only']:.4f}",
         "",
         "| P bin | pairs | single: mean P | single: observed | pairs | tracked: mean P | "
         "tracked: observed |",
