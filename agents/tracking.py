@@ -141,6 +141,10 @@ the same grasp the success estimate is kappa U / (kappa + n). From the shipped r
 (results/n100 and the one-colour-bin regime condition): 72 repeats of a failed grasp succeeded
 33 times (0.46) at a mean U of 0.76, and 0.46 = kappa 0.76 / (kappa + 1) gives kappa = 1.5."""
 
+CURRENT_WEIGHT = 0.0
+"""Least weight of the current frame in the mean appearance log-odds (0: the plain mean over
+the frames; alpha caps the effective count of earlier frames at 1/alpha - 1)."""
+
 P_LIMIT = 1e-6
 """Tracked probabilities are kept in [P_LIMIT, 1 - P_LIMIT] (the sampler needs (0, 1))."""
 
@@ -371,8 +375,15 @@ class BeliefTracker:
 
     tracked = True
 
-    def __init__(self, pipeline: BeliefPipeline | None = None) -> None:
+    def __init__(
+        self, pipeline: BeliefPipeline | None = None, current_weight: float | None = None
+    ) -> None:
         from agents.pipeline import BeliefPipeline
+
+        w = CURRENT_WEIGHT if current_weight is None else current_weight
+        if isinstance(w, bool) or not isinstance(w, int | float) or not 0.0 <= w <= 1.0:
+            raise ValueError(f"current_weight={current_weight!r} is outside [0, 1]")
+        self.current_weight = float(w)
 
         if isinstance(pipeline, BeliefTracker):
             pipeline = pipeline.pipeline
@@ -390,7 +401,7 @@ class BeliefTracker:
 
     def fresh(self) -> BeliefTracker:
         """A new tracker over the same pipeline (for the next episode)."""
-        return BeliefTracker(self.pipeline)
+        return BeliefTracker(self.pipeline, self.current_weight)
 
     # The pipeline's read-only settings, so a tracker stands in for a pipeline.
     def describe(self) -> dict[str, Any]:
@@ -502,7 +513,8 @@ class BeliefTracker:
             carried = int(has.sum())
             c_mean = np.where(has, c_sum / np.where(has, c_count, 1.0), a)
             # one-to-one correspondence: the carried mean is the previous one exactly
-            new_mean = c_mean + (a - c_mean) / (c_count + 1.0)
+            weight = np.maximum(1.0 / (c_count + 1.0), self.current_weight)
+            new_mean = c_mean + (a - c_mean) * weight
             new_phys = c_phys + d_phys
             motion_pairs = int(np.count_nonzero(d_phys))
             count[edges[:, 0], edges[:, 1]] = c_count + 1.0

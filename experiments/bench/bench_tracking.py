@@ -71,7 +71,7 @@ def majority_objects(segment_map: np.ndarray, truth: np.ndarray, n: int) -> np.n
     return out
 
 
-def episode_pairs(config: RunConfig, scene: int) -> dict[str, Any]:
+def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) -> dict[str, Any]:
     """Play one scene with ``best-object-tracked``; the scored pairs and the costs."""
     env = gymnasium.make(ENV_ID, **config.env_options())
     agent = make_agent("best-object-tracked")
@@ -100,7 +100,7 @@ def episode_pairs(config: RunConfig, scene: int) -> dict[str, Any]:
     try:
         steps = episode_steps(
             env,
-            BeliefTracker(config.pipeline()),
+            BeliefTracker(config.pipeline(), weight),
             seed=config.scene_seed(scene),
             belief_seed=lambda step: config.belief_seed(scene, agent.name, step),
             max_moves=config.max_moves,
@@ -204,18 +204,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", type=int, default=4, help="scenes per condition (4)")
     parser.add_argument("--conditions", default=",".join(CONDITIONS), help="comma-separated")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument("--seed-name", default=SEED_NAME, help=f"seed name ({SEED_NAME})")
+    parser.add_argument(
+        "--current-weight", type=float, default=None, help="BeliefTracker's current_weight"
+    )
     args = parser.parse_args(argv)
     names = [c for c in args.conditions.split(",") if c]
     unknown = sorted(set(names) - set(CONDITIONS))
     if unknown or args.scenes < 1:
         raise SystemExit(f"unknown conditions {unknown} or --scenes < 1")
-    rng = np.random.default_rng(name_seed(SEED_NAME + "/bootstrap"))
+    rng = np.random.default_rng(name_seed(args.seed_name + "/bootstrap"))
     print(f"# bench_tracking on {platform.node()} ({os.cpu_count()} cores, shared)")
     out = []
     for name in names:
-        config = RunConfig(seed=name_seed(f"{SEED_NAME}/{name}"), env_kwargs=CONDITIONS[name])
+        config = RunConfig(seed=name_seed(f"{args.seed_name}/{name}"), env_kwargs=CONDITIONS[name])
         t0 = time.perf_counter()
-        episodes = [episode_pairs(config, scene) for scene in range(args.scenes)]
+        episodes = [
+            episode_pairs(config, scene, args.current_weight) for scene in range(args.scenes)
+        ]
         summary = summarise(name, episodes, rng)
         summary["seconds"] = time.perf_counter() - t0
         out.append(summary)

@@ -327,3 +327,29 @@ def test_tracker_columns_flag_a_repeated_failed_grasp():
     assert cols["repeated_failed"] is True and cols["track_failed_before"] == 1
     assert cols["track_carried"] == 1 and cols["track_discounted"] >= 1
     assert tracker_columns(tracker.pipeline.build(obs, info), best) == {}  # no tracker
+
+
+@pytest.mark.parametrize("weight, expected", [(0.0, None), (0.5, 0.75)])
+def test_current_weight_caps_the_earlier_frames(weight, expected):
+    depth, labels = scene(PAIR)
+    frames = []
+    for k, p in enumerate((0.2, 0.8, 0.9)):
+        d = depth.copy()
+        d[0, 0] += 1e-4 * k  # three frames of one unchanged scene
+        frames.append((d, graph_from(d, labels, [(0, 1)], [p])))
+    seg = Scripted()
+    for d, g in frames:
+        seg.add(d, g)
+    tracker = BeliefTracker(BeliefPipeline(segmenter=seg), current_weight=weight)
+    for k, (d, _) in enumerate(frames):
+        obs, info = frame(d)
+        if k:
+            tracker.observe(outcome(k - 1, obs, info, reward=1.0, action=(0.3, 0.3, 0.02, 0, 0.1)))
+        b = tracker.build(obs, info)
+    logits = [np.log(p / (1 - p)) for p in (0.2, 0.8, 0.9)]
+    if expected is None:  # the plain mean of the three logits
+        expected = 1 / (1 + np.exp(-np.mean(logits)))
+    # weight 0.5: (l1 + l2) / 2 = 0, then halfway to l3 = ln 9: ln 3, P = 3/4
+    assert b.tracked.graph.prob[0, 1] == pytest.approx(expected, rel=1e-12)
+    with pytest.raises(ValueError, match="current_weight"):
+        BeliefTracker(current_weight=1.5)
