@@ -18,10 +18,10 @@ Evidence, per candidate connection (edge) of the current frame's segment graph:
   the share of its pixels now *revealed* (the depth there grew by more than
   :data:`DEPTH_CHANGE_STEPS` disparity steps: the surface left): ``still``, ``moved`` or
   ambiguous. Still patches are carried to the current frame by nearest-neighbour overlap of
-  their table-frame points (radius :data:`MATCH_RADIUS`); moved ones after a translation fitted
-  to the current cloud (:func:`_fit_translation`), or not at all when no fit holds (lifted
-  away). ``w[i, j]``: the share of current patch ``i``'s points that previous patch ``j``
-  explains.
+  their table-frame points (radius :data:`MATCH_RADIUS`); moved ones after the shift of the
+  nearby current patch their points fit best (:func:`_fit_translation`), or not at all when
+  none fits (lifted away). ``w[i, j]``: the share of current patch ``i``'s points that
+  previous patch ``j`` explains.
 * **Motion evidence.** For a previous edge (j, l): one patch moved while its touching neighbour
   stayed -> :data:`LLR_APART`; both moved with one translation (within
   :data:`SAME_MOTION`) -> :data:`LLR_TOGETHER`; both moved with clearly different ones ->
@@ -44,8 +44,12 @@ the segmenter's appearance cues do not see, so they enter as independent likelih
 (Bayes' rule with the evidence conditionally independent given c_ik). Consequence, exact: when
 nothing changes between frames the tracked law *is* the single-frame law, bit for bit (the
 tracked probabilities equal the segmenter's and the sampler, with the same seed, returns the
-same distribution). Averaging lowers the variance of a_t across noisy views; the tracked
-P(c_ij) is therefore calibrated at least as well as one frame's (``bench_tracking``).
+same distribution). The mean is over correspondence-weighted frame counts (a patch that only
+partly continues an earlier one carries that share of its frames), with the current frame
+weighted at least ``current_weight`` (0 by default: the plain mean). Measured
+(``experiments/bench/bench_tracking.py``, BENCHMARKS.md): the tracked P(c_ij) has a lower Brier
+score than one frame's in the default condition and about the same in the one-colour bin, where
+the frames share the segmenter's over-confidence.
 """
 
 from __future__ import annotations
