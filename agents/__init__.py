@@ -8,6 +8,9 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     pipeline = BeliefPipeline(segmenter="osd", temperature=2.0)   # any perception.Segmenter
     belief = pipeline.build(obs, info, seed=0)
     agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo", ...
+    tracker = BeliefTracker(pipeline)      # one per episode: the belief across its frames;
+    belief = tracker.build(obs, info, 0)   # tracker.observe(outcome) after each grasp, and
+    make_agent("best-object-tracked")      # "best-composition-tracked" decide on belief.tracked
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 
@@ -38,6 +41,13 @@ from agents.rules import (
     DecisionRule,
     OracleAgent,
     RandomAgent,
+)
+from agents.tracking import (
+    BeliefTracker,
+    BestCompositionTracked,
+    BestObjectTracked,
+    TrackedBelief,
+    episode_pipeline,
 )
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
 from brickpile.plugins import entry_point_names, entry_point_target, import_target
@@ -121,7 +131,14 @@ def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
     return make
 
 
-for _cls in (BestComposition, BestObject, RandomAgent, OracleAgent):
+for _cls in (
+    BestComposition,
+    BestObject,
+    RandomAgent,
+    OracleAgent,
+    BestObjectTracked,
+    BestCompositionTracked,
+):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
 register_agent("dqn", _policy_factory("dqn"))
@@ -131,6 +148,10 @@ __all__ = [
     "Agent",
     "Belief",
     "BeliefPipeline",
+    "BeliefTracker",
+    "BestCompositionTracked",
+    "BestObjectTracked",
+    "TrackedBelief",
     "BestComposition",
     "BestObject",
     "Decision",
@@ -147,6 +168,7 @@ __all__ = [
     "agent_factory",
     "available_agents",
     "build_belief",
+    "episode_pipeline",
     "load_grasp_model",
     "make_agent",
     "plan_grasp",
