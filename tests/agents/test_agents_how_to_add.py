@@ -48,10 +48,14 @@ def test_every_example_of_how_to_add_runs():
             for code in blocks:
                 exec(compile(code, f"ARCHITECTURE.md ({title})", "exec"), {})
     finally:
+        from envs.layouts import LAYOUTS
+        from envs.sensor import SENSORS
         from perception import segmenters
 
         agents._REGISTRY.pop("tallest-first", None)
         segmenters._REGISTRY.pop("grey-osd", None)
+        SENSORS.pop("dropout", None)
+        LAYOUTS.pop("scattered-bin", None)
 
 
 def test_agent_example_registers_a_working_agent(paper_belief, empty_belief):
@@ -120,3 +124,25 @@ def test_segmenter_example_is_the_osd_preset_on_grey_images():
         )
     finally:
         segmenters._REGISTRY.pop("grey-osd", None)
+
+
+def test_sensor_and_layout_examples_are_plug_ins():
+    from envs.layouts import LAYOUTS, BinLayout, Layout, make_layout
+    from envs.sensor import SENSORS, Sensor, make_sensor
+
+    try:
+        sensor_ns, layout_ns = run_example("A sensor"), run_example("A layout")
+        dropout = make_sensor("dropout")
+        assert isinstance(dropout, Sensor) and dropout == sensor_ns["Dropout"](0.05)
+        depth = np.full((200, 200), 0.9, np.float32)
+        out = dropout.depth(depth, 525.0, (0.4, 3.5), np.random.default_rng(0))
+        assert out.dtype == np.float32 and set(np.unique(out)) == {0.0, np.float32(0.9)}
+        assert abs((out == 0).mean() - 0.05) < 0.01  # 40,000 pixels: sigma 0.1%
+        rgb = np.zeros((2, 2, 3), np.uint8)
+        assert dropout.rgb(rgb, np.random.default_rng(0)) is rgb
+        layout = make_layout("scattered-bin")
+        assert isinstance(layout, Layout) and isinstance(layout, BinLayout)
+        assert type(layout) is layout_ns["ScatteredInBin"]
+    finally:
+        SENSORS.pop("dropout", None)
+        LAYOUTS.pop("scattered-bin", None)
