@@ -7,7 +7,8 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     belief = build_belief(obs, info, sampler_config=None, seed=0)
     pipeline = BeliefPipeline(segmenter="osd", temperature=2.0)   # any perception.Segmenter
     belief = pipeline.build(obs, info, seed=0)
-    agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo", ...
+    agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo",
+                                           # "learned-grasp" (decides on belief.frame), ...
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 
@@ -30,6 +31,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
+from agents.detector import LearnedGrasp, load_detector
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.pipeline import BeliefPipeline, build_belief
 from agents.rules import (
@@ -132,7 +134,7 @@ def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
     return make
 
 
-for _cls in (BestComposition, BestObject, RandomAgent, OracleAgent):
+for _cls in (BestComposition, BestObject, RandomAgent, OracleAgent, LearnedGrasp):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
 register_agent("dqn", _policy_factory("dqn"))
@@ -151,6 +153,7 @@ __all__ = [
     "GraspSuccessModel",
     "Hypothesis",
     "LazyTruth",
+    "LearnedGrasp",
     "OracleAgent",
     "RandomAgent",
     "Utility",
@@ -158,6 +161,7 @@ __all__ = [
     "agent_factory",
     "available_agents",
     "build_belief",
+    "load_detector",
     "load_grasp_model",
     "make_agent",
     "plan_grasp",

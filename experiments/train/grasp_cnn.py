@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agents.detector import conv3x3, max_pool2
+
 _EPOCHS = 40
 _BATCH = 64
 _LR = 2e-3
@@ -33,8 +35,8 @@ class GraspCNN:
         x = np.asarray(maps, dtype=np.float32) * _SCALE
         w = self.weights
         for k in (1, 2):
-            x = _pool(np.maximum(_conv(x, w[f"c{k}.weight"], w[f"c{k}.bias"]), 0.0))
-        x = np.maximum(_conv(x, w["c3.weight"], w["c3.bias"]), 0.0).mean(axis=(2, 3))
+            x = max_pool2(np.maximum(conv3x3(x, w[f"c{k}.weight"], w[f"c{k}.bias"]), 0.0))
+        x = np.maximum(conv3x3(x, w["c3.weight"], w["c3.bias"]), 0.0).mean(axis=(2, 3))
         x = np.maximum(x @ w["f1.weight"].T + w["f1.bias"], 0.0)
         logit = (x @ w["f2.weight"].T + w["f2.bias"])[:, 0]
         return 1.0 / (1.0 + np.exp(-logit))
@@ -47,20 +49,6 @@ def load_cnn(path: str) -> GraspCNN:
     """A network saved by :meth:`GraspCNN.save` (plain arrays, no pickle)."""
     with np.load(path, allow_pickle=False) as data:
         return GraspCNN({k: data[k] for k in data.files})
-
-
-def _conv(x: np.ndarray, weight: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    """3x3 convolution with zero padding 1 (cross-correlation, as torch)."""
-    k, c, h, wd = x.shape
-    pad = np.pad(x, ((0, 0), (0, 0), (1, 1), (1, 1)))
-    cols = np.lib.stride_tricks.sliding_window_view(pad, (3, 3), axis=(2, 3))  # k,c,h,w,3,3
-    out = np.einsum("kchwij,ocij->kohw", cols, weight, optimize=True)
-    return out + bias[None, :, None, None]
-
-
-def _pool(x: np.ndarray) -> np.ndarray:
-    k, c, h, w = x.shape
-    return x[:, :, : h // 2 * 2, : w // 2 * 2].reshape(k, c, h // 2, 2, w // 2, 2).max(axis=(3, 5))
 
 
 def _torch_net():

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -212,8 +213,12 @@ def collect(
     n_bricks: int = _BRICKS,
     max_moves: int = _MAX_MOVES,
     shard: tuple[int, int] = (0, 1),
+    scene: Callable[[Any, str, int, int], dict[str, np.ndarray]] | None = None,
 ) -> int:
     """Collect scenes into ``directory`` until it holds at least ``attempts`` attempts.
+
+    ``scene(env, name, index, max_moves)`` plays one scene and returns its per-attempt arrays
+    (with a ``reward`` entry); ``None``: :func:`collect_scene`, the attempts for U.
 
     Scenes already written are kept (resumable). ``shard=(k, n)``: this process takes the scene
     indices ``k, k + n, ...`` and stops when the directory (all shards' scenes) holds enough, so
@@ -234,7 +239,7 @@ def collect(
         while held < attempts:
             path = directory / f"scene_{index:05d}.npz"
             if not path.exists():
-                arrays = collect_scene(env, name, index, max_moves)
+                arrays = (scene or collect_scene)(env, name, index, max_moves)
                 tmp = path.with_suffix(".tmp.npz")
                 np.savez_compressed(tmp, **arrays)
                 os.replace(tmp, path)
