@@ -519,6 +519,13 @@ def _load(path: Path) -> DetectorModel:
                 f"grasp detector file {path} was trained for {key}={meta.get(key)!r}, this "
                 f"agent uses {key}={want!r}"
             )
+    size = meta.get("image_size")
+    if not (
+        isinstance(size, list)
+        and len(size) == 2
+        and all(isinstance(v, int) and v > 0 for v in size)
+    ):
+        raise ValueError(f"grasp detector file {path}: image_size={size!r} is not [height, width]")
     threshold = meta.get("threshold")
     if not isinstance(threshold, int | float) or not 0.0 <= threshold <= 1.0:
         raise ValueError(f"grasp detector file {path}: threshold={threshold!r} is outside [0, 1]")
@@ -550,7 +557,7 @@ def _load(path: Path) -> DetectorModel:
             raise ValueError(f"grasp detector weights {weights_path}: {name} is not finite")
     if np.any(weights["scalar_scale"] <= 0):
         raise ValueError(f"grasp detector weights {weights_path}: scalar_scale must be positive")
-    return DetectorModel(weights, float(threshold), meta)
+    return DetectorModel(weights, float(threshold), {**meta, "file": str(path)})
 
 
 @dataclass(frozen=True)
@@ -615,6 +622,12 @@ class LearnedGrasp(Agent):
     def decide(self, belief: Belief) -> Decision:
         if belief.frame is None:
             raise ValueError("learned-grasp decides on belief.frame, which this belief lacks")
+        shape = list(np.shape(belief.frame.depth)[:2])
+        if shape != self.model.meta["image_size"]:
+            raise ValueError(
+                f"the grasp detector {self.model.meta.get('file', '')} was trained on "
+                f"{self.model.meta['image_size']} depth images, this frame is {shape}"
+            )
         scored = score_frame(belief.frame, self.model, self.pipeline.max_spread)
         if not len(scored.candidates):
             return Decision.finish(self.name, "no grasp candidate in the height map")

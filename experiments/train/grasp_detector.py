@@ -65,6 +65,10 @@ STOP_RATE = 0.05
 HELD_OUT_EVERY = 5
 """Scenes with index % HELD_OUT_EVERY == HELD_OUT_EVERY - 1 are held out."""
 
+TRAINED_IMAGE_SIZE = (480, 640)
+"""Depth image size of the collection (``BrickPileEnv``'s default, which ``grasp_data.collect``
+builds): the height map's cells hold about one pixel each at this size, fewer at smaller ones."""
+
 _EPOCHS = 30
 _BATCH = 64
 _LR = 2e-3
@@ -327,6 +331,7 @@ def write_model(
         "height_cell": HEIGHT_CELL,
         "channels": list(CROP_CHANNELS),
         "scalars": list(SCALAR_NAMES),
+        "image_size": list(TRAINED_IMAGE_SIZE),
         "threshold": report["threshold"],
         "command": command,
         "report": report,

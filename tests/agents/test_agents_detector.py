@@ -239,6 +239,10 @@ def test_actions_inside_the_action_bounds_and_deterministic(tmp_path):
     np.testing.assert_array_equal(a.action, b.action)
     assert a.success == b.success == pytest.approx(scored.probability.max())
     assert np.all((a.action >= low) & (a.action <= high))
+    # A frame of another size than the training images is refused, naming both.
+    small = Frame(frame.rgb[:240, :320], frame.depth[:240, :320], frame.camera, None)
+    with pytest.raises(ValueError, match=r"det\.json was trained on \[480, 640\] .* \[240, 320\]"):
+        agent.decide(_belief(small))
     # Threshold: no candidate exceeds 1, so the agent stops.
     assert LearnedGrasp(path=path, threshold=1.0).decide(_belief(frame)).stop
     # An empty table: no candidate.
