@@ -281,3 +281,30 @@ def test_threshold_choice_on_a_hand_computed_case():
     assert choose_threshold(prob, labels, rate=0.05) == 0.2
     assert choose_threshold(prob, labels, rate=0.25) == 0.4
     assert choose_threshold(np.array([0.5]), np.array([1]), rate=0.05) == 0.0
+
+
+def test_fit_report_and_write_round_trip(tmp_path):
+    pytest.importorskip("torch")
+    from experiments.train.grasp_detector import fit_and_report, write_model
+
+    rng = np.random.default_rng(2)
+    n = 60
+    scalars = rng.standard_normal((n, 6))
+    crops = rng.uniform(-0.03, 0.06, (n, 3, 32, 32)).astype(np.float16)
+    reward = (scalars[:, 0] > 0).astype(np.float64)  # success follows the clearance
+    data = {
+        "scene": np.repeat(np.arange(10), 6),
+        "selector": np.tile([0, 0, 0, 1, 0, 1], 10),
+        "crop": crops,
+        "scalars": scalars,
+        "reward": reward,
+        "scene_seconds": np.full(n, 2.0),
+    }
+    weights, report = fit_and_report(data, seed=0, epochs=20)
+    assert report["attempts"] == 60 and report["scenes"] == 10 and report["held_out_scenes"] == 2
+    assert report["held_out"]["n"] == 12 and report["seconds_per_attempt"] == 2.0
+    assert report["train"]["auc"] > 0.9  # the clearance scalar separates the training attempts
+    assert 0.0 <= report["threshold"] <= 1.0
+    assert sum(r["n"] for r in report["held_out"]["reliability"]) == 12
+    write_model(tmp_path / "m.json", weights, report, "test")
+    assert load_detector(tmp_path / "m.json").threshold == report["threshold"]
