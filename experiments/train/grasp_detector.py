@@ -16,7 +16,8 @@ and its weights:
 2. **Train** the network (torch, CPU, one thread, seeded; mirror augmentation across the
    closing line) on the scenes with ``index % 5 != 4``; the other fifth is held out.
 3. **Choose the threshold** on the training scenes: the largest predicted success below which
-   at most :data:`STOP_RATE` of the training attempts succeeded.
+   at most :data:`STOP_RATE` of the training attempts succeeded, with each training scene
+   predicted by a network trained on the other folds (:data:`THRESHOLD_FOLDS`).
 4. **Report** held-out ROC AUC, Brier score (and the base rate's), a reliability table, and
    the same for a logistic model on the scalars alone; write the weights (``.npz``), the
    metadata (``.json``, with the weights' SHA-256) and print the report.
@@ -62,6 +63,10 @@ SELECTORS = ("explore", "greedy")
 STOP_RATE = 0.05
 """The stop threshold leaves out attempts whose training-scene success rate is at most this."""
 
+THRESHOLD_FOLDS = 4
+"""The stop threshold is chosen on cross-fitted predictions: the training scenes in this many
+folds (by scene index), each predicted by a network trained on the others."""
+
 HELD_OUT_EVERY = 5
 """Scenes with index % HELD_OUT_EVERY == HELD_OUT_EVERY - 1 are held out."""
 
@@ -69,10 +74,10 @@ TRAINED_IMAGE_SIZE = (480, 640)
 """Depth image size of the collection (``BrickPileEnv``'s default, which ``grasp_data.collect``
 builds): the height map's cells hold about one pixel each at this size, fewer at smaller ones."""
 
-_EPOCHS = 30
+_EPOCHS = 12
 _BATCH = 64
 _LR = 2e-3
-_WEIGHT_DECAY = 1e-4
+_WEIGHT_DECAY = 1e-3
 _CHECKED_SCENES = 1000
 _RELIABILITY_BINS = 5
 
@@ -285,7 +290,16 @@ def fit_and_report(
     weights = train(crops[~held], data["scalars"][~held], y[~held], seed, epochs)
     model = DetectorModel(weights, 0.0)
     prob = model.probability(crops, data["scalars"])
-    threshold = choose_threshold(prob[~held], y[~held])
+    # The threshold from predictions on training scenes a network did not see: the shipped
+    # network's own predictions there are overconfident (it fits its training attempts).
+    fold = data["scene"] % THRESHOLD_FOLDS
+    cross = np.zeros(len(y))
+    for k in range(THRESHOLD_FOLDS):
+        fit, out = ~held & (fold != k), ~held & (fold == k)
+        if out.any():
+            w_k = train(crops[fit], data["scalars"][fit], y[fit], seed, epochs)
+            cross[out] = DetectorModel(w_k, 0.0).probability(crops[out], data["scalars"][out])
+    threshold = choose_threshold(cross[~held], y[~held])
     logistic = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))
     logistic.fit(data["scalars"][~held], y[~held])
     prob_logistic = logistic.predict_proba(data["scalars"][held])[:, 1]
@@ -303,6 +317,7 @@ def fit_and_report(
         "seconds_per_attempt": float(seconds.mean()),
         "threshold": threshold,
         "train": metrics(prob[~held], y[~held]),
+        "train_cross_fitted": metrics(cross[~held], y[~held]),
         "held_out": metrics(prob[held], y[held]),
         "held_out_logistic_scalars": metrics(prob_logistic, y[held]),
         "held_out_greedy_only": metrics(
@@ -320,6 +335,7 @@ def write_model(
     if {k: tuple(v.shape) for k, v in weights.items()} != shapes:
         raise ValueError("trained weights do not have the agent's shapes")
     out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     npz = out.with_suffix(".npz")
     np.savez_compressed(npz, **{k: weights[k] for k in shapes})
     meta = {
