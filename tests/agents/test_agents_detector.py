@@ -308,3 +308,12 @@ def test_fit_report_and_write_round_trip(tmp_path):
     assert sum(r["n"] for r in report["held_out"]["reliability"]) == 12
     write_model(tmp_path / "m.json", weights, report, "test")
     assert load_detector(tmp_path / "m.json").threshold == report["threshold"]
+
+
+def test_shipped_detector_loads_for_this_crop():
+    agent = make_agent("learned-grasp")
+    assert isinstance(agent, LearnedGrasp) and agent.name == "learned-grasp"
+    meta = agent.model.meta
+    assert meta["image_size"] == [480, 640] and meta["crop_size"] == CROP_SIZE
+    assert 0.0 <= agent.threshold < 0.5
+    assert meta["report"]["held_out"]["n"] > 0
