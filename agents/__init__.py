@@ -7,7 +7,8 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     belief = build_belief(obs, info, sampler_config=None, seed=0)
     pipeline = BeliefPipeline(segmenter="osd", temperature=2.0)   # any perception.Segmenter
     belief = pipeline.build(obs, info, seed=0)
-    agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo", ...
+    agent = make_agent("best-object")      # "best-composition", "random", "oracle", "ppo",
+                                           # "learned-grasp" (decides on belief.frame), ...
     tracker = BeliefTracker(pipeline)      # one per episode: the belief across its frames;
     belief = tracker.build(obs, info, 0)   # tracker.observe(outcome) after each grasp, and
     make_agent("best-object-tracked")      # "best-composition-tracked" decide on belief.tracked
@@ -31,6 +32,7 @@ from collections.abc import Callable
 from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
+from agents.detector import LearnedGrasp, load_detector
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.pipeline import BeliefPipeline, build_belief
 from agents.rules import (
@@ -138,6 +140,7 @@ for _cls in (
     OracleAgent,
     BestObjectTracked,
     BestCompositionTracked,
+    LearnedGrasp,
 ):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
@@ -161,6 +164,7 @@ __all__ = [
     "GraspSuccessModel",
     "Hypothesis",
     "LazyTruth",
+    "LearnedGrasp",
     "OracleAgent",
     "RandomAgent",
     "Utility",
@@ -169,6 +173,7 @@ __all__ = [
     "available_agents",
     "build_belief",
     "episode_pipeline",
+    "load_detector",
     "load_grasp_model",
     "make_agent",
     "plan_grasp",
