@@ -15,6 +15,7 @@ from envs.camera import camera_dict
 from envs.conditions import (
     Layout,
     Palette,
+    Physics,
     check_layout,
     recolour,
     resolve_env_args,
@@ -191,8 +192,10 @@ class BrickPileEnv(gym.Env):
     `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions),
     `palette` (None: the set's own colours, four for bricks; 1-4: that many of the four brick
     colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
-    in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"` or `"scattered"`) and `sensor`
-    (`"kinect"`, `"nguyen"` or `"ideal"`; `depth_noise=False` means `"ideal"`). Unknown values
+    in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"` or `"scattered"`), `sensor`
+    (`"kinect"`, `"nguyen"` or `"ideal"`; `depth_noise=False` means `"ideal"`) and `physics`
+    (`"full"`: every leg of the grasp cycle simulated; `"fast"`: the free-space legs, to the
+    via point and back to park, skipped where their path is clear, `envs.grasp`). Unknown values
     raise `ValueError` naming the argument. `env.unwrapped.config` holds the resolved
     arguments (`BrickPileEnv(**config)` rebuilds the environment): record it with results
     (`BrickPileEnv.resolve_config(**kwargs)` gives it without building a scene; the
@@ -227,6 +230,7 @@ class BrickPileEnv(gym.Env):
         layout: Layout = "pile",
         sensor: SensorName | None = None,
         render_fps: float = 30.0,
+        physics: Physics = "full",
     ) -> None:
         # First statement: locals() holds exactly the constructor's arguments here.
         self._config = self._resolve(
@@ -247,7 +251,7 @@ class BrickPileEnv(gym.Env):
         self.render_mode = render_mode
         self._scene = build_scene(SceneSpec(slot_shapes=slot_shapes(self._n, objects)))
         self._data = mujoco.MjData(self._scene.model)
-        self._controller = GraspController(self._scene, self._data)
+        self._controller = GraspController(self._scene, self._data, self._config["physics"])
         self._renderers = Renderers(self._scene)
         model = self._scene.model
         self._contype = model.geom_contype[self._scene.object_geom].copy()

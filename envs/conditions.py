@@ -11,6 +11,8 @@
   bin whose walls stay on the table) or ``"scattered"`` (apart, upright).
 * ``sensor``: ``"kinect"`` (fitted to real Kinect frames), ``"nguyen"`` (the previous model) or
   ``"ideal"`` (exact depth, clean colour); ``envs.sensor``.
+* ``physics``: ``"full"`` (every leg of the grasp cycle simulated) or ``"fast"`` (free-space
+  legs skipped where they cannot change the outcome); ``envs.grasp``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from envs.sensor import SENSORS
 
 Layout = Literal["pile", "bin", "scattered"]
 LAYOUTS: tuple[str, ...] = ("pile", "bin", "scattered")
+Physics = Literal["full", "fast"]
+PHYSICS: tuple[str, ...] = ("full", "fast")
 Palette = int | Sequence[Sequence[float]] | None
 Colour = tuple[float, float, float]
 
@@ -35,6 +39,13 @@ def check_layout(layout: object, name: str = "layout") -> str:
     if not isinstance(layout, str) or layout not in LAYOUTS:
         raise ValueError(f"{name}={layout!r} is not one of {LAYOUTS}")
     return layout
+
+
+def check_physics(physics: object, name: str = "physics") -> str:
+    """``physics`` if it is one of :data:`PHYSICS`, else ``ValueError`` naming ``name``."""
+    if not isinstance(physics, str) or physics not in PHYSICS:
+        raise ValueError(f"{name}={physics!r} is not one of {PHYSICS}")
+    return physics
 
 
 def resolve_sensor(sensor: object, depth_noise: bool) -> str:
@@ -90,6 +101,7 @@ def resolve_env_args(
         "layout": check_layout(args["layout"]),
         "sensor": sensor_name,
         "render_fps": float(args["render_fps"]),
+        "physics": check_physics(args["physics"]),
     }
 
 

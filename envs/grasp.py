@@ -11,6 +11,16 @@ A grasp cycle, from the parked arm:
    has arrived, close the fingers until they stop (the "closed" rule below), lift straight up,
    hold, carry to above the tray, open the fingers, return to the parked pose.
 
+``physics="fast"`` skips simulating the free-space legs (to the via and approach poses, and the
+return to park) where that cannot change the outcome: the arm is placed at the leg's end
+(joint angles, zero velocity) when the commanded joint-space path keeps every moving arm and
+hand geom ``_PATH_MARGIN`` away from everything else, checked at poses ``_PATH_STEP`` apart
+on a private ``MjData``; then the world is simulated while an object still moves (the pile's
+settle rule, at most as long as the leg would have lasted). A leg whose path is not clear (a
+brick still between the fingers, a stack beside the approach) is simulated as in ``"full"``.
+The legs that touch objects (descent, closing, lift, carry, release) are always simulated.
+``"full"`` (default) simulates every leg.
+
 Each leg is servo targets interpolated in joint space (minimum-jerk timing) and lasts at least
 as long as its own largest joint travel needs (so the wrist, whose travel is all in the approach
 leg, never saturates and swings). Straight lines are sampled with a fixed number of IK solutions
@@ -27,8 +37,10 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from envs.conditions import Physics, check_physics
 from envs.ik import ArmIK, top_down_rotation
 from envs.jaco import FINGER_CLOSED, FINGER_OPEN
+from envs.pile import settle
 from envs.scene import Scene
 
 # Physics steps per control update (servo targets change every 3 x 4 ms = 12 ms).
@@ -81,6 +93,14 @@ _CLOSED_SPEED = 0.05
 _CLOSED_HOLD = 0.1
 _CLOSE_MIN = 0.2
 _CLOSE_MAX = 2.0
+# physics="fast": a free-space leg is skipped only if its commanded path keeps every moving arm
+# and hand geom this far from every other geom, m. The servos leave the commanded joint-space
+# path by at most 25 mm at any geom in these legs (measured over 12 oracle grasp cycles on
+# 4 piles: via 9 mm, approach 25 mm, return 16 mm), plus 5 mm.
+_PATH_MARGIN = 0.03
+# Largest joint-angle change between two poses checked along a path, rad (0.02 rad moves a
+# point of the hand at most ~2 cm at the arm's 1 m reach, less than _PATH_MARGIN).
+_PATH_STEP = 0.02
 # An object counts as lifted when it rose this much above its pre-grasp height, m.
 _LIFTED_RISE = 0.03
 
@@ -153,13 +173,22 @@ class GraspController:
     Args:
         scene: The compiled scene.
         data: The simulation state (advanced in place by :meth:`execute`).
+        physics: ``"full"`` simulates every leg; ``"fast"`` skips the free-space legs where
+            that cannot change the outcome (module docstring).
 
     Attributes:
         on_control_step: Optional callable run with the ``MjData`` after every control update
-            of a grasp cycle (every ``_CONTROL_STEPS`` physics steps), e.g. to record frames.
+            of a grasp cycle (every ``_CONTROL_STEPS`` physics steps), e.g. to record frames;
+            once after a skipped leg.
+        skipped_legs: Names of the legs the last cycle skipped (``"via"``: to the via and
+            approach poses, ``"return"``: back to park); always empty with ``"full"``.
+
+    Raises:
+        ValueError: For a ``physics`` other than ``"full"`` or ``"fast"``.
     """
 
-    def __init__(self, scene: Scene, data: mujoco.MjData) -> None:
+    def __init__(self, scene: Scene, data: mujoco.MjData, physics: Physics = "full") -> None:
+        self.physics = check_physics(physics)
         self._scene = scene
         self._data = data
         model = scene.model
@@ -186,6 +215,16 @@ class GraspController:
         self._deadband = model.dof_frictionloss[scene.arm_dof] / gain
         self._via = self._solve_via()
         self.on_control_step: Callable[[mujoco.MjData], None] | None = None
+        self.skipped_legs: tuple[str, ...] = ()
+        # For physics="fast": the geoms that move with the arm (the base does not), everything
+        # they may not come near, and a private MjData to check paths on.
+        base = model.geom_bodyid[scene.robot_geoms] == model.body("jaco/b_base").id
+        self._moving = scene.robot_geoms[~base]
+        self._moving_mask = np.zeros(model.ngeom, bool)
+        self._moving_mask[self._moving] = True
+        self._others = np.ones(model.ngeom, bool)
+        self._others[scene.robot_geoms] = False
+        self._probe = mujoco.MjData(model) if self.physics == "fast" else None
 
     @property
     def park_qpos(self) -> np.ndarray:
@@ -258,14 +297,17 @@ class GraspController:
                 fingers descend at this angle and close from it.
         """
         t0 = self._data.time
+        self.skipped_legs = ()
         plan = self.plan(action, opening)
         if plan is None:
             return GraspResult(False, False, (), 0.0)
         start_z = self._object_z()
         touched: set[int] = set()
         self._set_fingers(plan.opening)
-        self._move([self._arm_target(), plan.via], _T_VIA, watch=False)
-        self._move([plan.via, plan.approach], _T_APPROACH, watch=False)
+        legs = [([self._arm_target(), plan.via], _T_VIA), ([plan.via, plan.approach], _T_APPROACH)]
+        if not self._skip("via", legs, plan.opening):
+            for waypoints, duration in legs:
+                self._move(waypoints, duration, watch=False)
         self._reach(plan.approach, _ARRIVE_MAX)
         collided = self._move([plan.approach, *plan.descent], _T_DESCEND, touched=touched)
         collided |= self._reach(plan.grasp, _GRASP_ARRIVE_MAX, touched=touched)
@@ -280,7 +322,9 @@ class GraspController:
         self._reach(plan.drop, _ARRIVE_MAX)
         self._set_fingers(FINGER_OPEN)
         self._hold(_T_RELEASE)
-        self._move([plan.drop, self._park], _T_RETURN, watch=False)
+        legs = [([plan.drop, self._park], _T_RETURN)]
+        if not self._skip("return", legs, FINGER_OPEN):
+            self._move(*legs[0], watch=False)
         self._reach(self._park, _PARK_MAX)
         return GraspResult(
             True,
@@ -339,9 +383,7 @@ class GraspController:
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = cum[-1]
-        travel = np.abs(np.diff(pts, axis=0)).sum(axis=0) if len(pts) > 1 else np.zeros(6)
-        duration = max(duration, float(np.sqrt(_MIN_JERK_PEAK_ACC * travel / _ARM_ACCEL).max()))
-        n = max(1, int(round(duration / self._control_dt())))
+        n = self._leg_updates(pts, duration)
         s = np.arange(1, n + 1) / n
         s = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
         if total > 0:
@@ -355,6 +397,75 @@ class GraspController:
             if watch:
                 bad |= self._watch(touched)
         return bad
+
+    def _leg_updates(self, pts: np.ndarray, duration: float) -> int:
+        """Control updates of a leg along ``pts``: at least ``duration``, and at least what
+        each joint's travel needs at its acceleration."""
+        travel = np.abs(np.diff(pts, axis=0)).sum(axis=0) if len(pts) > 1 else np.zeros(6)
+        duration = max(duration, float(np.sqrt(_MIN_JERK_PEAK_ACC * travel / _ARM_ACCEL).max()))
+        return max(1, int(round(duration / self._control_dt())))
+
+    def _skip(self, name: str, legs: list[tuple[list[np.ndarray], float]], fingers: float) -> bool:
+        """With ``physics="fast"``, skip the free-space ``legs`` if their path is clear.
+
+        Places the arm at the last leg's end and the fingers at ``fingers`` (at rest, servo
+        targets there), then simulates while an object still moves (at most the legs' own
+        duration). Returns False, having changed nothing, with ``"full"`` or when the path from
+        the arm's present pose through the legs' waypoints comes within ``_PATH_MARGIN`` of a
+        geom that is not the robot's.
+        """
+        if self.physics == "full":
+            return False
+        data, scene = self._data, self._scene
+        path = [data.qpos[scene.arm_qpos].copy()] + [w for ws, _ in legs for w in ws[1:]]
+        if not self._path_clear(np.asarray(path), fingers):
+            return False
+        updates = sum(self._leg_updates(np.asarray(ws), t) for ws, t in legs)
+        goal = path[-1]
+        data.qpos[scene.arm_qpos] = goal
+        data.qvel[scene.arm_dof] = 0.0
+        data.ctrl[scene.arm_act] = goal
+        data.qpos[scene.finger_qpos] = fingers
+        data.qvel[scene.finger_dof] = 0.0
+        self._set_fingers(fingers)
+        mujoco.mj_forward(scene.model, data)
+        settle(scene, data, max_time=updates * self._control_dt(), min_time=0.0)
+        if self.on_control_step is not None:
+            self.on_control_step(data)
+        self.skipped_legs = (*self.skipped_legs, name)
+        return True
+
+    def _path_clear(self, path: np.ndarray, fingers: float) -> bool:
+        """Whether the arm's moving geoms stay ``_PATH_MARGIN`` from every other geom along the
+        joint-space polyline ``path`` (the first pose with today's finger angles, the rest with
+        ``fingers``), the other bodies where they are now."""
+        model, scene, probe = self._scene.model, self._scene, self._probe
+        assert probe is not None
+        probe.qpos[:] = self._data.qpos
+        margin = model.geom_margin[self._moving].copy()
+        model.geom_margin[self._moving] = _PATH_MARGIN
+        try:
+            for leg, (a, b) in enumerate(zip(path[:-1], path[1:], strict=True)):
+                k = max(1, int(np.ceil(np.abs(b - a).max() / _PATH_STEP)))
+                for frac in np.arange(0 if leg == 0 else 1, k + 1) / k:
+                    probe.qpos[scene.arm_qpos] = a + frac * (b - a)
+                    mujoco.mj_kinematics(model, probe)
+                    mujoco.mj_collision(model, probe)
+                    if self._near(probe):
+                        return False
+                    probe.qpos[scene.finger_qpos] = fingers
+        finally:
+            model.geom_margin[self._moving] = margin
+        return True
+
+    def _near(self, probe: mujoco.MjData) -> bool:
+        """Whether a contact of ``probe`` (within the path margin) pairs a moving arm or hand
+        geom with a geom that is not the robot's."""
+        if probe.ncon == 0:
+            return False
+        g1, g2 = probe.contact.geom[: probe.ncon].T
+        moving, others = self._moving_mask, self._others
+        return bool(np.any((moving[g1] & others[g2]) | (moving[g2] & others[g1])))
 
     def _hold(self, duration: float) -> None:
         for _ in range(max(1, int(round(duration / self._control_dt())))):

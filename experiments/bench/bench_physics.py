@@ -1,0 +1,222 @@
+"""``physics="fast"`` against ``"full"``: the same grasp from the same state under both modes.
+
+Run ``python -m experiments.bench.bench_physics [--piles 55] [--max-moves 6]
+[--name physics-check] [--out physics.json]``.
+
+Three environments are reset with the same seed (fresh 12-brick piles, seeds derived from
+``--name``, disjoint from every shipped result): ``full`` (renders the observations), ``fast``
+(``physics="fast"``) and ``full, perturbed`` (``"full"`` with every arm joint moved by a
+random 1e-9 rad before the step: how often the full simulation agrees with *itself* when the
+start differs in the ninth decimal, the floor any approximation is measured against). The
+episode follows the full simulation: at each decision the oracle agent's rule
+(``make_agent("oracle")``) picks a grasp on the ground-truth hypotheses
+(``agents.belief.truth_hypotheses`` of the full environment's observation: what
+``build_belief`` gives the oracle, without the perception and sampler it does not use); the
+other two environments are restored to the full one's state (``snapshot`` / ``restore``:
+bit-identical), and the same float64 action is stepped in all three. Reported:
+
+* outcome agreement with ``full`` (same ``info["outcome"]``) of ``fast`` and of the perturbed
+  full simulation, with 95% Wilson intervals; every disagreement of ``fast`` as its (full,
+  fast, perturbed) outcomes and the legs fast skipped;
+* success rate of each with its 95% Wilson interval, and the exact McNemar test of fast
+  against full on the discordant successes;
+* how often each free-space leg was skipped (else simulated: path not clear);
+* wall seconds per grasp cycle (the step without its sensor render) and per step of each
+  mode, median and total, and the ratio of totals; the full and fast steps of a decision run
+  back to back, alternating which goes first, so the machine's load affects both alike;
+* the grasp centre's distance at closing between the modes (how far the skipped legs moved it).
+
+Target (issue 22): agreement >= 98%, the success rates within each other's interval.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.stats import binomtest  # noqa: E402
+
+from agents import load_grasp_model, make_agent  # noqa: E402
+from agents.belief import truth_hypotheses  # noqa: E402
+from agents.grasp_data import scene_seed  # noqa: E402
+from envs import BrickPileEnv  # noqa: E402
+
+# The perturbation of the reference: every arm joint moved by this much (normal, rad).
+PERTURB_RAD = 1e-9
+MODES = ("full", "fast", "perturbed")
+
+
+def _wilson(k: int, n: int) -> list[float]:
+    ci = binomtest(k, max(1, n)).proportion_ci(method="wilson")
+    return [round(float(ci.low), 4), round(float(ci.high), 4)]
+
+
+def _timed_step(env: BrickPileEnv, action: np.ndarray) -> tuple[tuple, float, float]:
+    """Step ``env``: what ``step`` returned, wall seconds of the step and of its grasp cycle
+    (the step without its sensor render)."""
+    t0 = time.perf_counter()
+    out = env.step(action)
+    wall = time.perf_counter() - t0
+    return out, wall, wall - env.last_render_seconds
+
+
+def pile(envs: dict[str, BrickPileEnv], seed: int, flip: bool) -> list[dict[str, Any]]:
+    """One episode on the pile of ``seed`` along the full simulation; a record per decision.
+
+    ``flip``: the fast step goes first at the first decision (then alternately).
+    """
+    full = envs["full"]
+    obs, info = full.reset(seed=seed)
+    for mode in ("fast", "perturbed"):
+        envs[mode].reset(seed=seed)
+    rule = make_agent("oracle", seed=seed)
+    utility = load_grasp_model()
+    rng = np.random.default_rng(seed)
+    records: list[dict[str, Any]] = []
+    done = False
+    while not done:
+        truth = truth_hypotheses(obs["depth"], info, utility)
+        decision = rule.decide(SimpleNamespace(truth=truth))
+        if decision.stop:
+            break
+        action = np.asarray(decision.action, dtype=np.float64)
+        snap = full.snapshot()
+        for mode in ("fast", "perturbed"):
+            envs[mode].restore(snap)
+        other = envs["perturbed"]
+        other.data.qpos[other.scene.arm_qpos] += PERTURB_RAD * rng.standard_normal(6)
+        mujoco.mj_forward(other.scene.model, other.data)
+        step = {}
+        for mode in ("fast", "full", "perturbed") if flip else MODES:
+            step[mode] = _timed_step(envs[mode], action)
+        flip = not flip
+        infos = {m: step[m][0][4] for m in MODES}
+        close = {m: infos[m]["close_pose"][:3] for m in ("full", "fast")}
+        records.append(
+            {
+                "seed": seed,
+                "outcome": {m: str(infos[m]["outcome"]) for m in MODES},
+                "step_s": {m: step[m][1] for m in MODES},
+                "cycle_s": {m: step[m][2] for m in MODES},
+                "sim_s": {m: float(infos[m]["sim_seconds"]) for m in MODES},
+                "skipped": list(envs["fast"].controller.skipped_legs),
+                "close_shift_m": float(np.linalg.norm(close["full"] - close["fast"])),
+            }
+        )
+        obs, _, terminated, truncated, info = step["full"][0]
+        done = terminated or truncated
+    return records
+
+
+def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Agreement, success rates, skipped legs and times of :func:`pile`'s records."""
+    n = len(records)
+    agree = sum(r["outcome"]["full"] == r["outcome"]["fast"] for r in records)
+    floor = sum(r["outcome"]["full"] == r["outcome"]["perturbed"] for r in records)
+    wins = {m: sum(r["outcome"][m] == "success" for r in records) for m in MODES}
+    only_full = sum(r["outcome"]["full"] == "success" != r["outcome"]["fast"] for r in records)
+    only_fast = sum(r["outcome"]["fast"] == "success" != r["outcome"]["full"] for r in records)
+    discordant = only_full + only_fast
+    mcnemar = binomtest(only_full, discordant).pvalue if discordant else 1.0
+    skipped = collections.Counter(leg for r in records for leg in r["skipped"])
+    reachable = sum(r["outcome"]["full"] != "unreachable" for r in records)
+    times: dict[str, Any] = {}
+    for key in ("step_s", "cycle_s", "sim_s"):
+        vals = {m: np.array([r[key][m] for r in records]) for m in MODES}
+        times[key] = {
+            **{f"{m}_median": round(float(np.median(vals[m])), 4) for m in MODES},
+            **{f"{m}_total": round(float(vals[m].sum()), 2) for m in MODES},
+            "ratio_of_totals_full_over_fast": round(
+                float(vals["full"].sum() / max(vals["fast"].sum(), 1e-12)), 3
+            ),
+        }
+    shift = np.array([r["close_shift_m"] for r in records if r["outcome"]["full"] != "unreachable"])
+    return {
+        "attempts": n,
+        "piles": len({r["seed"] for r in records}),
+        "agreement": agree / max(1, n),
+        "agreement_ci95": _wilson(agree, n),
+        "perturbed_agreement": floor / max(1, n),
+        "perturbed_agreement_ci95": _wilson(floor, n),
+        "perturbed_disagreements": n - floor,
+        "disagreements": [
+            {"seed": r["seed"], **r["outcome"], "skipped": r["skipped"]}
+            for r in records
+            if r["outcome"]["full"] != r["outcome"]["fast"]
+        ],
+        **{f"{m}_success_rate": wins[m] / max(1, n) for m in MODES},
+        **{f"{m}_success_ci95": _wilson(wins[m], n) for m in MODES},
+        "successes_only_full_only_fast": [only_full, only_fast],
+        "mcnemar_exact_p": float(mcnemar),
+        "outcomes": {m: dict(collections.Counter(r["outcome"][m] for r in records)) for m in MODES},
+        "reachable_attempts": reachable,
+        "legs_skipped": dict(skipped),
+        "times": times,
+        "close_shift_mm_median_max": [
+            round(1000 * float(np.median(shift)), 4) if shift.size else None,
+            round(1000 * float(shift.max()), 4) if shift.size else None,
+        ],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--piles", type=int, default=55)
+    parser.add_argument("--max-moves", type=int, default=6)
+    parser.add_argument("--name", default="physics-check")
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args(argv)
+    if args.piles < 1:
+        parser.error(f"--piles={args.piles} must be at least 1")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; load average at start "
+        + " ".join(f"{x:.2f}" for x in os.getloadavg()),
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    envs = {
+        "full": BrickPileEnv(max_moves=args.max_moves),
+        "fast": BrickPileEnv(max_moves=args.max_moves, physics="fast", render_sensor=False),
+        "perturbed": BrickPileEnv(max_moves=args.max_moves, render_sensor=False),
+    }
+    records: list[dict[str, Any]] = []
+    for i in range(args.piles):
+        records += pile(envs, scene_seed(args.name, i), flip=i % 2 == 1)
+        done = summarise(records)
+        print(
+            f"pile {i + 1}/{args.piles}: {done['attempts']} attempts, agreement "
+            f"{done['agreement']:.3f} (perturbed full {done['perturbed_agreement']:.3f}), "
+            f"cycle ratio {done['times']['cycle_s']['ratio_of_totals_full_over_fast']}",
+            flush=True,
+        )
+    for env in envs.values():
+        env.close()
+    report: dict[str, Any] = {
+        "command": "python -m experiments.bench.bench_physics "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
+        "agent": "oracle",
+        **summarise(records),
+        "seconds": round(time.perf_counter() - t0, 1),
+        "load_average_at_end": [round(x, 2) for x in os.getloadavg()],
+    }
+    print(json.dumps(report, indent=2), flush=True)
+    if args.out:
+        args.out.write_text(json.dumps(report, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

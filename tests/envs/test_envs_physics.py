@@ -1,0 +1,113 @@
+"""The ``physics`` argument: "fast" skips free-space legs only where they are clear, "full" is
+what BrickPile-v0 always did, bit for bit."""
+
+import hashlib
+
+import mujoco
+import numpy as np
+import pytest
+
+from envs import BrickPileEnv
+from envs.grasp import GraspController
+from envs.oracle import oracle_grasp
+
+# One step of BrickPile-v0 (4 bricks, 60 x 80 images, seed 7, the oracle grasp on the highest
+# brick), digests computed on the code before the physics argument existed (commit b700bd8):
+# the physics state after the step (qpos, qvel, the objects' ground truth) and the observation
+# (RGB, depth, segmentation; rendered by Mesa's llvmpipe through EGL).
+_FULL_PHYSICS_DIGEST = "c652f7b3e7b8f2a4"
+_FULL_OBS_DIGEST = "bf26645eea89722e"
+
+
+def _digest(*arrays: np.ndarray) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
+def _highest(objects: dict) -> int:
+    return int(np.argmax(np.where(objects["on_table"], objects["pos"][:, 2], -1)))
+
+
+def test_full_physics_replays_the_stored_step_bit_for_bit():
+    env = BrickPileEnv(n_bricks=4, image_size=(60, 80), physics="full")
+    obs, info = env.reset(seed=7)
+    action = oracle_grasp(info["objects"], _highest(info["objects"]))[0]
+    obs, _, _, _, info = env.step(action)
+    physics = _digest(env.data.qpos, env.data.qvel, *info["objects"].values())
+    observation = _digest(obs["rgb"], obs["depth"], info["segmentation"])
+    skipped = env.controller.skipped_legs
+    env.close()
+    assert info["outcome"] == "success" and skipped == ()
+    assert physics == _FULL_PHYSICS_DIGEST
+    assert observation == _FULL_OBS_DIGEST
+
+
+def test_default_physics_is_full():
+    assert BrickPileEnv.resolve_config()["physics"] == "full"
+    assert BrickPileEnv.resolve_config(physics="fast")["physics"] == "fast"
+
+
+@pytest.mark.parametrize("bad", ["quick", "FULL", "", None, 1])
+def test_bad_physics_is_a_value_error_naming_it(bad):
+    with pytest.raises(ValueError, match=r"physics=.* is not one of \('full', 'fast'\)"):
+        BrickPileEnv.resolve_config(physics=bad)
+    with pytest.raises(ValueError, match="physics="):
+        BrickPileEnv(n_bricks=1, render_sensor=False, physics=bad)
+
+
+def test_controller_checks_physics_too():
+    env = BrickPileEnv(n_bricks=1, render_sensor=False)
+    with pytest.raises(ValueError, match="physics='slow'"):
+        GraspController(env.scene, env.data, physics="slow")
+    env.close()
+
+
+def _lone_grasp(physics: str) -> tuple[dict, tuple[str, ...], np.ndarray]:
+    """The oracle grasp of a lone brick (scattered layout, seed 0: at (0.02, -0.11))."""
+    env = BrickPileEnv(n_bricks=1, render_sensor=False, physics=physics)
+    _, info = env.reset(seed=0, options={"layout": "scattered"})
+    info = env.step(oracle_grasp(info["objects"], 0)[0])[4]
+    arm = env.data.qpos[env.scene.arm_qpos].copy()
+    skipped = env.controller.skipped_legs
+    env.close()
+    return info, skipped, arm
+
+
+def test_fast_physics_grasps_a_lone_brick_as_full_does():
+    full, full_skipped, full_arm = _lone_grasp("full")
+    fast, fast_skipped, fast_arm = _lone_grasp("fast")
+    assert full_skipped == () and fast_skipped == ("via", "return")
+    for info in (full, fast):
+        assert info["outcome"] == "success" and info["moved"] == [0] and info["touched"] == [0]
+    # The skipped legs only change where the hand starts the descent by its servo residual
+    # (< 1 mrad): the fingertips close within 0.5 mm and 0.1 degree of the full cycle's.
+    shift = fast["close_pose"] - full["close_pose"]
+    assert np.linalg.norm(shift[:3]) < 5e-4 and abs(shift[3]) < np.radians(0.1)
+    # The brick ends in the tray in both, and the arm parked (fast: exactly).
+    assert fast["objects"]["on_table"].tolist() == full["objects"]["on_table"].tolist() == [False]
+    np.testing.assert_allclose(fast_arm, full_arm, atol=1e-3)
+    # What was skipped: about 4 of the cycle's 11 simulated seconds.
+    assert full["sim_seconds"] - fast["sim_seconds"] > 3.0
+
+
+def test_fast_physics_simulates_a_leg_whose_path_is_blocked():
+    """A brick floating (gravity compensated) at the via point: the hand must meet it."""
+    moved = {}
+    for physics in ("full", "fast"):
+        env = BrickPileEnv(n_bricks=2, render_sensor=False, physics=physics)
+        _, info = env.reset(seed=0, options={"layout": "scattered"})
+        scene, data = env.scene, env.data
+        a = scene.object_qpos[1]
+        data.qpos[a : a + 3] = (-0.10, 0.0, 0.30)  # envs.grasp's via point
+        data.qvel[scene.object_dof[1] : scene.object_dof[1] + 6] = 0.0
+        scene.model.body_gravcomp[scene.object_body[1]] = 1.0
+        mujoco.mj_forward(scene.model, data)
+        start = data.qpos[a : a + 3].copy()
+        env.step(oracle_grasp(info["objects"], 0)[0])
+        moved[physics] = np.linalg.norm(env.ground_truth()["pos"][1] - start)
+        skipped = env.controller.skipped_legs
+        env.close()
+        assert "via" not in skipped
+    assert moved["full"] > 0.02 and moved["fast"] > 0.02
