@@ -38,9 +38,28 @@ Worker = Callable[[RunConfig, EpisodeSpec], tuple[dict[str, Any], dict[str, np.n
 
 BACKENDS = ("local", "ray")
 
-WORKER_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-"""Thread-pool sizes set to 1 in spawned workers (unless already set), as Ray does for its
-tasks: each worker is one CPU's worth of work, so N workers on N cores do not oversubscribe."""
+WORKER_THREADS = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "NUMBA_NUM_THREADS",
+    "LP_NUM_THREADS",
+    "OPENCV_FOR_THREADS_NUM",
+)
+"""Thread-pool sizes set to 1 in spawned workers and Ray tasks (unless already set): each
+worker is one CPU's worth of work, so N workers on N cores do not oversubscribe. Besides the
+BLAS/OpenMP/numba pools, Mesa's llvmpipe (the EGL renderer) starts one rasterizer thread per
+core and OpenCV a pool thread: on 2 cores a worker had 7 threads (main, the parent watch,
+2 llvmpipe rasterizers, OpenCV's pool, 2 of Mesa's: EGL and the shader cache), now 5 (one
+rasterizer, which the main thread waits for, and no OpenCV pool). Results do not
+change: renders are bit-identical with any llvmpipe thread count, BLAS runs one thread in
+every episode (``experiments.episode.EPISODE_BLAS_THREADS``) and no kernel an episode runs
+uses numba's or OpenCV's pool."""
+
+
+def worker_thread_env() -> dict[str, str]:
+    """The :data:`WORKER_THREADS` variables this process has not set, each ``"1"``."""
+    return {k: "1" for k in WORKER_THREADS if k not in os.environ}
 
 
 @dataclass(frozen=True)
@@ -122,8 +141,8 @@ def _local(worker: Worker | None, tasks: Sequence[Task], jobs: int) -> Iterator[
     # Children inherit an ignored SIGINT through exec, so a Ctrl-C while they start up
     # cannot print their tracebacks either.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    unset = [k for k in WORKER_THREADS if k not in os.environ]
-    os.environ.update(dict.fromkeys(unset, "1"))  # read by the children as they start
+    unset = worker_thread_env()
+    os.environ.update(unset)  # read by the children as they start
     try:
         pool = context.Pool(min(jobs, len(tasks)), initializer=_exit_with_parent)
     finally:
@@ -155,6 +174,7 @@ def _ray(
         ) from None
 
     env_vars = {k: os.environ[k] for k in ("MUJOCO_GL", "PYOPENGL_PLATFORM") if k in os.environ}
+    env_vars.update(worker_thread_env())
     started = not ray.is_initialized()
     if started:
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env_vars}, "log_to_driver": False}

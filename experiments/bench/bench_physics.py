@@ -1,7 +1,9 @@
 """``physics="fast"`` against ``"full"``: the same grasp from the same state under both modes.
 
-Run ``python -m experiments.bench.bench_physics [--piles 55] [--max-moves 6]
-[--name physics-check] [--out physics.json]``.
+Run ``python -m experiments.bench.bench_physics [--piles 55] [--first 0] [--max-moves 6]
+[--name physics-check] [--records r.jsonl] [--out physics.json]``; shards of the pile range
+(``--first``, ``--piles``) can run as separate processes, each appending its decisions to
+``--records``, and ``--merge r1.jsonl r2.jsonl ...`` summarises them together.
 
 Three environments are reset with the same seed (fresh 12-brick piles, seeds derived from
 ``--name``, disjoint from every shipped result): ``full`` (renders the observations), ``fast``
@@ -75,11 +77,13 @@ def _timed_step(env: BrickPileEnv, action: np.ndarray) -> tuple[tuple, float, fl
 def pile(envs: dict[str, BrickPileEnv], seed: int, flip: bool) -> list[dict[str, Any]]:
     """One episode on the pile of ``seed`` along the full simulation; a record per decision.
 
-    ``flip``: the fast step goes first at the first decision (then alternately).
+    ``flip``: the fast step goes first at the first decision (then alternately). Without a
+    ``"perturbed"`` environment its entries are left out of the records.
     """
     full = envs["full"]
+    modes = tuple(m for m in MODES if m in envs)
     obs, info = full.reset(seed=seed)
-    for mode in ("fast", "perturbed"):
+    for mode in modes[1:]:
         envs[mode].reset(seed=seed)
     rule = make_agent("oracle", seed=seed)
     utility = load_grasp_model()
@@ -93,24 +97,26 @@ def pile(envs: dict[str, BrickPileEnv], seed: int, flip: bool) -> list[dict[str,
             break
         action = np.asarray(decision.action, dtype=np.float64)
         snap = full.snapshot()
-        for mode in ("fast", "perturbed"):
+        for mode in modes[1:]:
             envs[mode].restore(snap)
-        other = envs["perturbed"]
-        other.data.qpos[other.scene.arm_qpos] += PERTURB_RAD * rng.standard_normal(6)
-        mujoco.mj_forward(other.scene.model, other.data)
+        if "perturbed" in envs:
+            other = envs["perturbed"]
+            other.data.qpos[other.scene.arm_qpos] += PERTURB_RAD * rng.standard_normal(6)
+            mujoco.mj_forward(other.scene.model, other.data)
         step = {}
         for mode in ("fast", "full", "perturbed") if flip else MODES:
-            step[mode] = _timed_step(envs[mode], action)
+            if mode in envs:
+                step[mode] = _timed_step(envs[mode], action)
         flip = not flip
-        infos = {m: step[m][0][4] for m in MODES}
+        infos = {m: step[m][0][4] for m in modes}
         close = {m: infos[m]["close_pose"][:3] for m in ("full", "fast")}
         records.append(
             {
                 "seed": seed,
-                "outcome": {m: str(infos[m]["outcome"]) for m in MODES},
-                "step_s": {m: step[m][1] for m in MODES},
-                "cycle_s": {m: step[m][2] for m in MODES},
-                "sim_s": {m: float(infos[m]["sim_seconds"]) for m in MODES},
+                "outcome": {m: str(infos[m]["outcome"]) for m in modes},
+                "step_s": {m: step[m][1] for m in modes},
+                "cycle_s": {m: step[m][2] for m in modes},
+                "sim_s": {m: float(infos[m]["sim_seconds"]) for m in modes},
                 "skipped": list(envs["fast"].controller.skipped_legs),
                 "close_shift_m": float(np.linalg.norm(close["full"] - close["fast"])),
             }
@@ -124,8 +130,10 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     """Agreement, success rates, skipped legs and times of :func:`pile`'s records."""
     n = len(records)
     agree = sum(r["outcome"]["full"] == r["outcome"]["fast"] for r in records)
-    floor = sum(r["outcome"]["full"] == r["outcome"]["perturbed"] for r in records)
-    wins = {m: sum(r["outcome"][m] == "success" for r in records) for m in MODES}
+    checked = [r for r in records if "perturbed" in r["outcome"]]
+    floor = sum(r["outcome"]["full"] == r["outcome"]["perturbed"] for r in checked)
+    wins = {m: sum(r["outcome"].get(m) == "success" for r in records) for m in MODES}
+    counts = {m: sum(m in r["outcome"] for r in records) for m in MODES}
     only_full = sum(r["outcome"]["full"] == "success" != r["outcome"]["fast"] for r in records)
     only_fast = sum(r["outcome"]["fast"] == "success" != r["outcome"]["full"] for r in records)
     discordant = only_full + only_fast
@@ -134,7 +142,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     reachable = sum(r["outcome"]["full"] != "unreachable" for r in records)
     times: dict[str, Any] = {}
     for key in ("step_s", "cycle_s", "sim_s"):
-        vals = {m: np.array([r[key][m] for r in records]) for m in MODES}
+        vals = {m: np.array([r[key][m] for r in records if m in r[key]]) for m in MODES}
         times[key] = {
             **{f"{m}_median": round(float(np.median(vals[m])), 4) for m in MODES},
             **{f"{m}_total": round(float(vals[m].sum()), 2) for m in MODES},
@@ -148,19 +156,26 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         "piles": len({r["seed"] for r in records}),
         "agreement": agree / max(1, n),
         "agreement_ci95": _wilson(agree, n),
-        "perturbed_agreement": floor / max(1, n),
-        "perturbed_agreement_ci95": _wilson(floor, n),
-        "perturbed_disagreements": n - floor,
+        "perturbed_attempts": len(checked),
+        "perturbed_agreement": floor / max(1, len(checked)),
+        "perturbed_agreement_ci95": _wilson(floor, len(checked)),
+        "perturbed_disagreements": len(checked) - floor,
+        "fast_disagreements_on_those": sum(
+            r["outcome"]["full"] != r["outcome"]["fast"] for r in checked
+        ),
         "disagreements": [
             {"seed": r["seed"], **r["outcome"], "skipped": r["skipped"]}
             for r in records
             if r["outcome"]["full"] != r["outcome"]["fast"]
         ],
-        **{f"{m}_success_rate": wins[m] / max(1, n) for m in MODES},
-        **{f"{m}_success_ci95": _wilson(wins[m], n) for m in MODES},
+        **{f"{m}_success_rate": wins[m] / max(1, counts[m]) for m in MODES},
+        **{f"{m}_success_ci95": _wilson(wins[m], counts[m]) for m in MODES},
         "successes_only_full_only_fast": [only_full, only_fast],
         "mcnemar_exact_p": float(mcnemar),
-        "outcomes": {m: dict(collections.Counter(r["outcome"][m] for r in records)) for m in MODES},
+        "outcomes": {
+            m: dict(collections.Counter(r["outcome"][m] for r in records if m in r["outcome"]))
+            for m in MODES
+        },
         "reachable_attempts": reachable,
         "legs_skipped": dict(skipped),
         "times": times,
@@ -176,10 +191,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--piles", type=int, default=55)
     parser.add_argument("--max-moves", type=int, default=6)
     parser.add_argument("--name", default="physics-check")
+    parser.add_argument(
+        "--no-perturbed", action="store_true", help="leave out the perturbed full reference"
+    )
+    parser.add_argument("--first", type=int, default=0, help="index of the first pile")
+    parser.add_argument("--records", type=Path, help="append each decision's record (JSONL)")
+    parser.add_argument("--merge", type=Path, nargs="+", help="summarise these record files")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
-    if args.piles < 1:
-        parser.error(f"--piles={args.piles} must be at least 1")
+    if args.piles < 1 or args.first < 0:
+        parser.error(f"--piles={args.piles} must be >= 1 and --first={args.first} >= 0")
+    command = "python -m experiments.bench.bench_physics " + " ".join(
+        argv if argv is not None else sys.argv[1:]
+    )
+    if args.merge:
+        lines = [ln for f in args.merge for ln in f.read_text().splitlines() if ln.strip()]
+        report = {"command": command, "agent": "oracle", **summarise(list(map(json.loads, lines)))}
+        print(json.dumps(report, indent=2), flush=True)
+        if args.out:
+            args.out.write_text(json.dumps(report, indent=2) + "\n")
+        return 0
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}; load average at start "
@@ -190,14 +221,20 @@ def main(argv: list[str] | None = None) -> int:
     envs = {
         "full": BrickPileEnv(max_moves=args.max_moves),
         "fast": BrickPileEnv(max_moves=args.max_moves, physics="fast", render_sensor=False),
-        "perturbed": BrickPileEnv(max_moves=args.max_moves, render_sensor=False),
     }
+    if not args.no_perturbed:
+        envs["perturbed"] = BrickPileEnv(max_moves=args.max_moves, render_sensor=False)
     records: list[dict[str, Any]] = []
-    for i in range(args.piles):
-        records += pile(envs, scene_seed(args.name, i), flip=i % 2 == 1)
+    for i in range(args.first, args.first + args.piles):
+        new = pile(envs, scene_seed(args.name, i), flip=i % 2 == 1)
+        records += new
+        if args.records:
+            with args.records.open("a") as f:
+                f.writelines(json.dumps(r) + "\n" for r in new)
         done = summarise(records)
         print(
-            f"pile {i + 1}/{args.piles}: {done['attempts']} attempts, agreement "
+            f"pile {i + 1} of {args.first + 1}-{args.first + args.piles}: "
+            f"{done['attempts']} attempts, agreement "
             f"{done['agreement']:.3f} (perturbed full {done['perturbed_agreement']:.3f}), "
             f"cycle ratio {done['times']['cycle_s']['ratio_of_totals_full_over_fast']}",
             flush=True,
@@ -205,8 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     for env in envs.values():
         env.close()
     report: dict[str, Any] = {
-        "command": "python -m experiments.bench.bench_physics "
-        + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": command,
         "agent": "oracle",
         **summarise(records),
         "seconds": round(time.perf_counter() - t0, 1),
