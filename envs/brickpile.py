@@ -194,8 +194,8 @@ class BrickPileEnv(gym.Env):
     colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
     in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"` or `"scattered"`), `sensor`
     (`"kinect"`, `"nguyen"` or `"ideal"`; `depth_noise=False` means `"ideal"`) and `physics`
-    (`"full"`: every leg of the grasp cycle simulated; `"fast"`: the free-space legs, to the
-    via point and back to park, skipped where their path is clear, `envs.grasp`). Unknown values
+    (`"full"`: every leg of the grasp cycle simulated; `"fast"`: the free-space return to park
+    skipped where its path is clear, `envs.grasp.FAST_LEGS`). Unknown values
     raise `ValueError` naming the argument. `env.unwrapped.config` holds the resolved
     arguments (`BrickPileEnv(**config)` rebuilds the environment): record it with results
     (`BrickPileEnv.resolve_config(**kwargs)` gives it without building a scene; the
@@ -211,7 +211,8 @@ class BrickPileEnv(gym.Env):
     * v0, later: `palette`, `layout` (the bin) and `sensor` arguments; the default depth model
       became the fitted `"kinect"` one, so observations differ from earlier runs at the same
       seed (`sensor="nguyen"` gives the earlier model's observations); registered without
-      `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle.
+      `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle;
+      the `physics` argument (default `"full"`: every step as before, bit for bit).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}

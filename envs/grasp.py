@@ -11,14 +11,15 @@ A grasp cycle, from the parked arm:
    has arrived, close the fingers until they stop (the "closed" rule below), lift straight up,
    hold, carry to above the tray, open the fingers, return to the parked pose.
 
-``physics="fast"`` skips simulating the free-space legs (to the via and approach poses, and the
-return to park) where that cannot change the outcome: the arm is placed at the leg's end
-(joint angles, zero velocity) when the commanded joint-space path keeps every moving arm and
-hand geom ``_PATH_MARGIN`` away from everything else, checked at poses ``_PATH_STEP`` apart
-on a private ``MjData``; then the world is simulated while an object still moves (the pile's
-settle rule, at most as long as the leg would have lasted). A leg whose path is not clear (a
-brick still between the fingers, a stack beside the approach) is simulated as in ``"full"``.
-The legs that touch objects (descent, closing, lift, carry, release) are always simulated.
+``physics="fast"`` skips simulating the free-space legs named in ``FAST_LEGS`` (the return to
+park; ``"via"``, the legs to the via and approach poses, is supported but not skipped: it
+changes outcomes, see there) where that cannot change the outcome: the arm is placed at the
+leg's end (joint angles, zero velocity) when the commanded joint-space path keeps every moving
+arm and hand geom ``_PATH_MARGIN`` away from everything else, checked at poses ``_PATH_STEP``
+apart on a private ``MjData``; then the world is simulated while an object still moves (the
+pile's settle rule, at most as long as the leg would have lasted). A leg whose path is not
+clear (a brick still between the fingers) is simulated as in ``"full"``. The legs that touch
+objects (descent, closing, lift, carry, release) are always simulated.
 ``"full"`` (default) simulates every leg.
 
 Each leg is servo targets interpolated in joint space (minimum-jerk timing) and lasts at least
@@ -101,6 +102,12 @@ _PATH_MARGIN = 0.03
 # Largest joint-angle change between two poses checked along a path, rad (0.02 rad moves a
 # point of the hand at most ~2 cm at the arm's 1 m reach, less than _PATH_MARGIN).
 _PATH_STEP = 0.02
+# The legs physics="fast" skips. "via" (park -> via -> approach, 4.2 of the cycle's 11.3
+# simulated s with "return") is left out: skipping it too changed 22 of 324 grasp outcomes
+# (93.2% agreement; bench_physics, 54 fresh piles), every one of the 9 examined through the
+# via leg (skipping only the return leg reproduced all 9 full outcomes). The full simulation is
+# that sensitive at those grasps: moving the parked arm by 1e-9 rad changed 2 of 72 outcomes.
+FAST_LEGS: tuple[str, ...] = ("return",)
 # An object counts as lifted when it rose this much above its pre-grasp height, m.
 _LIFTED_RISE = 0.03
 
@@ -182,6 +189,8 @@ class GraspController:
             once after a skipped leg.
         skipped_legs: Names of the legs the last cycle skipped (``"via"``: to the via and
             approach poses, ``"return"``: back to park); always empty with ``"full"``.
+        fast_legs: The legs ``"fast"`` may skip (default :data:`FAST_LEGS`; set
+            ``("via", "return")`` to skip both, as measured in BENCHMARKS.md).
 
     Raises:
         ValueError: For a ``physics`` other than ``"full"`` or ``"fast"``.
@@ -216,6 +225,7 @@ class GraspController:
         self._via = self._solve_via()
         self.on_control_step: Callable[[mujoco.MjData], None] | None = None
         self.skipped_legs: tuple[str, ...] = ()
+        self.fast_legs: tuple[str, ...] = FAST_LEGS
         # For physics="fast": the geoms that move with the arm (the base does not), everything
         # they may not come near, and a private MjData to check paths on.
         base = model.geom_bodyid[scene.robot_geoms] == model.body("jaco/b_base").id
@@ -414,7 +424,7 @@ class GraspController:
         the arm's present pose through the legs' waypoints comes within ``_PATH_MARGIN`` of a
         geom that is not the robot's.
         """
-        if self.physics == "full":
+        if self.physics == "full" or name not in self.fast_legs:
             return False
         data, scene = self._data, self._scene
         path = [data.qpos[scene.arm_qpos].copy()] + [w for ws, _ in legs for w in ws[1:]]

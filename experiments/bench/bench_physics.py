@@ -54,6 +54,7 @@ from agents import load_grasp_model, make_agent  # noqa: E402
 from agents.belief import truth_hypotheses  # noqa: E402
 from agents.grasp_data import scene_seed  # noqa: E402
 from envs import BrickPileEnv  # noqa: E402
+from envs.grasp import FAST_LEGS  # noqa: E402
 
 # The perturbation of the reference: every arm joint moved by this much (normal, rad).
 PERTURB_RAD = 1e-9
@@ -194,6 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-perturbed", action="store_true", help="leave out the perturbed full reference"
     )
+    parser.add_argument(
+        "--fast-legs",
+        default=",".join(FAST_LEGS),
+        help=f"legs the fast mode skips (default: {','.join(FAST_LEGS)}; also: via,return)",
+    )
     parser.add_argument("--first", type=int, default=0, help="index of the first pile")
     parser.add_argument("--records", type=Path, help="append each decision's record (JSONL)")
     parser.add_argument("--merge", type=Path, nargs="+", help="summarise these record files")
@@ -222,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         "full": BrickPileEnv(max_moves=args.max_moves),
         "fast": BrickPileEnv(max_moves=args.max_moves, physics="fast", render_sensor=False),
     }
+    envs["fast"].controller.fast_legs = tuple(args.fast_legs.split(","))
     if not args.no_perturbed:
         envs["perturbed"] = BrickPileEnv(max_moves=args.max_moves, render_sensor=False)
     records: list[dict[str, Any]] = []

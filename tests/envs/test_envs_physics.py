@@ -64,9 +64,11 @@ def test_controller_checks_physics_too():
     env.close()
 
 
-def _lone_grasp(physics: str) -> tuple[dict, tuple[str, ...], np.ndarray]:
+def _lone_grasp(physics: str, legs: tuple[str, ...] | None = None):
     """The oracle grasp of a lone brick (scattered layout, seed 0: at (0.02, -0.11))."""
     env = BrickPileEnv(n_bricks=1, render_sensor=False, physics=physics)
+    if legs is not None:
+        env.controller.fast_legs = legs
     _, info = env.reset(seed=0, options={"layout": "scattered"})
     info = env.step(oracle_grasp(info["objects"], 0)[0])[4]
     arm = env.data.qpos[env.scene.arm_qpos].copy()
@@ -78,18 +80,27 @@ def _lone_grasp(physics: str) -> tuple[dict, tuple[str, ...], np.ndarray]:
 def test_fast_physics_grasps_a_lone_brick_as_full_does():
     full, full_skipped, full_arm = _lone_grasp("full")
     fast, fast_skipped, fast_arm = _lone_grasp("fast")
-    assert full_skipped == () and fast_skipped == ("via", "return")
-    for info in (full, fast):
+    both, both_skipped, both_arm = _lone_grasp("fast", ("via", "return"))
+    assert full_skipped == () and fast_skipped == ("return",)
+    assert both_skipped == ("via", "return")
+    for info in (full, fast, both):
         assert info["outcome"] == "success" and info["moved"] == [0] and info["touched"] == [0]
-    # The skipped legs only change where the hand starts the descent by its servo residual
-    # (< 1 mrad): the fingertips close within 0.5 mm and 0.1 degree of the full cycle's.
-    shift = fast["close_pose"] - full["close_pose"]
+        # The brick ends in the tray, the arm parked (after a skipped return: exactly).
+        assert info["objects"]["on_table"].tolist() == [False]
+    for arm in (fast_arm, both_arm):
+        np.testing.assert_allclose(arm, full_arm, atol=1e-3)
+    # Up to the return, the default fast cycle is the full one bit for bit.
+    np.testing.assert_array_equal(fast["close_pose"], full["close_pose"])
+    # Skipping the via legs too changes where the hand starts the descent by its servo
+    # residual (< 1 mrad): the fingertips close within 0.5 mm and 0.1 degree of full's.
+    shift = both["close_pose"] - full["close_pose"]
     assert np.linalg.norm(shift[:3]) < 5e-4 and abs(shift[3]) < np.radians(0.1)
-    # The brick ends in the tray in both, and the arm parked (fast: exactly).
-    assert fast["objects"]["on_table"].tolist() == full["objects"]["on_table"].tolist() == [False]
-    np.testing.assert_allclose(fast_arm, full_arm, atol=1e-3)
-    # What was skipped: about 4 of the cycle's 11 simulated seconds.
-    assert full["sim_seconds"] - fast["sim_seconds"] > 3.0
+    # What was skipped: the return (1 s leg + up to 1 s arriving), and the via legs (~3 s).
+    assert (
+        0.8
+        < full["sim_seconds"] - fast["sim_seconds"]
+        < full["sim_seconds"] - both["sim_seconds"] - 2.0
+    )
 
 
 def test_fast_physics_simulates_a_leg_whose_path_is_blocked():
@@ -97,6 +108,7 @@ def test_fast_physics_simulates_a_leg_whose_path_is_blocked():
     moved = {}
     for physics in ("full", "fast"):
         env = BrickPileEnv(n_bricks=2, render_sensor=False, physics=physics)
+        env.controller.fast_legs = ("via", "return")
         _, info = env.reset(seed=0, options={"layout": "scattered"})
         scene, data = env.scene, env.data
         a = scene.object_qpos[1]
