@@ -102,8 +102,8 @@ _PATH_MARGIN = 0.03
 # Largest joint-angle change between two poses checked along a path, rad (0.02 rad moves a
 # point of the hand at most ~2 cm at the arm's 1 m reach, less than _PATH_MARGIN).
 _PATH_STEP = 0.02
-# The legs physics="fast" skips. "via" (park -> via -> approach, 4.2 of the cycle's 11.3
-# simulated s with "return") is left out: skipping it too changed 22 of 324 grasp outcomes
+# The legs physics="fast" skips. "via" (park -> via -> approach: about 3.2 of the cycle's
+# 11.3 simulated s) is left out: skipping it too changed 22 of 324 grasp outcomes
 # (93.2% agreement; bench_physics, 54 fresh piles), every one of the 9 examined through the
 # via leg (skipping only the return leg reproduced all 9 full outcomes). The full simulation is
 # that sensitive at those grasps: moving the parked arm by 1e-9 rad changed 2 of 72 outcomes.
@@ -234,7 +234,7 @@ class GraspController:
         self._moving_mask[self._moving] = True
         self._others = np.ones(model.ngeom, bool)
         self._others[scene.robot_geoms] = False
-        self._probe = mujoco.MjData(model) if self.physics == "fast" else None
+        self._probe: mujoco.MjData | None = None  # made on the first path check
 
     @property
     def park_qpos(self) -> np.ndarray:
@@ -447,10 +447,12 @@ class GraspController:
 
     def _path_clear(self, path: np.ndarray, fingers: float) -> bool:
         """Whether the arm's moving geoms stay ``_PATH_MARGIN`` from every other geom along the
-        joint-space polyline ``path`` (the first pose with today's finger angles, the rest with
+        joint-space polyline ``path`` (the first pose with the present finger angles, the rest with
         ``fingers``), the other bodies where they are now."""
-        model, scene, probe = self._scene.model, self._scene, self._probe
-        assert probe is not None
+        model, scene = self._scene.model, self._scene
+        if self._probe is None:
+            self._probe = mujoco.MjData(model)
+        probe = self._probe
         probe.qpos[:] = self._data.qpos
         margin = model.geom_margin[self._moving].copy()
         model.geom_margin[self._moving] = _PATH_MARGIN
