@@ -135,6 +135,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     floor = sum(r["outcome"]["full"] == r["outcome"]["perturbed"] for r in checked)
     wins = {m: sum(r["outcome"].get(m) == "success" for r in records) for m in MODES}
     counts = {m: sum(m in r["outcome"] for r in records) for m in MODES}
+    present = [m for m in MODES if counts[m]]
     only_full = sum(r["outcome"]["full"] == "success" != r["outcome"]["fast"] for r in records)
     only_fast = sum(r["outcome"]["fast"] == "success" != r["outcome"]["full"] for r in records)
     discordant = only_full + only_fast
@@ -143,10 +144,10 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     reachable = sum(r["outcome"]["full"] != "unreachable" for r in records)
     times: dict[str, Any] = {}
     for key in ("step_s", "cycle_s", "sim_s"):
-        vals = {m: np.array([r[key][m] for r in records if m in r[key]]) for m in MODES}
+        vals = {m: np.array([r[key][m] for r in records if m in r[key]]) for m in present}
         times[key] = {
-            **{f"{m}_median": round(float(np.median(vals[m])), 4) for m in MODES},
-            **{f"{m}_total": round(float(vals[m].sum()), 2) for m in MODES},
+            **{f"{m}_median": round(float(np.median(vals[m])), 4) for m in present},
+            **{f"{m}_total": round(float(vals[m].sum()), 2) for m in present},
             "ratio_of_totals_full_over_fast": round(
                 float(vals["full"].sum() / max(vals["fast"].sum(), 1e-12)), 3
             ),
@@ -169,13 +170,13 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             for r in records
             if r["outcome"]["full"] != r["outcome"]["fast"]
         ],
-        **{f"{m}_success_rate": wins[m] / max(1, counts[m]) for m in MODES},
-        **{f"{m}_success_ci95": _wilson(wins[m], counts[m]) for m in MODES},
+        **{f"{m}_success_rate": wins[m] / counts[m] for m in present},
+        **{f"{m}_success_ci95": _wilson(wins[m], counts[m]) for m in present},
         "successes_only_full_only_fast": [only_full, only_fast],
         "mcnemar_exact_p": float(mcnemar),
         "outcomes": {
             m: dict(collections.Counter(r["outcome"][m] for r in records if m in r["outcome"]))
-            for m in MODES
+            for m in present
         },
         "reachable_attempts": reachable,
         "legs_skipped": dict(skipped),
