@@ -24,7 +24,7 @@ from brickpile.interface import (
     in_action_bounds,
 )
 from envs.camera import camera_dict
-from envs.conditions import Palette, recolour, resolve_env_args, resolve_palette
+from envs.conditions import Palette, Physics, recolour, resolve_env_args, resolve_palette
 from envs.grasp import GraspController, GraspResult
 from envs.layouts import Layout, LayoutName, make_layout
 from envs.objects import ObjectSet, ObjectSpec, make_object_set, slot_shapes
@@ -197,7 +197,9 @@ class BrickPileEnv(gym.Env):
     colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
     in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"`, `"scattered"`, another
     registered name or a `Layout`) and `sensor` (`"kinect"`, `"nguyen"`, `"ideal"`, another
-    registered name or a `Sensor`). `depth_noise` chooses nothing: `config` records whether
+    registered name or a `Sensor`) and `physics` (`"full"`: every leg of the grasp cycle
+    simulated; `"fast"`: the free-space return to park skipped where its path is clear,
+    `envs.grasp.FAST_LEGS`). `depth_noise` chooses nothing: `config` records whether
     the sensor adds noise under that name (as runs made before the `sensor` argument record
     it); `depth_noise=False` with a sensor that adds noise, the default one included, is a
     `ValueError` (ask for `sensor="ideal"`). Unknown values raise `ValueError`
@@ -227,6 +229,7 @@ class BrickPileEnv(gym.Env):
       the accepted actions are unchanged; 4-entry actions still work); `depth_noise` became a
       record of the sensor instead of a second way to choose it; layouts and sensors became
       plug-ins (the observations at a seed are unchanged).
+      and the `physics` argument (default `"full"`: every step as before, bit for bit).
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}
@@ -244,6 +247,7 @@ class BrickPileEnv(gym.Env):
         layout: LayoutName | Layout = "pile",
         sensor: SensorName | Sensor = "kinect",
         render_fps: float = 30.0,
+        physics: Physics = "full",
         depth_noise: bool | None = None,
     ) -> None:
         # First statement: locals() holds exactly the constructor's arguments here.
@@ -264,7 +268,7 @@ class BrickPileEnv(gym.Env):
         self.render_mode = render_mode
         self._scene = build_scene(SceneSpec(slot_shapes=slot_shapes(self._n, objects)))
         self._data = mujoco.MjData(self._scene.model)
-        self._controller = GraspController(self._scene, self._data)
+        self._controller = GraspController(self._scene, self._data, self._config["physics"])
         self._renderers = Renderers(self._scene)
         model = self._scene.model
         self._contype = model.geom_contype[self._scene.object_geom].copy()

@@ -13,6 +13,8 @@
 * ``sensor``: a plug-in of ``envs.sensor`` by name or instance: ``"kinect"`` (fitted to real
   Kinect frames), ``"nguyen"`` (Nguyen, Izadi and Lovell's axial noise model) or ``"ideal"``
   (exact depth, clean colour), or any registered one.
+* ``physics``: ``"full"`` (every leg of the grasp cycle simulated) or ``"fast"`` (free-space
+  legs skipped where they cannot change the outcome); ``envs.grasp``.
 
 The resolved ``config`` records a plug-in by its name when it is a registered one with its
 default parameters, else the instance itself.
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -30,6 +32,8 @@ from envs.layouts import Layout, layout_name, make_layout
 from envs.objects import BRICK_COLOURS, ObjectSpec, colour_index
 from envs.sensor import IdealSensor, Sensor, make_sensor, sensor_name
 
+Physics = Literal["full", "fast"]
+PHYSICS: tuple[str, ...] = ("full", "fast")
 Palette = int | Sequence[Sequence[float]] | None
 Colour = tuple[float, float, float]
 
@@ -39,6 +43,13 @@ def resolve_layout(layout: object, name: str = "layout") -> tuple[Layout, str | 
     ``ValueError`` naming ``name``."""
     plugin = make_layout(layout, name)  # type: ignore[arg-type]
     return plugin, layout if isinstance(layout, str) else (layout_name(plugin) or plugin)
+
+
+def check_physics(physics: object, name: str = "physics") -> str:
+    """``physics`` if it is one of :data:`PHYSICS`, else ``ValueError`` naming ``name``."""
+    if not isinstance(physics, str) or physics not in PHYSICS:
+        raise ValueError(f"{name}={physics!r} is not one of {PHYSICS}")
+    return physics
 
 
 def resolve_sensor(sensor: object, depth_noise: object = None) -> tuple[Sensor, str | Sensor]:
@@ -105,6 +116,7 @@ def resolve_env_args(
         "layout": layout,
         "sensor": sensor_record,
         "render_fps": float(args["render_fps"]),
+        "physics": check_physics(args["physics"]),
     }
 
 

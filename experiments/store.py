@@ -305,6 +305,16 @@ def check_versions(out: Path) -> list[str]:
     return diffs
 
 
+def _env_defaults() -> dict[str, Any]:
+    """``BrickPileEnv``'s constructor defaults, as ``env.json`` records them."""
+    import inspect
+
+    from envs import BrickPileEnv
+
+    params = inspect.signature(BrickPileEnv.__init__).parameters.values()
+    return {p.name: p.default for p in params if p.default is not inspect.Parameter.empty}
+
+
 def _check_env_record(out: Path, config: RunConfig) -> None:
     """Write ``env.json``, or check that the stored one has the same resolved arguments.
 
@@ -324,10 +334,14 @@ def _check_env_record(out: Path, config: RunConfig) -> None:
             f"{path} is damaged ({exc}); delete it to have it written again", (path,)
         ) from None
     new = record["kwargs"]
+    # An argument the env gained after the run started is no difference at its default,
+    # which is what the run was played with (the argument's convention: the default keeps the
+    # env's behaviour; a change of behaviour registers a new env version).
+    defaults = _env_defaults()
     diffs = [
         f"{k}: stored {old.get(k)!r}, now {new.get(k)!r}"
         for k in sorted(set(old) | set(new))
-        if old.get(k) != new.get(k)
+        if old.get(k, defaults.get(k)) != new.get(k)
     ]
     check_versions(out)
     if diffs:
