@@ -136,7 +136,7 @@ def test_pre_close_opening_is_a_fifth_action_entry(lone):
     assert info["outcome"] == "missed"
     # The finger servos (kp 2, frictionloss 0.1 N m) stop within 0.05 rad short of the target.
     assert np.all((fingers[-1] > 0.8 - 0.05) & (fingers[-1] <= 0.8))
-    with pytest.raises(ValueError, match=r"action\[4\] \(pre-close\) = 1.3 is outside"):
+    with pytest.raises(ValueError, match=r"action\[4\] \(opening\) = 1.3 is outside \[0.15, 1\]"):
         lone.step(np.array([0.15, 0.2, 0.05, 0.3, 1.3]))
     with pytest.raises(ValueError, match="preclose=2"):
         BrickPileEnv(n_bricks=1, preclose=2.0)
