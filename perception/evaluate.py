@@ -30,11 +30,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from perception.config import DEFAULT_CONFIG, SegmentConfig
-from perception.graph import SegmentGraph
 from perception.model import PairModel, load_default_model, load_model
 from perception.pipeline import segment
-from perception.quality import (
+from perception.quality import (  # noqa: F401  (PairRecord, pair_outcomes: re-exported)
+    PairRecord,
     PatchQuality,
+    pair_outcomes,
     pair_truth,
     patch_quality,
     patch_shares,
@@ -65,81 +66,6 @@ def named_seeds(name: str, count: int) -> list[int]:
         digest = hashlib.sha256(f"{name}/{i}".encode()).digest()
         out.append(int.from_bytes(digest[:4], "little") & 0x7FFFFFFF)
     return out
-
-
-def pair_outcomes(
-    graph: SegmentGraph, truth: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """P(c_ij) and ground truth (same majority object) of the scored pairs of a graph.
-
-    Returns:
-        (touching-pair probabilities, their outcomes, non-touching same-group pair
-        probabilities, their outcomes).
-    """
-    g = graph
-    majority, _ = patch_shares(g.segment_map, truth)
-    iu, ju = np.triu_indices(g.n_segments, k=1)
-    touching = np.zeros((g.n_segments, g.n_segments), dtype=bool)
-    touching[g.edges[:, 0], g.edges[:, 1]] = True
-    group_of = g.group_of()
-    keep = (group_of[iu] == group_of[ju]) & ~touching[iu, ju]
-    others = np.column_stack([iu[keep], ju[keep]])
-    return (
-        g.prob[g.edges[:, 0], g.edges[:, 1]],
-        pair_truth(majority, g.edges),
-        g.prob[others[:, 0], others[:, 1]],
-        pair_truth(majority, others),
-    )
-
-
-@dataclass
-class PairRecord:
-    """Patch quality and scored pairs accumulated over frames.
-
-    Attributes:
-        patches: Patch quality per frame.
-        edge_prob, edge_truth: P(c_ij) and outcome of every touching pair, per frame.
-        other_prob, other_truth: The same for non-touching pairs inside a group.
-    """
-
-    patches: list[PatchQuality] = field(default_factory=list)
-    edge_prob: list[np.ndarray] = field(default_factory=list)
-    edge_truth: list[np.ndarray] = field(default_factory=list)
-    other_prob: list[np.ndarray] = field(default_factory=list)
-    other_truth: list[np.ndarray] = field(default_factory=list)
-
-    def record(self, graph: SegmentGraph, truth: np.ndarray) -> None:
-        """Adds one frame's graph, scored against ``truth`` (object index per pixel, -1)."""
-        self.patches.append(patch_quality(graph.segment_map, truth))
-        ep, et, op, ot = pair_outcomes(graph, truth)
-        self.edge_prob.append(ep)
-        self.edge_truth.append(et)
-        self.other_prob.append(op)
-        self.other_truth.append(ot)
-
-    def pooled(self) -> dict[str, Any]:
-        """Pooled patch and pair figures (JSON-serialisable)."""
-        q = self.patches
-        n = sum(p.n_patches for p in q)
-        objects = sum(p.n_objects for p in q)
-        ep, et = np.concatenate(self.edge_prob), np.concatenate(self.edge_truth)
-        op, ot = np.concatenate(self.other_prob), np.concatenate(self.other_truth)
-        return {
-            "scenes": len(q),
-            "patches": n,
-            "purity_pooled": sum(p.n_pure for p in q) / max(n, 1),
-            "spanning_pooled": sum(p.n_spanning for p in q) / max(n, 1),
-            "pixel_purity": sum(p.pure_pixels for p in q) / max(sum(p.patch_pixels for p in q), 1),
-            "patches_per_object_pooled": n / max(objects, 1),
-            "patches_per_object_median": float(np.median([p.patches_per_object for p in q])),
-            "coverage": sum(p.covered_pixels for p in q) / max(sum(p.object_pixels for p in q), 1),
-            "objects_without_patch": sum(p.n_uncovered for p in q) / max(objects, 1),
-            "objects_no_patch_majority": sum(p.n_unmatched for p in q) / max(objects, 1),
-            "touching_pairs": probability_quality(ep, et),
-            "touching_reliability": reliability_table(ep, et).tolist(),
-            "group_pairs": probability_quality(op, ot),
-            "group_reliability": reliability_table(op, ot).tolist(),
-        }
 
 
 @dataclass

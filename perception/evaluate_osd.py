@@ -24,11 +24,10 @@ from typing import Any
 import numpy as np
 
 from perception.config import OSD_CONFIG, REAL_CONFIG, SegmentConfig
-from perception.evaluate import PairRecord
 from perception.model import PairModel, load_default_model
 from perception.osd import OsdScene, load_scene, scene_names
 from perception.pipeline import segment
-from perception.quality import PURE_SHARE
+from perception.quality import PURE_SHARE, PairRecord
 from sampler import SamplerConfig, sample_compositions
 
 MATCH_IOU = 0.8

@@ -8,9 +8,8 @@ ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ("agents", "envs", "perception", "sampler")
 PACKAGES = (*RUNTIME, "experiments")
 
-KNOWN_CIRCLES = {frozenset({"perception.evaluate", "perception.evaluate_osd"})}
-"""The one circle left: perception.evaluate's ``--osd`` imports perception.evaluate_osd, which
-imports ``PairRecord`` from perception.evaluate (``PairRecord`` in a module of its own ends it)."""
+KNOWN_CIRCLES: set[frozenset[str]] = set()
+"""Circles tolerated for now: none."""
 
 
 def imported_modules(path: Path) -> set[str]:
