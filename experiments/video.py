@@ -224,54 +224,6 @@ def record_episode(
     # The env's frame list: the scene camera every speed / fps simulated seconds of each step.
     options = {**config.env_options(), "render_mode": "rgb_array_list", "render_fps": fps / speed}
     env = gymnasium.make(ENV_ID, **options)
-    outcomes: list[str] = []
-    cycle_frames: list[int] = []
-    sim_seconds: list[float] = []
-    frames = 0
-    state: dict[str, Any] = {}
-
-    def show(left: np.ndarray, right: np.ndarray, n: int = 1) -> None:
-        nonlocal frames
-        frame = side_by_side(left, right, height)
-        for _ in range(n):
-            state["write"](frame)
-        frames += n
-
-    def on_turn(turn: Turn) -> Decision:
-        if turn.step == 0:
-            state["arm"] = env.render()[-1]
-            # The camera panel keeps the first pile's neighbourhood for the whole episode.
-            state["box"] = y0, y1, x0, x1 = zoom_box(turn.belief.graph.segment_map)
-            crop = turn.obs["rgb"][y0:y1, x0:x1]
-            state["size"] = size = side_by_side(crop, state["arm"], height).shape[:2]
-            state["write"] = files.enter_context(mp4_writer(out, fps, size, codec))
-        decision = rule.decide(turn.belief)
-        state["head"] = head = f"{agent}  move {turn.step + 1}/{config.max_moves}"
-        state["panel"] = decision_panel(
-            turn.obs, turn.info, turn.belief, decision, head, state["box"]
-        )
-        show(state["panel"], state["arm"], n_hold)
-        return decision
-
-    def on_outcome(outcome: Outcome) -> None:
-        if outcome.decision.stop:
-            outcomes.append("stop")
-            cycle_frames.append(0)
-            sim_seconds.append(0.0)
-            return
-        cycle = env.render()  # the grasp cycle, then the settled scene
-        for view in cycle:
-            show(state["panel"], view)
-        state["arm"] = cycle[-1]
-        cycle_frames.append(len(cycle))
-        sim_seconds.append(float(outcome.info["sim_seconds"]))
-        outcomes.append(str(outcome.info["outcome"]))
-        y0, y1, x0, x1 = state["box"]
-        after = caption(
-            outcome.obs["rgb"][y0:y1, x0:x1], [state["head"], f"outcome: {outcomes[-1]}"]
-        )
-        show(after, state["arm"], n_hold)
-
     steps = episode_steps(
         env,
         episode_pipeline(config.pipeline(), [rule]),
@@ -281,21 +233,75 @@ def record_episode(
     )
     try:
         with contextlib.ExitStack() as files:
-            for_each_turn(steps, on_turn, on_outcome)
+            film = _Film(env, rule, agent, files, out, fps, height, codec, n_hold, config.max_moves)
+            for_each_turn(steps, film.turn, film.outcome)
     finally:
         env.close()
-    if "size" not in state:
+    if film.size is None:
         raise ValueError(f"scene {scene} has no brick on the table: nothing to record")
-    size = state["size"]
     return VideoSummary(
         path=out,
-        frames=frames,
-        size=(int(size[0]), int(size[1])),
+        frames=film.frames,
+        size=(int(film.size[0]), int(film.size[1])),
         fps=float(fps),
-        outcomes=tuple(outcomes),
-        cycle_frames=tuple(cycle_frames),
-        sim_seconds=tuple(sim_seconds),
+        outcomes=tuple(film.outcomes),
+        cycle_frames=tuple(film.cycle_frames),
+        sim_seconds=tuple(film.sim_seconds),
     )
+
+
+class _Film:
+    """What :func:`record_episode` writes as the episode plays: a decision panel held
+    ``n_hold`` frames, the grasp cycle's frames, the outcome held ``n_hold`` frames."""
+
+    def __init__(self, env, rule, name, files, out, fps, height, codec, n_hold, max_moves) -> None:
+        self.env, self.rule, self.name, self.files = env, rule, name, files
+        self.out, self.fps, self.height, self.codec = out, fps, height, codec
+        self.n_hold, self.max_moves = n_hold, max_moves
+        self.outcomes: list[str] = []
+        self.cycle_frames: list[int] = []
+        self.sim_seconds: list[float] = []
+        self.frames = 0
+        self.size: tuple[int, int] | None = None
+
+    def show(self, left: np.ndarray, right: np.ndarray, n: int = 1) -> None:
+        frame = side_by_side(left, right, self.height)
+        for _ in range(n):
+            self.write(frame)
+        self.frames += n
+
+    def turn(self, turn: Turn) -> Decision:
+        if turn.step == 0:
+            self.arm = self.env.render()[-1]
+            # The camera panel keeps the first pile's neighbourhood for the whole episode.
+            self.box = y0, y1, x0, x1 = zoom_box(turn.belief.graph.segment_map)
+            crop = turn.obs["rgb"][y0:y1, x0:x1]
+            self.size = side_by_side(crop, self.arm, self.height).shape[:2]
+            self.write = self.files.enter_context(
+                mp4_writer(self.out, self.fps, self.size, self.codec)
+            )
+        decision = self.rule.decide(turn.belief)
+        self.head = f"{self.name}  move {turn.step + 1}/{self.max_moves}"
+        self.panel = decision_panel(turn.obs, turn.info, turn.belief, decision, self.head, self.box)
+        self.show(self.panel, self.arm, self.n_hold)
+        return decision
+
+    def outcome(self, outcome: Outcome) -> None:
+        if outcome.decision.stop:
+            self.outcomes.append("stop")
+            self.cycle_frames.append(0)
+            self.sim_seconds.append(0.0)
+            return
+        cycle = self.env.render()  # the grasp cycle, then the settled scene
+        for view in cycle:
+            self.show(self.panel, view)
+        self.arm = cycle[-1]
+        self.cycle_frames.append(len(cycle))
+        self.sim_seconds.append(float(outcome.info["sim_seconds"]))
+        self.outcomes.append(str(outcome.info["outcome"]))
+        y0, y1, x0, x1 = self.box
+        text = [self.head, f"outcome: {self.outcomes[-1]}"]
+        self.show(caption(outcome.obs["rgb"][y0:y1, x0:x1], text), self.arm, self.n_hold)
 
 
 def build_parser() -> argparse.ArgumentParser:
