@@ -254,6 +254,16 @@ def _cell_points(hmap: HeightMap, mask: np.ndarray) -> np.ndarray:
     return np.c_[hmap.centres(ix, iy), hmap.heights[ix, iy]]
 
 
+def _check_lines(max_spread: float, openings: tuple[float, ...]) -> None:
+    """``ValueError`` for a non-positive ``max_spread`` or an opening outside the fingers'
+    range."""
+    if not max_spread > 0:
+        raise ValueError(f"max_spread must be positive, got {max_spread}")
+    for o in openings:
+        if not FINGER_OPEN <= o <= PRECLOSE_MAX:
+            raise ValueError(f"opening={o} is outside [{FINGER_OPEN}, {PRECLOSE_MAX}] rad")
+
+
 def grasp_candidates(
     hmap: HeightMap,
     labels: np.ndarray | None = None,
@@ -284,11 +294,7 @@ def grasp_candidates(
     Raises:
         ValueError: For a non-positive ``max_spread`` or an opening outside the fingers' range.
     """
-    if not max_spread > 0:
-        raise ValueError(f"max_spread must be positive, got {max_spread}")
-    for o in openings:
-        if not FINGER_OPEN <= o <= PRECLOSE_MAX:
-            raise ValueError(f"opening={o} is outside [{FINGER_OPEN}, {PRECLOSE_MAX}] rad")
+    _check_lines(max_spread, openings)
     if labels is None:
         labels, _ = top_surfaces(hmap)
     count = int(labels.max(initial=0))
