@@ -7,11 +7,10 @@ one grasp per decision); the belief, the pile and the arm are the machinery ever
 
 Two references. ``tests/data/replay_n100_random_s0.json`` holds the rows this replay gives with
 the locked versions on OpenBLAS's Haswell kernels (any AVX2 x86-64 CPU without AVX-512): the
-drift check. The shipped ``results/n100`` rows themselves do not replay on such a CPU: from the
-first decision, P(c_ij) differs in its last bits (OpenBLAS picks its kernels from the CPU, and
-the run was made on another one), the pile diverges after the first grasp, and random moves 4
-bricks instead of the stored 1. That test is an expected failure until results/ are made again
-where they replay; it fails loudly (strict) once they do, so the mark cannot outlive its reason.
+drift check. The shipped ``results/n100`` rows are checked too: they were made again on such a
+CPU with the lock (an earlier run, made on a CPU whose OpenBLAS kernels differ, gave P(c_ij)
+that differed in its last bits from the first decision, and random moved 1 brick instead of
+the 4 it moves here).
 """
 
 from __future__ import annotations
@@ -70,11 +69,6 @@ def _read(path: Path) -> pd.DataFrame:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="results/n100 was made on a CPU whose OpenBLAS kernels differ from Haswell's: "
-    "P(c_ij) differs in its last bits from step 0 and the pile diverges after the first grasp",
-)
 def test_scene_0_of_results_n100_replays_its_shipped_rows(replayed):
     for part, name in (("episode", "episodes.csv"), ("decisions", "decisions.csv")):
         stored = _read(RUN / name)
