@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.detector import conv3x3, max_pool2
+from experiments.train.torch_fit import fit_binary
 
 _EPOCHS = 40
 _BATCH = 64
@@ -76,37 +77,11 @@ def _torch_net():
 def train_cnn(
     maps: np.ndarray, labels: np.ndarray, seed: int = 0, epochs: int = _EPOCHS
 ) -> GraspCNN:
-    """Train the network on (k, 2, 32, 32) height maps and 0/1 labels (CPU, one thread,
-    deterministic)."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        return _train(maps, labels, seed, epochs)
-    finally:
-        torch.set_num_threads(threads)
-
-
-def _train(maps: np.ndarray, labels: np.ndarray, seed: int, epochs: int) -> GraspCNN:
-    import torch
-
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    x = torch.tensor(np.asarray(maps, dtype=np.float32) * _SCALE)
-    y = torch.tensor(np.asarray(labels, dtype=np.float32))
-    net = _torch_net()
-    opt = torch.optim.Adam(net.parameters(), lr=_LR, weight_decay=_WEIGHT_DECAY)
-    loss_fn = torch.nn.BCEWithLogitsLoss()
-    for _ in range(epochs):
-        order = rng.permutation(len(y))
-        for start in range(0, len(order), _BATCH):
-            idx = torch.tensor(order[start : start + _BATCH])
-            xb = x[idx]
-            flip = torch.tensor(rng.random(len(idx)) < 0.5)
-            xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)  # mirror across x axis
-            opt.zero_grad()
-            loss = loss_fn(net(xb), y[idx])
-            loss.backward()
-            opt.step()
-    return GraspCNN({k: v.detach().numpy().copy() for k, v in net.state_dict().items()})
+    """Train the network on (k, 2, 32, 32) height maps and 0/1 labels
+    (:func:`experiments.train.torch_fit.fit_binary`: CPU, one thread, deterministic)."""
+    x = np.asarray(maps, dtype=np.float32) * _SCALE
+    weights = fit_binary(
+        _torch_net, [x], labels, seed=seed, epochs=epochs, batch=_BATCH, lr=_LR,
+        weight_decay=_WEIGHT_DECAY,
+    )  # fmt: skip
+    return GraspCNN(weights)

@@ -51,6 +51,7 @@ from agents.detector import (
     weight_shapes,
 )
 from experiments.train import grasp_data
+from experiments.train.torch_fit import fit_binary
 
 NAME = "grasp-detector"
 """Name of the collection's scene seeds."""
@@ -191,37 +192,17 @@ def train(
     crops: np.ndarray, scalars: np.ndarray, labels: np.ndarray, seed: int = 0, epochs: int = _EPOCHS
 ) -> dict[str, np.ndarray]:
     """Weights (:func:`agents.detector.weight_shapes`) trained on crops (k, C, S, S), scalars
-    (k, len(SCALAR_NAMES)) and 0/1 labels (CPU, one thread, deterministic for a seed)."""
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        torch.manual_seed(seed)
-        rng = np.random.default_rng(seed)
-        mean = scalars.mean(axis=0)
-        scale = np.maximum(scalars.std(axis=0), 1e-6)
-        x = np.asarray(crops, dtype=np.float32).copy()
-        x[:, 0] *= CROP_SCALE
-        xt = torch.tensor(x)
-        st = torch.tensor(((scalars - mean) / scale).astype(np.float32))
-        yt = torch.tensor(np.asarray(labels, dtype=np.float32))
-        net = _torch_net(scalars.shape[1])
-        opt = torch.optim.Adam(net.parameters(), lr=_LR, weight_decay=_WEIGHT_DECAY)
-        loss_fn = torch.nn.BCEWithLogitsLoss()
-        for _ in range(epochs):
-            order = rng.permutation(len(yt))
-            for start in range(0, len(order), _BATCH):
-                idx = torch.tensor(order[start : start + _BATCH])
-                xb = xt[idx]
-                flip = torch.tensor(rng.random(len(idx)) < 0.5)
-                xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)  # mirror across x
-                opt.zero_grad()
-                loss_fn(net(xb, st[idx]), yt[idx]).backward()
-                opt.step()
-        weights = {k: v.detach().numpy().astype(np.float32) for k, v in net.state_dict().items()}
-    finally:
-        torch.set_num_threads(threads)
+    (k, len(SCALAR_NAMES)) and 0/1 labels (:func:`experiments.train.torch_fit.fit_binary`: CPU,
+    one thread, deterministic for a seed)."""
+    mean = scalars.mean(axis=0)
+    scale = np.maximum(scalars.std(axis=0), 1e-6)
+    x = np.asarray(crops, dtype=np.float32).copy()
+    x[:, 0] *= CROP_SCALE
+    s = ((scalars - mean) / scale).astype(np.float32)
+    weights = fit_binary(
+        lambda: _torch_net(scalars.shape[1]), [x, s], labels, seed=seed, epochs=epochs,
+        batch=_BATCH, lr=_LR, weight_decay=_WEIGHT_DECAY,
+    )  # fmt: skip
     weights["scalar_mean"] = mean.astype(np.float32)
     weights["scalar_scale"] = scale.astype(np.float32)
     return weights
