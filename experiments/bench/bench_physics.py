@@ -61,7 +61,7 @@ PERTURB_RAD = 1e-9
 MODES = ("full", "fast", "perturbed")
 
 
-def _wilson(k: int, n: int) -> list[float]:
+def wilson(k: int, n: int) -> list[float]:
     ci = binomtest(k, max(1, n)).proportion_ci(method="wilson")
     return [round(float(ci.low), 4), round(float(ci.high), 4)]
 
@@ -157,10 +157,10 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         "attempts": n,
         "piles": len({r["seed"] for r in records}),
         "agreement": agree / max(1, n),
-        "agreement_ci95": _wilson(agree, n),
+        "agreement_ci95": wilson(agree, n),
         "perturbed_attempts": len(checked),
         "perturbed_agreement": floor / max(1, len(checked)),
-        "perturbed_agreement_ci95": _wilson(floor, len(checked)),
+        "perturbed_agreement_ci95": wilson(floor, len(checked)),
         "perturbed_disagreements": len(checked) - floor,
         "fast_disagreements_on_those": sum(
             r["outcome"]["full"] != r["outcome"]["fast"] for r in checked
@@ -171,7 +171,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             if r["outcome"]["full"] != r["outcome"]["fast"]
         ],
         **{f"{m}_success_rate": wins[m] / counts[m] for m in present},
-        **{f"{m}_success_ci95": _wilson(wins[m], counts[m]) for m in present},
+        **{f"{m}_success_ci95": wilson(wins[m], counts[m]) for m in present},
         "successes_only_full_only_fast": [only_full, only_fast],
         "mcnemar_exact_p": float(mcnemar),
         "outcomes": {
