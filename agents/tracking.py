@@ -25,7 +25,8 @@ Evidence, per candidate connection (edge) of the current frame's segment graph:
 * **Motion evidence.** For a previous edge (j, l): one patch moved while its touching neighbour
   stayed -> :data:`LLR_APART`; both moved with one translation (within
   :data:`SAME_MOTION`) -> :data:`LLR_TOGETHER`; both moved with clearly different ones ->
-  :data:`LLR_APART`. Carried to the current edges through ``w``.
+  :data:`LLR_APART`. Carried to the current edges through ``w``. Both ratios are fitted on
+  held-out episodes against the truth (``experiments/bench/bench_tracking.py``).
 * **Outcome evidence.** A failed grasp lowers U of every current hypothesis whose grasp lies
   within :data:`SAME_GRASP_XY` and :data:`SAME_GRASP_YAW` of it (:func:`failure_discount`).
   A successful grasp's departed patches were one object (hindsight on the previous frame,
@@ -120,14 +121,20 @@ SAME_MOTION = 0.01
 most this (m): two fits each good to ~3 mm, plus the lever of a rotation up to 0.2 rad over a
 patch spacing of ~1.5 cm."""
 
-LLR_APART = -3.0
+LLR_APART = -1.2
 """Log likelihood ratio of 'one moved, its touching neighbour stayed' (or 'both moved,
-differently'): a rigid brick cannot do it; what remains is misclassified motion (a few % of
-classified patches: REVEALED thresholds), odds about 1:20."""
+differently'), fitted on held-out episodes (``python -m experiments.bench.bench_tracking
+--scenes 8 --seed-name bench-tracking-fit``, default and one-colour bin): 183 of 335 such
+previous-frame edges were one object against 3,638 of 4,526 of all edges, logit 0.546 - logit
+0.804 = -1.22 (95% interval -1.44 .. -1.01). A rigid brick cannot do it, but a patch that
+straddles two bricks, or a brick's side patch uncovered by its neighbour's departure, can: the
+first hand-set value (-3, odds 1:20) was over-confident."""
 
-LLR_TOGETHER = 1.4
-"""Log likelihood ratio of 'both moved with one translation': one object must, but a pushed
-brick often carries its neighbour along (the pile shifts), odds about 4:1."""
+LLR_TOGETHER = -0.4
+"""Log likelihood ratio of 'both moved with one translation', fitted as :data:`LLR_APART`: 37
+of 50 such edges were one object (0.74 against 0.804 overall: -0.36, 95% interval -0.93 ..
++0.42). Moving together is no evidence of one object in these piles -- a pushed heap shifts as
+a block -- and the fit is what the tracker adds (the first hand-set +1.4 assumed otherwise)."""
 
 LLR_LEFT_TOGETHER = 2.2
 """Hindsight log likelihood ratio that two touching patches which both left with a successful
@@ -402,6 +409,9 @@ class BeliefTracker:
         self.history: list[TrackStats] = []
         self.hindsight: tuple[SegmentGraph, np.ndarray] | None = None
         """The previous frame's graph and pair log-odds with what the last step revealed."""
+        self.motion_evidence: tuple[SegmentGraph, np.ndarray] | None = None
+        """The previous frame's graph and the motion log likelihood ratio the last step gave
+        each of its edges (``LLR_APART``, ``LLR_TOGETHER`` or 0; before carrying)."""
 
     def fresh(self) -> BeliefTracker:
         """A new tracker over the same pipeline (for the next episode)."""
@@ -509,6 +519,7 @@ class BeliefTracker:
             pair_llr = _pair_motion(prev, motion)
             outcome_pairs = self._hindsight(prev, motion)
             self.hindsight = (prev.graph, prev.mean + prev.physical + pair_llr)
+            self.motion_evidence = (prev.graph, pair_llr)
             c_count = _carry(w, prev.count, edges)
             c_sum = _carry(w, prev.count * prev.mean, edges)
             c_phys = _carry(w, prev.physical, edges)

@@ -8,12 +8,15 @@ the shipped results' root seed 0). At every decision from step 1 on, every candi
 connection (i, j) of the frame's graph is scored twice -- the single-frame P(c_ij) and the
 tracked one, on the same pairs -- against the truth: whether the two patches' majority true
 objects (``info["segmentation"]``, read here and only here) are one. Reported per condition:
-the Brier score of both, their paired difference with a 95% bootstrap interval over
-episodes, a reliability table (10 bins of predicted probability: pairs, mean prediction,
-observed frequency, for both), the Brier score of the appearance evidence alone (the
-tracked rule without its motion term), and the decision cost: the single-frame belief (perception,
-sampler, planning) against the tracked one (the same plus the tracker's own time), both in
-the same run.
+the Brier score of both, their paired difference with a 95% bootstrap interval over episodes,
+a reliability table (10 bins of predicted probability: pairs, mean prediction, observed
+frequency, for both), the Brier score of the appearance evidence alone (the tracked rule
+without its motion term), per motion event of the previous frame's edges (one patch moved
+while its neighbour stayed, both moved together, none) the share that were one object and the
+log likelihood ratio it implies (what the tracker's ``LLR_*`` constants stand for; fit them on
+``--seed-name`` seeds other than the evaluation's), and the decision cost: the single-frame
+belief (perception, sampler, planning) against the tracked one (the same plus the tracker's
+own time), both in the same run.
 """
 
 from __future__ import annotations
@@ -77,9 +80,15 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
     agent = make_agent("best-object-tracked")
     single, tracked, appearance, label = [], [], [], []
     cost_single, cost_tracked = [], []
+    events: list[tuple[float, float]] = []  # (motion LLR, one object) per previous edge
+    tracker = BeliefTracker(config.pipeline(), weight)
+    previous: dict[str, Any] = {}
 
     def on_turn(turn):
         belief = turn.belief
+        if turn.step >= 1 and tracker.motion_evidence is not None:
+            events.extend(motion_events(*tracker.motion_evidence, previous["truth"]))
+        previous["truth"] = turn.info["segmentation"]
         t = belief.timings
         base = t.get("perception", 0.0) + t.get("sampler", 0.0) + t.get("planning", 0.0)
         cost_single.append(base)
@@ -100,7 +109,7 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
     try:
         steps = episode_steps(
             env,
-            BeliefTracker(config.pipeline(), weight),
+            tracker,
             seed=config.scene_seed(scene),
             belief_seed=lambda step: config.belief_seed(scene, agent.name, step),
             max_moves=config.max_moves,
@@ -115,7 +124,37 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
         "label": np.array(label),
         "cost_single": np.array(cost_single[1:]),  # step 0 compiles and warms caches
         "cost_tracked": np.array(cost_tracked[1:]),
+        "events": np.array(events, dtype=np.float64).reshape(-1, 2),
     }
+
+
+def motion_events(graph: Any, llr: np.ndarray, truth: np.ndarray) -> list[tuple[float, float]]:
+    """(motion LLR, 1.0 if one object) for every edge of the previous frame's ``graph`` whose
+    two patches both have a true object (``truth``: that frame's segmentation)."""
+    e = np.asarray(graph.edges, dtype=np.int64).reshape(-1, 2)
+    owner = majority_objects(graph.segment_map, truth, graph.n_segments)
+    ok = (owner[e[:, 0]] >= 0) & (owner[e[:, 1]] >= 0)
+    e = e[ok]
+    same = (owner[e[:, 0]] == owner[e[:, 1]]).astype(float)
+    return list(zip(llr[e[:, 0], e[:, 1]].tolist(), same.tolist(), strict=True))
+
+
+def fitted_llrs(events: np.ndarray) -> list[dict[str, Any]]:
+    """Per motion event (the tracker's LLR value, 0 = no event): previous edges, the share that
+    were one object, and the log likelihood ratio that share implies against all edges'
+    (logit P(one | event) - logit P(one)), which is what the tracker's constant should be."""
+    if not len(events):
+        return []
+    base = float(events[:, 1].mean())
+    out = []
+    for value in sorted(set(events[:, 0].tolist())):
+        m = events[:, 0] == value
+        share = float(events[m, 1].mean())
+        fit = None
+        if 0.0 < share < 1.0 and 0.0 < base < 1.0:
+            fit = float(np.log(share / (1 - share)) - np.log(base / (1 - base)))
+        out.append({"llr": value, "pairs": int(m.sum()), "one_object": share, "fitted": fit})
+    return out
 
 
 def reliability(p: np.ndarray, y: np.ndarray) -> list[tuple[int, float, float]]:
@@ -166,6 +205,7 @@ def summarise(name: str, episodes: Sequence[dict[str, Any]], rng: np.random.Gene
         "cost_single_median": float(np.median(c1)),
         "cost_tracked_median": float(np.median(c2)),
         "cost_ratio_total": float(c2.sum() / c1.sum()),
+        "motion_events": fitted_llrs(np.concatenate([e["events"] for e in episodes])),
     }
 
 
@@ -195,7 +235,13 @@ def markdown(s: dict) -> str:
         f"Decision cost ({s['decisions']} decisions at steps >= 1): single-frame belief median "
         f"{s['cost_single_median']:.3f} s, tracked {s['cost_tracked_median']:.3f} s; "
         f"tracked / single (totals) {s['cost_ratio_total']:.2f}x",
+        "",
+        "| motion event (tracker's LLR) | previous edges | one object | LLR the share implies |",
+        "|---|---:|---:|---:|",
     ]
+    for ev in s["motion_events"]:
+        fit = "-" if ev["fitted"] is None else f"{ev['fitted']:+.2f}"
+        lines.append(f"| {ev['llr']:+.1f} | {ev['pairs']} | {ev['one_object']:.3f} | {fit} |")
     return "\n".join(lines)
 
 

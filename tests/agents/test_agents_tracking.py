@@ -187,10 +187,10 @@ def test_brick_shifted_against_a_still_neighbour_gives_split_evidence():
     assert b.track.motion == 1
     # appearance logit 0 (0.5 twice) + LLR_APART: one-to-one correspondence of both patches
     assert b.tracked.graph.prob[0, 1] == pytest.approx(1 / (1 + np.exp(-LLR_APART)), rel=1e-9)
-    assert b.tracked.graph.prob[0, 1] < 0.1 < b.graph.prob[0, 1]
+    assert b.tracked.graph.prob[0, 1] < 0.25 < b.graph.prob[0, 1] == 0.5  # sigmoid(-1.2) = 0.23
 
 
-def test_two_patches_moved_together_give_merge_evidence():
+def test_two_patches_moved_together_get_the_fitted_together_ratio():
     # brick 0 lower than brick 1, so that the pixels brick 1 leaves are revealed though
     # brick 0 moves into them (two equal heights would look unchanged there)
     low = [(20, 36, 20, 36, 0.015), (36, 52, 20, 36, 0.03), PAIR[2]]
