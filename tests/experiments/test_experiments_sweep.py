@@ -227,7 +227,7 @@ def test_unusable_out_and_unreachable_ray_exit_2_before_any_episode(tmp_path, ca
 
 def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # anywhere, e.g. after pip install outside the repository
-    assert sweep.shipped_configs() == ["paper", "perception", "regime"]
+    assert sweep.shipped_configs() == ["paper", "perception", "perception_n100", "regime"]
     shipped = sweep.find_config(Path("regime"))
     assert shipped.name == "regime.toml" and shipped.is_file()
     for given in ("regime.toml", "experiments/configs/regime.toml"):
@@ -235,7 +235,9 @@ def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monk
     assert len(sweep.load_config(Path("experiments/configs/regime.toml"))) >= 6
     (tmp_path / "regime.toml").write_text(CONFIG)  # a file of that name here wins
     assert [c.name for c in sweep.load_config(Path("regime.toml"))] == ["three", "four-clean"]
-    with pytest.raises(ValueError, match=r"no such file.*shipped: paper, perception, regime"):
+    with pytest.raises(
+        ValueError, match=r"no such file.*shipped: paper, perception, perception_n100, regime"
+    ):
         sweep.load_config(Path("nosuch"))
 
 
@@ -244,3 +246,14 @@ def test_the_regime_map_draws_conditions_without_the_pair(tmp_path):
 
     table = pd.DataFrame({"condition": ["a", "b"], "pair_entropy": [0.1, 0.2]})
     assert draw_regime_map(table, tmp_path / "map.png").stat().st_size > 0
+
+
+def test_the_perception_follow_up_extends_conditions_of_the_map_exactly():
+    # perception_n100.toml resumes two conditions of perception.toml in the same folder:
+    # the same names must carry the same run settings, only more scenes
+    axis = {c.name: c for c in sweep.load_config(Path("experiments/configs/perception.toml"))}
+    follow = sweep.load_config(Path("experiments/configs/perception_n100.toml"))
+    assert [c.name for c in follow] == ["osd-t1-bin-1colour", "osd-t4-bin-1colour"]
+    for cond in follow:
+        assert cond.config == axis[cond.name].config
+        assert len(cond.specs) == len(axis[cond.name].specs) * 100 // 30
