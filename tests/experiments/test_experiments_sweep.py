@@ -249,11 +249,13 @@ def test_the_regime_map_draws_conditions_without_the_pair(tmp_path):
 
 
 def test_the_perception_follow_up_extends_conditions_of_the_map_exactly():
-    # perception_n100.toml resumes two conditions of perception.toml in the same folder:
+    # perception_n100.toml resumes three conditions of perception.toml in the same folder:
     # the same names must carry the same run settings, only more scenes
     axis = {c.name: c for c in sweep.load_config(Path("experiments/configs/perception.toml"))}
     follow = sweep.load_config(Path("experiments/configs/perception_n100.toml"))
-    assert [c.name for c in follow] == ["osd-t1-bin-1colour", "osd-t4-bin-1colour"]
+    assert [c.name for c in follow] == [
+        "osd-t1-bin-1colour", "osd-t4-bin-1colour", "osd-t1-bin-4colour",
+    ]  # fmt: skip
     for cond in follow:
         assert cond.config == axis[cond.name].config
         assert len(cond.specs) == len(axis[cond.name].specs) * 100 // 30
