@@ -94,16 +94,12 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
         cost_single.append(base)
         cost_tracked.append(base + belief.track.seconds)
         if turn.step >= 1 and len(belief.graph.edges):
-            e = np.asarray(belief.graph.edges)
-            owner = majority_objects(
-                belief.graph.segment_map, turn.info["segmentation"], belief.graph.n_segments
-            )
-            ok = (owner[e[:, 0]] >= 0) & (owner[e[:, 1]] >= 0)
-            e = e[ok]
+            ok, same = edge_truth(belief.graph, turn.info["segmentation"])
+            e = np.asarray(belief.graph.edges)[ok]
             appearance.extend(belief.track.appearance[ok].tolist())
             single.extend(belief.graph.prob[e[:, 0], e[:, 1]].tolist())
             tracked.extend(belief.tracked.graph.prob[e[:, 0], e[:, 1]].tolist())
-            label.extend((owner[e[:, 0]] == owner[e[:, 1]]).astype(float).tolist())
+            label.extend(same.tolist())
         return agent.decide(belief)
 
     try:
@@ -128,14 +124,21 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
     }
 
 
-def motion_events(graph: Any, llr: np.ndarray, truth: np.ndarray) -> list[tuple[float, float]]:
-    """(motion LLR, 1.0 if one object) for every edge of the previous frame's ``graph`` whose
-    two patches both have a true object (``truth``: that frame's segmentation)."""
+def edge_truth(graph: Any, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(E,) bool: the edges of ``graph`` whose two patches both have a true object
+    (``truth``: the frame's segmentation), and for those, 1.0 where the two are one object."""
     e = np.asarray(graph.edges, dtype=np.int64).reshape(-1, 2)
     owner = majority_objects(graph.segment_map, truth, graph.n_segments)
     ok = (owner[e[:, 0]] >= 0) & (owner[e[:, 1]] >= 0)
     e = e[ok]
-    same = (owner[e[:, 0]] == owner[e[:, 1]]).astype(float)
+    return ok, (owner[e[:, 0]] == owner[e[:, 1]]).astype(float)
+
+
+def motion_events(graph: Any, llr: np.ndarray, truth: np.ndarray) -> list[tuple[float, float]]:
+    """(motion LLR, 1.0 if one object) for every edge of the previous frame's ``graph`` whose
+    two patches both have a true object (``truth``: that frame's segmentation)."""
+    ok, same = edge_truth(graph, truth)
+    e = np.asarray(graph.edges, dtype=np.int64).reshape(-1, 2)[ok]
     return list(zip(llr[e[:, 0], e[:, 1]].tolist(), same.tolist(), strict=True))
 
 
