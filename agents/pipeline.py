@@ -154,11 +154,34 @@ class BeliefPipeline:
         Raises:
             ValueError: See :meth:`segment`.
         """
+        t0 = time.perf_counter()
+        graph, frame = self.segment(obs, info)
+        return self.compose(graph, frame, info, seed, {"perception": time.perf_counter() - t0})
+
+    def compose(
+        self,
+        graph: Any,
+        frame: Frame,
+        info: Mapping[str, Any],
+        seed: int = 0,
+        timings: Mapping[str, float] | None = None,
+    ) -> Belief:
+        """The sampler and grasp planning on a segment graph: the rest of :meth:`build`.
+
+        ``build(obs, info, seed)`` is ``compose(*segment(obs, info), info, seed)``; a caller that
+        changes the graph's pair probabilities in between (``agents.BeliefTracker``) gets the
+        belief of the changed graph, planned and sampled exactly as a frame's own.
+
+        Args:
+            graph: A ``SegmentGraph`` (as :meth:`segment` returns it, or with other ``prob``).
+            frame: The frame it was made from.
+            info: The step's info (``segmentation``: the oracle's truth, planned lazily).
+            seed: Seed of the sampler's random numbers.
+            timings: Seconds of the stages before (kept in the belief's ``timings``).
+        """
         from sampler import sample_compositions
 
         utility = load_grasp_model() if self.utility is None else self.utility
-        t0 = time.perf_counter()
-        graph, frame = self.segment(obs, info)
         t1 = time.perf_counter()
         dist = sample_compositions(
             graph.n_segments, graph.edges, graph.prob, config=self.sampler, seed=seed
@@ -168,7 +191,7 @@ class BeliefPipeline:
             graph, dist, utility, max_spread=self.max_spread, obstacles=frame.obstacles
         )
         t3 = time.perf_counter()
-        timings = {"perception": t1 - t0, "sampler": t2 - t1, "planning": t3 - t2}
+        timings = {**(timings or {}), "sampler": t2 - t1, "planning": t3 - t2}
         truth = None
         if "segmentation" in info:
             spread, obstacles = self.max_spread, frame.obstacles

@@ -377,6 +377,13 @@ class BeliefTracker:
 
     Args:
         pipeline: The belief pipeline of every frame (``None``: the default one).
+        current_weight: The least weight of the current frame's appearance log-odds in the
+            running mean of a pair's (``None``: :data:`CURRENT_WEIGHT`).
+        single_frame: Whether :meth:`build` also makes the single-frame belief (sampler and
+            planner run on the segmenter's own probabilities), for agents that decide on it
+            beside the tracked ones. ``False``: only the tracked belief is made (one sampler
+            and planner run per frame instead of two); every figure of the tracked belief is
+            the same bit for bit.
 
     Raises:
         ValueError: From :meth:`build`/:meth:`observe` when frames or outcomes come out of
@@ -387,7 +394,10 @@ class BeliefTracker:
     tracked = True
 
     def __init__(
-        self, pipeline: BeliefPipeline | None = None, current_weight: float | None = None
+        self,
+        pipeline: BeliefPipeline | None = None,
+        current_weight: float | None = None,
+        single_frame: bool = True,
     ) -> None:
         from agents.pipeline import BeliefPipeline
 
@@ -395,6 +405,9 @@ class BeliefTracker:
         if isinstance(w, bool) or not isinstance(w, int | float) or not 0.0 <= w <= 1.0:
             raise ValueError(f"current_weight={current_weight!r} is outside [0, 1]")
         self.current_weight = float(w)
+        if not isinstance(single_frame, bool):
+            raise ValueError(f"single_frame={single_frame!r} must be True or False")
+        self.single_frame = single_frame
 
         if isinstance(pipeline, BeliefTracker):
             pipeline = pipeline.pipeline
@@ -415,7 +428,7 @@ class BeliefTracker:
 
     def fresh(self) -> BeliefTracker:
         """A new tracker over the same pipeline (for the next episode)."""
-        return BeliefTracker(self.pipeline, self.current_weight)
+        return BeliefTracker(self.pipeline, self.current_weight, self.single_frame)
 
     # The pipeline's read-only settings, so a tracker stands in for a pipeline.
     def describe(self) -> dict[str, Any]:
@@ -487,18 +500,35 @@ class BeliefTracker:
     ) -> TrackedBelief:
         """The belief of this frame: single-frame, with the tracked one as ``tracked``.
 
+        With ``single_frame=False`` the single-frame belief is not sampled or planned: the
+        returned belief's own fields are the tracked belief's (``tracked`` is the same belief),
+        for runs in which every agent decides on the tracked belief.
+
         Raises:
             ValueError: See the class; and the pipeline's own (``BeliefPipeline.build``).
         """
         self._check_order(obs)
         self._check_frame(obs, info)
-        base = self.pipeline.build(obs, info, seed)
-        return self._track(base, seed)
-
-    def _track(self, base: Belief, seed: int) -> TrackedBelief:
+        if self.single_frame:
+            base = self.pipeline.build(obs, info, seed)
+            return self._track(base.graph, base.frame, seed, base=base)
         t0 = time.perf_counter()
-        graph = base.graph
-        depth = base.frame.depth if base.frame is not None else None
+        graph, frame = self.pipeline.segment(obs, info)
+        return self._track(
+            graph, frame, seed, info=info, timings={"perception": time.perf_counter() - t0}
+        )
+
+    def _track(
+        self,
+        graph: SegmentGraph,
+        frame: Any,
+        seed: int,
+        base: Belief | None = None,
+        info: Mapping[str, Any] | None = None,
+        timings: Mapping[str, float] | None = None,
+    ) -> TrackedBelief:
+        t0 = time.perf_counter()
+        depth = frame.depth if frame is not None else None
         if depth is None:
             raise ValueError("the belief has no frame (depth) to track")
         n = graph.n_segments
@@ -540,7 +570,12 @@ class BeliefTracker:
             m[edges[:, 1], edges[:, 0]] = v
         count = np.maximum(count, count.T)
         self._prev = _Frame(graph, np.asarray(depth), mean, count, physical)
-        tracked = self._tracked_belief(base, seed, edges, a, new_mean + new_phys)
+        logit = new_mean + new_phys
+        if base is not None:
+            tracked = self._tracked_belief(base, seed, edges, a, logit)
+        else:
+            tgraph = _tracked_graph(graph, edges, a, logit)
+            tracked = self.pipeline.compose(tgraph, frame, info or {}, seed, timings)
         discounted = 0
         if self._failed:
             tracked, discounted = _discount(tracked, self._failed)
@@ -553,7 +588,8 @@ class BeliefTracker:
         self._step += 1
         self._awaiting = True
         self._outcome = None
-        fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(Belief)}
+        own = tracked if base is None else base
+        fields = {f.name: getattr(own, f.name) for f in dataclasses.fields(Belief)}
         return TrackedBelief(**fields, tracked=tracked, track=stats)
 
     def _hindsight(self, prev: _Frame, motion: _Motion) -> int:
@@ -578,14 +614,8 @@ class BeliefTracker:
             return base
         from sampler import sample_compositions
 
-        graph = base.graph
-        p = np.asarray(graph.prob, dtype=np.float64).copy()
-        tracked_p = np.clip(1.0 / (1.0 + np.exp(-logit)), P_LIMIT, 1.0 - P_LIMIT)
-        same = logit == a
-        vals = np.where(same, p[edges[:, 0], edges[:, 1]], tracked_p)
-        p[edges[:, 0], edges[:, 1]] = vals
-        p[edges[:, 1], edges[:, 0]] = vals
-        tgraph = dataclasses.replace(graph, prob=p)
+        tgraph = _tracked_graph(base.graph, edges, a, logit)
+        p = tgraph.prob
         pipe = self.pipeline
         t0 = time.perf_counter()
         dist = sample_compositions(tgraph.n_segments, tgraph.edges, p, pipe.sampler, seed=seed)
@@ -603,6 +633,22 @@ class BeliefTracker:
         return Belief(
             tgraph, dist, hyps, index, most_likely, base.truth, base.seed, timings, base.frame
         )
+
+
+def _tracked_graph(
+    graph: SegmentGraph, edges: np.ndarray, a: np.ndarray, logit: np.ndarray
+) -> SegmentGraph:
+    """``graph`` with the tracked pair log-odds ``logit`` on its edges (itself when they are
+    the segmenter's ``a`` exactly; an edge whose log-odds are unchanged keeps its probability
+    bit for bit, the others are clipped to [P_LIMIT, 1 - P_LIMIT])."""
+    if np.array_equal(logit, a):
+        return graph
+    p = np.asarray(graph.prob, dtype=np.float64).copy()
+    tracked_p = np.clip(1.0 / (1.0 + np.exp(-logit)), P_LIMIT, 1.0 - P_LIMIT)
+    vals = np.where(logit == a, p[edges[:, 0], edges[:, 1]], tracked_p)
+    p[edges[:, 0], edges[:, 1]] = vals
+    p[edges[:, 1], edges[:, 0]] = vals
+    return dataclasses.replace(graph, prob=p)
 
 
 def _hypotheses_reusing(
@@ -673,11 +719,14 @@ def episode_pipeline(
 ) -> BeliefPipeline | BeliefTracker:
     """The pipeline of one episode: a fresh :class:`BeliefTracker` when ``pipeline`` is a
     tracker or any of ``agents`` decides on the tracked belief (``tracked = True``), else
-    ``pipeline`` itself."""
+    ``pipeline`` itself. A tracker made here skips the single-frame belief
+    (``single_frame=False``) when every one of ``agents`` decides on the tracked belief."""
     if isinstance(pipeline, BeliefTracker):
         return pipeline.fresh()
-    if any(getattr(a, "tracked", False) for a in agents):
-        return BeliefTracker(pipeline)
+    agents = list(agents)
+    flags = [bool(getattr(a, "tracked", False)) for a in agents]
+    if any(flags):
+        return BeliefTracker(pipeline, single_frame=not all(flags))
     return pipeline
 
 

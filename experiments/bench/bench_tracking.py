@@ -15,8 +15,12 @@ without its motion term), per motion event of the previous frame's edges (one pa
 while its neighbour stayed, both moved together, none) the share that were one object and the
 log likelihood ratio it implies (what the tracker's ``LLR_*`` constants stand for; fit them on
 ``--seed-name`` seeds other than the evaluation's), and the decision cost: the single-frame
-belief (perception, sampler, planning) against the tracked one (the same plus the tracker's
-own time), both in the same run.
+belief (perception, sampler, planning) against the tracked one, both in the same run: as the
+comparison makes it beside the single-frame belief (the same plus the tracker's own time: its
+evidence, a second sampler run and the planning of the objects the first lacks), and as a
+tracker with ``single_frame=False`` makes it when every agent decides on it (perception, the
+evidence, one sampler and planner run), fed the same frames and outcomes, its decisions checked
+equal to the first's.
 """
 
 from __future__ import annotations
@@ -79,13 +83,15 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
     env = gymnasium.make(ENV_ID, **config.env_options())
     agent = make_agent("best-object-tracked")
     single, tracked, appearance, label = [], [], [], []
-    cost_single, cost_tracked = [], []
+    cost_single, cost_tracked, cost_only = [], [], []
     events: list[tuple[float, float]] = []  # (motion LLR, one object) per previous edge
-    tracker = BeliefTracker(config.pipeline(), weight)
+    tracker = _Twin(BeliefTracker(config.pipeline(), weight))
     previous: dict[str, Any] = {}
 
     def on_turn(turn):
         belief = turn.belief
+        only = tracker.shadow_belief
+        cost_only.append(only.timings.get("perception", 0.0) + only.track.seconds)
         if turn.step >= 1 and tracker.motion_evidence is not None:
             events.extend(motion_events(*tracker.motion_evidence, previous["truth"]))
         previous["truth"] = turn.info["segmentation"]
@@ -100,7 +106,17 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
             single.extend(belief.graph.prob[e[:, 0], e[:, 1]].tolist())
             tracked.extend(belief.tracked.graph.prob[e[:, 0], e[:, 1]].tolist())
             label.extend(same.tolist())
-        return agent.decide(belief)
+        decision = agent.decide(belief)
+        alone = agent.decide(only)
+        if (decision.hypothesis, decision.expected_utility) != (
+            alone.hypothesis,
+            alone.expected_utility,
+        ):
+            raise RuntimeError(
+                f"scene {scene} step {turn.step}: the tracked-only belief decides "
+                "otherwise than the tracked belief beside the single-frame one"
+            )
+        return decision
 
     try:
         steps = episode_steps(
@@ -120,8 +136,34 @@ def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) ->
         "label": np.array(label),
         "cost_single": np.array(cost_single[1:]),  # step 0 compiles and warms caches
         "cost_tracked": np.array(cost_tracked[1:]),
+        "cost_tracked_only": np.array(cost_only[1:]),
         "events": np.array(events, dtype=np.float64).reshape(-1, 2),
     }
+
+
+class _Twin:
+    """A tracker (single-frame belief beside the tracked one) and a tracked-only shadow fed
+    the same frames and outcomes; which of them builds first alternates by step."""
+
+    def __init__(self, tracker: BeliefTracker) -> None:
+        self.main = tracker
+        self.shadow = BeliefTracker(tracker.pipeline, tracker.current_weight, single_frame=False)
+        self.shadow_belief: Any = None
+        self.motion_evidence: Any = None
+
+    def build(self, obs: Any, info: Any, seed: int = 0) -> Any:
+        first_main = len(self.main.history) % 2 == 0
+        if not first_main:
+            self.shadow_belief = self.shadow.build(obs, info, seed)
+        belief = self.main.build(obs, info, seed)
+        if first_main:
+            self.shadow_belief = self.shadow.build(obs, info, seed)
+        self.motion_evidence = self.main.motion_evidence
+        return belief
+
+    def observe(self, outcome: Any) -> None:
+        self.main.observe(outcome)
+        self.shadow.observe(outcome)
 
 
 def edge_truth(graph: Any, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -192,6 +234,7 @@ def summarise(name: str, episodes: Sequence[dict[str, Any]], rng: np.random.Gene
         boot.append(sums[idx].sum() / max(counts[idx].sum(), 1))
     c1 = np.concatenate([e["cost_single"] for e in episodes])
     c2 = np.concatenate([e["cost_tracked"] for e in episodes])
+    c3 = np.concatenate([e["cost_tracked_only"] for e in episodes])
     return {
         "condition": name,
         "episodes": len(episodes),
@@ -208,6 +251,8 @@ def summarise(name: str, episodes: Sequence[dict[str, Any]], rng: np.random.Gene
         "cost_single_median": float(np.median(c1)),
         "cost_tracked_median": float(np.median(c2)),
         "cost_ratio_total": float(c2.sum() / c1.sum()),
+        "cost_tracked_only_median": float(np.median(c3)),
+        "cost_ratio_tracked_only": float(c3.sum() / c1.sum()),
         "motion_events": fitted_llrs(np.concatenate([e["events"] for e in episodes])),
     }
 
@@ -237,7 +282,9 @@ def markdown(s: dict) -> str:
         "",
         f"Decision cost ({s['decisions']} decisions at steps >= 1): single-frame belief median "
         f"{s['cost_single_median']:.3f} s, tracked {s['cost_tracked_median']:.3f} s; "
-        f"tracked / single (totals) {s['cost_ratio_total']:.2f}x",
+        f"tracked / single (totals) {s['cost_ratio_total']:.2f}x; tracked alone "
+        f"(single_frame=False) median {s['cost_tracked_only_median']:.3f} s, "
+        f"{s['cost_ratio_tracked_only']:.2f}x",
         "",
         "| motion event (tracker's LLR) | previous edges | one object | LLR the share implies |",
         "|---|---:|---:|---:|",

@@ -353,3 +353,50 @@ def test_current_weight_caps_the_earlier_frames(weight, expected):
     assert b.tracked.graph.prob[0, 1] == pytest.approx(expected, rel=1e-12)
     with pytest.raises(ValueError, match="current_weight"):
         BeliefTracker(current_weight=1.5)
+
+
+def test_a_tracked_only_tracker_makes_the_same_tracked_belief():
+    # brick 1 pushed against a still brick 0, then the same frame again after a failed grasp:
+    # motion evidence, carried evidence and the failure discount, with and without the
+    # single-frame belief beside the tracked one
+    shifted = [PAIR[0], (40, 56, 20, 36, 0.02), PAIR[2]]
+    depth, labels = scene(PAIR)
+    depth2, labels2 = scene(shifted)
+    frames = [
+        (depth, graph_from(depth, labels, [(0, 1)], [0.5])),
+        (depth2, graph_from(depth2, labels2, [(0, 1)], [0.6])),
+    ]
+    beliefs = {}
+    for single in (True, False):
+        tracker = tracker_with(frames)
+        tracker.single_frame = single
+        out = []
+        for k, d in enumerate((depth, depth2, depth2)):
+            obs, info = frame(d)
+            if k:
+                act = make_agent("best-object-tracked").decide(out[-1]).action
+                tracker.observe(outcome(k - 1, obs, info, reward=0.0, action=act))
+            out.append(tracker.build(obs, info, seed=7))
+        beliefs[single] = out
+    for full, only in zip(beliefs[True], beliefs[False], strict=True):
+        assert only.tracked is not None and same_hypotheses(
+            full.tracked.hypotheses, only.hypotheses
+        )
+        assert only.tracked.graph.prob.tobytes() == full.tracked.graph.prob.tobytes()
+        assert only.graph.prob.tobytes() == full.tracked.graph.prob.tobytes()  # its own fields
+        assert full.track.discounted == only.track.discounted
+    assert beliefs[True][1].track.motion == 1 and beliefs[True][2].track.discounted >= 1
+    # the single-frame belief differs once there is evidence: the two modes are not one
+    assert beliefs[True][1].graph.prob[0, 1] == 0.6 != beliefs[False][1].graph.prob[0, 1]
+
+
+def test_episode_pipeline_skips_the_single_frame_belief_when_no_agent_needs_it():
+    pipe = BeliefPipeline()
+    tracked = [make_agent("best-object-tracked"), make_agent("best-composition-tracked")]
+    only = episode_pipeline(pipe, tracked)
+    assert isinstance(only, BeliefTracker) and only.single_frame is False
+    assert episode_pipeline(only).single_frame is False  # fresh() keeps it
+    mixed = episode_pipeline(pipe, [make_agent("best-object"), *tracked])
+    assert mixed.single_frame is True
+    with pytest.raises(ValueError, match="single_frame"):
+        BeliefTracker(single_frame=1)

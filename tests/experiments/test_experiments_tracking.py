@@ -1,6 +1,8 @@
 """Tracked agents in the comparison's episodes: replay, step 0, the tracker's columns, and the
 learning environment with a tracker."""
 
+import pytest
+
 from agents import BeliefTracker
 from agents.learned import DecisionEnv
 from experiments.episode import run_episode
@@ -13,11 +15,24 @@ def _without_times(rows):
     return [{k: v for k, v in r.items() if not k.startswith("t_")} for r in rows]
 
 
-def test_a_replayed_tracked_episode_decides_the_same():
-    # the runner resumes by replaying whole episodes from the scene seed with a fresh tracker
-    config = RunConfig(seed=3, n_bricks=10, max_moves=3, env_kwargs=SMALL)
+DECISION = (
+    "step", "hypothesis", "stop", "existence", "success", "expected_utility", "action_x",
+    "action_y", "action_z", "action_yaw", "action_opening", "track_carried", "track_motion",
+    "track_outcome", "track_discounted", "repeated_failed",
+)  # fmt: skip
+CONFIG = RunConfig(seed=3, n_bricks=10, max_moves=3, env_kwargs=SMALL)
+
+
+@pytest.fixture(scope="module")
+def mixed_episode():
     spec = EpisodeSpec("best-object-tracked", 0, ("best-object-tracked", "best-object"))
-    first, _ = run_episode(config, spec)
+    return spec, run_episode(CONFIG, spec)[0]
+
+
+def test_a_replayed_tracked_episode_decides_the_same(mixed_episode):
+    # the runner resumes by replaying whole episodes from the scene seed with a fresh tracker
+    config = CONFIG
+    spec, first = mixed_episode
     again, _ = run_episode(config, spec)
     rows = first["decisions"]
     assert len(rows) >= 2
@@ -29,6 +44,17 @@ def test_a_replayed_tracked_episode_decides_the_same():
     assert rows[1]["track_carried"] > 0
     for r in rows:
         assert {"track_motion", "track_outcome", "repeated_failed"} <= set(r)
+
+
+def test_a_tracked_only_run_decides_as_beside_an_untracked_agent(mixed_episode):
+    # with no untracked agent in the run the single-frame belief is skipped; the tracked
+    # agent's decisions, and so its episode, are the same bit for bit
+    _, mixed = mixed_episode
+    alone, _ = run_episode(CONFIG, EpisodeSpec("best-object-tracked", 0, ("best-object-tracked",)))
+    keep = [{k: r[k] for k in DECISION} for r in mixed["decisions"]]
+    assert keep == [{k: r[k] for k in DECISION} for r in alone["decisions"]]
+    assert alone["episode"]["successes"] == mixed["episode"]["successes"]
+    assert any(r["track_carried"] for r in alone["decisions"])
 
 
 def test_an_untracked_run_has_no_tracker_columns():
