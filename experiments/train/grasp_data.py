@@ -214,6 +214,7 @@ def collect(
     max_moves: int = _MAX_MOVES,
     shard: tuple[int, int] = (0, 1),
     scene: Callable[[Any, str, int, int], dict[str, np.ndarray]] | None = None,
+    scenes: int | None = None,
 ) -> int:
     """Collect scenes into ``directory`` until it holds at least ``attempts`` attempts.
 
@@ -223,12 +224,18 @@ def collect(
     Scenes already written are kept (resumable). ``shard=(k, n)``: this process takes the scene
     indices ``k, k + n, ...`` and stops when the directory (all shards' scenes) holds enough, so
     ``n`` processes can fill one directory side by side; which scenes they end with then
-    depends on their speeds, the fit from a given directory does not. Returns the number of
-    attempts held.
+    depends on their speeds, the fit from a given directory does not. ``scenes``: collect
+    exactly the scenes ``0 .. scenes - 1`` instead (this shard's share of them, ``attempts``
+    ignored), so a collection made by any number of shards is the one a single process makes.
+    Returns the number of attempts held.
     """
     k, n_shards = shard
     if not (n_shards >= 1 and 0 <= k < n_shards):
         raise ValueError(f"shard {k}/{n_shards}: need 0 <= K < N")
+    if scenes is not None and (
+        isinstance(scenes, bool) or not isinstance(scenes, int) or scenes < 1
+    ):
+        raise ValueError(f"scenes={scenes!r} must be a positive integer")
     from envs import BrickPileEnv
 
     directory = Path(directory)
@@ -236,7 +243,7 @@ def collect(
     env = BrickPileEnv(n_bricks=n_bricks, max_moves=max_moves)
     held, index, t0 = count_attempts(directory), k, time.perf_counter()
     try:
-        while held < attempts:
+        while index < scenes if scenes is not None else held < attempts:
             path = directory / f"scene_{index:05d}.npz"
             if not path.exists():
                 arrays = (scene or collect_scene)(env, name, index, max_moves)
@@ -268,12 +275,27 @@ def count_attempts(directory: Path) -> int:
     return total
 
 
-def load(directory: Path) -> dict[str, np.ndarray]:
-    """All attempts of a collection directory, concatenated (scenes in index order)."""
+def load(directory: Path, scenes: int | None = None) -> dict[str, np.ndarray]:
+    """All attempts of a collection directory, concatenated (scenes in index order);
+    ``scenes``: those of the scenes ``0 .. scenes - 1`` only, every one of which must be held.
+
+    Raises:
+        ValueError: If the directory holds no scenes, or lacks one of the first ``scenes``.
+    """
     parts: dict[str, list[np.ndarray]] = {}
-    for path in sorted(Path(directory).glob("scene_*.npz")):
-        if path.name.endswith(".tmp.npz"):
-            continue
+    paths = [
+        p for p in sorted(Path(directory).glob("scene_*.npz")) if not p.name.endswith(".tmp.npz")
+    ]
+    if scenes is not None:
+        held = {int(p.name[6:11]) for p in paths}
+        lacking = sorted(set(range(scenes)) - held)
+        if lacking:
+            raise ValueError(
+                f"{directory} lacks {len(lacking)} of scenes 0..{scenes - 1} (first: "
+                f"scene_{lacking[0]:05d}.npz): collect them first"
+            )
+        paths = [p for p in paths if int(p.name[6:11]) < scenes]
+    for path in paths:
         with np.load(path) as data:
             for key in data.files:
                 parts.setdefault(key, []).append(data[key])

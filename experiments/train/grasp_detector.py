@@ -340,6 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("runs/grasp_detector"))
     parser.add_argument("--attempts", type=int, default=3000, help="collect until this many")
+    parser.add_argument(
+        "--scenes",
+        type=int,
+        default=None,
+        help="collect and fit exactly the scenes 0..S-1 instead (any sharding gives the same)",
+    )
     parser.add_argument("--shard", default="0/1", help="K/N: this process's share of scenes")
     parser.add_argument("--collect-only", action="store_true")
     parser.add_argument("--no-collect", action="store_true", help="train on what is held")
@@ -354,11 +360,11 @@ def main(argv: list[str] | None = None) -> int:
         k, _, n = args.shard.partition("/")
         grasp_data.collect(
             args.data, args.attempts, NAME, log=sys.stderr, shard=(int(k), int(n or 1)),
-            scene=collect_scene,
+            scene=collect_scene, scenes=args.scenes,
         )  # fmt: skip
     if args.collect_only:
         return 0
-    data = grasp_data.load(args.data)
+    data = grasp_data.load(args.data, args.scenes)
     weights, report = fit_and_report(data, args.seed, args.epochs)
     command = "python -m experiments.train.grasp_detector " + " ".join(argv or sys.argv[1:])
     write_model(args.out, weights, report, command.strip())

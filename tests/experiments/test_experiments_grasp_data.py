@@ -46,6 +46,26 @@ def test_a_shard_takes_every_nth_scene_and_counts_all_shards(tmp_path):
         grasp_data.collect(tmp_path, 1, "test", shard=(2, 2))
 
 
+def test_a_collection_of_exact_scenes_is_the_same_for_any_sharding(tmp_path):
+    def fake(env, name, index, max_moves):
+        n = 1 + index % 3  # scenes of 1, 2, 3, 1, ... attempts
+        return {"scene": np.full(n, index), "reward": np.full(n, float(index))}
+
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert grasp_data.collect(one, 10**6, "t", scene=fake, scenes=4) == 1 + 2 + 3 + 1
+    for k in (1, 0):  # shard 1 first: it must not stop early on the attempts held
+        grasp_data.collect(two, 1, "t", scene=fake, shard=(k, 2), scenes=4)
+    names = sorted(p.name for p in two.glob("scene_*.npz"))
+    assert names == [f"scene_{i:05d}.npz" for i in range(4)]
+    a, b = grasp_data.load(one), grasp_data.load(two)
+    assert a["reward"].tolist() == b["reward"].tolist() == [0.0, 1.0, 1.0, 2.0, 2.0, 2.0, 3.0]
+    assert grasp_data.load(two, 2)["reward"].tolist() == [0.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="lacks 2 of scenes 0..5"):
+        grasp_data.load(two, 6)
+    with pytest.raises(ValueError, match="scenes=0"):
+        grasp_data.collect(two, 1, "t", scene=fake, scenes=0)
+
+
 def test_cnn_numpy_forward_matches_torch_and_loads_without_pickle(tmp_path):
     import torch
 
