@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy import ndimage
 
 from agents.belief import Belief, Frame, fixture_points, fixture_surface
 from agents.grasp import (
@@ -198,6 +197,8 @@ def height_map_from_points(points: np.ndarray) -> HeightMap:
     known = np.isfinite(top)
     if not known.any():
         return HeightMap(np.zeros((n, n)), known, origin)
+    from scipy import ndimage  # here, not at import: scipy.ndimage costs every process ~0.3 s
+
     _, (ni, nj) = ndimage.distance_transform_edt(~known, return_indices=True)
     return HeightMap(ndimage.median_filter(top[ni, nj], size=SMOOTH), known, origin)
 
@@ -217,6 +218,8 @@ def top_surfaces(hmap: HeightMap) -> tuple[np.ndarray, int]:
         nk = pad_k[di : di + n0, dj : dj + n1]
         foot |= nk & (nb - h > STEP)
     surface = known & (h > ABOVE_TABLE) & ~foot
+    from scipy import ndimage
+
     labels, count = ndimage.label(surface)
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
     small = sizes < MIN_SURFACE_CELLS
