@@ -110,6 +110,22 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 f"| {mw['rank_biserial']:.2f} | {_fmt(wx['statistic'])} "
                 f"| {_fmt(wx['p'])}{note} | {ci} |"
             )
+    rep = summary.get("repeated_failures") or {}
+    if any(v["post_failure"] for v in rep.values()):
+        lines += [
+            "",
+            "Decisions right after a failed grasp that repeat it (within 1 cm and 0.15 rad):",
+            "",
+            "| agent | after a failure | repeated | share [95% Wilson] |",
+            "|---|---:|---:|---|",
+        ]
+        for name, v in rep.items():
+            share = (
+                f"{_pct(v['share'])} [{_pct(v['ci_low'])}, {_pct(v['ci_high'])}]"
+                if v["share"] is not None
+                else "–"
+            )
+            lines.append(f"| {name} | {v['post_failure']} | {v['repeated']} | {share} |")
     for what in summary.get("missing", ()):
         lines += ["", f"Not in this run directory: {what}."]
     t = summary.get("timings") or {}

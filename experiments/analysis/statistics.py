@@ -269,6 +269,46 @@ def timing_summary(decisions: pd.DataFrame) -> dict[str, Any]:
     }
 
 
+REPEAT_COLUMNS = ("agent", "scene", "step", "stop", "reward", "action_x", "action_y", "action_yaw")
+"""Columns of ``decisions.csv`` that :func:`repeated_failures` reads."""
+
+
+def repeated_failures(decisions: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Per agent, how often the decision right after a failed grasp repeats that grasp.
+
+    A post-failure decision is one whose previous decision in the episode was a grasp with
+    reward 0; it repeats the failure when it is a grasp within ``agents.tracking.same_grasp``'s
+    tolerances (1 cm, 0.15 rad) of it. Returns ``{agent: {"post_failure", "repeated", "share",
+    "ci_low", "ci_high"}}`` (Wilson 95% interval; share and interval ``None`` when no decision
+    followed a failure); ``{}`` when the table lacks :data:`REPEAT_COLUMNS`.
+    """
+    from agents.tracking import same_grasp
+
+    if decisions is None or not set(REPEAT_COLUMNS) <= set(decisions.columns):
+        return {}
+    out: dict[str, dict[str, Any]] = {}
+    for agent, rows in decisions.groupby("agent", sort=False):
+        n = k = 0
+        for _, ep in rows.sort_values(["scene", "step"]).groupby("scene", sort=False):
+            prev = None
+            for r in ep.itertuples(index=False):
+                if prev is not None and not bool(prev.stop) and not float(prev.reward) > 0:
+                    n += 1
+                    a = (r.action_x, r.action_y, 0.0, r.action_yaw)
+                    b = (prev.action_x, prev.action_y, 0.0, prev.action_yaw)
+                    k += int(not bool(r.stop) and same_grasp(a, b))
+                prev = r
+        ci = sst.binomtest(k, n).proportion_ci(method="wilson") if n else None
+        out[str(agent)] = {
+            "post_failure": n,
+            "repeated": k,
+            "share": k / n if n else None,
+            "ci_low": float(ci.low) if ci else None,
+            "ci_high": float(ci.high) if ci else None,
+        }
+    return out
+
+
 def summarize(
     episodes: pd.DataFrame, decisions: pd.DataFrame | None = None, seed: int = 0
 ) -> dict[str, Any]:
@@ -284,7 +324,8 @@ def summarize(
         ``agents`` (per-agent figures, :func:`clearing_metrics` among them),
         ``mann_whitney``, ``wilcoxon``, ``effect_size``, ``counterfactual_early``,
         ``counterfactual_asked`` (:func:`counterfactual_asked`), ``counterfactual_missing``
-        (:func:`counterfactual_gaps`), ``pick_seconds`` and ``timings``.
+        (:func:`counterfactual_gaps`), ``pick_seconds``, ``timings`` and
+        ``repeated_failures`` (:func:`repeated_failures`).
     """
     rng = np.random.default_rng(seed)
     succ = successes_by_agent(episodes)
@@ -329,4 +370,5 @@ def summarize(
         "counterfactual_missing": counterfactual_gaps(episodes),
         "pick_seconds": PICK_SECONDS,
         "timings": timing_summary(decisions) if decisions is not None else {},
+        "repeated_failures": repeated_failures(decisions) if decisions is not None else {},
     }

@@ -215,3 +215,38 @@ def test_counterfactuals_of_an_agent_added_later_are_unknown_not_zero(tmp_path):
     summary = analyse(tmp_path, figures=False)
     assert gap in summary["missing"]
     assert f"Not in this run directory: {gap}." in (tmp_path / "summary.md").read_text()
+
+
+def test_repeated_failures_counts_the_decision_after_each_failed_grasp():
+    from experiments.analysis.statistics import repeated_failures
+
+    cols = ["agent", "scene", "step", "stop", "reward", "action_x", "action_y", "action_yaw"]
+    rows = [
+        # scene 0: fail, then 9 mm / 0.1 rad away (a repeat), fail again, then a new grasp
+        ("a", 0, 0, False, 0.0, 0.100, 0.0, 0.0),
+        ("a", 0, 1, False, 0.0, 0.109, 0.0, 0.1),
+        ("a", 0, 2, False, 1.0, 0.200, 0.0, 0.0),
+        # scene 1 (rows out of order): a failure followed by a stop, then the end
+        ("a", 1, 1, True, 0.0, 0.0, 0.0, 0.0),
+        ("a", 1, 0, False, 0.0, 0.300, 0.0, 0.0),
+        # scene 2: a success, then the same grasp again (not after a failure)
+        ("a", 2, 0, False, 1.0, 0.1, 0.1, 0.0),
+        ("a", 2, 1, False, 0.0, 0.1, 0.1, 0.0),
+        # agent b: the yaw differs by 0.2 rad, the other side of the fingers is pi away
+        ("b", 0, 0, False, 0.0, 0.1, 0.1, 0.0),
+        ("b", 0, 1, False, 0.0, 0.1, 0.1, 0.2),
+        ("b", 0, 2, False, 0.0, 0.1, 0.1, 0.2 + 2 * np.pi - 0.05),
+    ]
+    out = repeated_failures(pd.DataFrame(rows, columns=cols))
+    assert out["a"]["post_failure"] == 3 and out["a"]["repeated"] == 1
+    assert out["a"]["share"] == pytest.approx(1 / 3)
+    # Wilson interval of 1 of 3
+    z = 1.959963984540054
+    centre = (1 / 3 + z * z / 6) / (1 + z * z / 3)
+    half = z / (1 + z * z / 3) * np.sqrt(1 / 3 * 2 / 3 / 3 + z * z / 36)
+    assert out["a"]["ci_low"] == pytest.approx(centre - half, rel=1e-9)
+    assert out["a"]["ci_high"] == pytest.approx(centre + half, rel=1e-9)
+    assert (out["b"]["post_failure"], out["b"]["repeated"]) == (2, 1)  # yaw wraps at 2 pi
+    assert repeated_failures(pd.DataFrame(rows, columns=cols).drop(columns="reward")) == {}
+    md = summary_markdown({**summarize(TABLE), "repeated_failures": out})
+    assert "| a | 3 | 1 | 33.3% [6.1%, 79.2%] |" in md
