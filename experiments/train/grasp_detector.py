@@ -1,7 +1,8 @@
 """Train ``learned-grasp``'s detector: collect its own attempts, fit the CNN, choose the stop.
 
 ``python -m experiments.train.grasp_detector`` reproduces the shipped ``agents/grasp_detector.json``
-and its weights:
+and its weights (:data:`SHIPPED_SCENES` scenes; ``--shard K/N --collect-only`` in N processes
+first collects the same scenes side by side; ``--data DIR`` keeps them, resumably):
 
 1. **Collect** (resumable, shardable: ``experiments.train.grasp_data.collect``) scenes of 12
    bricks seeded ``grasp_data.scene_seed("grasp-detector", i)`` -- SHA-256 of the name, never
@@ -52,6 +53,9 @@ from agents.detector import (
 )
 from experiments.train import grasp_data
 from experiments.train.torch_fit import fit_binary
+
+SHIPPED_SCENES = 200
+"""Scenes of the shipped weights' collection (``grasp-detector/0..199``, 4,772 attempts)."""
 
 NAME = "grasp-detector"
 """Name of the collection's scene seeds."""
@@ -339,12 +343,15 @@ def write_model(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("runs/grasp_detector"))
-    parser.add_argument("--attempts", type=int, default=3000, help="collect until this many")
     parser.add_argument(
         "--scenes",
         type=int,
         default=None,
-        help="collect and fit exactly the scenes 0..S-1 instead (any sharding gives the same)",
+        help=f"collect and fit exactly the scenes 0..S-1 (default {SHIPPED_SCENES}, the shipped "
+        "weights'; any sharding collects the same)",
+    )
+    parser.add_argument(
+        "--attempts", type=int, default=None, help="instead: collect until this many, fit all held"
     )
     parser.add_argument("--shard", default="0/1", help="K/N: this process's share of scenes")
     parser.add_argument("--collect-only", action="store_true")
@@ -355,11 +362,15 @@ def main(argv: list[str] | None = None) -> int:
         "--out", type=Path, default=Path("agents") / DEFAULT_MODEL_FILE, help="metadata file"
     )
     args = parser.parse_args(argv)
+    if args.scenes is not None and args.attempts is not None:
+        parser.error("give --scenes or --attempts, not both")
+    if args.attempts is None and args.scenes is None:
+        args.scenes = SHIPPED_SCENES
     check_disjoint()
     if not args.no_collect:
         k, _, n = args.shard.partition("/")
         grasp_data.collect(
-            args.data, args.attempts, NAME, log=sys.stderr, shard=(int(k), int(n or 1)),
+            args.data, args.attempts or 0, NAME, log=sys.stderr, shard=(int(k), int(n or 1)),
             scene=collect_scene, scenes=args.scenes,
         )  # fmt: skip
     if args.collect_only:
