@@ -68,9 +68,10 @@ def belief_features(belief: Belief, k: int = TOP_K) -> tuple[np.ndarray, list[in
 def chosen_hypothesis(belief: Belief, index: list[int], slot: int) -> int | None:
     """The hypothesis a slot of the feature table names, or ``None`` for stop.
 
-    The last slot (``slot == top_k``), an empty slot and an invalid grasp all mean stop.
+    The last slot (``slot == top_k``), an empty slot (past the end of ``index``, or ``-1`` in
+    it) and an invalid grasp all mean stop.
     """
-    if slot >= len(index) or not belief.hypotheses[index[slot]].grasp.valid:
+    if slot >= len(index) or index[slot] < 0 or not belief.hypotheses[index[slot]].grasp.valid:
         return None
     return index[slot]
 
@@ -88,6 +89,10 @@ class DecisionEnv(gym.Env):
         pipeline: A whole :class:`~agents.pipeline.BeliefPipeline` instead of the three
             arguments above, or an ``agents.BeliefTracker``: each episode then gets a fresh
             one and the policy sees the tracked belief.
+        shuffle: Present the top-K rows in an order drawn from ``np_random`` at every step
+            instead of by expected utility (the action still names a row), so the slot index
+            says nothing and a policy must read the rows to choose well: a fixed slot is then
+            a random choice among the top K.
     """
 
     metadata = {"render_modes": []}
@@ -101,7 +106,11 @@ class DecisionEnv(gym.Env):
         perception: Segmenter | str | None = None,
         temperature: float = 1.0,
         pipeline: BeliefPipeline | None = None,
+        shuffle: bool = False,
     ) -> None:
+        if not isinstance(shuffle, bool):
+            raise ValueError(f"shuffle={shuffle!r} must be True or False")
+        self._shuffle = shuffle
         if pipeline is not None and (
             sampler_config is not None or perception is not None or temperature != 1.0
         ):
@@ -128,7 +137,12 @@ class DecisionEnv(gym.Env):
     def _observe(self, belief: Belief) -> np.ndarray:
         belief = tracked_view(belief)  # the tracked belief when the pipeline is a tracker
         self._belief = belief
-        table, self._index = belief_features(belief, self._k)
+        table, index = belief_features(belief, self._k)
+        if self._shuffle:
+            order = self.np_random.permutation(self._k)
+            table = table[order]
+            index = [index[r] if r < len(index) else -1 for r in order.tolist()]
+        self._index = index
         return table.ravel()
 
     def _empty(self) -> np.ndarray:

@@ -83,3 +83,89 @@ def test_policy_agent_loads_a_saved_model_and_follows_its_choice(env, tmp_path):
         np.testing.assert_array_equal(d.action, belief.hypotheses[index[slot]].grasp.command)
     with pytest.raises(ValueError, match="no trained"):
         make_agent("ppo", path=tmp_path / "missing.zip")
+
+
+def test_shuffled_rows_name_the_hypotheses_they_describe():
+    env = DecisionEnv(env_kwargs={"n_bricks": 4}, sampler_config=SMALL, top_k=4, shuffle=True)
+    try:
+        obs, _ = env.reset(seed=3)
+        belief = env._belief
+        table, index = belief_features(belief, 4)
+        rows = obs.reshape(4, N_FEATURES)
+        # the same rows, in another order; each row's slot names the hypothesis it describes
+        assert sorted(map(tuple, rows.tolist())) == sorted(map(tuple, table.tolist()))
+        for slot, i in enumerate(env._index):
+            if i >= 0:
+                np.testing.assert_array_equal(rows[slot], table[index.index(i)])
+            else:
+                assert not rows[slot].any()
+        orders = set()
+        for seed in range(6):
+            env.reset(seed=seed)
+            orders.add(tuple(env._index))
+        assert len(orders) > 1
+        slot = next(s for s, i in enumerate(env._index) if i >= 0 and belief_valid(env, i))
+        chosen = env._index[slot]
+        command = env._belief.hypotheses[chosen].grasp.command
+        _, _, _, _, info = env.step(slot)
+        assert info["outcome"] is not None and command is not None
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="shuffle"):
+        DecisionEnv(shuffle=1)
+
+
+def belief_valid(env, i):
+    return env._belief.hypotheses[i].grasp.valid
+
+
+def test_slot_policy_is_equivariant_to_the_order_of_the_rows():
+    import gymnasium as gym
+    import torch
+
+    from agents.slot_policy import SlotPolicy
+
+    k = 5
+    obs_space = gym.spaces.Box(0.0, np.inf, (k * N_FEATURES,), np.float32)
+    policy = SlotPolicy(obs_space, gym.spaces.Discrete(k + 1), lambda _: 1e-3)
+    rng = np.random.default_rng(0)
+    table = rng.uniform(0, 1, (k, N_FEATURES)).astype(np.float32)
+    with torch.no_grad():
+        for p in policy.mlp_extractor.scorer.parameters():  # away from the near-uniform start
+            p.copy_(torch.randn_like(p))
+        perm = rng.permutation(k)
+
+        def probs(t):
+            x = torch.tensor(t.reshape(1, -1))
+            return policy.get_distribution(x).distribution.probs.numpy()[0]
+
+        a, b = probs(table), probs(table[perm])
+    np.testing.assert_allclose(b[:k], a[:k][perm], rtol=1e-6)
+    assert b[k] == pytest.approx(a[k], rel=1e-6)  # the stop action
+    assert a.sum() == pytest.approx(1.0) and len(set(np.round(a, 6))) > 1
+    # the slots are scored by one network: its parameters do not grow with K
+    n = sum(p.numel() for p in policy.mlp_extractor.scorer.parameters())
+    assert n == N_FEATURES * 32 + 32 + 32 + 1
+    with pytest.raises(ValueError, match="DecisionEnv's spaces"):
+        SlotPolicy(gym.spaces.Box(0, 1, (7,)), gym.spaces.Discrete(3), lambda _: 1e-3)
+
+
+def test_learning_curve_merges_the_workers_by_end_time(tmp_path):
+    from experiments.train.baseline import learning_curve, plot_curves
+
+    d = tmp_path / "run.monitor"
+    d.mkdir()
+    header = '#{"t_start": 0.0, "env_id": "x"}\n'
+    (d / "0.monitor.csv").write_text(header + "r,l,t\n3.0,6,10.0\n5.0,6,30.0\n")
+    (d / "1.monitor.csv").write_text(header + "r,l,t\n4.0,5,20.0\n0.0,1,40.0\n")
+    c = learning_curve(d)
+    assert c["ret"].tolist() == [3.0, 4.0, 5.0, 0.0]
+    assert c["steps"].tolist() == [6, 11, 17, 18]
+    s = plot_curves([d], tmp_path / "curve.png", {"best-object": 5.0}, window=2)
+    # episodes ending after 0.8 * 18 = 14.4 steps: 5 and 0; in (10.8, 14.4]: 4; none by 3.6,
+    # so the first window is the first episode
+    assert s["run"]["steps"] == 18 and s["run"]["last_20pct_mean"] == 2.5
+    assert s["run"]["previous_20pct_mean"] == 4.0 and s["run"]["first_20pct_mean"] == 3.0
+    assert (tmp_path / "curve.png").stat().st_size > 1000
+    with pytest.raises(ValueError, match="no \\*.monitor.csv"):
+        learning_curve(tmp_path)
