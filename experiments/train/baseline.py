@@ -51,14 +51,21 @@ def train(
     policy: str = "mlp",
     n_envs: int = 1,
     shuffle: bool = False,
+    gamma: float = 0.99,
+    n_steps: int | None = None,
 ) -> dict:
     """Train, save the model to ``out`` and a JSON record beside it; return the record.
 
     ``perception`` names the segmenter of the beliefs (``perception.make_segmenter``).
     ``n_envs`` > 1 steps that many ``DecisionEnv`` in ``SubprocVecEnv`` workers (started with
     ``forkserver``); each writes ``<out stem>.monitor/<rank>.monitor.csv`` (episode returns and
-    lengths, the learning curve). ``shuffle``: ``DecisionEnv(shuffle=True)``.
+    lengths, the learning curve). ``shuffle``: ``DecisionEnv(shuffle=True)``. ``gamma``: the
+    discount (0: every grasp is credited with its own reward only, a contextual bandit; the
+    pile a grasp leaves changes the next grasps' chances little). ``n_steps``: PPO's rollout
+    per env and update (``None``: :data:`PPO_STEPS_PER_ENV` with the slot policy, else 128).
     """
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma={gamma!r} is outside [0, 1]")
     import stable_baselines3 as sb3  # heavy (torch): only when training
     import torch
     from stable_baselines3.common.env_util import make_vec_env
@@ -91,12 +98,12 @@ def train(
         model = sb3.PPO(
             policy_class,
             env,
-            n_steps=PPO_STEPS_PER_ENV if policy == "slot" else 128,
+            n_steps=n_steps or (PPO_STEPS_PER_ENV if policy == "slot" else 128),
             batch_size=64,
             n_epochs=10,
             learning_rate=1e-3 if policy == "slot" else 3e-4,
             ent_coef=0.01 if policy == "slot" else 0.0,
-            gamma=0.99,
+            gamma=gamma,
             seed=seed,
             device="cpu",
             verbose=0,
@@ -127,6 +134,8 @@ def train(
         "timesteps": timesteps,
         "n_envs": n_envs,
         "shuffle": shuffle,
+        "gamma": gamma,
+        "n_steps": n_steps,
         "seed": seed,
         "seconds": round(seconds, 1),
         "sampler": str(config),
@@ -206,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-envs", type=int, default=1, help="SubprocVecEnv workers")
     parser.add_argument("--shuffle", action="store_true", help="DecisionEnv(shuffle=True)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--gamma", type=float, default=0.99, help="discount (0: bandit)")
+    parser.add_argument("--n-steps", type=int, default=None, help="PPO rollout per env")
     parser.add_argument("--sampler", default="", help="e.g. n_ess=50,n_start=20")
     parser.add_argument("--perception", default="sim", help="the segmenter (default: sim)")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo.zip"))
@@ -234,6 +245,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--timesteps must be positive")
     if args.n_envs < 1:
         parser.error("--n-envs must be positive")
+    if not 0.0 <= args.gamma <= 1.0:
+        parser.error(f"--gamma {args.gamma} is outside [0, 1]")
+    if args.n_steps is not None and args.n_steps < 2:
+        parser.error("--n-steps must be at least 2")
     if args.policy == "slot" and args.algo != "ppo":
         parser.error("--policy slot needs --algo ppo")
     try:
@@ -245,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(exc))
     record = train(
         args.algo, args.timesteps, args.out, args.seed, args.sampler, args.perception,
-        policy=args.policy, n_envs=args.n_envs, shuffle=args.shuffle,
+        policy=args.policy, n_envs=args.n_envs, shuffle=args.shuffle, gamma=args.gamma,
+        n_steps=args.n_steps,
     )  # fmt: skip
     print(json.dumps(record, indent=2), file=sys.stdout)
     return 0

@@ -169,3 +169,16 @@ def test_learning_curve_merges_the_workers_by_end_time(tmp_path):
     assert (tmp_path / "curve.png").stat().st_size > 1000
     with pytest.raises(ValueError, match="no \\*.monitor.csv"):
         learning_curve(tmp_path)
+
+
+def test_trainer_refuses_bad_settings_before_building_anything(tmp_path):
+    from experiments.train.baseline import main, train
+
+    with pytest.raises(ValueError, match="gamma=1.5"):
+        train("ppo", 8, tmp_path / "m.zip", gamma=1.5)
+    with pytest.raises(ValueError, match="slot policy"):
+        train("dqn", 8, tmp_path / "m.zip", policy="slot")
+    for argv in (["--gamma", "-1"], ["--n-steps", "1"], ["--policy", "slot", "--algo", "dqn"]):
+        with pytest.raises(SystemExit):
+            main([*argv, "--out", str(tmp_path / "m.zip")])
+    assert not any(tmp_path.iterdir())
