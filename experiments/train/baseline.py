@@ -2,9 +2,9 @@
 
     python -m experiments.train.baseline --algo ppo --timesteps 1024 --out runs/ppo.zip
     python -m experiments.train.baseline --algo ppo --policy slot --shuffle --n-envs 2 \
-        --timesteps 2048 --seed 0 --out runs/ppo/slot0.zip
-    python -m experiments.train.baseline --curves runs/ppo/slot0.monitor ... \
-        --levels best-object=5.1,random=3.5 --out runs/ppo/curve.png
+        --gamma 0 --n-steps 32 --timesteps 1024 --seed 0 --out runs/ppo/bandit0.zip
+    python -m experiments.train.baseline --curves runs/ppo/bandit0.monitor ... \
+        --levels best-object=5.12,random=3.59 --out runs/ppo/curve.png
 
 The policy sees the top-K hypotheses of each belief (see ``agents.learned``) and picks one to
 grasp, or stops. Every training step runs the whole pipeline and a real grasp in physics
