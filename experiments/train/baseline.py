@@ -147,18 +147,15 @@ def train(
 
 
 def learning_curve(monitor_dir: Path) -> Any:
-    """Episodes of every worker's ``*.monitor.csv`` in the order they ended: a DataFrame with
-    ``steps`` (environment steps of all workers so far, estimated from the episodes' wall
-    times), ``ret`` (bricks moved in the episode) and ``length``."""
-    import pandas as pd
+    """Episodes of every worker's ``*.monitor.csv`` in the order they ended (SB3's
+    ``load_results``, which puts every worker's times on one clock): a DataFrame with ``steps``
+    (environment steps of all workers so far), ``ret`` (bricks moved in the episode) and
+    ``length``."""
+    from stable_baselines3.common.monitor import load_results
 
-    parts = []
-    for f in sorted(Path(monitor_dir).glob("*.monitor.csv")):
-        d = pd.read_csv(f, skiprows=1)
-        parts.append(d.rename(columns={"r": "ret", "l": "length", "t": "time"}))
-    if not parts:
+    if not any(Path(monitor_dir).glob("*.monitor.csv")):
         raise ValueError(f"{monitor_dir} holds no *.monitor.csv")
-    d = pd.concat(parts).sort_values("time", kind="stable").reset_index(drop=True)
+    d = load_results(str(monitor_dir)).rename(columns={"r": "ret", "l": "length", "t": "time"})
     d["steps"] = d["length"].cumsum()
     return d
 

@@ -167,6 +167,10 @@ def test_learning_curve_merges_the_workers_by_end_time(tmp_path):
     assert s["run"]["steps"] == 18 and s["run"]["last_20pct_mean"] == 2.5
     assert s["run"]["previous_20pct_mean"] == 4.0 and s["run"]["first_20pct_mean"] == 3.0
     assert (tmp_path / "curve.png").stat().st_size > 1000
+    # a worker that started 15 s later: its episode ends 1 s into its own clock, 16 s on the
+    # common one, so it comes after the other worker's first (10 s), not before
+    (d / "1.monitor.csv").write_text('#{"t_start": 15.0, "env_id": "x"}\nr,l,t\n4.0,5,1.0\n')
+    assert learning_curve(d)["ret"].tolist() == [3.0, 4.0, 5.0]
     with pytest.raises(ValueError, match="no \\*.monitor.csv"):
         learning_curve(tmp_path)
 
