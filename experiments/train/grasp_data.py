@@ -244,7 +244,7 @@ def collect(
     held, index, t0 = count_attempts(directory), k, time.perf_counter()
     try:
         while index < scenes if scenes is not None else held < attempts:
-            path = directory / f"scene_{index:05d}.npz"
+            path = scene_path(directory, index)
             if not path.exists():
                 arrays = (scene or collect_scene)(env, name, index, max_moves)
                 tmp = path.with_suffix(".tmp.npz")
@@ -264,12 +264,26 @@ def collect(
     return held
 
 
+def scene_path(directory: Path, index: int) -> Path:
+    """The file of scene ``index`` in a collection directory."""
+    return Path(directory) / f"scene_{index:05d}.npz"
+
+
+def scene_files(directory: Path) -> dict[int, Path]:
+    """The finished scene files of a collection directory by scene index, in index order
+    (temporary files of scenes being written are not among them)."""
+    found = {}
+    for path in Path(directory).glob("scene_*.npz"):
+        stem = path.name[len("scene_") : -len(".npz")]
+        if stem.isdigit():
+            found[int(stem)] = path
+    return dict(sorted(found.items()))
+
+
 def count_attempts(directory: Path) -> int:
     """Attempts held in a collection directory."""
     total = 0
-    for path in sorted(Path(directory).glob("scene_*.npz")):
-        if path.name.endswith(".tmp.npz"):
-            continue
+    for path in scene_files(directory).values():
         with np.load(path) as data:
             total += len(data["reward"])
     return total
@@ -283,19 +297,16 @@ def load(directory: Path, scenes: int | None = None) -> dict[str, np.ndarray]:
         ValueError: If the directory holds no scenes, or lacks one of the first ``scenes``.
     """
     parts: dict[str, list[np.ndarray]] = {}
-    paths = [
-        p for p in sorted(Path(directory).glob("scene_*.npz")) if not p.name.endswith(".tmp.npz")
-    ]
+    files = scene_files(directory)
     if scenes is not None:
-        held = {int(p.name[6:11]) for p in paths}
-        lacking = sorted(set(range(scenes)) - held)
+        lacking = sorted(set(range(scenes)) - set(files))
         if lacking:
             raise ValueError(
                 f"{directory} lacks {len(lacking)} of scenes 0..{scenes - 1} (first: "
-                f"scene_{lacking[0]:05d}.npz): collect them first"
+                f"{scene_path(directory, lacking[0]).name}): collect them first"
             )
-        paths = [p for p in paths if int(p.name[6:11]) < scenes]
-    for path in paths:
+        files = {i: f for i, f in files.items() if i < scenes}
+    for path in files.values():
         with np.load(path) as data:
             for key in data.files:
                 parts.setdefault(key, []).append(data[key])
