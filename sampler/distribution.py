@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import sparse
 
 from sampler import _kernels
 
@@ -170,6 +169,8 @@ class CompositionDistribution:
 
     def co_membership(self) -> np.ndarray:
         """(n, n) float64 estimated ``P(c_uv = 1)``: weight of particles with u, v in one object."""
+        from scipy import sparse  # here: no belief needs it, and it costs ~0.1 s to import
+
         n = self.n_segments
         out = np.zeros((n, n), dtype=np.float64)
         for segs in self.groups:

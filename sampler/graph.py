@@ -22,8 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 DEFAULT_EPS = 1e-6
 """Default clamping margin: probabilities are clamped to ``[eps, 1 - eps]``."""
@@ -218,9 +216,30 @@ def connected_groups(n_segments: int, edges: np.ndarray) -> list[np.ndarray]:
     if n_segments == 0:
         return []
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n_segments, n_segments))
-    _, comp = connected_components(adj, directed=False)
-    # Component labels follow the order of each component's smallest node, but sort to be sure.
+    outside = np.flatnonzero(((e < 0) | (e >= n_segments)).any(axis=1))
+    if outside.size:
+        k = int(outside[0])
+        raise ValueError(
+            f"edges[{k}]={e[k].tolist()} has a segment index outside [0, {n_segments})"
+        )
+    # Union-find with path halving over the edge list (a few hundred nodes and edges: well under
+    # a millisecond; scipy.sparse.csgraph gives the same sets but costs every process ~0.1 s of
+    # imports before its first belief).
+    parent = list(range(n_segments))
+
+    def root(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in e.tolist():
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    comp = np.array([root(a) for a in range(n_segments)], dtype=np.int64)
+    # Every root is its component's smallest node (the smaller root always wins), so the
+    # components come out ordered by smallest segment; sorting below keeps that explicit.
     groups = [np.flatnonzero(comp == c).astype(np.int64) for c in np.unique(comp)]
     return sorted(groups, key=lambda g: int(g[0]))
 

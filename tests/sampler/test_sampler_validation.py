@@ -100,3 +100,40 @@ def test_probabilities_of_zero_or_one_are_clamped_with_a_warning():
     # P(0,1) = 1 - eps: the connection is off about eps of the time, not never (ergodic).
     off = 1.0 - chain[:, 0].mean()
     assert 0.0 < off < 0.05
+
+
+def test_connected_groups_match_scipy_on_random_graphs():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from sampler.graph import connected_groups
+
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 5, 17, 60, 200):
+        for density in (0.0, 0.5 / n, 1.5 / n, 4.0 / n):
+            pairs = np.array([(i, j) for i in range(n) for j in range(i + 1, n)], np.int64)
+            pairs = pairs.reshape(-1, 2)
+            edges = pairs[rng.random(len(pairs)) < density]
+            edges = edges[rng.permutation(len(edges))][:, rng.permutation(2)]  # any order
+            adj = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+            _, comp = connected_components(adj, directed=False)
+            expected = sorted(
+                (np.flatnonzero(comp == c) for c in np.unique(comp)), key=lambda g: int(g[0])
+            )
+            got = connected_groups(n, edges)
+            assert len(got) == len(expected)
+            for g, e in zip(got, expected, strict=True):
+                assert g.dtype == np.int64
+                np.testing.assert_array_equal(g, e)
+    # Hand-made: {0, 3}, {1, 2, 4} through a chain whose larger ends come first, {5} alone.
+    got = connected_groups(6, np.array([[4, 2], [2, 1], [0, 3]]))
+    assert [g.tolist() for g in got] == [[0, 3], [1, 2, 4], [5]]
+    assert connected_groups(0, np.zeros((0, 2), np.int64)) == []
+
+
+@pytest.mark.parametrize("bad", [[[0, 3]], [[-1, 1]]])
+def test_connected_groups_refuse_indices_outside_the_graph(bad):
+    from sampler.graph import connected_groups
+
+    with pytest.raises(ValueError, match=r"edges\[0\]=.* outside \[0, 3\)"):
+        connected_groups(3, np.array(bad))
