@@ -197,11 +197,13 @@ class BrickPileEnv(gym.Env):
     colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
     in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"`, `"scattered"`, another
     registered name or a `Layout`) and `sensor` (`"kinect"`, `"nguyen"`, `"ideal"`, another
-    registered name or a `Sensor`) and `physics` (`"full"`: every leg of the grasp cycle
-    simulated; `"fast"`: the free-space return to park skipped where its path is clear,
-    `envs.grasp.FAST_LEGS`). `depth_noise` chooses nothing: `config` records whether
-    the sensor adds noise under that name (as runs made before the `sensor` argument record
-    it); `depth_noise=False` with a sensor that adds noise, the default one included, is a
+    registered name or a `Sensor`) and `physics` (`"full"`: every leg of the grasp cycle simulated;
+    `"fast"`: the free-space return to park skipped where its path is clear, `envs.grasp.FAST_LEGS`;
+    `"sleep"`: every leg simulated with MuJoCo's sleeping, resting objects not computed until
+    touched, about 2x faster grasp cycles whose outcomes agree with `"full"` about as often as
+    `"full"` agrees with itself perturbed, BENCHMARKS.md). `depth_noise` chooses nothing: `config`
+    records whether the sensor adds noise under that name (as runs made before the `sensor` argument
+    record it); `depth_noise=False` with a sensor that adds noise, the default one included, is a
     `ValueError` (ask for `sensor="ideal"`). Unknown values raise `ValueError`
     naming the argument. `env.unwrapped.config` holds the resolved arguments (a plug-in by
     its registered name when it has its default parameters; `BrickPileEnv(**config)`

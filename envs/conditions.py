@@ -13,8 +13,10 @@
 * ``sensor``: a plug-in of ``envs.sensor`` by name or instance: ``"kinect"`` (fitted to real
   Kinect frames), ``"nguyen"`` (Nguyen, Izadi and Lovell's axial noise model) or ``"ideal"``
   (exact depth, clean colour), or any registered one.
-* ``physics``: ``"full"`` (every leg of the grasp cycle simulated) or ``"fast"`` (free-space
-  legs skipped where they cannot change the outcome); ``envs.grasp``.
+* ``physics``: ``"full"`` (every leg of the grasp cycle simulated), ``"fast"`` (free-space
+  legs skipped where they cannot change the outcome) or ``"sleep"`` (every leg simulated, with
+  MuJoCo's sleeping: objects at rest are not computed until something touches them);
+  ``envs.grasp``.
 
 The resolved ``config`` records a plug-in by its name when it is a registered one with its
 default parameters, else the instance itself.
@@ -32,8 +34,8 @@ from envs.layouts import Layout, layout_name, make_layout
 from envs.objects import BRICK_COLOURS, ObjectSpec, colour_index
 from envs.sensor import IdealSensor, Sensor, make_sensor, sensor_name
 
-Physics = Literal["full", "fast"]
-PHYSICS: tuple[str, ...] = ("full", "fast")
+Physics = Literal["full", "fast", "sleep"]
+PHYSICS: tuple[str, ...] = ("full", "fast", "sleep")
 Palette = int | Sequence[Sequence[float]] | None
 Colour = tuple[float, float, float]
 

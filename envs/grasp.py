@@ -20,6 +20,15 @@ apart on a private ``MjData``; then the world is simulated while an object still
 pile's settle rule, at most as long as the leg would have lasted). A leg whose path is not
 clear (a brick still between the fingers) is simulated as in ``"full"``. The legs that touch
 objects (descent, closing, lift, carry, release) are always simulated.
+``physics="sleep"`` simulates every leg with MuJoCo's sleeping enabled for the cycle
+(``mjENBL_SLEEP``, the model's ``sleep_tolerance``): a tree of bodies (a brick) that has been
+slower than the tolerance for ``mjMINAWAKE`` steps is not computed until a contact, or a
+neighbour waking, wakes it; the arm never sleeps (it is actuated). Most of a pile rests
+through most of a cycle, so the cycle costs far fewer operations; the laws of motion are
+those of ``"full"``, but a resting brick is frozen instead of creeping, so outcomes differ
+from ``"full"`` on the chaotic grasps where any perturbation changes them (BENCHMARKS.md).
+Sleeping is switched off again at the end of the cycle, which wakes every body, so the state
+between steps (and what ``snapshot`` records) is that of a simulation without sleep.
 ``"full"`` (default) simulates every leg.
 
 Each leg is servo targets interpolated in joint space (minimum-jerk timing) and lasts at least
@@ -109,6 +118,8 @@ _PATH_STEP = 0.02
 # via leg (skipping only the return leg reproduced all 9 full outcomes). The full simulation is
 # that sensitive at those grasps: moving the parked arm by 1e-9 rad changed 2 of 72 outcomes.
 FAST_LEGS: tuple[str, ...] = ("return",)
+# physics="sleep": the enable bit of MuJoCo's sleeping, set for the grasp cycle only.
+_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 # An object counts as lifted when it rose this much above its pre-grasp height, m.
 _LIFTED_RISE = 0.03
 
@@ -180,7 +191,8 @@ class GraspController:
         scene: The compiled scene.
         data: The simulation state (advanced in place by :meth:`execute`).
         physics: ``"full"`` simulates every leg; ``"fast"`` skips the free-space legs where
-            that cannot change the outcome (module docstring).
+            that cannot change the outcome; ``"sleep"`` simulates every leg with resting
+            objects asleep (module docstring).
 
     Attributes:
         on_control_step: Optional callable run with the ``MjData`` after every control update
@@ -192,7 +204,7 @@ class GraspController:
             ``("via", "return")`` to skip both, as measured in BENCHMARKS.md).
 
     Raises:
-        ValueError: For a ``physics`` other than ``"full"`` or ``"fast"``.
+        ValueError: For a ``physics`` other than ``"full"``, ``"fast"`` or ``"sleep"``.
     """
 
     def __init__(self, scene: Scene, data: mujoco.MjData, physics: Physics = "full") -> None:
@@ -305,11 +317,23 @@ class GraspController:
             opening: Pre-close finger angle (rad, ``FINGER_OPEN`` .. ``FINGER_CLOSED``): the
                 fingers descend at this angle and close from it.
         """
-        t0 = self._data.time
         self.skipped_legs = ()
         plan = self.plan(action, opening)
         if plan is None:
             return GraspResult(False, False, (), 0.0)
+        if self.physics != "sleep":
+            return self._cycle(plan)
+        model = self._scene.model
+        model.opt.enableflags |= _SLEEP
+        try:
+            return self._cycle(plan)
+        finally:
+            model.opt.enableflags &= ~_SLEEP
+            mujoco.mj_forward(model, self._data)  # every body awake again
+
+    def _cycle(self, plan: GraspPlan) -> GraspResult:
+        """Execute a reachable grasp's plan, leg by leg (the module docstring)."""
+        t0 = self._data.time
         start_z = self._object_z()
         touched: set[int] = set()
         self._set_fingers(plan.opening)
@@ -419,11 +443,11 @@ class GraspController:
 
         Places the arm at the last leg's end and the fingers at ``fingers`` (at rest, servo
         targets there), then simulates while an object still moves (at most the legs' own
-        duration). Returns False, having changed nothing, with ``"full"`` or when the path from
+        duration). Returns False, having changed nothing, unless ``"fast"``, or when the path from
         the arm's present pose through the legs' waypoints comes within ``_PATH_MARGIN`` of a
         geom that is not the robot's.
         """
-        if self.physics == "full" or name not in self.fast_legs:
+        if self.physics != "fast" or name not in self.fast_legs:
             return False
         data, scene = self._data, self._scene
         path = [data.qpos[scene.arm_qpos].copy()] + [w for ws, _ in legs for w in ws[1:]]

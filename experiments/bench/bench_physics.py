@@ -1,21 +1,22 @@
-"""``physics="fast"`` against ``"full"``: the same grasp from the same state under both modes.
+"""``physics="fast"`` or ``"sleep"`` against ``"full"``: the same grasp from the same state.
 
-Run ``python -m experiments.bench.bench_physics [--piles 55] [--first 0] [--max-moves 6]
-[--name physics-check] [--records r.jsonl] [--out physics.json]``; shards of the pile range
-(``--first``, ``--piles``) can run as separate processes, each appending its decisions to
+Run ``python -m experiments.bench.bench_physics [--mode fast|sleep] [--piles 55] [--first 0]
+[--max-moves 6] [--name physics-check] [--records r.jsonl] [--out physics.json]``; shards of the
+pile range (``--first``, ``--piles``) can run as separate processes, each appending its decisions to
 ``--records``, and ``--merge r1.jsonl r2.jsonl ...`` summarises them together.
 
 Three environments are reset with the same seed (fresh 12-brick piles, seeds derived from
-``--name``, disjoint from every shipped result): ``full`` (renders the observations), ``fast``
-(``physics="fast"``) and ``full, perturbed`` (``"full"`` with every arm joint moved by a
-random 1e-9 rad before the step: how often the full simulation agrees with *itself* when the
-start differs in the ninth decimal, the floor any approximation is measured against). The
-episode follows the full simulation: at each decision the oracle agent's rule
+``--name``, disjoint from every shipped result): ``full`` (renders the observations), the mode under
+test (``--mode``: ``physics="fast"`` by default, or ``"sleep"``; its entries are keyed ``"fast"`` in
+the records and the summary, whichever mode it is) and ``full, perturbed`` (``"full"`` with every
+arm joint moved by a random 1e-9 rad before the step: how often the full simulation agrees with
+*itself* when the start differs in the ninth decimal, the floor any approximation is measured
+against). The episode follows the full simulation: at each decision the oracle agent's rule
 (``make_agent("oracle")``) picks a grasp on the ground-truth hypotheses
-(``agents.belief.truth_hypotheses`` of the full environment's observation: what
-``build_belief`` gives the oracle, without the perception and sampler it does not use); the
-other two environments are restored to the full one's state (``snapshot`` / ``restore``:
-bit-identical), and the same float64 action is stepped in all three. Reported:
+(``agents.belief.truth_hypotheses`` of the full environment's observation: what ``build_belief``
+gives the oracle, without the perception and sampler it does not use); the other two environments
+are restored to the full one's state (``snapshot`` / ``restore``: bit-identical), and the same
+float64 action is stepped in all three. Reported:
 
 * outcome agreement with ``full`` (same ``info["outcome"]``) of ``fast`` and of the perturbed
   full simulation, with 95% Wilson intervals; every disagreement of ``fast`` as its (full,
@@ -190,6 +191,9 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--mode", choices=("fast", "sleep"), default="fast", help="the physics under test"
+    )
     parser.add_argument("--piles", type=int, default=55)
     parser.add_argument("--max-moves", type=int, default=6)
     parser.add_argument("--name", default="physics-check")
@@ -227,9 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     envs = {
         "full": BrickPileEnv(max_moves=args.max_moves),
-        "fast": BrickPileEnv(max_moves=args.max_moves, physics="fast", render_sensor=False),
+        "fast": BrickPileEnv(max_moves=args.max_moves, physics=args.mode, render_sensor=False),
     }
-    envs["fast"].controller.fast_legs = tuple(args.fast_legs.split(","))
+    envs["fast"].controller.fast_legs = tuple(args.fast_legs.split(","))  # used by "fast" only
     if not args.no_perturbed:
         envs["perturbed"] = BrickPileEnv(max_moves=args.max_moves, render_sensor=False)
     records: list[dict[str, Any]] = []
@@ -252,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {
         "command": command,
         "agent": "oracle",
+        "mode": args.mode,
         **summarise(records),
         "seconds": round(time.perf_counter() - t0, 1),
         "load_average_at_end": [round(x, 2) for x in os.getloadavg()],

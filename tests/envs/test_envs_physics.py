@@ -1,5 +1,5 @@
-"""The ``physics`` argument: "fast" skips free-space legs only where they are clear, "full" is
-what BrickPile-v0 always did, bit for bit."""
+"""The ``physics`` argument: "fast" skips free-space legs only where they are clear, "sleep"
+lets resting objects sleep during a cycle, "full" is what BrickPile-v0 always did, bit for bit."""
 
 import hashlib
 
@@ -51,7 +51,7 @@ def test_default_physics_is_full():
 
 @pytest.mark.parametrize("bad", ["quick", "FULL", "", None, 1])
 def test_bad_physics_is_a_value_error_naming_it(bad):
-    with pytest.raises(ValueError, match=r"physics=.* is not one of \('full', 'fast'\)"):
+    with pytest.raises(ValueError, match=r"physics=.* is not one of \('full', 'fast', 'sleep'\)"):
         BrickPileEnv.resolve_config(physics=bad)
     with pytest.raises(ValueError, match="physics="):
         BrickPileEnv(n_bricks=1, render_sensor=False, physics=bad)
@@ -123,3 +123,64 @@ def test_fast_physics_simulates_a_leg_whose_path_is_blocked():
         env.close()
         assert "via" not in skipped
     assert moved["full"] > 0.02 and moved["fast"] > 0.02
+
+
+def test_sleep_physics_grasps_a_lone_brick_and_wakes_everything_after():
+    full, _, full_arm = _lone_grasp("full")
+    env = BrickPileEnv(n_bricks=1, render_sensor=False, physics="sleep")
+    _, info = env.reset(seed=0, options={"layout": "scattered"})
+    model, data = env.scene.model, env.data
+    awake: list[int] = []
+    env.controller.on_control_step = lambda d: awake.append(int(d.ntree_awake))
+    info = env.step(oracle_grasp(info["objects"], 0)[0])[4]
+    assert info["outcome"] == "success" and info["moved"] == [0] and info["touched"] == [0]
+    assert info["objects"]["on_table"].tolist() == [False]
+    # Every leg is simulated (nothing skipped), as long as in full, and the arm parks as there.
+    assert env.controller.skipped_legs == ()
+    assert info["sim_seconds"] == pytest.approx(full["sim_seconds"], abs=0.3)
+    np.testing.assert_allclose(data.qpos[env.scene.arm_qpos], full_arm, atol=1e-3)
+    # The resting brick slept during the cycle (fewer trees awake than the model has), and
+    # the step ends with sleeping off and every tree awake.
+    assert min(awake) < model.ntree and max(awake) == model.ntree
+    assert not model.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    assert data.ntree_awake == model.ntree
+    env.close()
+
+
+def test_sleep_physics_wakes_a_resting_brick_the_hand_meets():
+    """A brick floating at rest (gravity compensated) at the via point falls asleep before the
+    hand arrives; the contact must wake it and push it away, as in full physics."""
+    moved = {}
+    for physics in ("full", "sleep"):
+        env = BrickPileEnv(n_bricks=2, render_sensor=False, physics=physics)
+        _, info = env.reset(seed=0, options={"layout": "scattered"})
+        scene, data = env.scene, env.data
+        a = scene.object_qpos[1]
+        data.qpos[a : a + 3] = (-0.10, 0.0, 0.30)  # envs.grasp's via point
+        data.qvel[scene.object_dof[1] : scene.object_dof[1] + 6] = 0.0
+        scene.model.body_gravcomp[scene.object_body[1]] = 1.0
+        mujoco.mj_forward(scene.model, data)
+        start = data.qpos[a : a + 3].copy()
+        env.step(oracle_grasp(info["objects"], 0)[0])
+        moved[physics] = np.linalg.norm(env.ground_truth()["pos"][1] - start)
+        env.close()
+    assert moved["full"] > 0.02 and moved["sleep"] > 0.02
+
+
+def test_sleep_physics_changes_no_reset_and_replays_from_a_snapshot():
+    env = {p: BrickPileEnv(n_bricks=4, image_size=(60, 80), physics=p) for p in ("full", "sleep")}
+    obs = {p: e.reset(seed=7)[0] for p, e in env.items()}
+    # Sleeping is on only inside grasp cycles: the same seed pours the same pile.
+    assert _digest(*obs["full"].values()) == _digest(*obs["sleep"].values())
+    sleep = env["sleep"]
+    objects = sleep.ground_truth()
+    action = oracle_grasp(objects, _highest(objects))[0]
+    snap = sleep.snapshot()
+    digests = []
+    for _ in range(2):
+        sleep.restore(snap)
+        obs_after = sleep.step(action)[0]
+        digests.append(_digest(sleep.data.qpos, sleep.data.qvel, *obs_after.values()))
+    assert digests[0] == digests[1]
+    for e in env.values():
+        e.close()
