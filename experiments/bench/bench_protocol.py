@@ -2,12 +2,15 @@
 
     python -m experiments.bench.bench_protocol          # 2 scenes (a quick check)
     python -m experiments.bench.bench_protocol --full   # 10 scenes x 2 agents x 6 moves
+    python -m experiments.bench.bench_protocol --scenes 4 --physics full,sleep --jobs 1
 
 The protocol is run twice into fresh temporary directories with the same seeds: serially
 (``--jobs 1``, the baseline, whose per-stage times are free of contention) and with ``--jobs``
 worker processes. It prints the wall times, their ratio, the mean seconds per decision of every
 stage and the sampler's share of the cycle (the paper: 8.8 s of MCMC in a 79.9 s cycle, 11%),
-and checks that both runs produced the same tables.
+and checks that both runs produced the same tables. ``--physics full,sleep`` runs the serial
+protocol once per ``physics`` mode of ``BrickPile-v0`` (same seeds, back to back), each with its
+own stage table and the median whole cycle per decision (``--jobs 1``: no parallel run).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from experiments.analysis.statistics import timing_summary
+from envs.conditions import PHYSICS
+from experiments.analysis.statistics import TIMING_COLUMNS, timing_summary
 from experiments.protocol import RunConfig, episode_specs
 from experiments.runner import run_episodes
 
@@ -50,12 +54,64 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2, help="processes of the parallel run")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--sampler", default="", help="sampler settings (default: the paper's)")
+    p.add_argument(
+        "--physics",
+        default="full",
+        help="BrickPile-v0 physics mode(s), comma-separated (default: full); see envs.grasp",
+    )
     args = p.parse_args(argv)
     scenes = args.scenes or (10 if args.full else 2)
     if scenes < 1 or args.jobs < 1:
         p.error("--scenes and --jobs must be at least 1")
+    modes = [m.strip() for m in args.physics.split(",") if m.strip()]
+    bad = [m for m in modes if m not in PHYSICS]
+    if not modes or bad:
+        p.error(f"--physics {args.physics!r}: each mode must be one of {', '.join(PHYSICS)}")
+    if len(modes) > 1:
+        if args.jobs != 1:
+            p.error("--physics with several modes runs serially only: give --jobs 1")
+        print(
+            f"machine: {platform.machine()}, {os.cpu_count()} cores, load "
+            f"{os.getloadavg()[0]:.1f}; {scenes} scenes x {len(AGENTS)} agents x <= 6 moves"
+        )
+        print(
+            "| physics | decisions | wall s | median cycle s | "
+            + " | ".join(c[2:] for c in TIMING_COLUMNS)
+            + " |"
+        )
+        print("|---|---:|---:|---:|" + "---:|" * len(TIMING_COLUMNS))
+        for mode in modes:
+            config = RunConfig(
+                seed=args.seed, max_moves=6, sampler=args.sampler, env_kwargs={"physics": mode}
+            )
+            with tempfile.TemporaryDirectory(prefix="bench_protocol_") as tmp:
+                t0 = time.perf_counter()
+                run = run_episodes(
+                    config, episode_specs(AGENTS, scenes), Path(tmp), jobs=1, progress=False
+                )
+                wall = time.perf_counter() - t0
+            d = run.decisions
+            cols = [c for c in TIMING_COLUMNS if c in d.columns]
+            cycle = d[cols].fillna(0.0).sum(axis=1)
+            t = timing_summary(d)
+            shares = " | ".join(
+                f"{t['mean_seconds'].get(c[2:], 0.0):.3f} "
+                f"({100 * (t['share'].get(c[2:]) or 0):.0f}%)"
+                for c in TIMING_COLUMNS
+            )
+            print(
+                f"| {mode} | {len(d)} | {wall:.1f} | {float(cycle.median()):.3f} | {shares} |",
+                flush=True,
+            )
+        print(
+            f"stage columns: mean s per decision (share of the mean cycle); load at the end "
+            f"{os.getloadavg()[0]:.1f}"
+        )
+        return 0
 
-    config = RunConfig(seed=args.seed, max_moves=6, sampler=args.sampler)
+    config = RunConfig(
+        seed=args.seed, max_moves=6, sampler=args.sampler, env_kwargs={"physics": modes[0]}
+    )
     specs = episode_specs(AGENTS, scenes)
     with tempfile.TemporaryDirectory(prefix="bench_protocol_") as tmp:
         t0 = time.perf_counter()
