@@ -364,13 +364,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.scenes is not None and args.attempts is not None:
         parser.error("give --scenes or --attempts, not both")
+    for flag in ("scenes", "attempts", "epochs"):
+        value = getattr(args, flag)
+        if value is not None and value < 1:
+            parser.error(f"--{flag}={value} must be at least 1")
+    k, sep, n = args.shard.partition("/")
+    if not (k.isdigit() and n.isdigit() and sep and int(k) < int(n)):
+        parser.error(f"--shard {args.shard!r} is not K/N with 0 <= K < N (e.g. 0/2)")
     if args.attempts is None and args.scenes is None:
         args.scenes = SHIPPED_SCENES
     check_disjoint()
     if not args.no_collect:
-        k, _, n = args.shard.partition("/")
         grasp_data.collect(
-            args.data, args.attempts or 0, NAME, log=sys.stderr, shard=(int(k), int(n or 1)),
+            args.data, args.attempts or 0, NAME, log=sys.stderr, shard=(int(k), int(n)),
             scene=collect_scene, scenes=args.scenes,
         )  # fmt: skip
     if args.collect_only:

@@ -1,4 +1,4 @@
-"""The speed benchmarks refuse a bad physics mode or count before building anything."""
+"""The speed benchmarks and the detector trainer refuse bad arguments before any work."""
 
 import pytest
 
@@ -21,3 +21,25 @@ def test_bad_arguments_are_refused_at_once(main, argv, message, capsys):
         main(argv)
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--scenes", "0"], "--scenes=0 must be at least 1"),
+        (["--attempts", "-5"], "--attempts=-5 must be at least 1"),
+        (["--epochs", "0"], "--epochs=0 must be at least 1"),
+        (["--shard", "2/2"], "is not K/N with 0 <= K < N"),
+        (["--shard", "a/b"], "is not K/N with 0 <= K < N"),
+    ],
+)
+def test_grasp_detector_trainer_refuses_bad_counts_before_collecting(
+    argv, message, capsys, tmp_path
+):
+    from experiments.train import grasp_detector
+
+    with pytest.raises(SystemExit) as exc:
+        grasp_detector.main([*argv, "--data", str(tmp_path / "d")])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()  # nothing collected
