@@ -10,6 +10,7 @@ which is how the experiments record counterfactual decisions.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -194,6 +195,7 @@ def hypotheses_from(
     *,
     max_spread: float = MAX_SPREAD,
     obstacles: np.ndarray | None = None,
+    reuse: Belief | None = None,
 ) -> tuple[tuple[Hypothesis, ...], dict[frozenset[int], int], tuple[int, ...]]:
     """Plan a grasp for every object hypothesis of a composition distribution.
 
@@ -203,24 +205,36 @@ def hypotheses_from(
         utility: U(h, a) for a planned grasp.
         max_spread: The grasp validity threshold (metres).
         obstacles: Optional (j, 3) points of fixtures every grasp's fingers must avoid.
+        reuse: A belief on the same patches (same points and normals, other pair
+            probabilities, as ``agents.BeliefTracker`` makes them): objects it has planned keep
+            its grasp and U exactly (they depend on the patches' points, not on the pair
+            probabilities; each grasp is planned on its own), only the others are planned.
 
     Returns:
-        The hypotheses (by existence probability, descending), the segment-set → index map, and
-        the indices of the most likely composition's objects.
+        The hypotheses (in the distribution's object order, each with its existence
+        probability), the segment-set → index map, and the indices of the most likely
+        composition's objects.
     """
     objects = distribution.objects()
-    keys = list(objects)
-    grasps = plan_grasps(
+    known = {} if reuse is None else reuse.index
+    keys = [k for k in objects if k not in known]
+    grasps = [] if not keys else plan_grasps(
         graph.points, keys, normals=graph.normals, obstacles=obstacles, max_spread=max_spread
-    )
-    hyps = tuple(
-        Hypothesis(
+    )  # fmt: skip
+    planned = {
+        key: Hypothesis(
             segments=key,
             probability=float(objects[key]),
             grasp=g,
             success=float(utility(g, key, graph)),
         )
         for key, g in zip(keys, grasps, strict=True)
+    }
+    hyps = tuple(
+        planned[key]
+        if key in planned
+        else dataclasses.replace(reuse.hypotheses[known[key]], probability=float(p))
+        for key, p in objects.items()
     )
     index = {h.segments: i for i, h in enumerate(hyps)}
     ml = distribution.most_likely() if graph.n_segments else np.zeros(0, dtype=np.int64)

@@ -165,6 +165,7 @@ class BeliefPipeline:
         info: Mapping[str, Any],
         seed: int = 0,
         timings: Mapping[str, float] | None = None,
+        reuse: Belief | None = None,
     ) -> Belief:
         """The sampler and grasp planning on a segment graph: the rest of :meth:`build`.
 
@@ -178,6 +179,9 @@ class BeliefPipeline:
             info: The step's info (``segmentation``: the oracle's truth, planned lazily).
             seed: Seed of the sampler's random numbers.
             timings: Seconds of the stages before (kept in the belief's ``timings``).
+            reuse: A belief of the same frame and patches (other pair probabilities): its
+                planned objects are not planned again (``agents.belief.hypotheses_from``) and
+                its truth is shared (``info`` is then not read).
         """
         from sampler import sample_compositions
 
@@ -187,14 +191,15 @@ class BeliefPipeline:
             graph.n_segments, graph.edges, graph.prob, config=self.sampler, seed=seed
         )
         t2 = time.perf_counter()
+        obstacles = frame.obstacles if frame is not None else None
         hyps, index, most_likely = hypotheses_from(
-            graph, dist, utility, max_spread=self.max_spread, obstacles=frame.obstacles
+            graph, dist, utility, max_spread=self.max_spread, obstacles=obstacles, reuse=reuse
         )
         t3 = time.perf_counter()
         timings = {**(timings or {}), "sampler": t2 - t1, "planning": t3 - t2}
-        truth = None
-        if "segmentation" in info:
-            spread, obstacles = self.max_spread, frame.obstacles
+        truth = None if reuse is None else reuse.truth
+        if reuse is None and "segmentation" in info:
+            spread = self.max_spread
 
             def plan_truth() -> tuple:
                 planned = truth_hypotheses(

@@ -63,8 +63,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.belief import Belief, Hypothesis, hypotheses_from
-from agents.grasp import plan_grasps
+from agents.belief import Belief, Hypothesis
 from agents.rules import BestComposition, BestObject, Decision
 
 if TYPE_CHECKING:
@@ -609,30 +608,11 @@ class BeliefTracker:
         self, base: Belief, seed: int, edges: np.ndarray, a: np.ndarray, logit: np.ndarray
     ) -> Belief:
         """The belief sampled from the tracked pair log-odds (``base`` when they are the
-        segmenter's exactly)."""
+        segmenter's exactly), reusing ``base``'s plans of the objects both beliefs hold."""
         if np.array_equal(logit, a):
             return base
-        from sampler import sample_compositions
-
         tgraph = _tracked_graph(base.graph, edges, a, logit)
-        p = tgraph.prob
-        pipe = self.pipeline
-        t0 = time.perf_counter()
-        dist = sample_compositions(tgraph.n_segments, tgraph.edges, p, pipe.sampler, seed=seed)
-        t1 = time.perf_counter()
-        utility = pipe.utility
-        if utility is None:
-            from agents.utility import load_grasp_model
-
-            utility = load_grasp_model()
-        obstacles = base.frame.obstacles if base.frame is not None else None
-        hyps, index, most_likely = _hypotheses_reusing(
-            base, tgraph, dist, utility, max_spread=pipe.max_spread, obstacles=obstacles
-        )
-        timings = {**base.timings, "sampler": t1 - t0, "planning": time.perf_counter() - t1}
-        return Belief(
-            tgraph, dist, hyps, index, most_likely, base.truth, base.seed, timings, base.frame
-        )
+        return self.pipeline.compose(tgraph, base.frame, {}, seed, base.timings, reuse=base)
 
 
 def _tracked_graph(
@@ -649,41 +629,6 @@ def _tracked_graph(
     p[edges[:, 0], edges[:, 1]] = vals
     p[edges[:, 1], edges[:, 0]] = vals
     return dataclasses.replace(graph, prob=p)
-
-
-def _hypotheses_reusing(
-    base: Belief, graph: SegmentGraph, dist: Any, utility: Any, **plan: Any
-) -> tuple[tuple[Hypothesis, ...], dict[frozenset[int], int], tuple[int, ...]]:
-    """:func:`agents.belief.hypotheses_from` for the tracked distribution, planning only the
-    objects the single-frame belief has not planned (a grasp and its U depend on the patches'
-    points, not on the pair probabilities, so the others are the base's exactly; existence
-    probabilities are the tracked distribution's, as hypotheses_from sets them)."""
-    objects = dist.objects()
-    new = {k: p for k, p in objects.items() if k not in base.index}
-    if len(new) == len(objects):
-        return hypotheses_from(graph, dist, utility, **plan)
-    keys = list(new)
-    grasps = [] if not keys else plan_grasps(
-        graph.points, keys, normals=graph.normals, obstacles=plan.get("obstacles"),
-        max_spread=plan["max_spread"],
-    )  # fmt: skip
-    fresh = {
-        k: Hypothesis(k, new[k], g, float(utility(g, k, graph)))
-        for k, g in zip(keys, grasps, strict=True)
-    }
-    hyps = tuple(
-        fresh[k]
-        if k in fresh
-        else dataclasses.replace(base.hypotheses[base.index[k]], probability=p)
-        for k, p in objects.items()
-    )
-    index = {h.segments: i for i, h in enumerate(hyps)}
-    labels = dist.most_likely() if graph.n_segments else np.zeros(0, dtype=np.int64)
-    groups: dict[int, list[int]] = {}
-    for seg, lab in enumerate(np.asarray(labels).tolist()):
-        groups.setdefault(lab, []).append(seg)
-    most_likely = tuple(sorted(index[frozenset(v)] for v in groups.values()))
-    return hyps, index, most_likely
 
 
 def _cloud_tree(graph: SegmentGraph) -> tuple[Any, np.ndarray]:

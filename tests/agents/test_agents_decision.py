@@ -1,5 +1,6 @@
 """Decision's public constructors, the DecisionRule protocol, and the types agents annotate with."""
 
+import dataclasses
 import typing
 
 import numpy as np
@@ -104,3 +105,38 @@ def test_camera_info_lists_every_key_the_env_and_real_frames_produce():
     assert camera["intrinsics"].shape == (3, 3) and camera["cam_to_world"].shape == (4, 4)
     assert (camera["width"], camera["height"]) == (64, 48)
     assert np.asarray(camera["depth_range"]).shape == (2,)
+
+
+def test_hypotheses_reusing_a_belief_plan_only_its_unknown_objects(monkeypatch):
+    """Paper case: a first belief holds only {0, 1} merged; a second distribution over the
+    same patches holds it and {0}, {1}: only the two new objects are planned, and every
+    hypothesis equals what planning all of them gives, with the new probabilities."""
+    from agents_cases import distribution_of, graph_of, narrow_first, top_face
+
+    import agents.belief as belief_module
+
+    a = top_face(0.0, 0.0, 0.0636, 0.0318, 0.0192)
+    b = top_face(0.0, 0.0318, 0.0636, 0.0318, 0.0192)
+    g = graph_of([a, b], [[0, 1]])
+    first = distribution_of(g, [([0, 0], 1.0)])
+    hyps, index, ml = hypotheses_from(g, first, narrow_first)
+    base = Belief(g, first, hyps, index, ml, None, seed=0)
+    second = distribution_of(g, [([0, 0], 0.25), ([0, 1], 0.75)])
+    expected = hypotheses_from(g, second, narrow_first)
+    planned = []
+    real = belief_module.plan_grasps
+
+    def counting(points, keys, **kw):
+        planned.extend(keys)
+        return real(points, keys, **kw)
+
+    monkeypatch.setattr(belief_module, "plan_grasps", counting)
+    got = hypotheses_from(g, second, narrow_first, reuse=base)
+    assert sorted(map(sorted, planned)) == [[0], [1]]
+    assert got[1] == expected[1] and got[2] == expected[2]
+    for h, e in zip(got[0], expected[0], strict=True):
+        assert h.segments == e.segments and h.probability == e.probability
+        assert h.success == e.success
+        for f in dataclasses.fields(e.grasp):
+            np.testing.assert_array_equal(getattr(h.grasp, f.name), getattr(e.grasp, f.name))
+    assert got[0][got[1][frozenset({0, 1})]].probability == 0.25
