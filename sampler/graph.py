@@ -92,6 +92,17 @@ def _as_count(name: str, value: object) -> int:
     return int(value)
 
 
+def _check_indices(n_segments: int, edges: np.ndarray) -> None:
+    """``ValueError`` naming the first row of (E, 2) int ``edges`` with an index outside
+    ``[0, n_segments)``."""
+    bad = np.flatnonzero(np.any((edges < 0) | (edges >= n_segments), axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"edges[{k}]={edges[k].tolist()} has a segment index outside [0, {n_segments})"
+        )
+
+
 def validate_edges(n_segments: int, edges: ArrayLike) -> np.ndarray:
     """Check candidate connections and return them as (E, 2) int64 with ``i < j``.
 
@@ -112,12 +123,7 @@ def validate_edges(n_segments: int, edges: ArrayLike) -> np.ndarray:
         ):
             raise ValueError(f"edges must hold integer segment indices, got dtype {arr.dtype}")
     arr = arr.astype(np.int64)
-    bad = np.flatnonzero(np.any((arr < 0) | (arr >= n_segments), axis=1))
-    if bad.size:
-        k = int(bad[0])
-        raise ValueError(
-            f"edges[{k}]={arr[k].tolist()} has a segment index outside [0, {n_segments})"
-        )
+    _check_indices(n_segments, arr)
     loops = np.flatnonzero(arr[:, 0] == arr[:, 1])
     if loops.size:
         k = int(loops[0])
@@ -216,12 +222,7 @@ def connected_groups(n_segments: int, edges: np.ndarray) -> list[np.ndarray]:
     if n_segments == 0:
         return []
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    outside = np.flatnonzero(((e < 0) | (e >= n_segments)).any(axis=1))
-    if outside.size:
-        k = int(outside[0])
-        raise ValueError(
-            f"edges[{k}]={e[k].tolist()} has a segment index outside [0, {n_segments})"
-        )
+    _check_indices(n_segments, e)
     # Union-find with path halving over the edge list (a few hundred nodes and edges: well under
     # a millisecond; scipy.sparse.csgraph gives the same sets but costs every process ~0.1 s of
     # imports before its first belief).
