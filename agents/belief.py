@@ -211,9 +211,8 @@ def hypotheses_from(
             probabilities; each grasp is planned on its own), only the others are planned.
 
     Returns:
-        The hypotheses (in the distribution's object order, each with its existence
-        probability), the segment-set → index map, and the indices of the most likely
-        composition's objects.
+        The hypotheses (by existence probability, descending), the segment-set → index map, and
+        the indices of the most likely composition's objects.
     """
     objects = distribution.objects()
     known = {} if reuse is None else reuse.index
