@@ -6,6 +6,7 @@ from agents import Belief
 from agents.belief import hypotheses_from
 from perception import SegmentGraph
 from sampler import CompositionDistribution, sample_compositions
+from sampler.graph import connected_groups
 
 
 def top_face(cx, cy, sx, sy, z, n=21):
@@ -18,20 +19,7 @@ def graph_of(points, edges):
     prob = np.full((n, n), 0.5)
     np.fill_diagonal(prob, 1.0)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    # groups: connected components of the edge graph
-    parent = list(range(n))
-
-    def find(a):
-        while parent[a] != a:
-            a = parent[a]
-        return a
-
-    for i, j in edges:
-        parent[find(i)] = find(j)
-    comps = {}
-    for s in range(n):
-        comps.setdefault(find(s), []).append(s)
-    groups = tuple(np.array(sorted(c), dtype=np.int64) for c in sorted(comps.values()))
+    groups = tuple(connected_groups(n, edges))
     return SegmentGraph(
         n_segments=n,
         segment_map=np.full((4, 4), -1, np.int32),

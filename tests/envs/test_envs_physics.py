@@ -103,26 +103,37 @@ def test_fast_physics_grasps_a_lone_brick_as_full_does():
     )
 
 
+def _floating_brick(physics: str, legs: tuple[str, ...] | None = None):
+    """A lone-brick grasp (scattered layout, seed 0) with a second brick floating at rest at
+    the via point (gravity compensated), which the hand must meet on its way. Returns how far
+    the floating brick moved, the legs skipped, and whether it was ever asleep meanwhile."""
+    env = BrickPileEnv(n_bricks=2, render_sensor=False, physics=physics)
+    if legs is not None:
+        env.controller.fast_legs = legs
+    _, info = env.reset(seed=0, options={"layout": "scattered"})
+    scene, data = env.scene, env.data
+    a = scene.object_qpos[1]
+    data.qpos[a : a + 3] = (-0.10, 0.0, 0.30)  # envs.grasp's via point
+    data.qvel[scene.object_dof[1] : scene.object_dof[1] + 6] = 0.0
+    scene.model.body_gravcomp[scene.object_body[1]] = 1.0
+    mujoco.mj_forward(scene.model, data)
+    start = data.qpos[a : a + 3].copy()
+    body = scene.object_body[1]
+    awake: list[int] = []
+    env.controller.on_control_step = lambda d: awake.append(int(d.body_awake[body]))
+    env.step(oracle_grasp(info["objects"], 0)[0])
+    moved = float(np.linalg.norm(env.ground_truth()["pos"][1] - start))
+    skipped = env.controller.skipped_legs
+    env.close()
+    return moved, skipped, min(awake) == 0
+
+
 def test_fast_physics_simulates_a_leg_whose_path_is_blocked():
-    """A brick floating (gravity compensated) at the via point: the hand must meet it."""
-    moved = {}
+    """The floating brick blocks the via leg: fast must simulate it and push the brick."""
     for physics in ("full", "fast"):
-        env = BrickPileEnv(n_bricks=2, render_sensor=False, physics=physics)
-        env.controller.fast_legs = ("via", "return")
-        _, info = env.reset(seed=0, options={"layout": "scattered"})
-        scene, data = env.scene, env.data
-        a = scene.object_qpos[1]
-        data.qpos[a : a + 3] = (-0.10, 0.0, 0.30)  # envs.grasp's via point
-        data.qvel[scene.object_dof[1] : scene.object_dof[1] + 6] = 0.0
-        scene.model.body_gravcomp[scene.object_body[1]] = 1.0
-        mujoco.mj_forward(scene.model, data)
-        start = data.qpos[a : a + 3].copy()
-        env.step(oracle_grasp(info["objects"], 0)[0])
-        moved[physics] = np.linalg.norm(env.ground_truth()["pos"][1] - start)
-        skipped = env.controller.skipped_legs
-        env.close()
+        moved, skipped, _ = _floating_brick(physics, ("via", "return"))
         assert "via" not in skipped
-    assert moved["full"] > 0.02 and moved["fast"] > 0.02
+        assert moved > 0.02
 
 
 def test_sleep_physics_grasps_a_lone_brick_and_wakes_everything_after():
@@ -148,23 +159,12 @@ def test_sleep_physics_grasps_a_lone_brick_and_wakes_everything_after():
 
 
 def test_sleep_physics_wakes_a_resting_brick_the_hand_meets():
-    """A brick floating at rest (gravity compensated) at the via point falls asleep before the
-    hand arrives; the contact must wake it and push it away, as in full physics."""
-    moved = {}
-    for physics in ("full", "sleep"):
-        env = BrickPileEnv(n_bricks=2, render_sensor=False, physics=physics)
-        _, info = env.reset(seed=0, options={"layout": "scattered"})
-        scene, data = env.scene, env.data
-        a = scene.object_qpos[1]
-        data.qpos[a : a + 3] = (-0.10, 0.0, 0.30)  # envs.grasp's via point
-        data.qvel[scene.object_dof[1] : scene.object_dof[1] + 6] = 0.0
-        scene.model.body_gravcomp[scene.object_body[1]] = 1.0
-        mujoco.mj_forward(scene.model, data)
-        start = data.qpos[a : a + 3].copy()
-        env.step(oracle_grasp(info["objects"], 0)[0])
-        moved[physics] = np.linalg.norm(env.ground_truth()["pos"][1] - start)
-        env.close()
-    assert moved["full"] > 0.02 and moved["sleep"] > 0.02
+    """The floating brick falls asleep before the hand arrives (it never does in full); the
+    contact must wake it and push it away, as in full physics."""
+    full_moved, _, full_slept = _floating_brick("full")
+    moved, _, slept = _floating_brick("sleep")
+    assert not full_slept and slept
+    assert full_moved > 0.02 and moved > 0.02
 
 
 def test_sleep_physics_changes_no_reset_and_replays_from_a_snapshot():
