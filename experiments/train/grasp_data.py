@@ -205,6 +205,18 @@ def _hypothesis_points(belief: Belief, h: Hypothesis, obs: Any, info: Any) -> np
     return cloud[mine]
 
 
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"K/N"`` as ``(K, N)``, the ``shard`` of :func:`collect` (the trainers' ``--shard``).
+
+    Raises:
+        ValueError: Unless it is two non-negative integers with ``K < N``, naming the text.
+    """
+    k, sep, n = str(text).partition("/")
+    if not (sep and k.isdigit() and n.isdigit() and int(k) < int(n)):
+        raise ValueError(f"--shard {text!r} is not K/N with 0 <= K < N (e.g. 0/2)")
+    return int(k), int(n)
+
+
 def collect(
     directory: Path,
     attempts: int,

@@ -368,15 +368,16 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, flag)
         if value is not None and value < 1:
             parser.error(f"--{flag}={value} must be at least 1")
-    k, sep, n = args.shard.partition("/")
-    if not (k.isdigit() and n.isdigit() and sep and int(k) < int(n)):
-        parser.error(f"--shard {args.shard!r} is not K/N with 0 <= K < N (e.g. 0/2)")
+    try:
+        shard = grasp_data.parse_shard(args.shard)
+    except ValueError as err:
+        parser.error(str(err))
     if args.attempts is None and args.scenes is None:
         args.scenes = SHIPPED_SCENES
     check_disjoint()
     if not args.no_collect:
         grasp_data.collect(
-            args.data, args.attempts or 0, NAME, log=sys.stderr, shard=(int(k), int(n)),
+            args.data, args.attempts or 0, NAME, log=sys.stderr, shard=shard,
             scene=collect_scene, scenes=args.scenes,
         )  # fmt: skip
     if args.collect_only:

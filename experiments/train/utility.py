@@ -255,11 +255,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     try:
-        shard = tuple(int(v) for v in args.shard.split("/"))
-        if len(shard) != 2:
-            raise ValueError
-    except ValueError:
-        parser.error(f"--shard {args.shard!r}: expected K/N, e.g. 0/2")
+        shard = grasp_data.parse_shard(args.shard)
+    except ValueError as err:
+        parser.error(str(err))
     t0 = time.perf_counter()
     if args.collect:
         try:

@@ -43,3 +43,22 @@ def test_grasp_detector_trainer_refuses_bad_counts_before_collecting(
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "d").exists()  # nothing collected
+
+
+def test_parse_shard_by_hand():
+    from experiments.train.grasp_data import parse_shard
+
+    assert parse_shard("0/1") == (0, 1) and parse_shard("3/4") == (3, 4)
+    for bad in ("2/2", "1", "-1/2", "a/b", "0/0", "1/2/3"):
+        with pytest.raises(ValueError, match=r"is not K/N with 0 <= K < N"):
+            parse_shard(bad)
+
+
+def test_utility_trainer_refuses_a_bad_shard_before_collecting(capsys, tmp_path):
+    from experiments.train import utility
+
+    with pytest.raises(SystemExit) as exc:
+        utility.main(["--data", str(tmp_path / "d"), "--collect", "5", "--shard", "2/2"])
+    assert exc.value.code == 2
+    assert "is not K/N with 0 <= K < N" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()
