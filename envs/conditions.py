@@ -54,6 +54,15 @@ def check_physics(physics: object, name: str = "physics") -> str:
     return physics
 
 
+def physics_modes(text: str, name: str = "--physics") -> list[str]:
+    """Comma-separated ``physics`` modes (``"full,sleep"``) as a list, or ``ValueError`` naming
+    ``name`` unless each is one of :data:`PHYSICS` and there is at least one."""
+    modes = [m.strip() for m in str(text).split(",") if m.strip()]
+    if not modes or any(m not in PHYSICS for m in modes):
+        raise ValueError(f"{name} {text!r}: each mode must be one of {', '.join(PHYSICS)}")
+    return modes
+
+
 def resolve_sensor(sensor: object, depth_noise: object = None) -> tuple[Sensor, str | Sensor]:
     """The sensor and what ``config`` records of it (its name if it has one).
 

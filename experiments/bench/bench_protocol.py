@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from envs.conditions import PHYSICS
+from envs.conditions import physics_modes
 from experiments.analysis.statistics import TIMING_COLUMNS, timing_summary
 from experiments.protocol import RunConfig, episode_specs
 from experiments.runner import run_episodes
@@ -63,10 +63,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenes = args.scenes or (10 if args.full else 2)
     if scenes < 1 or args.jobs < 1:
         p.error("--scenes and --jobs must be at least 1")
-    modes = [m.strip() for m in args.physics.split(",") if m.strip()]
-    bad = [m for m in modes if m not in PHYSICS]
-    if not modes or bad:
-        p.error(f"--physics {args.physics!r}: each mode must be one of {', '.join(PHYSICS)}")
+    try:
+        modes = physics_modes(args.physics)
+    except ValueError as err:
+        p.error(str(err))
     if len(modes) > 1:
         if args.jobs != 1:
             p.error("--physics with several modes runs serially only: give --jobs 1")

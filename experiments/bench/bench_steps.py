@@ -33,7 +33,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402, F401  (registers BrickPile-v0)
-from envs.conditions import PHYSICS  # noqa: E402
+from envs.conditions import physics_modes  # noqa: E402
 from envs.oracle import oracle_grasp  # noqa: E402
 
 RAW_IMAGE_SIZE = (60, 80)  # the raw-environment target is stated at this size
@@ -141,10 +141,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-decision-env", action="store_true", help="raw env only")
     parser.add_argument("--vec", type=int, default=0, help="also DecisionEnv in N workers")
     args = parser.parse_args(argv)
-    modes = [m.strip() for m in args.physics.split(",") if m.strip()]
-    bad = [m for m in modes if m not in PHYSICS]
-    if not modes or bad:
-        parser.error(f"--physics {args.physics!r}: each mode must be one of {', '.join(PHYSICS)}")
+    try:
+        modes = physics_modes(args.physics)
+    except ValueError as err:
+        parser.error(str(err))
     if args.episodes < 1:
         parser.error(f"--episodes={args.episodes} must be at least 1")
     if args.vec < 0 or args.vec == 1:

@@ -184,3 +184,13 @@ def test_sleep_physics_changes_no_reset_and_replays_from_a_snapshot():
     assert digests[0] == digests[1]
     for e in env.values():
         e.close()
+
+
+def test_physics_modes_parse_a_comma_list_and_refuse_unknown_modes():
+    from envs.conditions import physics_modes
+
+    assert physics_modes("full, sleep") == ["full", "sleep"]
+    assert physics_modes("fast") == ["fast"]
+    for bad in ("", " , ", "full,slow"):
+        with pytest.raises(ValueError, match=r"--physics .*each mode must be one of full, fast"):
+            physics_modes(bad)
