@@ -425,9 +425,11 @@ class BeliefTracker:
         """The previous frame's graph and the motion log likelihood ratio the last step gave
         each of its edges (``LLR_APART``, ``LLR_TOGETHER`` or 0; before carrying)."""
 
-    def fresh(self) -> BeliefTracker:
-        """A new tracker over the same pipeline (for the next episode)."""
-        return BeliefTracker(self.pipeline, self.current_weight, self.single_frame)
+    def fresh(self, single_frame: bool | None = None) -> BeliefTracker:
+        """A new tracker over the same pipeline (for the next episode); ``single_frame``:
+        another mode than this tracker's (``None``: the same)."""
+        mode = self.single_frame if single_frame is None else single_frame
+        return BeliefTracker(self.pipeline, self.current_weight, mode)
 
     # The pipeline's read-only settings, so a tracker stands in for a pipeline.
     def describe(self) -> dict[str, Any]:

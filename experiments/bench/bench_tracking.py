@@ -147,7 +147,7 @@ class _Twin:
 
     def __init__(self, tracker: BeliefTracker) -> None:
         self.main = tracker
-        self.shadow = BeliefTracker(tracker.pipeline, tracker.current_weight, single_frame=False)
+        self.shadow = tracker.fresh(single_frame=False)
         self.shadow_belief: Any = None
         self.motion_evidence: Any = None
 

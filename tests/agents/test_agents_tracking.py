@@ -396,6 +396,11 @@ def test_episode_pipeline_skips_the_single_frame_belief_when_no_agent_needs_it()
     only = episode_pipeline(pipe, tracked)
     assert isinstance(only, BeliefTracker) and only.single_frame is False
     assert episode_pipeline(only).single_frame is False  # fresh() keeps it
+    other = only.fresh(single_frame=True)  # or takes another mode, over the same pipeline
+    assert other.single_frame is True and other.pipeline is only.pipeline
+    assert other.current_weight == only.current_weight and other.history == []
+    with pytest.raises(ValueError, match="single_frame"):
+        only.fresh(single_frame=1)
     mixed = episode_pipeline(pipe, [make_agent("best-object"), *tracked])
     assert mixed.single_frame is True
     with pytest.raises(ValueError, match="single_frame"):
