@@ -14,6 +14,7 @@ their results as they arrive; ``ray.init()`` starts a local Ray, ``address`` joi
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -67,6 +68,19 @@ uses numba's or OpenCV's pool."""
 def worker_thread_env() -> dict[str, str]:
     """The :data:`WORKER_THREADS` variables this process has not set, each ``"1"``."""
     return {k: "1" for k in WORKER_THREADS if k not in os.environ}
+
+
+@contextlib.contextmanager
+def worker_threads() -> Iterator[None]:
+    """Set :func:`worker_thread_env` in this process's environment while worker processes are
+    started inside the block (they read it as they start), and unset it again after."""
+    unset = worker_thread_env()
+    os.environ.update(unset)
+    try:
+        yield
+    finally:
+        for k in unset:
+            del os.environ[k]
 
 
 @dataclass(frozen=True)
@@ -148,13 +162,10 @@ def _local(worker: Worker | None, tasks: Sequence[Task], jobs: int) -> Iterator[
     # Children inherit an ignored SIGINT through exec, so a Ctrl-C while they start up
     # cannot print their tracebacks either.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    unset = worker_thread_env()
-    os.environ.update(unset)  # read by the children as they start
     try:
-        pool = context.Pool(min(jobs, len(tasks)), initializer=_exit_with_parent)
+        with worker_threads():  # read by the children as they start
+            pool = context.Pool(min(jobs, len(tasks)), initializer=_exit_with_parent)
     finally:
-        for k in unset:
-            del os.environ[k]
         signal.signal(signal.SIGINT, previous)
     try:
         jobs_args = [(worker, task) for task in tasks]

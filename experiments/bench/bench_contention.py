@@ -4,7 +4,7 @@
     python -m experiments.bench.bench_contention --stages physics,belief --reps 10
 
 A stage is one unit of an episode's work, run in a spawned worker with the thread limits
-``compare --jobs 2`` gives its workers (:func:`experiments.runner.worker_thread_env`):
+``compare --jobs 2`` gives its workers (:func:`experiments.runner.worker_threads`):
 
 * ``mj_step``: 2 simulated s of the settled 12-brick pile with the parked arm, ``mj_step`` only;
 * ``grasp``: one whole grasp cycle (an oracle grasp on the highest graspable brick; the env made
@@ -124,9 +124,8 @@ def _worker(index: int, stage: str, seeds: list[int], barrier, queue) -> None:  
 
 def _phase(stage: str, reps: int, together: bool) -> tuple[np.ndarray, float]:
     """(reps, 2) wall and CPU seconds per unit of worker 0; steal seconds over the phase."""
-    from experiments.runner import worker_thread_env
+    from experiments.runner import worker_threads
 
-    os.environ.update(worker_thread_env())  # spawned children inherit the limits
     ctx = multiprocessing.get_context("spawn")
     n = 2 if together else 1
     barrier, queue = ctx.Barrier(n), ctx.Queue()
@@ -135,8 +134,9 @@ def _phase(stage: str, reps: int, together: bool) -> tuple[np.ndarray, float]:
         ctx.Process(target=_worker, args=(k, stage, seeds[k], barrier, queue)) for k in range(n)
     ]
     steal = _steal()
-    for p in procs:
-        p.start()
+    with worker_threads():  # spawned children read the limits as they start
+        for p in procs:
+            p.start()
     results = dict(queue.get() for _ in procs)
     for p in procs:
         p.join()

@@ -106,11 +106,9 @@ def vec_decision_steps(physics: str, n_envs: int, vector_steps: int) -> dict[str
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from agents.learned import DecisionEnv
-    from experiments.runner import worker_thread_env
+    from experiments.runner import worker_threads
 
-    unset = worker_thread_env()
-    os.environ.update(unset)  # read by the workers as they start
-    try:
+    with worker_threads():  # read by the workers as they start
         venv = make_vec_env(
             DecisionEnv,
             n_envs=n_envs,
@@ -119,9 +117,6 @@ def vec_decision_steps(physics: str, n_envs: int, vector_steps: int) -> dict[str
             vec_env_cls=SubprocVecEnv,
             vec_env_kwargs={"start_method": "forkserver"},
         )
-    finally:
-        for k in unset:
-            del os.environ[k]
     actions = np.zeros(n_envs, dtype=np.int64)
     venv.reset()
     for _ in range(6):  # warm-up: an episode's worth of steps in every worker

@@ -9,7 +9,7 @@ import pytest
 from thread_probe import probe_episode
 
 from experiments.protocol import RunConfig, episode_specs
-from experiments.runner import WORKER_THREADS, run_episodes, worker_thread_env
+from experiments.runner import WORKER_THREADS, run_episodes, worker_thread_env, worker_threads
 
 
 def test_worker_thread_env_sets_only_what_is_unset(monkeypatch):
@@ -20,6 +20,18 @@ def test_worker_thread_env_sets_only_what_is_unset(monkeypatch):
     assert "OMP_NUM_THREADS" not in env
     assert env == {k: "1" for k in WORKER_THREADS if k != "OMP_NUM_THREADS"}
     assert {"LP_NUM_THREADS", "OPENCV_FOR_THREADS_NUM", "NUMBA_NUM_THREADS"} <= set(env)
+
+
+def test_worker_threads_sets_the_limits_for_the_block_only(monkeypatch):
+    for k in WORKER_THREADS:
+        monkeypatch.delenv(k, raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    with pytest.raises(RuntimeError):  # unset again even when the block fails
+        with worker_threads():
+            assert os.environ["LP_NUM_THREADS"] == "1" and os.environ["OMP_NUM_THREADS"] == "3"
+            raise RuntimeError
+    assert [k for k in WORKER_THREADS if k in os.environ] == ["OMP_NUM_THREADS"]
+    assert os.environ["OMP_NUM_THREADS"] == "3"
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="counts threads in /proc")
