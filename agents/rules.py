@@ -19,6 +19,14 @@ from agents.pipeline import BeliefPipeline
 if TYPE_CHECKING:
     from sampler import SamplerConfig
 
+NO_PATCH = "no patch: the segmenter found no surface above the table"
+"""The reason of every rule over patches that stops on a belief with no patch (a frame whose
+segmenter found nothing, e.g. a pixel preset at a small ``image_size``)."""
+
+
+def _no_patch(belief: Belief) -> bool:
+    return int(belief.graph.n_segments) == 0
+
 
 @dataclass(frozen=True)
 class Decision:
@@ -160,6 +168,8 @@ class BestComposition(Agent):
     name = "best-composition"
 
     def decide(self, belief: Belief) -> Decision:
+        if _no_patch(belief):
+            return Decision.finish(self.name, NO_PATCH)
         hyps = belief.hypotheses
         valid = [i for i in belief.most_likely if hyps[i].grasp.valid]
         if not valid:
@@ -174,6 +184,8 @@ class BestObject(Agent):
     name = "best-object"
 
     def decide(self, belief: Belief) -> Decision:
+        if _no_patch(belief):
+            return Decision.finish(self.name, NO_PATCH)
         hyps = belief.hypotheses
         valid = [i for i, h in enumerate(hyps) if h.grasp.valid]
         if not valid:
@@ -190,6 +202,8 @@ class RandomAgent(Agent):
     name = "random"
 
     def decide(self, belief: Belief) -> Decision:
+        if _no_patch(belief):
+            return Decision.finish(self.name, NO_PATCH)
         hyps = belief.hypotheses
         if not any(h.grasp.valid for h in hyps):
             return Decision.finish(self.name, "no valid grasp in any hypothesis")

@@ -203,7 +203,7 @@ def pipeline_arrays(
     y0, y1, x0, x1 = box = crop_box(seg)
     n = int(graph.n_segments)
     top = belief.distribution.compositions()[:N_COMPOSITIONS]
-    comps = np.array([labels for labels, _ in top], dtype=np.int64).reshape(-1, n)
+    comps = np.array([labels for labels, _ in top], dtype=np.int64).reshape(len(top), n)
     comp_w = np.array([w for _, w in top], dtype=np.float64)
     names = list(decisions)
     chosen = np.zeros((len(names), n), dtype=bool)

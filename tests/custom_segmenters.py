@@ -42,3 +42,10 @@ def patches_only(rgb, depth, camera):
     prob = np.full_like(graph.prob, 1e-3)
     np.fill_diagonal(prob, 1.0)
     return dataclasses.replace(graph, prob=prob)
+
+
+def no_patches(rgb, depth, camera):
+    """A valid segmenter that finds nothing: the graph of an empty table."""
+    from perception import SegmentGraph
+
+    return SegmentGraph.empty(*np.shape(depth)[:2])

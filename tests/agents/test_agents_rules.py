@@ -5,6 +5,7 @@ import pytest
 from agents_cases import belief_of, distribution_of, graph_of, paper_case, top_face
 
 from agents import Belief, Hypothesis, available_agents, make_agent, plan_grasp
+from agents.rules import NO_PATCH
 
 
 def test_paper_case_best_composition_stops_best_object_grasps():
@@ -84,6 +85,8 @@ def test_oracle_plans_on_ground_truth():
 def test_an_empty_scene_gives_stop_decisions(empty_belief):
     for name in ("best-object", "best-composition", "random", "oracle"):
         assert make_agent(name).decide(empty_belief).stop
+    for name in ("best-object", "best-composition", "random"):  # the rules over patches say why
+        assert make_agent(name).decide(empty_belief).reason == NO_PATCH
 
 
 def test_registry_names_and_errors():

@@ -5,7 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from experiments.episode import SPAN_MIN_SHARE, pair_entropy, true_bricks_spanned
+from agents import Belief, Decision, make_agent
+from agents.rules import NO_PATCH
+from experiments.episode import (
+    SPAN_MIN_SHARE,
+    pair_entropy,
+    pipeline_arrays,
+    true_bricks_spanned,
+)
+from perception import SegmentGraph
+from sampler import sample_compositions
 
 
 def test_true_bricks_spanned_counts_objects_holding_a_real_share():
@@ -33,3 +42,18 @@ def test_pair_entropy_in_bits():
     assert pair_entropy(prob, np.array([[0, 1], [0, 2]])) == pytest.approx((1 + h09) / 2)
     assert pair_entropy(prob, np.array([[1, 2]])) == pytest.approx(0.0, abs=1e-9)
     assert pair_entropy(prob, np.zeros((0, 2), dtype=int)) == 0.0
+
+
+def test_a_belief_without_patches_is_recorded_as_a_stop():
+    graph = SegmentGraph.empty(6, 8)
+    dist = sample_compositions(0, np.zeros((0, 2), np.int64), np.zeros((0, 0)), seed=0)
+    belief = Belief(graph, dist, (), {}, (), None, seed=0)
+    decisions = {n: make_agent(n).decide(belief) for n in ("best-object", "best-composition")}
+    assert all(d.stop and d.reason == NO_PATCH for d in decisions.values())
+    cam = {"intrinsics": np.eye(3), "cam_to_world": np.eye(4)}
+    obs = {"rgb": np.zeros((6, 8, 3), np.uint8), "depth": np.zeros((6, 8), np.float32)}
+    arrays = pipeline_arrays(obs, {"camera": cam}, belief, decisions)
+    assert arrays["compositions"].shape == (1, 0)  # the one (empty) composition of no patch
+    assert arrays["chosen"].shape == (2, 0) and np.isnan(arrays["actions"]).all()
+    assert arrays["rgb"].shape == (6, 8, 3)  # no patch to crop to: the whole frame
+    assert isinstance(decisions["best-object"], Decision)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from agents.rules import NO_PATCH
 from experiments import compare, store, sweep
 
 SMALL = [
@@ -102,3 +103,14 @@ def test_a_sweep_condition_names_its_perception_and_temperature(tmp_path):
     _, decisions = store.read_tables(out / "coin-flip")
     # logit(0.5) = 0: tempering leaves a coin flip a coin flip.
     assert (decisions["pair_entropy"] == 1.0).all()
+
+
+def test_a_segmenter_finding_no_patch_makes_every_rule_stop(tmp_path):
+    out = tmp_path / "run"
+    agents = "best-object,best-composition,best-object-tracked"
+    args = ["--agents", agents, "--scenes", "1", "--out", str(out)]
+    assert compare.main([*args, *SMALL, "--perception", "custom_segmenters:no_patches"]) == 0
+    episodes, decisions = store.read_tables(out)
+    assert episodes["finished_early"].all() and (episodes["attempts"] == 0).all()
+    assert list(decisions["reason"]) == [NO_PATCH] * 3
+    assert (decisions["n_segments"] == 0).all() and (decisions["outcome"] == "stop").all()
