@@ -107,8 +107,9 @@ class BrickPileEnv(gym.Env):
     `Dict(rgb=Box(0, 255, (H, W, 3), uint8), depth=Box(0, far, (H, W), float32))`, default
     H x W = 480 x 640, fx = fy = 525 px. Depth is the z coordinate in the camera frame (OpenCV
     axes), metres, 0 where invalid. The `sensor` argument picks the depth model (`envs.sensor`):
-    `"kinect"` (default) is fitted to real Kinect v1 frames (OSD; `python -m
-    envs.sensor_stats`, BENCHMARKS.md): disparity quantised to the real step (0.00289 z^2 m),
+    `"kinect"` (default) is fitted to real Kinect v1 frames (OSD;
+    `python -m experiments.train.sensor_stats`, BENCHMARKS.md): disparity quantised to the real
+    step (0.00289 z^2 m),
     correlated noise (1.4 mm at 0.9 m, 3.9 mm at 1.5 m), smoothing across small steps (seams
     between touching bricks blend into a ramp, as on the real sensor), invalid pixels at
     larger jumps with the real frequency, in the projector's shadow and outside [0.5, 4] m;

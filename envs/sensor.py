@@ -21,9 +21,9 @@ clean depth of the render becomes disparity, is smoothed over the correlation wi
 is what blends the seam between two touching bricks of different heights into a ramp instead
 of leaving a hole), loses pixels where the window straddles a large jump or the projector's
 light is blocked, gets spatially correlated noise and is quantised to the sensor's disparity
-step. Every parameter was fitted by ``python -m envs.sensor_stats`` against the 85 labelled
-Kinect v1 frames of the Object Segmentation Database (OSD; Richtsfeld et al., IROS 2012),
-measuring real and simulated frames with the same code (``BENCHMARKS.md``):
+step. Every parameter was fitted by ``python -m experiments.train.sensor_stats`` against the 85
+labelled Kinect v1 frames of the Object Segmentation Database (OSD; Richtsfeld et al., IROS
+2012), measuring real and simulated frames with the same code (``BENCHMARKS.md``):
 
 * the depth step between neighbouring values is 0.00289 z^2 m at every range (real frames:
   unique depth values, 0.6-1.6 m), i.e. 346 disparity steps per metre of 1/z;
@@ -95,7 +95,7 @@ class Sensor(Protocol):
 
 @dataclass(frozen=True)
 class KinectSensor:
-    """The fitted Kinect v1 depth model (parameters from ``python -m envs.sensor_stats``).
+    """The fitted Kinect v1 depth model (parameters: ``python -m experiments.train.sensor_stats``).
 
     Attributes:
         steps_per_metre: Disparity steps per unit of 1/z (1/m): the real frames' depth step

@@ -35,7 +35,7 @@ from perception.graph import SegmentGraph
 from perception.model import MODEL_NAMES, PairModel, default_model_path, load_default_model
 
 if TYPE_CHECKING:
-    from envs.camera import CameraInfo
+    from brickpile.interface import CameraInfo
 
 SEGMENTER_ENTRY_POINT_GROUP = "brickpile.segmenters"
 """Entry-point group through which installed packages offer segmenters by name."""

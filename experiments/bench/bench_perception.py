@@ -22,10 +22,10 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from experiments.evaluate.perception import brick_frames  # noqa: E402
 from perception import load_default_model, segment  # noqa: E402
 from perception.cloud import build_cloud  # noqa: E402
 from perception.config import DEFAULT_CONFIG  # noqa: E402
-from perception.evaluate import brick_frames  # noqa: E402
 from perception.features import pair_features  # noqa: E402
 from perception.patches import grow_patches  # noqa: E402
 from perception.pipeline import Frame, pair_probabilities  # noqa: E402

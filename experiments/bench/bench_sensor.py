@@ -1,26 +1,23 @@
 """Benchmark of the fitted Kinect depth model (``envs.sensor.kinect_depth``) against its first,
-whole-image NumPy/SciPy version (``tests/envs/sensor_reference.py``, the naive reference the
-tests check it against bit for bit).
+whole-image NumPy/SciPy version (:mod:`experiments.bench.sensor_reference`, the naive
+reference the tests check it against bit for bit).
 
-Run ``python -m experiments.bench.bench_sensor [--frames 6] [--repeats 10]`` from a checkout
-(the reference lives in the tests). Clean depth frames of ``--frames`` BrickPile-v0 scenes
-(half "pile", half "bin", 480 x 640) are put through both versions alternately, ``--repeats``
-times each; reported per version: median and minimum wall milliseconds per frame, and the
-same in CPU time of the calling thread (what is left when other processes take the cores),
-their ratios, and whether the outputs are identical. Then whole sensor captures (RGB, depth,
-labels and both noise models, ``Renderers.sensor``) with the fitted model, the reference
-inside the same capture, and no noise.
+Run ``python -m experiments.bench.bench_sensor [--frames 6] [--repeats 10]``. Clean depth frames
+of ``--frames`` BrickPile-v0 scenes (half "pile", half "bin", 480 x 640) are put through both
+versions alternately, ``--repeats`` times each; reported per version: median and minimum wall
+milliseconds per frame, and the same in CPU time of the calling thread (what is left when other
+processes take the cores), their ratios, and whether the outputs are identical. Then whole
+sensor captures (RGB, depth, labels and both noise models, ``Renderers.sensor``) with the fitted
+model, the reference inside the same capture, and no noise.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import platform
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -29,19 +26,7 @@ import numpy as np  # noqa: E402
 
 from envs import BrickPileEnv  # noqa: E402
 from envs.sensor import KinectSensor, kinect_depth  # noqa: E402
-
-_REFERENCE = Path(__file__).resolve().parents[2] / "tests" / "envs" / "sensor_reference.py"
-
-
-def load_reference() -> Callable[..., np.ndarray]:
-    """The reference ``kinect_depth`` from the checkout's tests (SystemExit if absent)."""
-    if not _REFERENCE.exists():
-        raise SystemExit(f"error: the reference {_REFERENCE.name} is in the tests of a checkout")
-    spec = importlib.util.spec_from_file_location("sensor_reference", _REFERENCE)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.kinect_depth
+from experiments.bench.sensor_reference import kinect_depth as reference  # noqa: E402
 
 
 def clean_frames(n: int) -> tuple[list[np.ndarray], float]:
@@ -65,7 +50,6 @@ def _time(fn: Callable[[], Any]) -> tuple[float, float, Any]:
 
 def bench_model(frames: list[np.ndarray], fx: float, repeats: int) -> dict[str, Any]:
     """Per-frame wall and CPU seconds of both versions, measured alternately; identical?"""
-    reference = load_reference()
     params, rng_range = KinectSensor(), (0.5, 4.0)
     versions = {"numba": kinect_depth, "reference": reference}
     times: dict[str, dict[str, list[float]]] = {k: {"wall": [], "cpu": []} for k in versions}
@@ -87,7 +71,6 @@ def bench_model(frames: list[np.ndarray], fx: float, repeats: int) -> dict[str, 
 
 def bench_capture(repeats: int) -> dict[str, list[float]]:
     """Wall seconds of whole sensor captures at 480 x 640: fitted model, reference, clean."""
-    reference = load_reference()
 
     class _Reference(KinectSensor):
         def depth(self, depth, fx, depth_range, rng):  # type: ignore[no-untyped-def]

@@ -37,13 +37,13 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import MinMaxScaler
 from sklearn.svm import SVC
 
+from experiments.evaluate.frames import simulated_frames
+from experiments.evaluate.osd_scenes import default_osd_root, load_scene, scene_names
+from experiments.evaluate.quality import pair_truth, patch_shares, probability_quality
 from perception.config import DEFAULT_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.features import NEIGHBOUR_FEATURES, NON_NEIGHBOUR_FEATURES
-from perception.frames import simulated_frames
 from perception.model import PairModel, RbfSvm
-from perception.osd import default_osd_root, load_scene, scene_names
 from perception.pipeline import analyse
-from perception.quality import pair_truth, patch_shares, probability_quality
 
 if TYPE_CHECKING:
     from brickpile.interface import CameraInfo

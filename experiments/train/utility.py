@@ -57,8 +57,8 @@ def split_scenes(scene: np.ndarray) -> np.ndarray:
 
 def metrics(labels: np.ndarray, prob: np.ndarray) -> dict[str, Any]:
     """ROC AUC, Brier score and the base rate's, ECE and a reliability table (the measures of
-    ``perception.quality``, which scores pair probabilities the same way)."""
-    from perception.quality import probability_quality, reliability_table
+    ``experiments.evaluate.quality``, which scores pair probabilities the same way)."""
+    from experiments.evaluate.quality import probability_quality, reliability_table
 
     labels = np.asarray(labels, dtype=np.int64)
     prob = np.asarray(prob, dtype=np.float64)

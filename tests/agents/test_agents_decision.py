@@ -11,10 +11,10 @@ from agents import Decision, DecisionRule, make_agent, register_agent
 from agents.belief import Belief, hypotheses_from
 from agents.pipeline import build_belief
 from envs.camera import CameraInfo, camera_dict
+from experiments.evaluate.osd_scenes import OsdScene
 from experiments.train.pair_model import labelled_pairs
 from perception import PairModel, SegmentGraph, segment
 from perception.cloud import backproject, build_cloud
-from perception.osd import OsdScene
 from sampler import CompositionDistribution, SamplerConfig
 
 

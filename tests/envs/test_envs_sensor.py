@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from envs.sensor import KinectSensor, kinect_depth, make_sensor
-from envs.sensor_stats import edge_transitions, plane_noise
+from experiments.train.sensor_stats import edge_transitions, plane_noise
 
 _FX = 525.0
 _RANGE = (0.5, 4.0)
-# Measured on the 85 OSD frames by envs.sensor_stats' plane_noise (16 px blocks of the table):
+# Measured on the 85 OSD frames by experiments.train.sensor_stats' plane_noise (16 px blocks of
+# the table):
 # median residual sigma in 0.9-1.0 m and 1.4-1.5 m, and the lag-1 correlation of residuals.
 _REAL_SIGMA = {0.95: 0.00162, 1.45: 0.00372}
 _REAL_LAG1 = 0.65

@@ -10,9 +10,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from experiments.evaluate.perception import EVAL_FIRST_SEED, Evaluation, brick_frames
 from experiments.train.pair_model import TrainConfig, collect, fit_pair_model
 from perception import DEFAULT_CONFIG, load_default_model, segment
-from perception.evaluate import EVAL_FIRST_SEED, Evaluation, brick_frames
 from perception.model import default_model_path
 
 os.environ.setdefault("MUJOCO_GL", "egl")

@@ -4,7 +4,7 @@ distribution holds them, and whether a rule's chosen hypothesis is a true object
 import numpy as np
 import pytest
 
-from perception.evaluate_osd import (
+from experiments.evaluate.osd import (
     FrameDecisions,
     decisions_summary,
     is_true_object,
@@ -91,7 +91,7 @@ def test_summary_pools_frames():
 
 
 def test_decisions_need_osd_frames():
-    from perception.evaluate import main, named_seeds
+    from experiments.evaluate.perception import main, named_seeds
 
     with pytest.raises(SystemExit, match="--decisions needs --osd DIR"):
         main(["--decisions"])

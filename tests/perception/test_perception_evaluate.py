@@ -3,9 +3,9 @@
 import numpy as np
 from perception_synth import render_pile, synth_model
 
+from experiments.evaluate.perception import Evaluation
+from experiments.evaluate.quality import patch_quality
 from perception import segment
-from perception.evaluate import Evaluation
-from perception.quality import patch_quality
 
 
 def test_evaluation_pools_scenes_and_finds_the_worst():

@@ -2,7 +2,7 @@
 
 Runs on the two OSD frames shipped in ``perception/samples`` and three in ``tests/data/osd``;
 the full figures (OSD test0-39) are in BENCHMARKS.md
-(``python -m perception.evaluate --osd ../shared/data/osd/test``).
+(``python -m experiments.evaluate.perception --osd ../shared/data/osd/test``).
 """
 
 from pathlib import Path
@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from experiments.evaluate.osd import evaluate_osd, matched_objects, object_overlap
+from experiments.evaluate.osd_scenes import load_scene, object_truth, scene_names
 from perception import REAL_CONFIG, config_for, load_default_model, sample_frame
-from perception.evaluate_osd import evaluate_osd, matched_objects, object_overlap
-from perception.osd import load_scene, object_truth, scene_names
 
 SAMPLES = Path(sample_frame("test20")[0]).parent
 

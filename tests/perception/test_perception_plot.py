@@ -8,8 +8,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from experiments.evaluate.plot import draw_segments, image_centroids, segment_boundaries  # noqa: E402
 from perception.graph import SegmentGraph, connected_groups  # noqa: E402
-from perception.plot import draw_segments, image_centroids, segment_boundaries  # noqa: E402
 
 
 def _graph():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from perception.quality import (
+from experiments.evaluate.quality import (
     pair_truth,
     patch_quality,
     patch_shares,
@@ -51,7 +51,7 @@ def test_probability_quality_exact_auc_and_brier():
 
 
 def test_expected_calibration_error_on_a_hand_computed_case():
-    from perception.quality import expected_calibration_error
+    from experiments.evaluate.quality import expected_calibration_error
 
     prob = np.array([0.05, 0.05, 0.95, 0.95])
     # bin 0: mean 0.05, observed 1/2 -> gap 0.45; bin 9: mean 0.95, observed 1 -> gap 0.05

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from perception_flat import box_frame
 
+from experiments.evaluate.osd_scenes import object_truth
 from perception import (
     KINECT_INTRINSICS,
     backproject,
@@ -15,7 +16,6 @@ from perception import (
     sample_frame,
     segment,
 )
-from perception.osd import object_truth
 
 K = np.array([[100.0, 0, 79.5], [0, 100.0, 59.5], [0, 0, 1]])
 
@@ -153,7 +153,7 @@ def test_camera_from_table_keeps_the_table_of_the_least_planar_real_frames():
     """The three OSD frames whose table holds the smallest share of the pixels (of all 85:
     test19 0.769, test12 0.773, learn39 0.775), from ``../shared/data/osd`` (CI's layout):
     still far above the threshold. Skipped, saying why, where the frames are absent."""
-    from perception.osd import default_osd_root
+    from experiments.evaluate.osd_scenes import default_osd_root
 
     root = default_osd_root()
     frames = [root / "test" / "test19", root / "test" / "test12", root / "learn" / "learn39"]

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from perception_synth import render_pile, synth_model
 
+from experiments.evaluate.quality import pair_truth, patch_shares, probability_quality
 from perception import backproject, segment
-from perception.quality import pair_truth, patch_shares, probability_quality
 
 
 @pytest.fixture(scope="module")

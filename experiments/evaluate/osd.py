@@ -23,11 +23,11 @@ from typing import Any
 
 import numpy as np
 
+from experiments.evaluate.osd_scenes import OsdScene, load_scene, scene_names
+from experiments.evaluate.quality import PURE_SHARE, PairRecord
 from perception.config import OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.model import PairModel, load_default_model
-from perception.osd import OsdScene, load_scene, scene_names
 from perception.pipeline import segment
-from perception.quality import PURE_SHARE, PairRecord
 from sampler import SamplerConfig, sample_compositions
 
 MATCH_IOU = 0.8
@@ -223,8 +223,8 @@ def is_true_object(
 def within_one_object(
     segments: frozenset[int] | tuple[int, ...], overlap: np.ndarray, patch_sizes: np.ndarray
 ) -> bool:
-    """Whether at least :data:`perception.quality.PURE_SHARE` (95%) of a hypothesis' pixels lie
-    on one labelled object (a part of it, e.g. its top face, or all of it)."""
+    """Whether at least :data:`experiments.evaluate.quality.PURE_SHARE` (95%) of a hypothesis'
+    pixels lie on one labelled object (a part of it, e.g. its top face, or all of it)."""
     if not len(segments):
         return False
     idx = np.fromiter(segments, dtype=np.int64)

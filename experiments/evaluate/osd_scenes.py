@@ -89,4 +89,4 @@ def default_osd_root() -> Path:
     (the layout of CI, which clones the repository next to a copy of ``shared/``)."""
     if os.environ.get(OSD_ENV):
         return Path(os.environ[OSD_ENV])
-    return Path(__file__).resolve().parents[2] / "shared" / "data" / "osd"
+    return Path(__file__).resolve().parents[3] / "shared" / "data" / "osd"

@@ -74,7 +74,8 @@ def reliability_figure(summary: dict[str, Any], path: str) -> None:
     same-group pairs: observed frequency against mean predicted P(c_ij) per bin, bin sizes.
 
     Args:
-        summary: A ``summary()`` of :mod:`perception.evaluate` or :mod:`perception.evaluate_osd`
+        summary: A ``summary()`` of :mod:`experiments.evaluate.perception` or
+            :mod:`experiments.evaluate.osd`
             (keys ``touching_reliability``, ``group_reliability``, ``touching_pairs``,
             ``group_pairs``).
         path: PNG file to write.

@@ -1,6 +1,6 @@
 """Labelled simulated frames: ``BrickPile-v0`` resets as (rgb, depth, segmentation, camera).
 
-Used to evaluate perception (:mod:`perception.evaluate`) and to train the pair model
+Used to evaluate perception (:mod:`experiments.evaluate.perception`) and to train the pair model
 (``experiments.train.pair_model``); the simulator is imported only when a frame is asked for.
 """
 

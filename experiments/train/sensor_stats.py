@@ -1,7 +1,7 @@
 """Depth-sensor statistics measured the same way on real Kinect frames and on simulated ones.
 
-``python -m envs.sensor_stats --osd DIR [--scenes 12] [--out stats.json]`` reads the labelled
-Kinect v1 frames of the Object Segmentation Database (``DIR/learn``, ``DIR/test``: uint16
+``python -m experiments.train.sensor_stats --osd DIR [--scenes 12] [--out stats.json]`` reads the
+labelled Kinect v1 frames of the Object Segmentation Database (``DIR/learn``, ``DIR/test``: uint16
 ``*_depth.png`` in mm and ``*_labels.png``, 0 where depth is missing, 1 for the table and
 background, object parts >= 2), renders ``--scenes`` BrickPile-v0 piles with each simulated
 sensor, and prints one Markdown table of:

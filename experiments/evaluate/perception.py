@@ -4,18 +4,18 @@ Runs ``segment`` on ``BrickPile-v0`` scenes with ``objects="bricks"`` and report
 spanning patches, patches per brick, coverage, and ROC AUC, Brier score, expected calibration
 error and a reliability table of P(c_ij) on touching pairs (and on non-touching same-group
 pairs); with ``--osd DIR``, runs the whole pipeline on the labelled real frames of an OSD folder
-instead (see :mod:`perception.evaluate_osd`: patches, P(c_ij), sampler convergence, times,
+instead (see :mod:`experiments.evaluate.osd`: patches, P(c_ij), sampler convergence, times,
 hypotheses matching the objects)::
 
-    python -m perception.evaluate --scenes 50 --first-seed 100000
-    python -m perception.evaluate --osd ../shared/data/osd/test --first 0 --count 40
-    python -m perception.evaluate --osd ../shared/data/osd/test --count 40 --config osd
-    python -m perception.evaluate --osd ../shared/data/osd/test --count 40 --decisions
+    python -m experiments.evaluate.perception --scenes 50 --first-seed 100000
+    python -m experiments.evaluate.perception --osd ../shared/data/osd/test --first 0 --count 40
+    python -m experiments.evaluate.perception --osd ../shared/data/osd/test --count 40 --config osd
+    python -m experiments.evaluate.perception --osd ../shared/data/osd/test --count 40 --decisions
 
 ``--config`` names the settings (``sim``: ``DEFAULT_CONFIG`` with the simulated pair model;
 ``real``: ``REAL_CONFIG``, ``osd``: the metric ``OSD_CONFIG``, both with the real pair model);
 ``--decisions`` runs the best-object and best-composition rules on every OSD frame
-(:func:`perception.evaluate_osd.evaluate_decisions`, ``osd`` settings unless given).
+(:func:`experiments.evaluate.osd.evaluate_decisions`, ``osd`` settings unless given).
 """
 
 from __future__ import annotations
@@ -29,10 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from perception.config import DEFAULT_CONFIG, SegmentConfig
-from perception.model import PairModel, load_default_model, load_model
-from perception.pipeline import segment
-from perception.quality import (  # noqa: F401  (PairRecord, pair_outcomes: re-exported)
+from experiments.evaluate.quality import (  # noqa: F401  (PairRecord, pair_outcomes: re-exported)
     PairRecord,
     PatchQuality,
     pair_outcomes,
@@ -42,6 +39,9 @@ from perception.quality import (  # noqa: F401  (PairRecord, pair_outcomes: re-e
     probability_quality,
     reliability_table,
 )
+from perception.config import DEFAULT_CONFIG, SegmentConfig
+from perception.model import PairModel, load_default_model, load_model
+from perception.pipeline import segment
 from perception.segmenters import PRESETS
 from sampler import sample_compositions
 
@@ -125,7 +125,7 @@ def brick_frames(
 ):
     """(rgb, depth, segmentation, camera) of ``BrickPile-v0`` brick scenes (``env_kwargs``: more
     environment arguments, e.g. ``palette=1, sensor="kinect"``)."""
-    from perception.frames import simulated_frames
+    from experiments.evaluate.frames import simulated_frames
 
     return simulated_frames(seeds, "bricks", n_bricks, depth_noise, env_kwargs)
 
@@ -163,7 +163,7 @@ def _env_argument(text: str) -> tuple[str, Any]:
 def _print_summary(summary: dict[str, Any], reliability: str | None) -> None:
     print(json.dumps(summary, indent=1))
     if reliability:
-        from perception.plot import reliability_figure
+        from experiments.evaluate.plot import reliability_figure
 
         reliability_figure(summary, reliability)
         print(f"reliability diagram: {reliability}")
@@ -216,8 +216,8 @@ def main(argv: list[str] | None = None) -> None:
     config, domain = SETTINGS[args.config or default]
     model = load_model(args.model) if args.model else load_default_model(domain)
     if args.osd:
-        from perception.evaluate_osd import decisions_summary, evaluate_decisions, evaluate_osd
-        from perception.osd import scene_names
+        from experiments.evaluate.osd import decisions_summary, evaluate_decisions, evaluate_osd
+        from experiments.evaluate.osd_scenes import scene_names
 
         names = scene_names(args.osd)
         stop = None if args.count is None else args.first + args.count
