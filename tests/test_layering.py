@@ -1,21 +1,53 @@
-"""The import structure: the runtime packages stand without the experiments, and no modules
-import each other in a circle."""
+"""The import structure: each runtime package imports only the layers below it, none imports
+the experiments, nothing imports the tests, and no modules import each other in a circle."""
 
 import ast
+import importlib
+import warnings
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
-RUNTIME = ("agents", "envs", "perception", "sampler")
+RUNTIME = ("agents", "envs", "perception", "sampler", "brickpile")
 PACKAGES = (*RUNTIME, "experiments")
+
+FORBIDDEN = {
+    "brickpile": {"agents", "envs", "perception", "sampler", "experiments"},
+    "sampler": {"agents", "envs", "perception", "experiments", "brickpile"},
+    "perception": {"agents", "envs", "experiments"},
+    "envs": {"agents", "perception", "experiments"},
+    "agents": {"experiments"},
+    "experiments": set(),
+}
+"""Top-level packages each package must not import (on top of the tests, which none may)."""
+
+TEMPORARY_SHIMS = {
+    "perception.evaluate": "experiments.evaluate.perception",
+    "perception.evaluate_osd": "experiments.evaluate.osd",
+    "perception.osd": "experiments.evaluate.osd_scenes",
+    "perception.quality": "experiments.evaluate.quality",
+    "perception.plot": "experiments.evaluate.plot",
+    "perception.frames": "experiments.evaluate.frames",
+    "envs.sensor_stats": "experiments.train.sensor_stats",
+}
+"""Old paths of modules that moved up into the experiments: each forwards there lazily (only
+when a name is asked for, with a DeprecationWarning) for one release, and is the one upward
+arrow its package may have. Remove an entry with its module."""
 
 KNOWN_CIRCLES: set[frozenset[str]] = set()
 """Circles tolerated for now: none."""
 
 
+def _literal(node: ast.expr) -> str | None:
+    return node.value if isinstance(node, ast.Constant) and isinstance(node.value, str) else None
+
+
 def imported_modules(path: Path) -> set[str]:
     """Every module an ``import`` or ``from ... import`` statement of the file names, at any depth
     (imports inside functions count); ``from m import name`` also yields ``m.name`` (which is a
-    module when ``name`` is a submodule)."""
+    module when ``name`` is a submodule). Modules named by a literal in
+    ``importlib.import_module("m")`` or ``moved("old", "m")`` (the deprecation shims) count too."""
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
@@ -23,7 +55,40 @@ def imported_modules(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.add(node.module)
             found |= {f"{node.module}.{alias.name}" for alias in node.names}
-    return found
+        elif isinstance(node, ast.Call) and node.args:
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
+            if name == "import_module":
+                found.add(_literal(node.args[0]))
+            elif name == "moved" and len(node.args) == 2:
+                found.add(_literal(node.args[1]))
+    return found - {None}
+
+
+def names_of_test_modules() -> set[str]:
+    """The names under which the tests' own modules can be imported (``tests`` and the helper
+    modules pytest puts on the path, e.g. ``agents_cases``)."""
+    names = {"tests"}
+    for path in (ROOT / "tests").rglob("*.py"):
+        names.add(path.stem)
+    return names - {"__init__", "conftest"}
+
+
+def layer_offences(root: Path = ROOT) -> list[str]:
+    """``file: module`` for every import a package may not make (see :data:`FORBIDDEN`)."""
+    tests = names_of_test_modules()
+    out = []
+    for package, forbidden in FORBIDDEN.items():
+        for path in sorted((root / package).rglob("*.py")):
+            module = ".".join(path.relative_to(root).with_suffix("").parts)
+            allowed = TEMPORARY_SHIMS.get(module)
+            for name in sorted(imported_modules(path)):
+                top = name.partition(".")[0]
+                if name == allowed or (allowed and allowed.startswith(name + ".")):
+                    continue
+                if top in forbidden or top in tests:
+                    out.append(f"{path.relative_to(root)}: {name}")
+    return out
 
 
 def project_modules(root: Path = ROOT) -> dict[str, Path]:
@@ -97,14 +162,58 @@ def test_circles_finds_a_lazy_circle_and_ignores_imports_of_the_parent_package(t
     assert circles(graph) == [frozenset({"agents.a", "agents.b"})]
 
 
-def test_no_runtime_module_imports_experiments():
-    offenders = []
-    for package in RUNTIME:
+def test_layer_offences_sees_an_import_inside_a_function(tmp_path):
+    for package in FORBIDDEN:
+        (tmp_path / package).mkdir()
+    (tmp_path / "perception" / "a.py").write_text("import numpy\nfrom sampler import graph\n")
+    (tmp_path / "perception" / "b.py").write_text("def f():\n    import envs.camera\n")
+    (tmp_path / "sampler" / "c.py").write_text("from brickpile.interface import CameraInfo\n")
+    (tmp_path / "agents" / "d.py").write_text(
+        "import importlib\nimportlib.import_module('experiments')\n"
+    )
+    (tmp_path / "experiments" / "e.py").write_text("import agents_cases\n")
+    assert layer_offences(tmp_path) == [
+        "sampler/c.py: brickpile.interface",
+        "sampler/c.py: brickpile.interface.CameraInfo",
+        "perception/b.py: envs.camera",
+        "agents/d.py: experiments",
+        "experiments/e.py: agents_cases",
+    ]
+
+
+def test_every_package_imports_only_the_layers_below_it_and_no_tests():
+    assert layer_offences() == []
+
+
+def test_no_product_file_reaches_into_the_tests_by_path():
+    found = []
+    for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
-            names = imported_modules(path)
-            bad = sorted(n for n in names if n == "experiments" or n.startswith("experiments."))
-            offenders += [f"{path.relative_to(ROOT)}: {n}" for n in bad]
-    assert offenders == []
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                text = _literal(node) if isinstance(node, ast.expr) else None
+                if text is not None and (text == "tests" or text.startswith("tests/")):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno}: {text!r}")
+    assert found == []
+
+
+@pytest.mark.parametrize("old", sorted(TEMPORARY_SHIMS))
+def test_a_moved_module_still_gives_every_public_name_with_a_deprecation_warning(old):
+    new = importlib.import_module(TEMPORARY_SHIMS[old])
+    shim = importlib.import_module(old)
+    names = [n for n in vars(new) if not n.startswith("_")]
+    assert names
+    for name in names:
+        with pytest.warns(DeprecationWarning, match=f"{old} moved to {new.__name__}"):
+            assert getattr(shim, name) is getattr(new, name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+            shim.no_such_name  # noqa: B018
+    path = ROOT / (old.replace(".", "/") + ".py")
+    top = [
+        n for n in ast.parse(path.read_text()).body if isinstance(n, ast.Import | ast.ImportFrom)
+    ]
+    assert [ast.unparse(n) for n in top] == ["from brickpile.deprecation import moved"]
 
 
 def test_no_modules_import_each_other_in_a_circle():
