@@ -39,7 +39,15 @@ import gymnasium
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import available_agents, make_agent
 from experiments import store
-from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig, episode_specs
+from experiments.protocol import (
+    ENV_ID,
+    LEGACY_PROTOCOL,
+    PROTOCOL,
+    PROTOCOLS,
+    EpisodeSpec,
+    RunConfig,
+    episode_specs,
+)
 from experiments.runner import BACKENDS, EpisodeFailed, check_ray_address, run_episodes
 from experiments.stats import analyse, summary_markdown
 from sampler import SamplerConfig
@@ -72,6 +80,16 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         default=1.0,
         help="temperature on the pair probabilities P(c_ij) before sampling: > 1 "
         "softens an over-confident segmenter (default: 1, unchanged)",
+    )
+    p.add_argument(
+        "--protocol",
+        type=int,
+        choices=PROTOCOLS,
+        default=None,
+        help=f"how belief seeds are keyed: {PROTOCOL} (by scene and step: every agent of a "
+        f"scene decides first on the same belief) or {LEGACY_PROTOCOL} (also by the acting "
+        "agent, the shipped runs' keying); default: the stored run's when resuming, else "
+        f"{PROTOCOL}",
     )
     p.add_argument(
         "--perception",
@@ -164,13 +182,19 @@ def parse_env(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def run_config(args: argparse.Namespace) -> RunConfig:
+def run_config(args: argparse.Namespace, resume: Path | None = None) -> RunConfig:
     """The run's settings from parsed ``--seed --n-bricks --max-moves --no-depth-noise
-    --sampler --env --temperature`` (also used by ``experiments.video``).
+    --sampler --env --temperature --perception --protocol`` (also used by
+    ``experiments.video``). Without ``--protocol``, the version of the run stored in
+    ``resume`` (``store.stored_protocol``: a resumed run keeps its belief-seed keying), else
+    the current one.
 
     Raises:
         ValueError: For an invalid value.
     """
+    protocol = args.protocol
+    if protocol is None:
+        protocol = store.stored_protocol(resume) if resume is not None else PROTOCOL
     return RunConfig(
         seed=args.seed,
         n_bricks=args.n_bricks,
@@ -180,6 +204,7 @@ def run_config(args: argparse.Namespace) -> RunConfig:
         env_kwargs=parse_env(args.env),
         temperature=args.temperature,
         perception=args.perception.strip(),
+        protocol=protocol,
     )
 
 
@@ -246,7 +271,7 @@ def parse(
             raise ValueError(f"--jobs {args.jobs} must be at least 1")
         check_execution(args)
         store.check_out(args.out)
-        config = run_config(args)
+        config = run_config(args, resume=args.out)
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
         check_agents(agents, config.sampler, kwargs)
@@ -326,7 +351,12 @@ def _main(argv: Sequence[str] | None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
     args, config, specs = parse(argv)
-
+    if config.protocol != PROTOCOL:
+        print(
+            f"note: {args.out} is played with protocol {config.protocol} (belief seeds keyed "
+            f"by the acting agent too), the run's own; new runs use {PROTOCOL}",
+            file=sys.stderr,
+        )
     try:
         report = run_episodes(
             config,

@@ -4,6 +4,14 @@ Every random number of a run comes from ``RunConfig.seed`` through
 :class:`numpy.random.SeedSequence`, keyed by what the number is for (the scene, an agent in an
 episode, the belief of one step). The keys use names, never positions in ``--agents``, so any
 subset of episodes re-runs identically whatever else is in the run.
+
+How the belief of a step is keyed is the run's protocol version (``RunConfig.protocol``,
+recorded in ``config.json``): version 2 (:data:`PROTOCOL`, every new run) keys it by (scene,
+step), so every agent of a scene decides first on the same belief (common random numbers: the
+step-0 counterfactuals are exact, and paired agents differ at step 0 by their rule alone);
+version 1 (:data:`LEGACY_PROTOCOL`, every run whose ``config.json`` has no ``protocol``: all
+shipped runs made before it) keyed it by (scene, acting agent, step). A run keeps its version
+when resumed or replayed.
 """
 
 from __future__ import annotations
@@ -25,6 +33,15 @@ _SCENE, _AGENT, _BELIEF = 0, 1, 2
 
 ENV_ID = "BrickPile-v0"
 """The Gymnasium environment the comparison runs in."""
+
+PROTOCOL = 2
+"""The protocol version of new runs: the belief seed of a step is keyed by (scene, step)."""
+
+LEGACY_PROTOCOL = 1
+"""The version of runs whose ``config.json`` records none: keyed by (scene, acting agent,
+step)."""
+
+PROTOCOLS = (LEGACY_PROTOCOL, PROTOCOL)
 
 RUN_FIELDS = ("n_bricks", "max_moves", "depth_noise")
 """Env constructor kwargs that are run settings of their own (``RunConfig`` fields)."""
@@ -79,6 +96,9 @@ class RunConfig:
             (``agents.belief.temper``; 1 leaves them unchanged).
         perception: The segmenter: a preset name (``"sim"``, ``"osd"``, ...), an import path
             ``module:Attribute`` or an entry-point name (``perception.make_segmenter``).
+        protocol: How belief seeds are keyed (:data:`PROTOCOLS`; the module's docstring).
+            New runs get :data:`PROTOCOL`; a ``config.json`` without the key reads back as
+            :data:`LEGACY_PROTOCOL`.
     """
 
     seed: int = 0
@@ -89,6 +109,7 @@ class RunConfig:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     temperature: float = 1.0
     perception: str = "sim"
+    protocol: int = PROTOCOL
 
     def __post_init__(self) -> None:
         sampler = self.sampler
@@ -107,6 +128,10 @@ class RunConfig:
             raise ValueError(f"max_moves={self.max_moves!r} must be a positive integer")
         if not (isinstance(self.temperature, int | float) and 0 < self.temperature < float("inf")):
             raise ValueError(f"temperature={self.temperature!r} must be a positive number")
+        if isinstance(self.protocol, bool) or self.protocol not in PROTOCOLS:
+            raise ValueError(
+                f"protocol={self.protocol!r} must be one of {', '.join(map(str, PROTOCOLS))}"
+            )
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs={self.env_kwargs!r} must be a dict")
         owned = sorted(set(self.env_kwargs) & {*RUN_FIELDS, "max_episode_steps"})
@@ -139,8 +164,13 @@ class RunConfig:
 
     @classmethod
     def from_json(cls, text: str) -> RunConfig:
-        """Read what :meth:`to_json` wrote."""
-        return cls(**json.loads(text))
+        """Read what :meth:`to_json` wrote (no ``protocol``: :data:`LEGACY_PROTOCOL`, the
+        keying of every run made before versions were recorded)."""
+        data = json.loads(text)
+        if not isinstance(data, dict):
+            raise ValueError("a run's settings are a JSON object")
+        data.setdefault("protocol", LEGACY_PROTOCOL)
+        return cls(**data)
 
     def scene_seed(self, scene: int) -> int:
         """The seed of ``env.reset`` for a scene: the same for every agent (paired design)."""
@@ -151,8 +181,15 @@ class RunConfig:
         return derive_seed(self.seed, _AGENT, scene, acting, agent)
 
     def belief_seed(self, scene: int, acting: str, step: int) -> int:
-        """The sampler's seed for the belief of one step of one episode."""
-        return derive_seed(self.seed, _BELIEF, scene, acting, step)
+        """The sampler's seed for the belief of one step of one episode.
+
+        Protocol 2: the same for every acting agent of a scene (``acting`` is not used), so
+        every agent's first decision is made on the same belief. Protocol 1: keyed by the
+        acting agent too.
+        """
+        if self.protocol == LEGACY_PROTOCOL:
+            return derive_seed(self.seed, _BELIEF, scene, acting, step)
+        return derive_seed(self.seed, _BELIEF, scene, step)
 
     def env_options(self) -> dict[str, Any]:
         """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``; ``depth_noise=False`` is

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from experiments.protocol import RunConfig, episode_key
+from experiments.protocol import LEGACY_PROTOCOL, PROTOCOL, RunConfig, episode_key
 
 EPISODES_DIR = "episodes"
 DAMAGED_DIR = "damaged"
@@ -367,6 +367,21 @@ def load_config(out: Path) -> RunConfig:
             "original command (a different one would mix settings in one run)",
             (path,),
         ) from None
+
+
+def stored_protocol(out: Path) -> int:
+    """The protocol version a run in ``out`` was made with, the one a resume must keep:
+    ``config.json``'s ``protocol`` (:data:`~experiments.protocol.LEGACY_PROTOCOL` when it has
+    none), or :data:`~experiments.protocol.PROTOCOL` for a new run (no readable
+    ``config.json``; a damaged one is named by :func:`prepare_out`)."""
+    path = Path(out) / CONFIG_FILE
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return PROTOCOL
+    if not isinstance(data, dict):
+        return PROTOCOL
+    return data.get("protocol", LEGACY_PROTOCOL)
 
 
 def save_episode(

@@ -44,7 +44,7 @@ import sys
 import tomllib
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -336,7 +336,9 @@ def _main(argv: Sequence[str] | None) -> int:
     try:
         pending = []
         for cond in selected:
-            todo, _, _ = pending_tasks(cond.config, cond.specs, out / cond.name, repair=args.repair)
+            # A condition resumed keeps the belief-seed keying it was made with.
+            config = replace(cond.config, protocol=store.stored_protocol(out / cond.name))
+            todo, _, _ = pending_tasks(config, cond.specs, out / cond.name, repair=args.repair)
             pending.append(todo)
         tasks = _interleaved(pending)
         total = sum(len(c.specs) for c in selected)

@@ -3,7 +3,8 @@
     python -m experiments.video --agent best-object --seed 3 --out ep.mp4 [--scene 0]
 
 The episode is the one ``python -m experiments.compare --seed S`` plays for that agent in that
-scene (same scene, agent and belief seeds). Every frame holds two panels side by side:
+scene (same scene, agent and belief seeds; ``--protocol 1`` for a run made with the old
+belief-seed keying, every shipped run). Every frame holds two panels side by side:
 
 * left, the sensor camera's RGB image with the chosen object hypothesis outlined (its segments'
   boundary), the planned grasp drawn across it (the closing direction, finger to finger), and the

@@ -35,7 +35,7 @@ from agents.rules import Decision
 from agents.tracking import same_grasp
 from experiments.bench.bench_physics import wilson
 from experiments.bench.bench_tracking import name_seed
-from experiments.protocol import ENV_ID, RunConfig
+from experiments.protocol import ENV_ID, LEGACY_PROTOCOL, RunConfig
 
 SEED_NAME = "bench-repeat-probes"
 """Name the run's root seed is drawn from (held out: the shipped results use root seed 0)."""
@@ -143,7 +143,11 @@ def main(argv: list[str] | None = None) -> int:
     total_unprobed = 0
     out = []
     for name in names:
-        config = RunConfig(seed=name_seed(f"{SEED_NAME}/{name}"), env_kwargs=CONDITIONS[name])
+        config = RunConfig(
+            seed=name_seed(f"{SEED_NAME}/{name}"),
+            env_kwargs=CONDITIONS[name],
+            protocol=LEGACY_PROTOCOL,  # the keying BENCHMARKS.md's figures were measured with
+        )
         t0 = time.perf_counter()
         runs = [episode_probes(config, scene) for scene in range(args.scenes)]
         probes = [p for rows, _ in runs for p in rows]

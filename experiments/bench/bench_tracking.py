@@ -40,7 +40,7 @@ import numpy as np
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import BeliefTracker, make_agent
 from agents.episode import episode_steps, for_each_turn
-from experiments.protocol import ENV_ID, RunConfig
+from experiments.protocol import ENV_ID, LEGACY_PROTOCOL, RunConfig
 
 SEED_NAME = "bench-tracking-calibration"
 """Name the run's root seed is drawn from (held out: the shipped results use root seed 0)."""
@@ -313,7 +313,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# bench_tracking on {platform.node()} ({os.cpu_count()} cores, shared)")
     out = []
     for name in names:
-        config = RunConfig(seed=name_seed(f"{args.seed_name}/{name}"), env_kwargs=CONDITIONS[name])
+        config = RunConfig(
+            seed=name_seed(f"{args.seed_name}/{name}"),
+            env_kwargs=CONDITIONS[name],
+            protocol=LEGACY_PROTOCOL,  # the keying BENCHMARKS.md's figures were measured with
+        )
         t0 = time.perf_counter()
         episodes = [
             episode_pairs(config, scene, args.current_weight) for scene in range(args.scenes)

@@ -205,3 +205,16 @@ def test_run_episodes_on_an_unreachable_ray_address_fails_naming_it(tmp_path):
             address="127.0.0.1:1",
         )
     assert store.finished_keys(tmp_path) == set()
+
+
+def test_a_resumed_run_keeps_its_protocol_unless_told(tmp_path):
+    new = tmp_path / "new"
+    assert compare.parse(["--out", str(new)])[1].protocol == 2
+    old = tmp_path / "old"
+    old.mkdir()
+    data = json.loads(compare.RunConfig().to_json())
+    del data["protocol"]  # a run made before protocol versions
+    (old / "config.json").write_text(json.dumps(data))
+    assert compare.parse(["--out", str(old)])[1].protocol == 1
+    assert compare.parse(["--out", str(old), "--protocol", "2"])[1].protocol == 2
+    assert compare.parse(["--out", str(new), "--protocol", "1"])[1].protocol == 1

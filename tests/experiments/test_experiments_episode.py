@@ -57,3 +57,28 @@ def test_a_belief_without_patches_is_recorded_as_a_stop():
     assert arrays["chosen"].shape == (2, 0) and np.isnan(arrays["actions"]).all()
     assert arrays["rgb"].shape == (6, 8, 3)  # no patch to crop to: the whole frame
     assert isinstance(decisions["best-object"], Decision)
+
+
+BELIEF_COLUMNS = (
+    "belief_seed", "n_segments", "n_edges", "n_hypotheses", "n_particles", "n_compositions",
+    "hstar_objects", "hstar_existence_median", "pair_entropy", "missing_graspable",
+)  # fmt: skip
+
+
+def test_every_agent_of_a_scene_decides_first_on_the_same_belief():
+    """Protocol 2: the first decision of each acting agent is made on one belief, so the
+    belief's columns and every deterministic rule's counterfactual at step 0 are the same in
+    every agent's episode (random's own generator is keyed by the acting agent)."""
+    from experiments.episode import run_episode
+    from experiments.protocol import EpisodeSpec, RunConfig
+
+    config = RunConfig(seed=5, n_bricks=4, max_moves=1, env_kwargs={"image_size": (240, 320)})
+    agents = ("best-object", "best-composition", "random")
+    first = [run_episode(config, EpisodeSpec(a, 0, agents))[0]["decisions"][0] for a in agents]
+    rules = [f"cf_{a}_{k}" for a in agents[:2] for k in ("choice", "stop", "eu")]
+    rows = [{c: r[c] for c in (*BELIEF_COLUMNS, *rules)} for r in first]
+    assert rows[0] == rows[1] == rows[2]
+    assert first[0]["belief_seed"] == config.belief_seed(0, "anyone", 0)
+    assert first[0]["n_hypotheses"] > 1
+    # each episode's own choice is its agent's counterfactual in the others' episodes
+    assert first[1]["segments"] == first[0]["cf_best-composition_choice"]

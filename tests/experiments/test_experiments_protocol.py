@@ -27,7 +27,8 @@ def test_scene_seed_is_shared_by_agents_and_other_seeds_are_not():
     # The scene seed has no agent in it: every agent plays the same pile (paired design).
     assert cfg.scene_seed(4) == RunConfig(seed=3, max_moves=2).scene_seed(4)
     assert cfg.scene_seed(4) != cfg.scene_seed(5)
-    assert cfg.belief_seed(4, "best-object", 0) != cfg.belief_seed(4, "best-composition", 0)
+    # protocol 2: so is the belief seed of a step (common random numbers)
+    assert cfg.belief_seed(4, "best-object", 0) == cfg.belief_seed(4, "best-composition", 0)
     assert cfg.belief_seed(4, "best-object", 0) != cfg.belief_seed(4, "best-object", 1)
     assert cfg.agent_seed(4, "random", "random") != cfg.agent_seed(4, "oracle", "random")
     seeds = {cfg.scene_seed(s) for s in range(200)}
@@ -92,3 +93,71 @@ def test_temperature_setting_is_validated_and_old_configs_still_load():
     for bad in (0.0, -1.0, float("inf"), float("nan")):
         with pytest.raises(ValueError, match="temperature"):
             RunConfig(temperature=bad)
+
+
+# Belief seeds of the shipped results/n100 (protocol 1), read off its decisions.csv:
+# (agent, scene, step) -> belief_seed.
+N100_BELIEF_SEEDS = {
+    ("random", 0, 0): 2302577701,
+    ("best-object", 3, 2): 2884495206,
+    ("oracle", 99, 5): 114361686,
+    ("best-composition", 17, 0): 3352140884,
+}
+
+
+def test_protocol_1_keeps_the_shipped_belief_seeds_exactly():
+    from experiments.protocol import LEGACY_PROTOCOL
+
+    old = RunConfig(seed=0, protocol=LEGACY_PROTOCOL)
+    for (agent, scene, step), seed in N100_BELIEF_SEEDS.items():
+        assert old.belief_seed(scene, agent, step) == seed
+        assert derive_seed(0, 2, scene, agent, step) == seed  # (belief, scene, acting, step)
+    # protocol 1 keys by the acting agent: paired agents' first beliefs differ
+    assert old.belief_seed(0, "random", 0) != old.belief_seed(0, "best-object", 0)
+
+
+def test_protocol_2_keys_the_belief_by_scene_and_step_only():
+    from experiments.protocol import PROTOCOL
+
+    new = RunConfig(seed=0)
+    assert new.protocol == PROTOCOL == 2
+    agents = ("random", "best-object", "best-composition", "oracle", "my_module:Rule")
+    for scene in (0, 3, 17):
+        for step in (0, 1, 5):
+            seeds = {new.belief_seed(scene, a, step) for a in agents}
+            assert seeds == {derive_seed(0, 2, scene, step)}
+    assert new.belief_seed(0, "random", 0) == 2103646603  # hand-checked once, kept
+    # still distinct per scene and step, and from every protocol-1 seed
+    grid = {new.belief_seed(s, "random", t) for s in range(50) for t in range(6)}
+    assert len(grid) == 300
+    assert not grid & set(N100_BELIEF_SEEDS.values())
+    # the other seeds do not depend on the protocol
+    old = RunConfig(seed=0, protocol=1)
+    assert new.scene_seed(4) == old.scene_seed(4)
+    assert new.agent_seed(4, "random", "random") == old.agent_seed(4, "random", "random")
+
+
+def test_protocol_is_recorded_and_a_config_without_it_is_protocol_1():
+    import json
+
+    new = RunConfig(seed=3)
+    assert json.loads(new.to_json())["protocol"] == 2
+    assert RunConfig.from_json(new.to_json()) == new
+    old = json.loads(new.to_json())
+    del old["protocol"]  # every config.json written before protocol versions
+    assert RunConfig.from_json(json.dumps(old)).protocol == 1
+    assert RunConfig.from_json(json.dumps(old)) == RunConfig(seed=3, protocol=1)
+    for bad in (0, 3, True, "2", None):
+        with pytest.raises(ValueError, match="protocol"):
+            RunConfig(protocol=bad)
+
+
+def test_the_shipped_runs_read_back_as_protocol_1():
+    from pathlib import Path
+
+    from experiments import store
+
+    root = Path(__file__).resolve().parents[2] / "results"
+    for run in ("n100", "paper/osd", "perception_regime/osd-t1-bin-1colour"):
+        assert store.stored_protocol(root / run) == 1
+        assert store.load_config(root / run).protocol == 1

@@ -349,3 +349,37 @@ def test_an_unusable_out_is_refused_before_anything_is_written(tmp_path, monkeyp
     monkeypatch.undo()
     store.check_out(tmp_path / "new" / "deeper")  # not there yet: its parent is writable
     assert not (tmp_path / "new").exists()
+
+
+def _legacy_run(out, config):
+    """A run folder as made before protocol versions: config.json without ``protocol``."""
+    store.prepare_out(out, config)
+    data = json.loads((out / store.CONFIG_FILE).read_text())
+    del data["protocol"]
+    (out / store.CONFIG_FILE).write_text(json.dumps(data, indent=2) + "\n")
+
+
+def test_a_new_run_seeds_every_agents_first_belief_alike(tmp_path):
+    specs = episode_specs(("a", "b", "c"), 3)
+    run = run_episodes(CONFIG, specs, tmp_path, progress=False, worker=pure_episode)
+    seeds = run.decisions.groupby(["scene", "step"])["belief_seed"].nunique()
+    assert (seeds == 1).all() and len(seeds) == 3 * CONFIG.max_moves
+    assert json.loads((tmp_path / store.CONFIG_FILE).read_text())["protocol"] == 2
+
+
+def test_a_legacy_run_resumes_with_its_own_keying_and_refuses_the_new_one(tmp_path):
+    old = RunConfig(seed=11, max_moves=3, protocol=1)
+    specs = episode_specs(("a", "b"), 3)
+    full = run_episodes(old, specs, tmp_path / "full", progress=False, worker=pure_episode)
+    part = tmp_path / "part"
+    _legacy_run(part, old)
+    assert store.stored_protocol(part) == 1 and store.load_config(part) == old
+    run_episodes(old, specs[:3], part, progress=False, worker=pure_episode)
+    with pytest.raises(ValueError, match="protocol: stored 1, requested 2"):
+        run_episodes(CONFIG, specs, part, progress=False, worker=pure_episode)
+    resumed = run_episodes(old, specs, part, progress=False, worker=pure_episode)
+    pd.testing.assert_frame_equal(_stable(resumed.decisions), _stable(full.decisions))
+    # protocol 1: the acting agent is in the key, so paired agents' first seeds differ
+    first = full.decisions[full.decisions["step"] == 0]
+    assert first.groupby("scene")["belief_seed"].nunique().eq(2).all()
+    assert store.stored_protocol(tmp_path / "new") == 2
