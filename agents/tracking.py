@@ -26,7 +26,7 @@ Evidence, per candidate connection (edge) of the current frame's segment graph:
   stayed -> :data:`LLR_APART`; both moved with one translation (within
   :data:`SAME_MOTION`) -> :data:`LLR_TOGETHER`; both moved with clearly different ones ->
   :data:`LLR_APART`. Carried to the current edges through ``w``. Both ratios are fitted on
-  held-out episodes against the truth (``experiments/bench/bench_tracking.py``).
+  held-out episodes against the truth (``experiments/train/tracking.py``).
 * **Outcome evidence.** A failed grasp lowers U of every current hypothesis whose grasp lies
   within :data:`SAME_GRASP_XY` and :data:`SAME_GRASP_YAW` of it (:func:`failure_discount`).
   A successful grasp's departed patches were one object (hindsight on the previous frame,
@@ -48,7 +48,7 @@ tracked probabilities equal the segmenter's and the sampler, with the same seed,
 same distribution). The mean is over correspondence-weighted frame counts (a patch that only
 partly continues an earlier one carries that share of its frames), with the current frame
 weighted at least ``current_weight`` (0 by default: the plain mean). Measured
-(``experiments/bench/bench_tracking.py``, BENCHMARKS.md): the tracked P(c_ij) has a lower Brier
+(``experiments/train/tracking.py``, BENCHMARKS.md): the tracked P(c_ij) has a lower Brier
 score than one frame's in the default condition and about the same in the one-colour bin, where
 the frames share the segmenter's over-confidence.
 """
@@ -122,7 +122,7 @@ patch spacing of ~1.5 cm."""
 
 LLR_APART = -1.2
 """Log likelihood ratio of 'one moved, its touching neighbour stayed' (or 'both moved,
-differently'), fitted on held-out episodes (``python -m experiments.bench.bench_tracking
+differently'), fitted on held-out episodes (``python -m experiments.train.tracking
 --scenes 8 --seed-name bench-tracking-fit``, default and one-colour bin): 183 of 335 such
 previous-frame edges were one object against 3,638 of 4,526 of all edges, logit 0.546 - logit
 0.804 = -1.22 (95% interval -1.44 .. -1.01). A rigid brick cannot do it, but a patch that

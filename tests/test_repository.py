@@ -39,3 +39,10 @@ def test_no_file_cites_a_file_outside_the_repository_or_a_machine_path():
 def test_the_walk_covers_the_code_and_the_ci_script():
     files = {p.relative_to(ROOT).as_posix() for p in _text_files()}
     assert {"Makefile", ".ci/run", "README.md", "envs/scene.py", "tools/setup_check.py"} <= files
+
+
+def test_every_bench_is_listed_in_benchmarks_and_there_are_at_most_ten():
+    benches = sorted(p.stem for p in (ROOT / "experiments" / "bench").glob("bench_*.py"))
+    text = (ROOT / "BENCHMARKS.md").read_text()
+    assert 1 <= len(benches) <= 10
+    assert [b for b in benches if f"python -m experiments.bench.{b}" not in text] == []

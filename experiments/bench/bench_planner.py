@@ -1,17 +1,15 @@
-"""Grasp planning per belief against a baseline checkout, and a new process's first belief.
+"""Grasp planning per belief, against the rest of the belief's build, and a new process's
+first belief.
 
     python -m experiments.bench.bench_planner [--scenes 5] [--bin-scenes 2] [--repeats 5]
-        [--baseline DIR]
     python -m experiments.bench.bench_planner --first-belief [--runs 3] [--cold-numba]
 
 Planning: each of ``--scenes`` fresh 12-brick piles (and ``--bin-scenes`` in the bin layout,
 whose walls are obstacles of every grasp) is reset once and one belief is built at the paper's
 sampler settings (not timed). Then ``plan_grasps`` replans every hypothesis of every belief,
 ``--repeats`` times after one untimed pass (which loads the finger-sweep tables); reported is
-the median time per belief. With ``--baseline`` (a source checkout of other code, e.g. ``git
-worktree add /tmp/base main``), a worker process running that checkout's planner on the same
-hypotheses is timed in alternation with this one, and both planners' grasps are compared field
-by field: they must be identical.
+the median time per belief, and beside it (the baseline of the same run) the median time the
+same beliefs' perception and sampler took when they were built.
 
 First belief: one observation is stored, then new processes each import ``agents`` and run
 ``build_belief`` on it (the paper's settings, the shipped models); reported is the wall time
@@ -47,7 +45,8 @@ def _flat(grasp, segments, graph) -> float:
 
 
 def _jobs(scenes: int, bin_scenes: int, seed: int) -> list[tuple]:
-    """(layout, points, hypotheses, normals, obstacles) of one belief per scene."""
+    """(layout, points, hypotheses, normals, obstacles, perception and sampler seconds) of one
+    belief per scene."""
     from agents import build_belief
     from agents.belief import fixture_surface
     from envs import BrickPileEnv
@@ -64,7 +63,10 @@ def _jobs(scenes: int, bin_scenes: int, seed: int) -> list[tuple]:
             walls = fixture_surface(info.get("fixtures"))
             hyps = [h.segments for h in belief.hypotheses]
             graph = belief.graph
-            jobs.append((layout, graph.points, hyps, graph.normals, walls if len(walls) else None))
+            rest = belief.timings.get("perception", 0.0) + belief.timings.get("sampler", 0.0)
+            jobs.append(
+                (layout, graph.points, hyps, graph.normals, walls if len(walls) else None, rest)
+            )
         env.close()
     return jobs
 
@@ -75,7 +77,7 @@ def _plan_pass(jobs: list[tuple]) -> tuple[list[list[float]], list[list[dict]]]:
     from agents.grasp import plan_grasps
 
     times, grasps = [], []
-    for _, points, hyps, normals, obstacles in jobs:
+    for _, points, hyps, normals, obstacles, _ in jobs:
         t0, c0 = time.perf_counter(), time.process_time()
         planned = plan_grasps(points, hyps, normals=normals, obstacles=obstacles)
         times.append([time.perf_counter() - t0, time.process_time() - c0])
@@ -83,59 +85,10 @@ def _plan_pass(jobs: list[tuple]) -> tuple[list[list[float]], list[list[dict]]]:
     return times, grasps
 
 
-def _worker(jobs_path: str, grasps_path: str) -> int:
-    """Plan on request (a line ``time`` on stdin: one pass, its times as a JSON line)."""
-    with open(jobs_path, "rb") as fh:
-        jobs = pickle.load(fh)
-    _, grasps = _plan_pass(jobs)
-    with open(grasps_path, "wb") as fh:
-        pickle.dump(grasps, fh)
-    print(json.dumps({"ready": True}), flush=True)
-    for line in sys.stdin:
-        if line.strip() == "time":
-            print(json.dumps(_plan_pass(jobs)[0]), flush=True)
-    return 0
-
-
-def _differences(ours: list[list[dict]], theirs: list[list[dict]]) -> list[str]:
-    out = []
-    for b, (mine, other) in enumerate(zip(ours, theirs, strict=True)):
-        for h, (g, o) in enumerate(zip(mine, other, strict=True)):
-            for name, value in g.items():
-                if name not in o or not np.array_equal(value, o[name]):
-                    out.append(f"belief {b} hypothesis {h}: {name} {value} vs {o.get(name)}")
-    return out
-
-
 def _planning(args: argparse.Namespace) -> int:
     jobs = _jobs(args.scenes, args.bin_scenes, args.seed)
     _, grasps = _plan_pass(jobs)  # loads the tables
-    worker = None
-    with tempfile.TemporaryDirectory() as tmp:
-        if args.baseline:
-            jobs_path, grasps_path = Path(tmp) / "jobs.pkl", Path(tmp) / "grasps.pkl"
-            jobs_path.write_bytes(pickle.dumps(jobs))
-            env = {**os.environ, "PYTHONPATH": str(Path(args.baseline).resolve())}
-            worker = subprocess.Popen(
-                [sys.executable, __file__, "--worker", str(jobs_path), str(grasps_path)],
-                cwd=args.baseline,
-                env=env,
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                text=True,
-            )
-            json.loads(worker.stdout.readline())
-            baseline_grasps = pickle.loads(grasps_path.read_bytes())
-        ours, theirs = [], []
-        for _ in range(args.repeats):
-            ours.append(_plan_pass(jobs)[0])
-            if worker is not None:
-                worker.stdin.write("time\n")
-                worker.stdin.flush()
-                theirs.append(json.loads(worker.stdout.readline()))
-        if worker is not None:
-            worker.stdin.close()
-            worker.wait()
+    ours = [_plan_pass(jobs)[0] for _ in range(args.repeats)]
     n_hyp = sum(len(job[2]) for job in jobs)
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}; "
@@ -144,21 +97,15 @@ def _planning(args: argparse.Namespace) -> int:
     layouts = [job[0] for job in jobs]
     for layout in dict.fromkeys(layouts):
         rows = [i for i, name in enumerate(layouts) if name == layout]
+        rest = float(np.median([jobs[i][5] for i in rows]))
         for k, clock in enumerate(("wall", "CPU")):
             mine = float(np.mean(np.median(np.array(ours)[:, rows, k], axis=0)))
-            line = f"{layout} ({len(rows)} beliefs), {clock}: this code {mine * 1e3:.1f} ms"
-            if theirs:
-                other = float(np.mean(np.median(np.array(theirs)[:, rows, k], axis=0)))
-                line += f", baseline {other * 1e3:.1f} ms, ratio {other / mine:.2f}"
-            print(line + " per belief")
+            print(
+                f"{layout} ({len(rows)} beliefs), {clock}: planning {mine * 1e3:.1f} ms per belief"
+            )
+        print(f"  perception + sampler of the same beliefs (wall, as built): {rest * 1e3:.1f} ms")
     turned = sum(g["turn"] != 0.0 for planned in grasps for g in planned)
     print(f"{turned} of {n_hyp} grasps turned")
-    if worker is not None:
-        diffs = _differences(grasps, baseline_grasps)
-        print(f"grasps identical to the baseline's: {n_hyp - len(diffs)} of {n_hyp}")
-        for d in diffs[:10]:
-            print("  differs:", d)
-        return 1 if diffs else 0
     return 0
 
 
@@ -233,23 +180,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bin-scenes", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--baseline", help="a source checkout to compare with")
     parser.add_argument("--first-belief", action="store_true")
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--cold-numba", action="store_true")
-    parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--first-belief-worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.worker:
-        return _worker(*args.worker)
     if args.first_belief_worker:
         return _first_belief_worker(args.first_belief_worker)
     if args.scenes < 0 or args.bin_scenes < 0 or args.scenes + args.bin_scenes < 1:
         parser.error("--scenes and --bin-scenes must be >= 0, and not both 0")
     if args.repeats < 1 or args.runs < 1:
         parser.error("--repeats and --runs must be at least 1")
-    if args.baseline and not (Path(args.baseline) / "agents" / "grasp.py").is_file():
-        parser.error(f"--baseline {args.baseline} holds no agents/grasp.py")
     return _first_belief(args) if args.first_belief else _planning(args)
 
 

@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 from scipy import ndimage
+from sensor_reference import kinect_depth as reference_depth
+from sensor_reference import window_spread
 
 from envs import BrickPileEnv
 from envs._kernels import _gaussian_blur, _keep_runs
 from envs.sensor import KinectSensor, _gaussian_weights, kinect_depth
-from experiments.bench.sensor_reference import kinect_depth as reference_depth
-from experiments.bench.sensor_reference import window_spread
 
 _RANGE = (0.5, 4.0)
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from experiments.bench import bench_contention, bench_protocol, bench_steps
+from experiments.bench import bench_protocol, bench_steps
 
 
 @pytest.mark.parametrize(
@@ -12,8 +12,6 @@ from experiments.bench import bench_contention, bench_protocol, bench_steps
         (bench_steps.main, ["--episodes", "0"], "--episodes=0 must be at least 1"),
         (bench_protocol.main, ["--physics", "slow"], "each mode must be one of"),
         (bench_protocol.main, ["--physics", "full,sleep", "--jobs", "2"], "give --jobs 1"),
-        (bench_contention.main, ["--stages", "physics"], "unknown stage"),
-        (bench_contention.main, ["--reps", "0"], "must be at least 1"),
     ],
 )
 def test_bad_arguments_are_refused_at_once(main, argv, message, capsys):

@@ -1,7 +1,8 @@
-"""Calibration and cost of the belief tracker on held-out simulated episodes.
+"""Fitting and checking the belief tracker's constants on held-out simulated episodes.
 
-    python -m experiments.bench.bench_tracking                  # 4 scenes per condition
-    python -m experiments.bench.bench_tracking --scenes 8 --conditions one-colour-bin
+    python -m experiments.train.tracking                  # 4 scenes per condition
+    python -m experiments.train.tracking --scenes 8 --conditions one-colour-bin
+    python -m experiments.train.tracking --scenes 8 --seed-name bench-tracking-fit  # the fit
 
 ``best-object-tracked`` plays each scene (seeds from the name :data:`SEED_NAME`, disjoint from
 the shipped results' root seed 0). At every decision from step 1 on, every candidate
@@ -310,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown or args.scenes < 1:
         raise SystemExit(f"unknown conditions {unknown} or --scenes < 1")
     rng = np.random.default_rng(name_seed(args.seed_name + "/bootstrap"))
-    print(f"# bench_tracking on {platform.node()} ({os.cpu_count()} cores, shared)")
+    print(f"# experiments.train.tracking on {platform.node()} ({os.cpu_count()} cores, shared)")
     out = []
     for name in names:
         config = RunConfig(
