@@ -84,6 +84,61 @@ def true_bricks_spanned(
     return int(np.count_nonzero(counts >= SPAN_MIN_SHARE * ids.size))
 
 
+TRUE_OBJECT_IOU = 0.5
+"""A hypothesis *is* a true brick when its pixels and that brick's visible pixels overlap with
+at least this intersection over union (so at most one brick can qualify)."""
+
+
+def truth_overlap(
+    segment_map: np.ndarray, truth: np.ndarray, n_segments: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel counts behind :func:`true_object_iou`, computed once per belief.
+
+    Args:
+        segment_map: (H, W) segment id per pixel, -1 outside every segment.
+        truth: (H, W) true object index per pixel (``info["segmentation"]``), -1 elsewhere.
+        n_segments: Segments of the belief (default: the largest id + 1).
+
+    Returns:
+        ``(counts, segment_pixels, object_pixels)``: (n_segments, n_objects) pixels of each
+        segment on each true object, each segment's pixels, each true object's visible pixels.
+    """
+    seg = np.asarray(segment_map, dtype=np.int64).ravel()
+    obj = np.asarray(truth, dtype=np.int64).ravel()
+    if seg.shape != obj.shape:
+        raise ValueError(
+            f"segment map {np.shape(segment_map)} and truth {np.shape(truth)} differ in shape"
+        )
+    n_seg = int(seg.max(initial=-1)) + 1 if n_segments is None else int(n_segments)
+    n_obj = int(obj.max(initial=-1)) + 1
+    segment_pixels = np.bincount(seg[seg >= 0], minlength=n_seg)[:n_seg]
+    object_pixels = np.bincount(obj[obj >= 0], minlength=n_obj)
+    both = (seg >= 0) & (obj >= 0)
+    counts = np.bincount(seg[both] * n_obj + obj[both], minlength=n_seg * n_obj)
+    return counts[: n_seg * n_obj].reshape(n_seg, n_obj), segment_pixels, object_pixels
+
+
+def true_object_iou(
+    segments: frozenset[int] | set[int],
+    overlap: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> float:
+    """The best intersection over union of a hypothesis' pixels with one true object's visible
+    pixels (0 for no segment or no overlap).
+
+    Args:
+        segments: The hypothesis' segment ids.
+        overlap: :func:`truth_overlap` of the belief's segment map and the truth.
+    """
+    counts, segment_pixels, object_pixels = overlap
+    ids = np.fromiter(segments, dtype=np.int64, count=len(segments))
+    if not ids.size or not counts.shape[1]:
+        return 0.0
+    inter = counts[ids].sum(axis=0)
+    union = segment_pixels[ids].sum() + object_pixels - inter
+    iou = np.divide(inter, union, out=np.zeros(len(inter)), where=union > 0)
+    return float(iou.max())
+
+
 def pair_entropy(prob: np.ndarray, edges: np.ndarray) -> float:
     """Mean binary entropy (bits) of ``P(c_ij)`` over the candidate connections (0 if none).
 
@@ -105,7 +160,10 @@ def segmentation_columns(
     ``hstar_multi`` (of those, how many span two or more true objects: under-segmented),
     ``hstar_multi_share`` (their share), ``hstar_existence_median`` (median existence
     probability of h*'s objects), ``chosen_true_objects`` (true objects the chosen hypothesis
-    spans; 0 when stopping) and ``pair_entropy`` (:func:`pair_entropy`).
+    spans; 0 when stopping), ``chosen_is_object`` (the chosen hypothesis is one true brick:
+    :func:`true_object_iou` >= :data:`TRUE_OBJECT_IOU`; ``None`` when stopping or when the
+    choice has no patches, the oracle's true objects) and ``pair_entropy``
+    (:func:`pair_entropy`). The truth is analysis only: no agent sees it.
     """
     hstar = [belief.hypotheses[i] for i in belief.most_likely]
     row: dict[str, Any] = {
@@ -117,6 +175,7 @@ def segmentation_columns(
         "hstar_multi": None,
         "hstar_multi_share": None,
         "chosen_true_objects": None,
+        "chosen_is_object": None,
     }
     if truth is None:
         return row
@@ -128,6 +187,9 @@ def segmentation_columns(
     row["chosen_true_objects"] = (
         true_bricks_spanned(decision.segments, seg, truth) if decision.segments else 0
     )
+    if decision.segments and not decision.stop:
+        overlap = truth_overlap(seg, truth, int(belief.graph.n_segments))
+        row["chosen_is_object"] = true_object_iou(decision.segments, overlap) >= TRUE_OBJECT_IOU
     return row
 
 

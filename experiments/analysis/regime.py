@@ -22,7 +22,9 @@
   decisions); ``pair_entropy``, the mean binary entropy (bits) of P(c_ij) over candidate
   connections (0: a certain segmenter, 1: coin flips); ``n_compositions``, the mean number
   of distinct sampled compositions per belief; ``chosen_multi_share``, the share of executed
-  grasps whose object spans two or more true objects;
+  grasps whose object spans two or more true objects; ``chosen_object_share``, the share of
+  executed grasps whose object is one true brick (``decisions.csv``'s ``chosen_is_object``;
+  NaN for runs made before it);
 - the paper's mechanism per decision: ``hstar_valid_share``, the share of decisions where h*
   holds an object with a valid grasp; ``missing_graspable``, the mean number of graspable
   objects (valid grasp, existence >= 0.05) that h* does not contain; ``missing_graspable_eu``,
@@ -163,7 +165,12 @@ def _outcome_columns(decisions: pd.DataFrame) -> dict[str, float]:
     """Grasp outcomes pooled over the condition's executed grasps, and the chosen objects."""
     nan = float("nan")
     if not len(decisions) or "outcome" not in decisions:
-        return {"grasp_success": nan, "collided_share": nan, "chosen_multi_share": nan}
+        return {
+            "grasp_success": nan,
+            "collided_share": nan,
+            "chosen_multi_share": nan,
+            "chosen_object_share": nan,
+        }
     grasps = decisions[~decisions["stop"].astype(bool)]
     outcome = grasps["outcome"].astype(str)
     chosen = pd.to_numeric(grasps.get("chosen_true_objects"), errors="coerce").dropna()
@@ -171,7 +178,18 @@ def _outcome_columns(decisions: pd.DataFrame) -> dict[str, float]:
         "grasp_success": float((outcome == "success").mean()) if len(grasps) else nan,
         "collided_share": float((outcome == "collided").mean()) if len(grasps) else nan,
         "chosen_multi_share": float((chosen >= 2).mean()) if len(chosen) else nan,
+        "chosen_object_share": _share_true(grasps.get("chosen_is_object")),
     }
+
+
+def _share_true(values: pd.Series | None) -> float:
+    """The share of ``True`` among the known values of a boolean column as stored (``True`` /
+    ``False`` / empty, or strings when read from CSV); NaN when none is known or the column is
+    absent (a run made before it)."""
+    if values is None:
+        return float("nan")
+    known = values.map({True: 1.0, False: 0.0, "True": 1.0, "False": 0.0}).dropna()
+    return float(known.mean()) if len(known) else float("nan")
 
 
 def regime_table(conditions: Sequence[tuple[str, Path]], seed: int = 0) -> pd.DataFrame:

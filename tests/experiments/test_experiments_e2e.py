@@ -89,6 +89,10 @@ def test_tables_are_consistent(run_dir):
     share = decisions["hstar_multi"] / decisions["hstar_objects"]
     assert np.allclose(decisions["hstar_multi_share"], share)
     assert ((decisions["chosen_true_objects"] >= 1) | decisions["stop"]).all()
+    # chosen_is_object: known for every grasp on patches, empty when stopping
+    is_object = decisions["chosen_is_object"]
+    patches = ~decisions["stop"] & decisions["segments"].str.startswith("{")
+    assert is_object[patches].notna().all() and is_object[decisions["stop"]].isna().all()
     assert decisions["pair_entropy"].between(0, 1).all()
     assert decisions["hstar_existence_median"].between(0, 1).all()
     # The grasps carry the pre-close opening the planner chose (sent as the 5th action entry).

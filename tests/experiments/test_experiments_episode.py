@@ -82,3 +82,58 @@ def test_every_agent_of_a_scene_decides_first_on_the_same_belief():
     assert first[0]["n_hypotheses"] > 1
     # each episode's own choice is its agent's counterfactual in the others' episodes
     assert first[1]["segments"] == first[0]["cf_best-composition_choice"]
+
+
+def test_true_object_iou_on_hand_counted_pixels():
+    from experiments.episode import TRUE_OBJECT_IOU, true_object_iou, truth_overlap
+
+    seg = np.full((4, 12), -1)
+    seg[:, 0:5] = 0  # 20 px
+    seg[:, 5:10] = 1  # 20 px
+    truth = np.full((4, 12), -1)
+    truth[:, 0:4] = 7  # 16 px, all under segment 0
+    truth[:, 4:12] = 3  # 32 px: 4 under segment 0, 20 under segment 1, 8 outside any segment
+    overlap = truth_overlap(seg, truth, 3)  # segment 2 has no pixel
+    assert overlap[0].shape == (3, 8) and overlap[0][0, 7] == 16 and overlap[0][0, 3] == 4
+    assert true_object_iou(frozenset({0}), overlap) == pytest.approx(16 / 20)  # brick 7
+    assert true_object_iou(frozenset({1}), overlap) == pytest.approx(20 / 32)  # brick 3
+    # both: brick 3 gives 24 / (40 + 32 - 24) = 0.5, brick 7 16 / 40: exactly at the bar
+    assert true_object_iou(frozenset({0, 1}), overlap) == pytest.approx(0.5)
+    assert TRUE_OBJECT_IOU == 0.5
+    assert true_object_iou(frozenset({2}), overlap) == 0.0
+    assert true_object_iou(frozenset(), overlap) == 0.0
+    truth[0, 11] = -1  # brick 3 loses a pixel outside the segments: 24 / 47 > 0.5
+    assert true_object_iou(frozenset({0, 1}), truth_overlap(seg, truth)) == pytest.approx(24 / 47)
+    truth[0, 5] = -1  # and one under segment 1: 23 / 47 < 0.5
+    assert true_object_iou(frozenset({0, 1}), truth_overlap(seg, truth)) == pytest.approx(23 / 47)
+    with pytest.raises(ValueError, match="shape"):
+        truth_overlap(seg, truth[:, :5])
+
+
+def test_chosen_is_object_column():
+    from types import SimpleNamespace as NS
+
+    from experiments.episode import segmentation_columns
+
+    seg = np.full((4, 10), -1)
+    seg[:, 0:5], seg[:, 5:10] = 0, 1
+    truth = np.full((4, 10), -1)
+    truth[:, 0:5] = 0  # brick 0 is patch 0 exactly
+    truth[:, 5:10] = 1
+    graph = NS(segment_map=seg, n_segments=2, prob=np.zeros((2, 2)), edges=np.array([[0, 1]]))
+    hyps = (
+        NS(segments=frozenset({0}), probability=0.9),
+        NS(segments=frozenset({0, 1}), probability=0.1),
+    )
+    belief = NS(graph=graph, hypotheses=hyps, most_likely=(0,))
+
+    def column(segments, stop=False, truth=truth):
+        decision = NS(segments=frozenset(segments), stop=stop)
+        return segmentation_columns(belief, decision, truth)["chosen_is_object"]
+
+    assert column({0}) is True
+    assert column({0, 1}) is True  # IoU 20 / 40 with either brick: at the bar
+    truth[0, 0] = truth[0, 9] = -1  # each brick a pixel smaller: 19 / 40 for {0, 1}
+    assert column({0, 1}) is False and column({0}) is True
+    assert column((), stop=True) is None
+    assert column({0}, truth=None) is None

@@ -203,6 +203,26 @@ def test_mechanism_columns_pool_the_decisions():
     assert all(np.isnan(v) for v in old.values())
 
 
+def test_outcome_columns_share_the_chosen_true_bricks_and_old_runs_have_none():
+    from experiments.analysis.regime import _outcome_columns
+
+    decisions = pd.DataFrame(
+        {
+            "stop": [False, False, False, True],
+            "outcome": ["success", "missed", "success", "stop"],
+            "chosen_true_objects": [1, 2, 1, 0],
+            "chosen_is_object": [True, False, None, None],  # None: the oracle's true object
+        }
+    )
+    cols = _outcome_columns(decisions)
+    assert cols["chosen_object_share"] == 0.5 and cols["chosen_multi_share"] == pytest.approx(1 / 3)
+    assert cols["grasp_success"] == pytest.approx(2 / 3)
+    as_read = decisions.assign(chosen_is_object=["True", "False", None, None])  # from a CSV
+    assert _outcome_columns(as_read)["chosen_object_share"] == 0.5
+    old = _outcome_columns(decisions.drop(columns=["chosen_is_object"]))
+    assert np.isnan(old["chosen_object_share"]) and old["grasp_success"] == cols["grasp_success"]
+
+
 def test_unusable_out_and_unreachable_ray_exit_2_before_any_episode(tmp_path, capsys):
     config = str(_write(tmp_path, CONFIG))
     (tmp_path / "file").write_text("x")
