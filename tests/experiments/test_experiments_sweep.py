@@ -247,7 +247,13 @@ def test_unusable_out_and_unreachable_ray_exit_2_before_any_episode(tmp_path, ca
 
 def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # anywhere, e.g. after pip install outside the repository
-    assert sweep.shipped_configs() == ["paper", "perception", "perception_n100", "regime"]
+    assert sweep.shipped_configs() == [
+        "confirm",
+        "paper",
+        "perception",
+        "perception_n100",
+        "regime",
+    ]
     shipped = sweep.find_config(Path("regime"))
     assert shipped.name == "regime.toml" and shipped.is_file()
     for given in ("regime.toml", "experiments/configs/regime.toml"):
