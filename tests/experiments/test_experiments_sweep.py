@@ -262,7 +262,7 @@ def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monk
     (tmp_path / "regime.toml").write_text(CONFIG)  # a file of that name here wins
     assert [c.name for c in sweep.load_config(Path("regime.toml"))] == ["three", "four-clean"]
     with pytest.raises(
-        ValueError, match=r"no such file.*shipped: paper, perception, perception_n100, regime"
+        ValueError, match=r"no such file.*shipped: confirm, paper, perception, perception_n100, "
     ):
         sweep.load_config(Path("nosuch"))
 
