@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import inspect
 import time
-from typing import Any, cast
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 import gymnasium as gym
 import mujoco
@@ -53,6 +54,7 @@ _STORAGE_Z = -3.0
 # The object "at" a grasp: the one whose footprint (grown by this margin, m) holds the grasp
 # centre, of those whose vertical extent holds it; see _object_at.
 _AT_MARGIN = 0.003
+_Result = TypeVar("_Result")
 
 
 class BrickPileEnv(gym.Env):
@@ -233,9 +235,13 @@ class BrickPileEnv(gym.Env):
       record of the sensor instead of a second way to choose it; layouts and sensors became
       plug-ins (the observations at a seed are unchanged).
       and the `physics` argument (default `"full"`: every step as before, bit for bit).
+    * `BrickPile-v1` (`envs.brickpile_v1.BrickPileV1Env`): this environment with a push
+      primitive and a 7-entry action; v0 is unchanged by it.
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}
+    # The arm's controller (BrickPile-v1's also pushes).
+    controller_class: type[GraspController] = GraspController
 
     def __init__(
         self,
@@ -271,7 +277,7 @@ class BrickPileEnv(gym.Env):
         self.render_mode = render_mode
         self._scene = build_scene(SceneSpec(slot_shapes=slot_shapes(self._n, objects)))
         self._data = mujoco.MjData(self._scene.model)
-        self._controller = GraspController(self._scene, self._data, self._config["physics"])
+        self._controller = self.controller_class(self._scene, self._data, self._config["physics"])
         self._renderers = Renderers(self._scene)
         model = self._scene.model
         self._contype = model.geom_contype[self._scene.object_geom].copy()
@@ -378,10 +384,18 @@ class BrickPileEnv(gym.Env):
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, StepInfo]:
+        self._check_running()
+        return self._grasp_step(self._validate(action))
+
+    def _check_running(self) -> None:
         if self._done:
             when = "after the episode ended" if self._specs else "before reset()"
             raise RuntimeError(f"step() called {when}: call reset() first")
-        act = self._validate(action)
+
+    def _grasp_step(
+        self, act: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, StepInfo]:
+        """One grasp cycle for a validated ``[x, y, z, yaw(, opening)]``."""
         opening = float(act[4]) if len(act) == 5 else self._preclose
         before = self._in_play.copy()
         target = self._object_at(act[:3])
@@ -389,19 +403,7 @@ class BrickPileEnv(gym.Env):
         sim = result.sim_seconds
         if result.reachable:
             sim += settle(self._scene, self._data, before, _POST_SETTLE_MAX, 0.0).sim_seconds
-        pos = self._positions()
-        in_zone = self._scene.spec.drop_zone.contains(pos) & before
-        left = before & ~self._on_table(pos) & ~in_zone
-        self._remove(in_zone | left)
-        moved = [int(i) for i in np.flatnonzero(in_zone)]
-        fell = [int(i) for i in np.flatnonzero(left)]
-        self._moves += 1
-        terminated = not self._in_play.any()
-        truncated = not terminated and self._moves >= self._max_moves
-        self._done = terminated or truncated
-        obs, info = self._observe()
-        if self.render_mode == "rgb_array_list":
-            self._recorder.add()
+        obs, info, moved, fell, terminated, truncated = self._end_move(before)
         info.update(
             outcome=_outcome(result, moved, fell, target),
             moved=moved,
@@ -415,6 +417,26 @@ class BrickPileEnv(gym.Env):
             sim_seconds=sim,
         )
         return obs, (1.0 if moved else 0.0), terminated, truncated, cast(StepInfo, info)
+
+    def _end_move(
+        self, before: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any], list[int], list[int], bool, bool]:
+        """After a move's physics: take objects in the tray or off the table out of play, count
+        the move, observe. Returns ``(obs, info, moved, fell, terminated, truncated)``."""
+        pos = self._positions()
+        in_zone = self._scene.spec.drop_zone.contains(pos) & before
+        left = before & ~self._on_table(pos) & ~in_zone
+        self._remove(in_zone | left)
+        moved = [int(i) for i in np.flatnonzero(in_zone)]
+        fell = [int(i) for i in np.flatnonzero(left)]
+        self._moves += 1
+        terminated = not self._in_play.any()
+        truncated = not terminated and self._moves >= self._max_moves
+        self._done = terminated or truncated
+        obs, info = self._observe()
+        if self.render_mode == "rgb_array_list":
+            self._recorder.add()
+        return obs, info, moved, fell, terminated, truncated
 
     def render(self) -> np.ndarray | list[np.ndarray] | None:
         if self.render_mode is None:
@@ -436,8 +458,13 @@ class BrickPileEnv(gym.Env):
 
     def _execute(self, action: np.ndarray, opening: float) -> GraspResult:
         """The grasp cycle; with ``rgb_array_list`` its frames are recorded meanwhile."""
+        return self._recorded(lambda: self._controller.execute(action, opening))
+
+    def _recorded(self, cycle: Callable[[], _Result]) -> _Result:
+        """Run ``cycle()`` (a grasp or push cycle); with ``rgb_array_list`` its frames are
+        recorded meanwhile."""
         if self.render_mode != "rgb_array_list":
-            return self._controller.execute(action, opening)
+            return cycle()
         controller, before = self._controller, self._controller.on_control_step
         self._recorder.start(self._data.time)
         record = self._recorder.on_control_step
@@ -449,7 +476,7 @@ class BrickPileEnv(gym.Env):
 
         controller.on_control_step = hook
         try:
-            return controller.execute(action, opening)
+            return cycle()
         finally:
             controller.on_control_step = before
 
@@ -518,18 +545,19 @@ class BrickPileEnv(gym.Env):
     def _validate(self, action: np.ndarray) -> np.ndarray:
         act = np.asarray(action, dtype=np.float64)
         if act.shape not in ((4,), (5,)):
+            hint = (
+                " (a (7,) action is BrickPile-v1's layout [primitive, x, y, z, yaw, opening, "
+                "length], brickpile.interface.V1_ACTION_FIELDS: make BrickPile-v1 to push)"
+                if act.shape == (7,)
+                else ""
+            )
             raise ValueError(
                 f"action has shape {act.shape}, expected (5,) = [x, y, z, yaw, pre-close "
-                "finger angle] or (4,) = [x, y, z, yaw] (the env's preclose applies)"
+                f"finger angle] or (4,) = [x, y, z, yaw] (the env's preclose applies){hint}"
             )
-        for k in range(len(act)):
-            if not np.isfinite(act[k]):
-                raise ValueError(f"action[{k}] ({ACTION_FIELDS[k]}) = {act[k]} is not finite")
-            if not ACTION_SPACE_LOW[k] <= act[k] <= ACTION_SPACE_HIGH[k]:
-                raise ValueError(
-                    f"action[{k}] ({ACTION_FIELDS[k]}) = {act[k]:.6g} is outside "
-                    f"[{ACTION_LOW[k]:.6g}, {ACTION_HIGH[k]:.6g}]"
-                )
+        check_entries(
+            act, ACTION_FIELDS, ACTION_LOW, ACTION_HIGH, ACTION_SPACE_LOW, ACTION_SPACE_HIGH
+        )
         return act
 
     def _object_at(self, point: np.ndarray) -> int:
@@ -592,6 +620,26 @@ class BrickPileEnv(gym.Env):
         self.last_render_seconds = time.perf_counter() - t0
         info["segmentation"] = frame.segmentation
         return {"rgb": frame.rgb, "depth": frame.depth}, info
+
+
+def check_entries(
+    act: np.ndarray,
+    fields: tuple[str, ...],
+    low: np.ndarray,
+    high: np.ndarray,
+    space_low: np.ndarray,
+    space_high: np.ndarray,
+) -> None:
+    """``ValueError`` naming the first entry of ``act`` that is not finite or lies outside
+    ``space_low`` .. ``space_high`` (the nominal ``low`` .. ``high`` with float32 slack; the
+    message names the nominal bounds)."""
+    for k in range(len(act)):
+        if not np.isfinite(act[k]):
+            raise ValueError(f"action[{k}] ({fields[k]}) = {act[k]} is not finite")
+        if not space_low[k] <= act[k] <= space_high[k]:
+            raise ValueError(
+                f"action[{k}] ({fields[k]}) = {act[k]:.6g} is outside [{low[k]:.6g}, {high[k]:.6g}]"
+            )
 
 
 def _outcome(result: GraspResult, moved: list[int], fell: list[int], target: int) -> str:

@@ -41,7 +41,8 @@ arrives in the tray is decided by contact physics alone.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import mujoco
@@ -321,12 +322,20 @@ class GraspController:
         plan = self.plan(action, opening)
         if plan is None:
             return GraspResult(False, False, (), 0.0)
-        if self.physics != "sleep":
+        with self.cycle_physics():
             return self._cycle(plan)
+
+    @contextmanager
+    def cycle_physics(self) -> Iterator[None]:
+        """The physics mode for one cycle: with ``"sleep"``, MuJoCo's sleeping is on inside the
+        block and off after it (``mj_forward`` then wakes every body); otherwise nothing."""
+        if self.physics != "sleep":
+            yield
+            return
         model = self._scene.model
         model.opt.enableflags |= _SLEEP
         try:
-            return self._cycle(plan)
+            yield
         finally:
             model.opt.enableflags &= ~_SLEEP
             mujoco.mj_forward(model, self._data)  # every body awake again
@@ -412,6 +421,18 @@ class GraspController:
         The leg lasts at least ``duration`` and at least what each joint's own travel over it
         needs at that joint's acceleration.
         """
+        bad = False
+        for target in self.leg_targets(waypoints, duration):
+            self._data.ctrl[self._scene.arm_act] = target
+            self._tick()
+            if watch:
+                bad |= self._watch(touched)
+        return bad
+
+    def leg_targets(self, waypoints: list[np.ndarray], duration: float) -> np.ndarray:
+        """(n, 6) servo targets, one per control update, along joint-space ``waypoints`` with
+        minimum-jerk timing; the leg lasts at least ``duration`` and at least what each joint's
+        own travel over it needs at that joint's acceleration."""
         pts = np.asarray(waypoints)
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
@@ -420,16 +441,8 @@ class GraspController:
         s = np.arange(1, n + 1) / n
         s = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
         if total > 0:
-            targets = np.stack([np.interp(s * total, cum, pts[:, j]) for j in range(6)], axis=1)
-        else:
-            targets = np.repeat(pts[-1:], n, axis=0)
-        bad = False
-        for target in targets:
-            self._data.ctrl[self._scene.arm_act] = target
-            self._tick()
-            if watch:
-                bad |= self._watch(touched)
-        return bad
+            return np.stack([np.interp(s * total, cum, pts[:, j]) for j in range(6)], axis=1)
+        return np.repeat(pts[-1:], n, axis=0)
 
     def _leg_updates(self, pts: np.ndarray, duration: float) -> int:
         """Control updates of a leg along ``pts``: at least ``duration``, and at least what
