@@ -35,6 +35,7 @@ from agents.belief import Belief, Frame, Hypothesis, LazyTruth
 from agents.detector import LearnedGrasp, load_detector
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.pipeline import BeliefPipeline, build_belief
+from agents.poses import BestGrasp, BestGraspHstar, PoseUtility, pose_candidates, pose_values
 from agents.rules import (
     Agent,
     BestComposition,
@@ -141,6 +142,8 @@ for _cls in (
     BestObjectTracked,
     BestCompositionTracked,
     LearnedGrasp,
+    BestGrasp,
+    BestGraspHstar,
 ):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
@@ -156,6 +159,8 @@ __all__ = [
     "BestObjectTracked",
     "TrackedBelief",
     "BestComposition",
+    "BestGrasp",
+    "BestGraspHstar",
     "BestObject",
     "Decision",
     "DecisionRule",
@@ -166,6 +171,7 @@ __all__ = [
     "LazyTruth",
     "LearnedGrasp",
     "OracleAgent",
+    "PoseUtility",
     "RandomAgent",
     "Utility",
     "ENTRY_POINT_GROUP",
@@ -178,5 +184,7 @@ __all__ = [
     "make_agent",
     "plan_grasp",
     "plan_grasps",
+    "pose_candidates",
+    "pose_values",
     "register_agent",
 ]

@@ -45,6 +45,7 @@ class Decision:
         success: Its grasp's success probability U.
         expected_utility: The value the rule maximised.
         reason: Why the rule chose this, or why it stopped.
+        n_candidates: How many candidate grasps the rule weighed (``None``: not counted).
     """
 
     agent: str
@@ -55,6 +56,7 @@ class Decision:
     success: float
     expected_utility: float
     reason: str
+    n_candidates: int | None = None
 
     @property
     def stop(self) -> bool:
@@ -100,9 +102,9 @@ class Decision:
         )
 
     @classmethod
-    def finish(cls, agent: str, reason: str = "") -> Decision:
+    def finish(cls, agent: str, reason: str = "", *, n_candidates: int | None = None) -> Decision:
         """Stop: the paper's early finish (``action`` None, ``hypothesis`` -1)."""
-        return cls(agent, None, -1, frozenset(), 0.0, 0.0, 0.0, reason)
+        return cls(agent, None, -1, frozenset(), 0.0, 0.0, 0.0, reason, n_candidates)
 
 
 @runtime_checkable

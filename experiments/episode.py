@@ -330,6 +330,7 @@ def _decision_row(
         "n_segments": int(belief.graph.n_segments),
         "n_edges": int(len(belief.graph.edges)),
         "n_hypotheses": len(belief.hypotheses),
+        "n_candidates": d.n_candidates,
     }
     row.update(sampler_diagnostics(belief.distribution))
     row.update(segmentation_columns(belief, d, truth))

@@ -126,6 +126,33 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 else "–"
             )
             lines.append(f"| {name} | {v['post_failure']} | {v['repeated']} | {share} |")
+    calibration = summary.get("value_calibration") or {}
+    if calibration:
+        lines += [
+            "",
+            "Calibration of the executed grasps' predicted value (`expected_utility`: EU for the "
+            "Eq. 3 rules, existence x U for best-object) against their reward, 10 equal-width "
+            "bins (empty bins left out); ECE = count-weighted mean |predicted - realised|:",
+        ]
+        for name, v in calibration.items():
+            if not v["bins"]:
+                note = v.get("note", "no grasps")
+                lines += ["", f"{name}: {v['grasps']} grasps, {note}."]
+                continue
+            lines += [
+                "",
+                f"{name}: {v['grasps']} grasps, predicted {v['predicted_mean']:.3f}, realised "
+                f"{v['realised_mean']:.3f}, ECE {_fmt(v['ece'])}",
+                "",
+                "| predicted in | grasps | mean predicted | realised |",
+                "|---|---:|---:|---:|",
+            ]
+            for b in v["bins"]:
+                if b["n"]:
+                    lines.append(
+                        f"| [{b['low']:.1f}, {b['high']:.1f}) | {b['n']} "
+                        f"| {_fmt(b['predicted'])} | {_fmt(b['realised'])} |"
+                    )
     for what in summary.get("missing", ()):
         lines += ["", f"Not in this run directory: {what}."]
     t = summary.get("timings") or {}

@@ -309,6 +309,50 @@ def repeated_failures(decisions: pd.DataFrame) -> dict[str, dict[str, Any]]:
     return out
 
 
+CALIBRATION_BINS = 10
+"""Equal-width bins of the chosen grasps' predicted value in :func:`value_calibration`."""
+
+CALIBRATION_COLUMNS = ("agent", "stop", "expected_utility", "reward")
+"""Columns of ``decisions.csv`` that :func:`value_calibration` reads."""
+
+
+def value_calibration(
+    decisions: pd.DataFrame | None, bins: int = CALIBRATION_BINS
+) -> dict[str, dict[str, Any]]:
+    """Per acting agent: its executed grasps' predicted value (``expected_utility``: EU for
+    the Eq. 3 rules, P(exists) * U for best-object) against their reward (a brick moved), in
+    ``bins`` equal-width bins of the prediction, with the expected calibration error
+    (``perception.quality.expected_calibration_error``: the count-weighted mean |predicted -
+    realised| over the bins). Agents whose values leave [0, 1] are reported without bins
+    (``note``). Empty without the columns."""
+    from perception.quality import expected_calibration_error, reliability_table
+
+    if decisions is None or not set(CALIBRATION_COLUMNS) <= set(decisions.columns):
+        return {}
+    out: dict[str, dict[str, Any]] = {}
+    for agent, rows in decisions.groupby("agent", sort=True):
+        done = rows[~rows["stop"].astype(bool)]
+        value = done["expected_utility"].to_numpy(dtype=np.float64)
+        moved = (done["reward"].to_numpy(dtype=np.float64) > 0).astype(np.float64)
+        entry: dict[str, Any] = {"grasps": int(len(done)), "ece": None, "bins": []}
+        if not len(done):
+            out[str(agent)] = entry
+            continue
+        if not np.all((value >= 0.0) & (value <= 1.0)):
+            out[str(agent)] = {**entry, "note": "values outside [0, 1]"}
+            continue
+        for lo, hi, n, p, o in reliability_table(value, moved, bins):
+            entry["bins"].append(
+                {"low": float(lo), "high": float(hi), "n": int(n), "predicted": _float(p),
+                 "realised": _float(o)}
+            )  # fmt: skip
+        entry["ece"] = _float(expected_calibration_error(value, moved, bins))
+        entry["predicted_mean"] = float(value.mean())
+        entry["realised_mean"] = float(moved.mean())
+        out[str(agent)] = entry
+    return out
+
+
 def summarize(
     episodes: pd.DataFrame, decisions: pd.DataFrame | None = None, seed: int = 0
 ) -> dict[str, Any]:
@@ -325,7 +369,8 @@ def summarize(
         ``mann_whitney``, ``wilcoxon``, ``effect_size``, ``counterfactual_early``,
         ``counterfactual_asked`` (:func:`counterfactual_asked`), ``counterfactual_missing``
         (:func:`counterfactual_gaps`), ``pick_seconds``, ``timings`` and
-        ``repeated_failures`` (:func:`repeated_failures`).
+        ``repeated_failures`` (:func:`repeated_failures`) and ``value_calibration``
+        (:func:`value_calibration`).
     """
     rng = np.random.default_rng(seed)
     succ = successes_by_agent(episodes)
@@ -371,4 +416,5 @@ def summarize(
         "pick_seconds": PICK_SECONDS,
         "timings": timing_summary(decisions) if decisions is not None else {},
         "repeated_failures": repeated_failures(decisions) if decisions is not None else {},
+        "value_calibration": value_calibration(decisions),
     }

@@ -250,3 +250,32 @@ def test_repeated_failures_counts_the_decision_after_each_failed_grasp():
     assert repeated_failures(pd.DataFrame(rows, columns=cols).drop(columns="reward")) == {}
     md = summary_markdown({**summarize(TABLE), "repeated_failures": out})
     assert "| a | 3 | 1 | 33.3% [6.1%, 79.2%] |" in md
+
+
+def test_value_calibration_bins_the_executed_grasps_values_against_their_rewards():
+    from experiments.analysis.statistics import value_calibration
+
+    cols = ["agent", "stop", "expected_utility", "reward"]
+    rows = [
+        # a: two grasps at 0.15 (one moved), one at 0.85 (moved), a stop (left out)
+        ("a", False, 0.15, 1.0),
+        ("a", False, 0.15, 0.0),
+        ("a", False, 0.85, 1.0),
+        ("a", True, 0.0, 0.0),
+        # b: existence x U of 1.0 lands in the last bin; c's values leave [0, 1]
+        ("b", False, 1.0, 0.0),
+        ("c", False, 1.5, 1.0),
+    ]
+    out = value_calibration(pd.DataFrame(rows, columns=cols))
+    a = out["a"]
+    assert a["grasps"] == 3 and [b["n"] for b in a["bins"]] == [0, 2, 0, 0, 0, 0, 0, 0, 1, 0]
+    assert a["bins"][1]["predicted"] == pytest.approx(0.15) and a["bins"][1]["realised"] == 0.5
+    # ECE: (2 * |0.15 - 0.5| + 1 * |0.85 - 1|) / 3
+    assert a["ece"] == pytest.approx((2 * 0.35 + 0.15) / 3)
+    assert out["b"]["bins"][9]["n"] == 1 and out["b"]["ece"] == pytest.approx(1.0)
+    assert out["c"]["note"] == "values outside [0, 1]" and not out["c"]["bins"]
+    md = summary_markdown({**summarize(TABLE), "value_calibration": out})
+    assert "a: 3 grasps, predicted 0.383, realised 0.667, ECE 0.283" in md
+    assert "| [0.1, 0.2) | 2 | 0.150 | 0.500 |" in md
+    assert "c: 1 grasps, values outside [0, 1]." in md
+    assert value_calibration(pd.DataFrame(rows, columns=cols).drop(columns="reward")) == {}

@@ -1,0 +1,755 @@
+"""Eq. 3 over grasp poses: ``best-grasp`` and ``best-grasp-hstar``.
+
+The paper's application takes "the object to grasp" as the action, which turns Eq. 3 into
+P(object exists) * U. A grasp is a pose, though, and the fingers close on whatever is there.
+Here the action is the pose ``a`` itself and its value is the expectation over the
+compositions of what the fingers meet: the patch ``p`` under the grasp centre belongs to
+exactly one object of each composition, so
+
+    EU(a) = sum over the hypotheses o that hold p of existence(o) * U(o, a),
+
+where ``U(o, a)`` is the success of the FIXED pose ``a`` on object ``o``: the planner's grasp
+attributes recomputed for that pose against that object (:func:`pose_pairs`: o's extent along
+``a``'s closing line under the fingers (:data:`BAND`, :data:`REACH`) and across it, its top,
+the clearance of ``a``'s fingers from every point that is not ``o`` and from the fixtures, from
+``o``'s own points), so that a pose wider than the hand on ``o`` is worth nothing on ``o``
+(validity is part of U, not a filter on the poses).
+
+Candidate poses (:func:`pose_candidates`): every hypothesis' planned grasp, and grasps on
+parts of the hypotheses whose own grasp is not valid (wider than the hand, or otherwise):
+single patches and connected pairs and triples of their patches, each closing across the
+part's own minor axis (and its major axis when that is narrow enough), in both hand
+orientations, as the planner (``agents.grasp``) frames them; every pose with each pre-close
+opening of :data:`agents.grasp.OPENINGS`. Poses within 1 cm and 0.15 rad of an earlier one with
+the same opening are dropped (:data:`DEDUPE_XY`, :data:`DEDUPE_YAW`).
+
+:func:`pose_values` is the valuation, public so that other agents can build on it; a pose
+utility (:class:`PoseUtility`) turns the pose-on-object attributes into U
+(:class:`GeometryPoseUtility`: the shipped grasp-success model on them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+from numba import njit
+
+from agents.belief import Belief
+from agents.grasp import (
+    _MIN_POINTS,
+    _NEAR,
+    FIXTURE_MARGIN,
+    MAX_SPREAD,
+    OPENINGS,
+    RAW_NAMES,
+    _frame,
+    _poses,
+    grasp_features,
+)
+from agents.hand import _GRID_LO, _VOXEL, CLEARANCE_CAP, finger_paths
+from agents.rules import Agent, Decision
+from agents.utility import GraspSuccessModel, load_grasp_model
+from brickpile.interface import ACTION_SPACE_HIGH, ACTION_SPACE_LOW
+
+if TYPE_CHECKING:
+    from agents.pipeline import BeliefPipeline
+    from sampler import SamplerConfig
+
+PATCH_RADIUS = 0.006
+"""The patch under a grasp centre: the top-most patch point within this horizontal distance
+(metres) of it; none (value 0) when no patch point is that near. Three depth pixels at the
+table, so holes of invalid depth in a patch do not leave its centre without a patch."""
+
+STEEP_NORMAL_Z = 0.5
+"""Parts made only of patches whose normal is steeper than this (|n_z| below it: more than 60
+degrees off vertical) are side faces seen from above: no top for the fingers to close across, so
+no poses are framed on them."""
+
+MAX_PART = 2
+"""Parts of an invalid hypothesis are its connected sets of up to this many patches: single
+patches and connected pairs. A brick's top patch frames nearly the pose of the whole brick
+(its side faces add little to the footprint seen from above), and triples were 203 of the 293
+parts of a paper's-condition belief (``osd``, one colour, bin), so they would triple the cost
+for poses the singles and pairs mostly give already (``max_part=3`` offers them)."""
+
+BAND = 0.03
+REACH = 0.05
+"""What the closing fingers squeeze of an object: its points within BAND metres of the closing
+line (fingers 2 and 3 sit 28 mm to either side of it, finger 1 on it) and within REACH of the
+grasp centre along it (the largest valid spread is 40 mm). A pose's spread on an object is the
+extent of those points along the closing line when that is less than the object's footprint
+extent (an object merged from several bricks is as wide under the fingers as the brick they
+close on); a hypothesis' own planned pose keeps the planner's footprint spread."""
+
+DEDUPE_XY = 0.01
+DEDUPE_YAW = 0.15
+"""Two candidates are the same grasp when their centres are within DEDUPE_XY metres, their yaws
+within DEDUPE_YAW rad (yaw and yaw + pi are different hands) and their openings equal: the
+tolerance ``agents.tracking.same_grasp`` uses for repeated grasps."""
+
+DEFAULT_MIN_VALUE = 0.1
+"""``best-grasp`` stops when no candidate's EU reaches this (see ``BENCHMARKS.md``,
+"best-grasp")."""
+
+N_ATTRIBUTES = 6
+"""Per pose, opening and object the kernel gives: clearance to the movable points, to the
+fixtures, to the object's own points (descent), landing, blocked count, blocked height."""
+
+
+@dataclass(frozen=True)
+class PoseCandidates:
+    """The grasp poses of one belief.
+
+    Attributes:
+        poses: (P, 4) distinct ``[x, y, z, yaw]``.
+        patch: (P,) the patch under each pose's centre (:data:`PATCH_RADIUS`), -1 for none.
+        source: (P,) the segment set each pose was planned on.
+        hypothesis: (P,) index into ``belief.hypotheses`` of that set, -1 for a part that is no
+            hypothesis.
+        pose: (k,) each candidate's pose (index into ``poses``).
+        opening: (k,) each candidate's opening (index into :data:`agents.grasp.OPENINGS`).
+    """
+
+    poses: np.ndarray
+    patch: np.ndarray
+    source: tuple[frozenset[int], ...]
+    hypothesis: np.ndarray
+    pose: np.ndarray
+    opening: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.pose)
+
+    @property
+    def commands(self) -> np.ndarray:
+        """(k, 5) float64 ``[x, y, z, yaw, opening]``: what ``BrickPile-v0`` executes."""
+        openings = np.asarray(OPENINGS, dtype=np.float64)
+        return np.c_[self.poses[self.pose], openings[self.opening]]
+
+
+@dataclass(frozen=True)
+class PosePairs:
+    """Every (candidate, object holding its patch) pair of a valuation: what a
+    :class:`PoseUtility` sees.
+
+    Attributes:
+        candidate: (n,) index into the candidates.
+        hypothesis: (n,) the object ``o``: index into ``belief.hypotheses``.
+        existence: (n,) its existence probability.
+        raw: (n, len(RAW_NAMES)) the grasp attributes of the candidate's pose on ``o``
+            (:data:`agents.grasp.RAW_NAMES`, the planner's meaning).
+        valid: (n,) whether the pose is a valid grasp of ``o`` (the planner's rule: spread
+            within the hand's limit, enough points, inside the action bounds, fingers clear of
+            the fixtures).
+        commands: (n, 5) the candidate's command.
+        belief: The belief (its ``frame`` for utilities that look at the depth image).
+    """
+
+    candidate: np.ndarray
+    hypothesis: np.ndarray
+    existence: np.ndarray
+    raw: np.ndarray
+    valid: np.ndarray
+    commands: np.ndarray
+    belief: Belief
+
+    def __len__(self) -> int:
+        return len(self.candidate)
+
+
+@runtime_checkable
+class PoseUtility(Protocol):
+    """U(o, a) for every pair of a :class:`PosePairs`: (n,) values in [0, 1]."""
+
+    def __call__(self, pairs: PosePairs) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class GeometryPoseUtility:
+    """The shipped grasp-success model (``agents.GraspSuccessModel``) on the pose-on-object
+    attributes; 0 on an object the pose is not a valid grasp of.
+
+    For a hypothesis' own planned grasp on that hypothesis it gives the hypothesis' ``success``
+    (the attributes are the planner's bit for bit; the batched product may differ from the
+    single grasp's in the last bits).
+    """
+
+    model: GraspSuccessModel | None = None
+
+    def __call__(self, pairs: PosePairs) -> np.ndarray:
+        model = self.model if self.model is not None else load_grasp_model()
+        out = np.zeros(len(pairs))
+        if pairs.valid.any():
+            out[pairs.valid] = model.probability(grasp_features(pairs.raw[pairs.valid]))
+        return out
+
+
+def check_values(values: np.ndarray, n: int, name: str) -> np.ndarray:
+    """A utility's output as (n,) float64 in [0, 1].
+
+    Raises:
+        ValueError: Naming the utility, for another shape, NaN or a value outside [0, 1].
+    """
+    out = np.asarray(values, dtype=np.float64)
+    if out.shape != (n,):
+        raise ValueError(f"pose utility {name} returned shape {out.shape} for {n} pairs")
+    bad = ~((out >= 0.0) & (out <= 1.0))  # NaN fails both
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"pose utility {name} returned {out[i]!r} for pair {i}: values must be in [0, 1]"
+        )
+    return out
+
+
+def _segment_arrays(belief: Belief) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every patch point (float64, concatenated), its patch, and the fixture points."""
+    points = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in belief.graph.points]
+    sizes = np.array([len(p) for p in points], dtype=np.int64)
+    every = np.concatenate(points) if points else np.zeros((0, 3))
+    owner = np.repeat(np.arange(len(points), dtype=np.int64), sizes)
+    frame = belief.frame
+    fixed = np.zeros((0, 3))
+    if frame is not None and frame.obstacles is not None:
+        fixed = np.asarray(frame.obstacles, dtype=np.float64).reshape(-1, 3)
+    return np.ascontiguousarray(every), owner, np.ascontiguousarray(fixed)
+
+
+def hypothesis_parts(belief: Belief, max_part: int = MAX_PART) -> list[frozenset[int]]:
+    """The parts grasps are planned on: for each hypothesis whose planned grasp is not valid,
+    its single patches and its connected sets of up to ``max_part`` patches (connected by the
+    graph's candidate direct connections within the hypothesis), without the hypothesis itself,
+    sets that are hypotheses (those have their own planned grasp) and sets of side faces alone
+    (:data:`STEEP_NORMAL_Z`); in hypothesis order, then by size, then by sorted patch ids, each
+    once."""
+    if isinstance(max_part, bool) or not isinstance(max_part, int) or max_part < 1:
+        raise ValueError(f"max_part={max_part!r} must be a positive integer")
+    edges = np.asarray(belief.graph.edges, dtype=np.int64).reshape(-1, 2)
+    normals = np.asarray(belief.graph.normals, dtype=np.float64).reshape(-1, 3)
+    flat = np.abs(normals[:, 2]) >= STEEP_NORMAL_Z
+    seen: set[frozenset[int]] = set()
+    out: list[frozenset[int]] = []
+    for h in belief.hypotheses:
+        if h.grasp.valid or len(h.segments) < 2:
+            continue
+        ids = list(h.segments)
+        inside = edges[np.isin(edges[:, 0], ids) & np.isin(edges[:, 1], ids)]
+        neighbours: dict[int, set[int]] = {s: set() for s in h.segments}
+        for i, j in inside.tolist():
+            neighbours[i].add(j)
+            neighbours[j].add(i)
+        level = [frozenset([s]) for s in sorted(h.segments)]
+        for size in range(1, max_part + 1):
+            for part in sorted(level, key=sorted):
+                if (
+                    part != h.segments
+                    and part not in belief.index
+                    and part not in seen
+                    and any(flat[s] for s in part)
+                ):
+                    seen.add(part)
+                    out.append(part)
+            if size == max_part:
+                break
+            grown = {part | {n} for part in level for s in part for n in neighbours[s] - part}
+            level = list(grown)
+    return out
+
+
+def pose_candidates(
+    belief: Belief, *, max_part: int = MAX_PART, max_spread: float = MAX_SPREAD
+) -> PoseCandidates:
+    """Every hypothesis' planned grasp and the grasps on parts of the invalid hypotheses
+    (:func:`hypothesis_parts`), each with every opening, deduplicated (module docstring).
+
+    A hypothesis' own grasp keeps its planned opening first. A part's poses are the planner's
+    straight ones (``agents.grasp._frame`` / ``_poses``: across the part's minor axis, across
+    the major axis when the part's length is within ``max_spread``, both hand orientations);
+    parts of fewer than the planner's minimum points, closing lines wider than ``max_spread``
+    and poses outside the action bounds are left out.
+    """
+    every, owner, _ = _segment_arrays(belief)
+    graph_points = belief.graph.points
+    poses: list[np.ndarray] = []
+    source: list[frozenset[int]] = []
+    hyp: list[int] = []
+    first_opening: list[int] = []
+    for i, h in enumerate(belief.hypotheses):
+        g = h.grasp
+        if g.n_points < 3 or not g.in_bounds:
+            continue
+        poses.append(np.asarray(g.action, dtype=np.float64))
+        source.append(h.segments)
+        hyp.append(i)
+        first_opening.append(int(np.argmin(np.abs(np.asarray(OPENINGS) - g.opening))))
+    for part in hypothesis_parts(belief, max_part):
+        pts = np.concatenate([np.asarray(graph_points[s], dtype=np.float64) for s in sorted(part)])
+        if len(pts) < _MIN_POINTS:
+            continue
+        frame = _frame(pts, max_spread)
+        for pose in _poses(frame, 0.0):
+            if pose.spread > max_spread or not _in_bounds4(pose.action):
+                continue
+            poses.append(pose.action)
+            source.append(part)
+            hyp.append(-1)
+            first_opening.append(0)
+    n_open = len(OPENINGS)
+    pose_arr = np.array(poses, dtype=np.float64).reshape(-1, 4)
+    order = np.array(
+        [[f] + [o for o in range(n_open) if o != f] for f in first_opening], dtype=np.int64
+    ).reshape(-1, n_open)
+    cand_pose = np.repeat(np.arange(len(pose_arr), dtype=np.int64), n_open)
+    cand_open = order.reshape(-1)
+    keep = _dedupe(pose_arr[cand_pose], cand_open, DEDUPE_XY, DEDUPE_YAW)
+    cand_pose, cand_open = cand_pose[keep], cand_open[keep]
+    used = np.unique(cand_pose)
+    remap = np.full(len(pose_arr), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    pose_arr = pose_arr[used]
+    patch = _patch_under(every, owner, np.ascontiguousarray(pose_arr[:, :2]), PATCH_RADIUS)
+    return PoseCandidates(
+        poses=pose_arr,
+        patch=patch,
+        source=tuple(source[i] for i in used),
+        hypothesis=np.array(hyp, dtype=np.int64)[used] if len(used) else np.zeros(0, np.int64),
+        pose=remap[cand_pose],
+        opening=cand_open,
+    )
+
+
+def _in_bounds4(action: np.ndarray) -> bool:
+    a = np.asarray(action, dtype=np.float64)[:4]
+    return bool(np.all((a >= ACTION_SPACE_LOW[:4]) & (a <= ACTION_SPACE_HIGH[:4])))
+
+
+@njit(cache=True)
+def _dedupe(poses, opening, max_xy, max_yaw):  # pragma: no cover
+    """Mask of the candidates kept: each unless an earlier kept one with the same opening is
+    within ``max_xy`` (centre) and ``max_yaw`` (yaw, wrapped) of it."""
+    n = poses.shape[0]
+    keep = np.zeros(n, dtype=np.bool_)
+    kept = np.empty(n, dtype=np.int64)
+    n_kept = 0
+    for c in range(n):
+        same = False
+        for q in range(n_kept):
+            k = kept[q]
+            if opening[k] != opening[c]:
+                continue
+            dx, dy = poses[c, 0] - poses[k, 0], poses[c, 1] - poses[k, 1]
+            dyaw = abs((poses[c, 3] - poses[k, 3] + np.pi) % (2 * np.pi) - np.pi)
+            if np.hypot(dx, dy) <= max_xy and dyaw <= max_yaw:
+                same = True
+                break
+        if not same:
+            keep[c] = True
+            kept[n_kept] = c
+            n_kept += 1
+    return keep
+
+
+@njit(cache=True)
+def _patch_under(pts, owner, xy, radius):  # pragma: no cover
+    """Per centre (P, 2): the patch of the highest point within ``radius`` horizontally
+    (the first such point on ties), -1 when there is none."""
+    out = np.full(xy.shape[0], -1, dtype=np.int64)
+    r2 = radius * radius
+    for c in range(xy.shape[0]):
+        best = -np.inf
+        for k in range(pts.shape[0]):
+            dx, dy = pts[k, 0] - xy[c, 0], pts[k, 1] - xy[c, 1]
+            if dx * dx + dy * dy <= r2 and pts[k, 2] > best:
+                best = pts[k, 2]
+                out[c] = owner[k]
+    return out
+
+
+def _footprint_line(h_grasp) -> tuple[float, float, float]:
+    """The closing line the planner framed an object with: its yaw (the planned yaw less the
+    turn), the object's extent along it and across it."""
+    return (
+        float(h_grasp.action[3] - h_grasp.turn),
+        float(h_grasp.spread),
+        float(h_grasp.length),
+    )
+
+
+def _on_object(yaw: float, line: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Spread, length and turn of a pose of ``yaw`` on an object framed by ``line``: the
+    planner's meaning (the footprint's extents along and across the footprint axis nearest to
+    the pose's closing direction, and the pose's angle off that axis, within +-pi/4)."""
+    line_yaw, spread, length = line
+    d = (yaw - line_yaw + np.pi / 2.0) % np.pi - np.pi / 2.0  # in [-pi/2, pi/2)
+    if abs(d) <= np.pi / 4.0:
+        return spread, length, float(d)
+    return length, spread, float(d - np.sign(d) * np.pi / 2.0)
+
+
+def pose_pairs(
+    belief: Belief,
+    candidates: PoseCandidates,
+    *,
+    hstar: bool = False,
+    max_spread: float = MAX_SPREAD,
+) -> PosePairs:
+    """The attributes of every candidate's pose on every hypothesis that holds its patch
+    (``hstar``: on the most likely composition's object that holds it, alone).
+
+    Raises:
+        ValueError: If ``max_spread`` is not positive.
+    """
+    if not max_spread > 0:
+        raise ValueError(f"max_spread must be positive, got {max_spread}")
+    hyps = belief.hypotheses
+    n_seg = int(belief.graph.n_segments)
+    allowed = set(belief.most_likely) if hstar else None
+    holding: list[list[int]] = [[] for _ in range(n_seg)]
+    for i, h in enumerate(hyps):
+        if allowed is not None and i not in allowed:
+            continue
+        for s in h.segments:
+            holding[s].append(i)
+    pair_pose, pair_hyp = [], []
+    for p, seg in enumerate(candidates.patch.tolist()):
+        if seg >= 0:
+            for i in holding[seg]:
+                pair_pose.append(p)
+                pair_hyp.append(i)
+    pair_pose_a = np.array(pair_pose, dtype=np.int64)
+    pair_hyp_a = np.array(pair_hyp, dtype=np.int64)
+    n_pairs = len(pair_pose_a)
+    lines = [_footprint_line(h.grasp) for h in hyps]
+    geometry = np.zeros((n_pairs, 3))  # spread, length, turn
+    own_pose = np.zeros(n_pairs, dtype=bool)
+    for q in range(n_pairs):
+        p, o = int(pair_pose_a[q]), int(pair_hyp_a[q])
+        g = hyps[o].grasp
+        own_pose[q] = candidates.hypothesis[p] == o and np.array_equal(
+            candidates.poses[p], g.action
+        )
+        if own_pose[q]:
+            geometry[q] = (g.spread, g.length, g.turn)  # o's own planned pose: the plan's
+        else:
+            geometry[q] = _on_object(float(candidates.poses[p, 3]), lines[o])
+    member = np.zeros((n_pairs, max(n_seg, 1)), dtype=np.bool_)
+    for q in range(n_pairs):
+        member[q, list(hyps[pair_hyp_a[q]].segments)] = True
+    every, owner, fixed = _segment_arrays(belief)
+    paths = finger_paths(OPENINGS)
+    out = np.zeros((n_pairs, len(OPENINGS), N_ATTRIBUTES))
+    if n_pairs:
+        poses = candidates.poses
+        cos = np.array([np.cos(v) for v in poses[:, 3]])
+        sin = np.array([np.sin(v) for v in poses[:, 3]])
+        start = np.searchsorted(pair_pose_a, np.arange(len(poses) + 1))
+        local = _local_spread(
+            every, owner, np.ascontiguousarray(poses[:, :3]), cos, sin, start, member, BAND, REACH
+        )
+        geometry[:, 0] = np.where(own_pose, geometry[:, 0], np.minimum(geometry[:, 0], local))
+        _pose_kernel(
+            every, owner, fixed, np.ascontiguousarray(poses[:, :3]), cos, sin, start,
+            geometry[:, 0] / 2.0, member, paths.codes, paths.values, _GRID_LO, _VOXEL,
+            _NEAR, CLEARANCE_CAP, out,
+        )  # fmt: skip
+    # Candidate-level rows: the pairs of each candidate's pose, at its opening.
+    start = np.searchsorted(pair_pose_a, np.arange(len(candidates.poses) + 1))
+    counts = start[candidates.pose + 1] - start[candidates.pose]
+    cand = np.repeat(np.arange(len(candidates), dtype=np.int64), counts)
+    offsets = np.arange(len(cand)) - np.repeat(np.cumsum(counts) - counts, counts)
+    rows = start[candidates.pose[cand]] + offsets
+    opening = candidates.opening[cand]
+    vals = out[rows, opening]  # (n, N_ATTRIBUTES)
+    near, wall, own, landing, blocked, bheight = vals.T
+    hyp_of = pair_hyp_a[rows]
+    top = np.array([hyps[i].grasp.top for i in hyp_of], dtype=np.float64)
+    n_points = np.array([hyps[i].grasp.n_points for i in hyp_of], dtype=np.float64)
+    tilt = np.array([hyps[i].grasp.tilt for i in hyp_of], dtype=np.float64)
+    spread, length, turn = geometry[rows].T if len(rows) else np.zeros((3, 0))
+    openings = np.asarray(OPENINGS, dtype=np.float64)[opening]
+    raw = np.stack(
+        [
+            spread, length, top, n_points, np.minimum(near, wall), own, tilt, landing,
+            blocked, bheight, openings, turn,
+        ],
+        axis=1,
+    ).reshape(-1, len(RAW_NAMES))  # fmt: skip
+    commands = candidates.commands[cand] if len(cand) else np.zeros((0, 5))
+    in_bounds = np.all(
+        (commands[:, :4] >= ACTION_SPACE_LOW[:4]) & (commands[:, :4] <= ACTION_SPACE_HIGH[:4]),
+        axis=1,
+    )
+    valid = (
+        (spread <= max_spread) & (n_points >= _MIN_POINTS) & in_bounds & (wall >= FIXTURE_MARGIN)
+    )
+    existence = np.array([hyps[i].probability for i in hyp_of], dtype=np.float64)
+    return PosePairs(cand, hyp_of, existence, raw, valid, commands, belief)
+
+
+@njit(cache=True)
+def _local_spread(pts, owner, centres, cos, sin, start, member, band, reach):  # pragma: no cover
+    """Per pair: the extent along the pose's closing line of the object's points within
+    ``band`` of that line and ``reach`` of the centre along it (inf when there are none)."""
+    n_pairs = member.shape[0]
+    lo = np.full(n_pairs, np.inf)
+    hi = np.full(n_pairs, -np.inf)
+    for p in range(centres.shape[0]):
+        q0, q1 = start[p], start[p + 1]
+        if q0 == q1:
+            continue
+        c, s = cos[p], sin[p]
+        for k in range(pts.shape[0]):
+            rx, ry = pts[k, 0] - centres[p, 0], pts[k, 1] - centres[p, 1]
+            lx = c * rx + s * ry
+            ly = s * rx - c * ry
+            if abs(ly) > band or abs(lx) > reach:
+                continue
+            seg = owner[k]
+            for q in range(q0, q1):
+                if member[q, seg]:
+                    lo[q] = min(lo[q], lx)
+                    hi[q] = max(hi[q], lx)
+    out = np.full(n_pairs, np.inf)
+    for q in range(n_pairs):
+        if hi[q] >= lo[q]:
+            out[q] = hi[q] - lo[q]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz):  # pragma: no cover
+    """The framed table's cell (i, j, m) of a point at (rx, ry, rz) from the grasp centre of a
+    pose with (cos, sin) of its yaw, and its grasp-frame x; i = -1 off the grid (the arithmetic
+    of ``agents.hand._clearance_kernel``)."""
+    fm = np.floor((-rz - lo[2]) / voxel) + 1.0
+    lx = c * rx + s * ry
+    if not 0.0 < fm < nz:
+        return -1, 0, 0, lx
+    ly = s * rx - c * ry
+    fi = np.floor((lx - lo[0]) / voxel) + 1.0
+    fj = np.floor((ly - lo[1]) / voxel) + 1.0
+    if not (0.0 < fi < nx and 0.0 < fj < ny):
+        return -1, 0, 0, lx
+    return int(fi), int(fj), int(fm), lx
+
+
+@njit(cache=True)
+def _pose_kernel(
+    pts,
+    owner,
+    fixed,
+    centres,
+    cos,
+    sin,
+    start,
+    half,
+    member,
+    codes,
+    values,
+    lo,
+    voxel,
+    near_r,
+    cap,
+    out,
+):  # pragma: no cover
+    """Per pose and each of its pairs (``start[p]:start[p + 1]``, object ``member[q]``, half
+    spread ``half[q]``) and every opening: the planner's clearances and blocking attributes
+    (``agents.hand``'s ``_clearance_kernel`` and ``_blocking_kernel``: the same arithmetic, so
+    the same values) into ``out`` (pairs, openings, :data:`N_ATTRIBUTES`).
+
+    Movable points are the patch points that are not the object's and lie within ``near_r`` of
+    the centre horizontally (``agents.grasp._near``), checked against the descent between the
+    object's sides and the whole path beyond them; the object's own points against the descent
+    alone; the fixtures (also within ``near_r``) as the movable points."""
+    nx, ny, nz = codes.shape[0] - 1, codes.shape[1] - 1, codes.shape[2] - 1
+    n_open = codes.shape[3]
+    for q in range(out.shape[0]):
+        for o in range(n_open):
+            out[q, o, 0] = cap
+            out[q, o, 1] = cap
+            out[q, o, 2] = cap
+            out[q, o, 3] = cap
+            out[q, o, 4] = 0.0
+            out[q, o, 5] = 0.0
+    for p in range(centres.shape[0]):
+        q0, q1 = start[p], start[p + 1]
+        if q0 == q1:
+            continue
+        cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
+        c, s = cos[p], sin[p]
+        for k in range(pts.shape[0]):
+            rx, ry, rz = pts[k, 0] - cx, pts[k, 1] - cy, pts[k, 2] - cz
+            i, j, m, lx = _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz)
+            if i < 0:
+                continue
+            near = np.sqrt(rx * rx + ry * ry) < near_r
+            seg = owner[k]
+            for q in range(q0, q1):
+                if member[q, seg]:
+                    for o in range(n_open):
+                        v = values[codes[i, j, m, o, 1]]
+                        if v < out[q, o, 2]:
+                            out[q, o, 2] = v
+                elif near:
+                    between = abs(lx) < half[q]
+                    path = 1 if between else 0
+                    for o in range(n_open):
+                        v = values[codes[i, j, m, o, path]]
+                        if v < out[q, o, 0]:
+                            out[q, o, 0] = v
+                        if not between:
+                            d = values[codes[i, j, m, o, 1]]
+                            if d < out[q, o, 3]:
+                                out[q, o, 3] = d
+                        if v < 0.0:
+                            out[q, o, 4] += 1.0
+                            if rz > out[q, o, 5]:
+                                out[q, o, 5] = rz
+        for k in range(fixed.shape[0]):
+            rx, ry, rz = fixed[k, 0] - cx, fixed[k, 1] - cy, fixed[k, 2] - cz
+            if not np.sqrt(rx * rx + ry * ry) < near_r:
+                continue
+            i, j, m, lx = _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz)
+            if i < 0:
+                continue
+            for q in range(q0, q1):
+                path = 1 if abs(lx) < half[q] else 0
+                for o in range(n_open):
+                    v = values[codes[i, j, m, o, path]]
+                    if v < out[q, o, 1]:
+                        out[q, o, 1] = v
+
+
+def pose_values(
+    belief: Belief,
+    candidates: PoseCandidates,
+    utility: PoseUtility | None = None,
+    *,
+    hstar: bool = False,
+    max_spread: float = MAX_SPREAD,
+) -> np.ndarray:
+    """(k,) the value of every candidate pose: Eq. 3 over poses, ``EU(a) = sum over the
+    hypotheses o holding the patch under a's centre of existence(o) * U(o, a)``; with
+    ``hstar``, Eq. 2 over poses: ``U(o*, a)`` with o* the most likely composition's object
+    holding that patch. A pose over no patch is worth 0.
+
+    Args:
+        belief: The belief.
+        candidates: Its :func:`pose_candidates` (or any poses of the same belief).
+        utility: U(o, a) (``None``: :class:`GeometryPoseUtility`, the shipped model).
+        hstar: Value under the most likely composition alone.
+        max_spread: The hand's limit (metres) in the validity rule.
+
+    Raises:
+        ValueError: If the utility returns values of another shape, NaN or outside [0, 1].
+    """
+    pairs = pose_pairs(belief, candidates, hstar=hstar, max_spread=max_spread)
+    if utility is None:
+        utility = GeometryPoseUtility()
+    u = check_values(utility(pairs), len(pairs), type(utility).__qualname__)
+    weight = u if hstar else pairs.existence * u
+    return np.bincount(pairs.candidate, weights=weight, minlength=len(candidates)).astype(
+        np.float64
+    )
+
+
+def _check_min_value(min_value: float) -> float:
+    if (
+        isinstance(min_value, bool)
+        or not isinstance(min_value, int | float | np.floating)
+        or not 0.0 <= float(min_value) <= 1.0
+    ):
+        raise ValueError(f"min_value={min_value!r} must be a number in [0, 1]")
+    return float(min_value)
+
+
+class BestGrasp(Agent):
+    """Eq. 3 over grasp poses: the candidate pose of largest EU (:func:`pose_values`); stops
+    only when no candidate's EU reaches ``min_value``.
+
+    Args:
+        sampler_config: ``sampler.SamplerConfig`` of :meth:`act`'s beliefs.
+        seed: Seed of the agent's generator (:meth:`act`'s belief seeds).
+        pipeline: The belief pipeline of :meth:`act`.
+        min_value: Stop when the best EU is below this (in [0, 1]).
+        utility: U(o, a) (``None``: the shipped model on the pose's geometry).
+        max_part: Largest connected part of an invalid hypothesis grasps are planned on.
+
+    Raises:
+        ValueError: For ``min_value`` outside [0, 1] or a ``utility`` that is not callable.
+    """
+
+    name = "best-grasp"
+    hstar = False
+
+    def __init__(
+        self,
+        sampler_config: SamplerConfig | None = None,
+        seed: int = 0,
+        *,
+        pipeline: BeliefPipeline | None = None,
+        min_value: float = DEFAULT_MIN_VALUE,
+        utility: PoseUtility | None = None,
+        max_part: int = MAX_PART,
+    ) -> None:
+        super().__init__(sampler_config, seed, pipeline=pipeline)
+        self.min_value = _check_min_value(min_value)
+        if utility is not None and not callable(utility):
+            raise ValueError(f"utility {utility!r} is not callable (a PoseUtility)")
+        self.utility = GeometryPoseUtility() if utility is None else utility
+        if isinstance(max_part, bool) or not isinstance(max_part, int) or max_part < 1:
+            raise ValueError(f"max_part={max_part!r} must be a positive integer")
+        self.max_part = max_part
+
+    def decide(self, belief: Belief) -> Decision:
+        spread = self.pipeline.max_spread
+        cands = pose_candidates(belief, max_part=self.max_part, max_spread=spread)
+        n = len(cands)
+        if not n:
+            return Decision.finish(self.name, "no candidate grasp pose", n_candidates=0)
+        values = pose_values(belief, cands, self.utility, hstar=self.hstar, max_spread=spread)
+        best = int(np.argmax(values))
+        value = float(values[best])
+        what = "U under h*" if self.hstar else "EU"
+        if not value >= self.min_value:
+            return Decision.finish(
+                self.name,
+                f"no candidate's {what} reaches min_value={self.min_value:g} (best {value:.3f} "
+                f"of {n} candidates)",
+                n_candidates=n,
+            )
+        p = int(cands.pose[best])
+        h = int(cands.hypothesis[p])
+        segments = cands.source[p]
+        existence = float(belief.hypotheses[h].probability) if h >= 0 else 0.0
+        kind = f"hypothesis {h}" if h >= 0 else f"part {sorted(segments)}"
+        return Decision(
+            agent=self.name,
+            action=cands.commands[best].copy(),
+            hypothesis=h,
+            segments=segments,
+            existence=existence,
+            success=value,
+            expected_utility=value,
+            reason=f"max {what} {value:.3f} of {n} candidates (planned on {kind})",
+            n_candidates=n,
+        )
+
+
+class BestGraspHstar(BestGrasp):
+    """Eq. 2 over grasp poses: ``best-grasp``'s candidates valued under the most likely
+    composition h* alone, ``U(o*, a)`` with o* h*'s object holding the patch under a."""
+
+    name = "best-grasp-hstar"
+    hstar = True
+
+
+def candidate_summary(candidates: PoseCandidates) -> dict[str, int]:
+    """Counts of a candidate set: poses, candidates, and those planned on parts."""
+    return {
+        "poses": int(len(candidates.poses)),
+        "candidates": int(len(candidates)),
+        "part_poses": int(np.count_nonzero(candidates.hypothesis < 0)),
+    }
