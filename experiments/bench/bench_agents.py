@@ -2,6 +2,13 @@
 
     python -m experiments.bench.bench_agents            # 8 scenes, the paper's sampler settings
     python -m experiments.bench.bench_agents --scenes 20
+    python -m experiments.bench.bench_agents --poses --scenes 8     # best-grasp's decision
+    python -m experiments.bench.bench_agents --poses --perception osd --env palette=1 layout=bin
+
+``--poses``: on each belief (the paper's sampler settings, not timed) best-object decides,
+``agents.poses.pose_candidates`` ("framing") and ``agents.poses.pose_values`` run, and
+best-grasp decides, each ``--repeats`` times (the fastest kept); the medians over the scenes
+and best-grasp's decision as a ratio of best-object's in the same run.
 
 Each scene is reset once (not timed), then one belief is built at the paper's sampler settings
 and every rule decides on it. Reported: median and 90th percentile per stage, and the share of
@@ -18,7 +25,9 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers BrickPile-v0)
-from agents import build_belief, load_grasp_model, make_agent
+from agents import BeliefPipeline, build_belief, load_grasp_model, make_agent
+from agents.poses import candidate_summary, pose_candidates, pose_values
+from experiments.compare import parse_literal
 from perception import load_default_model
 from sampler import SamplerConfig
 
@@ -28,7 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--bricks", type=int, default=12)
+    parser.add_argument("--poses", action="store_true", help="time best-grasp (see above)")
+    parser.add_argument("--repeats", type=int, default=3, help="--poses: repeats per belief")
+    parser.add_argument("--perception", default="sim", help="--poses: the segmenter")
+    parser.add_argument("--env", nargs="*", default=[], help="--poses: KEY=VALUE env options")
     args = parser.parse_args(argv)
+    if args.poses:
+        return poses(args)
 
     config = SamplerConfig()
     model, utility = load_default_model(), load_grasp_model()
@@ -73,6 +88,59 @@ def main(argv: list[str] | None = None) -> int:
     for key in ("segments", "hypotheses", "cftp_horizon", "n_generated"):
         vals = np.array([r[key] for r in rows])
         print(f"{key:<12} median {np.median(vals):.0f}, max {vals.max():.0f}")
+    return 0
+
+
+def _fastest(fn, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def poses(args: argparse.Namespace) -> int:
+    """``--poses``: best-grasp's decision against best-object's on the same beliefs."""
+    options = {}
+    for item in args.env:
+        key, _, value = item.partition("=")
+        options[key] = parse_literal(value)
+    env = gym.make("BrickPile-v0", **options)
+    pipeline = BeliefPipeline(segmenter=args.perception)
+    best_object, best_grasp = make_agent("best-object"), make_agent("best-grasp")
+    obs, info = env.reset(seed=10_000)  # warm-up: numba kernels, finger tables
+    best_grasp.decide(pipeline.build(obs, info, 0))
+    rows = []
+    for s in range(args.scenes):
+        obs, info = env.reset(seed=args.seed + s)
+        belief = pipeline.build(obs, info, s)
+        cands = pose_candidates(belief)
+        rows.append(
+            {
+                "best_object": _fastest(lambda b=belief: best_object.decide(b), args.repeats),
+                "framing": _fastest(lambda b=belief: pose_candidates(b), args.repeats),
+                "values": _fastest(lambda b=belief, c=cands: pose_values(b, c), args.repeats),
+                "best_grasp": _fastest(lambda b=belief: best_grasp.decide(b), args.repeats),
+                "hypotheses": len(belief.hypotheses),
+                "segments": belief.graph.n_segments,
+                **candidate_summary(cands),
+            }
+        )
+    env.close()
+    med = {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
+    print(f"# {platform.processor() or platform.machine()}, {args.scenes} scenes, {args.env}")
+    print(
+        f"median per belief: {med['segments']:.0f} segments, {med['hypotheses']:.0f} hypotheses, "
+        f"{med['poses']:.0f} poses ({med['part_poses']:.0f} on parts), "
+        f"{med['candidates']:.0f} candidates"
+    )
+    print("| stage | median ms | max ms |")
+    print("|---|---:|---:|")
+    for key in ("best_object", "framing", "values", "best_grasp"):
+        print(f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} |")
+    ratio = med["best_grasp"] / med["best_object"]
+    print(f"best-grasp / best-object decision (medians): {ratio:.0f}x")
     return 0
 
 
