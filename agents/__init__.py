@@ -29,6 +29,7 @@ or by name through the ``brickpile.agents`` entry-point group of an installed pa
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
@@ -53,7 +54,13 @@ from agents.tracking import (
     episode_pipeline,
 )
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
-from brickpile.plugins import entry_point_names, entry_point_target, import_target
+from brickpile.plugins import (
+    describe_source,
+    entry_point_names,
+    entry_point_target,
+    file_digest,
+    import_target,
+)
 
 _REGISTRY: dict[str, Callable[..., DecisionRule]] = {}
 
@@ -106,18 +113,82 @@ def agent_factory(name: str) -> Callable[..., DecisionRule]:
     )
 
 
+OFFERED_KWARGS = ("seed", "sampler_config")
+"""Keyword arguments :func:`make_agent` passes only to a factory that takes them: every
+run offers them, and an agent without randomness or sampler settings (a plain class with
+``name`` and ``decide``) need not accept them."""
+
+
+def _accepted(factory: Callable[..., Any], kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` without the :data:`OFFERED_KWARGS` that ``factory``'s signature lacks."""
+    import inspect
+
+    try:
+        params = inspect.signature(factory).parameters.values()
+    except (TypeError, ValueError):  # no signature to read (a builtin): pass everything
+        return kwargs
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return kwargs
+    names = {p.name for p in params if p.kind is not p.VAR_POSITIONAL}
+    return {k: v for k, v in kwargs.items() if k in names or k not in OFFERED_KWARGS}
+
+
 def make_agent(name: str, **kwargs: Any) -> DecisionRule:
     """Create an agent by registered name, import path ``module:Attribute`` or entry point.
 
     Args:
         name: One of :func:`available_agents`, or e.g. ``"my_module:TallestFirst"``.
         **kwargs: Passed to the agent's factory (e.g. ``seed``, ``sampler_config``, and
-            ``path`` for the learned ones).
+            ``path`` for the learned ones); ``seed`` and ``sampler_config`` only when the
+            factory takes them (:data:`OFFERED_KWARGS`).
 
     Raises:
         ValueError: For an unknown name or an import path that does not resolve.
     """
-    return agent_factory(name)(**kwargs)
+    factory = agent_factory(name)
+    return factory(**_accepted(factory, kwargs))
+
+
+def describe_agent(agent: DecisionRule, spec: str | None = None) -> dict[str, Any]:
+    """What a run records of an agent, JSON-ready (``agents.json`` of a run directory).
+
+    The agent's own ``describe()`` when it has one (the learned agents: their model file and
+    its SHA-256); for brickpile's own rules their class (the code's commit is in ``env.json``);
+    for any other agent its qualified name and the digest of the source file defining it (and
+    of its factory's, when a function made it), so that an edited agent is noticed on resume.
+    ``spec`` is the name the agent was made by (``make_agent``'s ``name``).
+    """
+    describe = getattr(agent, "describe", None)
+    if callable(describe):
+        record = dict(describe())
+    else:
+        record = describe_source(agent)
+        if not record["kind"].startswith(f"{__name__}."):
+            factory = agent_factory(spec) if spec is not None else None
+            if factory is not None and not isinstance(factory, type):
+                record["factory"] = describe_source(factory)
+        else:
+            record.pop("source_sha256", None)
+    record["name"] = getattr(agent, "name", spec)
+    if spec is not None:
+        record["spec"] = spec
+    return record
+
+
+def describe_utility(utility: Utility | None) -> dict[str, Any]:
+    """What a run records of its U(h, a): the shipped grasp-success model file and its SHA-256
+    (``None``: the model :func:`load_grasp_model` loads), or a custom utility's own
+    ``describe()``, else its qualified name and source digest."""
+    if utility is None:
+        from importlib import resources
+
+        from agents.utility import DEFAULT_MODEL_FILE
+
+        path = Path(str(resources.files(__name__).joinpath(DEFAULT_MODEL_FILE)))
+        return {"kind": "agents.utility:GraspSuccessModel", "model": path.name,
+                "model_sha256": file_digest(path)}  # fmt: skip
+    describe = getattr(utility, "describe", None)
+    return dict(describe()) if callable(describe) else describe_source(utility)
 
 
 def _policy_factory(algo: str) -> Callable[..., DecisionRule]:
@@ -178,6 +249,8 @@ __all__ = [
     "agent_factory",
     "available_agents",
     "build_belief",
+    "describe_agent",
+    "describe_utility",
     "episode_pipeline",
     "load_detector",
     "load_grasp_model",

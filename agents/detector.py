@@ -627,6 +627,21 @@ class LearnedGrasp(Agent):
             raise ValueError(f"threshold={threshold} is outside [0, 1]")
         self.threshold = self.model.threshold if threshold is None else float(threshold)
 
+    def describe(self) -> dict[str, Any]:
+        """What a run records of this agent: the detector's metadata file (its name when
+        shipped, else its path), the SHA-256 of the metadata file and of the weights, the
+        image size it was trained on and the stop threshold."""
+        meta_path = Path(self.model.meta["file"])
+        shipped = meta_path == Path(str(resources.files("agents").joinpath(DEFAULT_MODEL_FILE)))
+        return {
+            "kind": "agents.detector:LearnedGrasp",
+            "path": meta_path.name if shipped else str(meta_path),
+            "model_sha256": file_digest(meta_path),
+            "weights_sha256": self.model.meta.get("sha256"),
+            "image_size": self.model.meta["image_size"],
+            "threshold": self.threshold,
+        }
+
     def decide(self, belief: Belief) -> Decision:
         if belief.frame is None:
             raise ValueError("learned-grasp decides on belief.frame, which this belief lacks")

@@ -216,8 +216,27 @@ class PolicyAgent(Agent):
         if not path.exists():
             raise ValueError(f"no trained {algo} model at {path}")
         self.name = algo
-        self.model = classes[algo].load(path, device="cpu")
+        self.path = path
+        try:
+            self.model = classes[algo].load(path, device="cpu")
+        except Exception as exc:  # sb3 fails in many ways on a file of another algorithm
+            raise ValueError(
+                f"cannot load {path} as a {algo} model ({type(exc).__name__}: {exc}); was it "
+                f"saved by experiments.train.baseline --algo {algo}?"
+            ) from None
         self._k = int(self.model.action_space.n) - 1
+
+    def describe(self) -> dict[str, Any]:
+        """What a run records of this agent: its algorithm, model file and the file's SHA-256
+        (a resumed run whose model file changed is refused)."""
+        from brickpile.plugins import file_digest
+
+        return {
+            "kind": "agents.learned:PolicyAgent",
+            "algo": self.name,
+            "path": str(self.path),
+            "model_sha256": file_digest(self.path.resolve()),
+        }
 
     def decide(self, belief: Belief) -> Decision:
         table, index = belief_features(belief, self._k)

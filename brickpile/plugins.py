@@ -8,8 +8,11 @@ group. This module resolves the last two; each kind keeps its own registry.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import inspect
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Any
 
 
@@ -49,3 +52,25 @@ def entry_point_target(group: str, name: str) -> Any | None:
         if ep.name == name:
             return ep.load()
     return None
+
+
+def file_digest(path: str | Path) -> str:
+    """SHA-256 hex digest of a file's bytes, read now (a file may change between two runs of
+    one process: a model saved again, a source edited)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def describe_source(target: Any) -> dict[str, Any]:
+    """What a run records of a plug-in's code: ``kind``, the qualified name
+    ``module:QualName`` of ``target`` (a function or class, else the class of the instance),
+    and ``source_sha256``, the digest of the file defining it (left out when there is none, as
+    for a class made at run time), so that an edited plug-in is noticed on resume."""
+    kind = target if inspect.isfunction(target) or inspect.isclass(target) else type(target)
+    record: dict[str, Any] = {"kind": f"{kind.__module__}:{kind.__qualname__}"}
+    try:
+        source = inspect.getsourcefile(kind)
+    except TypeError:
+        source = None
+    if source and Path(source).is_file():
+        record["source_sha256"] = file_digest(source)
+    return record

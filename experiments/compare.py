@@ -372,11 +372,11 @@ def _main(argv: Sequence[str] | None) -> int:
     except KeyboardInterrupt:
         print(interrupted_message(args.out), file=sys.stderr)
         return 130
-    except (EpisodeFailed, ValueError) as exc:
+    except EpisodeFailed as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    except OSError as exc:  # e.g. the disk filled up or --out became read-only meanwhile
-        print(f"error: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:  # a refusal (e.g. a resume with other settings, a
+        print(f"error: {exc}", file=sys.stderr)  # damaged file), or --out unwritable meanwhile
         return 2
     if report.repaired:
         print(f"repaired: moved {len(report.repaired)} damaged episode(s) aside and played them")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium
@@ -18,7 +18,14 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import envs  # noqa: F401  (registers BrickPile-v0)
-from agents import Belief, Decision, episode_pipeline, make_agent
+from agents import (
+    Belief,
+    Decision,
+    describe_agent,
+    describe_utility,
+    episode_pipeline,
+    make_agent,
+)
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from agents.tracking import same_grasp
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
@@ -343,6 +350,19 @@ def _decision_row(
         row[f"cf_{name}_eu"] = float(other.expected_utility)
         row[f"cf_{name}_same"] = describe(other, belief) == row["segments"]
     return row
+
+
+def agents_record(config: RunConfig, specs: Sequence[EpisodeSpec]) -> dict[str, Any]:
+    """What a run's ``agents.json`` holds: every agent of ``specs`` as
+    ``agents.describe_agent`` records it (made as the episodes make it: a learned agent's
+    model file and SHA-256, a custom agent's qualified name and source digest) and the
+    utility of the run's pipeline (``agents.describe_utility``: the shipped model's digest)."""
+    kwargs = {name: spec.kwargs_for(name) for spec in specs for name in spec.agents}
+    agents = {
+        name: describe_agent(make_agent(name, seed=0, sampler_config=config.sampler, **kw), name)
+        for name, kw in kwargs.items()
+    }
+    return {"agents": agents, "utility": describe_utility(config.pipeline().utility)}
 
 
 EPISODE_BLAS_THREADS = 1

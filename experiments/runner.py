@@ -32,7 +32,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from experiments import store
-from experiments.episode import run_episode
+from experiments.episode import agents_record, run_episode
 from experiments.protocol import EpisodeSpec, RunConfig
 
 Worker = Callable[[RunConfig, EpisodeSpec], tuple[dict[str, Any], dict[str, np.ndarray]]]
@@ -322,12 +322,21 @@ def play_tasks(
 
 
 def pending_tasks(
-    config: RunConfig, specs: Sequence[EpisodeSpec], out: Path, *, repair: bool = False
+    config: RunConfig,
+    specs: Sequence[EpisodeSpec],
+    out: Path,
+    *,
+    repair: bool = False,
+    agents: dict[str, Any] | None = None,
 ) -> tuple[list[Task], tuple[str, ...], tuple[str, ...]]:
     """Prepare ``out`` for ``specs`` and split them into what to play and what is stored.
 
+    ``agents`` is the run's ``agents.json`` record (:func:`experiments.episode.agents_record`;
+    ``None``: none is written or checked, for episode functions that make no agents).
+
     Raises:
-        ValueError: For repeated episodes or an ``out`` made with other settings.
+        ValueError: For repeated episodes; ``store.RunRefused`` for an ``out`` made with other
+            settings, perception, agents or environment.
         store.DamagedRunError: For damaged episode files (``repair=False``), naming them.
 
     Returns:
@@ -337,7 +346,7 @@ def pending_tasks(
     if len(set(keys)) != len(keys):
         raise ValueError("the same episode is requested twice")
     out = Path(out)
-    store.prepare_out(out, config)
+    store.prepare_out(out, config, agents)
     repaired: tuple[str, ...] = ()
     if repair:
         repaired = tuple(store.repair(out))
@@ -379,14 +388,17 @@ def run_episodes(
         A :class:`RunReport` whose tables cover every episode stored in ``out``.
 
     Raises:
-        ValueError: For ``jobs < 1``, repeated episodes, or an ``out`` made with other settings.
+        ValueError: For ``jobs < 1``, repeated episodes, or an ``out`` made with other settings
+            (``store.RunRefused``; with the run's own episode function, also other agents:
+            ``agents.json``).
         store.DamagedRunError: For damaged episode files without ``repair``.
         EpisodeFailed: If an episode failed (the finished ones stay stored).
     """
     if jobs is not None and jobs < 1:
         raise ValueError(f"jobs={jobs} must be at least 1")
     t0 = time.perf_counter()
-    todo, skipped, repaired = pending_tasks(config, specs, out, repair=repair)
+    agents = agents_record(config, specs) if worker is None else None
+    todo, skipped, repaired = pending_tasks(config, specs, out, repair=repair, agents=agents)
     ran = play_tasks(
         todo,
         jobs=jobs,

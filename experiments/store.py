@@ -48,6 +48,15 @@ CONFIG_FILE = "config.json"
 PERCEPTION_FILE = "perception.json"
 """The resolved segmenter of a run (``agents.BeliefPipeline.describe``)."""
 
+AGENTS_FILE = "agents.json"
+"""What a run's agents and utility are (``experiments.episode.agents_record``): every agent's
+kind, a learned agent's model file and SHA-256, a custom agent's source digest, the utility
+file's digest."""
+
+IGNORED_ON_RESUME = frozenset({"path"})
+"""Keys of ``agents.json`` records that a resume may change: where a model file is (its
+SHA-256 says which model it is)."""
+
 ENV_FILE = "env.json"
 EPISODES_CSV = "episodes.csv"
 DECISIONS_CSV = "decisions.csv"
@@ -156,32 +165,69 @@ def check_out(out: Path) -> None:
     _probe_writable(parent)
 
 
-def prepare_out(out: Path, config: RunConfig) -> None:
-    """Create ``out`` and its ``config.json``, or check that an existing run used ``config``.
+class RunRefused(ValueError):
+    """``out`` holds episodes played with other settings, perception, agents or environment:
+    resuming would mix two runs in one (the commands exit with status 2)."""
+
+
+def prepare_out(out: Path, config: RunConfig, agents: Mapping[str, Any] | None = None) -> None:
+    """Create ``out`` and its records, or check that the run stored there is this one.
+
+    The records are ``config.json``, ``env.json``, ``perception.json`` and, when ``agents`` is
+    given, ``agents.json`` (:func:`experiments.episode.agents_record`). Every record is made
+    (and every check done) before any is written. A directory holding no finished episode
+    (files or table rows) is a new run: its records are written again, whatever they said.
 
     Raises:
-        ValueError: If ``out`` holds a run made with different settings (mixing them would
-            corrupt the comparison); the message lists every differing setting. Also if
-            ``out`` cannot hold a run (:func:`check_out`).
-        DamagedRunError: If ``config.json`` cannot be read.
+        RunRefused: If ``out`` holds episodes of a run made with other settings, perception,
+            agents (a model file or custom agent's source that changed) or environment
+            arguments (mixing them would corrupt the comparison), listing every difference.
+            Also ``ValueError`` if ``out`` cannot hold a run (:func:`check_out`).
+        DamagedRunError: If a record of a run with episodes cannot be read.
     """
     out = Path(out)
     check_out(out)
-    (out / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
-    if (out / CONFIG_FILE).exists():
+    env = env_record(config)
+    perception = _perception_record(config)
+    resuming = (out / CONFIG_FILE).exists() and bool(done_keys(out))
+    if resuming:
         old = load_config(out)
         if old != config:
-            raise ValueError(
+            raise RunRefused(
                 f"{out} holds a run made with other settings "
                 f"({_config_differences(old, config)}); use another --out, or the stored "
                 "settings to resume it"
             )
-        _check_env_record(out, config)
-        _check_perception_record(out, config)
-        return
-    atomic_write_text(out / CONFIG_FILE, config.to_json() + "\n")
-    _check_env_record(out, config)
-    _check_perception_record(out, config)
+        _check_env_record(out, env)
+        _check_perception_record(out, perception)
+        if agents is not None:
+            agents = _check_agents_record(out, agents)
+    (out / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
+    written = {
+        CONFIG_FILE: config.to_json(),
+        ENV_FILE: _json(env),
+        PERCEPTION_FILE: _json(perception),
+    }
+    if agents is not None:
+        written[AGENTS_FILE] = _json(agents)
+    for name, text in written.items():
+        path = out / name
+        if resuming and path.exists() and name != AGENTS_FILE:
+            continue  # checked above; agents.json gains the agents new to the run
+        atomic_write_text(path, text + "\n")
+
+
+def _json(record: Any) -> str:
+    return json.dumps(record, sort_keys=True, indent=2, default=_to_native)
+
+
+def _read_record(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DamagedRunError(
+            f"{path} is damaged ({exc}); delete it to have it written again", (path,)
+        ) from None
 
 
 def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
@@ -195,30 +241,65 @@ def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
     return [] if old == new else [f"{prefix.rstrip('.')}: stored {old!r}, now {new!r}"]
 
 
-def _check_perception_record(out: Path, config: RunConfig) -> None:
-    """Write ``perception.json`` (the resolved segmenter: name, settings, model digest), or
-    check that the stored one describes the same perception.
+def _perception_record(config: RunConfig) -> dict[str, Any]:
+    """What ``perception.json`` holds: the resolved segmenter (name, settings, model digest)."""
+    return json.loads(json.dumps(config.pipeline().describe()["perception"], default=_to_native))
+
+
+def _check_perception_record(out: Path, record: Mapping[str, Any]) -> None:
+    """Check that a stored ``perception.json`` (if any) describes the same perception.
 
     Raises:
-        ValueError: If the run's segmenter resolves to other settings or another model than
+        RunRefused: If the run's segmenter resolves to other settings or another model than
             when the run started, naming each difference.
     """
     path = Path(out) / PERCEPTION_FILE
-    record = json.loads(json.dumps(config.pipeline().describe()["perception"], default=_to_native))
     if not path.exists():
-        atomic_write_text(path, json.dumps(record, sort_keys=True, indent=2) + "\n")
         return
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DamagedRunError(
-            f"{path} is damaged ({exc}); delete it to have it written again", (path,)
-        ) from None
-    diffs = _differences(old, record)
+    diffs = _differences(_read_record(path), record)
     if diffs:
-        raise ValueError(
+        raise RunRefused(
             f"{out} was played with other perception ({'; '.join(diffs)}); use another --out"
         )
+
+
+def _check_agents_record(out: Path, record: Mapping[str, Any]) -> dict[str, Any]:
+    """Check the agents and utility of a resumed run against its ``agents.json`` (if any).
+
+    Agents new to the run are no difference (a run may be extended with more agents); an
+    agent of both must be the same (kind, model digest, source digest, settings: anything
+    but :data:`IGNORED_ON_RESUME`), and so must the utility.
+
+    Returns:
+        The record to store: the stored agents and the new ones.
+
+    Raises:
+        RunRefused: Naming each difference, e.g. ``agents.ppo.model_sha256: stored '3f..',
+            now '9c..'``.
+    """
+    path = Path(out) / AGENTS_FILE
+    new = json.loads(json.dumps(record, default=_to_native))
+    if not path.exists():
+        return new
+    old = _read_record(path)
+    old_agents = old.get("agents", {}) if isinstance(old, dict) else {}
+
+    def kept(rec: Any) -> Any:
+        return {k: v for k, v in rec.items() if k not in IGNORED_ON_RESUME}
+
+    diffs = [
+        d
+        for name, rec in new.get("agents", {}).items()
+        if name in old_agents
+        for d in _differences(kept(old_agents[name]), kept(rec), f"agents.{name}.")
+    ]
+    diffs += _differences(old.get("utility"), new.get("utility"), "utility.")
+    if diffs:
+        raise RunRefused(
+            f"{out} was played with other agents or utility ({'; '.join(diffs)}); use "
+            "another --out, or restore what the run was played with"
+        )
+    return {**old, **new, "agents": {**old_agents, **new.get("agents", {})}}
 
 
 def package_versions() -> dict[str, str | None]:
@@ -315,17 +396,16 @@ def _env_defaults() -> dict[str, Any]:
     return {p.name: p.default for p in params if p.default is not inspect.Parameter.empty}
 
 
-def _check_env_record(out: Path, config: RunConfig) -> None:
-    """Write ``env.json``, or check that the stored one has the same resolved arguments.
+def _check_env_record(out: Path, record: Mapping[str, Any]) -> None:
+    """Check that a stored ``env.json`` (if any) has the same resolved arguments as
+    ``record`` (:func:`env_record`); warn when its package versions differ.
 
     Raises:
-        ValueError: If the environment's defaults changed since the run started (resuming
+        RunRefused: If the environment's defaults changed since the run started (resuming
             would mix two environments in one run), naming each differing argument.
     """
     path = Path(out) / ENV_FILE
-    record = env_record(config)
     if not path.exists():
-        atomic_write_text(path, json.dumps(record, sort_keys=True, indent=2) + "\n")
         return
     try:
         old = json.loads(path.read_text(encoding="utf-8"))["kwargs"]
@@ -345,7 +425,7 @@ def _check_env_record(out: Path, config: RunConfig) -> None:
     ]
     check_versions(out)
     if diffs:
-        raise ValueError(
+        raise RunRefused(
             f"{out} was played with other environment arguments ({'; '.join(diffs)}): the "
             "defaults changed since the run started; use another --out"
         )
@@ -373,8 +453,11 @@ def stored_protocol(out: Path) -> int:
     """The protocol version a run in ``out`` was made with, the one a resume must keep:
     ``config.json``'s ``protocol`` (:data:`~experiments.protocol.LEGACY_PROTOCOL` when it has
     none), or :data:`~experiments.protocol.PROTOCOL` for a new run (no readable
-    ``config.json``; a damaged one is named by :func:`prepare_out`)."""
+    ``config.json``, or no finished episode: :func:`prepare_out` writes its records anew; a
+    damaged one is named by :func:`prepare_out`)."""
     path = Path(out) / CONFIG_FILE
+    if not done_keys(out):
+        return PROTOCOL
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError, UnicodeDecodeError):

@@ -60,6 +60,7 @@ from experiments.compare import (
     interrupted_message,
     show_version_warnings,
 )
+from experiments.episode import agents_record
 from experiments.protocol import RUN_FIELDS, EpisodeSpec, RunConfig, episode_specs
 from experiments.runner import EpisodeFailed, pending_tasks, play_tasks
 from experiments.stats import analyse
@@ -338,7 +339,13 @@ def _main(argv: Sequence[str] | None) -> int:
         for cond in selected:
             # A condition resumed keeps the belief-seed keying it was made with.
             config = replace(cond.config, protocol=store.stored_protocol(out / cond.name))
-            todo, _, _ = pending_tasks(config, cond.specs, out / cond.name, repair=args.repair)
+            todo, _, _ = pending_tasks(
+                config,
+                cond.specs,
+                out / cond.name,
+                repair=args.repair,
+                agents=agents_record(config, cond.specs),
+            )
             pending.append(todo)
         tasks = _interleaved(pending)
         total = sum(len(c.specs) for c in selected)
@@ -360,11 +367,11 @@ def _main(argv: Sequence[str] | None) -> int:
         kept = sum(len(store.finished_keys(folder)) for _, folder in dirs)
         print(interrupted_message(out, kept), file=sys.stderr)
         return 130
-    except (EpisodeFailed, ValueError) as exc:
+    except EpisodeFailed as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    except OSError as exc:  # e.g. the disk filled up or --out became read-only meanwhile
-        print(f"error: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:  # a refusal (e.g. a resume with other settings, a
+        print(f"error: {exc}", file=sys.stderr)  # damaged file), or --out unwritable meanwhile
         return 2
     print(
         f"{len(ran)} episodes played, {total - len(tasks)} already stored; "

@@ -19,7 +19,6 @@ refused with a ``ValueError`` naming the segmenter and the field.
 
 from __future__ import annotations
 
-import hashlib
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,7 +28,13 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from brickpile.plugins import entry_point_names, entry_point_target, import_target
+from brickpile.plugins import (
+    describe_source,
+    entry_point_names,
+    entry_point_target,
+    import_target,
+)
+from brickpile.plugins import file_digest as _file_digest
 from perception.config import DEFAULT_CONFIG, OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.graph import SegmentGraph
 from perception.model import MODEL_NAMES, PairModel, default_model_path, load_default_model
@@ -60,8 +65,8 @@ class Segmenter(Protocol):
 
 @cache
 def file_digest(path: str | Path) -> str:
-    """SHA-256 hex digest of a file's bytes (read once per process)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    """SHA-256 hex digest of a shipped model file (read once per process)."""
+    return _file_digest(path)
 
 
 @dataclass(frozen=True)
@@ -199,16 +204,7 @@ def describe_segmenter(segmenter: Segmenter, spec: str | None = None) -> dict[st
         record = dict(describe())
     else:
         kind = segmenter if inspect.isfunction(segmenter) else type(segmenter)
-        record = {
-            "name": spec or kind.__qualname__,
-            "kind": f"{kind.__module__}:{kind.__qualname__}",
-        }
-        try:
-            source = inspect.getsourcefile(kind)
-        except TypeError:
-            source = None
-        if source and Path(source).is_file():
-            record["source_sha256"] = file_digest(source)
+        record = {"name": spec or kind.__qualname__, **describe_source(kind)}
     if spec is not None:
         record["spec"] = spec
     return record

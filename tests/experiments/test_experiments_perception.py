@@ -51,7 +51,7 @@ def test_a_custom_segmenter_runs_in_the_workers_and_is_recorded(coin_flip_run):
 
 def test_a_resumed_run_with_other_perception_is_refused(coin_flip_run, capsys):
     args = ["--agents", "best-object", "--scenes", "2", "--out", str(coin_flip_run)]
-    assert compare.main([*args, *SMALL, "--perception", "sim"]) == 1
+    assert compare.main([*args, *SMALL, "--perception", "sim"]) == 2  # a refusal
     assert "perception: stored 'custom_segmenters:CoinFlip', requested 'sim'" in (
         capsys.readouterr().err
     )
@@ -61,7 +61,7 @@ def test_a_resumed_run_with_other_perception_is_refused(coin_flip_run, capsys):
         record = json.loads(saved)
         record["source_sha256"] = "0" * 64
         path.write_text(json.dumps(record))
-        assert compare.main([*args, *SMALL, "--perception", COIN_FLIP]) == 1
+        assert compare.main([*args, *SMALL, "--perception", COIN_FLIP]) == 2
         err = capsys.readouterr().err
         assert "other perception (source_sha256: stored '0000" in err
     finally:

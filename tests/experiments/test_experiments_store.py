@@ -37,12 +37,57 @@ def test_save_episode_is_atomic_and_marks_done(tmp_path):
     assert len(leftovers) == 1  # only the one planted above
 
 
+def _played(out, config=CONFIG):
+    """``out`` prepared for ``config`` and holding one finished episode."""
+    store.prepare_out(out, config)
+    record = {"episode": {"agent": "x", "scene": 0, "successes": 1}, "decisions": []}
+    store.save_episode(out, "x__s00000", record)
+
+
 def test_prepare_out_refuses_other_settings(tmp_path):
+    _played(tmp_path)
     store.prepare_out(tmp_path, CONFIG)
-    store.prepare_out(tmp_path, CONFIG)
-    with pytest.raises(ValueError, match="other settings"):
+    with pytest.raises(store.RunRefused, match="other settings"):
         store.prepare_out(tmp_path, RunConfig(seed=12, max_moves=3))
     assert store.load_config(tmp_path) == CONFIG
+
+
+def test_a_run_directory_without_episodes_takes_other_settings(tmp_path):
+    store.prepare_out(tmp_path, CONFIG)
+    other = RunConfig(seed=12, max_moves=3, env_kwargs={"palette": 1})
+    store.prepare_out(tmp_path, other)  # nothing played yet: a new run, every record anew
+    assert store.load_config(tmp_path) == other
+    assert json.loads((tmp_path / store.ENV_FILE).read_text())["kwargs"]["palette"] == 1
+    (tmp_path / store.EPISODES_CSV).write_text("agent,scene\nx,0\n")  # a table-only episode
+    with pytest.raises(store.RunRefused, match="other settings"):
+        store.prepare_out(tmp_path, CONFIG)
+
+
+def test_agents_json_refuses_a_changed_agent_and_takes_new_ones(tmp_path):
+    digest = {"kind": "m:A", "source_sha256": "a" * 64, "name": "a", "spec": "m:A"}
+    ppo = {"kind": "agents.learned:PolicyAgent", "path": "one.zip", "model_sha256": "1" * 64}
+    utility = {"kind": "agents.utility:GraspSuccessModel", "model_sha256": "u" * 64}
+    record = {"agents": {"m:A": digest, "ppo": ppo}, "utility": utility}
+    store.prepare_out(tmp_path, CONFIG, record)
+    store.save_episode(tmp_path, "x__s00000", {"episode": {}, "decisions": []})
+    moved = {**ppo, "path": "elsewhere/one.zip"}  # the same model at another path: the same
+    store.prepare_out(tmp_path, CONFIG, {**record, "agents": {"ppo": moved, "b": {"kind": "B"}}})
+    stored = json.loads((tmp_path / store.AGENTS_FILE).read_text())
+    assert set(stored["agents"]) == {"m:A", "ppo", "b"}  # the new agent is added
+    changed = {
+        "agents": {
+            "m:A": {**digest, "source_sha256": "b" * 64},
+            "ppo": {**ppo, "model_sha256": "2" * 64},
+        },
+        "utility": {**utility, "model_sha256": "v" * 64},
+    }
+    with pytest.raises(store.RunRefused) as refused:
+        store.prepare_out(tmp_path, CONFIG, changed)
+    message = str(refused.value)
+    assert f"agents.m:A.source_sha256: stored '{'a' * 64}', now '{'b' * 64}'" in message
+    assert f"agents.ppo.model_sha256: stored '{'1' * 64}', now '{'2' * 64}'" in message
+    assert f"utility.model_sha256: stored '{'u' * 64}', now '{'v' * 64}'" in message
+    assert json.loads((tmp_path / store.AGENTS_FILE).read_text()) == stored  # left as it was
 
 
 def test_tables_are_sorted_whatever_the_record_order():
@@ -231,7 +276,7 @@ def test_damaged_files_are_named_and_repair_replays_them(tmp_path):
 
 
 def test_damaged_config_is_named(tmp_path):
-    store.prepare_out(tmp_path, CONFIG)
+    _played(tmp_path)
     (tmp_path / store.CONFIG_FILE).write_text('{"seed": 1')
     with pytest.raises(store.DamagedRunError, match=r"config\.json is damaged .*original command"):
         store.prepare_out(tmp_path, CONFIG)
@@ -239,7 +284,7 @@ def test_damaged_config_is_named(tmp_path):
 
 def test_other_env_kwargs_are_refused_naming_them(tmp_path):
     rgb = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
-    store.prepare_out(tmp_path, RunConfig(env_kwargs={"palette": rgb, "layout": "bin"}))
+    _played(tmp_path, RunConfig(env_kwargs={"palette": rgb, "layout": "bin"}))
     # Read back from JSON (the tuples became lists): the same settings.
     store.prepare_out(
         tmp_path, RunConfig(env_kwargs={"layout": "bin", "palette": [[1, 0, 0], [0, 0, 1]]})
@@ -257,7 +302,7 @@ def test_env_json_records_every_resolved_argument_and_refuses_changed_defaults(t
     from envs import BrickPileEnv
 
     config = RunConfig(n_bricks=5, env_kwargs={"palette": 1})
-    store.prepare_out(tmp_path, config)
+    _played(tmp_path, config)
     record = json.loads((tmp_path / store.ENV_FILE).read_text())
     env = BrickPileEnv(**config.env_options())
     built = json.loads(json.dumps(env.config))
@@ -279,7 +324,7 @@ def test_env_json_records_every_resolved_argument_and_refuses_changed_defaults(t
 def test_env_json_records_package_versions_and_other_versions_warn(tmp_path):
     from importlib import metadata
 
-    store.prepare_out(tmp_path, CONFIG)
+    _played(tmp_path)
     record = json.loads((tmp_path / store.ENV_FILE).read_text())
     versions = dict(record["versions"])
     assert set(versions) == {"python", "blas", *store.RECORDED_PACKAGES}
