@@ -215,6 +215,7 @@ def test_a_resumed_run_keeps_its_protocol_unless_told(tmp_path):
     data = json.loads(compare.RunConfig().to_json())
     del data["protocol"]  # a run made before protocol versions
     (old / "config.json").write_text(json.dumps(data))
+    (old / "episodes.csv").write_text("agent,scene\nbest-object,0\n")  # a shipped run's table
     assert compare.parse(["--out", str(old)])[1].protocol == 1
     assert compare.parse(["--out", str(old), "--protocol", "2"])[1].protocol == 2
     assert compare.parse(["--out", str(new), "--protocol", "1"])[1].protocol == 1

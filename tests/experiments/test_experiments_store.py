@@ -396,9 +396,10 @@ def test_an_unusable_out_is_refused_before_anything_is_written(tmp_path, monkeyp
     assert not (tmp_path / "new").exists()
 
 
-def _legacy_run(out, config):
-    """A run folder as made before protocol versions: config.json without ``protocol``."""
-    store.prepare_out(out, config)
+def _legacy_run(out, config, specs):
+    """A run folder as made before protocol versions, holding ``specs``' episodes: config.json
+    without ``protocol``."""
+    run_episodes(config, specs, out, progress=False, worker=pure_episode)
     data = json.loads((out / store.CONFIG_FILE).read_text())
     del data["protocol"]
     (out / store.CONFIG_FILE).write_text(json.dumps(data, indent=2) + "\n")
@@ -417,7 +418,7 @@ def test_a_legacy_run_resumes_with_its_own_keying_and_refuses_the_new_one(tmp_pa
     specs = episode_specs(("a", "b"), 3)
     full = run_episodes(old, specs, tmp_path / "full", progress=False, worker=pure_episode)
     part = tmp_path / "part"
-    _legacy_run(part, old)
+    _legacy_run(part, old, specs[:1])
     assert store.stored_protocol(part) == 1 and store.load_config(part) == old
     run_episodes(old, specs[:3], part, progress=False, worker=pure_episode)
     with pytest.raises(ValueError, match="protocol: stored 1, requested 2"):
