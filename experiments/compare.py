@@ -143,6 +143,11 @@ def add_execution_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--traceback",
+        action="store_true",
+        help="print a failed episode's traceback (always kept in <run>/failed/<episode>.txt)",
+    )
 
 
 def _agent_kwargs(items: Sequence[str], agents: Sequence[str]) -> dict[str, dict[str, Any]]:
@@ -336,8 +341,12 @@ def check_agents(
     for name in agents:
         try:
             make_agent(name, seed=0, sampler_config=sampler_config, **kwargs.get(name, {}))
-        except (OSError, TypeError) as exc:
-            raise ValueError(f"agent {name!r} cannot be created: {exc}") from None
+        except ValueError:
+            raise
+        except Exception as exc:  # a user's agent may fail in any way: say whose it is
+            raise ValueError(
+                f"agent {name!r} cannot be created: {type(exc).__name__}: {exc}"
+            ) from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -373,6 +382,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print(interrupted_message(args.out), file=sys.stderr)
         return 130
     except EpisodeFailed as exc:
+        if args.traceback and exc.traceback_file is not None:
+            print(exc.traceback_file.read_text(encoding="utf-8"), file=sys.stderr, end="")
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except (ValueError, OSError) as exc:  # a refusal (e.g. a resume with other settings, a

@@ -28,6 +28,7 @@ from agents import (
 )
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from agents.tracking import same_grasp
+from brickpile.plugins import describe_source
 from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
 from sampler import CompositionDistribution, SamplerConvergenceWarning
 
@@ -365,6 +366,33 @@ def agents_record(config: RunConfig, specs: Sequence[EpisodeSpec]) -> dict[str, 
     return {"agents": agents, "utility": describe_utility(config.pipeline().utility)}
 
 
+class AgentFailed(RuntimeError):
+    """An agent's ``decide`` raised or returned something other than a ``Decision``; the
+    message names the agent (its name in the run and its class's import path), the episode
+    and the step."""
+
+
+def decide(name: str, agent: Any, belief: Belief, spec: EpisodeSpec, step: int) -> Decision:
+    """``agent.decide(belief)``, checked: what it raises or returns is blamed on it.
+
+    Raises:
+        AgentFailed: Naming ``name``, the agent's class, the episode and the step, with the
+            agent's exception as its cause.
+    """
+    kind = describe_source(agent)["kind"]
+    where = f"agent {name!r} ({kind}) in episode {spec.key}, step {step}"
+    try:
+        decision = agent.decide(belief)
+    except Exception as exc:
+        raise AgentFailed(f"{where}: decide raised {type(exc).__name__}: {exc}") from exc
+    if not isinstance(decision, Decision):
+        raise AgentFailed(
+            f"{where}: decide returned {decision!r}, not an agents.Decision (build one with "
+            "Decision.grasp or Decision.finish)"
+        )
+    return decision
+
+
 EPISODE_BLAS_THREADS = 1
 """BLAS/OpenMP threads while an episode plays. OpenBLAS splits a matrix product differently
 for different thread counts, which changes the last bits of the pair probabilities (measured:
@@ -428,7 +456,7 @@ def _play_episode(
             decisions, t_decide = {}, {}
             for name, agent in agents.items():
                 t0 = time.perf_counter()
-                decisions[name] = agent.decide(belief)
+                decisions[name] = decide(name, agent, belief, spec, turn.step)
                 t_decide[name] = time.perf_counter() - t0
             row = _decision_row(
                 spec, turn.step, turn.seed, belief, decisions, turn.bricks,

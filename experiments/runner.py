@@ -22,6 +22,7 @@ import signal
 import socket
 import threading
 import time
+import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,7 +115,26 @@ class RunReport:
 
 
 class EpisodeFailed(RuntimeError):
-    """An episode raised; the finished ones stay stored."""
+    """An episode raised; the finished ones stay stored.
+
+    Attributes:
+        traceback_file: Where the episode's traceback is kept (``store.failure_path``), or
+            ``None`` if it could not be written.
+    """
+
+    def __init__(self, message: str, traceback_file: Path | None = None) -> None:
+        super().__init__(message)
+        self.traceback_file = traceback_file
+
+
+def _failure(task: Task, exc: BaseException) -> str:
+    """The error text of a failed episode; its traceback is kept in the run directory."""
+    text = "".join(traceback.format_exception(exc))
+    try:
+        path = store.save_failure(task.out, task.spec.key, text)
+    except OSError:
+        return f"{exc} ({type(exc).__name__})"
+    return f"{exc} ({type(exc).__name__}; traceback in {path})"
 
 
 def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec) -> tuple[dict, dict]:
@@ -125,8 +145,14 @@ def _play(worker: Worker | None, config: RunConfig, spec: EpisodeSpec) -> tuple[
 def _play_and_store(worker: Worker | None, task: Task) -> tuple[str, int]:
     """Play and store one episode (runs in a worker process)."""
     record, arrays = _play(worker, task.config, task.spec)
-    store.save_episode(task.out, task.spec.key, record, arrays)
+    _store(task, record, arrays)
     return task.spec.key, int(record["episode"]["successes"])
+
+
+def _store(task: Task, record: dict, arrays: dict) -> None:
+    """Store a finished episode; an earlier failure's traceback of it is then removed."""
+    store.save_episode(task.out, task.spec.key, record, arrays)
+    store.failure_path(task.out, task.spec.key).unlink(missing_ok=True)
 
 
 def _guarded(worker: Worker | None, task: Task) -> tuple[Task, str, int, str | None]:
@@ -134,7 +160,7 @@ def _guarded(worker: Worker | None, task: Task) -> tuple[Task, str, int, str | N
     try:
         key, successes = _play_and_store(worker, task)
     except Exception as exc:  # reported in the parent with the episode's key
-        return task, task.spec.key, -1, f"{exc} ({type(exc).__name__})"
+        return task, task.spec.key, -1, _failure(task, exc)
     return task, key, successes, None
 
 
@@ -252,9 +278,9 @@ def _ray(
             except Exception as exc:
                 for ref in pending:
                     ray.cancel(ref, force=True)
-                yield task, task.spec.key, -1, f"{exc} ({type(exc).__name__})"
+                yield task, task.spec.key, -1, _failure(task, exc)
                 return
-            store.save_episode(task.out, task.spec.key, record, arrays)
+            _store(task, record, arrays)
             yield task, task.spec.key, int(record["episode"]["successes"]), None
     finally:
         if started:
@@ -311,7 +337,11 @@ def play_tasks(
     try:
         for task, key, successes, error in results:
             if error is not None:
-                raise EpisodeFailed(f"episode {key} failed: {error} (run directory {task.out})")
+                path = store.failure_path(task.out, key)
+                raise EpisodeFailed(
+                    f"episode {key} failed: {error} (run directory {task.out})",
+                    path if path.exists() else None,
+                )
             ran.append(key)
             bar.set_postfix_str(f"{key}: {successes} moved")
             bar.update(1)

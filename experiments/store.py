@@ -11,6 +11,7 @@ Layout of ``--out``::
     episodes.csv           all episode rows, sorted by (agent, scene)
     decisions.csv          all decision rows, sorted by (agent, scene, step)
     damaged/               damaged episode files moved aside by ``--repair``
+    failed/<key>.txt       the traceback of an episode that failed (until it is played)
 
 An episode counts as finished when its ``.json`` exists. Both files are written to a temporary
 name and moved into place with ``os.replace`` (the ``.npz`` first), so a killed run leaves
@@ -44,6 +45,8 @@ from experiments.protocol import LEGACY_PROTOCOL, PROTOCOL, RunConfig, episode_k
 
 EPISODES_DIR = "episodes"
 DAMAGED_DIR = "damaged"
+FAILED_DIR = "failed"
+"""Where a failed episode's traceback is kept: ``failed/<key>.txt``."""
 CONFIG_FILE = "config.json"
 PERCEPTION_FILE = "perception.json"
 """The resolved segmenter of a run (``agents.BeliefPipeline.describe``)."""
@@ -485,6 +488,18 @@ def save_episode(
         atomic_write_bytes(folder / f"{key}.npz", buf.getvalue())
     text = json.dumps(record, sort_keys=False, default=_to_native, allow_nan=True)
     atomic_write_text(folder / f"{key}.json", text + "\n")
+
+
+def failure_path(out: Path, key: str) -> Path:
+    """Where the traceback of episode ``key``'s last failure is kept."""
+    return Path(out) / FAILED_DIR / f"{key}.txt"
+
+
+def save_failure(out: Path, key: str, text: str) -> Path:
+    """Keep the traceback of a failed episode (atomically); returns its path."""
+    path = failure_path(out, key)
+    atomic_write_text(path, text)
+    return path
 
 
 def finished_keys(out: Path) -> set[str]:

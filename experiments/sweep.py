@@ -368,6 +368,8 @@ def _main(argv: Sequence[str] | None) -> int:
         print(interrupted_message(out, kept), file=sys.stderr)
         return 130
     except EpisodeFailed as exc:
+        if args.traceback and exc.traceback_file is not None:
+            print(exc.traceback_file.read_text(encoding="utf-8"), file=sys.stderr, end="")
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except (ValueError, OSError) as exc:  # a refusal (e.g. a resume with other settings, a

@@ -17,3 +17,21 @@ class TallestFirst(Agent):
             return Decision.finish(self.name, reason="nothing to grasp")
         i = max(valid, key=lambda i: (hyps[i].probability, hyps[i].grasp.top))
         return Decision.grasp(self.name, hyps, i, reason="tallest")
+
+
+class Boom:
+    """A plain class (no constructor arguments) whose ``decide`` raises."""
+
+    name = "boom"
+
+    def decide(self, belief):
+        raise RuntimeError("boom")
+
+
+class Nothing:
+    """A plain class whose ``decide`` returns no Decision."""
+
+    name = "nothing"
+
+    def decide(self, belief):
+        return None

@@ -102,3 +102,26 @@ def test_a_resume_with_an_edited_custom_agent_is_refused(tmp_path, capsys, monke
     assert compare.main([*argv, *SMALL]) == 2
     err = capsys.readouterr().err
     assert "agents.grumpy_agent:Grumpy.source_sha256" in err and before in err
+
+
+@pytest.mark.parametrize(
+    ("agent", "message"),
+    [
+        ("custom_agents:Boom", "decide raised RuntimeError: boom"),
+        ("custom_agents:Nothing", "decide returned None, not an agents.Decision"),
+    ],
+)
+def test_a_failing_counterfactual_agent_is_named_with_its_traceback(
+    tmp_path, capsys, agent, message
+):
+    out = tmp_path / "run"
+    argv = ["--agents", f"best-object,{agent}", "--scenes", "1", "--out", str(out), *SMALL]
+    assert compare.main(argv) == 1
+    err = capsys.readouterr().err
+    kind = agent  # the import path is the class's module and name
+    assert f"agent {agent!r} ({kind}) in episode best-object__s00000, step 0: {message}" in err
+    trace = store.failure_path(out, "best-object__s00000")
+    assert f"traceback in {trace}" in err
+    assert "Traceback (most recent call last)" in trace.read_text()
+    assert compare.main([*argv, "--traceback"]) == 1
+    assert "Traceback (most recent call last)" in capsys.readouterr().err

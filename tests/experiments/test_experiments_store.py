@@ -153,9 +153,15 @@ def failing_episode(config: RunConfig, spec: EpisodeSpec):
 
 def test_failed_episode_keeps_the_finished_ones(tmp_path):
     specs = episode_specs(("a",), 3)
-    with pytest.raises(RuntimeError, match=r"a__s00001 failed: boom \(ValueError\)"):
+    trace = store.failure_path(tmp_path, "a__s00001")
+    match = rf"a__s00001 failed: boom \(ValueError; traceback in {trace}\)"
+    with pytest.raises(RuntimeError, match=match) as failed:
         run_episodes(CONFIG, specs, tmp_path, progress=False, worker=failing_episode)
     assert store.finished_keys(tmp_path) == {"a__s00000"}
+    assert failed.value.traceback_file == trace
+    assert trace.read_text().splitlines()[-1] == "ValueError: boom"
+    run_episodes(CONFIG, specs, tmp_path, progress=False, worker=pure_episode)
+    assert not trace.exists()  # played now: the failure is history
     with pytest.raises(ValueError, match="jobs=0"):
         run_episodes(CONFIG, specs, tmp_path, jobs=0, progress=False, worker=pure_episode)
 
