@@ -54,18 +54,14 @@ from agents.tracking import (
     episode_pipeline,
 )
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
-from brickpile.plugins import (
-    describe_source,
-    entry_point_names,
-    entry_point_target,
-    file_digest,
-    import_target,
-)
-
-_REGISTRY: dict[str, Callable[..., DecisionRule]] = {}
+from brickpile.plugins import PluginRegistry, describe_source, file_digest
 
 ENTRY_POINT_GROUP = "brickpile.agents"
 """Entry-point group through which installed packages offer agents by name."""
+
+_REGISTRY: PluginRegistry[DecisionRule] = PluginRegistry(
+    "agent", entry_point_group=ENTRY_POINT_GROUP
+)
 
 
 def register_agent(name: str, factory: Callable[..., DecisionRule]) -> None:
@@ -74,24 +70,13 @@ def register_agent(name: str, factory: Callable[..., DecisionRule]) -> None:
     Raises:
         ValueError: If the name is empty or already taken.
     """
-    if not name or not isinstance(name, str):
-        raise ValueError(f"agent name must be a non-empty string, got {name!r}")
-    if name in _REGISTRY:
-        raise ValueError(f"agent {name!r} is already registered")
-    _REGISTRY[name] = factory
+    _REGISTRY.register(name, factory)
 
 
 def available_agents() -> list[str]:
     """Names :func:`make_agent` accepts, sorted: registered ones and entry points (besides
     any ``module:Attribute`` import path)."""
-    return sorted(set(_REGISTRY) | entry_point_names(ENTRY_POINT_GROUP))
-
-
-def _import_factory(path: str) -> Callable[..., DecisionRule]:
-    target = import_target(path, "agent")
-    if not callable(target):
-        raise ValueError(f"agent {path!r} is not a class or factory")
-    return target
+    return _REGISTRY.names()
 
 
 def agent_factory(name: str) -> Callable[..., DecisionRule]:
@@ -100,17 +85,10 @@ def agent_factory(name: str) -> Callable[..., DecisionRule]:
     Raises:
         ValueError: For an unknown name or an import path that does not resolve.
     """
-    if name in _REGISTRY:
-        return _REGISTRY[name]
-    if ":" in name:
-        return _import_factory(name)
-    target = entry_point_target(ENTRY_POINT_GROUP, name)
-    if target is not None:
-        return target
-    raise ValueError(
-        f"unknown agent {name!r}; available: {', '.join(available_agents())}, or an import "
-        "path module:Attribute"
-    )
+    target = _REGISTRY.target(name)
+    if not callable(target):
+        raise ValueError(f"agent {name!r} is not a class or factory")
+    return target
 
 
 OFFERED_KWARGS = ("seed", "sampler_config")

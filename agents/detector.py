@@ -22,7 +22,6 @@ digest) and its weights.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -49,6 +48,7 @@ from agents.grasp import (
 from agents.hand import CLEARANCE_CAP, finger_sweep
 from agents.rules import Agent, Decision
 from brickpile.interface import FINGER_OPEN, PRECLOSE_MAX, in_action_bounds
+from brickpile.plugins import file_digest
 
 if TYPE_CHECKING:
     from agents.pipeline import BeliefPipeline
@@ -477,11 +477,6 @@ class DetectorModel:
         if pose is not None:
             feats = feats[np.asarray(pose, dtype=np.int64)]
         return 1.0 / (1.0 + np.exp(-self.logit(feats, scalars)))
-
-
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file's bytes (hex)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def load_detector(path: str | Path | None = None) -> DetectorModel:

@@ -29,9 +29,9 @@ import mujoco
 import numpy as np
 
 from brickpile.interface import FixturesInfo
+from brickpile.plugins import PluginRegistry
 from envs.objects import ObjectSpec
 from envs.pile import SettleReport, drop_pile, scatter_objects
-from envs.plugins import PluginRegistry
 from envs.scene import Scene, fixtures, set_bin
 
 LayoutName = Literal["pile", "bin", "scattered"]

@@ -52,6 +52,7 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from brickpile.plugins import PluginRegistry
 from envs._kernels import (
     _gaussian_blur,
     _keep_runs,
@@ -61,7 +62,6 @@ from envs._kernels import (
     _noisy_depth,
 )
 from envs.camera import NORMAL_TABLE, noisy_rgb, projector_shadow
-from envs.plugins import PluginRegistry
 
 SensorName = Literal["kinect", "nguyen", "ideal"]
 """The registered sensors' names (others can be registered: :func:`register_sensor`)."""

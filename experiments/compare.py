@@ -100,12 +100,36 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def command_parser(
+    prog: str, description: str | None, what: str, jobs: int | None, jobs_help: str
+) -> argparse.ArgumentParser:
+    """The parser ``experiments.compare`` and ``experiments.sweep`` share: ``--out`` (the
+    ``what`` directory, resumed if present) and ``--jobs``; each adds its own options, then
+    :func:`add_execution_options`, and checks them with :func:`check_command`."""
+    p = argparse.ArgumentParser(
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--out", type=Path, required=True, help=f"{what} directory (resumed if present)")
+    p.add_argument("--jobs", type=int, default=jobs, help=jobs_help)
+    return p
+
+
+def check_command(args: argparse.Namespace) -> None:
+    """What :func:`command_parser` and :func:`add_execution_options` parsed: ``--jobs`` at
+    least 1 and :func:`check_execution`.
+
+    Raises:
+        ValueError: Naming the problem.
+    """
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs {args.jobs} must be at least 1")
+    check_execution(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m experiments.compare``."""
-    p = argparse.ArgumentParser(
-        prog="python -m experiments.compare",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = command_parser(
+        "python -m experiments.compare", __doc__, "run", 1, "worker processes (default: 1)"
     )
     p.add_argument(
         "--agents",
@@ -113,8 +137,6 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma-separated agent names (default: {DEFAULT_AGENTS})",
     )
     p.add_argument("--scenes", type=int, default=10, help="scenes per agent (default: 10)")
-    p.add_argument("--out", type=Path, required=True, help="run directory (resumed if present)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
     add_run_options(p)
     p.add_argument(
         "--agent-path",
@@ -272,9 +294,7 @@ def parse(
     args = parser.parse_args(argv)
     agents = tuple(a.strip() for a in args.agents.split(",") if a.strip())
     try:
-        if args.jobs < 1:
-            raise ValueError(f"--jobs {args.jobs} must be at least 1")
-        check_execution(args)
+        check_command(args)
         store.check_out(args.out)
         config = run_config(args, resume=args.out)
         kwargs = _agent_kwargs(args.agent_path, agents)

@@ -16,6 +16,7 @@ when resumed or replayed.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import zlib
 from dataclasses import asdict, dataclass, field, fields
@@ -50,6 +51,18 @@ RUN_FIELDS = ("n_bricks", "max_moves", "depth_noise")
 def _name_key(name: str) -> int:
     """A stable integer for a name (CRC-32; Python's ``hash`` is salted per process)."""
     return zlib.crc32(name.encode("utf-8"))
+
+
+def name_seed(name: str, *parts: int | str) -> int:
+    """A seed named rather than numbered: the first 4 bytes (little endian) of the SHA-256 of
+    ``"name/part/..."``, top bit cleared (a seed in ``[0, 2**31)``).
+
+    Sets of scenes outside the comparison are named this way (``name_seed("grasp-detector", i)``,
+    ``name_seed("osd-config/tune", i)``), so they never depend on, or collide by construction
+    with, a run's :func:`derive_seed` seeds.
+    """
+    text = "/".join([name, *(str(p) for p in parts)])
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
 
 
 def derive_seed(root: int, *key: int | str) -> int:

@@ -54,9 +54,10 @@ from experiments.analysis.regime import PAIR, REGIME_CSV, REGIME_MD, REGIME_PNG,
 from experiments.compare import (
     add_execution_options,
     check_agents,
+    check_command,
     check_env,
-    check_execution,
     check_perception,
+    command_parser,
     interrupted_message,
     show_version_warnings,
 )
@@ -271,22 +272,17 @@ def select(conditions: Sequence[Condition], only: str) -> list[Condition]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``python -m experiments.sweep``."""
-    p = argparse.ArgumentParser(
-        prog="python -m experiments.sweep",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = command_parser(
+        "python -m experiments.sweep",
+        __doc__,
+        "sweep",
+        None,
+        "local worker processes (default 1), or CPUs of a local Ray (default all)",
     )
     p.add_argument(
         "config",
         type=Path,
         help="the sweep's TOML file, or the name of a shipped one (e.g. regime)",
-    )
-    p.add_argument("--out", type=Path, required=True, help="sweep directory (resumed if present)")
-    p.add_argument(
-        "--jobs",
-        type=int,
-        default=None,
-        help="local worker processes (default 1), or CPUs of a local Ray (default all)",
     )
     p.add_argument(
         "--only",
@@ -321,9 +317,7 @@ def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        if args.jobs is not None and args.jobs < 1:
-            raise ValueError(f"--jobs {args.jobs} must be at least 1")
-        check_execution(args)
+        check_command(args)
         conditions = load_config(args.config)
         selected = select(conditions, args.only)
         store.check_out(args.out)

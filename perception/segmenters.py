@@ -28,12 +28,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from brickpile.plugins import (
-    describe_source,
-    entry_point_names,
-    entry_point_target,
-    import_target,
-)
+from brickpile.plugins import PluginRegistry, describe_source
 from brickpile.plugins import file_digest as _file_digest
 from perception.config import DEFAULT_CONFIG, OSD_CONFIG, REAL_CONFIG, SegmentConfig
 from perception.graph import SegmentGraph
@@ -127,7 +122,11 @@ household scenes -- objects other than the bricks it is applied to.
 model, as for real Kinect v1 input at 640 x 480; on simulated bricks it dissolves most patches.
 """
 
-_REGISTRY: dict[str, Callable[[], Segmenter]] = {}
+_REGISTRY: PluginRegistry[Segmenter] = PluginRegistry(
+    "segmenter", entry_point_group=SEGMENTER_ENTRY_POINT_GROUP, label="perception"
+)
+for _name, _preset in PRESETS.items():
+    _REGISTRY.register(_name, lambda preset=_preset: preset)
 
 
 def register_segmenter(name: str, factory: Callable[[], Segmenter]) -> None:
@@ -136,18 +135,12 @@ def register_segmenter(name: str, factory: Callable[[], Segmenter]) -> None:
     Raises:
         ValueError: If the name is empty or already taken.
     """
-    if not name or not isinstance(name, str):
-        raise ValueError(f"segmenter name must be a non-empty string, got {name!r}")
-    if name in _REGISTRY or name in PRESETS:
-        raise ValueError(f"segmenter {name!r} is already registered")
-    _REGISTRY[name] = factory
+    _REGISTRY.register(name, factory)
 
 
 def available_segmenters() -> list[str]:
     """Names :func:`make_segmenter` accepts (besides import paths), sorted."""
-    names = set(PRESETS) | set(_REGISTRY)
-    names |= entry_point_names(SEGMENTER_ENTRY_POINT_GROUP)
-    return sorted(names)
+    return _REGISTRY.names()
 
 
 def _from_target(spec: str, target: Any) -> Segmenter:
@@ -178,19 +171,9 @@ def make_segmenter(spec: str | Segmenter | None = None) -> Segmenter:
         spec = DEFAULT_SEGMENTER
     if not isinstance(spec, str):
         return _from_target(repr(spec), spec)
-    if spec in PRESETS:
-        return PRESETS[spec]
     if spec in _REGISTRY:
         return _from_target(spec, _REGISTRY[spec]())
-    if ":" in spec:
-        return _from_target(spec, import_target(spec, "segmenter"))
-    target = entry_point_target(SEGMENTER_ENTRY_POINT_GROUP, spec)
-    if target is not None:
-        return _from_target(spec, target)
-    raise ValueError(
-        f"unknown perception {spec!r}; available: {', '.join(available_segmenters())}, or an "
-        "import path module:Attribute"
-    )
+    return _from_target(spec, _REGISTRY.target(spec))
 
 
 def describe_segmenter(segmenter: Segmenter, spec: str | None = None) -> dict[str, Any]:

@@ -30,11 +30,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.stats import binomtest
 
 from agents import build_belief, make_agent
 from envs import BrickPileEnv
-from experiments.train.grasp_data import scene_seed
+from experiments.analysis.statistics import wilson_interval
+from experiments.protocol import name_seed
 from sampler import SamplerConfig
 
 
@@ -104,12 +104,12 @@ def summarise_alternatives(records: list[dict[str, Any]]) -> dict[str, Any]:
 def summarise(runs: list[list[str]]) -> dict[str, Any]:
     flat = [o for run in runs for o in run]
     wins = flat.count("success")
-    ci = binomtest(wins, max(1, len(flat))).proportion_ci(method="wilson")
+    ci = wilson_interval(wins, len(flat))
     return {
         "attempts": len(flat),
         "successes": wins,
         "rate": wins / max(1, len(flat)),
-        "ci95": [float(ci.low), float(ci.high)],
+        "ci95": None if ci is None else list(ci),
         "moved_per_scene": wins / max(1, len(runs)),
         "outcomes": dict(collections.Counter(flat)),
     }
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             [] if args.alternatives and agent == "oracle" else None
         )
         runs = [
-            episode(env, agent, scene_seed(args.name, i), config, alternatives=records)
+            episode(env, agent, name_seed(args.name, i), config, alternatives=records)
             for i in range(args.piles)
         ]
         report[agent] = summarise(runs)
@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
             episode(
                 env,
                 "oracle",
-                scene_seed(args.name + "/isolated", i),
+                name_seed(args.name + "/isolated", i),
                 config,
                 {"layout": "scattered"},
             )

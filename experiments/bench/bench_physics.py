@@ -55,16 +55,17 @@ from agents import load_grasp_model, make_agent  # noqa: E402
 from agents.belief import truth_hypotheses  # noqa: E402
 from envs import BrickPileEnv  # noqa: E402
 from envs.grasp import FAST_LEGS  # noqa: E402
-from experiments.train.grasp_data import scene_seed  # noqa: E402
+from experiments.analysis.statistics import wilson_interval  # noqa: E402
+from experiments.protocol import name_seed  # noqa: E402
 
 # The perturbation of the reference: every arm joint moved by this much (normal, rad).
 PERTURB_RAD = 1e-9
 MODES = ("full", "fast", "perturbed")
 
 
-def wilson(k: int, n: int) -> list[float]:
-    ci = binomtest(k, max(1, n)).proportion_ci(method="wilson")
-    return [round(float(ci.low), 4), round(float(ci.high), 4)]
+def wilson(k: int, n: int) -> list[float] | None:
+    ci = wilson_interval(k, n)
+    return None if ci is None else [round(ci[0], 4), round(ci[1], 4)]
 
 
 def _timed_step(env: BrickPileEnv, action: np.ndarray) -> tuple[tuple, float, float]:
@@ -238,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         envs["perturbed"] = BrickPileEnv(max_moves=args.max_moves, render_sensor=False)
     records: list[dict[str, Any]] = []
     for i in range(args.first, args.first + args.piles):
-        new = pile(envs, scene_seed(args.name, i), flip=i % 2 == 1)
+        new = pile(envs, name_seed(args.name, i), flip=i % 2 == 1)
         records += new
         if args.records:
             with args.records.open("a") as f:

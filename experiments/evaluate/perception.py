@@ -58,14 +58,11 @@ SETTINGS: dict[str, tuple[SegmentConfig, str]] = {
 
 def named_seeds(name: str, count: int) -> list[int]:
     """``count`` reset seeds derived from a name (the first 31 bits of SHA-256 of
-    ``"name/i"``), so that a set of evaluation scenes is named rather than numbered."""
-    import hashlib
+    ``"name/i"``: :func:`experiments.protocol.name_seed`), so that a set of evaluation scenes is
+    named rather than numbered."""
+    from experiments.protocol import name_seed
 
-    out = []
-    for i in range(count):
-        digest = hashlib.sha256(f"{name}/{i}".encode()).digest()
-        out.append(int.from_bytes(digest[:4], "little") & 0x7FFFFFFF)
-    return out
+    return [name_seed(name, i) for i in range(count)]
 
 
 @dataclass

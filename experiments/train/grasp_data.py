@@ -19,10 +19,9 @@ can be interrupted and resumed: finished scenes are skipped.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from agents.belief import Belief, Hypothesis
 from agents.grasp import RAW_NAMES, Grasp
 from agents.hand import grasp_frame
 from agents.pipeline import build_belief
+from experiments.protocol import name_seed
 
 GRASP_FIELDS = (*RAW_NAMES, "existence", "n_segments")
 """Per-attempt grasp and hypothesis attributes stored: the grasp's :data:`agents.grasp.RAW_NAMES`,
@@ -56,9 +56,9 @@ _ABOVE_TABLE = 0.005
 
 
 def scene_seed(name: str, index: int) -> int:
-    """The reset seed of scene ``index`` of the collection ``name`` (SHA-256 of both)."""
-    digest = hashlib.sha256(f"{name}/{index}".encode()).digest()
-    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+    """The reset seed of scene ``index`` of the collection ``name``
+    (:func:`experiments.protocol.name_seed` of both)."""
+    return name_seed(name, index)
 
 
 class _Flat:
@@ -129,6 +129,30 @@ def continuation(rewards: list[float], rng: np.random.Generator) -> int:
     return won[int(rng.integers(len(won)))]
 
 
+def try_each(
+    env: Any, commands: Sequence[np.ndarray], rng: np.random.Generator
+) -> tuple[list, int]:
+    """Send every command from the same simulation state, then go on from one of them.
+
+    Each command is stepped from the state the env is in now (restored between the attempts);
+    :func:`continuation` picks the attempt the episode goes on from, and the env is left in the
+    state after it.
+
+    Returns:
+        Every attempt's ``env.step`` result, in order, and the index of the continued one.
+    """
+    start = env.snapshot()
+    after = []
+    for k, command in enumerate(commands):
+        if k:
+            env.restore(start)
+        result = env.step(command)
+        after.append((env.snapshot(), result))
+    j = continuation([float(result[1]) for _, result in after], rng)
+    env.restore(after[j][0])
+    return [result for _, result in after], j
+
+
 def collect_scene(
     env: Any, name: str, index: int, max_moves: int = _MAX_MOVES
 ) -> dict[str, np.ndarray]:
@@ -149,15 +173,10 @@ def collect_scene(
             break
         cloud = backproject(obs["depth"], info["camera"]).reshape(-1, 3)
         cloud = cloud[np.isfinite(cloud[:, 2]) & (cloud[:, 2] > _ABOVE_TABLE)]
-        snap = env.snapshot()
-        after = []
-        for k, (selector, h) in enumerate(picks):
-            if k:
-                env.restore(snap)
+        results, j = try_each(env, [h.grasp.command for _, h in picks], rng)
+        for (selector, h), result in zip(picks, results, strict=True):
             g = h.grasp
             own = _hypothesis_points(belief, h, obs, info)
-            result = env.step(g.command)
-            after.append((env.snapshot(), result))
             out_info = result[4]
             rows.append(
                 {
@@ -172,10 +191,8 @@ def collect_scene(
                     "continued": False,
                 }
             )
-        j = continuation([float(r[1]) for _, r in after], rng)
         rows[len(rows) - len(picks) + j]["continued"] = True
-        env.restore(after[j][0])
-        result = after[j][1]
+        result = results[j]
         obs, info = result[0], result[4]
         if result[2] or result[3]:
             break

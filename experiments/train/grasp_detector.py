@@ -104,13 +104,8 @@ def collect_scene(env: Any, name: str, index: int, max_moves: int) -> dict[str, 
         others = np.setdiff1d(np.arange(len(cands)), [greedy])
         explore = rng.choice(others, size=min(EXPLORE, len(others)), replace=False)
         picks = [(0, int(c)) for c in explore] + [(1, greedy)]
-        snap = env.snapshot()
-        after = []
-        for j, (selector, c) in enumerate(picks):
-            if j:
-                env.restore(snap)
-            result = env.step(cands.commands[c])
-            after.append((env.snapshot(), result))
+        results, j = grasp_data.try_each(env, [cands.commands[c] for _, c in picks], rng)
+        for (selector, c), result in zip(picks, results, strict=True):
             rows.append(
                 {
                     "step": step,
@@ -124,10 +119,8 @@ def collect_scene(env: Any, name: str, index: int, max_moves: int) -> dict[str, 
                     "continued": False,
                 }
             )
-        j = grasp_data.continuation([float(r[1]) for _, r in after], rng)
         rows[len(rows) - len(picks) + j]["continued"] = True
-        env.restore(after[j][0])
-        obs, _, terminated, truncated, info = after[j][1]
+        obs, _, terminated, truncated, info = results[j]
         if terminated or truncated:
             break
     seconds = time.perf_counter() - t0

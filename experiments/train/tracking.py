@@ -27,7 +27,6 @@ equal to the first's.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import platform
@@ -41,7 +40,7 @@ import numpy as np
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import BeliefTracker, make_agent
 from agents.episode import episode_steps, for_each_turn
-from experiments.protocol import ENV_ID, LEGACY_PROTOCOL, RunConfig
+from experiments.protocol import ENV_ID, LEGACY_PROTOCOL, RunConfig, name_seed
 
 SEED_NAME = "bench-tracking-calibration"
 """Name the run's root seed is drawn from (held out: the shipped results use root seed 0)."""
@@ -57,11 +56,6 @@ N_BINS = 10
 
 N_BOOT = 2000
 """Bootstrap resamples (episodes) of the Brier difference's interval."""
-
-
-def name_seed(name: str) -> int:
-    """A root seed from a name (the first 4 bytes of its SHA-256, little endian)."""
-    return int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "little") & 0x7FFFFFFF
 
 
 def majority_objects(segment_map: np.ndarray, truth: np.ndarray, n: int) -> np.ndarray:

@@ -89,3 +89,21 @@ def test_registered_plugins_with_default_parameters_are_recorded_by_name():
     assert (config["sensor"], config["layout"], config["depth_noise"]) == ("kinect", "bin", True)
     with pytest.raises(ValueError, match="already registered"):
         register_sensor("kinect", KinectSensor)
+
+
+def test_one_registry_mechanism_resolves_names_import_paths_and_refuses_the_rest():
+    from brickpile.plugins import PluginRegistry
+
+    reg = PluginRegistry("widget", entry_point_group="brickpile.no-such-group")
+    reg.register("one", lambda: 1)
+    with pytest.raises(ValueError, match="widget 'one' is already registered"):
+        reg.register("one", lambda: 2)
+    with pytest.raises(ValueError, match="widget name must be a non-empty string"):
+        reg.register("", lambda: 2)
+    assert reg.target("one")() == 1 and reg.names() == ["one"]
+    assert reg.target("envs.layouts:BinLayout") is BinLayout  # an import path
+    with pytest.raises(ValueError, match=r"unknown widget 'two'; available: one, or an import"):
+        reg.target("two")
+    plain = PluginRegistry("widget")  # no entry-point group: registered names only
+    with pytest.raises(ValueError, match="unknown widget 'envs.layouts:BinLayout'"):
+        plain.target("envs.layouts:BinLayout")

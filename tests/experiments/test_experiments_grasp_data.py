@@ -147,3 +147,33 @@ def test_the_episode_goes_on_from_a_drawn_success_else_from_best_object():
         moved += int(rows["reward"][chosen] > 0)
         assert rows["reward"][chosen] == rows["reward"][at].max()
     assert moved >= 2 and in_play == carried  # the state carried on is the chosen attempt's
+
+
+class _CounterEnv:
+    """A stand-in env whose state is one number: a step adds the command to it and rewards 1
+    when the sum is even."""
+
+    def __init__(self):
+        self.state, self.starts = 10, []
+
+    def snapshot(self):
+        return self.state
+
+    def restore(self, snap):
+        self.state = snap
+
+    def step(self, command):
+        self.starts.append(self.state)
+        self.state += command
+        return self.state, float(self.state % 2 == 0), False, False, {}
+
+
+def test_try_each_sends_every_command_from_one_state_and_goes_on_from_a_success():
+    env = _CounterEnv()
+    results, j = grasp_data.try_each(env, [1, 2, 3, 4], np.random.default_rng(0))
+    assert env.starts == [10, 10, 10, 10]  # every attempt from the state before the first
+    assert [r[0] for r in results] == [11, 12, 13, 14]
+    assert j in (1, 3) and env.state == results[j][0]  # a rewarded one, and left after it
+    env = _CounterEnv()
+    results, j = grasp_data.try_each(env, [1, 3], np.random.default_rng(0))
+    assert j == 1 and env.state == 13  # nothing rewarded: the last attempt

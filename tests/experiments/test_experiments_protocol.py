@@ -161,3 +161,16 @@ def test_the_shipped_runs_read_back_as_protocol_1():
     for run in ("n100", "paper/osd", "perception_regime/osd-t1-bin-1colour"):
         assert store.stored_protocol(root / run) == 1
         assert store.load_config(root / run).protocol == 1
+
+
+def test_name_seed_is_the_one_named_seed_of_the_collections_and_the_evaluation():
+    from experiments.evaluate.perception import named_seeds
+    from experiments.protocol import name_seed
+    from experiments.train.grasp_data import scene_seed
+
+    # 741971828: the first 4 bytes of sha256(b"osd-config/tune/0"), little-endian, & 0x7FFFFFFF.
+    assert name_seed("osd-config/tune", 0) == 741971828 == named_seeds("osd-config/tune", 1)[0]
+    assert name_seed("osd-config", "tune", 0) == 741971828  # parts are joined by "/"
+    assert scene_seed("grasp-detector", 7) == name_seed("grasp-detector", 7)
+    assert name_seed("grasp-detector", 7) != name_seed("grasp-detector", 8)
+    assert all(0 <= name_seed("x", i) < 2**31 for i in range(50))

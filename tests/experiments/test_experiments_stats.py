@@ -279,3 +279,20 @@ def test_value_calibration_bins_the_executed_grasps_values_against_their_rewards
     assert "| [0.1, 0.2) | 2 | 0.150 | 0.500 |" in md
     assert "c: 1 grasps, values outside [0, 1]." in md
     assert value_calibration(pd.DataFrame(rows, columns=cols).drop(columns="reward")) == {}
+
+
+def test_wilson_interval_by_hand():
+    from experiments.analysis.statistics import wilson_interval
+
+    # Wilson: (p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), z = 1.959964.
+    z, k, n = 1.959963984540054, 3, 10
+    p = k / n
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2))
+    want = (
+        (p + z**2 / (2 * n) - half) / (1 + z**2 / n),
+        (p + z**2 / (2 * n) + half) / (1 + z**2 / n),
+    )
+    assert wilson_interval(k, n) == pytest.approx(want, abs=1e-12)
+    assert wilson_interval(0, 0) is None
+    low, high = wilson_interval(0, 5)
+    assert low == pytest.approx(0.0, abs=1e-15) and 0.4 < high < 0.5
