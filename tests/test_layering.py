@@ -30,10 +30,11 @@ TEMPORARY_SHIMS = {
     "perception.plot": "experiments.evaluate.plot",
     "perception.frames": "experiments.evaluate.frames",
     "envs.sensor_stats": "experiments.train.sensor_stats",
+    "envs.plugins": "brickpile.plugins",
 }
-"""Old paths of modules that moved up into the experiments: each forwards there lazily (only
-when a name is asked for, with a DeprecationWarning) for one release, and is the one upward
-arrow its package may have. Remove an entry with its module."""
+"""Old paths of moved modules: each forwards to the new one lazily (only when a name is asked
+for, with a DeprecationWarning) for one release. Those that moved up into the experiments are
+the one upward arrow their package may have. Remove an entry with its module."""
 
 KNOWN_CIRCLES: set[frozenset[str]] = set()
 """Circles tolerated for now: none."""
@@ -219,3 +220,14 @@ def test_a_moved_module_still_gives_every_public_name_with_a_deprecation_warning
 def test_no_modules_import_each_other_in_a_circle():
     found = set(circles(import_graph(project_modules())))
     assert found - KNOWN_CIRCLES == set()
+
+
+def test_no_module_imports_an_old_path_that_forwards():
+    found = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            names = imported_modules(path)
+            found += [
+                f"{path.relative_to(ROOT)}: {n}" for n in sorted(names & set(TEMPORARY_SHIMS))
+            ]
+    assert found == []

@@ -273,6 +273,15 @@ REPEAT_COLUMNS = ("agent", "scene", "step", "stop", "reward", "action_x", "actio
 """Columns of ``decisions.csv`` that :func:`repeated_failures` reads."""
 
 
+def wilson_interval(successes: int, trials: int) -> tuple[float, float] | None:
+    """The 95% Wilson score interval of a success share (SciPy's ``binomtest``), ``None`` for no
+    trials."""
+    if trials == 0:
+        return None
+    ci = sst.binomtest(int(successes), int(trials)).proportion_ci(method="wilson")
+    return float(ci.low), float(ci.high)
+
+
 def repeated_failures(decisions: pd.DataFrame) -> dict[str, dict[str, Any]]:
     """Per agent, how often the decision right after a failed grasp repeats that grasp.
 
@@ -298,13 +307,13 @@ def repeated_failures(decisions: pd.DataFrame) -> dict[str, dict[str, Any]]:
                     b = (prev.action_x, prev.action_y, 0.0, prev.action_yaw)
                     k += int(not bool(r.stop) and same_grasp(a, b))
                 prev = r
-        ci = sst.binomtest(k, n).proportion_ci(method="wilson") if n else None
+        ci = wilson_interval(k, n)
         out[str(agent)] = {
             "post_failure": n,
             "repeated": k,
             "share": k / n if n else None,
-            "ci_low": float(ci.low) if ci else None,
-            "ci_high": float(ci.high) if ci else None,
+            "ci_low": ci[0] if ci else None,
+            "ci_high": ci[1] if ci else None,
         }
     return out
 
@@ -322,10 +331,10 @@ def value_calibration(
     """Per acting agent: its executed grasps' predicted value (``expected_utility``: EU for
     the Eq. 3 rules, P(exists) * U for best-object) against their reward (a brick moved), in
     ``bins`` equal-width bins of the prediction, with the expected calibration error
-    (``perception.quality.expected_calibration_error``: the count-weighted mean |predicted -
-    realised| over the bins). Agents whose values leave [0, 1] are reported without bins
-    (``note``). Empty without the columns."""
-    from perception.quality import expected_calibration_error, reliability_table
+    (``experiments.evaluate.quality.expected_calibration_error``: the count-weighted mean
+    |predicted - realised| over the bins). Agents whose values leave [0, 1] are reported without
+    bins (``note``). Empty without the columns."""
+    from experiments.evaluate.quality import expected_calibration_error, reliability_table
 
     if decisions is None or not set(CALIBRATION_COLUMNS) <= set(decisions.columns):
         return {}
