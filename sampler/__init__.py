@@ -28,6 +28,12 @@ Pieces, one module each:
   warning, because P = 0 or 1 makes the chain non-ergodic.
 * :mod:`sampler.distribution` — :class:`CompositionDistribution` (objects with existence
   probabilities, per-group mode, co-membership, distinct compositions).
+* :mod:`sampler.partition` — ``SamplerConfig(law="partition")``: the closed-form composition law
+  ``P(h) ∝ prod_{same object} p prod_{apart, same group} (1 - p)`` whose conditionals are
+  Algorithm 1's lines 6-8, sampled by Swendsen-Wang cuts (Barbu & Zhu 2005) with a
+  Metropolis-Hastings label choice, after a coupled burn-in (no CFTP), inside the same
+  ESS-driven doubling loop; ``law="paper"`` (the default) is Algorithms 1-3 unchanged.
+  ``t_max="auto"`` doubles until the ESS target is met within ``time_budget`` seconds.
 * :mod:`sampler.synthetic` — planar-like random segment graphs and probability workloads for
   tests and benchmarks.
 
@@ -43,6 +49,7 @@ from sampler.distribution import CompositionDistribution, GroupStats
 from sampler.ess import geyer_ess, indicator_ess
 from sampler.gibbs import gibbs_chain, sample_step
 from sampler.graph import DEFAULT_EPS, prepare_graph
+from sampler.partition import partition_log_weight, swc_chain, swc_moves
 
 __all__ = [
     "SamplerConvergenceWarning",
@@ -55,7 +62,10 @@ __all__ = [
     "geyer_ess",
     "gibbs_chain",
     "indicator_ess",
+    "partition_log_weight",
     "prepare_graph",
     "sample_compositions",
     "sample_step",
+    "swc_chain",
+    "swc_moves",
 ]

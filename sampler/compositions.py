@@ -37,9 +37,9 @@ import warnings
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sampler import _kernels
+from sampler import _kernels, partition
 from sampler.cftp import cftp_group
-from sampler.config import SamplerConfig
+from sampler.config import AUTO_MAX_STEPS, SamplerConfig
 from sampler.distribution import CompositionDistribution, GroupStats
 from sampler.ess import indicator_ess
 from sampler.gibbs import as_generator, draw_steps
@@ -53,12 +53,17 @@ class SamplerConvergenceWarning(UserWarning):
 
 
 def _sample_group(
-    group: GroupGraph, config: SamplerConfig, rng: np.random.Generator
+    group: GroupGraph,
+    config: SamplerConfig,
+    rng: np.random.Generator,
+    t_max: int,
+    deadline: float | None = None,
 ) -> tuple[np.ndarray, GroupStats]:
     """Algorithm 2 on one group with at least one connection; returns (particles, stats).
 
     The trajectory is kept as (picked connection, its new value) per step and replayed at the
-    states needed: every ``thin``-th one for the ESS and the evenly spaced particles.
+    states needed: every ``thin``-th one for the ESS and the evenly spaced particles. With a
+    ``deadline`` (``t_max="auto"``), a doubling predicted to end past it is not started.
     """
     e_count = group.n_edges
     t_cftp = time.perf_counter()
@@ -75,8 +80,15 @@ def _sample_group(
     t = 1
     horizon = max(start.horizon, 2)
     ess_min = 0.0
-    while (ess_min < config.n_ess or t < config.n_particles) and t < config.t_max:
-        target = min(horizon, config.t_max)
+    budget_stop = False
+    t_loop = time.perf_counter()
+    while (ess_min < config.n_ess or t < config.n_particles) and t < t_max:
+        target = min(horizon, t_max)
+        if deadline is not None and t >= config.n_particles:
+            spent = time.perf_counter() - t_loop
+            if time.perf_counter() + spent * (target - t) / t > deadline:
+                budget_stop = True
+                break
         w, r = draw_steps(rng, e_count, target - t)
         values = np.empty(w.shape[0], dtype=np.bool_)
         current = _kernels._chain_values(current, w, r, *args, values)
@@ -85,7 +97,7 @@ def _sample_group(
         picks += np.bincount(w, minlength=e_count)
         t = target
         horizon *= 2
-        if t >= config.n_particles or t >= config.t_max:  # else the loop goes on regardless
+        if t >= config.n_particles or t >= t_max:  # else the loop goes on regardless
             observed = _kernels._replay(start.state, w_all, v_all, np.arange(0, t, thin))
             ess_min = float(indicator_ess(observed, picks).min())
     keep = (np.arange(config.n_particles, dtype=np.int64) * t) // config.n_particles
@@ -100,6 +112,7 @@ def _sample_group(
         start.chain_steps,
         cftp_seconds,
         converged=bool(ess_min >= config.n_ess),
+        budget_exhausted=budget_stop,
     )
     return particles, stats
 
@@ -112,6 +125,11 @@ def sample_compositions(
     seed: int | np.random.Generator | None = 0,
 ) -> CompositionDistribution:
     """Sample a particle distribution over object compositions (the paper's Algorithm 2).
+
+    ``config.law`` chooses the law: ``"paper"`` (Algorithms 1-3) or ``"partition"`` (the
+    closed-form composition law of :mod:`sampler.partition`, Swendsen-Wang cuts after a
+    burn-in, in the same ESS-driven doubling loop and pruning). ``t_max="auto"`` doubles until
+    the ESS target is met within ``config.time_budget`` seconds for the whole call.
 
     Args:
         n_segments: number of segments ``n`` (0 allowed).
@@ -143,16 +161,31 @@ def sample_compositions(
     k_count = config.n_particles if active else 1
     delta = np.zeros((k_count, e_count), dtype=np.bool_)
     stats = []
+    budget = config.budget
+    if budget is None:
+        t_max, deadline = int(config.t_max), None
+    else:
+        t_max, deadline = AUTO_MAX_STEPS, t0 + budget
     for group, group_seed in zip(active, group_seeds, strict=True):
-        particles, group_stats = _sample_group(group, config, np.random.default_rng(group_seed))
+        group_rng = np.random.default_rng(group_seed)
+        if config.law == "partition":
+            particles, group_stats = partition.sample_group(
+                group, config.n_ess, config.n_particles, t_max, group_rng, deadline
+            )
+        else:
+            particles, group_stats = _sample_group(group, config, group_rng, t_max, deadline)
         delta[:, group.edge_index] = particles
         stats.append(group_stats)
     labels = _kernels._labels(delta, graph.edges[:, 0].copy(), graph.edges[:, 1].copy(), n)
     ess_min = min((s.ess_min for s in stats), default=float("inf"))
     short = [s for s in stats if not s.converged]
     if short:
+        if any(s.budget_exhausted for s in short):
+            where = f"its time budget {budget:g} s"
+        else:
+            where = f"t_max={t_max}"
         warnings.warn(
-            f"the sampler stopped at t_max={config.t_max} with minimum ESS {ess_min:.1f}, below "
+            f"the sampler stopped at {where} with minimum ESS {ess_min:.1f}, below "
             f"the target n_ess={config.n_ess} ({len(short)} of {len(stats)} segment group(s) "
             "short); the particles are autocorrelated (CompositionDistribution.converged=False)",
             SamplerConvergenceWarning,
@@ -172,4 +205,6 @@ def sample_compositions(
         groups=[g.segments.copy() for g in graph.groups],
         group_stats=tuple(stats),
         converged=not short,
+        law=config.law,
+        time_budget=budget,
     )

@@ -1,10 +1,20 @@
-"""Settings of the paper's Algorithm 2 (and of its CFTP start, Algorithm 3)."""
+"""Settings of the paper's Algorithm 2 (and of its CFTP start, Algorithm 3), and the law sampled."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
 from sampler.graph import DEFAULT_EPS
+
+LAWS = ("paper", "partition")
+"""``"paper"``: the stationary law of Algorithm 1's chain (the paper's); ``"partition"``: the
+closed-form composition law of :mod:`sampler.partition`, sampled by Swendsen-Wang cuts."""
+
+DEFAULT_TIME_BUDGET = 2.0
+"""Seconds per :func:`sampler.sample_compositions` call when ``t_max="auto"`` names no budget."""
+
+AUTO_MAX_STEPS = 2**24
+"""With ``t_max="auto"``: a group never generates more states than this (memory bound)."""
 
 
 @dataclass(frozen=True)
@@ -18,7 +28,11 @@ class SamplerConfig:
             disconnected and ``n_start - 2`` uniformly random ones.
         n_particles: number of particles kept after even pruning (``|H|``, 2000).
         t_max: hard limit on the number of compositions generated per segment group after CFTP
-            (``T_MAX``, 131072).
+            (``T_MAX``, 131072), or ``"auto"``: the horizon keeps doubling until the ESS target
+            is met, bounded by ``time_budget`` (a doubling predicted to end past it is not
+            started, and the run is then not converged) and by :data:`AUTO_MAX_STEPS`. A run
+            that converges within its budget is reproducible bit for bit; one stopped by the
+            budget depends on the machine's speed, and says so (``GroupStats.budget_exhausted``).
         cftp_max_horizon: the largest CFTP horizon tried; beyond it the run is reported as not
             coalesced (``cftp_coalesced=False``) instead of looping forever. Not in the paper.
         eps: probabilities are clamped to ``[eps, 1 - eps]`` (0 or 1 make the chain
@@ -27,18 +41,46 @@ class SamplerConfig:
             Off by default: it pays only with many distinct chains on an idle machine, and
             numba's default ``workqueue`` threading layer must not be entered from several
             Python threads at once.
+        law: ``"paper"`` (the default: Algorithms 1-3, unchanged) or ``"partition"`` (the
+            closed-form composition law of :mod:`sampler.partition`, sampled by Swendsen-Wang
+            cuts after a burn-in; ``n_start``, ``cftp_max_horizon`` and ``parallel`` do not
+            apply to it).
+        time_budget: seconds per :func:`sampler.sample_compositions` call with ``t_max="auto"``
+            (None: :data:`DEFAULT_TIME_BUDGET`); must be None with an integer ``t_max``.
     """
 
     n_ess: int = 200
     n_start: int = 100
     n_particles: int = 2000
-    t_max: int = 131072
+    t_max: int | str = 131072
     cftp_max_horizon: int = 65536
     eps: float = DEFAULT_EPS
     parallel: bool = False
+    law: str = "paper"
+    time_budget: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("n_ess", "n_start", "n_particles", "t_max", "cftp_max_horizon"):
+        if self.law not in LAWS:
+            raise ValueError(f"unknown sampler law={self.law!r}; known: {list(LAWS)}")
+        if self.t_max == "auto":
+            budget = self.time_budget
+            if budget is not None and (
+                isinstance(budget, bool)
+                or not isinstance(budget, float | int)
+                or not 0.0 < budget < float("inf")
+            ):
+                raise ValueError(f"time_budget={budget!r} must be a positive number of seconds")
+        elif isinstance(self.t_max, str):
+            raise ValueError(f"t_max={self.t_max!r} must be an integer or 'auto'")
+        elif self.time_budget is not None:
+            raise ValueError(
+                f"time_budget={self.time_budget!r} applies only with t_max='auto' "
+                f"(t_max={self.t_max!r})"
+            )
+        names = ("n_ess", "n_start", "n_particles", "cftp_max_horizon")
+        if self.t_max != "auto":
+            names += ("t_max",)
+        for name in names:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(f"{name}={value!r} must be an integer")
@@ -50,7 +92,7 @@ class SamplerConfig:
             )
         if self.n_particles < 1:
             raise ValueError(f"n_particles={self.n_particles} must be at least 1")
-        if self.t_max < self.n_particles:
+        if self.t_max != "auto" and self.t_max < self.n_particles:
             raise ValueError(f"t_max={self.t_max} is smaller than n_particles={self.n_particles}")
         if self.cftp_max_horizon < 2:
             raise ValueError(f"cftp_max_horizon={self.cftp_max_horizon} must be at least 2")
@@ -59,9 +101,17 @@ class SamplerConfig:
         if not isinstance(self.parallel, bool):
             raise ValueError(f"parallel={self.parallel!r} must be a bool")
 
+    @property
+    def budget(self) -> float | None:
+        """The time budget in force: seconds with ``t_max="auto"``, else None."""
+        if self.t_max != "auto":
+            return None
+        return DEFAULT_TIME_BUDGET if self.time_budget is None else float(self.time_budget)
+
     @classmethod
     def from_string(cls, text: str) -> SamplerConfig:
-        """Parse ``"n_ess=200,n_start=50"`` (unnamed fields keep their defaults).
+        """Parse ``"n_ess=200,n_start=50"`` or ``"law=partition,t_max=auto,time_budget=0.5"``
+        (unnamed fields keep their defaults).
 
         Raises:
             ValueError: an unknown name, a repeated name, a malformed item or a bad value.
@@ -81,7 +131,13 @@ class SamplerConfig:
                 raise ValueError(f"sampler setting {name!r} is given twice")
             kind = kinds[name]
             try:
-                if kind in ("int", int):
+                if name == "law":
+                    values[name] = raw
+                elif name == "t_max" and raw == "auto":
+                    values[name] = raw
+                elif name == "time_budget":
+                    values[name] = None if raw == "None" else float(raw)
+                elif kind in ("int", int, "int | str"):
                     values[name] = int(raw)
                 elif kind in ("float", float):
                     values[name] = float(raw)

@@ -41,7 +41,14 @@ class GroupStats:
         cftp_chain_steps: Algorithm-1 steps CFTP simulated over all horizons and chains.
         cftp_seconds: wall time of the group's CFTP.
         converged: whether ``ess_min`` reached the target ``n_ess``; False when the run stopped
-            at ``t_max`` below it.
+            at ``t_max`` (or at the time budget of ``t_max="auto"``) below it.
+        burn_in: steps discarded before the first composition (``law="partition"``, which has
+            no CFTP: its ``cftp_*`` fields are 0 and False); 0 under the paper's law.
+        burn_in_seconds: wall time of the burn-in.
+        burn_in_met: whether the coupled start of ``law="partition"`` met (see
+            :func:`sampler.partition.burn_in`); True under the paper's law.
+        budget_exhausted: whether ``t_max="auto"`` stopped because the next doubling would have
+            ended past the time budget.
     """
 
     segments: np.ndarray
@@ -53,6 +60,10 @@ class GroupStats:
     cftp_chain_steps: int
     cftp_seconds: float = 0.0
     converged: bool = True
+    burn_in: int = 0
+    burn_in_seconds: float = 0.0
+    budget_exhausted: bool = False
+    burn_in_met: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,6 +86,9 @@ class CompositionDistribution:
         converged: whether every group's minimum ESS reached the target ``n_ess``; False when
             some group's run stopped at ``t_max`` below it (``sample_compositions`` then also
             issues a ``UserWarning``). True without connections.
+        law: the law the particles follow, ``"paper"`` (Algorithm 1's chain) or
+            ``"partition"`` (:mod:`sampler.partition`).
+        time_budget: the time budget in seconds when ``t_max="auto"``, else None.
     """
 
     n_segments: int
@@ -90,6 +104,8 @@ class CompositionDistribution:
     groups: list[np.ndarray] = field(default_factory=list)
     group_stats: tuple[GroupStats, ...] = ()
     converged: bool = True
+    law: str = "paper"
+    time_budget: float | None = None
 
     @property
     def n_particles(self) -> int:

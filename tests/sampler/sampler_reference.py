@@ -147,3 +147,133 @@ def random_graph(rng: np.random.Generator, n: int, e_count: int):
     prob[iu] = values
     prob.T[iu] = values
     return edges, prob
+
+
+# --- the partition law and its SW-cut move, by hand -------------------------------------------
+
+
+def connected(members, edges) -> bool:
+    """Whether ``members`` induce a connected subgraph of the candidate ``edges``."""
+    members = set(members)
+    start = min(members)
+    seen, todo = {start}, [start]
+    while todo:
+        x = todo.pop()
+        for i, j in edges:
+            for a, b in ((i, j), (j, i)):
+                if a == x and b in members and b not in seen:
+                    seen.add(b)
+                    todo.append(b)
+    return seen == members
+
+
+def connected_partitions(n: int, edges) -> list[tuple[int, ...]]:
+    """Every partition of ``0..n-1`` into objects connected in ``edges``, as canonical labels
+    (each segment labelled by its object's smallest member), by brute force over set partitions."""
+    edges = [tuple(int(x) for x in e) for e in edges]
+    out = []
+
+    def grow(v, blocks):
+        if v == n:
+            if all(connected(b, edges) for b in blocks):
+                label = [0] * n
+                for b in blocks:
+                    for x in b:
+                        label[x] = min(b)
+                out.append(tuple(label))
+            return
+        for b in blocks:
+            b.append(v)
+            grow(v + 1, blocks)
+            b.pop()
+        blocks.append([v])
+        grow(v + 1, blocks)
+        blocks.pop()
+
+    grow(0, [])
+    return sorted(out)
+
+
+def partition_weight(h, prob) -> float:
+    """The issue's product: p over pairs in one object, (1 - p) over the other pairs."""
+    n = len(h)
+    value = 1.0
+    for u in range(n):
+        for v in range(u + 1, n):
+            value *= prob[u][v] if h[u] == h[v] else 1.0 - prob[u][v]
+    return value
+
+
+def partition_law(n: int, edges, prob) -> dict[tuple[int, ...], float]:
+    """The partition law over every connected partition, normalised."""
+    weights = {h: partition_weight(h, prob) for h in connected_partitions(n, edges)}
+    total = sum(weights.values())
+    return {h: w / total for h, w in weights.items()}
+
+
+def canonical(label) -> tuple[int, ...]:
+    """Relabel every segment by the smallest member of its object."""
+    low: dict[int, int] = {}
+    for v, lab in enumerate(label):
+        low.setdefault(lab, v)
+    return tuple(low[lab] for lab in label)
+
+
+def swc_transitions_by_hand(n: int, edges, prob, q) -> dict:
+    """Exact one-step SW-cut kernel ``K[(A, B)]`` over connected partitions, from the module
+    docstring's description alone: pick ``v`` (1/n), draw every bond (q_e on, 1 - q_e off),
+    V0 = the bond component of ``v`` inside its object; blocked when the rest of the object is
+    not connected; else, with ``w(X) = partition_weight(X) * prod over cut(X) (1 - q_e)`` over
+    the options X (V0 joins an object next to it, or goes alone; one of them is A itself), a
+    Metropolised Gibbs choice: propose X != A with probability ``w(X) / (W - w(A))`` and accept
+    with ``min(1, (W - w(A)) / (W - w(X)))``."""
+    edges = [tuple(int(x) for x in e) for e in edges]
+    e_count = len(edges)
+    K: dict = {}
+    for A in connected_partitions(n, edges):
+        for v in range(n):
+            for bits in itertools.product([False, True], repeat=e_count):
+                p_mask = 1.0
+                for k in range(e_count):
+                    p_mask *= q[k] if bits[k] else 1.0 - q[k]
+                V0, todo = {v}, [v]
+                while todo:
+                    x = todo.pop()
+                    for k, (i, j) in enumerate(edges):
+                        for a, b in ((i, j), (j, i)):
+                            if a == x and A[b] == A[v] and bits[k] and b not in V0:
+                                V0.add(b)
+                                todo.append(b)
+                rest = [x for x in range(n) if A[x] == A[v] and x not in V0]
+                weight = p_mask / n
+                if rest and not connected(rest, edges):
+                    K[(A, A)] = K.get((A, A), 0.0) + weight
+                    continue
+                others = sorted({A[y] for y in range(n) if y not in V0})
+                options = []
+                for lab in others:
+                    cut = [
+                        k
+                        for k, (i, j) in enumerate(edges)
+                        if (i in V0 and j not in V0 and A[j] == lab)
+                        or (j in V0 and i not in V0 and A[i] == lab)
+                    ]
+                    if not cut:
+                        continue  # not next to V0
+                    X = canonical([lab if x in V0 else A[x] for x in range(n)])
+                    w = partition_weight(X, prob)
+                    for k in cut:
+                        w *= 1.0 - q[k]
+                    options.append((X, w))
+                alone = canonical([-1 if x in V0 else A[x] for x in range(n)])
+                options.append((alone, partition_weight(alone, prob)))
+                total = sum(w for _, w in options)
+                w_a = sum(w for X, w in options if X == A)
+                stay = 1.0
+                for X, w in options:
+                    if X != A:
+                        move = w / (total - w_a) * min(1.0, (total - w_a) / (total - w))
+                        K[(A, X)] = K.get((A, X), 0.0) + weight * move
+                        stay -= move
+                K[(A, A)] = K.get((A, A), 0.0) + weight * stay
+    return K
