@@ -8,6 +8,7 @@ does can never change another's results, and any episode re-runs identically on 
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from collections.abc import Mapping, Sequence
@@ -393,6 +394,20 @@ def decide(name: str, agent: Any, belief: Belief, spec: EpisodeSpec, step: int) 
     return decision
 
 
+@functools.cache
+def played_commit() -> str | None:
+    """The git commit of the code playing the episodes (``episodes.csv``'s ``commit``: a
+    folder extended later, at another commit, says per row which code played it), with
+    ``+changes`` when ``envs/`` or ``perception/`` differ from it; ``None`` outside a git
+    checkout. Looked up once per process."""
+    from experiments.train.pair_model import source_version
+
+    source = source_version()
+    if not source:
+        return None
+    return source["commit"] + ("+changes" if source.get("uncommitted_changes") else "")
+
+
 EPISODE_BLAS_THREADS = 1
 """BLAS/OpenMP threads while an episode plays. OpenBLAS splits a matrix product differently
 for different thread counts, which changes the last bits of the pair probabilities (measured:
@@ -499,6 +514,7 @@ def _play_episode(
         episode = {
             "agent": spec.agent,
             "scene": spec.scene,
+            "commit": played_commit(),
             "seed": scene_seed,
             "successes": sum(int(r["reward"] > 0) for r in rows),
             "attempts": attempts,

@@ -1,0 +1,919 @@
+"""The result tables of README.md and results/README.md, written from the shipped folders.
+
+    python -m experiments.claims            # rewrite every generated block
+    python -m experiments.claims --check    # exit 1 naming each cell that differs, else 0
+
+A generated block is the text between two marker lines::
+
+    <!-- begin generated: KEY -->
+    | ... the table ... |
+    <!-- end generated: KEY -->
+
+Prose stays hand-written outside the markers; inside, every cell comes from the tables of a
+results folder (``regime.csv``, ``summary.json``, ``episodes.csv``, ``decisions.csv``,
+``env.json``, ``config.json``), never from prose: the commit of a folder is its ``env.json``'s,
+and of a row the ``commit`` its episodes recorded (``episodes.csv``, runs made since the column
+exists). An agent that was not asked in every episode of a folder was added by a later
+invocation, whose commit a folder made before the column does not record: its rows say
+``not recorded``.
+
+:data:`REGISTRY` maps each KEY to its folder (under ``results/``) and a function of that
+folder returning a :class:`Table`; another folder's table is one :func:`register` away.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from experiments import store
+from experiments.analysis.statistics import (
+    mann_whitney,
+    paired_effect,
+    successes_by_agent,
+    wilcoxon_paired,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+"""The repository: the documents and ``results/`` are read from here by default."""
+
+DOCUMENTS = ("README.md", "results/README.md")
+"""The documents whose generated blocks are written and checked (relative to the root)."""
+
+RESULTS = "results"
+
+BEGIN = "<!-- begin generated: {key} -->"
+END = "<!-- end generated: {key} -->"
+_MARKER = re.compile(r"^<!-- (begin|end) generated: ([A-Za-z0-9_.-]+) -->$")
+
+NOT_RECORDED = "not recorded"
+
+
+@dataclass(frozen=True)
+class Table:
+    """A markdown table: its header, one alignment per column (``"l"`` or ``"r"``) and rows
+    of cells (strings without ``|``)."""
+
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    align: str = ""
+
+    def __post_init__(self) -> None:
+        width = len(self.header)
+        for row in self.rows:
+            if len(row) != width:
+                raise ValueError(f"row {row!r} has {len(row)} cells, the header {width}")
+        if self.align and len(self.align) != width:
+            raise ValueError(f"align {self.align!r} has not {width} columns")
+
+    def markdown(self) -> str:
+        """The table as markdown lines (no trailing newline)."""
+        align = self.align or "l" * len(self.header)
+        rule = "|" + "|".join("---:" if a == "r" else "---" for a in align) + "|"
+        lines = ["| " + " | ".join(self.header) + " |", rule]
+        lines += ["| " + " | ".join(row) + " |" for row in self.rows]
+        return "\n".join(lines)
+
+
+TableFunction = Callable[[Path], Table]
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A registered table: the folder under ``results/`` it is made from, and how."""
+
+    folder: str
+    make: TableFunction
+
+
+REGISTRY: dict[str, Entry] = {}
+"""KEY -> the folder and the function writing the block of that KEY."""
+
+
+def register(key: str, folder: str) -> Callable[[TableFunction], TableFunction]:
+    """Register ``function(folder path) -> Table`` as the block ``key`` (a decorator).
+
+    Raises:
+        ValueError: If ``key`` is taken or not a marker-safe name.
+    """
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", key):
+        raise ValueError(f"key {key!r} must be letters, digits, '_', '.' or '-'")
+    if key in REGISTRY:
+        raise ValueError(f"key {key!r} is registered already")
+
+    def add(function: TableFunction) -> TableFunction:
+        REGISTRY[key] = Entry(folder, function)
+        return function
+
+    return add
+
+
+# --- formatting -------------------------------------------------------------------------------
+
+MINUS = "−"
+
+
+def _nan(x: Any) -> bool:
+    return x is None or (isinstance(x, float) and math.isnan(x))
+
+
+def num(x: Any, digits: int = 2, sign: bool = False) -> str:
+    """A number with ``digits`` decimals, a typographic minus and, with ``sign``, a plus."""
+    if _nan(x):
+        return "–"
+    text = f"{float(x):+.{digits}f}" if sign else f"{float(x):.{digits}f}"
+    if text.lstrip("+-").strip("0.") == "":  # -0.00 and +0.00 alike
+        text = ("+" if sign else "") + text.lstrip("+-")
+    return text.replace("-", MINUS)
+
+
+def interval(value: Any, low: Any, high: Any, sign: bool = False) -> str:
+    """``value [low, high]``."""
+    return f"{num(value, sign=sign)} [{num(low, sign=sign)}, {num(high, sign=sign)}]"
+
+
+def pct(x: Any, digits: int = 0) -> str:
+    """A share as a percentage."""
+    return "–" if _nan(x) else f"{100 * float(x):.{digits}f}%"
+
+
+def pval(p: Any) -> str:
+    """A p value: two decimals from 0.1, three from 0.01, one significant digit below, and
+    ``< 1e-4`` (or the power of ten) below 1e-4."""
+    if _nan(p):
+        return "–"
+    p = float(p)
+    if p >= 0.995:
+        return "1.0"
+    if p >= 0.1:
+        return f"{p:.2f}"
+    if p >= 0.01:
+        return f"{p:.3f}"
+    if p >= 1e-4:
+        return f"{p:.1g}" if p >= 1e-3 else f"{p:.4f}".rstrip("0")
+    if p == 0:
+        return "< 1e-300"
+    exponent = math.floor(math.log10(p)) + 1
+    return f"< 1e{exponent}" if exponent < -4 else "< 1e-4"
+
+
+def p_is(p: Any) -> str:
+    """``p = x`` or ``p < x``."""
+    text = pval(p)
+    return f"p {text}" if text.startswith("<") else f"p = {text}"
+
+
+def share_of(k: int, n: int) -> str:
+    """``k / n (x.x%)``."""
+    return f"{k} / {n} ({pct(k / n, 1) if n else '–'})"
+
+
+# --- reading the folders ----------------------------------------------------------------------
+
+
+def regime(folder: Path) -> pd.DataFrame:
+    """A sweep's ``regime.csv``, indexed by condition."""
+    return pd.read_csv(Path(folder) / "regime.csv").set_index("condition")
+
+
+def summary(folder: Path) -> dict[str, Any]:
+    """A run's ``summary.json``."""
+    return json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
+
+
+def agent_summary(s: dict[str, Any], agent: str) -> dict[str, Any]:
+    """The ``agents`` entry of one agent."""
+    for row in s["agents"]:
+        if row["agent"] == agent:
+            return row
+    raise KeyError(f"no agent {agent!r} in the summary")
+
+
+def pair(s: dict[str, Any], section: str, a: str, b: str) -> tuple[dict[str, Any], float]:
+    """The ``section`` entry (``effect_size``, ``wilcoxon``, ``mann_whitney``) of ``a`` against
+    ``b``, and the sign that turns it into ``a − b`` (the summary stores each pair once)."""
+    for row in s[section]:
+        if (row["a"], row["b"]) == (a, b):
+            return row, 1.0
+        if (row["a"], row["b"]) == (b, a):
+            return row, -1.0
+    raise KeyError(f"no {section} entry for {a} and {b}")
+
+
+def effect(s: dict[str, Any], a: str, b: str) -> str:
+    """The mean paired difference ``a − b`` with its interval."""
+    row, sign = pair(s, "effect_size", a, b)
+    lo, hi = sorted((sign * row["ci_low"], sign * row["ci_high"]))
+    return interval(sign * row["value"], lo, hi, sign=True)
+
+
+def commits(folder: Path) -> dict[str, str]:
+    """Per agent of a run folder, the commit(s) its episodes were played at (short ids).
+
+    From ``episodes.csv``'s ``commit`` where recorded; else the folder's ``env.json`` commit
+    for agents asked in every episode, and :data:`NOT_RECORDED` for agents added later.
+    """
+    folder = Path(folder)
+    episodes = pd.read_csv(folder / store.EPISODES_CSV)
+    env = json.loads((folder / store.ENV_FILE).read_text(encoding="utf-8"))
+    first = (env.get("source") or {}).get("commit")
+    out: dict[str, str] = {}
+    for agent in sorted(episodes["agent"].unique()):
+        mine = episodes[episodes["agent"] == agent]
+        recorded = mine["commit"].dropna() if "commit" in mine else pd.Series(dtype=str)
+        asked = episodes.get(f"cf_early_{agent}")
+        if len(recorded) == len(mine) and len(mine):
+            out[agent] = ", ".join(f"`{c[:7]}`" for c in sorted(set(recorded)))
+        elif asked is not None and asked.isna().any():
+            out[agent] = NOT_RECORDED
+        else:
+            out[agent] = f"`{first[:7]}`" if first else NOT_RECORDED
+    return out
+
+
+def folder_commit(folder: Path) -> str:
+    """The commits of a folder's agents, joined (one when all agree)."""
+    values = sorted(set(commits(folder).values()))
+    return "; ".join(values)
+
+
+# --- the blocks -------------------------------------------------------------------------------
+
+BO, BC, RANDOM = "best-object", "best-composition", "random"
+
+PAPER_LABELS = {
+    "sim": "`sim`: pair model trained on simulated objects",
+    "osd": "`osd`: trained on real household scenes (the paper's setup)",
+    "real": "`real`: the same model, real-frame pixel settings",
+}
+
+
+@register("readme-paper", "paper")
+def readme_paper(folder: Path) -> Table:
+    """README: the paper's condition with the three perception presets."""
+    t = regime(folder)
+    rows = []
+    for name, label in PAPER_LABELS.items():
+        r = t.loc[name]
+        rows.append(
+            (
+                label,
+                str(int(r["scenes"])),
+                num(r[f"mean_{BO}"]),
+                num(r[f"mean_{BC}"]),
+                interval(r["effect"], r["effect_lo"], r["effect_hi"], sign=True),
+                pval(r["mw_p"]),
+                pval(r["wilcoxon_p"]),
+                pct(r[f"early_{BC}"]),
+                num(r[f"mean_{RANDOM}"]),
+                pval(r["random_p"]),
+            )
+        )
+    header = (
+        "perception", "scenes", "best object (Eq. 3)", "best composition (Eq. 2)",
+        "BO − BC, paired [95% CI]", "Mann-Whitney p", "Wilcoxon p (paired)",
+        "best composition finishes early", "random", "BO vs random, MW p",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrrrlrrrrr")
+
+
+@register("paper", "paper")
+def paper_full(folder: Path) -> Table:
+    """results/README: the paper's condition, every column."""
+    t = regime(folder)
+    rows = []
+    for name in PAPER_LABELS:
+        r = t.loc[name]
+        rows.append(
+            (
+                f"`{name}`",
+                str(int(r["scenes"])),
+                num(r[f"mean_{BO}"]),
+                num(r[f"mean_{BC}"]),
+                interval(r["effect"], r["effect_lo"], r["effect_hi"], sign=True),
+                pval(r["mw_p"]),
+                pval(r["wilcoxon_p"]),
+                pct(r[f"early_{BC}"]),
+                pct(r[f"early_{BO}"]),
+                num(r[f"mean_{RANDOM}"]),
+                pval(r["random_p"]),
+                pct(r["hstar_valid_share"]),
+                num(r["missing_graspable"]),
+                pct(r["grasp_success"]),
+                folder_commit(Path(folder) / name),
+            )
+        )
+    header = (
+        "perception", "scenes", "best object", "best composition", "BO − BC, paired [95% CI]",
+        "Mann-Whitney p", "Wilcoxon p (paired)", "BC early", "BO early", "random",
+        "BO vs random, MW p", "h* holds a valid grasp",
+        "graspable objects missing from h* per decision", "grasps that moved a brick", "commit",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrrrlrrrrrrrrrl")
+
+
+def _condition_cells(r: pd.Series) -> tuple[str, ...]:
+    return (
+        str(int(r["scenes"])),
+        num(r[f"mean_{BO}"]),
+        num(r[f"mean_{BC}"]),
+        interval(r["effect"], r["effect_lo"], r["effect_hi"], sign=True),
+        pval(r["mw_p"]),
+        pval(r["wilcoxon_p"]),
+        pct(r[f"early_{BC}"]),
+        pct(r[f"early_{BO}"]),
+        num(r[f"mean_{RANDOM}"]),
+        pval(r["random_p"]),
+    )
+
+
+_CONDITION_HEADER = (
+    "scenes", "best object", "best composition", "BO − BC [95% CI]", "Mann-Whitney p",
+    "Wilcoxon p", "BC early", "BO early", "random", "BO vs random, MW p",
+)  # fmt: skip
+
+LEAD_CONDITIONS = {
+    "osd-t1-bin-1colour": "as trained (temperature 1), one colour",
+    "osd-t1-bin-4colour": "as trained, four colours",
+    "osd-t4-bin-1colour": "softened (temperature 4), one colour",
+}
+"""The perception axis' N = 100 conditions, as the README names them."""
+
+
+@register("readme-perception", "perception_regime")
+def readme_perception(folder: Path) -> Table:
+    """README: the N = 100 conditions of the perception axis (seed 0)."""
+    t = regime(folder)
+    rows = [(label, *_condition_cells(t.loc[name])) for name, label in LEAD_CONDITIONS.items()]
+    return Table(("bin, `osd` model", *_CONDITION_HEADER), tuple(rows), "lrrrlrrrrrr")
+
+
+@register("perception-regime", "perception_regime")
+def perception_regime(folder: Path) -> Table:
+    """results/README: every condition of the perception axis."""
+    t = regime(folder)
+    rows = []
+    for name, r in t.iterrows():
+        rows.append(
+            (
+                f"`{name}`",
+                *_condition_cells(r),
+                pct(r["hstar_valid_share"]),
+                num(r["missing_graspable"]),
+                pct(r["grasp_success"]),
+            )
+        )
+    header = (
+        "condition", *_CONDITION_HEADER, "h* holds a valid grasp",
+        "graspable objects missing from h*", "grasps that moved a brick",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrrrlrrrrrrrrr")
+
+
+@register("n100", "n100")
+def n100(folder: Path) -> Table:
+    """results/README: the paper's comparison against the shipped N = 100 run."""
+    s = summary(folder)
+    bo, bc = agent_summary(s, BO), agent_summary(s, BC)
+    mw, _ = pair(s, "mann_whitney", BO, BC)
+    w, _ = pair(s, "wilcoxon", BO, BC)
+    n = bo["episodes"]
+    rows = (
+        ("best object (Eq. 3), bricks moved per scene", "higher (Fig. 5)",
+         f"mean {num(bo['mean'])}, median {bo['median']:g}"),
+        ("best composition (Eq. 2)", "lower", f"mean {num(bc['mean'])}, median {bc['median']:g}"),
+        ("BO − BC, paired [95% CI]", "—", f"{effect(s, BO, BC)}, Wilcoxon {p_is(w['p'])}"),
+        ("Mann-Whitney U, best object vs best composition (two-sided)", "p = 0.029",
+         f"U = {min(mw['U'], n * n - mw['U']):g}, {p_is(mw['p'])}"),
+        ("early finishes, best composition (real / counterfactual)", "10 / 23",
+         f"{bc['finished_early']} / {bc['would_stop_on_others']}"),
+        ("oracle (true segmentation)", "—", f"mean {num(agent_summary(s, 'oracle')['mean'])}"),
+        ("random valid grasp from a random particle", "—",
+         f"mean {num(agent_summary(s, RANDOM)['mean'])}"),
+        ("grasps that moved a brick: best object / oracle / random", "—",
+         " / ".join(pct(agent_summary(s, a)["grasp_success"]) for a in (BO, "oracle", RANDOM))),
+        ("commit (`env.json`)", "—", folder_commit(folder)),
+    )  # fmt: skip
+    return Table(
+        (
+            "",
+            "paper (10 scenes per method, real robot)",
+            f"brickpile ({n} paired scenes per agent)",
+        ),
+        rows,
+    )
+
+
+REGIME_ENV = {
+    "default": "`{}`",
+    "one-colour": "`palette=1`",
+    "bin": '`layout="bin"`',
+    "one-colour-bin": '`palette=1, layout="bin"`',
+    "two-colour-bin": '`palette=2, layout="bin"`',
+    "one-colour-bin-ideal": '`palette=1, layout="bin", sensor="ideal"`',
+    "one-colour-bin-20": '`palette=1, layout="bin"`, 20 bricks',
+}
+
+
+@register("regime", "regime")
+def regime_map(folder: Path) -> Table:
+    """results/README: the physical regime map."""
+    t = regime(folder)
+    rows = []
+    for name, r in t.iterrows():
+        env = json.loads(r["env"])
+        spelled = ", ".join(f"{k}={json.dumps(v)}" for k, v in env.items())
+        rows.append(
+            (
+                str(name),
+                f"`{spelled}`" if spelled else "`{}`",
+                str(int(r["n_bricks"])),
+                str(int(r["scenes"])),
+                num(r[f"mean_{BO}"]),
+                num(r[f"mean_{BC}"]),
+                interval(r["effect"], r["effect_lo"], r["effect_hi"], sign=True),
+                pval(r["mw_p"]),
+                pval(r["wilcoxon_p"]),
+                f"{pct(r[f'early_{BC}'])} / {pct(r[f'cf_early_{BC}'])}",
+                pct(r[f"early_{BO}"]),
+                pct(r["disagreement"]),
+                pct(r["hstar_multi_share"]),
+                f"{pct(r['grasp_success'])} / {pct(r['collided_share'])}",
+            )
+        )
+    header = (
+        "condition", "env", "bricks", "scenes", "best object", "best composition",
+        "BO − BC [95% CI]", "Mann-Whitney p", "Wilcoxon p", "BC early (real / cf)",
+        "BO early (real)", "rules disagree", "h* objects spanning ≥ 2 bricks",
+        "grasps: success / collided",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "llrrrrlrrlrrrl")
+
+
+TRACKED = {
+    "default": "default (four colours, open table, `sim` model)",
+    "sim-bin-1colour": "one colour, bin, `sim` model",
+    "osd-bin-1colour": "one colour, bin, `osd` model as trained (the paper's condition)",
+}
+TRACKED_AGENT = "best-object-tracked"
+
+
+def _tracked_rows(folder: Path, full: bool) -> tuple[tuple[str, ...], ...]:
+    rows = []
+    for name, label in TRACKED.items():
+        s = summary(Path(folder) / name)
+        w, _ = pair(s, "wilcoxon", TRACKED_AGENT, BO)
+        rep = s["repeated_failures"]
+
+        def repeats(agent: str, rep: dict = rep) -> str:
+            r = rep[agent]
+            return share_of(r["repeated"], r["post_failure"])
+
+        cells = [
+            label,
+            num(agent_summary(s, BO)["mean"]),
+            num(agent_summary(s, TRACKED_AGENT)["mean"]),
+            effect(s, TRACKED_AGENT, BO),
+            pval(w["p"]),
+            repeats(BO),
+            repeats(TRACKED_AGENT),
+        ]
+        if full:
+            cells.append(folder_commit(Path(folder) / name))
+        rows.append(tuple(cells))
+    return tuple(rows)
+
+
+_TRACKED_HEADER = (
+    "condition", "best object", "tracked", "tracked − BO, paired [95% CI]", "Wilcoxon p",
+    "repeats of a failed grasp: BO", "tracked",
+)  # fmt: skip
+
+
+@register("readme-tracked", "tracked")
+def readme_tracked(folder: Path) -> Table:
+    """README: best object on the tracked belief against one frame."""
+    return Table(_TRACKED_HEADER, _tracked_rows(folder, full=False), "lrrlrll")
+
+
+@register("tracked", "tracked")
+def tracked(folder: Path) -> Table:
+    """results/README: the same, with each folder's commit."""
+    return Table((*_TRACKED_HEADER, "commit"), _tracked_rows(folder, full=True), "lrrlrlll")
+
+
+LEARNED = {
+    "default": "default (`sim` model)",
+    "osd-bin-1colour": "paper's condition (`osd` model, one-colour bin)",
+}
+DETECTOR = "learned-grasp"
+
+
+def _moved(s: dict[str, Any], agent: str) -> str:
+    a = agent_summary(s, agent)
+    return share_of(int(a["total"]), int(a["attempts"]))
+
+
+@register("learned", "learned")
+def learned(folder: Path) -> Table:
+    """README and results/README: best object against the segmentation-free detector."""
+    rows = []
+    for name, label in LEARNED.items():
+        s = summary(Path(folder) / name)
+        w, _ = pair(s, "wilcoxon", BO, DETECTOR)
+        rows.append(
+            (
+                label,
+                num(agent_summary(s, BO)["mean"]),
+                num(agent_summary(s, DETECTOR)["mean"]),
+                num(agent_summary(s, RANDOM)["mean"]),
+                effect(s, BO, DETECTOR),
+                pval(w["p"]),
+                _moved(s, DETECTOR),
+                _moved(s, BO),
+                commits(Path(folder) / name)[DETECTOR],
+            )
+        )
+    header = (
+        "condition", "best object", "learned-grasp", "random", "BO − learned-grasp [95% CI]",
+        "Wilcoxon p", "learned-grasp's attempts that moved a brick", "best object's", "commit",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrrrlrlll")
+
+
+@register("ppo", "learned/default")
+def ppo(folder: Path) -> Table:
+    """results/README: the PPO slot policy in the default condition."""
+    s = summary(folder)
+    c = commits(folder)
+    rows = []
+    for agent in ("ppo", BO, RANDOM):
+        vs_bo = "" if agent == BO else effect(s, agent, BO)
+        if agent == "ppo":
+            vs_bo += f", Wilcoxon {p_is(pair(s, 'wilcoxon', agent, BO)[0]['p'])}"
+        vs_random = ""
+        if agent != RANDOM:
+            vs_random = effect(s, agent, RANDOM)
+            vs_random += f", {p_is(pair(s, 'wilcoxon', agent, RANDOM)[0]['p'])}"
+        rows.append(
+            (agent, num(agent_summary(s, agent)["mean"]), vs_bo, vs_random, _moved(s, agent),
+             c[agent])
+        )  # fmt: skip
+    header = (
+        "agent", "bricks per scene", "paired vs best object [95% CI]", "vs random",
+        "its attempts that moved a brick", "commit",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrllll")
+
+
+def _run_folders(results: Path) -> list[Path]:
+    """Every folder under ``results`` holding a run's ``env.json`` (links followed)."""
+    found = [
+        Path(top) for top, _, files in os.walk(results, followlinks=True) if store.ENV_FILE in files
+    ]
+    return sorted(found)
+
+
+@register("commits", ".")
+def commit_table(results: Path) -> Table:
+    """results/README: every shipped run folder (a sweep's conditions as one row when they
+    agree), its commit(s), seed, protocol and size."""
+    groups: dict[tuple[str, ...], list[tuple[int, int]]] = {}
+    for folder in _run_folders(results):
+        config = store.load_config(folder)
+        episodes = pd.read_csv(folder / store.EPISODES_CSV)
+        by_agent = commits(folder)
+        later = sorted(a for a, c in by_agent.items() if c == NOT_RECORDED)
+        first = sorted({c for c in by_agent.values() if c != NOT_RECORDED})
+        relative = folder.relative_to(results)
+        sweep = (folder.parent / "regime.csv").exists()
+        name = f"`{(relative.parent if sweep else relative).as_posix()}/`"
+        key = (name, ", ".join(first) or NOT_RECORDED, ", ".join(later) or "—",
+               str(config.seed), str(config.protocol))  # fmt: skip
+        groups.setdefault(key, []).append((int(episodes["scene"].nunique()), len(episodes)))
+    rows = []
+    for key, sizes in groups.items():
+        scenes = sorted({n for n, _ in sizes})
+        span = str(scenes[0]) if len(scenes) == 1 else f"{scenes[0]}–{scenes[-1]}"
+        rows.append((*key, str(len(sizes)), span, str(sum(e for _, e in sizes))))
+    header = (
+        "folder", "commit (episodes, else `env.json`)", "agents added later (commit not recorded)",
+        "seed", "protocol", "runs", "scenes", "episodes",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lllrrrrr")
+
+
+def _scene_slice(folder: Path, first: int) -> dict[str, np.ndarray]:
+    """Per agent, its successes on scenes ``first`` and later, ordered by scene."""
+    episodes = pd.read_csv(Path(folder) / store.EPISODES_CSV)
+    return successes_by_agent(episodes[episodes["scene"] >= first])
+
+
+CHOSEN_ON = 30
+"""Scenes of the 30-scene perception map that chose the N = 100 conditions (0-29)."""
+
+
+@register("perception-heldout", "perception_regime")
+def perception_heldout(folder: Path) -> Table:
+    """results/README: the N = 100 conditions on the 70 scenes that did not choose them."""
+    rows = []
+    for name in LEAD_CONDITIONS:
+        succ = _scene_slice(Path(folder) / name, CHOSEN_ON)
+        x, y = succ[BO], succ[BC]
+        eff = paired_effect(x, y, np.random.default_rng(0))
+        rows.append(
+            (
+                f"`{name}`",
+                str(len(x)),
+                num(x.mean()),
+                num(y.mean()),
+                interval(eff["value"], eff["ci_low"], eff["ci_high"], sign=True),
+                pval(mann_whitney(x, y)["p"]),
+                pval(wilcoxon_paired(x, y)["p"]),
+                num(succ[RANDOM].mean()),
+                pval(mann_whitney(x, succ[RANDOM])["p"]),
+            )
+        )
+    header = (
+        "condition (scenes 30-99)", "scenes", "best object", "best composition",
+        "BO − BC [95% CI]", "Mann-Whitney p", "Wilcoxon p", "random", "BO vs random, MW p",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrrrlrrrr")
+
+
+def auc(score: pd.Series, outcome: pd.Series) -> float:
+    """Area under the ROC curve of ``score`` for a binary ``outcome`` (ties count half):
+    0.5 is no information."""
+    score = pd.to_numeric(score, errors="coerce").to_numpy(dtype=np.float64)
+    positive = np.asarray(outcome, dtype=bool)
+    n1, n0 = int(positive.sum()), int((~positive).sum())
+    if not n1 or not n0:
+        return float("nan")
+    ranks = pd.Series(score).rank(method="average").to_numpy()
+    return float((ranks[positive].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+
+
+T4 = "osd-t4-bin-1colour"
+
+
+@register("t4-mechanism", "perception_regime")
+def t4_mechanism(folder: Path) -> Table:
+    """results/README: what best object's gain at temperature 4 is made of."""
+    r = regime(folder).loc[T4]
+    decisions = pd.read_csv(Path(folder) / T4 / store.DECISIONS_CSV)
+    bool_col = {True: True, False: False, "True": True, "False": False}
+    stop = decisions["stop"].map(bool_col).astype(bool)
+    mine = decisions[(decisions["agent"] == BO) & ~stop]
+    moved = mine["reward"] > 0
+    stops = decisions[(decisions["agent"] == BC) & stop]
+    rows = (
+        ("best object against random (bricks per scene)",
+         f"{num(r[f'mean_{BO}'])} against {num(r[f'mean_{RANDOM}'])}, "
+         f"Mann-Whitney {p_is(r['random_p'])}"),
+        ("best object's grasps that moved a brick", share_of(int(moved.sum()), len(mine))),
+        ("AUC for a moved brick: the chosen object's existence",
+         num(auc(mine["existence"], moved))),
+        ("AUC: its grasp's U", num(auc(mine["success"], moved))),
+        ("AUC: existence × U (what best object ranks by)",
+         num(auc(mine["expected_utility"], moved))),
+        ("best composition's episodes with a stop", f"{stops['scene'].nunique()} of "
+         f"{decisions.loc[decisions['agent'] == BC, 'scene'].nunique()}"),
+        ("best object's expected utility at those stops (median)",
+         num(pd.to_numeric(stops[f"cf_{BO}_eu"], errors="coerce").median(), 3)),
+    )  # fmt: skip
+    return Table((f"`{T4}`", "value"), rows, "lr")
+
+
+CONFIRM_TARGETS = {
+    # condition: (best composition early at least, best object early at most, BO vs random:
+    # "above" (MW p < 0.01) or "level" (MW p >= 0.05))
+    "osd-t1-bin-1colour": (0.30, None, "level"),
+    "osd-t1-bin-4colour": (0.20, None, "above"),
+    "osd-t4-bin-1colour": (0.50, 0.30, "level"),
+}
+"""The targets written into results/README.md before the confirmation run was started."""
+
+
+def holm(p: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p values (in the given order)."""
+    order = sorted(range(len(p)), key=lambda i: p[i])
+    adjusted = [0.0] * len(p)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p) - rank) * p[i]))
+        adjusted[i] = running
+    return adjusted
+
+
+def _yes(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
+@register("confirm", "confirm")
+def confirm(folder: Path) -> Table:
+    """results/README and README: the N = 100 conditions on seed 0 (chosen) and on the
+    confirmation seed, and whether each pre-registered target is met."""
+    chosen = regime(Path(folder).parent / "perception_regime")
+    fresh = regime(folder)
+    names = [n for n in CONFIRM_TARGETS if n in fresh.index]
+    adjusted = dict(
+        zip(names, holm([float(fresh.loc[n, "wilcoxon_p"]) for n in names]), strict=True)
+    )
+    rows = []
+    for name in names:
+        bc_min, bo_max, vs_random = CONFIRM_TARGETS[name]
+        for label, t in (("seed 0 (chose it)", chosen), ("seed 3101 (confirmation)", fresh)):
+            r = t.loc[name]
+            rows.append((f"`{name}`", label, *_condition_cells(r), "", "", "", ""))
+        r = fresh.loc[name]
+        ahead = r["effect_lo"] > 0 and adjusted[name] < 0.05
+        early = r[f"early_{BC}"] >= bc_min and (bo_max is None or r[f"early_{BO}"] <= bo_max)
+        floor = r["random_p"] < 0.01 if vs_random == "above" else r["random_p"] >= 0.05
+        rows[-1] = (*rows[-1][:-4], pval(adjusted[name]), _yes(ahead), _yes(early), _yes(floor))
+    header = (
+        "condition", "scenes of", *_CONDITION_HEADER, "Wilcoxon p, Holm",
+        "BO ahead: confirmed", "early finishes: target met",
+        "BO vs random: as claimed",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "llrrrlrrrrrrrlll")
+
+
+# --- writing and checking ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Block:
+    """A generated block found in a document: its KEY and the lines between its markers."""
+
+    key: str
+    start: int  # index of the begin marker line
+    end: int  # index of the end marker line
+
+
+def find_blocks(lines: Sequence[str], document: str = "document") -> list[Block]:
+    """The generated blocks of a document's lines.
+
+    Raises:
+        ValueError: For an unmatched, nested or repeated marker, naming the line.
+    """
+    blocks: list[Block] = []
+    open_key, open_at, seen = None, -1, set()
+    for i, line in enumerate(lines):
+        m = _MARKER.match(line.strip())
+        if not m:
+            continue
+        kind, key = m.groups()
+        if kind == "begin":
+            if open_key is not None:
+                raise ValueError(f"{document}:{i + 1}: block {key!r} begins inside {open_key!r}")
+            if key in seen:
+                raise ValueError(f"{document}:{i + 1}: block {key!r} appears twice")
+            open_key, open_at = key, i
+        else:
+            if key != open_key:
+                raise ValueError(f"{document}:{i + 1}: end of {key!r} without its begin")
+            blocks.append(Block(key, open_at, i))
+            seen.add(key)
+            open_key = None
+    if open_key is not None:
+        raise ValueError(f"{document}:{open_at + 1}: block {open_key!r} has no end marker")
+    return blocks
+
+
+def render(key: str, root: Path = ROOT) -> Table:
+    """The table of block ``key`` from the folders under ``root/results``.
+
+    Raises:
+        ValueError: If no table of that KEY is registered.
+    """
+    if key not in REGISTRY:
+        raise ValueError(f"no generated table {key!r} (registered: {', '.join(sorted(REGISTRY))})")
+    entry = REGISTRY[key]
+    return entry.make(Path(root) / RESULTS / entry.folder)
+
+
+def generate(text: str, root: Path = ROOT, document: str = "document") -> str:
+    """``text`` with every generated block rewritten from the tables."""
+    lines = text.split("\n")
+    out: list[str] = []
+    last = 0
+    for block in find_blocks(lines, document):
+        out += lines[last : block.start + 1]
+        out += render(block.key, root).markdown().split("\n")
+        last = block.end
+    out += lines[last:]
+    return "\n".join(out)
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
+
+
+def _table_lines(lines: Sequence[str]) -> list[str]:
+    return [line for line in lines if line.strip().startswith("|")]
+
+
+def differences(text: str, root: Path = ROOT, document: str = "document") -> list[str]:
+    """Each cell of a generated block that differs from what the tables give, in words."""
+    lines = text.split("\n")
+    found: list[str] = []
+    for block in find_blocks(lines, document):
+        want = render(block.key, root)
+        written = _table_lines(lines[block.start + 1 : block.end])
+        where = f"{document}, block {block.key}"
+        if not written:
+            found.append(f"{where}: no table written (run python -m experiments.claims)")
+            continue
+        header = _cells(written[0])
+        if tuple(header) != want.header:
+            found.append(f"{where}: header {header} differs from {list(want.header)}")
+            continue
+        body = [_cells(line) for line in written[2:]]
+        if len(body) != len(want.rows):
+            found.append(f"{where}: {len(body)} rows written, the tables give {len(want.rows)}")
+        for got, row in zip(body, want.rows, strict=False):
+            label = row[0] or "(first)"
+            for column, (cell, value) in enumerate(zip(got, row, strict=False)):
+                if cell != value:
+                    found.append(
+                        f"{where}, row {label!r}, column {want.header[column]!r}: "
+                        f"written {cell!r}, the tables give {value!r}"
+                    )
+            if len(got) != len(row):
+                found.append(f"{where}, row {label!r}: {len(got)} cells, not {len(row)}")
+    return found
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m experiments.claims``."""
+    p = argparse.ArgumentParser(
+        prog="python -m experiments.claims",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="write nothing; exit 1 naming each generated cell that differs from the tables",
+    )
+    p.add_argument(
+        "--root", type=Path, default=ROOT, help="the repository (default: this checkout)"
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Write or check every generated block of :data:`DOCUMENTS`."""
+    args = build_parser().parse_args(argv)
+    root: Path = args.root
+    stale: list[str] = []
+    for name in DOCUMENTS:
+        path = root / name
+        try:
+            text = path.read_text(encoding="utf-8")
+            if args.check:
+                stale += differences(text, root, name)
+            else:
+                new = generate(text, root, name)
+                if new != text:
+                    store.atomic_write_text(path, new)
+                    print(f"{name}: generated blocks rewritten")
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"error: {name}: {exc}", file=sys.stderr)
+            return 2
+    if args.check:
+        for line in stale:
+            print(line)
+        if stale:
+            print(f"{len(stale)} generated cell(s) differ; run python -m experiments.claims")
+            return 1
+        print("every generated table matches the results")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+__all__ = [
+    "BEGIN",
+    "END",
+    "REGISTRY",
+    "Table",
+    "differences",
+    "generate",
+    "main",
+    "register",
+    "render",
+]

@@ -1,0 +1,131 @@
+"""The generated result tables: the repository's documents match the shipped folders, a changed
+figure is named, and the pieces (markers, formats, commits, Holm, AUC) on hand-made cases."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pandas as pd
+import pytest
+from fake_runs import CONFIG, pure_episode
+
+from experiments import claims, store
+from experiments.protocol import episode_specs
+from experiments.runner import run_episodes
+
+
+def test_the_documents_match_the_shipped_results(capsys):
+    assert claims.main(["--check"]) == 0
+    assert "every generated table matches" in capsys.readouterr().out
+
+
+def _copy_docs(tmp_path):
+    """A root with the repository's documents and a link to its results."""
+    for name in claims.DOCUMENTS:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(claims.ROOT / name, tmp_path / name)
+    for entry in (claims.ROOT / "results").iterdir():
+        if entry.is_dir() and not (tmp_path / "results" / entry.name).exists():
+            (tmp_path / "results" / entry.name).symlink_to(entry)
+    return tmp_path
+
+
+def test_a_changed_figure_is_named_and_generation_restores_it(tmp_path, capsys):
+    root = _copy_docs(tmp_path)
+    doc = root / "results" / "README.md"
+    text = doc.read_text()
+    written = "| best composition (Eq. 2) | lower | mean 5.11, median 5 |"
+    assert written in text  # the n100 block
+    doc.write_text(
+        text.replace(written, "| best composition (Eq. 2) | lower | mean 5.31, median 5 |")
+    )
+    assert claims.main(["--check", "--root", str(root)]) == 1
+    out = capsys.readouterr().out
+    assert (
+        "results/README.md, block n100, row 'best composition (Eq. 2)', column "
+        "'brickpile (100 paired scenes per agent)': written 'mean 5.31, median 5', the tables "
+        "give 'mean 5.11, median 5'"
+    ) in out
+    assert "1 generated cell(s) differ" in out
+    assert claims.main(["--root", str(root)]) == 0
+    assert doc.read_text() == text
+
+
+def test_markers_are_checked_and_blocks_rewritten(tmp_path):
+    with pytest.raises(ValueError, match="doc:1: block 'x' has no end marker"):
+        claims.find_blocks(["<!-- begin generated: x -->", "text"], "doc")
+    with pytest.raises(ValueError, match="doc:2: end of 'y' without its begin"):
+        claims.find_blocks(["<!-- begin generated: x -->", "<!-- end generated: y -->"], "doc")
+    folder = tmp_path / "results" / "mine"
+    folder.mkdir(parents=True)
+    (folder / "value.json").write_text(json.dumps({"mean": 1.2345}))
+
+    def mine(path):
+        value = json.loads((path / "value.json").read_text())["mean"]
+        return claims.Table(("what", "mean"), (("mine", claims.num(value)),), "lr")
+
+    claims.register("test-mine", "mine")(mine)
+    try:
+        with pytest.raises(ValueError, match="registered already"):
+            claims.register("test-mine", "mine")
+        begin, end = "<!-- begin generated: test-mine -->", "<!-- end generated: test-mine -->"
+        text = f"prose\n{begin}\nold\n{end}\nend"
+        new = claims.generate(text, tmp_path)
+        assert new == (
+            "prose\n<!-- begin generated: test-mine -->\n| what | mean |\n|---|---:|\n"
+            "| mine | 1.23 |\n<!-- end generated: test-mine -->\nend"
+        )
+        assert claims.differences(new, tmp_path) == []
+        (folder / "value.json").write_text(json.dumps({"mean": 1.5}))
+        assert claims.differences(new, tmp_path) == [
+            "document, block test-mine, row 'mine', column 'mean': written '1.23', the tables "
+            "give '1.50'"
+        ]
+    finally:
+        del claims.REGISTRY["test-mine"]
+    with pytest.raises(ValueError, match="no generated table 'test-mine'"):
+        claims.generate(text, tmp_path)
+
+
+def test_number_formats():
+    assert [claims.pval(p) for p in (0.56, 0.073, 0.046, 0.0006, 0.002, 3e-5, 3e-16, 1.0)] == [
+        "0.56", "0.073", "0.046", "0.0006", "0.002", "< 1e-4", "< 1e-15", "1.0",
+    ]  # fmt: skip
+    assert claims.p_is(0.68) == "p = 0.68" and claims.p_is(1e-13) == "p < 1e-12"
+    assert claims.num(-0.004, sign=True) == "+0.00" and claims.num(-0.06) == "−0.06"
+    assert claims.interval(0.16, 0.02, 0.32, sign=True) == "+0.16 [+0.02, +0.32]"
+    assert claims.share_of(346, 590) == "346 / 590 (58.6%)" and claims.pct(0.3) == "30%"
+
+
+def test_holm_and_auc_on_hand_computed_cases():
+    # sorted 0.01, 0.02, 0.04: 3 * 0.01, max(0.03, 2 * 0.02), max(0.04, 1 * 0.04)
+    assert claims.holm([0.04, 0.01, 0.02]) == pytest.approx([0.04, 0.03, 0.04])
+    assert claims.holm([0.5, 0.6]) == pytest.approx([1.0, 1.0])
+    outcome = pd.Series([True, True, False, False])
+    assert claims.auc(pd.Series([0.9, 0.8, 0.1, 0.2]), outcome) == 1.0
+    assert claims.auc(pd.Series([0.5, 0.5, 0.5, 0.5]), outcome) == 0.5  # ties: no information
+    # pairs (positive, negative): (0.9, 0.1) (0.9, 0.95) (0.3, 0.1) (0.3, 0.95): 2 of 4
+    assert claims.auc(pd.Series([0.9, 0.3, 0.1, 0.95]), outcome) == 0.5
+
+
+def test_commits_come_from_the_records_and_agents_added_later_have_none(tmp_path):
+    run_episodes(
+        CONFIG, episode_specs(("a", "b"), 2), tmp_path, progress=False, worker=pure_episode
+    )
+    env = json.loads((tmp_path / store.ENV_FILE).read_text())
+    first = env["source"]["commit"][:7]
+    assert claims.commits(tmp_path) == {"a": f"`{first}`", "b": f"`{first}`"}
+    # a later command adds agent c: the first episodes were not asked about it
+    run_episodes(CONFIG, episode_specs(("a", "b", "c"), 2), tmp_path, progress=False,
+                 worker=pure_episode)  # fmt: skip
+    episodes = pd.read_csv(tmp_path / store.EPISODES_CSV)
+    assert "cf_early_c" not in episodes  # the fake episodes ask nobody: mark it by hand
+    episodes["cf_early_c"] = [None, None, 0, 0, 0, 0]  # a's and b's first rows predate c
+    episodes.to_csv(tmp_path / store.EPISODES_CSV, index=False)
+    assert claims.commits(tmp_path)["c"] == claims.NOT_RECORDED
+    # episodes that record their commit say it per row
+    episodes["commit"] = ["1111111aaa", "1111111aaa", "2222222bbb", "2222222bbb", "2222222bbb",
+                          "2222222bbb"]  # fmt: skip
+    episodes.to_csv(tmp_path / store.EPISODES_CSV, index=False)
+    assert claims.commits(tmp_path) == {"a": "`1111111`", "b": "`2222222`", "c": "`2222222`"}
