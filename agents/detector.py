@@ -23,7 +23,7 @@ digest) and its weights.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -622,6 +622,19 @@ class LearnedGrasp(Agent):
             raise ValueError(f"threshold={threshold} is outside [0, 1]")
         self.threshold = self.model.threshold if threshold is None else float(threshold)
 
+    def check_frame_size(self, shape: Sequence[int]) -> None:
+        """Refuse frames of another (height, width) than the detector was trained on.
+
+        Raises:
+            ValueError: Naming the detector file and both sizes.
+        """
+        shape = [int(v) for v in shape]
+        if shape != self.model.meta["image_size"]:
+            raise ValueError(
+                f"the grasp detector {self.model.meta.get('file', '')} was trained on "
+                f"{self.model.meta['image_size']} depth images, this frame is {shape}"
+            )
+
     def describe(self) -> dict[str, Any]:
         """What a run records of this agent: the detector's metadata file (its name when
         shipped, else its path), the SHA-256 of the metadata file and of the weights, the
@@ -640,12 +653,7 @@ class LearnedGrasp(Agent):
     def decide(self, belief: Belief) -> Decision:
         if belief.frame is None:
             raise ValueError("learned-grasp decides on belief.frame, which this belief lacks")
-        shape = list(np.shape(belief.frame.depth)[:2])
-        if shape != self.model.meta["image_size"]:
-            raise ValueError(
-                f"the grasp detector {self.model.meta.get('file', '')} was trained on "
-                f"{self.model.meta['image_size']} depth images, this frame is {shape}"
-            )
+        self.check_frame_size(np.shape(belief.frame.depth)[:2])
         scored = score_frame(belief.frame, self.model, self.pipeline.max_spread)
         if not len(scored.candidates):
             return Decision.finish(self.name, "no grasp candidate in the height map")

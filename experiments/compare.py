@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import json
 import os
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -235,31 +236,58 @@ def run_config(args: argparse.Namespace, resume: Path | None = None) -> RunConfi
     )
 
 
+@contextlib.contextmanager
+def blaming(who: str) -> Iterator[None]:
+    """Let a ``ValueError`` raised inside through; turn any other exception (a user's plug-in
+    may fail in any way) into a ``ValueError`` starting with ``who``."""
+    try:
+        yield
+    except ValueError:
+        raise
+    except Exception as exc:
+        raise ValueError(f"{who}: {type(exc).__name__}: {exc}") from None
+
+
+def image_size(config: RunConfig) -> tuple[int, int]:
+    """The (height, width) of the run's frames, as the env resolves its arguments."""
+    from envs import BrickPileEnv
+
+    return tuple(BrickPileEnv.resolve_config(**config.env_options())["image_size"])
+
+
 def check_perception(config: RunConfig) -> None:
-    """Resolve the run's segmenter, and run one that is not a built-in preset on the first
-    scene's observation, so that a bad name or a malformed graph fails before the run.
+    """Resolve the run's segmenter and run it on the first scene's observation when it is not
+    a built-in preset (a bad name or a malformed graph fails before the run), or when it is
+    one and the frames are not the env's default size: a preset that finds no patch at all
+    there is refused (its pixel settings are made for 480 x 640 frames, and every belief
+    would be empty: every rule over patches would stop at once).
 
     Raises:
         ValueError: Naming the segmenter and the problem.
     """
+    from envs import BrickPileEnv
     from perception import PRESETS
 
     pipeline = config.pipeline()
-    if config.perception in PRESETS:
+    size = image_size(config)
+    default = tuple(BrickPileEnv.resolve_config()["image_size"])
+    if config.perception in PRESETS and size == default:
         return
     env = gymnasium.make(ENV_ID, **config.env_options())
     try:
         obs, info = env.reset(seed=config.scene_seed(0))
-        try:
-            pipeline.segment(obs, info)
-        except ValueError:
-            raise
-        except Exception as exc:  # a user's segmenter may fail in any way: say whose it is
-            raise ValueError(
-                f"segmenter {config.perception!r} failed on scene 0: {type(exc).__name__}: {exc}"
-            ) from None
+        with blaming(f"segmenter {config.perception!r} failed on scene 0"):
+            graph, _ = pipeline.segment(obs, info)
     finally:
         env.close()
+    if config.perception in PRESETS and graph.n_segments == 0:
+        h, w = size
+        raise ValueError(
+            f"--env image_size=({h},{w}): perception {config.perception!r} finds no patch in "
+            f"scene 0's {h} x {w} frame, so every belief would be empty; its settings are made "
+            f"for {default[0]} x {default[1]} frames. Use a larger image_size, or --perception "
+            "osd (settings in metres: patches at any size down to about 60 x 80)"
+        )
 
 
 UNUSED_RENDER_MODES = {
@@ -270,15 +298,25 @@ UNUSED_RENDER_MODES = {
 
 
 def check_env(config: RunConfig) -> None:
-    """Construct the env once (no reset), so bad kwargs fail before the run.
+    """Check the render mode and construct the env once (no reset), so bad kwargs fail
+    before the run.
 
     Raises:
-        ValueError: Naming the env's complaint, or a ``render_mode`` of
-            :data:`UNUSED_RENDER_MODES`.
+        ValueError: Naming the env's complaint, a ``render_mode`` of
+            :data:`UNUSED_RENDER_MODES`, or one the env does not offer (Gymnasium would wrap
+            ``"human"`` in a window that fails only at the first episode).
     """
+    from envs import BrickPileEnv
+
     mode = config.env_kwargs.get("render_mode")
     if isinstance(mode, str) and mode in UNUSED_RENDER_MODES:
         raise ValueError(f"--env render_mode={mode} is refused: {UNUSED_RENDER_MODES[mode]}")
+    offered = BrickPileEnv.metadata["render_modes"]
+    if mode is not None and mode not in offered:
+        raise ValueError(
+            f"--env render_mode={mode} is not one of BrickPile-v0's render modes "
+            f"({', '.join(offered)}); a comparison needs none"
+        )
     try:
         env = gymnasium.make(ENV_ID, **config.env_options())
     except TypeError as exc:
@@ -299,9 +337,9 @@ def parse(
         config = run_config(args, resume=args.out)
         kwargs = _agent_kwargs(args.agent_path, agents)
         specs = episode_specs(agents, args.scenes, kwargs)
-        check_agents(agents, config.sampler, kwargs)
         if config.env_kwargs:
             check_env(config)
+        check_agents(agents, config.sampler, kwargs, image_size(config))
         check_perception(config)
     except ValueError as exc:
         parser.error(str(exc))
@@ -344,12 +382,18 @@ def show_version_warnings() -> None:
 
 
 def check_agents(
-    agents: Sequence[str], sampler_config: SamplerConfig | None, kwargs: dict[str, dict[str, Any]]
+    agents: Sequence[str],
+    sampler_config: SamplerConfig | None,
+    kwargs: dict[str, dict[str, Any]],
+    frame_size: tuple[int, int] | None = None,
 ) -> None:
-    """Build every agent once, so bad names or model paths fail before the run.
+    """Build every agent once, so bad names or model paths fail before the run, and let an
+    agent with ``check_frame_size`` (``learned-grasp``: its detector's training size) check
+    the run's ``frame_size``.
 
     Raises:
-        ValueError: With the problem (unknown agent, missing model).
+        ValueError: With the problem (unknown agent, missing model, a frame size the agent's
+            model was not trained on), naming the agent.
     """
     known = set(available_agents())
     unknown = [a for a in agents if a not in known and ":" not in a]
@@ -359,14 +403,14 @@ def check_agents(
             "or an import path module:Attribute"
         )
     for name in agents:
-        try:
-            make_agent(name, seed=0, sampler_config=sampler_config, **kwargs.get(name, {}))
-        except ValueError:
-            raise
-        except Exception as exc:  # a user's agent may fail in any way: say whose it is
-            raise ValueError(
-                f"agent {name!r} cannot be created: {type(exc).__name__}: {exc}"
-            ) from None
+        with blaming(f"agent {name!r} cannot be created"):
+            agent = make_agent(name, seed=0, sampler_config=sampler_config, **kwargs.get(name, {}))
+        check = getattr(agent, "check_frame_size", None)
+        if frame_size is not None and callable(check):
+            try:
+                check(frame_size)
+            except ValueError as exc:
+                raise ValueError(f"agent {name!r}: {exc}") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -58,6 +58,7 @@ from experiments.compare import (
     check_env,
     check_perception,
     command_parser,
+    image_size,
     interrupted_message,
     show_version_warnings,
 )
@@ -246,11 +247,10 @@ def check_conditions(conditions: Sequence[Condition]) -> None:
     Raises:
         ValueError: Naming the condition and the problem.
     """
-    first = conditions[0]
-    check_agents(first.specs[0].agents, first.config.sampler, {})
     for cond in conditions:
         try:
             check_env(cond.config)
+            check_agents(cond.specs[0].agents, cond.config.sampler, {}, image_size(cond.config))
             check_perception(cond.config)
         except ValueError as exc:
             raise ValueError(f"condition {cond.name!r}: {exc}") from None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -219,3 +220,26 @@ def test_a_resumed_run_keeps_its_protocol_unless_told(tmp_path):
     assert compare.parse(["--out", str(old)])[1].protocol == 1
     assert compare.parse(["--out", str(old), "--protocol", "2"])[1].protocol == 2
     assert compare.parse(["--out", str(new), "--protocol", "1"])[1].protocol == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--env", "render_mode=human"], "render_mode=human is not one of BrickPile-v0's"),
+        (
+            ["--agents", "learned-grasp", "--env", "image_size=(120,160)"],
+            r"agent 'learned-grasp': the grasp detector .* was trained on \[480, 640\] depth "
+            r"images, this frame is \[120, 160\]",
+        ),
+        (
+            ["--env", "image_size=(5,5)", "--n-bricks", "3"],
+            r"image_size=\(5,5\): perception 'sim' finds no patch in scene 0's 5 x 5 frame",
+        ),
+    ],
+)
+def test_what_would_fail_at_the_first_episode_is_refused_before_config_json(
+    capsys, tmp_path, argv, message
+):
+    out = tmp_path / "run"
+    assert re.search(message, _error(capsys, [*argv, "--out", str(out)]))
+    assert not (out / "config.json").exists()

@@ -125,3 +125,7 @@ def test_a_failing_counterfactual_agent_is_named_with_its_traceback(
     assert "Traceback (most recent call last)" in trace.read_text()
     assert compare.main([*argv, "--traceback"]) == 1
     assert "Traceback (most recent call last)" in capsys.readouterr().err
+    # No episode finished: the directory takes the corrected command, with other settings.
+    fixed = ["--agents", "best-object", "--scenes", "1", "--out", str(out), *SMALL, "--seed", "6"]
+    assert compare.main(fixed) == 0
+    assert store.load_config(out).seed == 6 and not trace.exists()
