@@ -12,8 +12,9 @@ executes it and yields the :class:`Outcome` (resume it with ``next``). It ends a
 :func:`for_each_turn` drives the generator with callbacks for consumers that decide inside the
 loop; an RL environment drives it from its own ``reset``/``step`` instead.
 
-The env is any Gymnasium env with ``BrickPile-v0``'s observation and info; nothing here imports
-the simulator.
+The env is any Gymnasium env with ``BrickPile-v0``'s observation and info (``BrickPile-v1``
+too: :func:`env_action` sends the agents' grasps in its layout); nothing here imports the
+simulator.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from brickpile.interface import grasp_v1
 
 if TYPE_CHECKING:
     from agents.belief import Belief
@@ -98,6 +101,17 @@ def bricks_on_table(info: Mapping[str, Any]) -> int:
     return int(np.count_nonzero(objects["on_table"]))
 
 
+def env_action(env: Any, action: np.ndarray) -> np.ndarray:
+    """``action`` in ``env``'s layout: a 5-entry grasp ``[x, y, z, yaw, opening]`` (what every
+    grasp decision carries) becomes ``brickpile.interface.grasp_v1(action)`` when the env
+    takes BrickPile-v1's 7-entry actions; anything else is sent as it is (a 7-entry action is
+    already v1's, and v0 refuses it naming the layout)."""
+    act = np.asarray(action, dtype=np.float64)
+    if act.shape == (5,) and getattr(env.action_space, "shape", None) == (7,):
+        return grasp_v1(act)
+    return act
+
+
 def _render_seconds(env: Any) -> float:
     """Seconds the env spent rendering its last observation (``BrickPile-v0`` reports it as
     ``last_render_seconds``; 0 for envs that do not)."""
@@ -150,7 +164,7 @@ def episode_steps(
             yield Outcome(step, decision, 0.0, False, False, obs, info, bricks, 0.0, 0.0)
             return
         t0 = time.perf_counter()
-        obs, reward, terminated, truncated, info = env.step(decision.action)
+        obs, reward, terminated, truncated, info = env.step(env_action(env, decision.action))
         render = _render_seconds(env)
         arm = time.perf_counter() - t0 - render
         reset, bricks = 0.0, bricks_on_table(info)

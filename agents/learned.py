@@ -77,10 +77,11 @@ def chosen_hypothesis(belief: Belief, index: list[int], slot: int) -> int | None
 
 
 class DecisionEnv(gym.Env):
-    """``BrickPile-v0`` at the level of decisions: choose one of the top-K hypotheses or stop.
+    """``BrickPile-v0`` (or ``-v1``) at the level of decisions: choose one of the top-K
+    hypotheses or stop.
 
     Args:
-        env_kwargs: Keyword arguments for ``gymnasium.make("BrickPile-v0", ...)``.
+        env_kwargs: Keyword arguments for ``gymnasium.make(env_id, ...)``.
         sampler_config: ``sampler.SamplerConfig`` for the beliefs (``None``: the paper's).
         top_k: Number of hypotheses offered per decision.
         perception: The segmenter: a ``perception.Segmenter`` or a name
@@ -93,6 +94,8 @@ class DecisionEnv(gym.Env):
             instead of by expected utility (the action still names a row), so the slot index
             says nothing and a policy must read the rows to choose well: a fixed slot is then
             a random choice among the top K.
+        env_id: ``"BrickPile-v0"`` (default) or ``"BrickPile-v1"`` (its grasps are sent in the
+            v1 layout, ``agents.episode.env_action``).
     """
 
     metadata = {"render_modes": []}
@@ -107,7 +110,10 @@ class DecisionEnv(gym.Env):
         temperature: float = 1.0,
         pipeline: BeliefPipeline | None = None,
         shuffle: bool = False,
+        env_id: str = "BrickPile-v0",
     ) -> None:
+        if env_id not in ("BrickPile-v0", "BrickPile-v1"):
+            raise ValueError(f"env_id={env_id!r} is not one of BrickPile-v0, BrickPile-v1")
         if not isinstance(shuffle, bool):
             raise ValueError(f"shuffle={shuffle!r} must be True or False")
         self._shuffle = shuffle
@@ -119,10 +125,10 @@ class DecisionEnv(gym.Env):
             pipeline = BeliefPipeline(
                 segmenter=perception, sampler=sampler_config, temperature=temperature
             )
-        import envs  # noqa: F401  (registers BrickPile-v0)
+        import envs  # noqa: F401  (registers BrickPile-v0 and -v1)
 
         self._pipeline = pipeline
-        self._env = gym.make("BrickPile-v0", **dict(env_kwargs or {}))
+        self._env = gym.make(env_id, **dict(env_kwargs or {}))
         self._k = int(top_k)
         self.observation_space = gym.spaces.Box(0.0, np.inf, (self._k * N_FEATURES,), np.float32)
         self.action_space = gym.spaces.Discrete(self._k + 1)

@@ -15,6 +15,7 @@ import numpy as np
 
 from agents.belief import Belief, Hypothesis
 from agents.pipeline import BeliefPipeline
+from brickpile.interface import in_v1_action_bounds
 
 if TYPE_CHECKING:
     from sampler import SamplerConfig
@@ -37,7 +38,9 @@ class Decision:
     Attributes:
         agent: Name of the agent that decided.
         action: (5,) grasp ``[x, y, z, yaw, pre-close opening]`` to send to ``BrickPile-v0``
-            (the planned grasp's :attr:`agents.grasp.Grasp.command`), or ``None`` to stop.
+            (the planned grasp's :attr:`agents.grasp.Grasp.command`; on ``BrickPile-v1`` the
+            episode loop sends it in v1's layout), a (7,) ``BrickPile-v1`` push (:meth:`push`),
+            or ``None`` to stop.
         hypothesis: Index of the chosen hypothesis in ``belief.hypotheses`` (in ``belief.truth``
             for the oracle), or -1 when stopping.
         segments: Segment ids of the chosen hypothesis.
@@ -62,6 +65,15 @@ class Decision:
     def stop(self) -> bool:
         """Whether the agent chose to stop."""
         return self.action is None
+
+    @property
+    def primitive(self) -> str:
+        """``"stop"``, ``"grasp"`` (a 4- or 5-entry grasp, or a 7-entry BrickPile-v1 action
+        whose primitive entry is below 0.5) or ``"push"`` (a 7-entry action at 0.5 or above)."""
+        if self.action is None:
+            return "stop"
+        act = np.asarray(self.action, dtype=np.float64).ravel()
+        return "push" if act.shape == (7,) and act[0] >= 0.5 else "grasp"
 
     @classmethod
     def grasp(
@@ -100,6 +112,33 @@ class Decision:
             expected_utility=float(h.expected_utility if value is None else value),
             reason=reason,
         )
+
+    @classmethod
+    def push(
+        cls,
+        agent: str,
+        action: np.ndarray,
+        *,
+        hypothesis: int = -1,
+        segments: frozenset[int] = frozenset(),
+        existence: float = 0.0,
+        value: float = 0.0,
+        reason: str = "",
+    ) -> Decision:
+        """Push (BrickPile-v1): ``action`` is its 7-entry ``[1, x, y, z, yaw, opening,
+        length]`` (``brickpile.interface.push_v1``); ``hypothesis`` / ``segments`` name what
+        it pushes, if anything.
+
+        Raises:
+            ValueError: Unless ``action`` is a push inside BrickPile-v1's bounds.
+        """
+        act = np.asarray(action, dtype=np.float64).ravel()
+        if not in_v1_action_bounds(act) or act[0] < 0.5:
+            raise ValueError(f"{act.tolist()} is not a BrickPile-v1 push inside its bounds")
+        return cls(
+            agent, act, int(hypothesis), frozenset(segments), float(existence), 0.0,
+            float(value), reason,
+        )  # fmt: skip
 
     @classmethod
     def finish(cls, agent: str, reason: str = "", *, n_candidates: int | None = None) -> Decision:

@@ -25,7 +25,13 @@ warnings.filterwarnings(
 from envs.brickpile import BrickPileEnv  # noqa: E402
 from envs.brickpile_v1 import BrickPileV1Env  # noqa: E402
 
-__all__ = ["BrickPileEnv", "BrickPileV1Env"]
+__all__ = ["ENV_CLASSES", "BrickPileEnv", "BrickPileV1Env"]
+
+ENV_CLASSES: dict[str, type[BrickPileEnv]] = {
+    "BrickPile-v0": BrickPileEnv,
+    "BrickPile-v1": BrickPileV1Env,
+}
+"""The class of each registered id (e.g. for ``resolve_config`` without building a scene)."""
 
 if "BrickPile-v0" not in registry:
     register(

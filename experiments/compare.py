@@ -42,6 +42,7 @@ from agents import available_agents, make_agent
 from experiments import store
 from experiments.protocol import (
     ENV_ID,
+    ENV_IDS,
     LEGACY_PROTOCOL,
     PROTOCOL,
     PROTOCOLS,
@@ -70,7 +71,14 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         nargs="+",
         default=[],
         metavar="KEY=VALUE",
-        help="BrickPile-v0 keyword arguments, e.g. --env palette=1 layout=bin sensor=ideal",
+        help="environment keyword arguments, e.g. --env palette=1 layout=bin sensor=ideal",
+    )
+    p.add_argument(
+        "--env-id",
+        choices=ENV_IDS,
+        default=ENV_ID,
+        help=f"the environment (default: {ENV_ID}; BrickPile-v1 adds pushes, and the agents' "
+        "grasps are sent in its action layout)",
     )
     p.add_argument("--n-bricks", type=int, default=12, help="bricks per scene (default: 12)")
     p.add_argument("--max-moves", type=int, default=6, help="moves per episode (default: 6)")
@@ -212,7 +220,7 @@ def parse_env(items: Sequence[str]) -> dict[str, Any]:
 
 def run_config(args: argparse.Namespace, resume: Path | None = None) -> RunConfig:
     """The run's settings from parsed ``--seed --n-bricks --max-moves --no-depth-noise
-    --sampler --env --temperature --perception --protocol`` (also used by
+    --sampler --env --env-id --temperature --perception --protocol`` (also used by
     ``experiments.video``). Without ``--protocol``, the version of the run stored in
     ``resume`` (``store.stored_protocol``: a resumed run keeps its belief-seed keying), else
     the current one.
@@ -233,6 +241,7 @@ def run_config(args: argparse.Namespace, resume: Path | None = None) -> RunConfi
         temperature=args.temperature,
         perception=args.perception.strip(),
         protocol=protocol,
+        env_id=args.env_id,
     )
 
 
@@ -273,7 +282,7 @@ def check_perception(config: RunConfig) -> None:
     default = tuple(BrickPileEnv.resolve_config()["image_size"])
     if config.perception in PRESETS and size == default:
         return
-    env = gymnasium.make(ENV_ID, **config.env_options())
+    env = gymnasium.make(config.env_id, **config.env_options())
     try:
         obs, info = env.reset(seed=config.scene_seed(0))
         with blaming(f"segmenter {config.perception!r} failed on scene 0"):
@@ -318,7 +327,7 @@ def check_env(config: RunConfig) -> None:
             f"({', '.join(offered)}); a comparison needs none"
         )
     try:
-        env = gymnasium.make(ENV_ID, **config.env_options())
+        env = gymnasium.make(config.env_id, **config.env_options())
     except TypeError as exc:
         raise ValueError(f"bad --env kwargs {config.env_kwargs}: {exc}") from None
     env.close()

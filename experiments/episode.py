@@ -30,7 +30,7 @@ from agents import (
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from agents.tracking import same_grasp
 from brickpile.plugins import describe_source
-from experiments.protocol import ENV_ID, EpisodeSpec, RunConfig
+from experiments.protocol import EpisodeSpec, RunConfig
 from sampler import CompositionDistribution, SamplerConvergenceWarning
 
 CROP_MARGIN = 24
@@ -301,10 +301,31 @@ def pipeline_arrays(
 
 
 def _action5(action: np.ndarray) -> np.ndarray:
-    """A decision's action as 5 entries; a 4-entry action (a custom agent's, which the env runs
-    with its ``preclose``) gets NaN as its opening."""
+    """A decision's action as 5 entries ``[x, y, z, yaw, opening]``; a 4-entry action (a custom
+    agent's, which the env runs with its ``preclose``) gets NaN as its opening; a 7-entry
+    BrickPile-v1 action gives its entries 1-5, with NaN as the opening of a push (unused)."""
     act = np.asarray(action, dtype=np.float64).ravel()
+    if act.shape == (7,):
+        return np.r_[act[1:5], np.nan if act[0] >= 0.5 else act[5]]
     return np.r_[act, np.nan] if act.shape == (4,) else act
+
+
+def action_columns(decision: Decision) -> dict[str, Any]:
+    """decisions.csv's columns of a decision's action: ``primitive`` (``grasp``, ``push``,
+    ``stop``), ``action_x`` .. ``action_opening`` (a push's start, height and direction of
+    travel; its opening NaN; all NaN for a stop) and ``push_length`` (m; NaN unless a push)."""
+    action = np.full(5, np.nan) if decision.stop else _action5(decision.action)
+    primitive = decision.primitive
+    length = float(np.asarray(decision.action).ravel()[6]) if primitive == "push" else np.nan
+    return {
+        "primitive": primitive,
+        "action_x": float(action[0]),
+        "action_y": float(action[1]),
+        "action_z": float(action[2]),
+        "action_yaw": float(action[3]),
+        "action_opening": float(action[4]),
+        "push_length": length,
+    }
 
 
 def _decision_row(
@@ -317,7 +338,6 @@ def _decision_row(
     truth: np.ndarray | None,
 ) -> dict[str, Any]:
     d = decisions[spec.agent]
-    action = np.full(5, np.nan) if d.stop else _action5(d.action)
     row: dict[str, Any] = {
         "agent": spec.agent,
         "scene": spec.scene,
@@ -330,11 +350,7 @@ def _decision_row(
         "success": float(d.success),
         "expected_utility": float(d.expected_utility),
         "reason": d.reason,
-        "action_x": float(action[0]),
-        "action_y": float(action[1]),
-        "action_z": float(action[2]),
-        "action_yaw": float(action[3]),
-        "action_opening": float(action[4]),
+        **action_columns(d),
         "bricks_before": bricks,
         "n_segments": int(belief.graph.n_segments),
         "n_edges": int(len(belief.graph.edges)),
@@ -438,7 +454,7 @@ def _play_episode(
     config: RunConfig, spec: EpisodeSpec
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     t_start = time.perf_counter()
-    env = gymnasium.make(ENV_ID, **config.env_options())
+    env = gymnasium.make(config.env_id, **config.env_options())
     t_make = time.perf_counter() - t_start
     try:
         agents = {
@@ -518,6 +534,7 @@ def _play_episode(
             "seed": scene_seed,
             "successes": sum(int(r["reward"] > 0) for r in rows),
             "attempts": attempts,
+            "pushes": sum(r["primitive"] == "push" for r in rows),
             "finished_early": any(r["stop"] for r in rows),
             "moves": len(rows),
             # No turn at all only when nothing was left on the table after the drop.

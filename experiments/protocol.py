@@ -33,7 +33,11 @@ _SCENE, _AGENT, _BELIEF = 0, 1, 2
 """First spawn-key element: which kind of seed is derived."""
 
 ENV_ID = "BrickPile-v0"
-"""The Gymnasium environment the comparison runs in."""
+"""The Gymnasium environment a comparison runs in unless its ``env_id`` says otherwise (every
+run whose ``config.json`` records no ``env_id``: all runs made before BrickPile-v1)."""
+
+ENV_IDS = ("BrickPile-v0", "BrickPile-v1")
+"""The environments a run may name (``--env-id``; a sweep's ``env_id``)."""
 
 PROTOCOL = 2
 """The protocol version of new runs: the belief seed of a step is keyed by (scene, step)."""
@@ -112,6 +116,9 @@ class RunConfig:
         protocol: How belief seeds are keyed (:data:`PROTOCOLS`; the module's docstring).
             New runs get :data:`PROTOCOL`; a ``config.json`` without the key reads back as
             :data:`LEGACY_PROTOCOL`.
+        env_id: The Gymnasium id of the environment (:data:`ENV_IDS`; ``BrickPile-v1`` adds
+            pushes, and the agents' grasps are sent in its layout); a ``config.json`` without
+            it reads back as :data:`ENV_ID`.
     """
 
     seed: int = 0
@@ -123,6 +130,7 @@ class RunConfig:
     temperature: float = 1.0
     perception: str = "sim"
     protocol: int = PROTOCOL
+    env_id: str = ENV_ID
 
     def __post_init__(self) -> None:
         sampler = self.sampler
@@ -145,6 +153,8 @@ class RunConfig:
             raise ValueError(
                 f"protocol={self.protocol!r} must be one of {', '.join(map(str, PROTOCOLS))}"
             )
+        if self.env_id not in ENV_IDS:
+            raise ValueError(f"env_id={self.env_id!r} is not one of {', '.join(ENV_IDS)}")
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs={self.env_kwargs!r} must be a dict")
         owned = sorted(set(self.env_kwargs) & {*RUN_FIELDS, "max_episode_steps"})
@@ -205,7 +215,7 @@ class RunConfig:
         return derive_seed(self.seed, _BELIEF, scene, step)
 
     def env_options(self) -> dict[str, Any]:
-        """Keyword arguments for ``gymnasium.make(ENV_ID, ...)``; ``depth_noise=False`` is
+        """Keyword arguments for ``gymnasium.make(self.env_id, ...)``; ``depth_noise=False`` is
         ``sensor="ideal"`` (the env's sensor chooses the depth model).
 
         Raises:

@@ -340,13 +340,12 @@ def env_record(config: RunConfig) -> dict[str, Any]:
     """What ``env.json`` holds for ``config``: the environment's id, its resolved constructor
     arguments (``BrickPileEnv.resolve_config``: every default spelled out), the git commit
     of the code (``{}`` outside a git checkout) and :func:`package_versions`."""
-    from envs import BrickPileEnv
-    from experiments.protocol import ENV_ID
+    from envs import ENV_CLASSES
     from experiments.train.pair_model import source_version
 
-    resolved = BrickPileEnv.resolve_config(**config.env_options())
+    resolved = ENV_CLASSES[config.env_id].resolve_config(**config.env_options())
     return {
-        "id": ENV_ID,
+        "id": config.env_id,
         "kwargs": json.loads(json.dumps(resolved, default=_to_native)),
         "source": source_version(),
         "versions": package_versions(),

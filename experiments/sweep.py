@@ -9,7 +9,7 @@ The config (TOML)::
     scenes = 50                                     # paired scenes per condition
     seed = 0                                        # root of every seed (same in every condition)
     # optional run settings for every condition: max_moves, sampler, env = { ... },
-    # perception = "osd", temperature = 2.0
+    # perception = "osd", temperature = 2.0, env_id = "BrickPile-v1"
 
     [[condition]]
     name = "one-colour-bin"                         # its run directory: DIR/one-colour-bin
@@ -17,6 +17,7 @@ The config (TOML)::
     scenes = 100                                    # optional: this condition's own N
     perception = "osd"                              # optional: this condition's segmenter
     temperature = 2.0                               # optional: and temperature
+    env_id = "BrickPile-v1"                         # optional: its environment (default v0)
 
 Each condition is an ``experiments.compare`` run in ``DIR/<name>/`` (the same paired seeds,
 tables, summary and figures; resumable: rerunning skips stored episodes). A condition's
@@ -67,7 +68,7 @@ from experiments.protocol import RUN_FIELDS, EpisodeSpec, RunConfig, episode_spe
 from experiments.runner import EpisodeFailed, pending_tasks, play_tasks
 from experiments.stats import analyse
 
-RUN_KEYS = frozenset({"perception", "temperature"})
+RUN_KEYS = frozenset({"perception", "temperature", "env_id"})
 """Run settings a condition may set for itself, over the top-level value."""
 TOP_KEYS = frozenset({"agents", "scenes", "seed", "condition", "max_moves", "sampler", "env"})
 TOP_KEYS |= RUN_KEYS

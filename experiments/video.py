@@ -39,7 +39,7 @@ from agents.episode import Outcome, Turn, episode_steps, for_each_turn
 from experiments.compare import add_run_options, run_config
 from experiments.episode import crop_box
 from experiments.mp4 import CODECS, mp4_writer
-from experiments.protocol import ENV_ID, RunConfig
+from experiments.protocol import RunConfig
 
 if TYPE_CHECKING:
     from envs.camera import CameraInfo
@@ -224,7 +224,7 @@ def record_episode(
     out.parent.mkdir(parents=True, exist_ok=True)
     # The env's frame list: the scene camera every speed / fps simulated seconds of each step.
     options = {**config.env_options(), "render_mode": "rgb_array_list", "render_fps": fps / speed}
-    env = gymnasium.make(ENV_ID, **options)
+    env = gymnasium.make(config.env_id, **options)
     steps = episode_steps(
         env,
         episode_pipeline(config.pipeline(), [rule]),

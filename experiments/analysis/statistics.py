@@ -173,15 +173,19 @@ def clearing_metrics(rows: pd.DataFrame, pick_seconds: float = PICK_SECONDS) -> 
     A brick is *cleared* when it is no longer on the table at the end of the episode
     (``bricks_initial - bricks_left``: in the tray, or knocked off the table).
 
+    ``attempts`` counts every action (grasps and, on BrickPile-v1, pushes); ``pushes`` (a
+    column of runs since BrickPile-v1; 0 when absent) how many of them were pushes.
+
     Returns:
-        ``grasp_success`` = successes / attempts (attempts that put a brick in the tray);
-        ``cleared_percent`` = 100 * cleared / bricks_initial; ``completion`` = share of
-        episodes that cleared every brick within the move budget (``bricks_left == 0``);
-        ``action_efficiency`` = cleared / attempts (bricks per attempt; above the grasp
-        success when grasps clear two bricks); ``picks_per_hour`` = successes per hour when
-        every attempt takes ``pick_seconds`` (:data:`PICK_SECONDS`), i.e.
-        ``3600 / pick_seconds * grasp_success``. ``None`` where a denominator is 0, and for
-        the pile figures of a table without ``bricks_initial`` / ``bricks_left``.
+        ``grasp_success`` = successes / grasps (grasps = attempts - pushes: the share that put a
+        brick in the tray); ``cleared_percent`` = 100 * cleared / bricks_initial;
+        ``completion`` = share of episodes that cleared every brick within the move budget
+        (``bricks_left == 0``); ``action_efficiency`` = cleared / attempts (bricks per action,
+        pushes counted as actions, as VPG's action efficiency; above the grasp success when
+        grasps clear two bricks); ``picks_per_hour`` = successes per hour when every action
+        takes ``pick_seconds`` (:data:`PICK_SECONDS`), i.e.
+        ``3600 / pick_seconds * successes / attempts``. ``None`` where a denominator is 0, and
+        for the pile figures of a table without ``bricks_initial`` / ``bricks_left``.
 
     Raises:
         ValueError: For ``pick_seconds <= 0``.
@@ -190,8 +194,9 @@ def clearing_metrics(rows: pd.DataFrame, pick_seconds: float = PICK_SECONDS) -> 
         raise ValueError(f"pick_seconds={pick_seconds} must be positive")
     successes = float(rows["successes"].sum())
     attempts = float(rows["attempts"].sum())
+    pushes = float(rows["pushes"].fillna(0).sum()) if "pushes" in rows.columns else 0.0
     out: dict[str, Any] = {
-        "grasp_success": _ratio(successes, attempts),
+        "grasp_success": _ratio(successes, attempts - pushes),
         "cleared_percent": None,
         "completion": None,
         "action_efficiency": None,

@@ -40,7 +40,7 @@ import numpy as np
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import BeliefTracker, make_agent
 from agents.episode import episode_steps, for_each_turn
-from experiments.protocol import ENV_ID, LEGACY_PROTOCOL, RunConfig, name_seed
+from experiments.protocol import LEGACY_PROTOCOL, RunConfig, name_seed
 
 SEED_NAME = "bench-tracking-calibration"
 """Name the run's root seed is drawn from (held out: the shipped results use root seed 0)."""
@@ -75,7 +75,7 @@ def majority_objects(segment_map: np.ndarray, truth: np.ndarray, n: int) -> np.n
 
 def episode_pairs(config: RunConfig, scene: int, weight: float | None = None) -> dict[str, Any]:
     """Play one scene with ``best-object-tracked``; the scored pairs and the costs."""
-    env = gymnasium.make(ENV_ID, **config.env_options())
+    env = gymnasium.make(config.env_id, **config.env_options())
     agent = make_agent("best-object-tracked")
     single, tracked, appearance, label = [], [], [], []
     cost_single, cost_tracked, cost_only = [], [], []

@@ -1,0 +1,129 @@
+"""BrickPile-v1 in the experiments: --env-id / env_id, config.json, decisions.csv's primitive and
+push columns, pushes in the clearing metrics, and the agents' grasps in v1's layout."""
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from agents import Decision
+from agents.episode import env_action
+from agents.learned import DecisionEnv
+from brickpile.interface import grasp_v1, push_v1
+from experiments import compare, store, sweep
+from experiments.analysis.statistics import clearing_metrics
+from experiments.episode import action_columns, run_episode
+from experiments.protocol import EpisodeSpec, RunConfig
+
+GRASP = np.array([0.1, -0.05, 0.004, 0.3, 0.4])
+
+
+def test_env_id_defaults_to_v0_is_stored_and_old_configs_read_back_as_v0():
+    assert RunConfig().env_id == "BrickPile-v0"
+    v1 = RunConfig(seed=2, env_id="BrickPile-v1")
+    assert json.loads(v1.to_json())["env_id"] == "BrickPile-v1"
+    assert RunConfig.from_json(v1.to_json()) == v1
+    old = json.loads(RunConfig(seed=2).to_json())
+    del old["env_id"]  # a run made before BrickPile-v1
+    assert RunConfig.from_json(json.dumps(old)).env_id == "BrickPile-v0"
+    with pytest.raises(ValueError, match=r"env_id='BrickPile-v9' is not one of BrickPile-v0, "):
+        RunConfig(env_id="BrickPile-v9")
+
+
+def test_compare_and_sweep_take_the_env_id(tmp_path):
+    config = compare.parse(["--out", str(tmp_path / "a"), "--env-id", "BrickPile-v1"])[1]
+    assert config.env_id == "BrickPile-v1"
+    assert compare.parse(["--out", str(tmp_path / "b")])[1].env_id == "BrickPile-v0"
+    with pytest.raises(SystemExit):
+        compare.build_parser().parse_args(["--out", "x", "--env-id", "CartPole-v1"])
+    data = {
+        "agents": ["best-object", "best-composition"],
+        "scenes": 2,
+        "seed": 0,
+        "env_id": "BrickPile-v1",
+        "condition": [{"name": "a"}, {"name": "b", "env_id": "BrickPile-v0"}],
+    }
+    a, b = sweep.parse_config(data)
+    assert (a.config.env_id, b.config.env_id) == ("BrickPile-v1", "BrickPile-v0")
+    with pytest.raises(ValueError, match="condition 'a': env_id='v1' is not one of"):
+        sweep.parse_config({**data, "env_id": "v1"})
+
+
+def test_env_record_resolves_v1_s_own_defaults():
+    v1 = store.env_record(RunConfig(env_id="BrickPile-v1"))
+    v0 = store.env_record(RunConfig())
+    assert v1["id"] == "BrickPile-v1" and v1["kwargs"]["physics"] == "sleep"
+    assert v0["id"] == "BrickPile-v0" and v0["kwargs"]["physics"] == "full"
+
+
+def test_env_action_sends_grasps_in_the_env_s_layout():
+    v1 = SimpleNamespace(action_space=SimpleNamespace(shape=(7,)))
+    v0 = SimpleNamespace(action_space=SimpleNamespace(shape=(5,)))
+    np.testing.assert_array_equal(env_action(v1, GRASP), grasp_v1(GRASP))
+    np.testing.assert_array_equal(env_action(v0, GRASP), GRASP)
+    push = push_v1(0.0, 0.0, 0.01, 1.0, 0.05)
+    np.testing.assert_array_equal(env_action(v1, push), push)
+    np.testing.assert_array_equal(env_action(v0, push), push)  # v0 refuses it, naming v1
+
+
+def test_decision_primitive_and_action_columns():
+    grasp = Decision("a", GRASP, 0, frozenset({1}), 1.0, 0.5, 0.5, "")
+    push = Decision.push("a", push_v1(0.1, 0.2, 0.01, -1.0, 0.07), reason="widest")
+    stop = Decision.finish("a")
+    assert (grasp.primitive, push.primitive, stop.primitive) == ("grasp", "push", "stop")
+    assert Decision("a", grasp_v1(GRASP), 0, frozenset(), 1, 1, 1, "").primitive == "grasp"
+    cols = action_columns(push)
+    assert cols["primitive"] == "push" and cols["push_length"] == 0.07
+    assert [cols[f"action_{k}"] for k in ("x", "y", "z", "yaw")] == [0.1, 0.2, 0.01, -1.0]
+    assert np.isnan(cols["action_opening"])
+    cols = action_columns(grasp)
+    assert cols["primitive"] == "grasp" and np.isnan(cols["push_length"])
+    assert cols["action_opening"] == 0.4
+    assert action_columns(Decision("a", grasp_v1(GRASP), 0, frozenset(), 1, 1, 1, "")) == cols
+    cols = action_columns(stop)
+    assert cols["primitive"] == "stop" and np.isnan(cols["action_x"])
+    with pytest.raises(ValueError, match="not a BrickPile-v1 push"):
+        Decision.push("a", grasp_v1(GRASP))
+    with pytest.raises(ValueError, match="not a BrickPile-v1 push"):
+        Decision.push("a", push_v1(0.0, 0.0, 0.01, 0.0, 0.2))  # too long
+
+
+def test_clearing_metrics_count_pushes_as_actions_not_grasps():
+    # Episode 1: 2 pushes and 2 grasps, one of which put a brick in the tray; episode 2: two
+    # grasps, both successful. 3 of 4 grasps succeeded; 3 bricks cleared in 6 actions.
+    rows = pd.DataFrame(
+        {
+            "successes": [1, 2],
+            "attempts": [4, 2],
+            "pushes": [2, 0],
+            "bricks_initial": [3, 3],
+            "bricks_left": [2, 1],
+        }
+    )
+    m = clearing_metrics(rows, pick_seconds=3600.0)
+    assert m["grasp_success"] == 3 / 4 and m["action_efficiency"] == 3 / 6
+    assert m["picks_per_hour"] == 3 / 6
+    old = rows.drop(columns="pushes")  # a run made before BrickPile-v1: every attempt a grasp
+    assert clearing_metrics(old)["grasp_success"] == 3 / 6
+
+
+def test_decision_env_takes_the_env_id():
+    with pytest.raises(ValueError, match="env_id='BrickPile-v2' is not one of"):
+        DecisionEnv(env_id="BrickPile-v2")
+
+
+def test_an_episode_on_v1_sends_the_agents_grasps_in_its_layout():
+    config = RunConfig(
+        seed=1,
+        n_bricks=3,
+        max_moves=1,
+        env_id="BrickPile-v1",
+        env_kwargs={"image_size": (240, 320)},
+    )
+    record, _ = run_episode(config, EpisodeSpec("best-object", 0, ("best-object",)))
+    (row,) = record["decisions"]
+    assert row["primitive"] == "grasp" and np.isnan(row["push_length"])
+    assert row["outcome"] in ("success", "missed", "slipped", "obstructed", "collided", "dropped")
+    assert record["episode"]["pushes"] == 0 and record["episode"]["attempts"] == 1
