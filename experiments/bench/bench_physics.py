@@ -3,7 +3,9 @@
 Run ``python -m experiments.bench.bench_physics [--mode fast|sleep] [--piles 55] [--first 0]
 [--max-moves 6] [--name physics-check] [--records r.jsonl] [--out physics.json]``; shards of the
 pile range (``--first``, ``--piles``) can run as separate processes, each appending its decisions to
-``--records``, and ``--merge r1.jsonl r2.jsonl ...`` summarises them together.
+``--records``, and ``--merge r1.jsonl r2.jsonl ...`` summarises them together. ``--push`` runs
+BrickPile-v1's push cycle instead, sleep against full and against a grasp cycle
+(``experiments.bench.push_physics``, which takes the remaining options).
 
 Three environments are reset with the same seed (fresh 12-brick piles, seeds derived from
 ``--name``, disjoint from every shipped result): ``full`` (renders the observations), the mode under
@@ -191,6 +193,11 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if "--push" in (sys.argv[1:] if argv is None else argv):  # BrickPile-v1's push cycle
+        from experiments.bench.push_physics import main as push_main
+
+        push_main([a for a in (sys.argv[1:] if argv is None else argv) if a != "--push"])
+        return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--mode", choices=("fast", "sleep"), default="fast", help="the physics under test"

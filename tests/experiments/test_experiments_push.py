@@ -127,3 +127,18 @@ def test_an_episode_on_v1_sends_the_agents_grasps_in_its_layout():
     assert row["primitive"] == "grasp" and np.isnan(row["push_length"])
     assert row["outcome"] in ("success", "missed", "slipped", "obstructed", "collided", "dropped")
     assert record["episode"]["pushes"] == 0 and record["episode"]["attempts"] == 1
+
+
+def test_the_push_bench_pushes_a_brick_through_its_centre():
+    from experiments.bench.push_physics import choose_push
+
+    objects = {
+        "on_table": np.array([False, True]),
+        "pos": np.array([[0.0, 0.0, 0.01], [0.05, -0.02, 0.0096]]),
+    }
+    act = choose_push(objects, np.random.default_rng(0))
+    yaw, length = act[4], act[6]
+    np.testing.assert_allclose(
+        act[1:3] + 0.06 * np.array([np.cos(yaw), np.sin(yaw)]), [0.05, -0.02]
+    )
+    assert act[0] == 1.0 and act[3] == pytest.approx(0.0056) and 0.04 <= length <= 0.10
