@@ -24,7 +24,11 @@
   of distinct sampled compositions per belief; ``chosen_multi_share``, the share of executed
   grasps whose object spans two or more true objects; ``chosen_object_share``, the share of
   executed grasps whose object is one true brick (``decisions.csv``'s ``chosen_is_object``;
-  NaN for runs made before it);
+  NaN for runs made before it); ``existence_ece``, the expected calibration error (10 bins) of
+  those chosen objects' existence probability against being one true brick, with
+  ``existence_ece_n`` (how many) and ``existence_ece_source`` (what it is computed over: the
+  chosen hypotheses, all a run stores; ``not stored`` for runs made before the column; the
+  calibration over every hypothesis is ``python -m experiments.evaluate.existence``);
 - the paper's mechanism per decision: ``hstar_valid_share``, the share of decisions where h*
   holds an object with a valid grasp; ``missing_graspable``, the mean number of graspable
   objects (valid grasp, existence >= 0.05) that h* does not contain; ``missing_graspable_eu``,
@@ -142,6 +146,7 @@ def condition_row(
     for col in ("pair_entropy", "n_compositions"):
         row[col] = _mean_or_nan(decisions[col]) if len(decisions) and col in decisions else np.nan
     row.update(_mechanism_columns(decisions))
+    row.update(existence_columns(decisions))
     if a in succ and RANDOM in succ:
         row["random_p"] = mann_whitney(succ[a], succ[RANDOM])["p"]
     return row
@@ -158,6 +163,39 @@ def _mechanism_columns(decisions: pd.DataFrame) -> dict[str, float]:
         "hstar_valid_share": _mean_or_nan(valid),
         "missing_graspable": _mean_or_nan(decisions["missing_graspable"]),
         "missing_graspable_eu": _mean_or_nan(decisions["missing_graspable_eu"]),
+    }
+
+
+EXISTENCE_SOURCE = "chosen hypotheses of executed grasps (decisions.csv)"
+"""What ``existence_ece`` is computed over: a run stores the existence and ``chosen_is_object``
+of the chosen hypothesis only, so the calibration over every hypothesis of a belief is
+measured by ``python -m experiments.evaluate.existence`` instead (BENCHMARKS.md)."""
+
+
+def existence_columns(decisions: pd.DataFrame) -> dict[str, Any]:
+    """``existence_ece``: the expected calibration error (10 bins) of the chosen hypotheses'
+    existence against ``chosen_is_object``, pooled over every agent's executed grasps on
+    patches, with ``existence_ece_n`` (the hypotheses) and ``existence_ece_source`` (what it is
+    computed over); NaN, 0 and ``"not stored"`` for runs made before ``chosen_is_object``."""
+    from experiments.evaluate.quality import expected_calibration_error
+
+    none = {
+        "existence_ece": float("nan"),
+        "existence_ece_n": 0,
+        "existence_ece_source": "not stored",
+    }
+    if not len(decisions) or "chosen_is_object" not in decisions:
+        return none
+    known = decisions["chosen_is_object"].map({True: 1.0, False: 0.0, "True": 1.0, "False": 0.0})
+    rows = decisions[known.notna() & ~decisions["stop"].astype(bool)]
+    if not len(rows):
+        return none
+    p = rows["existence"].to_numpy(dtype=np.float64)
+    y = known[rows.index].to_numpy(dtype=np.float64)
+    return {
+        "existence_ece": expected_calibration_error(p, y),
+        "existence_ece_n": len(rows),
+        "existence_ece_source": EXISTENCE_SOURCE,
     }
 
 
