@@ -34,6 +34,7 @@ from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
 from agents.detector import LearnedGrasp, load_detector
+from agents.episode import BeliefSource
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.pipeline import BeliefPipeline, build_belief
 from agents.poses import BestGrasp, BestGraspHstar, PoseUtility, pose_candidates, pose_values
@@ -46,13 +47,8 @@ from agents.rules import (
     OracleAgent,
     RandomAgent,
 )
-from agents.tracking import (
-    BeliefTracker,
-    BestCompositionTracked,
-    BestObjectTracked,
-    TrackedBelief,
-    episode_pipeline,
-)
+from agents.tracked_rules import BestCompositionTracked, BestObjectTracked
+from agents.tracker import BeliefTracker, TrackedBelief, episode_pipeline
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
 from brickpile.plugins import PluginRegistry, describe_source, file_digest
 
@@ -203,6 +199,7 @@ __all__ = [
     "Agent",
     "Belief",
     "BeliefPipeline",
+    "BeliefSource",
     "BeliefTracker",
     "BestCompositionTracked",
     "BestObjectTracked",

@@ -1,16 +1,16 @@
-"""The belief every agent decides on: segments, compositions, hypotheses and their grasps.
+"""The belief every agent decides on: the records of one step's belief.
 
 ``agents.BeliefPipeline`` (and ``agents.build_belief`` over it) runs the paper's pipeline once
 per step: over-segmentation and pair probabilities (a ``perception.Segmenter``), the distribution
 over object compositions (``sampler.sample_compositions``), and a planned top-down grasp with its
-utility for every object hypothesis that appears in any particle; this module holds the records
-and the pieces it is made of. Several agents can then decide on the very same belief,
-which is how the experiments record counterfactual decisions.
+utility for every object hypothesis that appears in any particle (:mod:`agents.planning`; known
+fixtures: :mod:`agents.fixtures`). This module holds the records it makes: :class:`Hypothesis`,
+:class:`Frame`, :class:`LazyTruth` and :class:`Belief`. Several agents can then decide on the very
+same belief, which is how the experiments record counterfactual decisions.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -18,22 +18,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
-from agents.utility import Utility
+from agents.grasp import Grasp
+from brickpile.deprecation import moved_names
 
 if TYPE_CHECKING:  # for annotations only: importing perception costs ~1 s of numba set-up
     from perception import SegmentGraph
     from sampler import CompositionDistribution
 
-_MIN_TRUTH_PIXELS = 12
-"""Ground-truth objects with fewer visible valid pixels than this are not offered to the oracle."""
-
 MISSING_MIN_EXISTENCE = 0.05
 """Existence probability from which an object outside h* counts as missing from it
 (``Belief.missing_graspable``): one particle in twenty holds it."""
-
-_ABOVE_TABLE = 0.005
-"""Points lower than this above the table are the table itself (metres)."""
 
 
 @dataclass(frozen=True)
@@ -188,200 +182,12 @@ def _objects_of(labels: np.ndarray) -> list[frozenset[int]]:
     return [frozenset(v) for _, v in sorted(objects.items())]
 
 
-def hypotheses_from(
-    graph: SegmentGraph,
-    distribution: CompositionDistribution,
-    utility: Utility,
-    *,
-    max_spread: float = MAX_SPREAD,
-    obstacles: np.ndarray | None = None,
-    reuse: Belief | None = None,
-) -> tuple[tuple[Hypothesis, ...], dict[frozenset[int], int], tuple[int, ...]]:
-    """Plan a grasp for every object hypothesis of a composition distribution.
-
-    Args:
-        graph: A ``SegmentGraph`` (``points``, ``normals``).
-        distribution: A ``CompositionDistribution`` over the graph's segments.
-        utility: U(h, a) for a planned grasp.
-        max_spread: The grasp validity threshold (metres).
-        obstacles: Optional (j, 3) points of fixtures every grasp's fingers must avoid.
-        reuse: A belief on the same patches (same points and normals, other pair
-            probabilities, as ``agents.BeliefTracker`` makes them): objects it has planned keep
-            its grasp and U exactly (they depend on the patches' points, not on the pair
-            probabilities; each grasp is planned on its own), only the others are planned.
-
-    Returns:
-        The hypotheses (by existence probability, descending), the segment-set → index map, and
-        the indices of the most likely composition's objects.
-    """
-    objects = distribution.objects()
-    known = {} if reuse is None else reuse.index
-    keys = [k for k in objects if k not in known]
-    grasps = [] if not keys else plan_grasps(
-        graph.points, keys, normals=graph.normals, obstacles=obstacles, max_spread=max_spread
-    )  # fmt: skip
-    planned = {
-        key: Hypothesis(
-            segments=key,
-            probability=float(objects[key]),
-            grasp=g,
-            success=float(utility(g, key, graph)),
-        )
-        for key, g in zip(keys, grasps, strict=True)
-    }
-    hyps = tuple(
-        planned[key]
-        if key in planned
-        else dataclasses.replace(reuse.hypotheses[known[key]], probability=float(p))
-        for key, p in objects.items()
-    )
-    index = {h.segments: i for i, h in enumerate(hyps)}
-    ml = distribution.most_likely() if graph.n_segments else np.zeros(0, dtype=np.int64)
-    most_likely = tuple(sorted(index[obj] for obj in _objects_of(ml)))
-    return hyps, index, most_likely
-
-
-def truth_hypotheses(
-    depth: np.ndarray,
-    info: Mapping[str, Any],
-    utility: Utility,
-    *,
-    max_spread: float = MAX_SPREAD,
-    obstacles: np.ndarray | None = None,
-) -> tuple[Hypothesis, ...] | None:
-    """Ground-truth objects planned from their visible pixels, for the oracle.
-
-    Uses ``info["segmentation"]`` and the depth image: each object still on the table with enough
-    valid pixels becomes a hypothesis of probability 1. ``obstacles``: (j, 3) fixture points
-    the fingers must also avoid.
-    """
-    from perception import backproject
-
-    if "segmentation" not in info or "camera" not in info:
-        return None
-    seg = np.asarray(info["segmentation"])
-    cloud = backproject(depth, info["camera"])
-    valid = np.isfinite(cloud[..., 2]) & (cloud[..., 2] > _ABOVE_TABLE)
-    on_table = None
-    if "objects" in info and "on_table" in info["objects"]:
-        on_table = np.asarray(info["objects"]["on_table"], dtype=bool)
-    scene = cloud[valid & (seg >= 0)]
-    owner = seg[valid & (seg >= 0)]
-    truth = []
-    for obj in np.unique(owner).tolist():
-        if on_table is not None and (obj >= len(on_table) or not on_table[obj]):
-            continue
-        mine = owner == obj
-        if mine.sum() < _MIN_TRUTH_PIXELS:
-            continue
-        g = plan_grasp(scene[mine], others=scene[~mine], obstacles=obstacles, max_spread=max_spread)
-        truth.append(Hypothesis(frozenset(), 1.0, g, float(utility(g, frozenset(), None)), obj))
-    return tuple(truth)
-
-
-def temper(prob: np.ndarray, temperature: float) -> np.ndarray:
-    """Temperature-scale pair probabilities: ``sigmoid(logit(p) / T)`` off the diagonal.
-
-    ``T > 1`` softens an over-confident classifier (the usual post-hoc calibration knob), ``T < 1``
-    sharpens it, ``T = 1`` returns the input unchanged. The diagonal stays 1.
-
-    Raises:
-        ValueError: If ``temperature`` is not a positive finite number.
-    """
-    if not (np.isfinite(temperature) and temperature > 0):
-        raise ValueError(f"temperature={temperature} must be a positive finite number")
-    prob = np.asarray(prob, dtype=np.float64)
-    if temperature == 1.0:
-        return prob
-    with np.errstate(divide="ignore"):
-        logit = np.log(prob) - np.log1p(-prob)
-    out = 1.0 / (1.0 + np.exp(-logit / temperature))
-    np.fill_diagonal(out, 1.0)
-    return out
-
-
-_FIXTURE_MARGIN = 0.008
-"""Points this close to a fixture (metres) belong to it: the Kinect model's noise (~1.5 mm at
-0.9 m) and its 1-2 px smoothing ramp (~3 mm) around the walls' edges, with room to spare."""
-
-
-def _fixture_boxes(
-    fixtures: Mapping[str, Any],
-) -> Iterator[tuple[np.ndarray, np.ndarray, float, float]]:
-    """Each fixture box as (centre (3,), full size (3,), cos yaw, sin yaw)."""
-    for centre, size, yaw in zip(
-        np.asarray(fixtures["centre"], float),
-        np.asarray(fixtures["size"], float),
-        np.asarray(fixtures["yaw"], float),
-        strict=True,
-    ):
-        yield centre, size, np.cos(yaw), np.sin(yaw)
-
-
-def _to_box(d: np.ndarray, c: float, s: float) -> np.ndarray:
-    """Offsets from a box's centre (..., 3), table frame -> the box's frame (yaw about z)."""
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], d[..., 2]], -1)
-
-
-def _from_box(local: np.ndarray, c: float, s: float) -> np.ndarray:
-    """Points (m, 3) in a box's frame -> offsets in the table frame (inverse of :func:`_to_box`)."""
-    return np.c_[c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1], local[:, 2]]
-
-
-def fixture_points(
-    depth: np.ndarray, info: Mapping[str, Any], margin: float = _FIXTURE_MARGIN
-) -> tuple[np.ndarray, np.ndarray]:
-    """Pixels and points of the depth image that lie on known fixtures (``info["fixtures"]``).
-
-    Args:
-        depth: (H, W) depth in metres, 0 invalid.
-        info: The step's info with ``camera`` and optionally ``fixtures`` (boxes ``centre``
-            (k, 3), ``size`` (k, 3) full extents, ``yaw`` (k,), table frame).
-        margin: Each box is grown by this much on every side, metres.
-
-    Returns:
-        (H, W) bool mask of the pixels inside a grown fixture box, and their (m, 3) points.
-    """
-    fixtures = info.get("fixtures")
-    if fixtures is None or len(fixtures["centre"]) == 0:
-        return np.zeros(np.shape(depth), bool), np.zeros((0, 3))
-    from perception import backproject
-
-    cloud = backproject(depth, info["camera"]).astype(np.float64)
-    inside = np.zeros(cloud.shape[:2], bool)
-    for centre, size, c, s in _fixture_boxes(fixtures):
-        local = _to_box(cloud - centre, c, s)
-        with np.errstate(invalid="ignore"):
-            inside |= np.all(np.abs(local) <= 0.5 * size + margin, axis=-1)
-    return inside, cloud[inside]
-
-
-FIXTURE_SPACING = 0.003
-"""Fixture surfaces are sampled on a grid this fine (metres) for grasp planning: every point of a
-face is within 2.1 mm of a sample, about the 2 mm voxel of the fingers' signed-distance fields
-(``agents.hand``); at 2 mm planning in the bin took 4x as long as on an open pile."""
-
-
-def fixture_surface(
-    fixtures: Mapping[str, Any] | None, spacing: float = FIXTURE_SPACING
-) -> np.ndarray:
-    """Points (m, 3) on the top and the four sides of every fixture box, ``spacing`` apart.
-
-    The fixtures are known geometry (``info["fixtures"]``: ``centre`` (k, 3), ``size`` (k, 3)
-    full extents, ``yaw`` (k,), table frame), so a grasp is checked against the whole of each
-    wall, not only the pixels the camera sees of it.
-    """
-    if fixtures is None or len(fixtures["centre"]) == 0:
-        return np.zeros((0, 3))
-    if not spacing > 0:
-        raise ValueError(f"spacing must be positive, got {spacing}")
-    out = []
-    for centre, size, c, s in _fixture_boxes(fixtures):
-        half = 0.5 * size
-        axes = [np.linspace(-h, h, max(2, int(np.ceil(2 * h / spacing)) + 1)) for h in half]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        on_face = np.isclose(np.abs(grid[:, :2]), half[:2]).any(axis=1) | np.isclose(
-            grid[:, 2], half[2]
-        )
-        out.append(centre + _from_box(grid[on_face], c, s))
-    return np.concatenate(out)
+__getattr__ = moved_names(
+    "agents.belief",
+    {
+        **dict.fromkeys(("hypotheses_from", "truth_hypotheses", "temper"), "agents.planning"),
+        **dict.fromkeys(
+            ("fixture_points", "fixture_surface", "FIXTURE_SPACING"), "agents.fixtures"
+        ),
+    },
+)

@@ -32,7 +32,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.belief import Belief, Frame, fixture_points, fixture_surface
+from agents.belief import Belief, Frame
+from agents.fixtures import fixture_points, fixture_surface
 from agents.grasp import (
     _BELOW_TOP,
     _MIN_GRASP_Z,

@@ -22,7 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Generator, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -30,8 +30,26 @@ from brickpile.interface import grasp_v1
 
 if TYPE_CHECKING:
     from agents.belief import Belief
-    from agents.pipeline import BeliefPipeline
     from agents.rules import Decision
+
+
+@runtime_checkable
+class BeliefSource(Protocol):
+    """What an episode builds its beliefs with: :class:`agents.BeliefPipeline` (each frame on
+    its own) or :class:`agents.BeliefTracker` (the episode's frames and outcomes so far).
+
+    ``build`` makes the belief of one observation, ``describe`` what a run records of the
+    settings, and ``observe`` takes the :class:`Outcome` of each executed decision
+    (:func:`episode_steps` calls it after every grasp; a pipeline ignores it).
+    """
+
+    def build(
+        self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], seed: int = 0
+    ) -> Belief: ...  # pragma: no cover - protocol
+
+    def describe(self) -> dict[str, Any]: ...  # pragma: no cover - protocol
+
+    def observe(self, outcome: Outcome) -> None: ...  # pragma: no cover - protocol
 
 
 @dataclass(frozen=True)
@@ -123,7 +141,7 @@ Event = Turn | Outcome
 
 def episode_steps(
     env: Any,
-    pipeline: BeliefPipeline,
+    pipeline: BeliefSource,
     *,
     seed: int | None,
     belief_seed: Callable[[int], int],
@@ -134,8 +152,8 @@ def episode_steps(
 
     Args:
         env: A ``BrickPile-v0`` env (or one with the same observation and info).
-        pipeline: Builds each turn's belief; one with an ``observe`` method (an
-            ``agents.BeliefTracker``) is also given each grasp's :class:`Outcome`.
+        pipeline: Builds each turn's belief, and is given each grasp's :class:`Outcome`
+            (:class:`BeliefSource`).
         seed: The seed of ``env.reset``.
         belief_seed: The sampler seed of the belief of decision ``step``.
         max_moves: Decisions at most.
@@ -172,9 +190,7 @@ def episode_steps(
             step, decision, float(reward), bool(terminated), bool(truncated), obs, info, bricks,
             arm, render,
         )  # fmt: skip
-        observe = getattr(pipeline, "observe", None)
-        if observe is not None:  # a BeliefTracker takes in what the robot knows of its step
-            observe(outcome)
+        pipeline.observe(outcome)  # a BeliefTracker takes in what the robot knows of its step
         yield outcome
         if outcome.ends:
             return

@@ -87,7 +87,7 @@ FIXTURE_MARGIN = 0.006
 """The fingers' path must stay at least this far (metres) from fixtures for a grasp to be valid.
 The grasp cycle closes within 3 mm and 3 degrees of the commanded pose (3 mm more at the 54-97
 mm reach of the fingertips); measured in the bin layout (118 attempts of best-object and the
-oracle at a 3 mm margin, walls from ``agents.belief.fixture_surface``): 11 of 25 grasps with 3-6
+oracle at a 3 mm margin, walls from ``agents.fixtures.fixture_surface``): 11 of 25 grasps with 3-6
 mm clearance to the walls ended "collided" (a fingertip on a wall), 5 of 93 with more."""
 
 _NEAR = 0.16

@@ -22,7 +22,7 @@ from agents.belief import Belief
 from agents.episode import Event, episode_steps
 from agents.pipeline import BeliefPipeline
 from agents.rules import Agent, Decision
-from agents.tracking import episode_pipeline, tracked_view
+from agents.tracker import episode_pipeline, tracked_view
 
 if TYPE_CHECKING:
     from perception import Segmenter

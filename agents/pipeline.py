@@ -22,17 +22,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agents.belief import (
-    Belief,
-    Frame,
-    LazyTruth,
-    fixture_points,
-    fixture_surface,
-    hypotheses_from,
-    temper,
-    truth_hypotheses,
-)
+from agents.belief import Belief, Frame, LazyTruth
+from agents.fixtures import fixture_points, fixture_surface
 from agents.grasp import MAX_SPREAD
+from agents.planning import hypotheses_from, temper, truth_hypotheses
 from agents.utility import Utility, load_grasp_model
 
 if TYPE_CHECKING:  # importing perception or the sampler costs ~1 s of numba set-up
@@ -51,7 +44,7 @@ class BeliefPipeline:
         sampler: ``sampler.SamplerConfig`` of Algorithm 2 (``None``: the paper's settings).
         utility: U(h, a) of a planned grasp (``None``: the shipped grasp-success model).
         temperature: Temperature on the pair probabilities before sampling
-            (:func:`agents.belief.temper`; 1 leaves the segmenter's output as it is).
+            (:func:`agents.planning.temper`; 1 leaves the segmenter's output as it is).
         max_spread: Grasp validity threshold in metres (the paper's 4 cm).
 
     Raises:
@@ -106,12 +99,15 @@ class BeliefPipeline:
             "max_spread": float(self.max_spread),
         }
 
+    def observe(self, outcome: Any) -> None:
+        """Nothing: each belief of a pipeline is of its own frame alone (``BeliefSource``)."""
+
     def segment(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> tuple[Any, Frame]:
         """Perception alone: the checked, tempered segment graph and the frame it came from.
 
         Pixels on known fixtures (``info["fixtures"]``, the bin's walls) are made invalid first
-        (:func:`agents.belief.fixture_points`); the fixtures' surfaces
-        (:func:`agents.belief.fixture_surface`) become the frame's grasp obstacles.
+        (:func:`agents.fixtures.fixture_points`); the fixtures' surfaces
+        (:func:`agents.fixtures.fixture_surface`) become the frame's grasp obstacles.
 
         Raises:
             ValueError: If ``obs``/``info`` lack what perception needs, or the segmenter returns
@@ -180,7 +176,7 @@ class BeliefPipeline:
             seed: Seed of the sampler's random numbers.
             timings: Seconds of the stages before (kept in the belief's ``timings``).
             reuse: A belief of the same frame and patches (other pair probabilities): its
-                planned objects are not planned again (``agents.belief.hypotheses_from``) and
+                planned objects are not planned again (``agents.planning.hypotheses_from``) and
                 its truth is shared (``info`` is then not read).
         """
         from sampler import sample_compositions

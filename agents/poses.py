@@ -87,7 +87,7 @@ DEDUPE_XY = 0.01
 DEDUPE_YAW = 0.15
 """Two candidates are the same grasp when their centres are within DEDUPE_XY metres, their yaws
 within DEDUPE_YAW rad (yaw and yaw + pi are different hands) and their openings equal: the
-tolerance ``agents.tracking.same_grasp`` uses for repeated grasps."""
+tolerance ``agents.tracker.same_grasp`` uses for repeated grasps."""
 
 DEFAULT_MIN_VALUE = 0.1
 """``best-grasp`` stops when no candidate's EU reaches this (see ``BENCHMARKS.md``,

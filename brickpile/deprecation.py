@@ -43,3 +43,17 @@ def moved(old: str, new: str) -> Callable[[str], Any]:
         return getattr(module, name)
 
     return __getattr__
+
+
+def moved_names(old: str, new: dict[str, str]) -> Callable[[str], Any]:
+    """The ``__getattr__`` of module ``old``, some of whose names moved: ``new`` maps each
+    moved name to the module that holds it now. Asking ``old`` for one imports that module,
+    warns (``DeprecationWarning``) and returns its object; other names are an AttributeError.
+    """
+
+    def __getattr__(name: str) -> Any:
+        if name not in new:
+            raise AttributeError(f"module {old!r} has no attribute {name!r}")
+        return moved(old, new[name])(name)
+
+    return __getattr__

@@ -28,7 +28,7 @@ from agents import (
     make_agent,
 )
 from agents.episode import Outcome, Turn, episode_steps, for_each_turn
-from agents.tracking import same_grasp
+from agents.tracker import same_grasp
 from brickpile.plugins import describe_source
 from experiments.protocol import EpisodeSpec, RunConfig
 from sampler import CompositionDistribution, SamplerConvergenceWarning
@@ -228,7 +228,7 @@ def tracker_columns(belief: Belief, decision: Decision) -> dict[str, Any]:
     ``track_motion``: edges motion evidence changed this step; ``track_outcome``: previous
     edges the last outcome settled; ``track_discounted``: hypotheses whose U a failed grasp
     lowered; ``repeated_failed``: the decision repeats an earlier failed grasp of the episode
-    (``agents.tracking.same_grasp``); ``t_tracking``: seconds the tracking took.
+    (``agents.tracker.same_grasp``); ``t_tracking``: seconds the tracking took.
     """
     track = getattr(belief, "track", None)
     if track is None:

@@ -110,7 +110,7 @@ class RunConfig:
             to the paper's are stored as ``None``.
         env_kwargs: Further keyword arguments for ``gymnasium.make``.
         temperature: Temperature on the pair probabilities before sampling
-            (``agents.belief.temper``; 1 leaves them unchanged).
+            (``agents.planning.temper``; 1 leaves them unchanged).
         perception: The segmenter: a preset name (``"sim"``, ``"osd"``, ...), an import path
             ``module:Attribute`` or an entry-point name (``perception.make_segmenter``).
         protocol: How belief seeds are keyed (:data:`PROTOCOLS`; the module's docstring).

@@ -291,12 +291,12 @@ def repeated_failures(decisions: pd.DataFrame) -> dict[str, dict[str, Any]]:
     """Per agent, how often the decision right after a failed grasp repeats that grasp.
 
     A post-failure decision is one whose previous decision in the episode was a grasp with
-    reward 0; it repeats the failure when it is a grasp within ``agents.tracking.same_grasp``'s
+    reward 0; it repeats the failure when it is a grasp within ``agents.tracker.same_grasp``'s
     tolerances (1 cm, 0.15 rad) of it. Returns ``{agent: {"post_failure", "repeated", "share",
     "ci_low", "ci_high"}}`` (Wilson 95% interval; share and interval ``None`` when no decision
     followed a failure); ``{}`` when the table lacks :data:`REPEAT_COLUMNS`.
     """
-    from agents.tracking import same_grasp
+    from agents.tracker import same_grasp
 
     if decisions is None or not set(REPEAT_COLUMNS) <= set(decisions.columns):
         return {}

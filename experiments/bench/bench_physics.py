@@ -15,7 +15,7 @@ arm joint moved by a random 1e-9 rad before the step: how often the full simulat
 *itself* when the start differs in the ninth decimal, the floor any approximation is measured
 against). The episode follows the full simulation: at each decision the oracle agent's rule
 (``make_agent("oracle")``) picks a grasp on the ground-truth hypotheses
-(``agents.belief.truth_hypotheses`` of the full environment's observation: what ``build_belief``
+(``agents.planning.truth_hypotheses`` of the full environment's observation: what ``build_belief``
 gives the oracle, without the perception and sampler it does not use); the other two environments
 are restored to the full one's state (``snapshot`` / ``restore``: bit-identical), and the same
 float64 action is stepped in all three. Reported:
@@ -54,7 +54,7 @@ import numpy as np  # noqa: E402
 from scipy.stats import binomtest  # noqa: E402
 
 from agents import load_grasp_model, make_agent  # noqa: E402
-from agents.belief import truth_hypotheses  # noqa: E402
+from agents.planning import truth_hypotheses  # noqa: E402
 from envs import BrickPileEnv  # noqa: E402
 from envs.grasp import FAST_LEGS  # noqa: E402
 from experiments.analysis.statistics import wilson_interval  # noqa: E402

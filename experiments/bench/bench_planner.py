@@ -48,7 +48,7 @@ def _jobs(scenes: int, bin_scenes: int, seed: int) -> list[tuple]:
     """(layout, points, hypotheses, normals, obstacles, perception and sampler seconds) of one
     belief per scene."""
     from agents import build_belief
-    from agents.belief import fixture_surface
+    from agents.fixtures import fixture_surface
     from envs import BrickPileEnv
     from sampler import SamplerConfig
 

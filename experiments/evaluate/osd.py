@@ -279,7 +279,7 @@ def frame_decisions(
     does, without the simulator-only steps (fixtures, ground-truth hypotheses).
     """
     from agents import Belief, BestComposition, BestObject
-    from agents.belief import hypotheses_from
+    from agents.planning import hypotheses_from
 
     g = segment(scene.rgb, scene.depth, scene.camera, model, config)
     dist = sample_compositions(g.n_segments, g.edges, g.prob, sampler_config, seed)

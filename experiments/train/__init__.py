@@ -9,7 +9,7 @@
 - ``grasp_detector``: ``python -m experiments.train.grasp_detector``, the ``learned-grasp``
   agent's network (``agents/grasp_detector.npz``) on ``grasp_data``'s attempts (``torch_fit``).
 - ``tracking``: ``python -m experiments.train.tracking``, the belief tracker's motion
-  likelihood ratios (``agents.tracking.LLR_*``) fitted, and its calibration and cost checked,
+  likelihood ratios (``agents.correspondence.LLR_*``) fitted, and its calibration and cost checked,
   on held-out episodes.
 - ``sensor_stats``: ``python -m experiments.train.sensor_stats``, the statistics the Kinect
   depth model (``envs.sensor.KinectSensor``) was fitted to, on real and simulated frames.

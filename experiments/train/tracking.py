@@ -156,6 +156,9 @@ class _Twin:
         self.motion_evidence = self.main.motion_evidence
         return belief
 
+    def describe(self) -> dict[str, Any]:
+        return self.main.describe()
+
     def observe(self, outcome: Any) -> None:
         self.main.observe(outcome)
         self.shadow.observe(outcome)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from agents import Belief
-from agents.belief import hypotheses_from
+from agents.planning import hypotheses_from
 from perception import SegmentGraph
 from sampler import CompositionDistribution, sample_compositions
 from sampler.graph import connected_groups

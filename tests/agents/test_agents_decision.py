@@ -8,8 +8,9 @@ import pytest
 
 import agents
 from agents import Decision, DecisionRule, make_agent, register_agent
-from agents.belief import Belief, hypotheses_from
+from agents.belief import Belief
 from agents.pipeline import build_belief
+from agents.planning import hypotheses_from
 from envs.camera import CameraInfo, camera_dict
 from experiments.evaluate.osd_scenes import OsdScene
 from experiments.train.pair_model import labelled_pairs
@@ -113,7 +114,7 @@ def test_hypotheses_reusing_a_belief_plan_only_its_unknown_objects(monkeypatch):
     hypothesis equals what planning all of them gives, with the new probabilities."""
     from agents_cases import distribution_of, graph_of, narrow_first, top_face
 
-    import agents.belief as belief_module
+    import agents.planning as belief_module
 
     a = top_face(0.0, 0.0, 0.0636, 0.0318, 0.0192)
     b = top_face(0.0, 0.0318, 0.0636, 0.0318, 0.0192)

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from agents import build_belief
-from agents.belief import fixture_points, fixture_surface, hypotheses_from
+from agents.fixtures import fixture_points, fixture_surface
 from agents.grasp import FIXTURE_MARGIN
 from agents.hand import CLEARANCE_CAP
+from agents.planning import hypotheses_from
 from agents.utility import load_grasp_model
 from envs import BrickPileEnv
 

@@ -8,7 +8,7 @@ import pytest
 from agents_cases import distribution_of, graph_of, top_face
 
 import agents
-from agents.belief import hypotheses_from
+from agents.planning import hypotheses_from
 
 ARCHITECTURE = Path(__file__).resolve().parents[2] / "ARCHITECTURE.md"
 

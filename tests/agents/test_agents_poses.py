@@ -5,7 +5,7 @@ import pytest
 from agents_cases import belief_of, distribution_of, graph_of, paper_case, top_face
 
 from agents import load_grasp_model, make_agent
-from agents.belief import hypotheses_from
+from agents.planning import hypotheses_from
 from agents.poses import (
     GeometryPoseUtility,
     hypothesis_parts,

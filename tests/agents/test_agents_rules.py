@@ -98,7 +98,7 @@ def test_registry_names_and_errors():
 
 
 def test_temperature_scaling_of_pair_probabilities():
-    from agents.belief import temper
+    from agents.planning import temper
 
     p = np.array([[1.0, 0.9, 0.5], [0.9, 1.0, 0.01], [0.5, 0.01, 1.0]])
     t = temper(p, 2.0)

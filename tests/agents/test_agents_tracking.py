@@ -8,12 +8,11 @@ import pytest
 
 from agents import BeliefPipeline, BeliefTracker, Decision, make_agent
 from agents.belief import Hypothesis
+from agents.correspondence import LLR_APART, LLR_TOGETHER
 from agents.episode import Outcome
-from agents.tracking import (
+from agents.tracker import (
     FAILURE_CONCENTRATION,
-    LLR_APART,
     LLR_LEFT_TOGETHER,
-    LLR_TOGETHER,
     TrackedBelief,
     _discount,
     episode_pipeline,
