@@ -51,6 +51,19 @@ def summary_markdown(summary: dict[str, Any]) -> str:
             f"| {r['total']:.0f} | {r['attempts']} | {r['finished_early']} "
             f"| {r['would_stop_on_others']} |"
         )
+    lines += _clutter_lines(summary)
+    lines += _counterfactual_lines(summary)
+    lines += _tests_lines(summary)
+    lines += _repeat_lines(summary)
+    lines += _calibration_lines(summary)
+    lines += _missing_lines(summary)
+    lines += _timing_lines(summary)
+    return "\n".join(lines) + "\n"
+
+
+def _clutter_lines(summary: dict[str, Any]) -> list[str]:
+    """Clutter-removal figures per agent."""
+    lines: list[str] = []
     if summary["agents"] and "grasp_success" in summary["agents"][0]:
         pick = summary.get("pick_seconds")
         lines += [
@@ -68,6 +81,12 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 f"| {_pct(r['completion'])} | {_fmt(r['action_efficiency'], 2)} "
                 f"| {_fmt(r['picks_per_hour'], 1)} |"
             )
+    return lines
+
+
+def _counterfactual_lines(summary: dict[str, Any]) -> list[str]:
+    """Counterfactual early finishes: acting agent x agent asked."""
+    lines: list[str] = []
     cf = summary["counterfactual_early"]
     if cf:
         names = sorted({k for v in cf.values() for k in v})
@@ -89,6 +108,12 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         ]
         for acting in cf:
             lines.append(f"| {acting} | " + " | ".join(cell(acting, n) for n in names) + " |")
+    return lines
+
+
+def _tests_lines(summary: dict[str, Any]) -> list[str]:
+    """Mann-Whitney, Wilcoxon and the paired difference per pair of agents."""
+    lines: list[str] = []
     if summary["mann_whitney"]:
         lines += [
             "",
@@ -110,6 +135,12 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 f"| {mw['rank_biserial']:.2f} | {_fmt(wx['statistic'])} "
                 f"| {_fmt(wx['p'])}{note} | {ci} |"
             )
+    return lines
+
+
+def _repeat_lines(summary: dict[str, Any]) -> list[str]:
+    """Decisions right after a failed grasp that repeat it."""
+    lines: list[str] = []
     rep = summary.get("repeated_failures") or {}
     if any(v["post_failure"] for v in rep.values()):
         lines += [
@@ -126,6 +157,12 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 else "–"
             )
             lines.append(f"| {name} | {v['post_failure']} | {v['repeated']} | {share} |")
+    return lines
+
+
+def _calibration_lines(summary: dict[str, Any]) -> list[str]:
+    """Calibration of the executed grasps' predicted value."""
+    lines: list[str] = []
     calibration = summary.get("value_calibration") or {}
     if calibration:
         lines += [
@@ -153,8 +190,20 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                         f"| [{b['low']:.1f}, {b['high']:.1f}) | {b['n']} "
                         f"| {_fmt(b['predicted'])} | {_fmt(b['realised'])} |"
                     )
+    return lines
+
+
+def _missing_lines(summary: dict[str, Any]) -> list[str]:
+    """What the run directory lacks."""
+    lines: list[str] = []
     for what in summary.get("missing", ()):
         lines += ["", f"Not in this run directory: {what}."]
+    return lines
+
+
+def _timing_lines(summary: dict[str, Any]) -> list[str]:
+    """Mean seconds per decision and stage."""
+    lines: list[str] = []
     t = summary.get("timings") or {}
     if t.get("decisions"):
         lines += [
@@ -172,7 +221,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                 if share is not None
                 else f"| {k} | {v:.3f} | – |"
             )
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def write_summary(out: Path, summary: dict[str, Any]) -> None:

@@ -70,47 +70,56 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(modes) > 1:
         if args.jobs != 1:
             p.error("--physics with several modes runs serially only: give --jobs 1")
-        print(
-            f"machine: {platform.machine()}, {os.cpu_count()} cores, load "
-            f"{os.getloadavg()[0]:.1f}; {scenes} scenes x {len(AGENTS)} agents x <= 6 moves"
-        )
-        print(
-            "| physics | decisions | wall s | median cycle s | "
-            + " | ".join(c[2:] for c in TIMING_COLUMNS)
-            + " |"
-        )
-        print("|---|---:|---:|---:|" + "---:|" * len(TIMING_COLUMNS))
-        for mode in modes:
-            config = RunConfig(
-                seed=args.seed, max_moves=6, sampler=args.sampler, env_kwargs={"physics": mode}
-            )
-            with tempfile.TemporaryDirectory(prefix="bench_protocol_") as tmp:
-                t0 = time.perf_counter()
-                run = run_episodes(
-                    config, episode_specs(AGENTS, scenes), Path(tmp), jobs=1, progress=False
-                )
-                wall = time.perf_counter() - t0
-            d = run.decisions
-            cols = [c for c in TIMING_COLUMNS if c in d.columns]
-            cycle = d[cols].fillna(0.0).sum(axis=1)
-            t = timing_summary(d)
-            shares = " | ".join(
-                f"{t['mean_seconds'].get(c[2:], 0.0):.3f} "
-                f"({100 * (t['share'].get(c[2:]) or 0):.0f}%)"
-                for c in TIMING_COLUMNS
-            )
-            print(
-                f"| {mode} | {len(d)} | {wall:.1f} | {float(cycle.median()):.3f} | {shares} |",
-                flush=True,
-            )
-        print(
-            f"stage columns: mean s per decision (share of the mean cycle); load at the end "
-            f"{os.getloadavg()[0]:.1f}"
-        )
-        return 0
+        return _by_physics(args, modes, scenes)
+    return _serial_and_parallel(args, modes[0], scenes)
 
+
+def _by_physics(args: argparse.Namespace, modes: list[str], scenes: int) -> int:
+    """The serial protocol once per physics mode, back to back: one table row each."""
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, load "
+        f"{os.getloadavg()[0]:.1f}; {scenes} scenes x {len(AGENTS)} agents x <= 6 moves"
+    )
+    print(
+        "| physics | decisions | wall s | median cycle s | "
+        + " | ".join(c[2:] for c in TIMING_COLUMNS)
+        + " |"
+    )
+    print("|---|---:|---:|---:|" + "---:|" * len(TIMING_COLUMNS))
+    for mode in modes:
+        config = RunConfig(
+            seed=args.seed, max_moves=6, sampler=args.sampler, env_kwargs={"physics": mode}
+        )
+        with tempfile.TemporaryDirectory(prefix="bench_protocol_") as tmp:
+            t0 = time.perf_counter()
+            run = run_episodes(
+                config, episode_specs(AGENTS, scenes), Path(tmp), jobs=1, progress=False
+            )
+            wall = time.perf_counter() - t0
+        d = run.decisions
+        cols = [c for c in TIMING_COLUMNS if c in d.columns]
+        cycle = d[cols].fillna(0.0).sum(axis=1)
+        t = timing_summary(d)
+        shares = " | ".join(
+            f"{t['mean_seconds'].get(c[2:], 0.0):.3f} ({100 * (t['share'].get(c[2:]) or 0):.0f}%)"
+            for c in TIMING_COLUMNS
+        )
+        print(
+            f"| {mode} | {len(d)} | {wall:.1f} | {float(cycle.median()):.3f} | {shares} |",
+            flush=True,
+        )
+    print(
+        f"stage columns: mean s per decision (share of the mean cycle); load at the end "
+        f"{os.getloadavg()[0]:.1f}"
+    )
+    return 0
+
+
+def _serial_and_parallel(args: argparse.Namespace, mode: str, scenes: int) -> int:
+    """The protocol serially (the baseline) and with ``--jobs`` workers; 1 if their tables
+    differ."""
     config = RunConfig(
-        seed=args.seed, max_moves=6, sampler=args.sampler, env_kwargs={"physics": modes[0]}
+        seed=args.seed, max_moves=6, sampler=args.sampler, env_kwargs={"physics": mode}
     )
     specs = episode_specs(AGENTS, scenes)
     with tempfile.TemporaryDirectory(prefix="bench_protocol_") as tmp:

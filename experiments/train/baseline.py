@@ -40,6 +40,47 @@ TRAIN_SAMPLER = SamplerConfig(n_ess=50, n_start=20, n_particles=500)
 """The beliefs' sampler while training (fewer particles than the paper's, for speed)."""
 
 
+def _model(
+    sb3: Any, algo: str, policy: str, env: Any, seed: int, gamma: float, n_steps: int | None
+) -> Any:
+    """The untrained SB3 model of ``algo`` with ``policy`` on ``env`` (the settings of
+    :func:`train`)."""
+    if policy == "slot":
+        from agents.slot_policy import SlotPolicy
+
+        policy_class: Any = SlotPolicy
+    else:
+        policy_class = "MlpPolicy"
+    if algo == "ppo":
+        return sb3.PPO(
+            policy_class,
+            env,
+            n_steps=n_steps or (PPO_STEPS_PER_ENV if policy == "slot" else 128),
+            batch_size=64,
+            n_epochs=10,
+            learning_rate=1e-3 if policy == "slot" else 3e-4,
+            ent_coef=0.01 if policy == "slot" else 0.0,
+            gamma=gamma,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+    if algo == "dqn":
+        return sb3.DQN(
+            "MlpPolicy",
+            env,
+            learning_starts=128,
+            buffer_size=10_000,
+            train_freq=4,
+            target_update_interval=256,
+            exploration_fraction=0.5,
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+    raise ValueError(f"--algo must be ppo or dqn, got {algo!r}")
+
+
 def train(
     algo: str,
     timesteps: int,
@@ -88,41 +129,7 @@ def train(
         vec_env_cls=SubprocVecEnv if n_envs > 1 else None,
         vec_env_kwargs={"start_method": "forkserver"} if n_envs > 1 else None,
     )
-    if policy == "slot":
-        from agents.slot_policy import SlotPolicy
-
-        policy_class: Any = SlotPolicy
-    else:
-        policy_class = "MlpPolicy"
-    if algo == "ppo":
-        model = sb3.PPO(
-            policy_class,
-            env,
-            n_steps=n_steps or (PPO_STEPS_PER_ENV if policy == "slot" else 128),
-            batch_size=64,
-            n_epochs=10,
-            learning_rate=1e-3 if policy == "slot" else 3e-4,
-            ent_coef=0.01 if policy == "slot" else 0.0,
-            gamma=gamma,
-            seed=seed,
-            device="cpu",
-            verbose=0,
-        )
-    elif algo == "dqn":
-        model = sb3.DQN(
-            "MlpPolicy",
-            env,
-            learning_starts=128,
-            buffer_size=10_000,
-            train_freq=4,
-            target_update_interval=256,
-            exploration_fraction=0.5,
-            seed=seed,
-            device="cpu",
-            verbose=0,
-        )
-    else:
-        raise ValueError(f"--algo must be ppo or dqn, got {algo!r}")
+    model = _model(sb3, algo, policy, env, seed, gamma, n_steps)
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, progress_bar=False)
     seconds = time.perf_counter() - t0
