@@ -278,13 +278,17 @@ REPEAT_COLUMNS = ("agent", "scene", "step", "stop", "reward", "action_x", "actio
 """Columns of ``decisions.csv`` that :func:`repeated_failures` reads."""
 
 
-def wilson_interval(successes: int, trials: int) -> tuple[float, float] | None:
-    """The 95% Wilson score interval of a success share (SciPy's ``binomtest``), ``None`` for no
-    trials."""
+def wilson_interval(
+    successes: int, trials: int, digits: int | None = None
+) -> tuple[float, float] | None:
+    """The 95% Wilson score interval of a success share (SciPy's ``binomtest``), rounded to
+    ``digits`` when given; ``None`` for no trials."""
     if trials == 0:
         return None
     ci = sst.binomtest(int(successes), int(trials)).proportion_ci(method="wilson")
-    return float(ci.low), float(ci.high)
+    if digits is None:
+        return float(ci.low), float(ci.high)
+    return round(float(ci.low), digits), round(float(ci.high), digits)
 
 
 def repeated_failures(decisions: pd.DataFrame) -> dict[str, dict[str, Any]]:

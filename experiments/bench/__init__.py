@@ -9,3 +9,7 @@ cycle), ``bench_grasps`` (the agents' grasp success), ``bench_protocol`` (the pa
 serial against parallel) and ``bench_sweep`` (sweep throughput, 1 worker against 2). Each is
 listed in BENCHMARKS.md with its command and figures.
 """
+
+PERTURB_RAD = 1e-9
+"""The perturbation of the physics benches' reference (``bench_physics``, ``push_physics``):
+every arm joint moved by this much (normal, rad)."""

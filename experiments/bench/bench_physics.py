@@ -58,16 +58,16 @@ from agents.planning import truth_hypotheses  # noqa: E402
 from envs import BrickPileEnv  # noqa: E402
 from envs.grasp import FAST_LEGS  # noqa: E402
 from experiments.analysis.statistics import wilson_interval  # noqa: E402
+from experiments.bench import PERTURB_RAD  # noqa: E402
 from experiments.protocol import name_seed  # noqa: E402
 
-# The perturbation of the reference: every arm joint moved by this much (normal, rad).
-PERTURB_RAD = 1e-9
 MODES = ("full", "fast", "perturbed")
 
 
 def wilson(k: int, n: int) -> list[float] | None:
-    ci = wilson_interval(k, n)
-    return None if ci is None else [round(ci[0], 4), round(ci[1], 4)]
+    """The Wilson interval to 4 digits, as a JSON list."""
+    ci = wilson_interval(k, n, digits=4)
+    return None if ci is None else list(ci)
 
 
 def _timed_step(env: BrickPileEnv, action: np.ndarray) -> tuple[tuple, float, float]:

@@ -42,13 +42,19 @@ import numpy as np  # noqa: E402
 from brickpile.interface import grasp_v1, push_v1  # noqa: E402
 from envs import BrickPileV1Env  # noqa: E402
 from envs.oracle import oracle_grasp  # noqa: E402
-from experiments.bench.bench_physics import PERTURB_RAD, wilson  # noqa: E402
+from experiments.analysis.statistics import wilson_interval  # noqa: E402
+from experiments.bench import PERTURB_RAD  # noqa: E402
 from experiments.protocol import name_seed  # noqa: E402
 
 MODES = ("full", "sleep", "perturbed")
 # The push of a chosen brick: start this far before its centre, length range (m).
 _BACK = 0.06
 _LENGTH = (0.04, 0.10)
+
+
+def _wilson(k: int, n: int) -> list[float] | None:
+    ci = wilson_interval(k, n, digits=4)
+    return None if ci is None else list(ci)
 
 
 def choose_push(objects: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
@@ -145,8 +151,8 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
         same = sum(r["pushed"][m] == r["pushed"]["full"] for r in records)
         diff = np.array([r["disp_diff_m"][m] for r in records])
         out[m] = {
-            "outcome agreement": [agree, n, round(agree / n, 4), wilson(agree, n)],
-            "same bricks moved": [same, n, round(same / n, 4), wilson(same, n)],
+            "outcome agreement": [agree, n, round(agree / n, 4), _wilson(agree, n)],
+            "same bricks moved": [same, n, round(same / n, 4), _wilson(same, n)],
             "displacement difference (m), median / p90 / max": [
                 round(float(np.median(diff)), 5),
                 round(float(np.percentile(diff, 90)), 5),

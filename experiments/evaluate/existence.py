@@ -44,7 +44,7 @@ def hypothesis_rows(
 ) -> pd.DataFrame:
     """Every hypothesis of the distribution sampled on ``graph`` at ``temperature``: its
     ``existence`` and ``is_object`` (one true brick, IoU >= 0.5) and ``iou``."""
-    from agents.belief import temper
+    from agents.planning import temper
     from experiments.episode import TRUE_OBJECT_IOU, true_object_iou, truth_overlap
     from sampler import sample_compositions
 
