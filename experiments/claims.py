@@ -720,31 +720,37 @@ def _yes(ok: bool) -> str:
     return "yes" if ok else "**no**"
 
 
+CONFIRM_SCENES = 100
+"""The scenes per condition the targets were written for; fewer give an interim verdict."""
+
+
 @register("confirm", "confirm")
 def confirm(folder: Path) -> Table:
     """results/README and README: the N = 100 conditions on seed 0 (chosen) and on the
-    confirmation seed, and whether each pre-registered target is met."""
+    confirmation seed, and whether each pre-registered target is met. The Holm correction is
+    over the three conditions of the targets; one not (yet) played counts as p = 1, the
+    correction's most conservative case for the others."""
     chosen = regime(Path(folder).parent / "perception_regime")
     fresh = regime(folder)
-    names = [n for n in CONFIRM_TARGETS if n in fresh.index]
-    adjusted = dict(
-        zip(names, holm([float(fresh.loc[n, "wilcoxon_p"]) for n in names]), strict=True)
-    )
+    names = [n for n in CONFIRM_TARGETS if n in fresh.index and fresh.loc[n, "scenes"] > 0]
+    p = [float(fresh.loc[n, "wilcoxon_p"]) if n in names else 1.0 for n in CONFIRM_TARGETS]
+    adjusted = dict(zip(CONFIRM_TARGETS, holm(p), strict=True))
     rows = []
     for name in names:
         bc_min, bo_max, vs_random = CONFIRM_TARGETS[name]
-        for label, t in (("seed 0 (chose it)", chosen), ("seed 3101 (confirmation)", fresh)):
-            r = t.loc[name]
-            rows.append((f"`{name}`", label, *_condition_cells(r), "", "", "", ""))
+        for label, t in (("0 (chose it)", chosen), ("3101 (confirmation)", fresh)):
+            rows.append((f"`{name}`", label, *_condition_cells(t.loc[name]), "", "", "", ""))
         r = fresh.loc[name]
         ahead = r["effect_lo"] > 0 and adjusted[name] < 0.05
         early = r[f"early_{BC}"] >= bc_min and (bo_max is None or r[f"early_{BO}"] <= bo_max)
         floor = r["random_p"] < 0.01 if vs_random == "above" else r["random_p"] >= 0.05
-        rows[-1] = (*rows[-1][:-4], pval(adjusted[name]), _yes(ahead), _yes(early), _yes(floor))
+        verdicts = [_yes(ahead), _yes(early), _yes(floor)]
+        if int(r["scenes"]) < CONFIRM_SCENES:
+            verdicts = [f"{v} (interim: {int(r['scenes'])} scenes)" for v in verdicts]
+        rows[-1] = (*rows[-1][:-4], pval(adjusted[name]), *verdicts)
     header = (
-        "condition", "scenes of", *_CONDITION_HEADER, "Wilcoxon p, Holm",
-        "BO ahead: confirmed", "early finishes: target met",
-        "BO vs random: as claimed",
+        "condition", "seed", *_CONDITION_HEADER, "Wilcoxon p, Holm (3 conditions)",
+        "BO ahead: confirmed", "early finishes: target met", "BO vs random: as claimed",
     )  # fmt: skip
     return Table(header, tuple(rows), "llrrrlrrrrrrrlll")
 

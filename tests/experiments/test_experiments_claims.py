@@ -129,3 +129,39 @@ def test_commits_come_from_the_records_and_agents_added_later_have_none(tmp_path
                           "2222222bbb"]  # fmt: skip
     episodes.to_csv(tmp_path / store.EPISODES_CSV, index=False)
     assert claims.commits(tmp_path) == {"a": "`1111111`", "b": "`2222222`", "c": "`2222222`"}
+
+
+def _regime_row(name, scenes, lo, wilcoxon_p, early_bc, early_bo, random_p):
+    return {
+        "condition": name, "scenes": scenes, "mean_best-object": 1.5,
+        "mean_best-composition": 1.0, "effect": 0.5, "effect_lo": lo, "effect_hi": 0.9,
+        "mw_p": 0.2, "wilcoxon_p": wilcoxon_p, "early_best-composition": early_bc,
+        "early_best-object": early_bo, "mean_random": 1.4, "random_p": random_p,
+    }  # fmt: skip
+
+
+def test_the_confirmation_verdicts_follow_the_written_targets(tmp_path):
+    for folder, rows in (
+        ("perception_regime", [_regime_row("osd-t1-bin-1colour", 100, 0.1, 1e-3, 0.9, 0.8, 0.5)]),
+        (
+            "confirm",
+            [
+                _regime_row("osd-t1-bin-1colour", 100, 0.05, 0.02, 0.85, 0.8, 0.3),
+                _regime_row("osd-t1-bin-4colour", 40, 0.10, 0.001, 0.25, 0.1, 0.001),
+            ],
+        ),
+    ):
+        (tmp_path / "results" / folder).mkdir(parents=True)
+        pd.DataFrame(rows).to_csv(tmp_path / "results" / folder / "regime.csv", index=False)
+    (tmp_path / "results" / "perception_regime" / "regime.csv").write_text(
+        pd.concat([pd.read_csv(tmp_path / "results" / "perception_regime" / "regime.csv")] * 2)
+        .assign(condition=["osd-t1-bin-1colour", "osd-t1-bin-4colour"])
+        .to_csv(index=False)
+    )
+    table = claims.render("confirm", tmp_path)
+    fresh = [r for r in table.rows if r[1].startswith("3101")]
+    # Holm over three conditions, the one not played at p = 1: 0.001 * 3, then max(0.003, 0.04)
+    assert [r[-4] for r in fresh] == ["0.040", "0.003"]
+    assert fresh[0][-3:] == ("yes", "yes", "yes")  # interval above 0, Holm p < 0.05; 85% early
+    # 40 scenes: an interim verdict; early 25% >= 20%, random p 0.001 < 0.01
+    assert fresh[1][-3:] == tuple("yes (interim: 40 scenes)" for _ in range(3))
