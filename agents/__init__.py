@@ -38,6 +38,7 @@ from agents.episode import BeliefSource
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
 from agents.pipeline import BeliefPipeline, build_belief
 from agents.poses import BestGrasp, BestGraspHstar, PoseUtility, pose_candidates, pose_values
+from agents.push_widest import PushWidest
 from agents.rules import (
     Agent,
     BestComposition,
@@ -189,6 +190,7 @@ for _cls in (
     LearnedGrasp,
     BestGrasp,
     BestGraspHstar,
+    PushWidest,
 ):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
@@ -218,6 +220,7 @@ __all__ = [
     "LearnedGrasp",
     "OracleAgent",
     "PoseUtility",
+    "PushWidest",
     "RandomAgent",
     "Utility",
     "ENTRY_POINT_GROUP",

@@ -302,8 +302,9 @@ class BeliefTracker:
         self._awaiting = False
         self._outcome = outcome
         d = outcome.decision
-        if not d.stop and not outcome.reward > 0:
-            self._failed.append(np.asarray(d.action, dtype=np.float64)[:4].copy())
+        if d.primitive == "grasp" and not outcome.reward > 0:  # a push is no failed grasp
+            act = np.asarray(d.action, dtype=np.float64).ravel()
+            self._failed.append((act[1:5] if act.shape == (7,) else act[:4]).copy())
 
     def build(
         self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], seed: int = 0

@@ -348,7 +348,7 @@ def parse(
         specs = episode_specs(agents, args.scenes, kwargs)
         if config.env_kwargs:
             check_env(config)
-        check_agents(agents, config.sampler, kwargs, image_size(config))
+        check_agents(agents, config.sampler, kwargs, image_size(config), config.env_id)
         check_perception(config)
     except ValueError as exc:
         parser.error(str(exc))
@@ -395,10 +395,12 @@ def check_agents(
     sampler_config: SamplerConfig | None,
     kwargs: dict[str, dict[str, Any]],
     frame_size: tuple[int, int] | None = None,
+    env_id: str | None = None,
 ) -> None:
-    """Build every agent once, so bad names or model paths fail before the run, and let an
+    """Build every agent once, so bad names or model paths fail before the run, let an
     agent with ``check_frame_size`` (``learned-grasp``: its detector's training size) check
-    the run's ``frame_size``.
+    the run's ``frame_size``, and refuse an agent that pushes (``pushes = True``:
+    ``push-widest``) in ``BrickPile-v0``, which cannot push.
 
     Raises:
         ValueError: With the problem (unknown agent, missing model, a frame size the agent's
@@ -414,6 +416,8 @@ def check_agents(
     for name in agents:
         with blaming(f"agent {name!r} cannot be created"):
             agent = make_agent(name, seed=0, sampler_config=sampler_config, **kwargs.get(name, {}))
+        if getattr(agent, "pushes", False) and env_id == ENV_ID:
+            raise ValueError(f"agent {name!r} pushes: {ENV_ID} cannot; use --env-id BrickPile-v1")
         check = getattr(agent, "check_frame_size", None)
         if frame_size is not None and callable(check):
             try:

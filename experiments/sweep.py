@@ -251,7 +251,13 @@ def check_conditions(conditions: Sequence[Condition]) -> None:
     for cond in conditions:
         try:
             check_env(cond.config)
-            check_agents(cond.specs[0].agents, cond.config.sampler, {}, image_size(cond.config))
+            check_agents(
+                cond.specs[0].agents,
+                cond.config.sampler,
+                {},
+                image_size(cond.config),
+                cond.config.env_id,
+            )
             check_perception(cond.config)
         except ValueError as exc:
             raise ValueError(f"condition {cond.name!r}: {exc}") from None

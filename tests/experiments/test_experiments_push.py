@@ -142,3 +142,29 @@ def test_the_push_bench_pushes_a_brick_through_its_centre():
         act[1:3] + 0.06 * np.array([np.cos(yaw), np.sin(yaw)]), [0.05, -0.02]
     )
     assert act[0] == 1.0 and act[3] == pytest.approx(0.0056) and 0.04 <= length <= 0.10
+
+
+def test_an_agent_that_pushes_is_refused_on_v0_before_the_run(tmp_path):
+    with pytest.raises(SystemExit):
+        compare.parse(["--out", str(tmp_path / "a"), "--agents", "push-widest,best-object"])
+    with pytest.raises(ValueError, match="agent 'push-widest' pushes: BrickPile-v0 cannot"):
+        compare.check_agents(["push-widest"], None, {}, None, "BrickPile-v0")
+    compare.check_agents(["push-widest"], None, {}, None, "BrickPile-v1")
+
+
+def test_push_widest_pushes_then_grasps_in_a_v1_episode():
+    # Seed 1, 6 bricks: the segmenter joins two patches into a 49 mm wide hypothesis.
+    config = RunConfig(
+        seed=1,
+        n_bricks=6,
+        max_moves=2,
+        env_id="BrickPile-v1",
+        env_kwargs={"image_size": (240, 320)},
+    )
+    record, _ = run_episode(config, EpisodeSpec("push-widest", 0, ("push-widest", "best-grasp")))
+    push, grasp = record["decisions"]
+    assert push["primitive"] == "push" and push["push_length"] == 0.05
+    assert push["outcome"] == "pushed" and push["reward"] == 0.0
+    assert np.isnan(push["action_opening"]) and push["cf_best-grasp_stop"] is False
+    assert grasp["primitive"] == "grasp" and grasp["reason"].startswith("max EU")
+    assert (record["episode"]["pushes"], record["episode"]["attempts"]) == (1, 2)
