@@ -35,11 +35,30 @@ TABLE_TOLERANCE = 0.008
 """Inlier distance (m) of the table fit: a Kinect v1 quantises depth in steps of about
 2.85e-3 z^2 m (z in m), 6 mm at 1.5 m, so tighter tolerances lose the far table."""
 
-TABLE_MIN_SHARE = 0.3
-"""Least share of the in-range pixels the fitted table plane must hold for a frame to have a
-table. Measured with this fit: 77-93% on the 85 OSD frames (lowest test19, 0.769), 1.4% on
-uniformly random depth; 0.3 keeps a 2.5x margin below the real frames, and a frame whose
-largest plane holds less than that has no table to put at z = 0."""
+TABLE_MIN_SHARE = 0.05
+"""Least share of the in-range pixels the table plane must hold. The table is told from other
+planes by what it supports (:data:`TABLE_MAX_BELOW`, :data:`TABLE_MIN_ABOVE`), not by its
+size: a table mostly covered by the objects to clear shows little of itself (a real Kinect
+frame: 24.8%; a 6 cm box top over most of OSD learn0's table leaves it 10.5%). 5% asks only
+that the plane be more than a patch: 15,000 pixels of a 640 x 480 frame with Kinect coverage.
+The 85 OSD frames hold 77-93% (lowest test19, 0.769)."""
+
+TABLE_MAX_BELOW = 0.01
+"""Largest share of the in-range pixels that may lie more than :data:`TABLE_TOLERANCE` below
+(behind) the table plane: a table supports what the camera sees, nothing real is under its
+top. Measured on the 85 OSD frames: at most 0.24% (test12, quantisation noise at the far
+edge), and none more than 3 cm below. The top of an object is not the support (the table
+shows behind it), nor is a plane through uniformly random depth (about half the points lie
+behind any plane through it)."""
+
+TABLE_MIN_ABOVE = 0.01
+"""Least share of the in-range pixels that must stand more than :data:`TABLE_TOLERANCE`
+above the table plane: a table-top frame shows objects on the table (the 85 OSD frames: at
+least 5.6%, learn0). A wall, or a bare table, has nothing on it to segment."""
+
+TABLE_DESCENTS = 6
+"""Times :func:`camera_from_table` goes down to the dominant plane of the points below its
+current plane (the lowest large plane is the support) before giving up."""
 
 TABLE_SAMPLE = 20_000
 """Points (an even stride over the valid pixels) the RANSAC hypotheses are scored on."""
@@ -57,10 +76,13 @@ def camera_from_table(
 
     The plane is fitted by RANSAC (three-point hypotheses from a generator seeded with
     ``seed``, scored on an even subsample of the valid pixels) and refined by least squares
-    on its inliers. The table frame: z along the plane normal toward the camera, so the table
-    is z = 0 and objects on it have z > 0; x is the camera's x axis projected onto the plane
-    (so images stay upright); the origin is the median of the table inliers projected onto the
-    plane.
+    on its inliers. The table is the support of what the camera sees: when points lie below
+    the dominant plane (the top of an object covering most of the table), the fit goes down
+    to the dominant plane of those points, to the lowest large plane; it must have objects
+    above it and (almost) nothing below. The table frame: z along the plane normal toward the
+    camera, so the table is z = 0 and objects on it have z > 0; x is the camera's x axis
+    projected onto the plane (so images stay upright); the origin is the median of the table
+    inliers projected onto the plane.
 
     Args:
         depth: (H, W) float depth in metres along the optical axis, 0 = invalid.
@@ -75,8 +97,9 @@ def camera_from_table(
 
     Raises:
         ValueError: On malformed depth (including depth that looks like millimetres or
-            centimetres), bad intrinsics, fewer than 100 pixels in range, or no dominant plane
-            (the best plane holds less than :data:`TABLE_MIN_SHARE` of the pixels in range).
+            centimetres), bad intrinsics, fewer than 100 pixels in range, or no table: no
+            plane that holds :data:`TABLE_MIN_SHARE` of the pixels in range with at most
+            :data:`TABLE_MAX_BELOW` below it and :data:`TABLE_MIN_ABOVE` above it.
     """
     k = check_intrinsics(intrinsics)
     near, far = (float(x) for x in depth_range)
@@ -91,20 +114,8 @@ def camera_from_table(
     pts = (np.column_stack([u, v, np.ones_like(u)]).astype(np.float64) @ np.linalg.inv(k).T) * z[
         :, None
     ]
-    stride = max(1, len(pts) // TABLE_SAMPLE)
-    normal, offset = fit_support_plane(
-        pts[::stride], np.random.default_rng(seed), iterations, TABLE_TOLERANCE
-    )
-    # Refine on the inliers of the whole cloud; orient the normal toward the camera (the
-    # camera frame's origin: n . (0 - p) > 0 on the plane, i.e. a positive offset).
+    normal, offset = _support_plane(pts, np.random.default_rng(seed), iterations, depth_range)
     inl = np.abs(pts @ normal + offset) < TABLE_TOLERANCE
-    share = float(inl.mean())
-    if share < TABLE_MIN_SHARE:
-        raise ValueError(
-            f"no table in the depth image: its best plane holds {share:.1%} of the {len(v)} "
-            f"pixels in {depth_range} m, less than the {TABLE_MIN_SHARE:.0%} a table top "
-            "needs (real table-top frames: 77-93%)"
-        )
     centre = pts[inl].mean(axis=0)
     normal = np.linalg.svd(pts[inl] - centre, full_matrices=False)[2][2]
     if normal @ centre > 0:
@@ -131,6 +142,55 @@ def camera_from_table(
         "depth_range": (near, far),
         "table_hull": _table_hull(table, xy, v[inl], u[inl]),
     }
+
+
+def _support_plane(
+    pts: np.ndarray, rng: np.random.Generator, iterations: int, depth_range: tuple[float, float]
+) -> tuple[np.ndarray, float]:
+    """The table: the dominant plane of the cloud, or, when points lie below it (it is the
+    top of an object covering much of the table), the dominant plane of those points, and so
+    on down to the lowest large plane; then checked to be a support with objects on it.
+
+    Returns:
+        (n, d) with ``n . p + d`` the signed distance, positive toward the camera.
+
+    Raises:
+        ValueError: Naming what the best support found lacks (share, points below, points
+            above).
+    """
+    m = len(pts)
+    candidates = pts
+    for _ in range(TABLE_DESCENTS):
+        stride = max(1, len(candidates) // TABLE_SAMPLE)
+        normal, offset = fit_support_plane(candidates[::stride], rng, iterations, TABLE_TOLERANCE)
+        if offset < 0:  # orient toward the camera (the camera frame's origin: n . 0 + d > 0)
+            normal, offset = -normal, -offset
+        dist = pts @ normal + offset
+        below = dist < -TABLE_TOLERANCE
+        if below.mean() <= TABLE_MAX_BELOW or below.sum() < 3:
+            break
+        candidates = pts[below]
+    share = float(np.mean(np.abs(dist) < TABLE_TOLERANCE))
+    where = f"of the {m} pixels in {depth_range} m"
+    if below.mean() > TABLE_MAX_BELOW:
+        raise ValueError(
+            f"no table in the depth image: {below.mean():.1%} {where} lie below its lowest "
+            f"large plane (a table supports what is seen: at most {TABLE_MAX_BELOW:.0%})"
+        )
+    if share < TABLE_MIN_SHARE:
+        raise ValueError(
+            f"no table in the depth image: its best plane holds {share:.1%} {where}, less "
+            f"than the {TABLE_MIN_SHARE:.0%} a table top needs, with at most "
+            f"{TABLE_MAX_BELOW:.0%} below it"
+        )
+    above = float(np.mean(dist > TABLE_TOLERANCE))
+    if above < TABLE_MIN_ABOVE:
+        raise ValueError(
+            f"no table top in the depth image: its plane holds {share:.1%} {where} and only "
+            f"{above:.1%} stand above it, less than the {TABLE_MIN_ABOVE:.0%} of a table with "
+            "objects on it (a wall, or a bare table: nothing to segment)"
+        )
+    return normal, offset
 
 
 def _table_hull(table: np.ndarray, xy: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -140,9 +140,10 @@ def test_package_docstring_real_frame_example_runs():
 
 
 def test_camera_from_table_refuses_a_frame_without_a_dominant_plane():
-    # Uniformly random depth: the best plane holds ~1.5% of the pixels, not a table.
+    # Uniformly random depth: its best plane holds ~1.5% of the pixels, and about half of
+    # them lie below any plane through it: nothing is supported there.
     noise = np.random.default_rng(0).uniform(0.5, 3.0, (120, 160)).astype(np.float32)
-    with pytest.raises(ValueError, match=r"no table in the depth image: its best plane holds 1\."):
+    with pytest.raises(ValueError, match=r"no table in the depth image: 5\d\.\d% .* lie below"):
         camera_from_table(noise, K)
     # A table with a box on it keeps its plane (the box's top is 7% of the pixels).
     depth, _ = tilted_table_depth()
@@ -162,3 +163,54 @@ def test_camera_from_table_keeps_the_table_of_the_least_planar_real_frames():
     for f in frames:
         depth = load_rgbd(f"{f}_rgb.png", f"{f}_depth.png")[1]
         assert camera_from_table(depth, KINECT_INTRINSICS)["width"] == 640, f.name
+
+
+def _covered(depth, cam, rows, cols, height):
+    """``depth`` with a flat object top ``height`` m above the table over the pixel block
+    (rows, cols): each ray's hit on the plane z = height, where it is nearer (a z-buffer)."""
+    r, t = cam["cam_to_world"][:3, :3], cam["cam_to_world"][:3, 3]
+    k = cam["intrinsics"]
+    v, u = np.mgrid[rows, cols]
+    ray = np.stack([(u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones(u.shape)], -1)
+    top = (height - t[2]) / (ray @ r[2])
+    out = depth.copy()
+    block = out[rows, cols]
+    out[rows, cols] = np.where(block > 0, np.minimum(block, top), 0).astype(np.float32)
+    return out
+
+
+def test_camera_from_table_finds_a_table_mostly_covered_by_an_object():
+    """OSD learn0 with a 6 cm high flat top over most of the frame: the table shows in
+    10.5% of the pixels, the top in 76%. The table is what supports the rest (nothing lies
+    below it), not the largest plane."""
+    from experiments.evaluate.osd_scenes import default_osd_root
+
+    frame = default_osd_root() / "learn" / "learn0"
+    if not Path(f"{frame}_depth.png").exists():
+        pytest.skip(f"no OSD frames in {default_osd_root()} (set BRICKPILE_OSD)")
+    depth = load_rgbd(f"{frame}_rgb.png", f"{frame}_depth.png")[1]
+    bare = camera_from_table(depth, KINECT_INTRINSICS)
+    covered = _covered(depth, bare, slice(150, 480), slice(60, 600), 0.06)
+    seen = (covered >= 0.4) & (covered <= 4.0)  # the pixels in camera_from_table's range
+    z = backproject(covered, bare)[..., 2][seen]
+    assert 0.10 < np.mean(np.abs(z) < 0.008) < 0.11 and np.mean(np.abs(z - 0.06) < 0.008) > 0.75
+    cam = camera_from_table(covered, KINECT_INTRINSICS)
+    up, up_bare = cam["cam_to_world"][2, :3], bare["cam_to_world"][2, :3]
+    assert np.degrees(np.arccos(np.clip(up @ up_bare, -1, 1))) < 1.0  # the same plane
+    assert abs(cam["cam_to_world"][2, 3] - bare["cam_to_world"][2, 3]) < 0.01  # not 6 cm up
+    z = backproject(covered, cam)[..., 2][seen]
+    assert np.mean(np.abs(z - 0.06) < 0.01) > 0.75  # the object's top stands 6 cm high
+
+
+def test_camera_from_table_refuses_a_wall_and_what_floats_above_nothing():
+    u, v = np.meshgrid(np.arange(160), np.arange(120))
+    wall = np.full((120, 160), 2.0, np.float32) + 0.001 * (u - 80) / 80  # one plane, no object
+    with pytest.raises(ValueError, match=r"only 0\.0% stand above it, .*a wall, or a bare table"):
+        camera_from_table(wall, K)
+    depth, _ = tilted_table_depth()  # a box on a table: a table top
+    assert camera_from_table(depth, K)["width"] == 160
+    # A plane floating in front of random depth (half the frame each): the plane supports
+    # nothing behind it, and no plane through the random half supports the rest.
+    floating = np.where(u < 80, 1.0, np.random.default_rng(1).uniform(1.5, 3.0, u.shape))
+    with pytest.raises(ValueError, match=r"no table in the depth image: .* lie below"):
+        camera_from_table(floating.astype(np.float32), K)
