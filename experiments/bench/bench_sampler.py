@@ -20,6 +20,15 @@ gives the chain's steps per unit of ESS (steps generated / ESS reached), hence t
 for an ESS of 200 and, at the measured step rate, the least time any kernel built from
 Algorithm 1's steps needs for it (see :mod:`sampler.gibbs` for why no other move keeps the
 chain's law).
+
+``--laws`` runs both laws on the coupled graphs, back to back per seed: Algorithm 2 at the
+paper's settings with ``law="paper"`` and ``law="partition"`` (:mod:`sampler.partition`), and
+both with ``t_max="auto"`` (time budget 2 s); then, per bond rule, the SW-cut chain's steps per
+unit of minimum ESS on three graphs (``--bonds``). ``--decisions`` segments the OSD test frames
+(``BRICKPILE_OSD`` or the default OSD root) with the real-frame pair model and samples every
+frame's graph with the same four settings: the fraction of beliefs converged and their cost;
+``--sim-decisions N`` does the same on the first decision of N simulated scenes of two
+conditions of the perception map (osd at temperature 1, a bin, one colour and four).
 """
 
 from __future__ import annotations
@@ -336,6 +345,245 @@ def bench_coupled(seeds: int, long_t_max: int = COUPLED_LONG_T_MAX) -> list[dict
     return rows
 
 
+LAW_CONFIGS = {
+    "paper": SamplerConfig(),
+    "partition": SamplerConfig(law="partition"),
+    "paper, auto": SamplerConfig(t_max="auto", time_budget=2.0),
+    "partition, auto": SamplerConfig(law="partition", t_max="auto", time_budget=2.0),
+}
+"""The four settings ``--laws`` and ``--decisions`` compare (the paper's otherwise)."""
+
+
+def _coupled_graph(degree: float) -> tuple[int, np.ndarray, np.ndarray]:
+    n, workload = COUPLED_N, "confident"
+    edges = planar_graph(n, np.random.default_rng(1000 + n), mean_degree=degree)
+    prob = pair_probabilities(n, workload, np.random.default_rng(2000 + n + len(workload)))
+    return n, edges, prob
+
+
+def _run_laws(n, edges, prob, seed: int) -> dict:
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        for name, config in LAW_CONFIGS.items():
+            dist = sample_compositions(n, edges, prob, config, seed=seed)
+            stats = dist.group_stats
+            out[name] = {
+                "ms": 1e3 * dist.seconds,
+                "ess": dist.ess_min,
+                "generated": dist.n_generated,
+                "converged": dist.converged,
+                "burn_in": max((g.burn_in for g in stats), default=0),
+                "met": all(g.burn_in_met for g in stats),
+            }
+    return out
+
+
+def bench_laws(seeds: int) -> list[dict]:
+    """Both laws on the coupled graphs, each seed's four runs back to back."""
+    rows = []
+    for degree in COUPLED_DEGREES:
+        n, edges, prob = _coupled_graph(degree)
+        _run_laws(n, edges, prob, seed=10_000)  # compile
+        for seed in range(seeds):
+            row = {"degree": 2 * len(edges) / n, "E": len(edges), "seed": seed}
+            row.update(_run_laws(n, edges, prob, seed))
+            rows.append(row)
+            print(row, flush=True)
+    return rows
+
+
+def laws_markdown(rows: list[dict], command: str) -> str:
+    names = list(LAW_CONFIGS)
+    lines = [
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}; command: `{command}`.",
+        "",
+        "| mean degree (E) | seed | "
+        + " | ".join(f"{k}: ms (ESS min, generated)" for k in names)
+        + " | partition burn-in steps (met) |",
+        "|---|---|" + "---|" * len(names) + "---|",
+    ]
+    for r in rows:
+        cells = []
+        for k in names:
+            c = r[k]
+            mark = "" if c["converged"] else ", short"
+            cells.append(f"{c['ms']:.0f} ({c['ess']:.0f}, {c['generated']}{mark})")
+        part = r["partition"]
+        lines.append(
+            f"| {r['degree']:.1f} ({r['E']}) | {r['seed']} | "
+            + " | ".join(cells)
+            + f" | {part['burn_in']} ({'yes' if part['met'] else 'no'}) |"
+        )
+    lines.append("")
+    lines.append(
+        "| mean degree | "
+        + " | ".join(f"{k}: median ms, converged" for k in names)
+        + " | median ratio partition / paper ms |"
+    )
+    lines.append("|---|" + "---|" * len(names) + "---|")
+    for degree in sorted({round(r["degree"], 1) for r in rows}):
+        sub = [r for r in rows if round(r["degree"], 1) == degree]
+        cells = [
+            f"{np.median([r[k]['ms'] for r in sub]):.0f}, "
+            f"{sum(r[k]['converged'] for r in sub)}/{len(sub)}"
+            for k in names
+        ]
+        ratio = np.median([r["partition"]["ms"] / r["paper"]["ms"] for r in sub])
+        lines.append(f"| {degree:.1f} | " + " | ".join(cells) + f" | {ratio:.2f} |")
+    return "\n".join(lines)
+
+
+BOND_RULES = {
+    "q = p": lambda p: p,
+    "q = 1/2": lambda p: np.full_like(p, 0.5),
+    "q = 1/4 + p/2 (shipped)": lambda p: 0.25 + 0.5 * p,
+}
+
+
+def bench_bonds(seeds: int, steps: int = 300_000) -> list[dict]:
+    """Steps per unit of minimum ESS of the SW-cut chain per bond rule (after 20 m^2 steps)."""
+    from sampler.partition import _Chain, draw_moves
+
+    graphs = {
+        "40 confident, degree 4": _coupled_graph(4.0),
+        "20 hard": (
+            20,
+            planar_graph(20, np.random.default_rng(1020)),
+            pair_probabilities(20, "hard", np.random.default_rng(2024)),
+        ),
+        "12 hard": (
+            12,
+            planar_graph(12, np.random.default_rng(1012)),
+            pair_probabilities(12, "hard", np.random.default_rng(2016)),
+        ),
+    }
+    rows = []
+    for label, (n, edges, prob) in graphs.items():
+        group = prepare_graph(n, edges, prob).groups[0]
+        p = 1.0 / (1.0 + np.exp(-group.log_odds[group.ei, group.ej]))
+        for rule, f in BOND_RULES.items():
+            per_ess = []
+            for seed in range(seeds):
+                rng = np.random.default_rng(seed)
+                q = np.clip(f(p), 0.01, 0.99)
+                chain = _Chain(group, np.arange(n), q)
+                chain.run(*draw_moves(rng, n, 20 * n * n))
+                chain = _Chain(group, chain.obj, q)
+                chain.run(*draw_moves(rng, n, steps))
+                _, seen = chain.states(np.arange(0, steps, n))
+                per_ess.append(steps / float(indicator_ess(seen, chain.picks).min()))
+            rows.append({"graph": label, "rule": rule, "steps_200": 200 * np.median(per_ess)})
+            print(rows[-1], flush=True)
+    return rows
+
+
+def bonds_markdown(rows: list[dict]) -> str:
+    graphs = list(dict.fromkeys(r["graph"] for r in rows))
+    lines = [
+        "| bond rule | " + " | ".join(f"{g}: k steps for ESS 200" for g in graphs) + " |",
+        "|---|" + "---|" * len(graphs),
+    ]
+    for rule in BOND_RULES:
+        cells = [
+            f"{r['steps_200'] / 1e3:.0f}"
+            for g in graphs
+            for r in rows
+            if r["graph"] == g and r["rule"] == rule
+        ]
+        lines.append(f"| {rule} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def bench_decisions(limit: int | None = None) -> list[dict]:
+    """Every OSD test frame's segment graph sampled with the four settings."""
+    from experiments.evaluate.osd_scenes import default_osd_root, load_scene, scene_names
+    from perception.config import REAL_CONFIG
+    from perception.model import load_default_model
+    from perception.pipeline import segment
+
+    folder = default_osd_root() / "test"
+    model = load_default_model("real")
+    rows = []
+    for k, name in enumerate(scene_names(folder)[:limit]):
+        scene = load_scene(folder, name)
+        g = segment(scene.rgb, scene.depth, scene.camera, model, REAL_CONFIG)
+        rows.append(_frame_row(name, g, seed=k, warm=k == 0))
+    return rows
+
+
+def _frame_row(frame: str, graph, seed: int, warm: bool) -> dict:
+    """One segment graph sampled with the four settings (after a compile run when ``warm``)."""
+    if warm:
+        _run_laws(graph.n_segments, graph.edges, graph.prob, seed=10_000)
+    row = {
+        "frame": frame,
+        "segments": graph.n_segments,
+        "largest_group": max((len(x) for x in graph.groups), default=0),
+    }
+    row.update(_run_laws(graph.n_segments, graph.edges, graph.prob, seed=seed))
+    print(
+        {key: row[key] for key in ("frame", "segments", "largest_group")},
+        {key: (round(row[key]["ms"]), row[key]["converged"]) for key in LAW_CONFIGS},
+        flush=True,
+    )
+    return row
+
+
+SIM_CONDITIONS = {
+    "osd-t1-bin-1colour": ("osd", {"layout": "bin", "palette": 1}),
+    "osd-t1-bin-4colour": ("osd", {"layout": "bin"}),
+}
+"""Two conditions of the perception map (experiments/configs/perception.toml) for
+``--sim-decisions``: the paper's own (osd at temperature 1, a bin of one-colour bricks) and four
+colours."""
+
+
+def bench_sim_decisions(scenes: int) -> dict[str, list[dict]]:
+    """The first decision's graph of ``scenes`` scenes per condition, sampled four ways."""
+    import gymnasium
+
+    import envs  # noqa: F401  (registers BrickPile-v0)
+    from agents.pipeline import BeliefPipeline
+
+    out = {}
+    for condition, (segmenter, env_kwargs) in SIM_CONDITIONS.items():
+        pipeline = BeliefPipeline(segmenter=segmenter)
+        env = gymnasium.make("BrickPile-v0", **env_kwargs)
+        rows = []
+        try:
+            for scene in range(scenes):
+                obs, info = env.reset(seed=scene)
+                g, _ = pipeline.segment(obs, info)
+                rows.append(_frame_row(f"{condition}/{scene}", g, seed=scene, warm=scene == 0))
+        finally:
+            env.close()
+        out[condition] = rows
+    return out
+
+
+def decisions_markdown(rows: list[dict], command: str) -> str:
+    lines = [
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}; command: `{command}`; {len(rows)} frames, "
+        f"segments median {np.median([r['segments'] for r in rows]):.0f}, largest group "
+        f"median {np.median([r['largest_group'] for r in rows]):.0f} "
+        f"(max {max(r['largest_group'] for r in rows)}).",
+        "",
+        "| settings | converged | ms median | ms p90 | ms max |",
+        "|---|---|---|---|---|",
+    ]
+    for k in LAW_CONFIGS:
+        ms = np.array([r[k]["ms"] for r in rows])
+        conv = sum(r[k]["converged"] for r in rows)
+        lines.append(
+            f"| {k} | {conv}/{len(rows)} ({conv / len(rows):.0%}) | {np.median(ms):.0f} | "
+            f"{np.percentile(ms, 90):.0f} | {ms.max():.0f} |"
+        )
+    return "\n".join(lines)
+
+
 def coupled_markdown(rows: list[dict], command: str) -> str:
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -401,8 +649,48 @@ def main(argv: list[str] | None = None) -> None:
         action="store_true",
         help="only the coupled 40-patch graphs of the ESS target, with long runs",
     )
+    parser.add_argument(
+        "--laws",
+        action="store_true",
+        help="both laws (and t_max=auto) on the coupled graphs, then the bond rules",
+    )
+    parser.add_argument(
+        "--decisions",
+        action="store_true",
+        help="both laws (and t_max=auto) on every OSD test frame's segment graph",
+    )
+    parser.add_argument(
+        "--sim-decisions",
+        type=int,
+        metavar="SCENES",
+        help="both laws (and t_max=auto) on the first decision of SCENES simulated scenes of "
+        "osd-t1-bin-1colour and osd-t1-bin-4colour",
+    )
     args = parser.parse_args(argv)
     seeds = 11 if args.full else 3
+    if args.sim_decisions:
+        command = f"python -m experiments.bench.bench_sampler --sim-decisions {args.sim_decisions}"
+        for condition, rows in bench_sim_decisions(args.sim_decisions).items():
+            print()
+            print(f"{condition}:")
+            print(decisions_markdown(rows, command))
+        return
+    if args.laws:
+        rows = bench_laws(5 if not args.full else 11)
+        bonds = bench_bonds(4)
+        command = "python -m experiments.bench.bench_sampler --laws" + (
+            " --full" if args.full else ""
+        )
+        print()
+        print(laws_markdown(rows, command))
+        print()
+        print(bonds_markdown(bonds))
+        return
+    if args.decisions:
+        rows = bench_decisions()
+        print()
+        print(decisions_markdown(rows, "python -m experiments.bench.bench_sampler --decisions"))
+        return
     if args.coupled:
         rows = bench_coupled(seeds)
         command = "python -m experiments.bench.bench_sampler --coupled" + (
