@@ -109,6 +109,16 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def out_dir(text: str) -> Path:
+    """An ``--out`` value: a path, not an empty string (which would be the current
+    directory, filled with a run's files unasked; say ``--out .`` for that)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            "--out is empty: name a run directory (--out . for the current one)"
+        )
+    return Path(text)
+
+
 def command_parser(
     prog: str, description: str | None, what: str, jobs: int | None, jobs_help: str
 ) -> argparse.ArgumentParser:
@@ -118,7 +128,9 @@ def command_parser(
     p = argparse.ArgumentParser(
         prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument("--out", type=Path, required=True, help=f"{what} directory (resumed if present)")
+    p.add_argument(
+        "--out", type=out_dir, required=True, help=f"{what} directory (resumed if present)"
+    )
     p.add_argument("--jobs", type=int, default=jobs, help=jobs_help)
     return p
 

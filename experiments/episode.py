@@ -467,9 +467,13 @@ def _play_episode(
             for name in spec.agents
         }
         scene_seed = config.scene_seed(spec.scene)
+        pipeline = episode_pipeline(config.pipeline(), agents.values())
+        # What the belief columns of decisions.csv describe: the frame's own belief, or the
+        # tracked one when every agent of the episode decides on it (no single-frame belief).
+        belief_kind = "frame" if getattr(pipeline, "single_frame", True) else "tracked"
         steps = episode_steps(
             env,
-            episode_pipeline(config.pipeline(), agents.values()),
+            pipeline,
             seed=scene_seed,
             belief_seed=lambda step: config.belief_seed(spec.scene, spec.agent, step),
             max_moves=config.max_moves,
@@ -493,6 +497,7 @@ def _play_episode(
                 spec, turn.step, turn.seed, belief, decisions, turn.bricks,
                 turn.info.get("segmentation"),
             )  # fmt: skip
+            row["belief"] = belief_kind
             for name, d in decisions.items():
                 cf_early[name] += int(d.stop)
             if turn.step == 0:

@@ -20,6 +20,15 @@ from experiments.analysis.report import analyse, summary_markdown
 __all__ = ["analyse", "main"]
 
 
+def sweep_conditions(out: Path) -> list[str]:
+    """The condition folders of a sweep directory (sub-folders holding a run's
+    ``config.json``), sorted; empty for a run directory, which has its own ``config.json``."""
+    out = Path(out)
+    if not out.is_dir() or (out / store.CONFIG_FILE).exists():
+        return []
+    return sorted(p.name for p in out.iterdir() if (p / store.CONFIG_FILE).is_file())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m experiments.stats OUT [--no-figures]``."""
     parser = argparse.ArgumentParser(
@@ -31,6 +40,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-figures", action="store_true", help="only the summary files")
     args = parser.parse_args(argv)
     try:
+        conditions = sweep_conditions(args.out)
+        if conditions:
+            raise ValueError(
+                f"{args.out} is a sweep directory, not a run: give one of its conditions "
+                f"({', '.join(str(args.out / c) for c in conditions)}), or rerun "
+                "python -m experiments.sweep CONFIG --out with it to write its regime table again"
+            )
         if args.out.is_dir():
             store.check_out(args.out)  # it rewrites the tables and the summary
         summary = analyse(args.out, figures=not args.no_figures)

@@ -20,6 +20,7 @@ refused with a ``ValueError`` naming the segmenter and the field.
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
@@ -58,6 +59,16 @@ class Segmenter(Protocol):
     ) -> SegmentGraph: ...  # pragma: no cover - protocol
 
 
+PIXEL_SETTINGS_SIZE = (480, 640)
+"""The (height, width) of the frames the presets' pixel settings were made for (the Kinect's,
+and ``BrickPile-v0``'s default)."""
+
+
+class PixelSettingsWarning(UserWarning):
+    """A segmenter with settings in pixels runs on frames of another size than they were made
+    for (at smaller sizes it finds fewer patches, down to none)."""
+
+
 @cache
 def file_digest(path: str | Path) -> str:
     """SHA-256 hex digest of a shipped model file (read once per process)."""
@@ -90,6 +101,18 @@ class PairSegmenter:
 
     def __call__(self, rgb: np.ndarray, depth: np.ndarray, camera: CameraInfo) -> SegmentGraph:
         from perception.pipeline import segment
+
+        size = tuple(np.shape(depth)[:2])
+        if not self.config.metric and size != PIXEL_SETTINGS_SIZE:
+            warnings.warn(
+                f"segmenter {self.name!r} has pixel settings made for {PIXEL_SETTINGS_SIZE[0]} x "
+                f"{PIXEL_SETTINGS_SIZE[1]} frames; this frame is {size[0]} x {size[1]}: smaller "
+                "frames give fewer patches ('sim' on BrickPile-v0 scene 0: 24 at 480 x 640, "
+                "6 at 240 x 320, 1 at 120 x 160, none at 60 x 80); the 'osd' preset's settings "
+                "are in metres",
+                PixelSettingsWarning,
+                stacklevel=2,
+            )
 
         model = self.model if self.model is not None else load_default_model(self.model_domain)
         return segment(rgb, depth, camera, model=model, config=self.config)

@@ -332,7 +332,7 @@ def source_version() -> dict[str, Any]:
     """The git commit of the checkout and whether ``envs/`` or ``perception/`` differ from it.
 
     The training scenes depend on the environment's code, so the model records which one made
-    them. Empty when git or the repository is unavailable.
+    them. Without git or the repository (an installed copy): :func:`installed_version`.
     """
     root = Path(__file__).resolve().parents[2]
 
@@ -346,8 +346,32 @@ def source_version() -> dict[str, Any]:
         commit = git("rev-parse", "HEAD")
         dirty = git("status", "--porcelain", "--", "envs", "perception")
     except (OSError, subprocess.SubprocessError):
-        return {}
+        return installed_version()
     return {"commit": commit, "uncommitted_changes": bool(dirty)}
+
+
+def installed_version() -> dict[str, Any]:
+    """What is known of code installed without its git checkout (a wheel, a non-editable
+    install): the distribution's version and, when pip recorded one (PEP 610), the commit or
+    URL it was installed from; empty when brickpile is not an installed distribution."""
+    import json
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("brickpile")
+    except metadata.PackageNotFoundError:
+        return {}
+    out: dict[str, Any] = {"version": dist.version}
+    try:
+        direct = json.loads(dist.read_text("direct_url.json") or "{}")
+    except ValueError:
+        direct = {}
+    commit = direct.get("vcs_info", {}).get("commit_id")
+    if commit:
+        out["commit"] = commit
+    elif direct.get("url"):
+        out["url"] = direct["url"]
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:

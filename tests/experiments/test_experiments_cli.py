@@ -243,3 +243,34 @@ def test_what_would_fail_at_the_first_episode_is_refused_before_config_json(
     out = tmp_path / "run"
     assert re.search(message, _error(capsys, [*argv, "--out", str(out)]))
     assert not (out / "config.json").exists()
+
+
+def test_an_empty_out_is_refused(capsys):
+    assert "--out is empty: name a run directory" in _error(capsys, ["--out", ""])
+
+
+def test_stats_on_a_sweep_directory_names_its_conditions(tmp_path, capsys):
+    from experiments import stats
+
+    for name in ("bin", "pile"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "config.json").write_text("{}")
+    with pytest.raises(SystemExit) as exc:
+        stats.main([str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path} is a sweep directory, not a run" in err
+    assert f"{tmp_path / 'bin'}, {tmp_path / 'pile'}" in err
+
+
+def test_an_installed_copy_without_git_records_its_version(monkeypatch):
+    from importlib import metadata
+
+    from experiments.train import pair_model
+
+    def no_git(*args, **kwargs):
+        raise FileNotFoundError("git")
+
+    monkeypatch.setattr(pair_model.subprocess, "run", no_git)
+    source = pair_model.source_version()
+    assert source["version"] == metadata.version("brickpile")

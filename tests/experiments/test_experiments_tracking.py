@@ -55,12 +55,16 @@ def test_a_tracked_only_run_decides_as_beside_an_untracked_agent(mixed_episode):
     assert keep == [{k: r[k] for k in DECISION} for r in alone["decisions"]]
     assert alone["episode"]["successes"] == mixed["episode"]["successes"]
     assert any(r["track_carried"] for r in alone["decisions"])
+    # ... but the belief columns describe the tracked belief there, and say so per row
+    assert {r["belief"] for r in alone["decisions"]} == {"tracked"}
+    assert {r["belief"] for r in mixed["decisions"]} == {"frame"}
 
 
 def test_an_untracked_run_has_no_tracker_columns():
     config = RunConfig(seed=3, n_bricks=2, max_moves=1, env_kwargs=SMALL)
     record, _ = run_episode(config, EpisodeSpec("best-object", 0, ("best-object",)))
     assert not any(k.startswith("track_") for k in record["decisions"][0])
+    assert record["decisions"][0]["belief"] == "frame"
 
 
 def test_decision_env_gets_a_fresh_tracker_every_episode():
