@@ -94,6 +94,7 @@ def train(
     shuffle: bool = False,
     gamma: float = 0.99,
     n_steps: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict:
     """Train, save the model to ``out`` and a JSON record beside it; return the record.
 
@@ -104,6 +105,8 @@ def train(
     discount (0: every grasp is credited with its own reward only, a contextual bandit; the
     pile a grasp leaves changes the next grasps' chances little). ``n_steps``: PPO's rollout
     per env and update (``None``: :data:`PPO_STEPS_PER_ENV` with the slot policy, else 128).
+    ``env_kwargs``: ``BrickPile-v0``'s arguments, the condition trained in (``None``: its
+    defaults), recorded beside the model.
     """
     if not 0.0 <= gamma <= 1.0:
         raise ValueError(f"gamma={gamma!r} is outside [0, 1]")
@@ -125,7 +128,12 @@ def train(
         n_envs=n_envs,
         seed=seed,
         monitor_dir=str(monitor_dir),
-        env_kwargs={"sampler_config": config, "perception": perception, "shuffle": shuffle},
+        env_kwargs={
+            "sampler_config": config,
+            "perception": perception,
+            "shuffle": shuffle,
+            "env_kwargs": env_kwargs,
+        },
         vec_env_cls=SubprocVecEnv if n_envs > 1 else None,
         vec_env_kwargs={"start_method": "forkserver"} if n_envs > 1 else None,
     )
@@ -147,6 +155,7 @@ def train(
         "seconds": round(seconds, 1),
         "sampler": str(config),
         "perception": perception,
+        "env": dict(env_kwargs or {}),
         "monitor": monitor_dir.name,
     }
     out.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
@@ -225,6 +234,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--perception", default="sim", help="the segmenter (default: sim)")
     parser.add_argument("--out", type=Path, default=Path("runs/ppo.zip"))
     parser.add_argument(
+        "--env",
+        action="extend",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="BrickPile-v0 keyword arguments of the condition to train in, as compare's "
+        "(e.g. --env palette=1 layout=bin)",
+    )
+    parser.add_argument("--max-moves", type=int, default=None, help="moves per episode")
+    parser.add_argument("--n-bricks", type=int, default=None, help="bricks per scene")
+    parser.add_argument(
         "--curves",
         nargs="+",
         type=Path,
@@ -256,16 +276,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.policy == "slot" and args.algo != "ppo":
         parser.error("--policy slot needs --algo ppo")
     try:
+        from envs import BrickPileEnv
+        from experiments.compare import parse_env
         from perception import make_segmenter
 
         make_segmenter(args.perception)
         SamplerConfig.from_string(args.sampler)
-    except ValueError as exc:
+        env_kwargs = parse_env(args.env)
+        for key in ("max_moves", "n_bricks"):
+            if getattr(args, key) is not None:
+                env_kwargs[key] = getattr(args, key)
+        BrickPileEnv.resolve_config(**env_kwargs)  # a bad argument is named before training
+    except (TypeError, ValueError) as exc:
         parser.error(str(exc))
     record = train(
         args.algo, args.timesteps, args.out, args.seed, args.sampler, args.perception,
         policy=args.policy, n_envs=args.n_envs, shuffle=args.shuffle, gamma=args.gamma,
-        n_steps=args.n_steps,
+        n_steps=args.n_steps, env_kwargs=env_kwargs or None,
     )  # fmt: skip
     print(json.dumps(record, indent=2), file=sys.stdout)
     return 0

@@ -186,3 +186,16 @@ def test_trainer_refuses_bad_settings_before_building_anything(tmp_path):
         with pytest.raises(SystemExit):
             main([*argv, "--out", str(tmp_path / "m.zip")])
     assert not any(tmp_path.iterdir())
+
+
+def test_trainer_trains_in_a_condition(tmp_path, monkeypatch, capsys):
+    from experiments.train import baseline
+
+    got = {}
+    monkeypatch.setattr(baseline, "train", lambda *a, **kw: got.update(kw) or {"ok": True})
+    argv = ["--env", "palette=1", "layout=bin", "--max-moves", "3", "--out", str(tmp_path / "m")]
+    assert baseline.main(argv) == 0
+    assert got["env_kwargs"] == {"palette": 1, "layout": "bin", "max_moves": 3}
+    with pytest.raises(SystemExit) as exc:
+        baseline.main(["--env", "palette=9", "--out", str(tmp_path / "m")])
+    assert exc.value.code == 2 and "palette=9" in capsys.readouterr().err
