@@ -457,16 +457,14 @@ def _steps(
 
 
 @njit(cache=True)
-def _coupled_burn_in(vs, keys, us, block, ptr, nbr, eid, q, l1q, lo):
-    """Run the chains from "every segment alone" and "all in one object" with the same random
-    numbers, comparing their compositions every ``block`` steps.
+def _coupled_burn_in(a, b, vs, keys, us, block, ptr, nbr, eid, q, l1q, lo):
+    """Run the chains ``a`` and ``b`` (object ids, in place) with the same random numbers,
+    comparing their compositions every ``block`` steps.
 
-    Returns ``(state, steps)``: the common state and the steps taken when they first agree at a
-    check, or the first chain's state and ``-1`` when they have not met by ``len(vs)`` steps.
+    Returns the steps taken when they first agree at a check, or -1 when they have not met
+    after ``len(vs)`` steps.
     """
     m = ptr.shape[0] - 1
-    a = np.arange(m)
-    b = np.zeros(m, dtype=np.int64)
     size_a = _sizes(a)
     size_b = _sizes(b)
     mark_a = np.zeros(m, dtype=np.int64)
@@ -539,5 +537,5 @@ def _coupled_burn_in(vs, keys, us, block, ptr, nbr, eid, q, l1q, lo):
                 same = False
                 break
         if same:
-            return a, t
-    return a, -1
+            return t
+    return -1

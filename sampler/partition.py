@@ -222,17 +222,23 @@ def burn_in(group: GroupGraph, rng: np.random.Generator, cap: int) -> tuple[np.n
     m = group.segments.shape[0]
     q, l1q = bond_probabilities(group)
     least = BURN_IN_MIN_PER_SEGMENT * m
-    v, key, u = draw_moves(rng, m, max(cap, least))
-    state, steps = _swc._coupled_burn_in(
-        v, key, u, m, group.ptr, group.nbr, group.eid, q, l1q, group.log_odds
-    )
-    met = steps >= 0
-    steps = v.shape[0] if steps < 0 else steps
-    if steps < least:
-        chain = _Chain(group, state)
-        chain.run(v[steps:least], key[steps:least], u[steps:least])
-        state, steps = chain.obj, least
-    return np.ascontiguousarray(state), int(steps), bool(met)
+    cap = max(cap, least)
+    apart = np.arange(m, dtype=np.int64)
+    together = np.zeros(m, dtype=np.int64)
+    done, block, met = 0, least, False
+    while done < cap and not met:  # blocks of doubling length, so small groups draw little
+        block = min(block, cap - done)
+        v, key, u = draw_moves(rng, m, block)
+        args = (group.ptr, group.nbr, group.eid, q, l1q, group.log_odds)
+        steps = _swc._coupled_burn_in(apart, together, v, key, u, m, *args)
+        met = steps >= 0
+        done += steps if met else block
+        block *= 2
+    if done < least:  # met early: the two chains are one from here
+        chain = _Chain(group, apart)
+        chain.run(*draw_moves(rng, m, least - done))
+        apart, done = chain.obj, least
+    return np.ascontiguousarray(apart), int(done), bool(met)
 
 
 # --- public, validated entry points ------------------------------------------------------------
