@@ -62,9 +62,10 @@ move. Running every start state is exact but the connected partitions grow like 
 numbers. Start-state rule and burn-in instead (:func:`burn_in`): the chains from "every segment
 alone" and "all in one object" (the paper's two extreme starts) run with the same random numbers
 until they agree, at least ``BURN_IN_MIN_PER_SEGMENT * m`` steps, and sampling starts from the
-common state. On the coupled 40-patch graph they met after a median 0.4 k steps (at most 1.1 k),
-on harder graphs after up to ~37 k (BENCHMARKS.md); on the 4-7-segment test graphs the particles
-after it match the exact law within TV 0.03.
+common state. In the benchmark runs they always met: after 640-1640 steps on the coupled
+40-patch graph of mean degree 4 (640 is the floor), 2-40 k on the degree-5.4 one
+(BENCHMARKS.md); on the 4-7-segment test graphs the particles after it match the exact law
+within TV 0.03.
 """
 
 from __future__ import annotations

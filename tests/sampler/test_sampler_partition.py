@@ -272,6 +272,10 @@ def test_bad_t_max_and_budget_are_rejected():
             SamplerConfig(**kwargs)
     config = SamplerConfig.from_string("law=partition,t_max=auto,time_budget=0.5")
     assert config == SamplerConfig(law="partition", t_max="auto", time_budget=0.5)
+    from experiments.protocol import sampler_string  # what a run records, read back
+
+    assert sampler_string(config) == "t_max=auto,law=partition,time_budget=0.5"
+    assert SamplerConfig.from_string(sampler_string(config)) == config
     assert config.budget == 0.5 and SamplerConfig(t_max="auto").budget == 2.0
     assert SamplerConfig().budget is None
     with pytest.raises(ValueError, match=r"time_budget=-3.0 must be a positive"):
