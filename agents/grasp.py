@@ -47,10 +47,11 @@ TURNS = (0.2, -0.2, 0.4, -0.4)
 """Turns (rad) of the hand about the grasp centre, away from the closing line across the
 footprint, that the planner tries when every straight candidate's fingers would touch a point
 that is not the hypothesis. Measured with the oracle on 30 fresh piles seeded ``grasp-dev``
-(``bench_grasps``, BENCHMARKS.md, U unchanged): 144 of 180 attempts moved a brick without
-turns, 152 with these (149 with +-0.15 / 0.3 / 0.45, 153 trying them on every grasp). On the
-``grasp-targets`` piles, shifting the grasp centre 10 mm along the brick as well turned
-obstructions into misses (151 of 180 against 162 with turns alone, trying them on every grasp)."""
+(``bench_grasps``, U unchanged; in the history of BENCHMARKS.md): 144 of 180 attempts moved a
+brick without turns, 152 with these (149 with +-0.15 / 0.3 / 0.45, 153 trying them on every
+grasp). On the ``grasp-targets`` piles, shifting the grasp centre 10 mm along the brick as well
+turned obstructions into misses (151 of 180 against 162 with turns alone, trying them on every
+grasp)."""
 
 _TURN_MARGIN = 0.002
 """A turned candidate replaces a straight one only if its clearance is larger by more than this

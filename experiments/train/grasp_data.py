@@ -121,7 +121,7 @@ def continuation(rewards: list[float], rng: np.random.Generator) -> int:
     Going on from a success, as a good agent would, brings the collection to the states such an
     agent meets later in its episode: fewer bricks, the easy ones gone (continuing from the flat
     utility's best-object choice, which succeeds about half the time, kept the piles fuller and
-    U ranked the oracle's late decisions worse: BENCHMARKS.md, "Grasp attempts for U").
+    U ranked the oracle's late decisions worse; measured in the history of BENCHMARKS.md).
     """
     won = [k for k, r in enumerate(rewards) if r > 0]
     if not won:
