@@ -531,24 +531,34 @@ def _play_episode(
             rows.append(row)
 
         for_each_turn(steps, on_turn, on_outcome)
-        attempts = sum(r["outcome"] != "stop" for r in rows)
-        episode = {
-            "agent": spec.agent,
-            "scene": spec.scene,
-            "commit": played_commit(),
-            "seed": scene_seed,
-            "successes": sum(int(r["reward"] > 0) for r in rows),
-            "attempts": attempts,
-            "pushes": sum(r["primitive"] == "push" for r in rows),
-            "finished_early": any(r["stop"] for r in rows),
-            "moves": len(rows),
-            # No turn at all only when nothing was left on the table after the drop.
-            "bricks_initial": first[0].bricks if first else 0,
-            "bricks_left": rows[-1]["bricks_after"] if rows else 0,
-            **{f"cf_early_{name}": count for name, count in cf_early.items()},
-            "t_make_env": t_make,
-            "t_episode": time.perf_counter() - t_start,
-        }
+        bricks_initial = first[0].bricks if first else 0
+        episode = _episode_row(spec, scene_seed, rows, bricks_initial, cf_early)
+        episode.update(t_make_env=t_make, t_episode=time.perf_counter() - t_start)
         return {"episode": episode, "decisions": rows}, arrays
     finally:
         env.close()
+
+
+def _episode_row(
+    spec: EpisodeSpec,
+    scene_seed: int,
+    rows: list[dict[str, Any]],
+    bricks_initial: int,
+    cf_early: dict[str, int],
+) -> dict[str, Any]:
+    """The row of ``episodes.csv`` from the episode's decision rows (timings added after)."""
+    return {
+        "agent": spec.agent,
+        "scene": spec.scene,
+        "commit": played_commit(),
+        "seed": scene_seed,
+        "successes": sum(int(r["reward"] > 0) for r in rows),
+        "attempts": sum(r["outcome"] != "stop" for r in rows),
+        "pushes": sum(r["primitive"] == "push" for r in rows),
+        "finished_early": any(r["stop"] for r in rows),
+        "moves": len(rows),
+        # No turn at all only when nothing was left on the table after the drop.
+        "bricks_initial": bricks_initial,
+        "bricks_left": rows[-1]["bricks_after"] if rows else 0,
+        **{f"cf_early_{name}": count for name, count in cf_early.items()},
+    }
