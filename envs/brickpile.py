@@ -63,14 +63,14 @@ class BrickPileEnv(gym.Env):
     A pile of toy bricks lies on a table; a Kinect-like RGB-D camera looks at it from above and
     in front, and a 6-DOF Kinova Jaco arm with a three-finger hand tries to move one brick per
     step off the table into a tray beside it (Pajarinen & Kyrki, section IV). The pile is made
-    by emptying a shaken box of bricks onto the table and simulating until it is still.
-    Everything is MuJoCo physics: grasps succeed or fail by contact and friction alone.
+    by emptying a box of bricks onto the table and simulating until it is still. Grasps succeed
+    or fail by MuJoCo contact and friction alone.
 
     ## Action Space
 
-    A top-down grasp, `Box(5,)` float64, in the table frame (origin at the centre of the
-    table top, z up, x away from the robot, y to its left; `brickpile.interface`, which
-    agents import without the simulator):
+    A top-down grasp, `Box(5,)` float64, in the table frame (origin at the centre of the table
+    top, z up, x away from the robot; bounds in `brickpile.interface`, widened by 1e-6 relative
+    so that float32 values of them are inside):
 
     | Num | Action | Min | Max | Unit |
     |-----|--------|-----|-----|------|
@@ -78,78 +78,31 @@ class BrickPileEnv(gym.Env):
     | 1 | y of the grasp centre | -0.30 | 0.30 | m |
     | 2 | z of the grasp centre when the fingers close | 0.0 | 0.20 | m |
     | 3 | yaw: the fingers close along (cos yaw, sin yaw, 0) | -pi | pi | rad |
-    | 4 | opening: the pre-close finger angle | 0.15 | 1.0 | rad |
+    | 4 | opening: the pre-close finger angle the hand descends with | 0.15 | 1.0 | rad |
 
-    The space's bounds are these (as float32 values) widened by 1e-6 relative
-    (`brickpile.interface.ACTION_SPACE_LOW`, `ACTION_SPACE_HIGH`): exactly the actions `step`
-    accepts. It is float64 so that the agents' float64 commands are inside it as they are
-    executed (`step` computes in float64; a float32 action is widened exactly).
-    yaw is taken exactly: finger 1 closes from the (cos yaw, sin yaw) side, fingers 2 and 3
-    from the other, so yaw and yaw + pi close along the same line with the sides swapped.
-    The opening's range is the hand's: from fully open (`FINGER_OPEN`, 0.15 rad, the finger
-    joints' lower limit) to 1.0 rad, beyond which the fingertips of a top-down hand pass below
-    the grasp centre before they close. The fingers descend at that angle and close from it.
-    Fully open the fingertips sit 28 mm above and 54-97 mm beside the grasp centre and sweep
-    down ~25 mm while closing; at 0.8 rad they sit level with the grasp centre, 47 mm beside
-    it. They end at the grasp centre. 4-entry actions `[x, y, z, yaw]` still work: the
-    `preclose` argument is their opening (default 0.15, fully open).
-
-    A good z for an object on the table is 30% of its height below its
-    centre (about 4 mm above the table for a flat brick: the pads close on its sides; higher
-    grasps pinch the top edge and slip more often); for an object resting on others, about
-    35% of its height above its lowest point (`envs.oracle.oracle_grasp`).
-
-    The step runs a whole grasp cycle: approach above, descend, close until the fingers stop,
-    lift, carry to the tray, release, return to the parked pose. Poses inside the bounds that
-    the arm cannot reach are failed moves (outcome `"unreachable"`), never errors; actions with
-    NaN/inf or outside the bounds raise `ValueError`; so does `step` before `reset`.
+    A 4-entry action `[x, y, z, yaw]` gets the `preclose` argument as its opening. A step runs a
+    whole grasp cycle: approach, descend, close until the fingers stop, lift, carry to the tray,
+    release, return to the parked pose. A pose the arm cannot reach is a failed move (outcome
+    `"unreachable"`); NaN/inf or out-of-bounds actions raise `ValueError`.
 
     ## Observation Space
 
     `Dict(rgb=Box(0, 255, (H, W, 3), uint8), depth=Box(0, far, (H, W), float32))`, default
-    H x W = 480 x 640, fx = fy = 525 px. Depth is the z coordinate in the camera frame (OpenCV
-    axes), metres, 0 where invalid. The `sensor` argument picks the depth model (`envs.sensor`):
-    `"kinect"` (default) is fitted to real Kinect v1 frames (OSD;
-    `python -m experiments.train.sensor_stats`, BENCHMARKS.md): disparity quantised to the real
-    step (0.00289 z^2 m),
-    correlated noise (1.4 mm at 0.9 m, 3.9 mm at 1.5 m), smoothing across small steps (seams
-    between touching bricks blend into a ramp, as on the real sensor), invalid pixels at
-    larger jumps with the real frequency, in the projector's shadow and outside [0.5, 4] m;
-    `"nguyen"` is the axial noise model of Nguyen, Izadi and Lovell ("Modeling Kinect Sensor
-    Noise for Improved 3D Reconstruction and Tracking", 3DIMPVT 2012; independent per pixel,
-    with invalid pixels at every step over ~8 mm: a 1-2 px seam around every brick; the
-    default before the fitted model); `"ideal"` is the exact depth. RGB gets sigma 3
-    noise except with `"ideal"`. Every observation is rendered with the arm parked out of the
-    camera's view.
+    H x W = 480 x 640, fx = fy = 525 px, rendered with the arm parked out of view. Depth is the z
+    coordinate in the camera frame (OpenCV axes), metres, 0 where invalid; the `sensor` argument
+    chooses its model (`envs.sensor`): `"kinect"` (default, fitted to real Kinect v1 frames:
+    quantised disparity, correlated noise, invalid pixels at jumps and in the projector's
+    shadow), `"nguyen"` (Nguyen et al., 3DIMPVT 2012) or `"ideal"` (exact).
 
-    `info` (reset and step): `"camera"` (intrinsics, cam_to_world, width, height,
-    depth_range; see ARCHITECTURE.md), `"segmentation"` (H, W) int32 object index, -1
-    elsewhere (clean render; omitted when `render_sensor=False`), `"objects"`: `pos` (n, 3),
-    `quat` (n, 4) wxyz, `size` (n, 3) full extents (bounding box for cylinders), `on_table`
-    (n,) bool, `color` (n, 3), `"fixtures"`: the known static obstacles on the table as boxes,
-    `centre` (k, 3), `size` (k, 3) full extents and `yaw` (k,), table frame (the bin's four
-    walls in the `"bin"` layout, k = 0 otherwise), and `"sim_seconds"`. Step info adds
-    `"outcome"` (below), `"moved"` (objects that reached the tray this step), `"lifted"`
-    (objects lifted 3 cm or more), `"fell"` (objects that left the table elsewhere this step)
-    and `"collided"`.
-
-    Step info also has `"touched"` (objects a finger touched on the way down or while
-    closing), `"target"` (the object whose footprint and height span hold the grasp centre,
-    -1 if none), `"close_pose"` ([x, y, z, yaw] of the grasp centre when the close command was
-    given: where the fingertips meet) and `"close_error"` (largest arm-joint distance in rad
-    from the planned grasp pose at that moment; the hand waits until it has arrived).
-
-    Outcomes (`envs.grasp.OUTCOMES`):
-
-    * `"success"`: an object reached the tray;
-    * `"unreachable"`: no IK solution, the arm did not move;
-    * `"dropped"`: an object was lifted but ended off the table outside the tray;
-    * `"slipped"`: an object was lifted but fell back onto the table;
-    * `"collided"`: nothing lifted; descending or closing, the palm or arm touched the table,
-      the bin's walls or an object, or a finger touched the table or the walls;
-    * `"obstructed"`: nothing lifted, no such collision, but a finger touched an object other
-      than the target (a neighbour in the fingers' way);
-    * `"missed"`: nothing lifted, no collision, no neighbour touched.
+    `info` of reset and step (`brickpile.interface.ResetInfo`, `StepInfo`; ARCHITECTURE.md):
+    `"camera"`, `"segmentation"` ((H, W) int32 object index, -1 elsewhere), `"objects"` (`pos`,
+    `quat`, `size`, `on_table`, `color`), `"fixtures"` (the bin's walls as boxes) and
+    `"sim_seconds"`; a step adds `"outcome"`, `"moved"` (objects that reached the tray),
+    `"lifted"`, `"fell"`, `"collided"`, `"touched"`, `"target"`, `"close_pose"` and
+    `"close_error"`. Outcomes (`envs.grasp.OUTCOMES`): `"success"` (an object reached the
+    tray), `"unreachable"`, `"dropped"` (lifted, ended off the table), `"slipped"` (lifted, fell
+    back), `"collided"` (palm or arm touched something, or a finger the table or a wall),
+    `"obstructed"` (a finger touched another object), `"missed"`.
 
     ## Rewards
 
@@ -159,84 +112,43 @@ class BrickPileEnv(gym.Env):
     ## Starting State
 
     The arm parked, fingers open; `n_bricks` objects poured at random orientations into a
-    bottomless 10 x 10 cm box standing on the table (stacked on their bounding boxes), settled,
-    the box lifted away, and the pile simulated until every point moves slower than 2 mm/s
-    (at most 3 s; a pile that never comes to rest is poured again).
-
-    The `layout` argument (or `reset(options={"layout": ...})` for one episode) chooses the
-    scene: `"pile"` (above); `"bin"`: the same pour inside a 20 x 20 cm bin whose 4 cm walls
-    stay on the table (bin picking): the bricks slump against the walls into a compact heap,
-    the walls are seen by the camera, stop bricks and collide with the arm and hand;
-    `"scattered"`: the objects lie apart, upright at random yaw, at least 4 cm between their
-    bounding circles (isolated objects; up to about 8).
-
-    Layouts and sensors are plug-ins: `layout` and `sensor` take a registered name or an
-    instance (an `envs.layouts.Layout`: fixtures and placement; an `envs.sensor.Sensor`: what
-    the camera makes of the clean render). Adding one is one class and one
-    `envs.layouts.register_layout` / `envs.sensor.register_sensor` call.
+    bottomless 10 x 10 cm box on the table, settled, the box lifted away, and the pile simulated
+    until every point moves slower than 2 mm/s. The `layout` argument (or
+    `reset(options={"layout": ...})`) chooses the scene: `"pile"` (this), `"bin"` (the same
+    pour inside a 20 x 20 cm bin whose 4 cm walls stay; the walls are `info["fixtures"]`) or
+    `"scattered"` (objects apart, upright). All randomness comes from the reset seed.
 
     ## Episode End
 
-    Terminated when no object is left on the table. Truncated after `max_moves` steps (default
-    6, the paper's six moves): the environment truncates itself, the one mechanism, so
-    `gymnasium.make("BrickPile-v0", max_moves=10)` plays ten (the id is registered without
-    `max_episode_steps`; passing one to `make` adds Gymnasium's `TimeLimit` on top). `step`
-    after the episode ended, or before the first `reset`, raises `RuntimeError`.
+    Terminated when no object is left on the table; truncated after `max_moves` steps (the
+    environment truncates itself; the id is registered without `max_episode_steps`). `step`
+    before `reset` or after the end raises `RuntimeError`.
 
     ## Arguments
 
-    `n_bricks` (12), `max_moves` (6), `image_size` ((480, 640)),
-    `render_mode` (None; `"rgb_array"` or `"depth_array"`: a scene camera showing the arm and
-    the table, now; `"rgb_array_list"`: the scene camera's frames since the last `render()`:
-    after a step, one every `1 / render_fps` simulated seconds of the grasp cycle and the
-    settled scene, so that a video at `render_fps` plays in real time; record it with
-    `envs.recording.RecordGraspVideo`, as Gymnasium's `RecordVideo` keeps only the last frame of
-    each list; these frames are rendered without shadows, ~13-30 ms each), `render_fps` (30),
-    `objects` (`"bricks"`: the fixed Duplo-like set; `"training"`: fresh boxes,
-    tiles and cylinders of other sizes and colours at every reset), `render_sensor` (True;
-    False skips the sensor render: blank observations, no segmentation, for bulk grasp runs),
-    `preclose` (`envs.jaco.FINGER_PRECLOSE`: the pre-close finger angle of 4-entry actions),
-    `palette` (None: the set's own colours, four for bricks; 1-4: that many of the four brick
-    colours, 1 = all bricks alike, the paper's no-colour assumption; or a list of RGB triples
-    in [0, 1]; `envs.conditions`), `layout` (`"pile"`, `"bin"`, `"scattered"`, another
-    registered name or a `Layout`) and `sensor` (`"kinect"`, `"nguyen"`, `"ideal"`, another
-    registered name or a `Sensor`) and `physics` (`"full"`: every leg of the grasp cycle simulated;
-    `"fast"`: the free-space return to park skipped where its path is clear, `envs.grasp.FAST_LEGS`;
-    `"sleep"`: every leg simulated with MuJoCo's sleeping, resting objects not computed until
-    touched, about 2x faster grasp cycles whose outcomes agree with `"full"` about as often as
-    `"full"` agrees with itself perturbed, BENCHMARKS.md). `depth_noise` chooses nothing: `config`
-    records whether the sensor adds noise under that name (as runs made before the `sensor` argument
-    record it); `depth_noise=False` with a sensor that adds noise, the default one included, is a
-    `ValueError` (ask for `sensor="ideal"`). Unknown values raise `ValueError`
-    naming the argument. `env.unwrapped.config` holds the resolved arguments (a plug-in by
-    its registered name when it has its default parameters; `BrickPileEnv(**config)`
-    rebuilds the environment): record it with results (`BrickPileEnv.resolve_config(**kwargs)`
-    gives it without building a scene; the experiments write it to each run's `env.json`).
+    `n_bricks=12` objects poured; `max_moves=6` steps before truncation (the paper's six moves);
+    `image_size=(480, 640)` the sensor image (intrinsics scale with it); `render_mode=None`:
+    `"rgb_array"` or `"depth_array"` (a scene camera, now) or `"rgb_array_list"` (its frames of
+    the last grasp cycle at `render_fps=30`; `envs.recording.RecordGraspVideo`);
+    `objects="bricks"` (the Duplo-like set) or `"training"` (fresh boxes, tiles and cylinders at
+    every reset); `render_sensor=True` (False: blank observations, no segmentation, for bulk
+    grasp runs); `preclose` the opening of 4-entry actions (`envs.jaco.FINGER_PRECLOSE`);
+    `palette=None` (the set's colours; 1-4 of the brick colours, 1: all alike; or RGB triples;
+    `envs.conditions`); `layout="pile"` (`"bin"`, `"scattered"`, a registered name or an
+    `envs.layouts.Layout`); `sensor="kinect"` (`"nguyen"`, `"ideal"`, a registered name or an
+    `envs.sensor.Sensor`); `physics="full"` (`"sleep"`: MuJoCo's sleeping, ~2x faster cycles;
+    `"fast"`: the return to park skipped where clear); `depth_noise=None` (a record of whether
+    the sensor adds noise; False with a noisy sensor is a `ValueError`).
 
-    For bulk grasp data without images: `BrickPileEnv(render_sensor=False)`, `reset`,
-    `ground_truth()` (the `info["objects"]` dict) and `envs.oracle.oracle_grasp(objects, i)`;
-    a step then costs the physics only (about 11 simulated seconds).
+    Unknown values raise `ValueError` naming the argument. `env.unwrapped.config` holds the
+    resolved arguments (`BrickPileEnv(**config)` rebuilds the environment; the experiments write
+    it to each run's `env.json`).
 
     ## Version History
 
-    From now on a change of what `BrickPile-v0` produces at a given seed (observations,
-    ground truth, grasp outcomes for the same actions) registers a new version,
-    `BrickPile-v1`, then `BrickPile-v2`, ..., as Gymnasium versions its environments, so
-    that results made with one version can always be replayed with it. New arguments whose
-    defaults keep every episode as it was are not a new version.
-
-    * v0: initial version.
-    * v0, later: `palette`, `layout` (the bin) and `sensor` arguments; the default depth model
-      became the fitted `"kinect"` one, so observations differ from earlier runs at the same
-      seed (`sensor="nguyen"` gives the earlier model's observations); registered without
-      `max_episode_steps` (`max_moves` truncates); `rgb_array_list` frames of the grasp cycle;
-      the action space became `Box(5,)` float64 with the opening (the executed grasps and
-      the accepted actions are unchanged; 4-entry actions still work); `depth_noise` became a
-      record of the sensor instead of a second way to choose it; layouts and sensors became
-      plug-ins (the observations at a seed are unchanged).
-      and the `physics` argument (default `"full"`: every step as before, bit for bit).
-    * `BrickPile-v1` (`envs.brickpile_v1.BrickPileV1Env`): this environment with a push
-      primitive and a 7-entry action; v0 is unchanged by it.
+    * v0: this environment.
+    * v1: `BrickPile-v1` (`envs.brickpile_v1.BrickPileV1Env`) adds a push primitive and a
+      7-entry action; v0 is unchanged by it.
     """
 
     metadata = {"render_modes": ["rgb_array", "depth_array", "rgb_array_list"], "render_fps": 30}

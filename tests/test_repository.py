@@ -46,3 +46,15 @@ def test_every_bench_is_listed_in_benchmarks_and_there_are_at_most_ten():
     text = (ROOT / "BENCHMARKS.md").read_text()
     assert 1 <= len(benches) <= 10
     assert [b for b in benches if f"python -m experiments.bench.{b}" not in text] == []
+
+
+def test_the_file_tree_of_experiments_readme_names_every_module_and_config():
+    text = (ROOT / "experiments" / "README.md").read_text()
+    tree = text.split("```", 2)[1]
+    files = [
+        p
+        for p in (ROOT / "experiments").rglob("*")
+        if p.suffix in {".py", ".toml"} and p.name != "__init__.py" and "__pycache__" not in p.parts
+    ]
+    assert files
+    assert sorted(p.name for p in files if p.name not in tree) == []

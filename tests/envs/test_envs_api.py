@@ -74,3 +74,14 @@ def test_config_rebuilds_the_same_environment():
     assert env.config["n_bricks"] == 2  # a copy
     env.close()
     again.close()
+
+
+def test_the_env_docstring_has_gymnasiums_sections_in_order_and_at_most_100_lines():
+    import inspect
+
+    doc = inspect.cleandoc(BrickPileEnv.__doc__)
+    sections = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
+                "Episode End", "Arguments", "Version History"]  # fmt: skip
+    found = [line.removeprefix("## ") for line in doc.splitlines() if line.startswith("## ")]
+    assert [s.strip() for s in found] == sections
+    assert len(doc.splitlines()) <= 100
