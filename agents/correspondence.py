@@ -90,6 +90,24 @@ of 50 such edges were one object (0.74 against 0.804 overall: -0.36, 95% interva
 a block -- and the fit is what the tracker adds (the first hand-set +1.4 assumed otherwise)."""
 
 
+# Motion events of a previous edge (j, l), the codes of :func:`_pair_events`.
+NO_EVENT, ONE_STAYED, TOGETHER, DIFFERENT = 0, 1, 2, 3
+EVENTS = ("none", "one moved, one stayed", "moved together", "moved differently")
+"""Names of the motion events, by code."""
+
+GRASP_LLRS = (0.0, LLR_APART, LLR_TOGETHER, LLR_APART)
+"""Log likelihood ratio of each motion event (by code) after a grasp or between frames."""
+
+PUSH_LLRS = (0.0, -0.6, 0.6, 0.0)
+"""... and after the robot's own push (BrickPile-v1), fitted on pushes of seeds of their own
+(``python -m experiments.train.push_evidence --scenes 40 --seed-name push-evidence-fit``:
+``push-widest`` on 40 scenes each of the default and the paper's condition, 51 pushes; pooled,
+against the 61.3% of all 4,491 previous-frame edges that were one object): one moved while its
+neighbour stayed, 103 of 222 one object, -0.58; moved together, 38 of 51, +0.64; moved
+differently, 45 of 75, -0.03 (0). A push moves whole heaps, so a neighbour that stayed says
+less than after a grasp (-1.2) and moving together says more (-0.4 there)."""
+
+
 def _logit(p: np.ndarray) -> np.ndarray:
     return np.log(p) - np.log1p(-p)
 
@@ -206,23 +224,32 @@ def _correspondence(
     return counts / norm[:, None]
 
 
-def _pair_motion(prev: _Frame, motion: _Motion) -> np.ndarray:
-    """(n_prev, n_prev) motion log likelihood ratio of every previous edge."""
+def _pair_events(prev: _Frame, motion: _Motion) -> np.ndarray:
+    """(n_prev, n_prev) int: the motion event (:data:`EVENTS` code) of every previous edge."""
     n = prev.graph.n_segments
-    out = np.zeros((n, n))
+    out = np.zeros((n, n), dtype=np.int64)
     for j, l in np.asarray(prev.graph.edges, dtype=np.int64).reshape(-1, 2).tolist():
         mj, ml = motion.moved[j], motion.moved[l]
-        llr = 0.0
+        code = NO_EVENT
         if (mj and motion.still[l]) or (ml and motion.still[j]):
-            llr = LLR_APART
+            code = ONE_STAYED
         elif mj and ml and motion.shift[j] is not None and motion.shift[l] is not None:
             gap = float(np.linalg.norm(motion.shift[j] - motion.shift[l]))
             if gap <= SAME_MOTION:
-                llr = LLR_TOGETHER
+                code = TOGETHER
             elif gap > 2 * SAME_MOTION:
-                llr = LLR_APART
-        out[j, l] = out[l, j] = llr
+                code = DIFFERENT
+        out[j, l] = out[l, j] = code
     return out
+
+
+def _pair_motion(
+    prev: _Frame, motion: _Motion, llrs: tuple[float, ...] = GRASP_LLRS
+) -> tuple[np.ndarray, np.ndarray]:
+    """(n_prev, n_prev) motion log likelihood ratio of every previous edge (``llrs[code]`` of
+    its event), and the event codes."""
+    codes = _pair_events(prev, motion)
+    return np.asarray(llrs, dtype=np.float64)[codes], codes
 
 
 def _carry(w: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.ndarray:

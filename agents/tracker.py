@@ -26,7 +26,11 @@ Evidence, per candidate connection (edge) of the current frame's segment graph:
   stayed -> :data:`LLR_APART`; both moved with one translation (within
   :data:`SAME_MOTION`) -> :data:`LLR_TOGETHER`; both moved with clearly different ones ->
   :data:`LLR_APART`. Carried to the current edges through ``w``. Both ratios are fitted on
-  held-out episodes against the truth (``experiments/train/tracking.py``).
+  held-out episodes against the truth (``experiments/train/tracking.py``). After the robot's
+  own push (BrickPile-v1: the decision it observed was a push) the same events get the push's
+  ratios instead, ``agents.correspondence.PUSH_LLRS``, fitted on pushes of seeds of their own
+  (``experiments/train/push_evidence.py``): what moves under a push is not what a grasp
+  disturbs. ``motion_codes`` holds the last frame change's events for analysis.
 * **Outcome evidence.** A failed grasp lowers U of every current hypothesis whose grasp lies
   within :data:`SAME_GRASP_XY` and :data:`SAME_GRASP_YAW` of it (:func:`failure_discount`).
   A successful grasp's departed patches were one object (hindsight on the previous frame,
@@ -65,6 +69,8 @@ import numpy as np
 
 from agents.belief import Belief, Hypothesis
 from agents.correspondence import (
+    GRASP_LLRS,
+    PUSH_LLRS,
     _carry,
     _cloud_tree,
     _correspondence,
@@ -231,6 +237,9 @@ class BeliefTracker:
         self.hindsight: tuple[SegmentGraph, np.ndarray] | None = None
         """The previous frame's graph and pair log-odds with what the last step revealed."""
         self.motion_evidence: tuple[SegmentGraph, np.ndarray] | None = None
+        # The previous frame's graph, its edges' motion events (agents.correspondence.EVENTS
+        # codes) and whether a push moved them, after each build from the second on.
+        self.motion_codes: tuple[SegmentGraph, np.ndarray, bool] | None = None
         """The previous frame's graph and the motion log likelihood ratio the last step gave
         each of its edges (``LLR_APART``, ``LLR_TOGETHER`` or 0; before carrying)."""
 
@@ -357,7 +366,9 @@ class BeliefTracker:
             motion = _motion(prev, graph, depth, tree, owner)
             n_moved, n_still = int(motion.moved.sum()), int(motion.still.sum())
             w = _correspondence(prev, graph, motion, tree, owner)
-            pair_llr = _pair_motion(prev, motion)
+            pushed = self._outcome is not None and self._outcome.decision.primitive == "push"
+            pair_llr, codes = _pair_motion(prev, motion, PUSH_LLRS if pushed else GRASP_LLRS)
+            self.motion_codes = (prev.graph, codes, pushed)
             outcome_pairs = self._hindsight(prev, motion)
             self.hindsight = (prev.graph, prev.mean + prev.physical + pair_llr)
             self.motion_evidence = (prev.graph, pair_llr)

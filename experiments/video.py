@@ -110,6 +110,16 @@ def draw_grasp(image: np.ndarray, action: np.ndarray, spread: float, camera: Cam
     cv2.drawMarker(image, tuple(c), OUTLINE_RGB, cv2.MARKER_CROSS, 8, 1)
 
 
+def draw_push(image: np.ndarray, action: np.ndarray, camera: CameraInfo) -> None:
+    """Draw a BrickPile-v1 push in place: an arrow from its start along its travel."""
+    _, x, y, z, yaw, _, length = np.asarray(action, dtype=np.float64)
+    start = np.array([x, y, z])
+    end = start + length * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    a, b = np.rint(project(np.stack([start, end]), camera)).astype(int)
+    cv2.arrowedLine(image, tuple(a), tuple(b), OUTLINE_RGB, 2, cv2.LINE_AA, tipLength=0.3)
+    cv2.circle(image, tuple(a), 4, OUTLINE_RGB, -1, cv2.LINE_AA)
+
+
 def caption(image: np.ndarray, lines: Sequence[str]) -> np.ndarray:
     """A copy of ``image`` with text lines on a dark band at its top."""
     out = image.copy()
@@ -171,6 +181,10 @@ def decision_panel(
         mask = np.asarray(info["segmentation"]) == truth.object_id
         spread = truth.grasp.spread
     image = outline(obs["rgb"], mask)
+    if decision.primitive == "push":
+        draw_push(image, decision.action, info["camera"])
+        length = 100 * float(np.asarray(decision.action)[6])
+        return caption(image[y0:y1, x0:x1], [head, f"push {length:.0f} cm: {decision.reason}"])
     draw_grasp(image, decision.action, spread, info["camera"])
     return caption(
         image[y0:y1, x0:x1],

@@ -168,3 +168,20 @@ def test_push_widest_pushes_then_grasps_in_a_v1_episode():
     assert np.isnan(push["action_opening"]) and push["cf_best-grasp_stop"] is False
     assert grasp["primitive"] == "grasp" and grasp["reason"].startswith("max EU")
     assert (record["episode"]["pushes"], record["episode"]["attempts"]) == (1, 2)
+
+
+def test_a_push_is_drawn_as_an_arrow_along_its_travel():
+    from experiments import video
+
+    # A camera 1 m above the origin looking down (525 px focal length): a push from the table
+    # point (0, 0) along +x for 0.1 m runs from pixel (80, 60) to (132.5, 60).
+    k = np.array([[525.0, 0, 80], [0, 525.0, 60], [0, 0, 1]])
+    cam_to_world = np.diag([1.0, -1.0, -1.0, 1.0])
+    cam_to_world[2, 3] = 1.0
+    image = np.zeros((120, 160, 3), np.uint8)
+    video.draw_push(
+        image, push_v1(0.0, 0.0, 0.0, 0.0, 0.1), {"intrinsics": k, "cam_to_world": cam_to_world}
+    )
+    rows, cols = np.nonzero(image.any(axis=2))
+    assert 75 <= cols.min() <= 80 and 131 <= cols.max() <= 134
+    assert image[60, 100].any() and not image[60, 140].any() and not image[20, 100].any()
