@@ -37,7 +37,7 @@ TABLE_TOLERANCE = 0.008
 
 TABLE_MIN_SHARE = 0.05
 """Least share of the in-range pixels the table plane must hold. The table is told from other
-planes by what it supports (:data:`TABLE_MAX_BELOW`, :data:`TABLE_MIN_ABOVE`), not by its
+planes by what it supports (:data:`TABLE_MAX_BELOW`), not by its
 size: a table mostly covered by the objects to clear shows little of itself (a real Kinect
 frame: 24.8%; a 6 cm box top over most of OSD learn0's table leaves it 10.5%). 5% asks only
 that the plane be more than a patch: 15,000 pixels of a 640 x 480 frame with Kinect coverage.
@@ -50,11 +50,6 @@ top. Measured on the 85 OSD frames: at most 0.24% (test12, quantisation noise at
 edge), and none more than 3 cm below. The top of an object is not the support (the table
 shows behind it), nor is a plane through uniformly random depth (about half the points lie
 behind any plane through it)."""
-
-TABLE_MIN_ABOVE = 0.01
-"""Least share of the in-range pixels that must stand more than :data:`TABLE_TOLERANCE`
-above the table plane: a table-top frame shows objects on the table (the 85 OSD frames: at
-least 5.6%, learn0). A wall, or a bare table, has nothing on it to segment."""
 
 TABLE_DESCENTS = 6
 """Times :func:`camera_from_table` goes down to the dominant plane of the points below its
@@ -78,8 +73,8 @@ def camera_from_table(
     ``seed``, scored on an even subsample of the valid pixels) and refined by least squares
     on its inliers. The table is the support of what the camera sees: when points lie below
     the dominant plane (the top of an object covering most of the table), the fit goes down
-    to the dominant plane of those points, to the lowest large plane; it must have objects
-    above it and (almost) nothing below. The table frame: z along the plane normal toward the
+    to the dominant plane of those points, to the lowest large plane; (almost) nothing may
+    lie below it. The table frame: z along the plane normal toward the
     camera, so the table is z = 0 and objects on it have z > 0; x is the camera's x axis
     projected onto the plane (so images stay upright); the origin is the median of the table
     inliers projected onto the plane.
@@ -99,7 +94,10 @@ def camera_from_table(
         ValueError: On malformed depth (including depth that looks like millimetres or
             centimetres), bad intrinsics, fewer than 100 pixels in range, or no table: no
             plane that holds :data:`TABLE_MIN_SHARE` of the pixels in range with at most
-            :data:`TABLE_MAX_BELOW` below it and :data:`TABLE_MIN_ABOVE` above it.
+            :data:`TABLE_MAX_BELOW` below it. A plane with nothing on it is a table: a bare
+            table (the task done) is a valid frame, on which perception finds no patch and the
+            agents stop. Seen head-on, a wall with nothing before it cannot be told from a bare
+            table seen from above (a depth image has no gravity), so it is taken as one.
     """
     k = check_intrinsics(intrinsics)
     near, far = (float(x) for x in depth_range)
@@ -149,14 +147,13 @@ def _support_plane(
 ) -> tuple[np.ndarray, float]:
     """The table: the dominant plane of the cloud, or, when points lie below it (it is the
     top of an object covering much of the table), the dominant plane of those points, and so
-    on down to the lowest large plane; then checked to be a support with objects on it.
+    on down to the lowest large plane; then checked to be a support (nothing below it).
 
     Returns:
         (n, d) with ``n . p + d`` the signed distance, positive toward the camera.
 
     Raises:
-        ValueError: Naming what the best support found lacks (share, points below, points
-            above).
+        ValueError: Naming what the best support found lacks (share, points below).
     """
     m = len(pts)
     candidates = pts
@@ -182,13 +179,6 @@ def _support_plane(
             f"no table in the depth image: its best plane holds {share:.1%} {where}, less "
             f"than the {TABLE_MIN_SHARE:.0%} a table top needs, with at most "
             f"{TABLE_MAX_BELOW:.0%} below it"
-        )
-    above = float(np.mean(dist > TABLE_TOLERANCE))
-    if above < TABLE_MIN_ABOVE:
-        raise ValueError(
-            f"no table top in the depth image: its plane holds {share:.1%} {where} and only "
-            f"{above:.1%} stand above it, less than the {TABLE_MIN_ABOVE:.0%} of a table with "
-            "objects on it (a wall, or a bare table: nothing to segment)"
         )
     return normal, offset
 

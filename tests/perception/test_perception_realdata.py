@@ -202,11 +202,13 @@ def test_camera_from_table_finds_a_table_mostly_covered_by_an_object():
     assert np.mean(np.abs(z - 0.06) < 0.01) > 0.75  # the object's top stands 6 cm high
 
 
-def test_camera_from_table_refuses_a_wall_and_what_floats_above_nothing():
+def test_camera_from_table_takes_a_bare_plane_and_refuses_what_floats_above_nothing():
     u, v = np.meshgrid(np.arange(160), np.arange(120))
-    wall = np.full((120, 160), 2.0, np.float32) + 0.001 * (u - 80) / 80  # one plane, no object
-    with pytest.raises(ValueError, match=r"only 0\.0% stand above it, .*a wall, or a bare table"):
-        camera_from_table(wall, K)
+    # A bare table seen from above (the task done) is a table: z = 0 on it, nothing above.
+    bare = np.full((120, 160), 2.0, np.float32) + 0.001 * (u - 80) / 80
+    cam = camera_from_table(bare, K)
+    z = backproject(bare, cam)[..., 2]
+    assert np.abs(z).max() < 0.004
     depth, _ = tilted_table_depth()  # a box on a table: a table top
     assert camera_from_table(depth, K)["width"] == 160
     # A plane floating in front of random depth (half the frame each): the plane supports
