@@ -268,6 +268,60 @@ def _check_lines(max_spread: float, openings: tuple[float, ...]) -> None:
             raise ValueError(f"opening={o} is outside [{FINGER_OPEN}, {PRECLOSE_MAX}] rad")
 
 
+@dataclass(frozen=True)
+class Surface:
+    """What a top surface of a height map offers a grasp (:func:`surface_context`).
+
+    Attributes:
+        centre: (2,) its footprint's centre (table frame).
+        spread: Footprint extent along the closing line across its minor axis (grown by a
+            cell: the rectangle joins cell centres).
+        length: Footprint extent across that line.
+        yaw: That closing line's yaw.
+        top: Its top height (the planner's percentile).
+        z: The grasp centre's height (the planner's rule).
+        own: (m, 3) its cells' points.
+        others: (j, 3) cells above the table near it that are not its own (nor beside it, at
+            most :data:`STEP` above its top).
+        near_fixed: (f, 3) obstacle points near it.
+    """
+
+    centre: np.ndarray
+    spread: float
+    length: float
+    yaw: float
+    top: float
+    z: float
+    own: np.ndarray
+    others: np.ndarray
+    near_fixed: np.ndarray
+
+
+def surface_context(
+    hmap: HeightMap, labels: np.ndarray, lab: int, above: np.ndarray, fixed: np.ndarray
+) -> Surface:
+    """Top surface ``lab`` of a height map as :func:`grasp_candidates` frames it: footprint,
+    top, grasp height, own cells, the others near it and the obstacle points near it
+    (``above``: the known cells above the table; ``fixed``: (j, 3) obstacle points)."""
+    mine = labels == lab
+    own = _cell_points(hmap, mine)
+    centre, spread, length, yaw = _footprint(own[:, :2])
+    spread, length = spread + hmap.cell, length + hmap.cell
+    top = float(np.percentile(own[:, 2], _TOP_PERCENTILE))
+    bottom = float(np.percentile(own[:, 2], 100.0 - _TOP_PERCENTILE))
+    z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
+    others = _cell_points(hmap, above & ~mine)
+    others = others[np.linalg.norm(others[:, :2] - centre, axis=1) < _NEAR + length / 2]
+    rel = others[:, :2] - centre
+    along = np.abs(rel @ np.array([np.cos(yaw), np.sin(yaw)]))
+    across = np.abs(rel @ np.array([-np.sin(yaw), np.cos(yaw)]))
+    beside = (along <= spread / 2 + OWN_MARGIN) & (across <= length / 2 + OWN_MARGIN)
+    beside &= others[:, 2] <= top + STEP  # what stands on the surface is not its own
+    others = others[~beside]
+    near_fixed = fixed[np.linalg.norm(fixed[:, :2] - centre, axis=1) < _NEAR + length / 2]
+    return Surface(centre, spread, length, yaw, top, z, own, others, near_fixed)
+
+
 def grasp_candidates(
     hmap: HeightMap,
     labels: np.ndarray | None = None,
@@ -307,22 +361,11 @@ def grasp_candidates(
     sweeps = [finger_sweep(float(o)) for o in openings]
     commands, pose_of, poses, surfaces, scalars = [], [], [], [], []
     for lab in range(1, count + 1):
-        mine = labels == lab
-        own = _cell_points(hmap, mine)
-        centre, spread, length, yaw = _footprint(own[:, :2])
-        spread, length = spread + hmap.cell, length + hmap.cell
-        top = float(np.percentile(own[:, 2], _TOP_PERCENTILE))
-        bottom = float(np.percentile(own[:, 2], 100.0 - _TOP_PERCENTILE))
-        z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
-        others = _cell_points(hmap, above & ~mine)
-        others = others[np.linalg.norm(others[:, :2] - centre, axis=1) < _NEAR + length / 2]
-        rel = others[:, :2] - centre
-        along = np.abs(rel @ np.array([np.cos(yaw), np.sin(yaw)]))
-        across = np.abs(rel @ np.array([-np.sin(yaw), np.cos(yaw)]))
-        beside = (along <= spread / 2 + OWN_MARGIN) & (across <= length / 2 + OWN_MARGIN)
-        beside &= others[:, 2] <= top + STEP  # what stands on the surface is not its own
-        others = others[~beside]
-        near_fixed = fixed[np.linalg.norm(fixed[:, :2] - centre, axis=1) < _NEAR + length / 2]
+        surface = surface_context(hmap, labels, lab, above, fixed)
+        centre, spread, length, yaw = surface.centre, surface.spread, surface.length, surface.yaw
+        z, top, own, others, near_fixed = (
+            surface.z, surface.top, surface.own, surface.others, surface.near_fixed
+        )  # fmt: skip
         major = np.array([-np.sin(yaw), np.cos(yaw)])  # across the closing line (yaw)
         placements = [(centre, yaw, spread, length)]
         if length >= OFFCENTRE_ASPECT * spread:
@@ -408,8 +451,11 @@ def conv3x3(x: np.ndarray, weight: np.ndarray, bias: np.ndarray) -> np.ndarray:
 
 def max_pool2(x: np.ndarray) -> np.ndarray:
     """2x2 max-pool with stride 2 of (k, c, h, w) inputs (odd edges dropped, as torch)."""
-    k, c, h, w = x.shape
-    return x[:, :, : h // 2 * 2, : w // 2 * 2].reshape(k, c, h // 2, 2, w // 2, 2).max(axis=(3, 5))
+    h, w = x.shape[2] // 2 * 2, x.shape[3] // 2 * 2
+    # The larger of four strided views: the same maxima as a reshape and reduce, several
+    # times faster (numpy reduces over the two strided axes slowly).
+    a = np.maximum(x[:, :, 0:h:2, 0:w:2], x[:, :, 1:h:2, 0:w:2])
+    return np.maximum(a, np.maximum(x[:, :, 0:h:2, 1:w:2], x[:, :, 1:h:2, 1:w:2]))
 
 
 def weight_shapes(

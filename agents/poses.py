@@ -30,8 +30,9 @@ utility (:class:`PoseUtility`) turns the pose-on-object attributes into U
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numba import njit
@@ -48,7 +49,8 @@ from agents.grasp import (
     _poses,
     grasp_features,
 )
-from agents.hand import _GRID_LO, _VOXEL, CLEARANCE_CAP, finger_paths
+from agents.hand import _GRID_HI, _GRID_LO, _VOXEL, CLEARANCE_CAP, finger_paths
+from agents.pose_utility import _LAST_LOGITS, _on_object, load_pose_utility
 from agents.rules import Agent, Decision
 from agents.utility import GraspSuccessModel, load_grasp_model
 from brickpile.interface import ACTION_SPACE_HIGH, ACTION_SPACE_LOW
@@ -90,8 +92,9 @@ within DEDUPE_YAW rad (yaw and yaw + pi are different hands) and their openings 
 tolerance ``agents.tracker.same_grasp`` uses for repeated grasps."""
 
 DEFAULT_MIN_VALUE = 0.1
-"""``best-grasp`` stops when no candidate's EU reaches this (see ``BENCHMARKS.md``,
-"best-grasp")."""
+"""``best-grasp``'s stop value with a utility that records none (the geometry one; not
+tuned). The seeing utility's file records the one chosen on its training scenes
+(``BENCHMARKS.md``, "best-grasp")."""
 
 N_ATTRIBUTES = 6
 """Per pose, opening and object the kernel gives: clearance to the movable points, to the
@@ -145,6 +148,12 @@ class PosePairs:
             the fixtures).
         commands: (n, 5) the candidate's command.
         belief: The belief (its ``frame`` for utilities that look at the depth image).
+        in_bounds: (n,) whether the command lies inside the action bounds.
+        fixture_blocked: (n,) whether the fingers would pass nearer than the planner's
+            ``FIXTURE_MARGIN`` to a fixture (impossible, not risky: the walls do not give way).
+        candidates: The candidates the pairs index (a utility that scores every candidate in
+            one batch, as the seeing one does, gives each the same value whichever pairs it
+            is asked about).
     """
 
     candidate: np.ndarray
@@ -154,6 +163,9 @@ class PosePairs:
     valid: np.ndarray
     commands: np.ndarray
     belief: Belief
+    in_bounds: np.ndarray | None = None
+    fixture_blocked: np.ndarray | None = None
+    candidates: PoseCandidates | None = None
 
     def __len__(self) -> int:
         return len(self.candidate)
@@ -177,6 +189,11 @@ class GeometryPoseUtility:
     """
 
     model: GraspSuccessModel | None = None
+
+    @staticmethod
+    def _flat(grasp: Any, segments: frozenset[int], graph: Any) -> float:
+        """U(h, a) = 1 for a valid planned grasp (the probe belief's hypotheses)."""
+        return 1.0 if grasp.valid else 0.0
 
     def __call__(self, pairs: PosePairs) -> np.ndarray:
         model = self.model if self.model is not None else load_grasp_model()
@@ -377,15 +394,9 @@ def _footprint_line(h_grasp) -> tuple[float, float, float]:
     )
 
 
-def _on_object(yaw: float, line: tuple[float, float, float]) -> tuple[float, float, float]:
-    """Spread, length and turn of a pose of ``yaw`` on an object framed by ``line``: the
-    planner's meaning (the footprint's extents along and across the footprint axis nearest to
-    the pose's closing direction, and the pose's angle off that axis, within +-pi/4)."""
-    line_yaw, spread, length = line
-    d = (yaw - line_yaw + np.pi / 2.0) % np.pi - np.pi / 2.0  # in [-pi/2, pi/2)
-    if abs(d) <= np.pi / 4.0:
-        return spread, length, float(d)
-    return length, spread, float(d - np.sign(d) * np.pi / 2.0)
+_LAST_PAIRS: list = []
+"""``[belief, candidates, max_spread, pairs]`` of the last :func:`pose_pairs` on every
+hypothesis: best-grasp-hstar's pairs are those of h*'s objects among them."""
 
 
 def pose_pairs(
@@ -396,20 +407,39 @@ def pose_pairs(
     max_spread: float = MAX_SPREAD,
 ) -> PosePairs:
     """The attributes of every candidate's pose on every hypothesis that holds its patch
-    (``hstar``: on the most likely composition's object that holds it, alone).
+    (``hstar``: on the most likely composition's object that holds it, alone: the same rows,
+    each pair's attributes depend on that pair alone).
 
     Raises:
         ValueError: If ``max_spread`` is not positive.
     """
     if not max_spread > 0:
         raise ValueError(f"max_spread must be positive, got {max_spread}")
+    last = _LAST_PAIRS
+    if not (last and last[0] is belief and last[1] is candidates and last[2] == max_spread):
+        last[:] = [belief, candidates, max_spread, _pairs(belief, candidates, max_spread)]
+    pairs = last[3]
+    if not hstar:
+        return pairs
+    keep = np.isin(pairs.hypothesis, np.asarray(belief.most_likely, dtype=np.int64))
+    return dataclasses.replace(
+        pairs,
+        **{
+            name: getattr(pairs, name)[keep]
+            for name in (
+                "candidate", "hypothesis", "existence", "raw", "valid", "commands", "in_bounds",
+                "fixture_blocked",
+            )
+        },
+    )  # fmt: skip
+
+
+def _pairs(belief: Belief, candidates: PoseCandidates, max_spread: float) -> PosePairs:
+    """:func:`pose_pairs` on every hypothesis, computed."""
     hyps = belief.hypotheses
     n_seg = int(belief.graph.n_segments)
-    allowed = set(belief.most_likely) if hstar else None
     holding: list[list[int]] = [[] for _ in range(n_seg)]
     for i, h in enumerate(hyps):
-        if allowed is not None and i not in allowed:
-            continue
         for s in h.segments:
             holding[s].append(i)
     pair_pose, pair_hyp = [], []
@@ -449,10 +479,11 @@ def pose_pairs(
             every, owner, np.ascontiguousarray(poses[:, :3]), cos, sin, start, member, BAND, REACH
         )
         geometry[:, 0] = np.where(own_pose, geometry[:, 0], np.minimum(geometry[:, 0], local))
+        buckets = _buckets(fixed)
         _pose_kernel(
-            every, owner, fixed, np.ascontiguousarray(poses[:, :3]), cos, sin, start,
+            every, owner, buckets[0], np.ascontiguousarray(poses[:, :3]), cos, sin, start,
             geometry[:, 0] / 2.0, member, paths.codes, paths.values, _GRID_LO, _VOXEL,
-            _NEAR, CLEARANCE_CAP, out,
+            _NEAR, CLEARANCE_CAP, out, *buckets[1:], _GRID_HALF, BUCKET,
         )  # fmt: skip
     # Candidate-level rows: the pairs of each candidate's pose, at its opening.
     start = np.searchsorted(pair_pose_a, np.arange(len(candidates.poses) + 1))
@@ -485,7 +516,10 @@ def pose_pairs(
         (spread <= max_spread) & (n_points >= _MIN_POINTS) & in_bounds & (wall >= FIXTURE_MARGIN)
     )
     existence = np.array([hyps[i].probability for i in hyp_of], dtype=np.float64)
-    return PosePairs(cand, hyp_of, existence, raw, valid, commands, belief)
+    return PosePairs(
+        cand, hyp_of, existence, raw, valid, commands, belief, in_bounds, wall < FIXTURE_MARGIN,
+        candidates,
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -516,6 +550,31 @@ def _local_spread(pts, owner, centres, cos, sin, start, member, band, reach):  #
         if hi[q] >= lo[q]:
             out[q] = hi[q] - lo[q]
     return out
+
+
+BUCKET = 0.02
+"""Fixture points are kept in square buckets this wide (metres): a pose looks only at the
+buckets its fingers' grid can reach (the bin's walls are 9,800 points, most beyond any one
+pose's reach). Which points a pose looks at changes no value: minima, maxima and counts do not
+depend on the order of the points."""
+
+_GRID_HALF = np.maximum(np.abs(_GRID_LO[:2]), np.abs(_GRID_HI[:2])) + 2 * _VOXEL
+"""Half extents (x, y, metres) of the fingers' grid in the grasp frame, with its frame cell
+and a voxel to spare."""
+
+
+def _buckets(fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """Fixture points sorted by bucket, each bucket's first point (CSR), the buckets' origin
+    and their counts along x and y."""
+    if not len(fixed):
+        return fixed, np.zeros(2, np.int64), np.zeros(2), 1, 1
+    origin = fixed[:, :2].min(axis=0)
+    cell = np.floor((fixed[:, :2] - origin) / BUCKET).astype(np.int64)
+    nbx, nby = int(cell[:, 0].max()) + 1, int(cell[:, 1].max()) + 1
+    key = cell[:, 0] * nby + cell[:, 1]
+    order = np.argsort(key, kind="stable")
+    first = np.searchsorted(key[order], np.arange(nbx * nby + 1))
+    return np.ascontiguousarray(fixed[order]), first.astype(np.int64), origin, nbx, nby
 
 
 @njit(cache=True, inline="always")
@@ -553,6 +612,12 @@ def _pose_kernel(
     near_r,
     cap,
     out,
+    first,
+    origin,
+    nbx,
+    nby,
+    grid_half,
+    bucket,
 ):  # pragma: no cover
     """Per pose and each of its pairs (``start[p]:start[p + 1]``, object ``member[q]``, half
     spread ``half[q]``) and every opening: the planner's clearances and blocking attributes
@@ -607,19 +672,41 @@ def _pose_kernel(
                             out[q, o, 4] += 1.0
                             if rz > out[q, o, 5]:
                                 out[q, o, 5] = rz
-        for k in range(fixed.shape[0]):
-            rx, ry, rz = fixed[k, 0] - cx, fixed[k, 1] - cy, fixed[k, 2] - cz
-            if not np.sqrt(rx * rx + ry * ry) < near_r:
-                continue
-            i, j, m, lx = _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz)
-            if i < 0:
-                continue
-            for q in range(q0, q1):
-                path = 1 if abs(lx) < half[q] else 0
-                for o in range(n_open):
-                    v = values[codes[i, j, m, o, path]]
-                    if v < out[q, o, 1]:
-                        out[q, o, 1] = v
+        if fixed.shape[0] == 0:
+            continue
+        # The buckets within the grid's reach (its bounding box in the table frame, and
+        # near_r), each skipped unless its centre could lie within the grid.
+        ex = min(abs(c) * grid_half[0] + abs(s) * grid_half[1], near_r) + bucket
+        ey = min(abs(s) * grid_half[0] + abs(c) * grid_half[1], near_r) + bucket
+        bx0 = max(int(np.floor((cx - ex - origin[0]) / bucket)), 0)
+        bx1 = min(int(np.floor((cx + ex - origin[0]) / bucket)), nbx - 1)
+        by0 = max(int(np.floor((cy - ey - origin[1]) / bucket)), 0)
+        by1 = min(int(np.floor((cy + ey - origin[1]) / bucket)), nby - 1)
+        slack = 0.7072 * bucket
+        for bx in range(bx0, bx1 + 1):
+            for by in range(by0, by1 + 1):
+                b = bx * nby + by
+                if first[b] == first[b + 1]:
+                    continue
+                ux = origin[0] + (bx + 0.5) * bucket - cx
+                uy = origin[1] + (by + 0.5) * bucket - cy
+                if abs(c * ux + s * uy) > grid_half[0] + slack:
+                    continue
+                if abs(s * ux - c * uy) > grid_half[1] + slack:
+                    continue
+                for k in range(first[b], first[b + 1]):
+                    rx, ry, rz = fixed[k, 0] - cx, fixed[k, 1] - cy, fixed[k, 2] - cz
+                    if not np.sqrt(rx * rx + ry * ry) < near_r:
+                        continue
+                    i, j, m, lx = _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz)
+                    if i < 0:
+                        continue
+                    for q in range(q0, q1):
+                        path = 1 if abs(lx) < half[q] else 0
+                        for o in range(n_open):
+                            v = values[codes[i, j, m, o, path]]
+                            if v < out[q, o, 1]:
+                                out[q, o, 1] = v
 
 
 def pose_values(
@@ -648,7 +735,8 @@ def pose_values(
     pairs = pose_pairs(belief, candidates, hstar=hstar, max_spread=max_spread)
     if utility is None:
         utility = GeometryPoseUtility()
-    u = check_values(utility(pairs), len(pairs), type(utility).__qualname__)
+    name = getattr(utility, "__qualname__", type(utility).__qualname__)
+    u = check_values(utility(pairs), len(pairs), name)
     weight = u if hstar else pairs.existence * u
     return np.bincount(pairs.candidate, weights=weight, minlength=len(candidates)).astype(
         np.float64
@@ -673,12 +761,19 @@ class BestGrasp(Agent):
         sampler_config: ``sampler.SamplerConfig`` of :meth:`act`'s beliefs.
         seed: Seed of the agent's generator (:meth:`act`'s belief seeds).
         pipeline: The belief pipeline of :meth:`act`.
-        min_value: Stop when the best EU is below this (in [0, 1]).
-        utility: U(o, a) (``None``: the shipped model on the pose's geometry).
+        min_value: Stop when the best EU is below this (in [0, 1]; ``None``: the seeing
+            utility file's, chosen on its training scenes, or :data:`DEFAULT_MIN_VALUE` for
+            another utility).
+        utility: U(o, a): a :class:`PoseUtility`, ``"geometry"`` (:class:`GeometryPoseUtility`,
+            the shipped grasp-success model on the pose's geometry) or ``None``: the seeing
+            utility (``agents.pose_utility``) of ``path``.
+        path: The seeing utility's file (``None``: the shipped ``agents/pose_utility.json``).
         max_part: Largest connected part of an invalid hypothesis grasps are planned on.
 
     Raises:
-        ValueError: For ``min_value`` outside [0, 1] or a ``utility`` that is not callable.
+        ValueError: For ``min_value`` outside [0, 1], a utility file that does not match (see
+            ``agents.pose_utility.load_pose_utility``), a ``utility`` that is not callable or
+            that returns values outside [0, 1] (or NaN) on a probe belief.
     """
 
     name = "best-grasp"
@@ -690,22 +785,58 @@ class BestGrasp(Agent):
         seed: int = 0,
         *,
         pipeline: BeliefPipeline | None = None,
-        min_value: float = DEFAULT_MIN_VALUE,
-        utility: PoseUtility | None = None,
+        min_value: float | None = None,
+        utility: PoseUtility | str | None = None,
+        path: str | None = None,
         max_part: int = MAX_PART,
     ) -> None:
         super().__init__(sampler_config, seed, pipeline=pipeline)
-        self.min_value = _check_min_value(min_value)
-        if utility is not None and not callable(utility):
-            raise ValueError(f"utility {utility!r} is not callable (a PoseUtility)")
-        self.utility = GeometryPoseUtility() if utility is None else utility
         if isinstance(max_part, bool) or not isinstance(max_part, int) or max_part < 1:
             raise ValueError(f"max_part={max_part!r} must be a positive integer")
         self.max_part = max_part
+        if min_value is not None:
+            _check_min_value(min_value)
+        if path is not None and utility is not None:
+            raise ValueError("give a utility or the path of a utility file, not both")
+        if utility is None:
+            utility = load_pose_utility(path)
+        elif utility == "geometry":
+            utility = GeometryPoseUtility()
+        elif isinstance(utility, str) or not callable(utility):
+            raise ValueError(
+                f"utility {utility!r} is not a PoseUtility, 'geometry' or None (the seeing one)"
+            )
+        else:
+            probe_utility(utility)
+        self.utility = utility
+        if min_value is None:
+            min_value = getattr(utility, "min_value", None)
+        self.min_value = _check_min_value(DEFAULT_MIN_VALUE if min_value is None else min_value)
+
+    def describe(self) -> dict[str, Any]:
+        """What a run records of this agent: its rule, ``min_value``, ``max_part`` and its
+        utility (the seeing utility's file and SHA-256, or the grasp-success model's)."""
+        describe = getattr(self.utility, "describe", None)
+        if callable(describe):
+            utility = describe()
+        elif isinstance(self.utility, GeometryPoseUtility):
+            from agents import describe_utility
+
+            utility = {**describe_utility(None), "pose_utility": "agents.poses:GeometryPoseUtility"}
+        else:
+            from brickpile.plugins import describe_source
+
+            utility = describe_source(self.utility)
+        return {
+            "kind": f"agents.poses:{type(self).__name__}",
+            "min_value": self.min_value,
+            "max_part": self.max_part,
+            "utility": utility,
+        }
 
     def decide(self, belief: Belief) -> Decision:
         spread = self.pipeline.max_spread
-        cands = pose_candidates(belief, max_part=self.max_part, max_spread=spread)
+        cands = _candidates_of(belief, self.max_part, spread)
         n = len(cands)
         if not n:
             return Decision.finish(self.name, "no candidate grasp pose", n_candidates=0)
@@ -736,6 +867,76 @@ class BestGrasp(Agent):
             reason=f"max {what} {value:.3f} of {n} candidates (planned on {kind})",
             n_candidates=n,
         )
+
+
+_LAST_CANDIDATES: list = []
+"""The last belief's candidates (``[belief, max_part, max_spread, candidates]``): the agents
+deciding on one belief (best-grasp and best-grasp-hstar) frame them once."""
+
+
+def _candidates_of(belief: Belief, max_part: int, max_spread: float) -> PoseCandidates:
+    """:func:`pose_candidates`, kept for the last belief (the same object)."""
+    last = _LAST_CANDIDATES
+    if not (last and last[0] is belief and last[1] == max_part and last[2] == max_spread):
+        last[:] = [belief, max_part, max_spread, pose_candidates(belief, max_part=max_part,
+                                                                max_spread=max_spread)]  # fmt: skip
+    return last[3]
+
+
+def forget() -> None:
+    """Drop what the agents keep of the last belief (its candidates, the seeing utility's
+    logits): for benchmarks that time a decision from scratch."""
+    _LAST_CANDIDATES.clear()
+    _LAST_PAIRS.clear()
+    _LAST_LOGITS.clear()
+
+
+def probe_belief() -> Belief:
+    """A small hand-made belief (a lone brick's top and a neighbour, apart or merged) on which a
+    custom pose utility is tried once when an agent is made."""
+    from perception import SegmentGraph
+    from sampler import CompositionDistribution
+
+    def face(cx: float, cy: float) -> np.ndarray:
+        u, v = np.meshgrid(np.linspace(-0.0318, 0.0318, 15), np.linspace(-0.0159, 0.0159, 9))
+        return np.c_[cx + u.ravel(), cy + v.ravel(), np.full(u.size, 0.0192)]
+
+    points = (face(0.0, 0.0), face(0.0, 0.034))
+    edges = np.array([[0, 1]], dtype=np.int64)
+    graph = SegmentGraph(
+        n_segments=2, segment_map=np.full((4, 4), -1, np.int32), points=points,
+        colors=np.zeros((2, 3)), normals=np.tile([0.0, 0.0, 1.0], (2, 1)),
+        centroids=np.array([p.mean(axis=0) for p in points]), edges=edges,
+        prob=np.array([[1.0, 0.5], [0.5, 1.0]]), groups=(np.array([0, 1]),),
+    )  # fmt: skip
+    labels = np.array([[0, 1], [0, 0]], dtype=np.int64)
+    dist = CompositionDistribution(
+        n_segments=2, edges=edges, delta=labels[:, :1] == labels[:, 1:], labels=labels,
+        weights=np.array([0.5, 0.5]), ess_min=float("inf"), n_generated=2, cftp_horizon=0,
+        cftp_coalesced=True, seconds=0.0, groups=[np.array([0, 1])],
+    )  # fmt: skip
+    from agents.belief import hypotheses_from
+
+    hyps, index, ml = hypotheses_from(graph, dist, GeometryPoseUtility._flat)
+    return Belief(graph, dist, hyps, index, ml, None, seed=0)
+
+
+def probe_utility(utility: PoseUtility) -> None:
+    """Try a custom pose utility once on :func:`probe_belief`.
+
+    Raises:
+        ValueError: Naming the utility, if it fails or returns values of another shape, NaN or
+            outside [0, 1].
+    """
+    belief = probe_belief()
+    cands = pose_candidates(belief)
+    pairs = pose_pairs(belief, cands)
+    name = getattr(utility, "__qualname__", type(utility).__qualname__)
+    try:
+        values = utility(pairs)
+    except Exception as exc:  # noqa: BLE001  (whatever it raises, say which utility)
+        raise ValueError(f"pose utility {name} failed on a probe belief: {exc!r}") from None
+    check_values(values, len(pairs), name)
 
 
 class BestGraspHstar(BestGrasp):

@@ -102,26 +102,37 @@ def _fastest(fn, repeats: int) -> float:
 
 def poses(args: argparse.Namespace) -> int:
     """``--poses``: best-grasp's decision against best-object's on the same beliefs."""
+    from agents.poses import forget
+
     options = {}
     for item in args.env:
         key, _, value = item.partition("=")
         options[key] = parse_literal(value)
     env = gym.make("BrickPile-v0", **options)
     pipeline = BeliefPipeline(segmenter=args.perception)
-    best_object, best_grasp = make_agent("best-object"), make_agent("best-grasp")
+    best_object = make_agent("best-object")
+    geometry, seeing = make_agent("best-grasp", utility="geometry"), make_agent("best-grasp")
     obs, info = env.reset(seed=10_000)  # warm-up: numba kernels, finger tables
-    best_grasp.decide(pipeline.build(obs, info, 0))
+    seeing.decide(pipeline.build(obs, info, 0))
+
+    def fresh(agent):  # a decision without what the last one kept (candidates, logits)
+        return lambda b: (forget(), agent.decide(b))
+
     rows = []
     for s in range(args.scenes):
         obs, info = env.reset(seed=args.seed + s)
         belief = pipeline.build(obs, info, s)
         cands = pose_candidates(belief)
+        timed = {
+            "best_object": best_object.decide,
+            "framing": pose_candidates,
+            "values_geometry": lambda b, c=cands: (forget(), pose_values(b, c, geometry.utility)),
+            "best_grasp_geometry": fresh(geometry),
+            "best_grasp": fresh(seeing),
+        }
         rows.append(
             {
-                "best_object": _fastest(lambda b=belief: best_object.decide(b), args.repeats),
-                "framing": _fastest(lambda b=belief: pose_candidates(b), args.repeats),
-                "values": _fastest(lambda b=belief, c=cands: pose_values(b, c), args.repeats),
-                "best_grasp": _fastest(lambda b=belief: best_grasp.decide(b), args.repeats),
+                **{k: _fastest(lambda f=f, b=belief: f(b), args.repeats) for k, f in timed.items()},
                 "hypotheses": len(belief.hypotheses),
                 "segments": belief.graph.n_segments,
                 **candidate_summary(cands),
@@ -135,12 +146,14 @@ def poses(args: argparse.Namespace) -> int:
         f"{med['poses']:.0f} poses ({med['part_poses']:.0f} on parts), "
         f"{med['candidates']:.0f} candidates"
     )
-    print("| stage | median ms | max ms |")
-    print("|---|---:|---:|")
-    for key in ("best_object", "framing", "values", "best_grasp"):
-        print(f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} |")
-    ratio = med["best_grasp"] / med["best_object"]
-    print(f"best-grasp / best-object decision (medians): {ratio:.0f}x")
+    print("| stage | median ms | max ms | median / best-object's |")
+    print("|---|---:|---:|---:|")
+    for key in ("best_object", *list(rows[0])[1:5]):
+        ratio = med[key] / med["best_object"]
+        print(
+            f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} "
+            f"| {ratio:.0f} |"
+        )
     return 0
 
 

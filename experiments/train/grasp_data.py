@@ -244,6 +244,7 @@ def collect(
     shard: tuple[int, int] = (0, 1),
     scene: Callable[[Any, str, int, int], dict[str, np.ndarray]] | None = None,
     scenes: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> int:
     """Collect scenes into ``directory`` until it holds at least ``attempts`` attempts.
 
@@ -256,7 +257,8 @@ def collect(
     depends on their speeds, the fit from a given directory does not. ``scenes``: collect
     exactly the scenes ``0 .. scenes - 1`` instead (this shard's share of them, ``attempts``
     ignored), so a collection made by any number of shards is the one a single process makes.
-    Returns the number of attempts held.
+    ``env_kwargs``: further ``BrickPileEnv`` arguments (e.g. ``layout="bin"``). Returns the
+    number of attempts held.
     """
     k, n_shards = shard
     if not (n_shards >= 1 and 0 <= k < n_shards):
@@ -269,7 +271,7 @@ def collect(
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    env = BrickPileEnv(n_bricks=n_bricks, max_moves=max_moves)
+    env = BrickPileEnv(n_bricks=n_bricks, max_moves=max_moves, **(env_kwargs or {}))
     held, index, t0 = count_attempts(directory), k, time.perf_counter()
     try:
         while index < scenes if scenes is not None else held < attempts:

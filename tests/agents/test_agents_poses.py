@@ -124,7 +124,7 @@ def test_an_invalid_merged_hypothesis_gets_grasps_on_its_parts():
     assert pairs.valid[on_part].any()
     assert pairs.raw[on_part & pairs.valid, 0] == pytest.approx(0.0318, abs=0.003)
     assert make_agent("best-object").decide(belief).stop
-    d = make_agent("best-grasp", min_value=0.0).decide(belief)
+    d = make_agent("best-grasp", min_value=0.0, utility="geometry").decide(belief)
     assert not d.stop and d.hypothesis == -1 and d.segments in parts
     assert d.n_candidates == len(cands)
     assert d.action.shape == (5,)
@@ -164,7 +164,7 @@ def test_best_grasp_stops_only_when_no_candidate_reaches_min_value():
     assert np.array_equal(again.action, go.action)
 
 
-@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), True, "0.5", None])
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), True, "0.5"])
 def test_min_value_outside_the_unit_interval_is_refused(bad):
     with pytest.raises(ValueError, match="min_value"):
         make_agent("best-grasp", min_value=bad)
@@ -180,9 +180,37 @@ def test_a_utility_returning_values_outside_the_unit_interval_is_refused(values)
         return out
 
     with pytest.raises(ValueError, match=r"pose utility .* must be in \[0, 1\]"):
-        make_agent("best-grasp", utility=bad).decide(belief)
+        make_agent("best-grasp", utility=bad)  # tried on a probe belief when made
+    ok = make_agent("best-grasp", utility=lambda pairs: np.full(len(pairs), 0.5))
+    ok.utility = bad  # swapped after the probe: refused on the belief itself
+    with pytest.raises(ValueError, match=r"pose utility .* must be in \[0, 1\]"):
+        ok.decide(belief)
 
 
 def test_no_patch_no_candidate_stops(empty_belief):
-    d = make_agent("best-grasp").decide(empty_belief)
+    d = make_agent("best-grasp", utility="geometry").decide(empty_belief)
     assert d.stop and d.n_candidates == 0
+
+
+def test_fixture_buckets_change_no_value(monkeypatch):
+    import dataclasses
+
+    import agents.poses as poses
+    from agents.belief import Frame, fixture_surface
+
+    belief = three_patches()
+    walls = fixture_surface(
+        {"centre": np.array([[0.0, 0.1, 0.02], [0.11, 0.0, 0.02]]),
+         "size": np.array([[0.2, 0.01, 0.04], [0.01, 0.2, 0.04]]), "yaw": np.zeros(2)}
+    )  # fmt: skip
+    frame = Frame(np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4)), {}, walls)
+    belief = dataclasses.replace(belief, frame=frame)
+    cands = pose_candidates(belief)
+    bucketed = pose_pairs(belief, cands)
+    assert bucketed.fixture_blocked.any() and not bucketed.fixture_blocked.all()
+    monkeypatch.setattr(poses, "BUCKET", 10.0)  # one bucket: every pose looks at every point
+    poses.forget()  # not the pairs kept from the call above
+    whole = pose_pairs(belief, cands)
+    assert whole is not bucketed
+    assert np.array_equal(bucketed.raw, whole.raw)
+    assert np.array_equal(bucketed.fixture_blocked, whole.fixture_blocked)

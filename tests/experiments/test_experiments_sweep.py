@@ -252,6 +252,7 @@ def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monk
         "paper",
         "perception",
         "perception_n100",
+        "poses",
         "regime",
     ]
     shipped = sweep.find_config(Path("regime"))
