@@ -250,8 +250,8 @@ def mixture_prediction(
 
 
 def reliability(prob: np.ndarray, labels: np.ndarray) -> dict[str, Any]:
-    """10-bin reliability table, ECE, ROC AUC and Brier score (``perception.quality``)."""
-    from perception.quality import probability_quality, reliability_table
+    """10-bin reliability table, ECE, ROC AUC and Brier score (``experiments.evaluate.quality``)."""
+    from experiments.evaluate.quality import probability_quality, reliability_table
 
     q = probability_quality(prob, labels > 0)
     table = [

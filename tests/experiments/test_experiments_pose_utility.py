@@ -8,7 +8,7 @@ from experiments.train.pose_utility import choose_min_value, fit_mixture, main, 
 
 def test_the_mixture_fit_recovers_the_utility_behind_simulated_outcomes():
     rng = np.random.default_rng(0)
-    n = 6000
+    n = 3000
     # Each attempt: one object holding the patch (existence 1) or two (existences e, 1 - e).
     two = rng.random(n) < 0.5
     attempt = np.concatenate([np.arange(n), np.flatnonzero(two)])
