@@ -16,7 +16,6 @@ refuses a file that does not match (missing, another feature list, another detec
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -40,6 +39,7 @@ from agents.detector import (
 )
 from agents.grasp import _MIN_POINTS, FEATURE_NAMES, MAX_SPREAD, OPENINGS, grasp_features
 from agents.hand import CLEARANCE_CAP, finger_paths
+from brickpile.plugins import file_digest
 
 DEFAULT_MODEL_FILE = "pose_utility.json"
 """The shipped weights (in the ``agents`` package)."""
@@ -239,11 +239,6 @@ class SeeingPoseUtility:
         u = self.probability(feats)
         impossible = pairs.fixture_blocked | ~pairs.in_bounds
         return np.where(impossible, 0.0, u)
-
-
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file's bytes (hex)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def load_pose_utility(path: str | Path | None = None) -> SeeingPoseUtility:

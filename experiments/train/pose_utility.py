@@ -111,14 +111,9 @@ def collect_scene(
             if c not in seen:
                 seen.add(c)
                 unique.append((sel, c))
-        snap = env.snapshot()
-        after = []
-        for j, (sel, c) in enumerate(unique):
-            if j:
-                env.restore(snap)
+        results, j = grasp_data.try_each(env, [cands.commands[c] for _, c in unique], rng)
+        for (sel, c), result in zip(unique, results, strict=True):
             command = cands.commands[c]
-            result = env.step(command)
-            after.append((env.snapshot(), result))
             mine = pairs.candidate == c
             block = np.c_[
                 pairs.raw[mine], pairs.existence[mine], pairs.valid[mine],
@@ -139,10 +134,8 @@ def collect_scene(
                     "continued": False,
                 }
             )
-        j = grasp_data.continuation([float(r[1]) for _, r in after], rng)
         rows[len(rows) - len(unique) + j]["continued"] = True
-        env.restore(after[j][0])
-        obs, _, terminated, truncated, info = after[j][1]
+        obs, _, terminated, truncated, info = results[j]
         if terminated or truncated:
             break
     n = len(rows)
