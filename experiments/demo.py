@@ -2,8 +2,10 @@
 
 The paper's condition -- one colour of brick poured into a bin, the pair model trained on real
 household scenes (``--perception osd``), the sleeping physics (``physics=sleep``, the same grasp
-outcomes about twice as fast) -- with best object (Eq. 3), best composition (Eq. 2), random and
-``learned-grasp`` (a grasp detector that uses no segmentation) on the same seeded scenes, into
+outcomes about twice as fast) -- with best object (Eq. 3 over object hypotheses), best
+composition (Eq. 2), ``best-grasp`` (Eq. 3 over grasp poses: what the fingers meet in every
+composition), random and ``learned-grasp`` (a grasp detector that uses no segmentation) on the
+same seeded scenes, into
 ``runs/demo`` (resumed if present). It prints one table, two sentences of what it shows, and the
 figure it drew. Extra arguments go to ``experiments.compare``, e.g.
 ``python -m experiments.demo --scenes 10 --out runs/demo10``.
@@ -22,7 +24,7 @@ from typing import Any
 from experiments import compare
 from experiments.analysis.figures import BOXPLOT_PNG
 
-AGENTS = ("best-object", "best-composition", "random", "learned-grasp")
+AGENTS = ("best-grasp", "best-object", "best-composition", "random", "learned-grasp")
 OUT = "runs/demo"
 DEMO_ARGS = (
     "--agents",
@@ -79,6 +81,13 @@ def demo_sentences(summary: dict[str, Any]) -> str:
         f"object hypothesis by the probability that it exists, moved {bo['mean']:.2f}."
     )
     parts = []
+    if "best-grasp" in rows:
+        bg = rows["best-grasp"]
+        parts.append(
+            f"best-grasp, which asks Eq. 3 of grasp poses (the fingers close on whatever object "
+            f"each composition puts under them), moved {bg['mean']:.2f} and finished early in "
+            f"{bg['finished_early']} of {bg['episodes']}"
+        )
     if "random" in rows:
         parts.append(f"random moved {rows['random']['mean']:.2f}")
     if "learned-grasp" in rows:

@@ -38,12 +38,16 @@ def test_the_sentences_carry_the_runs_numbers_and_comparisons():
     assert "moved 2.00 and did not beat both rules" in text
     better = {"agents": [*SUMMARY["agents"][:2], _row("learned-grasp", 3.0, 0)]}
     assert "moved 3.00 and beat both rules" in demo_sentences(better)
-    assert "random" not in demo_sentences(better)
+    assert "random" not in demo_sentences(better) and "best-grasp" not in demo_sentences(better)
+    poses = {"agents": [*SUMMARY["agents"], _row("best-grasp", 3.5, 1)]}
+    assert "best-grasp, which asks Eq. 3 of grasp poses" in demo_sentences(poses)
+    assert "moved 3.50 and finished early in 1 of 4" in demo_sentences(poses)
 
 
 def test_the_demo_runs_the_papers_condition_and_later_arguments_win():
     args = " ".join(DEMO_ARGS)
     assert "--perception osd" in args and "palette=1 layout=bin physics=sleep" in args
+    assert "best-grasp" in args.split("--agents ")[1].split()[0].split(",")
     assert _value([*DEMO_ARGS], "--out", "x") == "runs/demo"
     assert _value([*DEMO_ARGS, "--out", "elsewhere"], "--out", "x") == "elsewhere"
     assert _value(["--out=there"], "--out", "x") == "there"
