@@ -755,6 +755,78 @@ def confirm(folder: Path) -> Table:
     return Table(header, tuple(rows), "llrrrlrrrrrrrlll")
 
 
+POSES = {
+    "osd-bin-1colour": "0",
+    "osd-bin-1colour-confirm": "7013 (confirmation)",
+}
+"""The folders of ``results/poses`` (the paper's condition) and the seed each was played on."""
+
+BG, BG_HSTAR, DETECTOR_AGENT = "best-grasp", "best-grasp-hstar", "learned-grasp"
+
+LEFT_MANY = 6
+"""An episode the agent ended itself (a stop, not the move budget) with at least this many
+bricks on the table counts as giving up: with 12 bricks and 6 moves every episode that runs
+its budget ends with 6 or more, so only stops are counted."""
+
+
+def _mean_or_dash(s: dict[str, Any], agent: str) -> str:
+    try:
+        return num(agent_summary(s, agent)["mean"])
+    except KeyError:
+        return "-"
+
+
+def _left_many(folder: Path, agent: str) -> str:
+    episodes = pd.read_csv(Path(folder) / "episodes.csv")
+    mine = episodes[episodes["agent"] == agent]
+    gave_up = mine["finished_early"].astype(bool) & (mine["bricks_left"] >= LEFT_MANY)
+    return share_of(int(gave_up.sum()), len(mine))
+
+
+def _ece(s: dict[str, Any], agent: str) -> str:
+    return num(s["value_calibration"][agent]["ece"], 3)
+
+
+@register("poses", "poses")
+def poses(folder: Path) -> Table:
+    """results/README and README: Eq. 3 over grasp poses in the paper's condition, on the
+    scenes of seed 0 and on the confirmation seed."""
+    rows = []
+    for name, seed in POSES.items():
+        sub = Path(folder) / name
+        if not (sub / "summary.json").exists():
+            continue
+        s = summary(sub)
+        mw, _ = pair(s, "mann_whitney", BG, BO)
+        rows.append(
+            (
+                seed,
+                str(int(agent_summary(s, BG)["episodes"])),
+                num(agent_summary(s, BG)["mean"]),
+                _mean_or_dash(s, BG_HSTAR),
+                num(agent_summary(s, BO)["mean"]),
+                _mean_or_dash(s, BC),
+                num(agent_summary(s, RANDOM)["mean"]),
+                num(agent_summary(s, DETECTOR_AGENT)["mean"]),
+                effect(s, BG, BO),
+                pval(mw["p"]),
+                effect(s, BG, DETECTOR_AGENT),
+                _left_many(sub, BG),
+                _left_many(sub, BO),
+                _ece(s, BG),
+                _ece(s, BO),
+                ", ".join(sorted(set(commits(sub).values()))),
+            )
+        )
+    header = (
+        "seed", "scenes", "best-grasp", "best-grasp-hstar", "best object", "best composition",
+        "random", "learned-grasp", "BG − BO [95% CI]", "Mann-Whitney p (BG, BO)",
+        "BG − learned-grasp [95% CI]", "BG stops with ≥ 6 left", "BO stops with ≥ 6 left",
+        "ECE of BG's chosen value", "ECE of BO's", "commits",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrrrrrrrllllllll")
+
+
 # --- writing and checking ---------------------------------------------------------------------
 
 

@@ -165,3 +165,19 @@ def test_the_confirmation_verdicts_follow_the_written_targets(tmp_path):
     assert fresh[0][-3:] == ("yes", "yes", "yes")  # interval above 0, Holm p < 0.05; 85% early
     # 40 scenes: an interim verdict; early 25% >= 20%, random p 0.001 < 0.01
     assert fresh[1][-3:] == tuple("yes (interim: 40 scenes)" for _ in range(3))
+
+
+def test_giving_up_counts_only_stops_with_six_or_more_bricks_left(tmp_path):
+    """The poses table's 'stops with >= 6 left': a run of the budget with 6 left is not giving
+    up, a stop with 6 left is, a stop with 5 left is not (hand-counted: 1 of 4)."""
+    rows = [
+        ("best-grasp", 0, False, 6),  # ran its 6 moves, 6 bricks left
+        ("best-grasp", 1, True, 6),  # stopped with 6 left: gave up
+        ("best-grasp", 2, True, 5),  # stopped with 5 left
+        ("best-grasp", 3, False, 9),
+        ("best-object", 0, True, 12),
+    ]
+    frame = pd.DataFrame(rows, columns=["agent", "scene", "finished_early", "bricks_left"])
+    frame.to_csv(tmp_path / "episodes.csv", index=False)
+    assert claims._left_many(tmp_path, "best-grasp") == claims.share_of(1, 4)
+    assert claims._left_many(tmp_path, "best-object") == claims.share_of(1, 1)
