@@ -667,9 +667,7 @@ def auc(score: pd.Series, outcome: pd.Series) -> float:
 T4 = "osd-t4-bin-1colour"
 
 
-@register("t4-mechanism", "perception_regime")
-def t4_mechanism(folder: Path) -> Table:
-    """results/README: what best object's gain at temperature 4 is made of."""
+def _t4_cells(folder: Path) -> tuple[str, ...]:
     r = regime(folder).loc[T4]
     decisions = pd.read_csv(Path(folder) / T4 / store.DECISIONS_CSV)
     bool_col = {True: True, False: False, "True": True, "False": False}
@@ -677,22 +675,42 @@ def t4_mechanism(folder: Path) -> Table:
     mine = decisions[(decisions["agent"] == BO) & ~stop]
     moved = mine["reward"] > 0
     stops = decisions[(decisions["agent"] == BC) & stop]
-    rows = (
-        ("best object against random (bricks per scene)",
-         f"{num(r[f'mean_{BO}'])} against {num(r[f'mean_{RANDOM}'])}, "
-         f"Mann-Whitney {p_is(r['random_p'])}"),
-        ("best object's grasps that moved a brick", share_of(int(moved.sum()), len(mine))),
-        ("AUC for a moved brick: the chosen object's existence",
-         num(auc(mine["existence"], moved))),
-        ("AUC: its grasp's U", num(auc(mine["success"], moved))),
-        ("AUC: existence × U (what best object ranks by)",
-         num(auc(mine["expected_utility"], moved))),
-        ("best composition's episodes with a stop", f"{stops['scene'].nunique()} of "
-         f"{decisions.loc[decisions['agent'] == BC, 'scene'].nunique()}"),
-        ("best object's expected utility at those stops (median)",
-         num(pd.to_numeric(stops[f"cf_{BO}_eu"], errors="coerce").median(), 3)),
-    )  # fmt: skip
-    return Table((f"`{T4}`", "value"), rows, "lr")
+    return (
+        f"{num(r[f'mean_{BO}'])} against {num(r[f'mean_{RANDOM}'])}, "
+        f"Mann-Whitney {p_is(r['random_p'])}",
+        share_of(int(moved.sum()), len(mine)),
+        num(auc(mine["existence"], moved)),
+        num(auc(mine["success"], moved)),
+        num(auc(mine["expected_utility"], moved)),
+        f"{stops['scene'].nunique()} of "
+        f"{decisions.loc[decisions['agent'] == BC, 'scene'].nunique()}",
+        num(pd.to_numeric(stops[f"cf_{BO}_eu"], errors="coerce").median(), 3),
+    )
+
+
+T4_MEASURES = (
+    "best object against random (bricks per scene)",
+    "best object's grasps that moved a brick",
+    "AUC for a moved brick: the chosen object's existence",
+    "AUC: its grasp's U",
+    "AUC: existence × U (what best object ranks by)",
+    "best composition's episodes with a stop",
+    "best object's expected utility at those stops (median)",
+)
+
+
+@register("t4-mechanism", "perception_regime")
+def t4_mechanism(folder: Path) -> Table:
+    """results/README: what best object's gain at temperature 4 is made of, on seed 0 and, where
+    played, on the confirmation seed (``results/confirm``)."""
+    columns = [("seed 0", _t4_cells(folder))]
+    fresh = Path(folder).parent / "confirm"
+    if (fresh / T4 / store.DECISIONS_CSV).exists():
+        columns.append(("seed 3101 (confirmation)", _t4_cells(fresh)))
+    rows = tuple(
+        (measure, *(cells[i] for _, cells in columns)) for i, measure in enumerate(T4_MEASURES)
+    )
+    return Table((f"`{T4}`", *(name for name, _ in columns)), rows, "l" + "r" * len(columns))
 
 
 CONFIRM_TARGETS = {
