@@ -833,7 +833,7 @@ def poses(folder: Path) -> Table:
                 _left_many(sub, BO),
                 _ece(s, BG),
                 _ece(s, BO),
-                ", ".join(sorted(set(commits(sub).values()))),
+                ", ".join(sorted({c for v in commits(sub).values() for c in v.split(", ")})),
             )
         )
     header = (
