@@ -845,6 +845,89 @@ def poses(folder: Path) -> Table:
     return Table(header, tuple(rows), "lrrrrrrrllllllll")
 
 
+@register("poses-default", "poses/default")
+def poses_default(folder: Path) -> Table:
+    """results/README and README: best-grasp against best object in the default condition
+    (the `sim` model, four colours, open table), where the rules over hypotheses do well."""
+    s = summary(folder)
+    mw, _ = pair(s, "mann_whitney", BG, BO)
+    row = (
+        str(int(agent_summary(s, BG)["episodes"])),
+        num(agent_summary(s, BG)["mean"]),
+        num(agent_summary(s, BO)["mean"]),
+        effect(s, BG, BO),
+        pval(mw["p"]),
+        _left_many(folder, BG),
+        _left_many(folder, BO),
+        _ece(s, BG),
+        _ece(s, BO),
+        ", ".join(sorted({c for v in commits(folder).values() for c in v.split(", ")})),
+    )
+    header = (
+        "scenes", "best-grasp", "best object", "BG − BO [95% CI]", "Mann-Whitney p",
+        "BG stops with ≥ 6 left", "BO stops with ≥ 6 left", "ECE of BG's chosen value",
+        "ECE of BO's", "commits",
+    )  # fmt: skip
+    return Table(header, (row,), "rrrlrlllll")
+
+
+POSES_SCENES = 100
+"""The scenes per set the targets of results/poses were written for; fewer give an interim
+verdict."""
+
+
+def _gave_up_share(folder: Path, agent: str) -> float:
+    episodes = pd.read_csv(Path(folder) / "episodes.csv")
+    mine = episodes[episodes["agent"] == agent]
+    return float((mine["finished_early"].astype(bool) & (mine["bricks_left"] >= LEFT_MANY)).mean())
+
+
+def _signed_effect(s: dict[str, Any], a: str, b: str) -> tuple[float, float, float]:
+    row, sign = pair(s, "effect_size", a, b)
+    lo, hi = sorted((sign * row["ci_low"], sign * row["ci_high"]))
+    return sign * row["value"], lo, hi
+
+
+@register("poses-targets", "poses")
+def poses_targets(folder: Path) -> Table:
+    """results/README: each target of results/poses (written before the confirmation set
+    ran) against what each set gives."""
+    rows = []
+    for name, seed in POSES.items():
+        sub = Path(folder) / name
+        if not (sub / "summary.json").exists():
+            continue
+        s = summary(sub)
+        n = int(agent_summary(s, BG)["episodes"])
+        note = "" if n >= POSES_SCENES else f" (interim: {n} scenes)"
+        d, lo, hi = _signed_effect(s, BG, BO)
+        mw, _ = pair(s, "mann_whitney", BG, BO)
+        dl, lol, hil = _signed_effect(s, BG, DETECTOR_AGENT)
+        wl, _ = pair(s, "wilcoxon", BG, DETECTOR_AGENT)
+        gave_up = _gave_up_share(sub, BG)
+        ece = float(s["value_calibration"][BG]["ece"])
+        versus_bo = effect(s, BG, BO) + f", MW {p_is(mw['p'])}"
+        checks = (
+            ("best-grasp ≥ best object + 1.5, MW p < 0.01", versus_bo, d >= 1.5 and mw["p"] < 0.01),
+            ("BG − learned-grasp: 95% CI above −0.3", effect(s, BG, DETECTOR_AGENT), lol > -0.3),
+            ("stretch: BG ahead of learned-grasp, Wilcoxon p < 0.01", f"Wilcoxon {p_is(wl['p'])}",
+             dl > 0 and wl["p"] < 0.01),
+            ("BG stops with ≥ 6 bricks left in ≤ 10%", pct(gave_up, 1), gave_up <= 0.10),
+            ("ECE of BG's chosen value ≤ 0.05", num(ece, 3), ece <= 0.05),
+        )  # fmt: skip
+        for target, value, ok in checks:
+            rows.append((seed, target, value, _yes(ok) + note))
+    default = Path(folder) / "default"
+    if (default / "summary.json").exists():
+        s = summary(default)
+        n = int(agent_summary(s, BG)["episodes"])
+        note = "" if n >= POSES_SCENES else f" (interim: {n} scenes)"
+        d, lo, hi = _signed_effect(s, BG, BO)
+        rows.append(("0, default condition", "BG − BO: 95% CI lower bound ≥ −0.1",
+                     effect(s, BG, BO), _yes(lo >= -0.1) + note))  # fmt: skip
+    return Table(("seed", "target", "measured", "met"), tuple(rows), "llll")
+
+
 # --- writing and checking ---------------------------------------------------------------------
 
 
