@@ -915,7 +915,7 @@ def probe_belief() -> Belief:
         weights=np.array([0.5, 0.5]), ess_min=float("inf"), n_generated=2, cftp_horizon=0,
         cftp_coalesced=True, seconds=0.0, groups=[np.array([0, 1])],
     )  # fmt: skip
-    from agents.belief import hypotheses_from
+    from agents.planning import hypotheses_from
 
     hyps, index, ml = hypotheses_from(graph, dist, GeometryPoseUtility._flat)
     return Belief(graph, dist, hyps, index, ml, None, seed=0)
