@@ -196,7 +196,8 @@ def test_fixture_buckets_change_no_value(monkeypatch):
     import dataclasses
 
     import agents.poses as poses
-    from agents.belief import Frame, fixture_surface
+    from agents.belief import Frame
+    from agents.fixtures import fixture_surface
 
     belief = three_patches()
     walls = fixture_surface(
