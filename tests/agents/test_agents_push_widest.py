@@ -36,7 +36,8 @@ def test_widest_invalid_is_the_merged_row_with_its_long_axis():
 
 def test_push_widest_pushes_then_grasps_as_best_grasp():
     belief = _row_case()
-    agent = make_agent("push-widest", seed=0)
+    # Hand-made beliefs hold no depth image: the geometry utility (the seeing one needs it).
+    agent = make_agent("push-widest", seed=0, utility="geometry")
     push = agent.decide(belief)
     assert push.primitive == "push" and push.segments == frozenset({0, 1, 2})
     act = push.action
@@ -46,7 +47,7 @@ def test_push_widest_pushes_then_grasps_as_best_grasp():
     np.testing.assert_allclose(act[1:5], [0.0, start_y, H - PUSH_BELOW_TOP, -np.pi / 2], atol=1e-6)
     assert act[6] == PUSH_LENGTH
     grasp = agent.decide(belief)  # never twice in a row
-    same = make_agent("best-grasp", seed=0).decide(belief)
+    same = make_agent("best-grasp", seed=0, utility="geometry").decide(belief)
     assert grasp.primitive == same.primitive != "push"
     assert (grasp.action is None) == (same.action is None) and grasp.reason == same.reason
     if same.action is not None:
@@ -59,7 +60,8 @@ def test_push_widest_grasps_when_every_hypothesis_is_graspable():
     g = graph_of([a], [])
     belief = belief_of(g, distribution_of(g, [([0], 1.0)]))
     assert widest_invalid(belief) is None
-    assert make_agent("push-widest", seed=0).decide(belief).primitive == "grasp"
+    agent = make_agent("push-widest", seed=0, utility="geometry")
+    assert agent.decide(belief).primitive == "grasp"
 
 
 def test_bad_push_length_is_refused():
