@@ -12,7 +12,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("brickpile", "envs", "agents", "sampler", "perception", "experiments")
 # The models the code loads with importlib.resources (agents.utility, perception.model).
-SHIPPED_MODELS = ("agents/grasp_success.json", "perception/pair_model.npz")
+SHIPPED_MODELS = (
+    "agents/grasp_success.json",
+    "agents/pose_utility.json",
+    "perception/pair_model.npz",
+)
 # The sweep configs the README runs (experiments.sweep finds them by name).
 SHIPPED_CONFIGS = ("experiments/configs/regime.toml",)
 
