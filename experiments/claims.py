@@ -774,10 +774,11 @@ def confirm(folder: Path) -> Table:
 
 
 POSES = {
-    "osd-bin-1colour": "0",
-    "osd-bin-1colour-confirm": "7013 (confirmation)",
+    "osd-bin-1colour": ("paper's condition", "0"),
+    "osd-bin-1colour-confirm": ("paper's condition", "7013 (confirmation)"),
+    "osd-bin-4colour": ("`osd`, four-colour bin", "0"),
 }
-"""The folders of ``results/poses`` (the paper's condition) and the seed each was played on."""
+"""The folders of ``results/poses`` played in a bin with the `osd` model: condition and seed."""
 
 BG, BG_HSTAR, DETECTOR_AGENT = "best-grasp", "best-grasp-hstar", "learned-grasp"
 
@@ -794,6 +795,13 @@ def _mean_or_dash(s: dict[str, Any], agent: str) -> str:
         return "-"
 
 
+def _effect_or_dash(s: dict[str, Any], a: str, b: str) -> str:
+    try:
+        return effect(s, a, b)
+    except KeyError:
+        return "-"
+
+
 def _left_many(folder: Path, agent: str) -> str:
     episodes = pd.read_csv(Path(folder) / "episodes.csv")
     mine = episodes[episodes["agent"] == agent]
@@ -805,70 +813,56 @@ def _ece(s: dict[str, Any], agent: str) -> str:
     return num(s["value_calibration"][agent]["ece"], 3)
 
 
-@register("poses", "poses")
-def poses(folder: Path) -> Table:
-    """results/README and README: Eq. 3 over grasp poses in the paper's condition, on the
-    scenes of seed 0 and on the confirmation seed."""
-    rows = []
-    for name, seed in POSES.items():
-        sub = Path(folder) / name
-        if not (sub / "summary.json").exists():
-            continue
-        s = summary(sub)
-        mw, _ = pair(s, "mann_whitney", BG, BO)
-        rows.append(
-            (
-                seed,
-                str(int(agent_summary(s, BG)["episodes"])),
-                num(agent_summary(s, BG)["mean"]),
-                _mean_or_dash(s, BG_HSTAR),
-                num(agent_summary(s, BO)["mean"]),
-                _mean_or_dash(s, BC),
-                num(agent_summary(s, RANDOM)["mean"]),
-                num(agent_summary(s, DETECTOR_AGENT)["mean"]),
-                effect(s, BG, BO),
-                pval(mw["p"]),
-                effect(s, BG, DETECTOR_AGENT),
-                _left_many(sub, BG),
-                _left_many(sub, BO),
-                _ece(s, BG),
-                _ece(s, BO),
-                ", ".join(sorted({c for v in commits(sub).values() for c in v.split(", ")})),
-            )
-        )
-    header = (
-        "seed", "scenes", "best-grasp", "best-grasp-hstar", "best object", "best composition",
-        "random", "learned-grasp", "BG − BO [95% CI]", "Mann-Whitney p (BG, BO)",
-        "BG − learned-grasp [95% CI]", "BG stops with ≥ 6 left", "BO stops with ≥ 6 left",
-        "ECE of BG's chosen value", "ECE of BO's", "commits",
-    )  # fmt: skip
-    return Table(header, tuple(rows), "lrrrrrrrllllllll")
+def _folder_commits(folder: Path) -> str:
+    return ", ".join(sorted({c for v in commits(folder).values() for c in v.split(", ")}))
 
 
-@register("poses-default", "poses/default")
-def poses_default(folder: Path) -> Table:
-    """results/README and README: best-grasp against best object in the default condition
-    (the `sim` model, four colours, open table), where the rules over hypotheses do well."""
+_POSES_HEADER = (
+    "scenes", "best-grasp", "best-grasp-hstar", "best object", "best composition", "random",
+    "learned-grasp", "BG − BO [95% CI]", "Mann-Whitney p (BG, BO)", "BG − learned-grasp [95% CI]",
+    "BG stops with ≥ 6 left", "BO stops with ≥ 6 left", "ECE of BG's chosen value", "ECE of BO's",
+    "commits",
+)  # fmt: skip
+
+
+def _poses_cells(folder: Path) -> tuple[str, ...]:
+    """One set of results/poses: the cells of :data:`_POSES_HEADER` (``-`` for an agent not
+    played on that set)."""
     s = summary(folder)
     mw, _ = pair(s, "mann_whitney", BG, BO)
-    row = (
+    return (
         str(int(agent_summary(s, BG)["episodes"])),
         num(agent_summary(s, BG)["mean"]),
-        num(agent_summary(s, BO)["mean"]),
+        *(_mean_or_dash(s, a) for a in (BG_HSTAR, BO, BC, RANDOM, DETECTOR_AGENT)),
         effect(s, BG, BO),
         pval(mw["p"]),
+        _effect_or_dash(s, BG, DETECTOR_AGENT),
         _left_many(folder, BG),
         _left_many(folder, BO),
         _ece(s, BG),
         _ece(s, BO),
-        ", ".join(sorted({c for v in commits(folder).values() for c in v.split(", ")})),
+        _folder_commits(folder),
     )
-    header = (
-        "scenes", "best-grasp", "best object", "BG − BO [95% CI]", "Mann-Whitney p",
-        "BG stops with ≥ 6 left", "BO stops with ≥ 6 left", "ECE of BG's chosen value",
-        "ECE of BO's", "commits",
-    )  # fmt: skip
-    return Table(header, (row,), "rrrlrlllll")
+
+
+@register("poses", "poses")
+def poses(folder: Path) -> Table:
+    """results/README and README: Eq. 3 over grasp poses with the `osd` model in the bin: the
+    paper's condition on the scenes of seed 0 and on the confirmation seed, and the four-colour
+    bin."""
+    rows = []
+    for name, (condition, seed) in POSES.items():
+        sub = Path(folder) / name
+        if (sub / "summary.json").exists():
+            rows.append((condition, seed, *_poses_cells(sub)))
+    return Table(("condition", "seed", *_POSES_HEADER), tuple(rows), "ll" + "rrrrrrr" + "l" * 8)
+
+
+@register("poses-default", "poses/default")
+def poses_default(folder: Path) -> Table:
+    """results/README and README: best-grasp beside the other agents in the default condition
+    (the `sim` model, four colours, open table), where the rules over hypotheses do well."""
+    return Table(_POSES_HEADER, (_poses_cells(Path(folder)),), "rrrrrrr" + "l" * 8)
 
 
 POSES_SCENES = 100
@@ -888,44 +882,78 @@ def _signed_effect(s: dict[str, Any], a: str, b: str) -> tuple[float, float, flo
     return sign * row["value"], lo, hi
 
 
+def _paper_checks(s: dict[str, Any], folder: Path) -> list[tuple[str, str, bool]]:
+    """The targets written for the paper's condition (both sets) against one set."""
+    d, _, _ = _signed_effect(s, BG, BO)
+    mw, _ = pair(s, "mann_whitney", BG, BO)
+    return [
+        ("best-grasp ≥ best object + 1.5, MW p < 0.01", effect(s, BG, BO) + f", MW {p_is(mw['p'])}",
+         d >= 1.5 and mw["p"] < 0.01),
+        *_shared_checks(s, folder, stretch=True),
+    ]  # fmt: skip
+
+
+def _bin4_checks(s: dict[str, Any], folder: Path) -> list[tuple[str, str, bool]]:
+    """The targets written for the four-colour bin (before it ran) against its set."""
+    d, lo, _ = _signed_effect(s, BG, BO)
+    mw, _ = pair(s, "mann_whitney", BG, BO)
+    return [
+        ("BG − BO: 95% CI lower bound ≥ −0.1", effect(s, BG, BO), lo >= -0.1),
+        ("stretch: BG ahead of best object, MW p < 0.01", f"MW {p_is(mw['p'])}",
+         d > 0 and mw["p"] < 0.01),
+        *_shared_checks(s, folder, stretch=False),
+    ]  # fmt: skip
+
+
+def _shared_checks(s: dict[str, Any], folder: Path, stretch: bool) -> list[tuple[str, str, bool]]:
+    """The targets every bin set shares: level with learned-grasp, rarely giving up, ECE."""
+    dl, lol, _ = _signed_effect(s, BG, DETECTOR_AGENT)
+    wl, _ = pair(s, "wilcoxon", BG, DETECTOR_AGENT)
+    gave_up = _gave_up_share(folder, BG)
+    ece = float(s["value_calibration"][BG]["ece"])
+    checks = [("BG − learned-grasp: 95% CI above −0.3", effect(s, BG, DETECTOR_AGENT), lol > -0.3)]
+    if stretch:
+        checks.append(("stretch: BG ahead of learned-grasp, Wilcoxon p < 0.01",
+                       f"Wilcoxon {p_is(wl['p'])}", dl > 0 and wl["p"] < 0.01))  # fmt: skip
+    checks += [
+        ("BG stops with ≥ 6 bricks left in ≤ 10%", pct(gave_up, 1), gave_up <= 0.10),
+        ("ECE of BG's chosen value ≤ 0.05", num(ece, 3), ece <= 0.05),
+    ]
+    return checks
+
+
+POSES_TARGETS = {
+    "osd-bin-1colour": _paper_checks,
+    "osd-bin-1colour-confirm": _paper_checks,
+    "osd-bin-4colour": _bin4_checks,
+}
+"""Which targets of results/README each bin set of results/poses is held to."""
+
+
 @register("poses-targets", "poses")
 def poses_targets(folder: Path) -> Table:
-    """results/README: each target of results/poses (written before the confirmation set
-    ran) against what each set gives."""
+    """results/README: each target of results/poses (written before the set it is held to
+    ran, for every set but the paper's condition's seed 0) against what each set gives."""
     rows = []
-    for name, seed in POSES.items():
+    for name, checks in POSES_TARGETS.items():
         sub = Path(folder) / name
         if not (sub / "summary.json").exists():
             continue
         s = summary(sub)
         n = int(agent_summary(s, BG)["episodes"])
         note = "" if n >= POSES_SCENES else f" (interim: {n} scenes)"
-        d, lo, hi = _signed_effect(s, BG, BO)
-        mw, _ = pair(s, "mann_whitney", BG, BO)
-        dl, lol, hil = _signed_effect(s, BG, DETECTOR_AGENT)
-        wl, _ = pair(s, "wilcoxon", BG, DETECTOR_AGENT)
-        gave_up = _gave_up_share(sub, BG)
-        ece = float(s["value_calibration"][BG]["ece"])
-        versus_bo = effect(s, BG, BO) + f", MW {p_is(mw['p'])}"
-        checks = (
-            ("best-grasp ≥ best object + 1.5, MW p < 0.01", versus_bo, d >= 1.5 and mw["p"] < 0.01),
-            ("BG − learned-grasp: 95% CI above −0.3", effect(s, BG, DETECTOR_AGENT), lol > -0.3),
-            ("stretch: BG ahead of learned-grasp, Wilcoxon p < 0.01", f"Wilcoxon {p_is(wl['p'])}",
-             dl > 0 and wl["p"] < 0.01),
-            ("BG stops with ≥ 6 bricks left in ≤ 10%", pct(gave_up, 1), gave_up <= 0.10),
-            ("ECE of BG's chosen value ≤ 0.05", num(ece, 3), ece <= 0.05),
-        )  # fmt: skip
-        for target, value, ok in checks:
-            rows.append((seed, target, value, _yes(ok) + note))
+        condition, seed = POSES[name]
+        for target, value, ok in checks(s, sub):
+            rows.append((condition, seed, target, value, _yes(ok) + note))
     default = Path(folder) / "default"
     if (default / "summary.json").exists():
         s = summary(default)
         n = int(agent_summary(s, BG)["episodes"])
         note = "" if n >= POSES_SCENES else f" (interim: {n} scenes)"
-        d, lo, hi = _signed_effect(s, BG, BO)
-        rows.append(("0, default condition", "BG − BO: 95% CI lower bound ≥ −0.1",
+        _, lo, _ = _signed_effect(s, BG, BO)
+        rows.append(("default", "0", "BG − BO: 95% CI lower bound ≥ −0.1",
                      effect(s, BG, BO), _yes(lo >= -0.1) + note))  # fmt: skip
-    return Table(("seed", "target", "measured", "met"), tuple(rows), "llll")
+    return Table(("condition", "seed", "target", "measured", "met"), tuple(rows), "lllll")
 
 
 # --- writing and checking ---------------------------------------------------------------------

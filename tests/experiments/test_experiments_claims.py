@@ -181,3 +181,38 @@ def test_giving_up_counts_only_stops_with_six_or_more_bricks_left(tmp_path):
     frame.to_csv(tmp_path / "episodes.csv", index=False)
     assert claims._left_many(tmp_path, "best-grasp") == claims.share_of(1, 4)
     assert claims._left_many(tmp_path, "best-object") == claims.share_of(1, 1)
+
+
+def test_four_colour_bin_targets_are_the_ones_written_for_it(tmp_path):
+    """The four-colour bin is held to its own targets (results/README): BG − BO's lower bound
+    ≥ −0.1 (−0.05 here: met) and not the paper's condition's +1.5; its stretch needs BG ahead
+    with MW p < 0.01 (0.02 here: not met); the shared ones as in the paper's condition."""
+    s = {
+        "effect_size": [
+            {"a": "best-object", "b": "best-grasp", "value": -0.2, "ci_low": -0.4, "ci_high": 0.05},
+            {
+                "a": "best-grasp",
+                "b": "learned-grasp",
+                "value": -0.1,
+                "ci_low": -0.25,
+                "ci_high": 0.1,
+            },
+        ],
+        "mann_whitney": [{"a": "best-grasp", "b": "best-object", "p": 0.02}],
+        "wilcoxon": [{"a": "best-grasp", "b": "learned-grasp", "p": 0.4}],
+        "value_calibration": {"best-grasp": {"ece": 0.06}},
+    }
+    rows = [("best-grasp", i, i == 0, 7 if i == 0 else 2) for i in range(20)]
+    frame = pd.DataFrame(rows, columns=["agent", "scene", "finished_early", "bricks_left"])
+    frame.to_csv(tmp_path / "episodes.csv", index=False)
+    checks = claims.POSES_TARGETS["osd-bin-4colour"](s, tmp_path)
+    assert [(target.split(":")[0], ok) for target, _, ok in checks] == [
+        ("BG − BO", True),  # lower bound −0.05 ≥ −0.1 (BO − BG stored: signs flipped)
+        ("stretch", False),  # +0.2 but MW p = 0.02
+        ("BG − learned-grasp", True),  # −0.25 > −0.3
+        ("BG stops with ≥ 6 bricks left in ≤ 10%", True),  # 1 of 20 = 5%
+        ("ECE of BG's chosen value ≤ 0.05", False),
+    ]
+    assert checks[0][1] == "+0.20 [−0.05, +0.40]"
+    paper = claims.POSES_TARGETS["osd-bin-1colour"](s, tmp_path)
+    assert paper[0][2] is False and len(paper) == 5  # +0.2 < +1.5; the Wilcoxon stretch added
