@@ -12,6 +12,7 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     tracker = BeliefTracker(pipeline)      # one per episode: the belief across its frames;
     belief = tracker.build(obs, info, 0)   # tracker.observe(outcome) after each grasp, and
     make_agent("best-object-tracked")      # "best-composition-tracked" decide on belief.tracked
+    make_agent("best-grasp-push", max_moves=12)  # BrickPile-v1: grasp or push, over the budget
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 
@@ -33,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
+from agents.best_grasp_push import BestGraspPush
 from agents.detector import LearnedGrasp, load_detector
 from agents.episode import BeliefSource
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
@@ -94,17 +96,25 @@ run offers them, and an agent without randomness or sampler settings (a plain cl
 ``name`` and ``decide``) need not accept them."""
 
 
+NAMED_KWARGS = ("max_moves",)
+"""Keyword arguments :func:`make_agent` passes only to a factory whose signature names them
+(not through ``**kwargs``): the episode's budget, which the experiments offer every agent and
+only an agent that plans over it takes (``best-grasp-push``)."""
+
+
 def _accepted(factory: Callable[..., Any], kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``kwargs`` without the :data:`OFFERED_KWARGS` that ``factory``'s signature lacks."""
+    """``kwargs`` without the :data:`OFFERED_KWARGS` that ``factory``'s signature lacks and
+    the :data:`NAMED_KWARGS` it does not name."""
     import inspect
 
     try:
         params = inspect.signature(factory).parameters.values()
     except (TypeError, ValueError):  # no signature to read (a builtin): pass everything
-        return kwargs
+        return {k: v for k, v in kwargs.items() if k not in NAMED_KWARGS}
+    names = {p.name for p in params if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)}
+    kwargs = {k: v for k, v in kwargs.items() if k in names or k not in NAMED_KWARGS}
     if any(p.kind is p.VAR_KEYWORD for p in params):
         return kwargs
-    names = {p.name for p in params if p.kind is not p.VAR_POSITIONAL}
     return {k: v for k, v in kwargs.items() if k in names or k not in OFFERED_KWARGS}
 
 
@@ -115,7 +125,8 @@ def make_agent(name: str, **kwargs: Any) -> DecisionRule:
         name: One of :func:`available_agents`, or e.g. ``"my_module:TallestFirst"``.
         **kwargs: Passed to the agent's factory (e.g. ``seed``, ``sampler_config``, and
             ``path`` for the learned ones); ``seed`` and ``sampler_config`` only when the
-            factory takes them (:data:`OFFERED_KWARGS`).
+            factory takes them (:data:`OFFERED_KWARGS`), ``max_moves`` only when it names it
+            (:data:`NAMED_KWARGS`).
 
     Raises:
         ValueError: For an unknown name or an import path that does not resolve.
@@ -191,6 +202,7 @@ for _cls in (
     BestGrasp,
     BestGraspHstar,
     PushWidest,
+    BestGraspPush,
 ):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
@@ -208,6 +220,7 @@ __all__ = [
     "TrackedBelief",
     "BestComposition",
     "BestGrasp",
+    "BestGraspPush",
     "BestGraspHstar",
     "BestObject",
     "Decision",

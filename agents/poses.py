@@ -434,8 +434,16 @@ def pose_pairs(
     )  # fmt: skip
 
 
-def _pairs(belief: Belief, candidates: PoseCandidates, max_spread: float) -> PosePairs:
-    """:func:`pose_pairs` on every hypothesis, computed."""
+def _pairs(
+    belief: Belief,
+    candidates: PoseCandidates,
+    max_spread: float,
+    shift: np.ndarray | None = None,
+) -> PosePairs:
+    """:func:`pose_pairs` on every hypothesis, computed; with ``shift`` ((n_segments, 2)
+    metres), on the scene with every patch's points and every pose over it translated by its
+    patch's row (what a push predicts: ``agents.push_value``), the objects and their planned
+    grasps' attributes unchanged."""
     hyps = belief.hypotheses
     n_seg = int(belief.graph.n_segments)
     holding: list[list[int]] = [[] for _ in range(n_seg)]
@@ -468,10 +476,10 @@ def _pairs(belief: Belief, candidates: PoseCandidates, max_spread: float) -> Pos
     for q in range(n_pairs):
         member[q, list(hyps[pair_hyp_a[q]].segments)] = True
     every, owner, fixed = _segment_arrays(belief)
+    every, poses = _shifted(every, owner, candidates, shift)
     paths = finger_paths(OPENINGS)
     out = np.zeros((n_pairs, len(OPENINGS), N_ATTRIBUTES))
     if n_pairs:
-        poses = candidates.poses
         cos = np.array([np.cos(v) for v in poses[:, 3]])
         sin = np.array([np.sin(v) for v in poses[:, 3]])
         start = np.searchsorted(pair_pose_a, np.arange(len(poses) + 1))
@@ -508,6 +516,8 @@ def _pairs(belief: Belief, candidates: PoseCandidates, max_spread: float) -> Pos
         axis=1,
     ).reshape(-1, len(RAW_NAMES))  # fmt: skip
     commands = candidates.commands[cand] if len(cand) else np.zeros((0, 5))
+    if shift is not None and len(cand):
+        commands[:, :4] = poses[candidates.pose[cand]]
     in_bounds = np.all(
         (commands[:, :4] >= ACTION_SPACE_LOW[:4]) & (commands[:, :4] <= ACTION_SPACE_HIGH[:4]),
         axis=1,
@@ -520,6 +530,21 @@ def _pairs(belief: Belief, candidates: PoseCandidates, max_spread: float) -> Pos
         cand, hyp_of, existence, raw, valid, commands, belief, in_bounds, wall < FIXTURE_MARGIN,
         candidates,
     )  # fmt: skip
+
+
+def _shifted(
+    every: np.ndarray, owner: np.ndarray, candidates: PoseCandidates, shift: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The patch points and the candidates' poses, each translated by its patch's row of
+    ``shift`` (``None``: as they are)."""
+    if shift is None:
+        return every, candidates.poses
+    every = every.copy()
+    every[:, :2] += shift[owner]
+    poses = candidates.poses.copy()
+    over = candidates.patch >= 0
+    poses[over, :2] += shift[candidates.patch[over]]
+    return every, poses
 
 
 @njit(cache=True)

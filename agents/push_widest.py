@@ -29,36 +29,76 @@ PUSH_MIN_Z = 0.004
 """Lowest push height of the grasp centre, m (the fingertips 7 mm above the table)."""
 
 
-def widest_invalid(belief: Belief) -> tuple[int, float, np.ndarray, np.ndarray, float] | None:
-    """The hypothesis to push: ``(index, width, centre (2,), long axis (2,), half length)``, or
-    None when every hypothesis with patches has a valid grasp.
+def footprint(
+    belief: Belief, segments: frozenset[int]
+) -> tuple[float, np.ndarray, np.ndarray, float] | None:
+    """The table-plane footprint of a set of patches: ``(width, centre (2,), long axis (2,),
+    half length)``, or None for fewer than 3 points.
 
-    The footprint is the principal axes of the hypothesis' patch points in the table plane;
-    width is their extent across the long axis, half length half the extent along it. The axis
-    points toward the table's centre from the footprint's centre (+x when that is the centre).
+    The principal axes of the patches' points in the table plane; width is their extent
+    across the long axis, half length half the extent along it. The axis points toward the
+    table's centre from the footprint's centre (+x when that is the centre).
+    """
+    graph = belief.graph
+    xy = np.concatenate([np.asarray(graph.points[s])[:, :2] for s in sorted(segments)])
+    xy = xy.astype(np.float64)
+    if len(xy) < 3:
+        return None
+    centre = xy.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((xy - centre).T))
+    axis, across = vecs[:, 1], vecs[:, 0]
+    along = (xy - centre) @ axis
+    width = float(np.ptp((xy - centre) @ across))
+    inward = -centre if np.linalg.norm(centre) > 1e-9 else np.array([1.0, 0.0])
+    if axis @ inward < 0 or (axis @ inward == 0 and axis[0] < 0):
+        axis = -axis
+        along = -along
+    half = float(max(-along.min(), along.max()))
+    return width, centre, axis, half
+
+
+def push_from_end(
+    belief: Belief,
+    segments: frozenset[int],
+    centre: np.ndarray,
+    axis: np.ndarray,
+    half: float,
+    length: float,
+) -> np.ndarray:
+    """The push along ``axis`` of the patches ``segments`` (footprint ``centre``, ``half``
+    length): from :data:`PUSH_CLEARANCE` beyond their end against ``axis`` (clipped to the
+    action's x, y bounds), :data:`PUSH_BELOW_TOP` below their median top (at least
+    :data:`PUSH_MIN_Z`), ``length`` of travel: a (7,) ``brickpile.interface.push_v1``."""
+    xy = np.clip(centre - (half + PUSH_CLEARANCE) * axis, ACTION_LOW[:2], ACTION_HIGH[:2])
+    top = float(np.median(np.concatenate([belief.graph.points[s][:, 2] for s in segments])))
+    z = max(PUSH_MIN_Z, top - PUSH_BELOW_TOP)
+    yaw = float(np.arctan2(axis[1], axis[0]))
+    return push_v1(float(xy[0]), float(xy[1]), z, yaw, length)
+
+
+def widest_invalid(belief: Belief) -> tuple[int, float, np.ndarray, np.ndarray, float] | None:
+    """The hypothesis to push: ``(index, width, centre (2,), long axis (2,), half length)``
+    (its :func:`footprint`), or None when every hypothesis with patches has a valid grasp.
     Ties go to the lower index (hypotheses come by existence probability, descending).
     """
-    graph, best = belief.graph, None
+    best = None
     for i, h in enumerate(belief.hypotheses):
         if h.grasp.valid or not h.segments:
             continue
-        xy = np.concatenate([np.asarray(graph.points[s])[:, :2] for s in sorted(h.segments)])
-        xy = xy.astype(np.float64)
-        if len(xy) < 3:
-            continue
-        centre = xy.mean(axis=0)
-        _, vecs = np.linalg.eigh(np.cov((xy - centre).T))
-        axis, across = vecs[:, 1], vecs[:, 0]
-        along = (xy - centre) @ axis
-        width = float(np.ptp((xy - centre) @ across))
-        inward = -centre if np.linalg.norm(centre) > 1e-9 else np.array([1.0, 0.0])
-        if axis @ inward < 0 or (axis @ inward == 0 and axis[0] < 0):
-            axis = -axis
-            along = -along
-        half = float(max(-along.min(), along.max()))
-        if best is None or width > best[1]:
-            best = (i, width, centre, axis, half)
+        shape = footprint(belief, h.segments)
+        if shape is not None and (best is None or shape[0] > best[1]):
+            best = (i, *shape)
     return best
+
+
+def widest_push(belief: Belief, length: float = PUSH_LENGTH) -> tuple[int, np.ndarray] | None:
+    """push-widest's push on ``belief``: ``(hypothesis, (7,) action)``, or None when
+    :func:`widest_invalid` finds no hypothesis."""
+    target = widest_invalid(belief)
+    if target is None:
+        return None
+    i, _, centre, axis, half = target
+    return i, push_from_end(belief, belief.hypotheses[i].segments, centre, axis, half, length)
 
 
 class PushWidest(BestGrasp):
@@ -83,14 +123,10 @@ class PushWidest(BestGrasp):
             return super().decide(belief)
         i, width, centre, axis, half = target
         h = belief.hypotheses[i]
-        xy = np.clip(centre - (half + PUSH_CLEARANCE) * axis, ACTION_LOW[:2], ACTION_HIGH[:2])
-        top = float(np.median(np.concatenate([belief.graph.points[s][:, 2] for s in h.segments])))
-        z = max(PUSH_MIN_Z, top - PUSH_BELOW_TOP)
-        yaw = float(np.arctan2(axis[1], axis[0]))
         self._pushed = True
         return Decision.push(
             self.name,
-            push_v1(float(xy[0]), float(xy[1]), z, yaw, self.length),
+            push_from_end(belief, h.segments, centre, axis, half, self.length),
             hypothesis=i,
             segments=h.segments,
             existence=h.probability,

@@ -124,10 +124,11 @@ class Decision:
         existence: float = 0.0,
         value: float = 0.0,
         reason: str = "",
+        n_candidates: int | None = None,
     ) -> Decision:
         """Push (BrickPile-v1): ``action`` is its 7-entry ``[1, x, y, z, yaw, opening,
         length]`` (``brickpile.interface.push_v1``); ``hypothesis`` / ``segments`` name what
-        it pushes, if anything.
+        it pushes, if anything; ``value`` is what the rule maximised.
 
         Raises:
             ValueError: Unless ``action`` is a push inside BrickPile-v1's bounds.
@@ -137,7 +138,7 @@ class Decision:
             raise ValueError(f"{act.tolist()} is not a BrickPile-v1 push inside its bounds")
         return cls(
             agent, act, int(hypothesis), frozenset(segments), float(existence), 0.0,
-            float(value), reason,
+            float(value), reason, n_candidates,
         )  # fmt: skip
 
     @classmethod

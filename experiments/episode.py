@@ -377,7 +377,15 @@ def agents_record(config: RunConfig, specs: Sequence[EpisodeSpec]) -> dict[str, 
     utility of the run's pipeline (``agents.describe_utility``: the shipped model's digest)."""
     kwargs = {name: spec.kwargs_for(name) for spec in specs for name in spec.agents}
     agents = {
-        name: describe_agent(make_agent(name, seed=0, sampler_config=config.sampler, **kw), name)
+        name: describe_agent(
+            make_agent(
+                name,
+                seed=0,
+                sampler_config=config.sampler,
+                **{"max_moves": config.max_moves, **kw},
+            ),
+            name,
+        )
         for name, kw in kwargs.items()
     }
     return {"agents": agents, "utility": describe_utility(config.pipeline().utility)}
@@ -462,7 +470,8 @@ def _play_episode(
                 name,
                 seed=config.agent_seed(spec.scene, spec.agent, name),
                 sampler_config=config.sampler,
-                **spec.kwargs_for(name),
+                # The budget, for an agent that plans over it (agents.NAMED_KWARGS).
+                **{"max_moves": config.max_moves, **spec.kwargs_for(name)},
             )
             for name in spec.agents
         }

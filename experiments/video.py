@@ -232,7 +232,7 @@ def record_episode(
         agent,
         seed=config.agent_seed(scene, agent, agent),
         sampler_config=config.sampler,
-        **(agent_kwargs or {}),
+        **{"max_moves": config.max_moves, **(agent_kwargs or {})},
     )
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

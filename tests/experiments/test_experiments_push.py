@@ -185,3 +185,40 @@ def test_a_push_is_drawn_as_an_arrow_along_its_travel():
     rows, cols = np.nonzero(image.any(axis=2))
     assert 75 <= cols.min() <= 80 and 131 <= cols.max() <= 134
     assert image[60, 100].any() and not image[60, 140].any() and not image[20, 100].any()
+
+
+def test_best_grasp_push_is_refused_on_v0_and_takes_the_run_budget():
+    with pytest.raises(ValueError, match="agent 'best-grasp-push' pushes: BrickPile-v0 cannot"):
+        compare.check_agents(["best-grasp-push"], None, {}, None, "BrickPile-v0")
+    compare.check_agents(["best-grasp-push"], None, {}, None, "BrickPile-v1")
+    from experiments.episode import agents_record
+
+    config = RunConfig(max_moves=9, env_id="BrickPile-v1")
+    spec = EpisodeSpec("best-grasp-push", 0, ("best-grasp-push", "best-grasp"))
+    record = agents_record(config, [spec])["agents"]
+    assert record["best-grasp-push"]["max_moves"] == 9 and "max_moves" not in record["best-grasp"]
+
+
+def test_best_grasp_push_plans_over_the_runs_moves_in_a_v1_episode():
+    # Seed 1, 6 bricks, 2 moves: the first decision weighs its pushes over 2 moves left; the
+    # last, with one move left, grasps as best-grasp does on the same belief.
+    config = RunConfig(
+        seed=1,
+        n_bricks=6,
+        max_moves=2,
+        env_id="BrickPile-v1",
+        env_kwargs={"image_size": (240, 320)},
+    )
+    spec = EpisodeSpec("best-grasp-push", 0, ("best-grasp-push", "best-grasp"))
+    record, _ = run_episode(config, spec)
+    first, last = record["decisions"]
+    assert "with 2 moves left" in first["reason"] and first["n_candidates"] > 0
+    assert last["reason"].endswith("no push: 1 move left") and last["primitive"] == "grasp"
+    assert last["cf_best-grasp_same"] and last["outcome"] in (
+        "success",
+        "missed",
+        "slipped",
+        "obstructed",
+        "collided",
+        "dropped",
+    )

@@ -1,0 +1,193 @@
+"""best-grasp-push on hand-built beliefs: which patches a push moves under each composition, the
+exact value of a push, and the choice between pushing and grasping over the moves left."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from agents_cases import belief_of, distribution_of, graph_of, top_face
+
+from agents import make_agent
+from agents.best_grasp_push import push_candidates
+from agents.poses import pose_candidates
+from agents.push_value import PushValuer, front_reach, move_classes, push_moves
+from brickpile.interface import in_v1_action_bounds, push_v1
+
+W, L, H = 0.0636, 0.0318, 0.0192  # a 2x4 brick's top: 63.6 x 31.8 mm, 19.2 mm up
+
+
+def _pair_case(along_x=False):
+    """Two bricks touching, one edge: joined (0.6) or apart (0.4). Side by side along y, or
+    end to end along x."""
+    if along_x:
+        faces = [top_face(0.0, 0.0, W, L, H), top_face(W, 0.0, W, L, H)]
+    else:
+        faces = [top_face(0.0, 0.0, W, L, H), top_face(0.0, L, W, L, H)]
+    g = graph_of(faces, [[0, 1]])
+    return belief_of(g, distribution_of(g, [([0, 0], 0.6), ([0, 1], 0.4)]))
+
+
+# Push brick 1 (y in [L/2, 3L/2]) along +x from 2 cm beyond its edge, the fingers' corridor
+# (+-28 mm) centred at y = 0.046 so that it covers y >= 0.018: brick 1, not brick 0 (y < L/2).
+# The centre travels 12 mm below the top: the front meets the edge at x = -W/2 after
+# 0.02 - front_reach(0.012) = 0.02 - 0.0112 m, and pushes it for the rest of the 0.10 m.
+PUSH_B = push_v1(-W / 2 - 0.02, 0.046, H - 0.012, 0.0, 0.10)
+D_B = 0.10 - (0.02 - 0.0112)
+
+
+def _source_utility(pairs):
+    """U(o, a) = 1 for a pose planned on o when o is one patch, 0.8 when o is the two, 0
+    otherwise: no geometry, so the value of a push is its certainty alone."""
+    cands = pairs.candidates
+    out = np.zeros(len(pairs))
+    for q, (c, o) in enumerate(zip(pairs.candidate, pairs.hypothesis, strict=True)):
+        source = cands.source[cands.pose[c]]
+        segments = pairs.belief.hypotheses[o].segments
+        if source == segments:
+            out[q] = 1.0 if len(segments) == 1 else 0.8
+    return out
+
+
+def _clear_utility(pairs):
+    """U(o, a) = 1 for a valid pose on a single patch whose fingers clear every other point
+    (the clearance attribute, ``RAW_NAMES[4]``, positive), 0 otherwise."""
+    single = np.array([len(pairs.belief.hypotheses[o].segments) == 1 for o in pairs.hypothesis])
+    return (single & pairs.valid & (pairs.raw[:, 4] > 0)).astype(np.float64)
+
+
+def test_a_push_moves_the_object_it_meets_under_each_composition():
+    belief = _pair_case()
+    assert front_reach(0.012) == pytest.approx(0.0112)
+    valuer = PushValuer(belief, pose_candidates(belief), _source_utility, 0.04)
+    disp = push_moves(valuer.scene, valuer.comps, PUSH_B)
+    # Compositions in label order: joined [0, 0] (both move), apart [0, 1] (brick 1 alone).
+    np.testing.assert_array_equal(valuer.comps.labels, [[0, 0], [0, 1]])
+    np.testing.assert_allclose(disp, [[D_B, D_B], [0.0, D_B]], atol=1e-12)
+    assert [m.tolist() for m in move_classes(disp)] == [[0], [1]]
+    # Started 1 mm inside brick 1's edge, the fingers would come down on it: blocked.
+    inside = push_v1(-W / 2 + 0.001, 0.046, H - 0.012, 0.0, 0.10)
+    assert push_moves(valuer.scene, valuer.comps, inside) is None
+    # A push along the row from beyond brick 0 meets brick 0, which runs into brick 1: under
+    # either composition both move by the same amount, so the push tells nothing.
+    along = push_v1(0.0, -L / 2 - 0.02, H - 0.012, np.pi / 2, 0.05)
+    disp = push_moves(valuer.scene, valuer.comps, along)
+    np.testing.assert_allclose(disp, 0.05 - (0.02 - 0.0112), atol=1e-12)
+    assert len(move_classes(disp)) == 1
+
+
+def test_the_value_of_a_push_that_tells_the_compositions_apart():
+    belief = _pair_case()
+    valuer = PushValuer(belief, pose_candidates(belief), _source_utility, 0.04)
+    # Now: the merged pose is worth 0.6 * 0.8 (its patch is the merged object's with 0.6),
+    # a single brick's 0.4 * 1.
+    assert np.max(valuer.eu) == pytest.approx(0.48, abs=1e-12)
+    # After the push the camera says which composition holds: 0.6 * 0.8 + 0.4 * 1.
+    v = valuer.value(PUSH_B)
+    assert v.value == pytest.approx(0.88, abs=1e-12) and v.classes == 2
+    assert v.moved == pytest.approx(0.6 * 2 + 0.4 * 1)
+    # A push that meets nothing is worth the best EU now.
+    far = push_v1(0.2, 0.2, 0.01, 0.0, 0.05)
+    assert valuer.value(far).value == pytest.approx(0.48, abs=1e-12)
+
+
+def test_the_value_of_a_push_that_clears_the_fingers_way():
+    belief = _pair_case()
+    valuer = PushValuer(belief, pose_candidates(belief), _clear_utility, 0.04)
+    # Touching, every pose's fingers run into the other brick: nothing is worth anything now.
+    assert np.max(valuer.eu) == 0.0
+    # Pushed 9 cm apart (the apart composition, 0.4), a single brick's fingers are clear; joined
+    # (0.6) they move together and stay one object wider than the hand.
+    v = valuer.value(PUSH_B)
+    assert v.value == pytest.approx(0.4, abs=1e-12)
+
+
+@pytest.mark.parametrize(("max_moves", "primitive"), [(1, "grasp"), (2, "grasp"), (3, "push")])
+def test_it_pushes_only_when_the_moves_left_make_it_worth_it(max_moves, primitive):
+    # End to end along x; the certainty utility: EU now 0.48, a push across either end tells
+    # the compositions apart: V = 0.88. Push iff (m - 1) * 0.88 > m * 0.48: m >= 3.
+    belief = _pair_case(along_x=True)
+    agent = make_agent("best-grasp-push", utility=_source_utility, max_moves=max_moves)
+    d = agent.decide(belief)
+    assert d.primitive == primitive
+    if primitive == "push":
+        assert in_v1_action_bounds(d.action) and d.expected_utility == pytest.approx(0.88)
+        assert "2 x V - 0 - 3 x EU = +0.320" in d.reason
+        assert d.n_candidates == len(pose_candidates(belief)) + len(push_candidates(belief))
+        assert agent.decide(belief).primitive == "grasp"  # never twice in a row
+    else:
+        assert d.expected_utility == pytest.approx(0.48)
+
+
+def _row_case():
+    # Three bricks side by side along y (push-widest's case): merged (0.7) no grasp is clear.
+    faces = [top_face(0.0, 0.05 + k * L, W, L, H) for k in (-1, 0, 1)]
+    g = graph_of(faces, [[0, 1], [1, 2]])
+    return belief_of(g, distribution_of(g, [([0, 0, 0], 0.7), ([0, 1, 2], 0.3)]))
+
+
+def test_it_pushes_when_a_merged_hypothesis_blocks_every_grasp():
+    belief = _row_case()
+    agent = make_agent("best-grasp-push", utility="geometry", max_moves=6)
+    best_grasp = make_agent("best-grasp", utility="geometry").decide(belief)
+    assert best_grasp.stop  # every grasp's EU below min_value
+    d = agent.decide(belief)
+    assert d.primitive == "push" and in_v1_action_bounds(d.action)
+    assert d.reason.startswith("push hypothesis") and d.n_candidates > 0
+    # Across the row at one end: brick 0 or 2 alone moves under the split composition.
+    assert abs(np.cos(d.action[4])) == pytest.approx(1.0)
+    assert d.expected_utility > 6 / 5 * best_grasp.expected_utility
+
+
+def test_it_grasps_when_a_grasp_is_certain():
+    # Two bricks 10 cm apart, each certain: best-grasp's grasp, no push to value.
+    faces = [top_face(-0.05, 0.0, W, L, H), top_face(0.05, 0.0, W, L, H)]
+    g = graph_of(faces, [])
+    belief = belief_of(g, distribution_of(g, [([0, 1], 1.0)]))
+    assert push_candidates(belief) == []
+    d = make_agent("best-grasp-push", utility="geometry").decide(belief)
+    same = make_agent("best-grasp", utility="geometry").decide(belief)
+    assert d.primitive == "grasp" and d.agent == "best-grasp-push"
+    np.testing.assert_array_equal(d.action, same.action)
+    assert d.reason.startswith(same.reason) and d.n_candidates == same.n_candidates
+
+
+def test_it_decides_the_same_twice():
+    belief = _row_case()
+    a = make_agent("best-grasp-push", utility="geometry", seed=3).decide(belief)
+    b = make_agent("best-grasp-push", utility="geometry", seed=3).decide(belief)
+    np.testing.assert_array_equal(a.action, b.action)
+    assert dataclasses.replace(a, action=None) == dataclasses.replace(b, action=None)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"max_moves": 0}, "max_moves=0 must be an integer"),
+        ({"max_moves": -2}, "max_moves=-2"),
+        ({"max_moves": 2.5}, "max_moves=2.5"),
+        ({"max_moves": True}, "max_moves=True"),
+        ({"push_cost": -0.1}, "push_cost=-0.1 must be a number"),
+        ({"push_cost": float("nan")}, "push_cost=nan"),
+        ({"lengths": (0.05, 0.2)}, "lengths entry=0.2"),
+        ({"lengths": (float("nan"),)}, "lengths entry=nan"),
+        ({"lengths": ()}, "lengths is empty"),
+        ({"max_targets": -1}, "max_targets=-1"),
+    ],
+)
+def test_bad_arguments_are_refused_by_name(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_agent("best-grasp-push", utility="geometry", **kwargs)
+
+
+def test_make_agent_passes_the_budget_only_to_an_agent_that_names_it():
+    assert make_agent("best-grasp-push", utility="geometry", max_moves=12).max_moves == 12
+    assert make_agent("best-grasp-push", utility="geometry").max_moves == 6
+    # push-widest takes **kwargs on to BestGrasp, which has no budget: not passed.
+    assert make_agent("push-widest", utility="geometry", max_moves=12).name == "push-widest"
+
+
+def test_what_a_run_records_of_it():
+    record = make_agent("best-grasp-push", utility="geometry", max_moves=12).describe()
+    assert record["kind"] == "agents.best_grasp_push:BestGraspPush"
+    assert (record["max_moves"], record["push_cost"], record["max_targets"]) == (12, 0.0, 4)
+    assert record["lengths"] == [0.05, 0.10] and record["min_value"] == 0.1
