@@ -4,15 +4,23 @@ They work on a prepared group (see :mod:`sampler.graph`): segments ``0..m-1``, t
 (``ptr``, ``nbr``, ``eid``) of the candidate connections, the log-odds matrix ``lo`` and per
 connection the bond probability ``q`` and ``l1q = log(1 - q)``.
 
-A state is a vector ``obj`` (m,) of object ids in ``0..m-1`` with ``size[id]`` the number of
-segments holding it (ids are bookkeeping only: :func:`_canonical_row` turns a row into the labels
-the rest of the sampler uses, the smallest member of each object). Random numbers are never drawn
-here: one step receives the picked segment ``v``, a 64-bit ``key`` from which the bond of
-connection ``e`` is drawn as ``splitmix64(key, e) < q_e`` (so the same ``(state, v, key, u)``
-always gives the same move, whatever order the bonds are looked at in; the acceptance uniform is
-``splitmix64(key, E)``) and the uniform ``u`` of the label proposal. :func:`_options` can take
-the bonds from an explicit mask instead, which is how the tests enumerate a step's exact
-transition probabilities (:func:`_move_options`).
+A chain's state is one int64 array ``st`` of shape ``(_ROWS, m + 1)`` (:func:`_new_state`):
+``st[_OBJ]`` the object id of every segment (ids ``0..m-1`` are bookkeeping only:
+:func:`_canonical_row` turns them into the labels the rest of the sampler uses, the smallest
+member of each object), ``st[_SIZE]`` the segments holding each id, ``st[_HEAD]`` /
+``st[_NEXT]`` / ``st[_PREV]`` every object's members as a doubly linked list (so a move's
+weights cost the sizes of the objects next to the moved cluster, not the whole group),
+``st[_MARK]`` / ``st[_ADJ]`` visit stamps (``st[_MARK, m]`` the next free stamp),
+``st[_QUEUE]`` the moved cluster and ``st[_CAND]`` the option ids of the last step. ``fl`` (3,
+m + 1) float64 holds the option log weights and the per-object cut sums.
+
+Random numbers are never drawn here: one step receives the picked segment ``v``, a 64-bit
+``key`` from which the bond of connection ``e`` is drawn as ``splitmix64(key, e) < q_e`` (so
+the same ``(state, v, key, u)`` always gives the same move, whatever order the bonds are looked
+at in; the acceptance uniform is ``splitmix64(key, E)`` and the choice between the two bond
+sets ``splitmix64(key, E + 1)``) and the uniform ``u`` of the label proposal. :func:`_options`
+can take the bonds from an explicit mask instead, which is how the tests enumerate a step's
+exact transition probabilities (:func:`_move_options`).
 
 The public, validating wrappers are in :mod:`sampler.partition`.
 """
@@ -23,6 +31,10 @@ import numpy as np
 from numba import njit
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+_OBJ, _SIZE, _HEAD, _NEXT, _PREV, _MARK, _ADJ, _QUEUE, _CAND = range(9)
+_ROWS = 9
+_LOGW, _CUT = 0, 1
 
 
 @njit(cache=True, inline="always")
@@ -35,136 +47,168 @@ def _bond_uniform(key, e):
     return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
-def _options(
-    obj,
-    size,
-    v,
-    key,
-    mask,
-    use_mask,
-    ptr,
-    nbr,
-    eid,
-    q,
-    l1q,
-    lo,
-    mark,
-    stamp,
-    queue,
-    cand,
-    logw,
-    acc,
-    cut,
-    adj,
-    picks,
-):
-    """One SW-cut proposal from segment ``v``: the moved cluster and its label choices.
+@njit(cache=True, inline="always")
+def _bond_row(key, n_edges, mix):
+    """The bond set of a step: 1 (the small-cluster bonds) when ``splitmix64(key, E + 1) <
+    mix``, else 0."""
+    return 1 if _bond_uniform(key, n_edges + 1) < mix else 0
 
-    Fills ``queue[:n0]`` with the cluster V0 (the bond component of ``v`` inside its object) and
-    ``cand[:n_cand]`` / ``logw[:n_cand]`` with the objects V0 may join (ids; ``-1`` = V0 alone)
-    and their log weights ``log pi(X) + log q_cut(X)`` relative to "V0 alone". ``mark`` entries
-    ``stamp`` and ``stamp + 1`` must be unused. When the rest of V0's object would not be
-    connected, returns ``n_cand = 0`` (the step keeps the state). Edges with exactly one end in
-    V0 get ``picks[e] += 1`` when the move is not blocked (their indicator is re-decided).
+
+@njit(cache=True, inline="always")
+def _link(st, x, b):
+    """Put segment ``x`` at the head of object ``b``'s member list."""
+    head = st[_HEAD, b]
+    st[_OBJ, x] = b
+    st[_PREV, x] = -1
+    st[_NEXT, x] = head
+    if head >= 0:
+        st[_PREV, head] = x
+    st[_HEAD, b] = x
+    st[_SIZE, b] += 1
+
+
+@njit(cache=True, inline="always")
+def _unlink(st, x):
+    """Take segment ``x`` out of its object's member list."""
+    b = st[_OBJ, x]
+    before = st[_PREV, x]
+    after = st[_NEXT, x]
+    if before >= 0:
+        st[_NEXT, before] = after
+    else:
+        st[_HEAD, b] = after
+    if after >= 0:
+        st[_PREV, after] = before
+    st[_SIZE, b] -= 1
+
+
+@njit(cache=True)
+def _new_state(obj):
+    """The state array of a chain at the object ids ``obj`` (m,)."""
+    m = obj.shape[0]
+    st = np.zeros((_ROWS, m + 1), dtype=np.int64)
+    st[_HEAD, :] = -1
+    st[_MARK, m] = 1
+    for x in range(m - 1, -1, -1):  # lists in ascending order
+        _link(st, x, obj[x])
+    return st
+
+
+@njit(cache=True, inline="always")
+def _options(st, fl, v, key, mask, use_mask, ptr, nbr, eid, qs, l1qs, row, lo, picks):
+    """One SW-cut proposal from segment ``v`` with the bonds ``qs[row]``: the moved cluster and
+    its label choices.
+
+    Fills ``st[_QUEUE, :n0]`` with the cluster V0 (the bond component of ``v`` inside its
+    object) and ``st[_CAND, :n_cand]`` / ``fl[_LOGW, :n_cand]`` with the objects V0 may join
+    (ids; ``-1`` = V0 alone) and their log weights ``log pi(X) + log q_cut(X)`` relative to "V0
+    alone". When the rest of V0's object would not be connected, returns ``n_cand = 0`` (the
+    step keeps the state). Edges with exactly one end in V0 get ``picks[e] += 1`` when the move
+    is not blocked (their indicator is re-decided). (The state is indexed in two dimensions
+    throughout: a row view per access would cost a reference count each, most of a step.)
 
     Returns:
         ``(n0, n_cand)``.
     """
-    m = obj.shape[0]
-    lab = obj[v]
-    queue[0] = v
-    mark[v] = stamp
+    m = ptr.shape[0] - 1
+    stamp = st[_MARK, m]
+    st[_MARK, m] = stamp + 2
+    lab = st[_OBJ, v]
+    st[_QUEUE, 0] = v
+    st[_MARK, v] = stamp
     head = 0
     tail = 1
     while head < tail:  # V0: bonds drawn inside the object of v only
-        x = queue[head]
+        x = st[_QUEUE, head]
         head += 1
         for k in range(ptr[x], ptr[x + 1]):
             y = nbr[k]
-            if obj[y] == lab and mark[y] != stamp:
+            if st[_OBJ, y] == lab and st[_MARK, y] != stamp:
                 e = eid[k]
                 if use_mask:
                     on = mask[e]
                 else:
-                    on = _bond_uniform(key, e) < q[e]
+                    on = _bond_uniform(key, e) < qs[row, e]
                 if on:
-                    mark[y] = stamp
-                    queue[tail] = y
+                    st[_MARK, y] = stamp
+                    st[_QUEUE, tail] = y
                     tail += 1
     n0 = tail
-    n_rest = size[lab] - n0
+    n_rest = st[_SIZE, lab] - n0
     if n_rest > 0:  # the rest of the object must stay connected in the candidate graph
         root = -1
         for a in range(n0):
-            x = queue[a]
+            x = st[_QUEUE, a]
             for k in range(ptr[x], ptr[x + 1]):
                 y = nbr[k]
-                if obj[y] == lab and mark[y] != stamp:
+                if st[_OBJ, y] == lab and st[_MARK, y] != stamp:
                     root = y
                     break
             if root >= 0:
                 break
-        mark[root] = stamp + 1
-        queue[n0] = root
+        st[_MARK, root] = stamp + 1
+        st[_QUEUE, n0] = root
         head = n0
         tail = n0 + 1
         while head < tail:
-            x = queue[head]
+            x = st[_QUEUE, head]
             head += 1
             for k in range(ptr[x], ptr[x + 1]):
                 y = nbr[k]
-                if obj[y] == lab and mark[y] != stamp and mark[y] != stamp + 1:
-                    mark[y] = stamp + 1
-                    queue[tail] = y
+                if st[_OBJ, y] == lab and st[_MARK, y] < stamp:
+                    st[_MARK, y] = stamp + 1
+                    st[_QUEUE, tail] = y
                     tail += 1
         if tail - n0 != n_rest:
             return n0, 0
-    for x in range(m):
-        acc[x] = 0.0
-    for a in range(n0):  # log pi(V0 joins object k) - log pi(V0 alone) = sum over V0 x A_k
-        u = queue[a]
-        for x in range(m):
-            if mark[x] != stamp:
-                acc[obj[x]] += lo[u, x]
     n_cand = 0
     for a in range(n0):  # the objects next to V0 and the cut to each
-        x = queue[a]
+        x = st[_QUEUE, a]
         for k in range(ptr[x], ptr[x + 1]):
             y = nbr[k]
-            if mark[y] != stamp:
-                b = obj[y]
-                if adj[b] != stamp:
-                    adj[b] = stamp
-                    cand[n_cand] = b
-                    cut[b] = 0.0
+            if st[_MARK, y] != stamp:
+                b = st[_OBJ, y]
+                if st[_ADJ, b] != stamp:
+                    st[_ADJ, b] = stamp
+                    st[_CAND, n_cand] = b
+                    fl[_CUT, b] = 0.0
                     n_cand += 1
-                cut[b] += l1q[eid[k]]
+                fl[_CUT, b] += l1qs[row, eid[k]]
                 picks[eid[k]] += 1
-    for c in range(n_cand):
-        logw[c] = acc[cand[c]] + cut[cand[c]]
-    cand[n_cand] = -1
-    logw[n_cand] = 0.0
+    for c in range(n_cand):  # log pi(V0 joins b) - log pi(V0 alone) = sum over V0 x (b - V0)
+        b = st[_CAND, c]
+        total = 0.0
+        x = st[_HEAD, b]
+        while x >= 0:
+            if st[_MARK, x] != stamp:
+                for a in range(n0):
+                    total += lo[x, st[_QUEUE, a]]
+            x = st[_NEXT, x]
+        fl[_LOGW, c] = total + fl[_CUT, b]
+    st[_CAND, n_cand] = -1
+    fl[_LOGW, n_cand] = 0.0
     return n0, n_cand + 1
 
 
 @njit(cache=True, inline="always")
-def _choose_other(logw, n_cand, current, u, a):
+def _choose_other(fl, n_cand, current, u, a):
     """Metropolised Gibbs (Liu 1996): propose an option other than ``current`` with probability
     ``w / (W - w_current)``, accept it when ``a < (W - w_current) / (W - w_proposed)``.
 
-    Returns the option drawn (``current`` when the proposal is refused or there is none).
+    Overwrites ``fl[_LOGW, :n_cand]`` with the weights relative to the largest. Returns the option
+    drawn (``current`` when the proposal is refused or there is none).
     """
     if n_cand < 2:
         return current
-    top = logw[0]
+    top = fl[_LOGW, 0]
     for c in range(1, n_cand):
-        if logw[c] > top:
-            top = logw[c]
+        if fl[_LOGW, c] > top:
+            top = fl[_LOGW, c]
     rest = 0.0  # W - w(current), summed rather than subtracted (no cancellation)
     for c in range(n_cand):
+        fl[_LOGW, c] = np.exp(fl[_LOGW, c] - top)
         if c != current:
-            rest += np.exp(logw[c] - top)
+            rest += fl[_LOGW, c]
     if rest <= 0.0:
         return current
     threshold = u * rest
@@ -175,7 +219,7 @@ def _choose_other(logw, n_cand, current, u, a):
         if c == current:
             continue
         last = c
-        run += np.exp(logw[c] - top)
+        run += fl[_LOGW, c]
         if threshold < run:
             pick = c
             break
@@ -184,128 +228,92 @@ def _choose_other(logw, n_cand, current, u, a):
     without = 0.0  # W - w(pick)
     for c in range(n_cand):
         if c != pick:
-            without += np.exp(logw[c] - top)
+            without += fl[_LOGW, c]
     if a * without < rest:
         return pick
     return current
 
 
 @njit(cache=True, inline="always")
-def _current(cand, n_cand, lab, size, n0):
+def _current(st, n_cand, lab, n0):
     """Index of the option that keeps the state: the rest of V0's object, or "alone"."""
-    if size[lab] > n0:
+    if st[_SIZE, lab] > n0:
         for c in range(n_cand - 1):
-            if cand[c] == lab:
+            if st[_CAND, c] == lab:
                 return c
     return n_cand - 1
 
 
 @njit(cache=True, inline="always")
-def _pick(logw, cand, n_cand, lab, size, n0, key, u, n_edges):
-    """The option a step takes: Metropolised Gibbs, the acceptance uniform from ``key``."""
-    current = _current(cand, n_cand, lab, size, n0)
-    return _choose_other(logw, n_cand, current, u, _bond_uniform(key, n_edges))
-
-
-@njit(cache=True, inline="always")
-def _apply(obj, size, queue, n0, lab, target):
-    """Move V0 (``queue[:n0]``, now in object ``lab``) to ``target`` (-1: alone).
+def _apply(st, n0, lab, target):
+    """Move V0 (``st[_QUEUE, :n0]``, now in object ``lab``) to ``target`` (-1: alone).
 
     Returns the id V0 now holds, or -1 when nothing changed.
     """
     if target == -1:
-        if size[lab] == n0:
+        if st[_SIZE, lab] == n0:
             return -1
         target = 0
-        while size[target] != 0:
+        while st[_SIZE, target] != 0:
             target += 1
     elif target == lab:
         return -1
     for a in range(n0):
-        obj[queue[a]] = target
-    size[target] += n0
-    size[lab] -= n0
+        x = st[_QUEUE, a]
+        _unlink(st, x)
+        _link(st, x, target)
     return target
 
 
 @njit(cache=True)
-def _sizes(obj):
-    size = np.zeros(obj.shape[0], dtype=np.int64)
-    for v in range(obj.shape[0]):
-        size[obj[v]] += 1
-    return size
+def _advance(st, fl, vs, keys, us, ptr, nbr, eid, qs, l1qs, mix, lo, picks, log):
+    """Run ``len(vs)`` SW-cut steps on the state ``st`` in place.
 
-
-@njit(cache=True)
-def _run(obj, vs, keys, us, ptr, nbr, eid, q, l1q, lo, picks, log_ptr, log_v, log_to, pos):
-    """Run ``len(vs)`` SW-cut steps on ``obj`` in place, logging every move.
-
-    Step ``t`` appends the moved segments to ``log_v[log_ptr[t]:log_ptr[t + 1]]`` and the id they
-    took to ``log_to[t]`` (nothing moved: an empty range). ``log_v`` grows as needed; ``pos`` is
-    its used length on entry. Returns ``(log_v, pos)``.
+    Each step uses the bond set ``qs[1]`` (with its ``l1qs[1]``) when ``splitmix64(key, E + 1)
+    < mix``, else ``qs[0]``: a mixture of two kernels, each in detailed balance with the law,
+    chosen independently of the state. With ``log = (log_ptr, log_v, log_to, pos)`` (arrays of
+    ``len(vs) + 1``, a growable buffer and ``len(vs)``; ``pos`` the used length of ``log_v``),
+    step ``t`` appends the segments it moved to ``log_v[log_ptr[t]:log_ptr[t + 1]]`` and the id
+    they took to ``log_to[t]`` (nothing moved: an empty range and -1); pass ``log_ptr`` of
+    length 0 to keep no log. Returns ``(log_v, pos)``.
     """
-    m = obj.shape[0]
-    size = _sizes(obj)
-    mark = np.zeros(m, dtype=np.int64)
-    adj = np.zeros(m, dtype=np.int64)
-    queue = np.empty(m, dtype=np.int64)
-    cand = np.empty(m + 1, dtype=np.int64)
-    logw = np.empty(m + 1, dtype=np.float64)
-    acc = np.empty(m, dtype=np.float64)
-    cut = np.empty(m, dtype=np.float64)
+    log_ptr, log_v, log_to, pos = log
+    logging = log_ptr.shape[0] > 0
+    n_edges = qs.shape[1]
     mask = np.zeros(1, dtype=np.bool_)
-    stamp = 1
     for t in range(vs.shape[0]):
         v = vs[t]
-        lab = obj[v]
-        n0, n_cand = _options(
-            obj,
-            size,
-            v,
-            keys[t],
-            mask,
-            False,
-            ptr,
-            nbr,
-            eid,
-            q,
-            l1q,
-            lo,
-            mark,
-            stamp,
-            queue,
-            cand,
-            logw,
-            acc,
-            cut,
-            adj,
-            picks,
-        )
-        stamp += 2
-        log_ptr[t] = pos
-        log_to[t] = -1
+        key = keys[t]
+        lab = st[_OBJ, v]
+        row = _bond_row(key, n_edges, mix)
+        n0, n_cand = _options(st, fl, v, key, mask, False, ptr, nbr, eid, qs, l1qs, row, lo, picks)
+        if logging:
+            log_ptr[t] = pos
+            log_to[t] = -1
         if n_cand == 0:
             continue
-        c = _pick(logw, cand, n_cand, lab, size, n0, keys[t], us[t], q.shape[0])
-        moved = _apply(obj, size, queue, n0, lab, cand[c])
-        if moved < 0:
+        current = _current(st, n_cand, lab, n0)
+        c = _choose_other(fl, n_cand, current, us[t], _bond_uniform(key, n_edges))
+        moved = _apply(st, n0, lab, st[_CAND, c])
+        if moved < 0 or not logging:
             continue
         if pos + n0 > log_v.shape[0]:
             grown = np.empty(2 * log_v.shape[0] + n0, dtype=log_v.dtype)
             grown[:pos] = log_v[:pos]
             log_v = grown
         for a in range(n0):
-            log_v[pos + a] = queue[a]
+            log_v[pos + a] = st[_QUEUE, a]
         pos += n0
         log_to[t] = moved
-    log_ptr[vs.shape[0]] = pos
+    if logging:
+        log_ptr[vs.shape[0]] = pos
     return log_v, pos
 
 
 @njit(cache=True)
 def _canonical_row(obj, out):
     """Labels of one id row: every segment labelled by the smallest member of its object."""
-    m = obj.shape[0]
+    m = out.shape[0]
     low = np.full(m, m, dtype=np.int64)
     for v in range(m):
         if v < low[obj[v]]:
@@ -344,45 +352,20 @@ def _move_options(obj, v, mask, ptr, nbr, eid, q, l1q, lo):
     ``states`` (n_cand, m) the canonical labels after each.
     """
     m = obj.shape[0]
-    size = _sizes(obj)
-    mark = np.zeros(m, dtype=np.int64)
-    adj = np.zeros(m, dtype=np.int64)
-    queue = np.empty(m, dtype=np.int64)
-    cand = np.empty(m + 1, dtype=np.int64)
-    logw = np.empty(m + 1, dtype=np.float64)
-    acc = np.empty(m, dtype=np.float64)
-    cut = np.empty(m, dtype=np.float64)
+    st = _new_state(obj)
+    fl = np.zeros((2, m + 1), dtype=np.float64)
     picks = np.zeros(eid.shape[0], dtype=np.int64)
-    n0, n_cand = _options(
-        obj,
-        size,
-        v,
-        np.uint64(0),
-        mask,
-        True,
-        ptr,
-        nbr,
-        eid,
-        q,
-        l1q,
-        lo,
-        mark,
-        1,
-        queue,
-        cand,
-        logw,
-        acc,
-        cut,
-        adj,
-        picks,
-    )
+    qs = q.reshape(1, -1)
+    l1qs = l1q.reshape(1, -1)
+    key = np.uint64(0)
+    n0, n_cand = _options(st, fl, v, key, mask, True, ptr, nbr, eid, qs, l1qs, 0, lo, picks)
     prob = np.zeros(n_cand, dtype=np.float64)
     states = np.empty((n_cand, m), dtype=np.int64)
     lab = obj[v]
     if n_cand:
-        current = _current(cand, n_cand, lab, size, n0)
-        top = logw[:n_cand].max()
-        w = np.exp(logw[:n_cand] - top)
+        current = _current(st, n_cand, lab, n0)
+        logw = fl[_LOGW, :n_cand]
+        w = np.exp(logw - logw.max())
         rest = w.sum() - w[current]
         for c in range(n_cand):
             if c != current and rest > 0.0:
@@ -390,147 +373,37 @@ def _move_options(obj, v, mask, ptr, nbr, eid, q, l1q, lo):
                 prob[c] = w[c] / rest * min(1.0, rest / without)
         prob[current] = 1.0 - (prob.sum() - prob[current])
     for c in range(n_cand):
-        trial = obj.copy()
-        trial_size = size.copy()
-        _apply(trial, trial_size, queue, n0, lab, cand[c])
-        _canonical_row(trial, states[c])
-    return queue[:n0].copy(), cand[:n_cand].copy(), prob, states
+        trial = st.copy()
+        _apply(trial, n0, lab, st[_CAND, c])
+        _canonical_row(trial[_OBJ], states[c])
+    return st[_QUEUE, :n0].copy(), st[_CAND, :n_cand].copy(), prob, states
 
 
 @njit(cache=True)
-def _steps(
-    obj,
-    size,
-    vs,
-    keys,
-    us,
-    ptr,
-    nbr,
-    eid,
-    q,
-    l1q,
-    lo,
-    picks,
-    mark,
-    adj,
-    queue,
-    cand,
-    logw,
-    acc,
-    cut,
-    stamp,
-):
-    """Apply the steps ``vs, keys, us`` to ``obj`` / ``size`` in place without logging;
-    returns the next free stamp."""
-    mask = np.zeros(1, dtype=np.bool_)
-    for t in range(vs.shape[0]):
-        v = vs[t]
-        lab = obj[v]
-        n0, n_cand = _options(
-            obj,
-            size,
-            v,
-            keys[t],
-            mask,
-            False,
-            ptr,
-            nbr,
-            eid,
-            q,
-            l1q,
-            lo,
-            mark,
-            stamp,
-            queue,
-            cand,
-            logw,
-            acc,
-            cut,
-            adj,
-            picks,
-        )
-        stamp += 2
-        if n_cand:
-            c = _pick(logw, cand, n_cand, lab, size, n0, keys[t], us[t], q.shape[0])
-            _apply(obj, size, queue, n0, lab, cand[c])
-    return stamp
-
-
-@njit(cache=True)
-def _coupled_burn_in(a, b, vs, keys, us, block, ptr, nbr, eid, q, l1q, lo):
-    """Run the chains ``a`` and ``b`` (object ids, in place) with the same random numbers,
+def _coupled_burn_in(a, b, vs, keys, us, block, ptr, nbr, eid, qs, l1qs, mix, lo):
+    """Run the chains of the states ``a`` and ``b`` (in place) with the same random numbers,
     comparing their compositions every ``block`` steps.
 
     Returns the steps taken when they first agree at a check, or -1 when they have not met
     after ``len(vs)`` steps.
     """
     m = ptr.shape[0] - 1
-    size_a = _sizes(a)
-    size_b = _sizes(b)
-    mark_a = np.zeros(m, dtype=np.int64)
-    mark_b = np.zeros(m, dtype=np.int64)
-    adj_a = np.zeros(m, dtype=np.int64)
-    adj_b = np.zeros(m, dtype=np.int64)
-    queue = np.empty(m, dtype=np.int64)
-    cand = np.empty(m + 1, dtype=np.int64)
-    logw = np.empty(m + 1, dtype=np.float64)
-    acc = np.empty(m, dtype=np.float64)
-    cut = np.empty(m, dtype=np.float64)
+    fl = np.zeros((2, m + 1), dtype=np.float64)
     picks = np.zeros(eid.shape[0], dtype=np.int64)
+    none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), picks, 0)
     la = np.empty(m, dtype=np.int64)
     lb = np.empty(m, dtype=np.int64)
-    stamp_a = 1
-    stamp_b = 1
     t = 0
     while t < vs.shape[0]:
         stop = min(t + block, vs.shape[0])
-        stamp_a = _steps(
-            a,
-            size_a,
-            vs[t:stop],
-            keys[t:stop],
-            us[t:stop],
-            ptr,
-            nbr,
-            eid,
-            q,
-            l1q,
-            lo,
-            picks,
-            mark_a,
-            adj_a,
-            queue,
-            cand,
-            logw,
-            acc,
-            cut,
-            stamp_a,
-        )
-        stamp_b = _steps(
-            b,
-            size_b,
-            vs[t:stop],
-            keys[t:stop],
-            us[t:stop],
-            ptr,
-            nbr,
-            eid,
-            q,
-            l1q,
-            lo,
-            picks,
-            mark_b,
-            adj_b,
-            queue,
-            cand,
-            logw,
-            acc,
-            cut,
-            stamp_b,
-        )
+        for st in (a, b):
+            _advance(
+                st, fl, vs[t:stop], keys[t:stop], us[t:stop], ptr, nbr, eid, qs, l1qs, mix, lo,
+                picks, none,
+            )  # fmt: skip
         t = stop
-        _canonical_row(a, la)
-        _canonical_row(b, lb)
+        _canonical_row(a[_OBJ], la)
+        _canonical_row(b[_OBJ], lb)
         same = True
         for v in range(m):
             if la[v] != lb[v]:

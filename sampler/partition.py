@@ -26,9 +26,16 @@ The move (Barbu & Zhu, "Generalizing Swendsen-Wang to sampling arbitrary posteri
 probabilities", PAMI 2005, their SW-cut with the posterior-weighted label choice). From ``h``:
 
 1. pick a segment ``v`` uniformly; inside the object of ``v`` turn every candidate connection
-   "on" with probability ``q_e = 1/4 + p_ij / 2`` independently (any fixed ``q`` in (0, 1)
-   keeps the law; this one mixed best of those measured on 12-40-segment graphs, BENCHMARKS.md);
-   the component of ``v`` in the "on" connections is the moved cluster ``V0``;
+   "on" with probability ``q_e`` independently (any fixed ``q`` in (0, 1) keeps the law); the
+   component of ``v`` in the "on" connections is the moved cluster ``V0``. The bonds are
+   ``q_e = 1/4 + p_ij / 2`` in a step with probability ``1 - SMALL_BONDS_SHARE`` and
+   ``q_e = SMALL_BONDS`` otherwise, chosen independently of the state: a mixture of two
+   kernels that each keep the law. The first mixed best of the single rules measured on the
+   coupled 40-patch graph, where objects are small; on decision graphs with large confident
+   objects its clusters are large, most of its moves are blocked (step 2) and an indicator
+   that never changes is re-decided rarely (its ESS is the count of re-decisions,
+   :mod:`sampler.ess`): there the small clusters of the second cut the steps per unit of ESS
+   by 10-300 times (BENCHMARKS.md);
 2. if the rest of ``v``'s object would not be connected in the candidate graph, keep ``h``;
 3. otherwise the options are the compositions ``X`` where ``V0`` joins one of the objects
    next to it (the rest of its own object is one of them) or is an object of its own; one of
@@ -88,6 +95,15 @@ COUPLING_CAP = 2**17
 """The coupled start gives up (``burn_in_met=False``) after this many steps."""
 
 
+SMALL_BONDS = 0.2
+"""Bond probability of every connection in the small-cluster kernel of the mixture."""
+
+SMALL_BONDS_SHARE = 0.3
+"""Probability that a step uses the small-cluster bonds instead of :func:`bond_probabilities`."""
+
+HORIZON_MARGIN = 1.15
+"""How far past the proportional prediction of :func:`next_horizon` the next look is."""
+
 _THIN_PER_SEGMENT = 1
 """The ESS observes every ``_THIN_PER_SEGMENT * m``-th state of an m-segment group (its
 estimate is the same as from every 10th state on the coupled 40-patch graph, at a tenth of the
@@ -101,6 +117,14 @@ def bond_probabilities(group: GroupGraph) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(q), np.ascontiguousarray(np.log1p(-q))
 
 
+def bond_sets(group: GroupGraph) -> tuple[np.ndarray, np.ndarray]:
+    """The two bond sets of the mixture kernel, ``(qs, log(1 - qs))`` of shape (2, E): row 0
+    :func:`bond_probabilities`, row 1 the small-cluster bonds ``SMALL_BONDS``."""
+    q, _ = bond_probabilities(group)
+    qs = np.ascontiguousarray(np.stack([q, np.full_like(q, SMALL_BONDS)]))
+    return qs, np.log1p(-qs)
+
+
 def draw_moves(rng: np.random.Generator, n_segments: int, n_steps: int) -> tuple[np.ndarray, ...]:
     """Random numbers of ``n_steps`` SW-cut steps: ``(v, key, u)`` (segment, bond key, uniform)."""
     v = rng.integers(0, n_segments, size=n_steps, dtype=np.int64)
@@ -110,22 +134,34 @@ def draw_moves(rng: np.random.Generator, n_segments: int, n_steps: int) -> tuple
 
 
 class _Chain:
-    """A group's SW-cut chain with its move log (states are replayed from it on demand)."""
+    """A group's SW-cut chain with its move log (states are replayed from it on demand).
+
+    ``q`` (E,) replaces the mixture by one bond set (``mix = 0``); by default the steps mix
+    :func:`bond_sets` with weight ``SMALL_BONDS_SHARE`` on the small-cluster set.
+    """
 
     def __init__(self, group: GroupGraph, start: np.ndarray, q: np.ndarray | None = None) -> None:
         self.group = group
         if q is None:
-            self.q, self.l1q = bond_probabilities(group)
+            self.qs, self.l1qs = bond_sets(group)
+            self.mix = SMALL_BONDS_SHARE
         else:
-            self.q = np.ascontiguousarray(q, dtype=np.float64)
-            self.l1q = np.log1p(-self.q)
+            self.qs = np.ascontiguousarray(np.stack([q, q]), dtype=np.float64)
+            self.l1qs = np.log1p(-self.qs)
+            self.mix = 0.0
         self.start = np.ascontiguousarray(start, dtype=np.int64)
-        self.obj = self.start.copy()
+        self.state = _swc._new_state(self.start)
+        self.fl = np.zeros((2, self.start.shape[0] + 1), dtype=np.float64)
         self.picks = np.zeros(group.n_edges, dtype=np.int64)
         self.log_ptr = np.zeros(1, dtype=np.int64)
         self.log_to = np.zeros(0, dtype=np.int64)
         self.log_v = np.zeros(1024, dtype=np.int64)
         self.used = 0
+
+    @property
+    def obj(self) -> np.ndarray:
+        """The current object ids (m,)."""
+        return self.state[_swc._OBJ, : self.start.shape[0]].copy()
 
     @property
     def n_steps(self) -> int:
@@ -135,9 +171,9 @@ class _Chain:
         g = self.group
         ptr = np.empty(v.shape[0] + 1, dtype=np.int64)
         to = np.empty(v.shape[0], dtype=np.int64)
-        self.log_v, self.used = _swc._run(
-            self.obj, v, key, u, g.ptr, g.nbr, g.eid, self.q, self.l1q, g.log_odds,
-            self.picks, ptr, self.log_v, to, self.used,
+        self.log_v, self.used = _swc._advance(
+            self.state, self.fl, v, key, u, g.ptr, g.nbr, g.eid, self.qs, self.l1qs, self.mix,
+            g.log_odds, self.picks, (ptr, self.log_v, to, self.used),
         )  # fmt: skip
         self.log_ptr = np.concatenate([self.log_ptr[:-1], ptr])
         self.log_to = np.concatenate([self.log_to, to])
@@ -160,11 +196,14 @@ def sample_group(
 ) -> tuple[np.ndarray, GroupStats]:
     """Algorithm 2's loop on one group under the partition law; returns (delta, stats).
 
-    A burn-in replaces CFTP (:func:`burn_in`); then the horizon doubles until the minimum ESS
-    over the group's connection indicators ``[i, j in one object]`` reaches ``n_ess`` (and
+    A burn-in replaces CFTP (:func:`burn_in`); then the chain runs until the minimum ESS over
+    the group's connection indicators ``[i, j in one object]`` reaches ``n_ess`` (and
     ``n_particles`` states exist) or ``t_max`` states were generated, or (with a ``deadline``, a
-    ``perf_counter`` value) the next doubling is predicted to end past it. Pruning is
-    Algorithm 2's.
+    ``perf_counter`` value) the next stretch is predicted to end past it. The ESS is looked at
+    first after ``max(n_particles, 2 * burn-in)`` states, then after each stretch that
+    :func:`next_horizon` predicts will reach the target (Algorithm 2 doubles from its CFTP
+    horizon, which this law has not; its looks at the ESS would cost 2 times the last one).
+    Pruning is Algorithm 2's.
     """
     m = group.segments.shape[0]
     t0 = time.perf_counter()
@@ -173,12 +212,11 @@ def sample_group(
     chain = _Chain(group, start)  # h_1: the state after the burn-in
     thin = max(1, _THIN_PER_SEGMENT * m)
     t = 1
-    horizon = max(2, burn)
+    target = min(max(n_particles, 2 * burn), t_max)
     ess_min = 0.0
     budget_stop = False
     t_loop = time.perf_counter()
-    while (ess_min < n_ess or t < n_particles) and t < t_max:
-        target = min(horizon, t_max)
+    while True:
         if deadline is not None and t >= n_particles:
             spent = time.perf_counter() - t_loop
             if time.perf_counter() + spent * (target - t) / t > deadline:
@@ -186,10 +224,11 @@ def sample_group(
                 break
         chain.run(*draw_moves(rng, m, target - t))
         t = target
-        horizon *= 2
-        if t >= n_particles or t >= t_max:
-            _, observed = chain.states(np.arange(0, t, thin))
-            ess_min = float(indicator_ess(observed, chain.picks).min())
+        _, observed = chain.states(np.arange(0, t, thin))
+        ess_min = float(indicator_ess(observed, chain.picks).min())
+        if ess_min >= n_ess or t >= t_max:
+            break
+        target = min(next_horizon(t, ess_min, n_ess), t_max)
     keep = (np.arange(n_particles, dtype=np.int64) * t) // n_particles
     _, particles = chain.states(keep)
     stats = GroupStats(
@@ -210,6 +249,18 @@ def sample_group(
     return particles, stats
 
 
+def next_horizon(t: int, ess_min: float, n_ess: int) -> int:
+    """The states to have before the next look at the ESS, from ``t`` states of minimum ESS
+    ``ess_min``: the ESS grows in proportion to the states, so ``HORIZON_MARGIN * t * n_ess /
+    ess_min``, within ``[1.25 t, 4 t]``. A look costs in proportion to ``t`` (the replay and
+    the ESS of every indicator), so looks closer than 1.25 t cost more than they save, and
+    growing by up to 4 t while the ESS is far below the target makes all looks together cost
+    at most 1.33 times the last one (doubling: 2 times).
+    """
+    factor = 4.0 if ess_min <= 0.0 else HORIZON_MARGIN * n_ess / ess_min
+    return int(t * min(4.0, max(1.25, factor)))
+
+
 def burn_in(group: GroupGraph, rng: np.random.Generator, cap: int) -> tuple[np.ndarray, int, bool]:
     """The start of a group's chain: ``(state, steps discarded, met)``.
 
@@ -221,25 +272,26 @@ def burn_in(group: GroupGraph, rng: np.random.Generator, cap: int) -> tuple[np.n
     sample: it is a start after a burn-in whose length was measured on the group itself.
     """
     m = group.segments.shape[0]
-    q, l1q = bond_probabilities(group)
+    qs, l1qs = bond_sets(group)
     least = BURN_IN_MIN_PER_SEGMENT * m
     cap = max(cap, least)
-    apart = np.arange(m, dtype=np.int64)
-    together = np.zeros(m, dtype=np.int64)
+    apart = _swc._new_state(np.arange(m, dtype=np.int64))
+    together = _swc._new_state(np.zeros(m, dtype=np.int64))
     done, block, met = 0, least, False
     while done < cap and not met:  # blocks of doubling length, so small groups draw little
         block = min(block, cap - done)
         v, key, u = draw_moves(rng, m, block)
-        args = (group.ptr, group.nbr, group.eid, q, l1q, group.log_odds)
+        args = (group.ptr, group.nbr, group.eid, qs, l1qs, SMALL_BONDS_SHARE, group.log_odds)
         steps = _swc._coupled_burn_in(apart, together, v, key, u, m, *args)
         met = steps >= 0
         done += steps if met else block
         block *= 2
+    start = apart[_swc._OBJ, :m].copy()
     if done < least:  # met early: the two chains are one from here
-        chain = _Chain(group, apart)
+        chain = _Chain(group, start)
         chain.run(*draw_moves(rng, m, least - done))
-        apart, done = chain.obj, least
-    return np.ascontiguousarray(apart), int(done), bool(met)
+        start, done = chain.obj, least
+    return start, int(done), bool(met)
 
 
 # --- public, validated entry points ------------------------------------------------------------
@@ -384,7 +436,7 @@ def swc_chain(
     ids = np.arange(n, dtype=np.int64) if start is None else _as_partition(start, n, graph)
     if n == 0 or n_steps == 0:
         return np.tile(ids, (int(n_steps), 1))
-    chain = _Chain(graph.whole, ids, _as_bonds(bonds, graph.whole)[0])
+    chain = _Chain(graph.whole, ids, None if bonds is None else _as_bonds(bonds, graph.whole)[0])
     chain.run(*draw_moves(rng, n, int(n_steps)))
     labels, _ = chain.states(np.arange(1, int(n_steps) + 1))
     return labels

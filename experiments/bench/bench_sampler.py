@@ -438,8 +438,10 @@ def laws_markdown(rows: list[dict], command: str) -> str:
 BOND_RULES = {
     "q = p": lambda p: p,
     "q = 1/2": lambda p: np.full_like(p, 0.5),
-    "q = 1/4 + p/2 (shipped)": lambda p: 0.25 + 0.5 * p,
+    "q = 1/4 + p/2": lambda p: 0.25 + 0.5 * p,
+    "mixture: q = 1/4 + p/2, q = 0.2 in 30% of steps (shipped)": None,
 }
+"""Bond rules ``--laws`` compares (None: the shipped mixture of :mod:`sampler.partition`)."""
 
 
 def bench_bonds(seeds: int, steps: int = 300_000) -> list[dict]:
@@ -467,7 +469,7 @@ def bench_bonds(seeds: int, steps: int = 300_000) -> list[dict]:
             per_ess = []
             for seed in range(seeds):
                 rng = np.random.default_rng(seed)
-                q = np.clip(f(p), 0.01, 0.99)
+                q = None if f is None else np.clip(f(p), 0.01, 0.99)
                 chain = _Chain(group, np.arange(n), q)
                 chain.run(*draw_moves(rng, n, 20 * n * n))
                 chain = _Chain(group, chain.obj, q)

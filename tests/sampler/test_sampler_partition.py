@@ -33,7 +33,7 @@ from sampler_reference import (
     transition_matrix,
 )
 
-from sampler import SamplerConfig, _swc, sample_compositions
+from sampler import SamplerConfig, _swc, partition, sample_compositions
 from sampler.graph import prepare_graph
 from sampler.partition import partition_log_weight, swc_chain, swc_moves
 from sampler.synthetic import pair_probabilities, planar_graph
@@ -280,3 +280,62 @@ def test_bad_t_max_and_budget_are_rejected():
     assert SamplerConfig().budget is None
     with pytest.raises(ValueError, match=r"time_budget=-3.0 must be a positive"):
         SamplerConfig.from_string("t_max=auto,time_budget=-3")
+
+
+def test_the_member_lists_follow_the_moves_of_a_long_run():
+    # The kernel keeps every object's members as a linked list and reads the move weights off
+    # it: after thousands of moves each list must hold exactly the segments of its id.
+    rng = np.random.default_rng(5)
+    edges, prob = _cyclic(rng, 9, 14)
+    group = prepare_graph(9, edges, prob).whole
+    chain = partition._Chain(group, np.arange(9))
+    chain.run(*partition.draw_moves(rng, 9, 5000))
+    assert (chain.log_to >= 0).sum() > 500  # it moved
+    st = chain.state
+    obj = st[_swc._OBJ, :9]
+    for b in range(9):
+        members, before, x = [], -1, st[_swc._HEAD, b]
+        while x >= 0:
+            assert st[_swc._PREV, x] == before
+            members.append(int(x))
+            before, x = x, st[_swc._NEXT, x]
+        assert sorted(members) == np.flatnonzero(obj == b).tolist()
+        assert st[_swc._SIZE, b] == len(members)
+    labels, _ = chain.states(np.array([5000]))
+    low = {int(b): int(np.flatnonzero(obj == b).min()) for b in set(obj.tolist())}
+    assert labels[0].tolist() == [low[int(b)] for b in obj]
+
+
+def test_the_next_look_at_the_ess_is_predicted_from_its_growth():
+    # ESS grows in proportion to the states: 1.15 * 1000 * 200 / 100 = 2300 states, bounded
+    # to [1.25 t, 4 t].
+    assert partition.next_horizon(1000, 100.0, 200) == 2300
+    assert partition.next_horizon(1000, 190.0, 200) == 1250
+    assert partition.next_horizon(1000, 10.0, 200) == 4000
+    assert partition.next_horizon(1000, 0.0, 200) == 4000
+
+
+def test_the_mixture_uses_the_small_bonds_in_its_share_of_steps():
+    # Every step's cluster comes from one bond set, chosen from its key: with all bonds of the
+    # second set near 0 and of the first near 1, a step moves the whole object or the single
+    # segment, the single one in about 30% of the steps.
+    rng = np.random.default_rng(8)
+    edges, prob = _cyclic(rng, 6, 8)
+    group = prepare_graph(6, edges, prob).whole
+    qs = np.stack([np.full(len(edges), 1 - 1e-12), np.full(len(edges), 1e-12)])
+    st = _swc._new_state(np.zeros(6, dtype=np.int64))  # one object
+    v, key, u = partition.draw_moves(rng, 6, 400)
+    fl = np.zeros((2, 7))
+    picks = np.zeros(len(edges), dtype=np.int64)
+    mask = np.zeros(1, dtype=np.bool_)
+    sizes = []
+    for t in range(400):
+        row = _swc._bond_row(key[t], len(edges), 0.3)
+        n0, _ = _swc._options(
+            st.copy(), fl, v[t], key[t], mask, False, group.ptr, group.nbr, group.eid, qs,
+            np.log1p(-qs), row, group.log_odds, picks,
+        )  # fmt: skip
+        sizes.append((row, n0))
+    assert {n0 for row, n0 in sizes if row == 0} == {6}
+    assert {n0 for row, n0 in sizes if row == 1} == {1}
+    assert 0.22 < np.mean([row for row, _ in sizes]) < 0.38
