@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from agents._height_kernels import highest_per_cell, median3x3
 from agents.belief import Belief, Frame
 from agents.fixtures import fixture_points, fixture_surface
 from agents.grasp import (
@@ -66,7 +67,7 @@ and the 80 mm a crop reaches beyond a grasp centre."""
 ABOVE_TABLE = 0.005
 """Cells lower than this (metres) are the table (as ``agents.belief``'s points)."""
 
-SMOOTH = 3
+SMOOTH = 3  # agents._height_kernels.median3x3
 """The height map is median-filtered over SMOOTH x SMOOTH cells: the depth noise (1.5 mm
 standard deviation on the table, measured on a default pile) would otherwise break a brick's
 top into pieces at :data:`STEP`."""
@@ -178,30 +179,32 @@ def height_map(depth: np.ndarray, camera: Mapping[str, Any]) -> HeightMap:
     """
     from perception import backproject
 
-    pts = backproject(depth, camera).reshape(-1, 3).astype(np.float64)
-    pts = pts[np.isfinite(pts[:, 2]) & (pts[:, 2] > -ABOVE_TABLE)]
-    return height_map_from_points(pts)
+    pts = backproject(depth, camera).reshape(-1, 3)
+    return _height_map(highest_per_cell(pts, _MAP_ORIGIN, HEIGHT_CELL, _MAP_CELLS, -ABOVE_TABLE))
 
 
 def height_map_from_points(points: np.ndarray) -> HeightMap:
     """The height map of (m, 3) table-frame points (highest per cell; empty cells filled from
     the nearest cell with a point, 0 when there is none)."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    n = int(round(2 * MAP_HALF / HEIGHT_CELL))
-    origin = np.array([-MAP_HALF, -MAP_HALF])
-    idx = np.floor((pts[:, :2] - origin) / HEIGHT_CELL).astype(np.int64)
-    keep = np.all((idx >= 0) & (idx < n), axis=1) & np.isfinite(pts[:, 2])
-    flat = idx[keep, 0] * n + idx[keep, 1]
-    top = np.full(n * n, -np.inf)
-    np.maximum.at(top, flat, pts[keep, 2])
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    return _height_map(highest_per_cell(pts, _MAP_ORIGIN, HEIGHT_CELL, _MAP_CELLS, -np.inf))
+
+
+_MAP_CELLS = int(round(2 * MAP_HALF / HEIGHT_CELL))
+_MAP_ORIGIN = np.array([-MAP_HALF, -MAP_HALF])
+
+
+def _height_map(top: np.ndarray) -> HeightMap:
+    """The :class:`HeightMap` of the highest point per cell (flat, -inf where none)."""
+    n, origin = _MAP_CELLS, _MAP_ORIGIN.copy()
     top = top.reshape(n, n)
     known = np.isfinite(top)
     if not known.any():
         return HeightMap(np.zeros((n, n)), known, origin)
     from scipy import ndimage  # here, not at import: scipy.ndimage costs every process ~0.3 s
 
-    _, (ni, nj) = ndimage.distance_transform_edt(~known, return_indices=True)
-    return HeightMap(ndimage.median_filter(top[ni, nj], size=SMOOTH), known, origin)
+    ni, nj = ndimage.distance_transform_edt(~known, return_distances=False, return_indices=True)
+    return HeightMap(median3x3(top[ni, nj]), known, origin)
 
 
 def top_surfaces(hmap: HeightMap) -> tuple[np.ndarray, int]:
@@ -253,11 +256,6 @@ class Candidates:
         return len(self.commands)
 
 
-def _cell_points(hmap: HeightMap, mask: np.ndarray) -> np.ndarray:
-    ix, iy = np.nonzero(mask)
-    return np.c_[hmap.centres(ix, iy), hmap.heights[ix, iy]]
-
-
 def _check_lines(max_spread: float, openings: tuple[float, ...]) -> None:
     """``ValueError`` for a non-positive ``max_spread`` or an opening outside the fingers'
     range."""
@@ -297,20 +295,37 @@ class Surface:
     near_fixed: np.ndarray
 
 
+def surface_cells(
+    hmap: HeightMap, labels: np.ndarray, above: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`surface_context` reads of a map, once for all its surfaces: the (m, 3)
+    points of the cells above the table or on a surface (in raster order), their labels and
+    whether each is above the table."""
+    ix, iy = np.nonzero(above | (labels > 0))
+    return np.c_[hmap.centres(ix, iy), hmap.heights[ix, iy]], labels[ix, iy], above[ix, iy]
+
+
 def surface_context(
-    hmap: HeightMap, labels: np.ndarray, lab: int, above: np.ndarray, fixed: np.ndarray
+    hmap: HeightMap,
+    labels: np.ndarray,
+    lab: int,
+    above: np.ndarray,
+    fixed: np.ndarray,
+    cells: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> Surface:
     """Top surface ``lab`` of a height map as :func:`grasp_candidates` frames it: footprint,
     top, grasp height, own cells, the others near it and the obstacle points near it
-    (``above``: the known cells above the table; ``fixed``: (j, 3) obstacle points)."""
-    mine = labels == lab
-    own = _cell_points(hmap, mine)
+    (``above``: the known cells above the table; ``fixed``: (j, 3) obstacle points;
+    ``cells``: the map's :func:`surface_cells`, made when ``None``)."""
+    points, cell_labels, cell_above = surface_cells(hmap, labels, above) if cells is None else cells
+    mine = cell_labels == lab
+    own = points[mine]
     centre, spread, length, yaw = _footprint(own[:, :2])
     spread, length = spread + hmap.cell, length + hmap.cell
     top = float(np.percentile(own[:, 2], _TOP_PERCENTILE))
     bottom = float(np.percentile(own[:, 2], 100.0 - _TOP_PERCENTILE))
     z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
-    others = _cell_points(hmap, above & ~mine)
+    others = points[cell_above & ~mine]
     others = others[np.linalg.norm(others[:, :2] - centre, axis=1) < _NEAR + length / 2]
     rel = others[:, :2] - centre
     along = np.abs(rel @ np.array([np.cos(yaw), np.sin(yaw)]))
@@ -360,8 +375,9 @@ def grasp_candidates(
     fixed = np.zeros((0, 3)) if obstacles is None else np.asarray(obstacles, np.float64)
     sweeps = [finger_sweep(float(o)) for o in openings]
     commands, pose_of, poses, surfaces, scalars = [], [], [], [], []
+    cells = surface_cells(hmap, labels, above)
     for lab in range(1, count + 1):
-        surface = surface_context(hmap, labels, lab, above, fixed)
+        surface = surface_context(hmap, labels, lab, above, fixed, cells)
         centre, spread, length, yaw = surface.centre, surface.spread, surface.length, surface.yaw
         z, top, own, others, near_fixed = (
             surface.z, surface.top, surface.own, surface.others, surface.near_fixed

@@ -34,6 +34,7 @@ from agents.detector import (
     grasp_crops,
     height_map,
     load_detector,
+    surface_cells,
     surface_context,
     top_surfaces,
 )
@@ -128,8 +129,9 @@ def pose_scalars(
             ii, jj = np.nonzero(win)
             k = int(np.argmin(np.maximum(np.abs(ii + i0 - i), np.abs(jj + j0 - j))))
             lab_of[p] = win[ii[k], jj[k]]
+    cells = surface_cells(hmap, labels, above)
     contexts = {
-        lab: surface_context(hmap, labels, lab, above, fixed)
+        lab: surface_context(hmap, labels, lab, above, fixed, cells)
         for lab in sorted(set(lab_of.tolist()) - {0})
     }
     every_above = None
@@ -146,8 +148,7 @@ def pose_scalars(
             groups, top = [s.others, s.own], s.top
         else:
             if every_above is None:
-                ix, iy = np.nonzero(above)
-                every_above = np.c_[hmap.centres(ix, iy), hmap.heights[ix, iy]]
+                every_above = cells[0][cells[2]]
             spread, length, top = 0.0, 0.0, float(action[2])
             groups = [every_above, np.zeros((0, 3))]
         # One pass for every opening: agents.hand's values of FingerSweep.min_clearance, bit

@@ -323,3 +323,44 @@ def test_shipped_detector_loads_for_this_crop():
     assert meta["image_size"] == [480, 640] and meta["crop_size"] == CROP_SIZE
     assert 0.0 <= agent.threshold < 0.5
     assert meta["report"]["held_out"]["n"] > 0
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 5), (2, 2), (7, 3), (12, 11)])
+def test_median_kernel_is_scipys_median_filter(shape):
+    from scipy import ndimage
+
+    from agents._height_kernels import median3x3
+
+    rng = np.random.default_rng(sum(shape))
+    for values in (rng.standard_normal(shape), rng.integers(0, 3, shape).astype(np.float64)):
+        assert np.array_equal(median3x3(values), ndimage.median_filter(values, size=3))
+
+
+def _highest_reference(pts: np.ndarray, n: int) -> np.ndarray:
+    """np.maximum.at of the finite points' z over the cells in range (-inf elsewhere)."""
+    top = np.full(n * n, -np.inf)
+    idx = np.floor((pts[:, :2] + MAP_HALF) / HEIGHT_CELL).astype(np.int64)
+    keep = np.all((idx >= 0) & (idx < n), axis=1) & np.isfinite(pts[:, 2])
+    np.maximum.at(top, idx[keep, 0] * n + idx[keep, 1], pts[keep, 2])
+    return top
+
+
+def test_height_map_kernel_is_the_highest_point_per_cell():
+    from agents._height_kernels import highest_per_cell
+    from agents.detector import height_map_from_points
+
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-0.45, 0.45, (4000, 3))  # some beyond MAP_HALF
+    pts[:500, :2] = np.round(pts[:500, :2], 2)  # many points per cell, some on cell edges
+    pts[::17, 2] = np.nan
+    pts[::19, 2] = -np.inf
+    n, origin = int(round(2 * MAP_HALF / HEIGHT_CELL)), np.array([-MAP_HALF, -MAP_HALF])
+    top = _highest_reference(pts, n)
+    assert 2000 < np.isfinite(top).sum() < 3400  # cells of several points among them
+    assert np.array_equal(highest_per_cell(pts, origin, HEIGHT_CELL, n, -np.inf), top)
+    assert np.array_equal(height_map_from_points(pts).known.ravel(), np.isfinite(top))
+    # float32 points (as back-projected), those not above z_above left out
+    pts32 = pts.astype(np.float32)
+    wide = pts32.astype(np.float64)
+    high = _highest_reference(wide[~(wide[:, 2] <= 0.1)], n)
+    assert np.array_equal(highest_per_cell(pts32, origin, HEIGHT_CELL, n, 0.1), high)
