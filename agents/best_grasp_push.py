@@ -11,7 +11,8 @@ At each decision, over the belief's particles:
   nor 1), pushes along its long axis in both directions from beyond its end, with every travel
   of ``lengths``, at push-widest's height (``agents.push_widest.push_from_end``); kept when the
   action lies in BrickPile-v1's bounds, its travel ends inside the work area's x, y bounds and
-  the fingers neither come down on a patch nor meet a wall (``agents.push_value``).
+  the fingers do not come down on a patch or a wall; a push toward a wall is shortened to stop
+  short of it (``agents.push_value``).
 * ``V``: each push's value, the expected best grasp EU after seeing what it moved
   (``agents.push_value.PushValuer``: per composition, which objects it moves and so which
   compositions it rules out, and which grasps its new clearances make valid).
@@ -230,7 +231,7 @@ class BestGraspPush(BestGrasp):
                 continue
             n_valued += 1
             if best_v is None or v.value > best_v.value:
-                best, best_i, best_v = act, i, v
+                best, best_i, best_v = v.action, i, v
         n = len(cands) + len(pushes)
         grasp = _annotated(grasp, f"{len(pushes)} pushes ({n_valued} unblocked)", n)
         if best_v is None:

@@ -9,15 +9,16 @@ geometry, for every composition ``k`` of the belief's particles (:func:`push_mov
   line. A point ``h`` above ``z`` (``h`` > :data:`FINGERTIP`) is met when the grasp centre is
   :func:`front_reach` ``(h)`` short of it along ``u``. A patch or fixture point the fingers
   would come down on (within the front at the start, back to :data:`FINGER_TRAIL` behind the
-  centre) makes the push *blocked*: no candidate. A fixture point the front meets on the way
-  ends the travel there (the env's guarded move stops at a wall and lifts); a pushed brick is
-  not stopped by a wall in this model (its grasps then come out ``fixture_blocked``).
+  centre) makes the push *blocked*: no candidate. A push toward a wall is shortened to stop
+  :data:`WALL_MARGIN` before its front would meet it (the env's guarded move would stop there,
+  ``"collided"``); a pushed brick is not stopped by a wall in this model (its grasps then come
+  out ``fixture_blocked``).
 * A patch the front meets after a travel ``tau`` (the first one, and any other it meets on
   the way) belongs to one object of ``k``: that object moves by the rest of the travel
-  ``L - tau``, rigidly, along ``u``. So does every object
-  resting on a moved one (a patch joined by a graph edge to a moved patch and more than
-  :data:`REST_HEIGHT` above it), and every object a moved one runs into: a patch ahead of it
-  along ``u`` (the gap between their extents along ``u`` at least ``-TOUCH`` and less than the
+  ``L - tau``, rigidly, along ``u``. So does every object resting on a moved one (a patch
+  joined by a graph edge to a moved top surface, with points just above it:
+  :data:`REST_HEIGHT`), and every object a moved one runs into: a patch ahead of it along
+  ``u`` (the gap between their extents along ``u`` at least ``-TOUCH`` and less than the
   moved one's displacement) whose extent across ``u`` overlaps the moved one's by more than
   :data:`OVERLAP`; it moves by what is left of the displacement after the gap. (Bricks also
   turn and slip; here they translate.)
@@ -50,6 +51,7 @@ import numpy as np
 
 from agents.belief import Belief, _objects_of
 from agents.poses import (
+    STEEP_NORMAL_Z,
     PoseCandidates,
     PoseUtility,
     _pairs,
@@ -72,14 +74,20 @@ FINGER_TRAIL = 0.01
 """How far behind the grasp centre (m) the descending fingers reach (finger 1 trails; an
 assumption, not measured): a point there under the fingertips blocks the descent."""
 REST_HEIGHT = 0.01
-"""A patch joined by an edge to a lower patch whose median height is more than this (m) below
-its own rests on it: it moves when that one moves (a 2x4 brick is 19.2 mm tall)."""
+REST_NEAR = 0.006
+REST_STRIDE = 4
+"""A patch rests on a top surface (a patch no steeper than ``agents.poses.STEEP_NORMAL_Z``)
+it is joined to by a graph edge when one of its points lies within REST_NEAR (m) of one of
+that surface's horizontally and more than REST_HEIGHT (m) above it (a 2x4 brick is 19.2 mm
+tall): it moves when that one moves. Every REST_STRIDE-th point of each patch is compared."""
 TOUCH = 0.008
 """Two patches whose extents along the push overlap by at most this (m) are one ahead of the
 other (the sensor's edge noise at a shared boundary)."""
 OVERLAP = 0.005
 """A moved patch runs into a patch ahead of it when their extents across the push overlap by
 more than this (m)."""
+WALL_MARGIN = 0.005
+"""A push toward a wall stops this far (m) short of it (:func:`short_of_walls`)."""
 SAME_MOVE = 1e-4
 """Two compositions predict the same observation when every patch's displacement agrees to
 this (m): the camera cannot tell 0.1 mm apart."""
@@ -124,8 +132,9 @@ def compositions(belief: Belief) -> Compositions:
 
 @dataclass(frozen=True)
 class Scene:
-    """The belief's geometry a push reads: patch points and owners, fixture points, and which
-    patch rests on which (:data:`REST_HEIGHT`)."""
+    """The belief's geometry a push reads: patch points and owners, fixture points, which
+    patch rests on which (``rest_top[i]`` on ``rest_base[i]``, :data:`REST_HEIGHT`) and the
+    graph's edges."""
 
     points: np.ndarray
     owner: np.ndarray
@@ -138,16 +147,26 @@ class Scene:
 def scene_of(belief: Belief) -> Scene:
     """The :class:`Scene` of ``belief``."""
     every, owner, fixed = _segment_arrays(belief)
-    n = int(belief.graph.n_segments)
-    heights = np.array(
-        [np.median(every[owner == s, 2]) if np.any(owner == s) else np.nan for s in range(n)]
-    )
     edges = np.asarray(belief.graph.edges, dtype=np.int64).reshape(-1, 2)
-    dz = heights[edges[:, 0]] - heights[edges[:, 1]] if len(edges) else np.zeros(0)
-    up, down = dz > REST_HEIGHT, dz < -REST_HEIGHT
-    top = np.r_[edges[up, 0], edges[down, 1]]
-    base = np.r_[edges[up, 1], edges[down, 0]]
-    return Scene(every, owner, fixed, top, base, edges)
+    normals = np.asarray(belief.graph.normals, dtype=np.float64).reshape(-1, 3)
+    flat = np.abs(normals[:, 2]) >= STEEP_NORMAL_Z
+    points = [every[owner == s][::REST_STRIDE] for s in range(int(belief.graph.n_segments))]
+    top, base = [], []
+    for i, j in edges.tolist():
+        for a, b in ((i, j), (j, i)):
+            if flat[b] and _above(points[a], points[b]):
+                top.append(a)
+                base.append(b)
+    return Scene(every, owner, fixed, np.array(top, np.int64), np.array(base, np.int64), edges)
+
+
+def _above(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether some point of ``a`` lies within :data:`REST_NEAR` of a point of ``b``
+    horizontally and more than :data:`REST_HEIGHT` above it."""
+    if not len(a) or not len(b):
+        return False
+    near = np.sum((a[:, None, :2] - b[None, :, :2]) ** 2, axis=-1) < REST_NEAR**2
+    return bool(np.any(near & (a[:, None, 2] - b[None, :, 2] > REST_HEIGHT)))
 
 
 def _frame(points: np.ndarray, action: np.ndarray):
@@ -161,6 +180,23 @@ def _frame(points: np.ndarray, action: np.ndarray):
     h = points[:, 2] - z
     inside = (np.abs(c) <= FINGER_HALF_WIDTH) & (h > FINGERTIP)
     return t, c, inside, t - front_reach(h)
+
+
+def short_of_walls(scene: Scene, action: np.ndarray) -> np.ndarray | None:
+    """``action`` with its travel shortened so that the fingers' front stops
+    :data:`WALL_MARGIN` short of the first fixture point it would meet (the env's guarded move
+    would stop there as ``"collided"``), or None when that leaves no travel."""
+    if not len(scene.fixed):
+        return action
+    tf, _, inside_f, tau_f = _frame(scene.fixed, action)
+    limit = float(np.min(tau_f[inside_f & (tf > -FINGER_TRAIL)], initial=np.inf)) - WALL_MARGIN
+    if limit >= action[6]:
+        return action
+    if not limit > 0:
+        return None
+    out = np.array(action, dtype=np.float64)
+    out[6] = limit
+    return out
 
 
 def push_moves(scene: Scene, comps: Compositions, action: np.ndarray) -> np.ndarray | None:
@@ -231,11 +267,13 @@ def move_classes(disp: np.ndarray) -> list[np.ndarray]:
 @dataclass(frozen=True)
 class PushValue:
     """A push's prediction: ``value`` (:class:`PushValuer`), ``moved`` (the expected number
-    of patches it moves), ``classes`` (how many observations it can give)."""
+    of patches it moves), ``classes`` (how many observations it can give), ``action`` (the
+    push valued: the one asked for, its travel shortened at a wall)."""
 
     value: float
     moved: float
     classes: int
+    action: np.ndarray
 
 
 class PushValuer:
@@ -285,8 +323,10 @@ class PushValuer:
         return self.comps.weights[members] @ dense[cols[None, :], self._obj[members]]
 
     def value(self, action: np.ndarray) -> PushValue | None:
-        """The push's :class:`PushValue`, or None when it is blocked (:func:`push_moves`)."""
-        disp = push_moves(self.scene, self.comps, action)
+        """The :class:`PushValue` of ``action`` stopped short of the walls
+        (:func:`short_of_walls`), or None when it is blocked (:func:`push_moves`)."""
+        action = short_of_walls(self.scene, action)
+        disp = None if action is None else push_moves(self.scene, self.comps, action)
         if disp is None:
             return None
         u = np.array([np.cos(action[4]), np.sin(action[4])])
@@ -301,4 +341,4 @@ class PushValuer:
             dense = self._dense(row[:, None] * u) if split else self._now
             total += float(np.max(self.expected(dense, members), initial=0.0))
         moved = float(self.comps.weights @ np.count_nonzero(disp > 0, axis=1))
-        return PushValue(total, moved, len(classes))
+        return PushValue(total, moved, len(classes), action)

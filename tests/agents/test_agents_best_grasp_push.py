@@ -10,7 +10,14 @@ from agents_cases import belief_of, distribution_of, graph_of, top_face
 from agents import make_agent
 from agents.best_grasp_push import push_candidates
 from agents.poses import pose_candidates
-from agents.push_value import PushValuer, front_reach, move_classes, push_moves
+from agents.push_value import (
+    PushValuer,
+    Scene,
+    front_reach,
+    move_classes,
+    push_moves,
+    short_of_walls,
+)
 from brickpile.interface import in_v1_action_bounds, push_v1
 
 W, L, H = 0.0636, 0.0318, 0.0192  # a 2x4 brick's top: 63.6 x 31.8 mm, 19.2 mm up
@@ -73,6 +80,35 @@ def test_a_push_moves_the_object_it_meets_under_each_composition():
     disp = push_moves(valuer.scene, valuer.comps, along)
     np.testing.assert_allclose(disp, 0.05 - (0.02 - 0.0112), atol=1e-12)
     assert len(move_classes(disp)) == 1
+
+
+@pytest.mark.parametrize(("upper_z", "moves"), [(2 * H, True), (H, False)])
+def test_what_rests_on_a_pushed_brick_moves_with_it(upper_z, moves):
+    # Brick 1 overlaps brick 0's edge by 1.8 mm across y, one brick higher (resting on it) or
+    # level beside it. The corridor (y in [-0.043, 0.013]) meets brick 0 alone.
+    faces = [top_face(0.0, 0.0, W, L, H), top_face(0.0, 0.03, W, L, upper_z)]
+    g = graph_of(faces, [[0, 1]])
+    belief = belief_of(g, distribution_of(g, [([0, 1], 1.0)]))
+    valuer = PushValuer(belief, pose_candidates(belief), _source_utility, 0.04)
+    disp = push_moves(
+        valuer.scene, valuer.comps, push_v1(-W / 2 - 0.02, -0.015, H - 0.012, 0.0, 0.10)
+    )
+    np.testing.assert_allclose(disp, [[D_B, D_B if moves else 0.0]], atol=1e-12)
+
+
+def test_a_push_toward_a_wall_stops_short_of_it():
+    # A wall's inner face at x = 0.1, 4 cm tall: its highest points (h >= 30 mm above the
+    # push's z) meet the front 22 mm ahead of the centre; stop 5 mm before that.
+    u, v = np.meshgrid(np.linspace(-0.05, 0.05, 11), np.linspace(0.0, 0.04, 9))
+    wall = np.c_[np.full(u.size, 0.1), u.ravel(), v.ravel()]
+    none = np.zeros(0, np.int64)
+    scene = Scene(np.zeros((0, 3)), none, wall, none, none, np.zeros((0, 2), np.int64))
+    short = short_of_walls(scene, push_v1(0.0, 0.0, 0.007, 0.0, 0.10))
+    assert short[6] == pytest.approx(0.1 - 0.022 - 0.005, abs=1e-12)
+    np.testing.assert_array_equal(short[:6], push_v1(0.0, 0.0, 0.007, 0.0, 0.10)[:6])
+    assert short_of_walls(scene, push_v1(0.0, 0.0, 0.007, 0.0, 0.05))[6] == 0.05  # clear
+    assert short_of_walls(scene, push_v1(0.09, 0.0, 0.007, 0.0, 0.05)) is None
+    assert short_of_walls(scene, push_v1(0.0, 0.0, 0.007, np.pi, 0.10))[6] == 0.10  # away
 
 
 def test_the_value_of_a_push_that_tells_the_compositions_apart():
