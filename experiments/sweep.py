@@ -18,6 +18,7 @@ The config (TOML)::
     perception = "osd"                              # optional: this condition's segmenter
     temperature = 2.0                               # optional: and temperature
     env_id = "BrickPile-v1"                         # optional: its environment (default v0)
+    sampler = "law=partition,t_max=auto"            # optional: its sampler settings
 
 Each condition is an ``experiments.compare`` run in ``DIR/<name>/`` (the same paired seeds,
 tables, summary and figures; resumable: rerunning skips stored episodes). A condition's
@@ -68,7 +69,7 @@ from experiments.protocol import RUN_FIELDS, EpisodeSpec, RunConfig, episode_spe
 from experiments.runner import EpisodeFailed, pending_tasks, play_tasks
 from experiments.stats import analyse
 
-RUN_KEYS = frozenset({"perception", "temperature", "env_id"})
+RUN_KEYS = frozenset({"perception", "temperature", "env_id", "sampler"})
 """Run settings a condition may set for itself, over the top-level value."""
 TOP_KEYS = frozenset({"agents", "scenes", "seed", "condition", "max_moves", "sampler", "env"})
 TOP_KEYS |= RUN_KEYS
@@ -213,9 +214,7 @@ def parse_config(data: dict[str, Any]) -> list[Condition]:
             if key in cond or key in data:
                 fields[key] = cond.get(key, data.get(key))
         try:
-            config = RunConfig(
-                seed=seed, sampler=str(data.get("sampler", "")), env_kwargs=env, **fields
-            )
+            config = RunConfig(seed=seed, env_kwargs=env, **fields)
             n = _int(cond.get("scenes", scenes), f"condition {name!r}: scenes")
             specs = tuple(episode_specs(agents, n))
         except ValueError as exc:

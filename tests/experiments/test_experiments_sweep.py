@@ -156,6 +156,23 @@ def test_shipped_perception_config_crosses_the_four_axes():
     assert min(len(c.specs) for c in conds) == 3 * 30
 
 
+def test_shipped_sampler_law_config_pairs_the_two_laws_on_six_conditions():
+    # Each one-colour osd condition of the map twice, under each law, with t_max="auto" and a
+    # recorded budget; a condition's own sampler is its run's.
+    root = Path(__file__).resolve().parents[2]
+    conds = sweep.load_config(root / "experiments" / "configs" / "sampler_law.toml")
+    laws = {}
+    for c in conds:
+        s = c.config.sampler
+        assert s.t_max == "auto" and s.time_budget == 5.0 and c.config.perception == "osd"
+        assert c.config.env_kwargs.get("palette") == 1 and len(c.specs) == 2 * 30
+        assert c.name.endswith("-" + s.law)
+        laws.setdefault(c.name.rsplit("-", 1)[0], set()).add(s.law)
+    assert len(laws) == 6 and all(v == {"paper", "partition"} for v in laws.values())
+    plain = sweep.parse_config(tomllib.loads(CONFIG))  # the top-level sampler, where none own
+    assert {c.config.sampler.n_ess for c in plain} == {20}
+
+
 def test_shipped_regime_config_is_a_valid_sweep():
     """The regime sweep the results come from: >= 6 conditions, only scene/sensor kwargs."""
     root = Path(__file__).resolve().parents[2]
@@ -254,6 +271,7 @@ def test_shipped_configs_are_found_by_name_and_by_the_readme_path(tmp_path, monk
         "perception_n100",
         "poses",
         "regime",
+        "sampler_law",
     ]
     shipped = sweep.find_config(Path("regime"))
     assert shipped.name == "regime.toml" and shipped.is_file()
