@@ -11,8 +11,7 @@ geometry, for every composition ``k`` of the belief's particles (:func:`push_mov
   would come down on (within the front at the start, back to :data:`FINGER_TRAIL` behind the
   centre) makes the push *blocked*: no candidate. A push toward a wall is shortened to stop
   :data:`WALL_MARGIN` before its front would meet it (the env's guarded move would stop there,
-  ``"collided"``); a pushed brick is not stopped by a wall in this model (its grasps then come
-  out ``fixture_blocked``).
+  ``"collided"``).
 * A patch the front meets after a travel ``tau`` (the first one, and any other it meets on
   the way) belongs to one object of ``k``: that object moves by the rest of the travel
   ``L - tau``, rigidly, along ``u``. So does every object resting on a moved one (a patch
@@ -20,8 +19,10 @@ geometry, for every composition ``k`` of the belief's particles (:func:`push_mov
   :data:`REST_HEIGHT`), and every object a moved one runs into: a patch ahead of it along
   ``u`` (the gap between their extents along ``u`` at least ``-TOUCH`` and less than the
   moved one's displacement) whose extent across ``u`` overlaps the moved one's by more than
-  :data:`OVERLAP`; it moves by what is left of the displacement after the gap. (Bricks also
-  turn and slip; here they translate.)
+  :data:`OVERLAP`; it moves by what is left of the displacement after the gap. An object
+  stops :data:`WALL_MARGIN` short of a wall ahead of it (a fixture point within its extent
+  across the push), and whatever pushed it stops behind it. (Bricks also turn, slip and climb;
+  here they translate.)
 * What the camera then sees is which patches moved and by how much. Compositions that predict
   the same moves cannot be told apart by the push; the others are ruled out: the posterior of
   the belief's particles on that observation, exact Bayes. This is the tracker's motion
@@ -221,7 +222,8 @@ def push_moves(scene: Scene, comps: Compositions, action: np.ndarray) -> np.ndar
     direct = np.zeros(n)  # the rest of the travel after the front meets each patch
     np.maximum.at(direct, scene.owner[hit], length - tau[hit])
     lab = comps.labels
-    a, b, gap = _ahead(scene, t, c, n, length)
+    extents = _extents(scene, t, c, n)
+    a, b, gap = _ahead(extents, n, length)
     rows = np.broadcast_to(np.arange(k)[:, None], lab.shape)
     for _ in range(n + 1):
         reach = np.maximum(disp, direct[None, :])
@@ -236,18 +238,56 @@ def push_moves(scene: Scene, comps: Compositions, action: np.ndarray) -> np.ndar
         if np.array_equal(moved, disp):
             break
         disp = moved
+    if len(scene.fixed):
+        disp = _stopped_by_walls(disp, lab, rows, _wall_room(scene, action, extents), a, b, gap)
     return disp
 
 
-def _ahead(scene: Scene, t: np.ndarray, c: np.ndarray, n: int, length: float):
-    """Patch pairs ``a -> b`` where a moved ``a`` runs into ``b`` (module docstring), with the
-    gap between them (m, at least 0)."""
+def _stopped_by_walls(disp, lab, rows, room, a, b, gap) -> np.ndarray:
+    """``disp`` with every object stopped where one of its patches reaches a wall (``room``,
+    (n,) m) and every object that pushed it stopped behind it (its gap further back)."""
+    n = disp.shape[1]
+    for _ in range(n + 1):
+        cap = np.minimum(disp, room[None, :])
+        if len(a):
+            pushing = disp[:, a] > gap
+            np.minimum.at(cap.T, a, np.where(pushing, disp[:, b] + gap, np.inf).T)
+        rigid = np.full(disp.shape, np.inf)
+        np.minimum.at(rigid, (rows, lab), cap)
+        stopped = rigid[rows, lab]
+        if np.array_equal(stopped, disp):
+            break
+        disp = stopped
+    return disp
+
+
+def _extents(scene: Scene, t: np.ndarray, c: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
+    """Each patch's extent along the push (``t_lo``, ``t_hi``) and across it (``c_lo``,
+    ``c_hi``), m; inf / -inf for a patch without points."""
     t_lo, t_hi = np.full(n, np.inf), np.full(n, -np.inf)
     c_lo, c_hi = np.full(n, np.inf), np.full(n, -np.inf)
     np.minimum.at(t_lo, scene.owner, t)
     np.maximum.at(t_hi, scene.owner, t)
     np.minimum.at(c_lo, scene.owner, c)
     np.maximum.at(c_hi, scene.owner, c)
+    return t_lo, t_hi, c_lo, c_hi
+
+
+def _wall_room(scene: Scene, action: np.ndarray, extents: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(n,) how far (m) each patch can move along the push before it comes :data:`WALL_MARGIN`
+    short of a fixture point ahead of it across its extent (inf when none is)."""
+    t_lo, t_hi, c_lo, c_hi = extents
+    tf, cf, _, _ = _frame(scene.fixed, action)
+    across = (cf[None, :] >= c_lo[:, None]) & (cf[None, :] <= c_hi[:, None])
+    ahead = across & (tf[None, :] >= t_hi[:, None] - TOUCH)
+    free = np.where(ahead, tf[None, :] - t_hi[:, None], np.inf).min(axis=1, initial=np.inf)
+    return np.maximum(free - WALL_MARGIN, 0.0)
+
+
+def _ahead(extents: tuple[np.ndarray, ...], n: int, length: float):
+    """Patch pairs ``a -> b`` where a moved ``a`` runs into ``b`` (module docstring), with the
+    gap between them (m, at least 0)."""
+    t_lo, t_hi, c_lo, c_hi = extents
     gap = t_lo[None, :] - t_hi[:, None]
     overlap = np.minimum(c_hi[:, None], c_hi[None, :]) - np.maximum(c_lo[:, None], c_lo[None, :])
     ok = (overlap > OVERLAP) & (gap >= -TOUCH) & (gap < length) & ~np.eye(n, dtype=bool)

@@ -7,8 +7,9 @@
 
 ``--poses``: on each belief (the paper's sampler settings, not timed) best-object decides,
 ``agents.poses.pose_candidates`` ("framing") and ``agents.poses.pose_values`` run, and
-best-grasp decides, each ``--repeats`` times (the fastest kept); the medians over the scenes
-and best-grasp's decision as a ratio of best-object's in the same run.
+best-grasp and best-grasp-push (12 moves left, its pushes valued) decide, each ``--repeats``
+times (the fastest kept); the medians over the scenes and each decision as a ratio of
+best-object's in the same run.
 
 Each scene is reset once (not timed), then one belief is built at the paper's sampler settings
 and every rule decides on it. Reported: median and 90th percentile per stage, and the share of
@@ -129,6 +130,11 @@ def poses(args: argparse.Namespace) -> int:
             "values_geometry": lambda b, c=cands: (forget(), pose_values(b, c, geometry.utility)),
             "best_grasp_geometry": fresh(geometry),
             "best_grasp": fresh(seeing),
+            # made per decision: it counts its decisions (moves left) and its last push
+            "best_grasp_push": lambda b: (
+                forget(),
+                make_agent("best-grasp-push", max_moves=12).decide(b),
+            ),
         }
         rows.append(
             {
@@ -148,7 +154,7 @@ def poses(args: argparse.Namespace) -> int:
     )
     print("| stage | median ms | max ms | median / best-object's |")
     print("|---|---:|---:|---:|")
-    for key in ("best_object", *list(rows[0])[1:5]):
+    for key in ("best_object", *list(rows[0])[1:6]):
         ratio = med[key] / med["best_object"]
         print(
             f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} "

@@ -11,6 +11,7 @@ from agents import make_agent
 from agents.best_grasp_push import push_candidates
 from agents.poses import pose_candidates
 from agents.push_value import (
+    Compositions,
     PushValuer,
     Scene,
     front_reach,
@@ -109,6 +110,23 @@ def test_a_push_toward_a_wall_stops_short_of_it():
     assert short_of_walls(scene, push_v1(0.0, 0.0, 0.007, 0.0, 0.05))[6] == 0.05  # clear
     assert short_of_walls(scene, push_v1(0.09, 0.0, 0.007, 0.0, 0.05)) is None
     assert short_of_walls(scene, push_v1(0.0, 0.0, 0.007, np.pi, 0.10))[6] == 0.10  # away
+
+
+def test_a_brick_pushed_toward_a_wall_stops_short_of_it():
+    # One brick (x in [-W/2, W/2]) pushed along +x for 0.05 m, the wall at x = 0.06: the
+    # fingers would push it 0.05 - 0.0088 m, the wall lets it go 0.06 - W/2 - 0.005.
+    u, v = np.meshgrid(np.linspace(-0.05, 0.05, 11), np.linspace(0.0, 0.04, 9))
+    wall = np.c_[np.full(u.size, 0.06), u.ravel(), v.ravel()]
+    brick = top_face(0.0, 0.0, W, L, H).astype(np.float64)
+    none = np.zeros(0, np.int64)
+    owner = np.zeros(len(brick), np.int64)
+    scene = Scene(brick, owner, wall, none, none, np.zeros((0, 2), np.int64))
+    one = Compositions(np.zeros((1, 1), np.int64), np.ones(1), np.zeros((1, 1), np.int64))
+    push = push_v1(-W / 2 - 0.02, 0.0, H - 0.012, 0.0, 0.05)
+    assert short_of_walls(scene, push)[6] == 0.05
+    np.testing.assert_allclose(push_moves(scene, one, push), [[0.06 - W / 2 - 0.005]])
+    free = Scene(brick, owner, wall[:0], none, none, np.zeros((0, 2), np.int64))
+    np.testing.assert_allclose(push_moves(free, one, push), [[0.05 - 0.0088]])
 
 
 def test_the_value_of_a_push_that_tells_the_compositions_apart():
