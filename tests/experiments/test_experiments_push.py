@@ -222,3 +222,23 @@ def test_best_grasp_push_plans_over_the_runs_moves_in_a_v1_episode():
         "collided",
         "dropped",
     )
+
+
+@pytest.mark.slow
+def test_best_grasp_push_pushes_in_the_papers_condition_when_a_push_is_worth_it():
+    # Scene 0 of seed 99 (a development seed), the paper's condition: with 12 moves left the
+    # best push (EU 0.605 -> V 0.785) is worth more than grasping; one move is played.
+    config = RunConfig(
+        seed=99,
+        max_moves=1,
+        env_id="BrickPile-v1",
+        perception="osd",
+        env_kwargs={"layout": "bin", "palette": 1, "physics": "sleep"},
+    )
+    twelve = (("best-grasp-push", (("max_moves", 12),)),)
+    record, _ = run_episode(config, EpisodeSpec("best-grasp-push", 0, ("best-grasp-push",), twelve))
+    (row,) = record["decisions"]
+    assert row["primitive"] == "push" and row["outcome"] == "pushed" and row["reward"] == 0.0
+    assert row["reason"].startswith("push hypothesis") and "with 12 moves left" in row["reason"]
+    assert row["push_length"] == 0.05 and row["bricks_after"] == row["bricks_before"] == 12
+    assert record["episode"]["pushes"] == 1 and record["episode"]["attempts"] == 1
