@@ -69,10 +69,12 @@ move. Running every start state is exact but the connected partitions grow like 
 numbers. Start-state rule and burn-in instead (:func:`burn_in`): the chains from "every segment
 alone" and "all in one object" (the paper's two extreme starts) run with the same random numbers
 until they agree, at least ``BURN_IN_MIN_PER_SEGMENT * m`` steps, and sampling starts from the
-common state. In the benchmark runs they always met: after 640-1640 steps on the coupled
-40-patch graph of mean degree 4 (640 is the floor), 2-40 k on the degree-5.4 one
-(BENCHMARKS.md); on the 4-7-segment test graphs the particles after it match the exact law
-within TV 0.03.
+common state. On the coupled 40-patch graphs they met in every benchmark run, after 640-840
+steps at mean degree 4 (640 is the floor) and 1 280-101 240 at 5.4 (BENCHMARKS.md); on a
+first-decision graph with two large objects competing for a segment (osd-t1-bin-1colour, scene
+14) they had not met after ``COUPLING_CAP`` steps, and the chain then starts from the all-apart
+chain's state (``burn_in_met=False``). On the 4-7-segment test graphs the particles after it
+match the exact law within TV 0.03.
 """
 
 from __future__ import annotations
@@ -199,8 +201,9 @@ def sample_group(
     A burn-in replaces CFTP (:func:`burn_in`); then the chain runs until the minimum ESS over
     the group's connection indicators ``[i, j in one object]`` reaches ``n_ess`` (and
     ``n_particles`` states exist) or ``t_max`` states were generated, or (with a ``deadline``, a
-    ``perf_counter`` value) the next stretch is predicted to end past it. The ESS is looked at
-    first after ``max(n_particles, 2 * burn-in)`` states, then after each stretch that
+    ``perf_counter`` value) the budget left has no room for a stretch to ``1.25 t`` at the
+    rate so far (a longer stretch is shortened to what fits, with a 10% margin). The ESS is
+    looked at first after ``max(n_particles, 2 * burn-in)`` states, then after each stretch that
     :func:`next_horizon` predicts will reach the target (Algorithm 2 doubles from its CFTP
     horizon, which this law has not; its looks at the ESS would cost 2 times the last one).
     Pruning is Algorithm 2's.
@@ -217,11 +220,14 @@ def sample_group(
     budget_stop = False
     t_loop = time.perf_counter()
     while True:
-        if deadline is not None and t >= n_particles:
-            spent = time.perf_counter() - t_loop
-            if time.perf_counter() + spent * (target - t) / t > deadline:
-                budget_stop = True
-                break
+        if deadline is not None and t >= n_particles:  # the states the budget has room for
+            now = time.perf_counter()
+            fits = t + int(0.9 * (deadline - now) * t / (now - t_loop))
+            if fits < target:  # a shorter stretch, while one is worth a look
+                if fits < 1.25 * t:
+                    budget_stop = True
+                    break
+                target = fits
         chain.run(*draw_moves(rng, m, target - t))
         t = target
         _, observed = chain.states(np.arange(0, t, thin))

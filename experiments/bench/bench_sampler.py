@@ -23,12 +23,13 @@ chain's law).
 
 ``--laws`` runs both laws on the coupled graphs, back to back per seed: Algorithm 2 at the
 paper's settings with ``law="paper"`` and ``law="partition"`` (:mod:`sampler.partition`), and
-both with ``t_max="auto"`` (time budget 2 s); then, per bond rule, the SW-cut chain's steps per
-unit of minimum ESS on three graphs (``--bonds``). ``--decisions`` segments the OSD test frames
-(``BRICKPILE_OSD`` or the default OSD root) with the real-frame pair model and samples every
-frame's graph with the same four settings: the fraction of beliefs converged and their cost;
-``--sim-decisions N`` does the same on the first decision of N simulated scenes of two
-conditions of the perception map (osd at temperature 1, a bin, one colour and four).
+both with ``t_max="auto"`` (time budget 2 s, or ``--budget``); then, per bond rule, the SW-cut
+chain's steps per unit of minimum ESS on three graphs (``--bonds``). ``--decisions`` segments
+the OSD test frames (``BRICKPILE_OSD`` or the default OSD root) with the real-frame pair model
+and samples every frame's graph with the same four settings: the fraction of beliefs
+converged and their cost; ``--sim-decisions N`` does the same on the first decision of N
+simulated scenes of the six bin conditions of the perception map's osd segmenter (temperature
+1, 2 and 4, one colour and four).
 """
 
 from __future__ import annotations
@@ -345,13 +346,19 @@ def bench_coupled(seeds: int, long_t_max: int = COUPLED_LONG_T_MAX) -> list[dict
     return rows
 
 
-LAW_CONFIGS = {
-    "paper": SamplerConfig(),
-    "partition": SamplerConfig(law="partition"),
-    "paper, auto": SamplerConfig(t_max="auto", time_budget=2.0),
-    "partition, auto": SamplerConfig(law="partition", t_max="auto", time_budget=2.0),
-}
-"""The four settings ``--laws`` and ``--decisions`` compare (the paper's otherwise)."""
+def law_configs(budget: float = 2.0) -> dict[str, SamplerConfig]:
+    """The four settings ``--laws`` and ``--decisions`` compare (the paper's otherwise), the
+    two with ``t_max="auto"`` at ``budget`` seconds."""
+    return {
+        "paper": SamplerConfig(),
+        "partition": SamplerConfig(law="partition"),
+        "paper, auto": SamplerConfig(t_max="auto", time_budget=budget),
+        "partition, auto": SamplerConfig(law="partition", t_max="auto", time_budget=budget),
+    }
+
+
+LAW_CONFIGS = law_configs()
+"""The settings in use (``--budget`` changes the two with ``t_max="auto"``)."""
 
 
 def _coupled_graph(degree: float) -> tuple[int, np.ndarray, np.ndarray]:
@@ -534,12 +541,13 @@ def _frame_row(frame: str, graph, seed: int, warm: bool) -> dict:
 
 
 SIM_CONDITIONS = {
-    "osd-t1-bin-1colour": ("osd", {"layout": "bin", "palette": 1}),
-    "osd-t1-bin-4colour": ("osd", {"layout": "bin"}),
+    f"osd-t{t:g}-bin-{c}colour": ("osd", float(t), {"layout": "bin", **env})
+    for t in (1, 2, 4)
+    for c, env in ((1, {"palette": 1}), (4, {}))
 }
-"""Two conditions of the perception map (experiments/configs/perception.toml) for
-``--sim-decisions``: the paper's own (osd at temperature 1, a bin of one-colour bricks) and four
-colours."""
+"""The six bin conditions of the perception map's osd segmenter (experiments/configs/
+perception.toml) for ``--sim-decisions``: the paper's own (osd at temperature 1, a bin of
+one-colour bricks), four colours, and both at temperatures 2 and 4."""
 
 
 def bench_sim_decisions(scenes: int) -> dict[str, list[dict]]:
@@ -550,8 +558,8 @@ def bench_sim_decisions(scenes: int) -> dict[str, list[dict]]:
     from agents.pipeline import BeliefPipeline
 
     out = {}
-    for condition, (segmenter, env_kwargs) in SIM_CONDITIONS.items():
-        pipeline = BeliefPipeline(segmenter=segmenter)
+    for condition, (segmenter, temperature, env_kwargs) in SIM_CONDITIONS.items():
+        pipeline = BeliefPipeline(segmenter=segmenter, temperature=temperature)
         env = gymnasium.make("BrickPile-v0", **env_kwargs)
         rows = []
         try:
@@ -568,20 +576,22 @@ def bench_sim_decisions(scenes: int) -> dict[str, list[dict]]:
 def decisions_markdown(rows: list[dict], command: str) -> str:
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}; command: `{command}`; {len(rows)} frames, "
+        f"Python {platform.python_version()}; command: `{command}`; time budget "
+        f"{LAW_CONFIGS['paper, auto'].time_budget:g} s; {len(rows)} frames, "
         f"segments median {np.median([r['segments'] for r in rows]):.0f}, largest group "
         f"median {np.median([r['largest_group'] for r in rows]):.0f} "
         f"(max {max(r['largest_group'] for r in rows)}).",
         "",
-        "| settings | converged | ms median | ms p90 | ms max |",
-        "|---|---|---|---|---|",
+        "| settings | converged | ms median | ms p90 | ms max | median ratio to paper, per frame |",
+        "|---|---|---|---|---|---|",
     ]
+    paper = np.array([r["paper"]["ms"] for r in rows])
     for k in LAW_CONFIGS:
         ms = np.array([r[k]["ms"] for r in rows])
         conv = sum(r[k]["converged"] for r in rows)
         lines.append(
             f"| {k} | {conv}/{len(rows)} ({conv / len(rows):.0%}) | {np.median(ms):.0f} | "
-            f"{np.percentile(ms, 90):.0f} | {ms.max():.0f} |"
+            f"{np.percentile(ms, 90):.0f} | {ms.max():.0f} | {np.median(ms / paper):.2f} |"
         )
     return "\n".join(lines)
 
@@ -666,12 +676,23 @@ def main(argv: list[str] | None = None) -> None:
         type=int,
         metavar="SCENES",
         help="both laws (and t_max=auto) on the first decision of SCENES simulated scenes of "
-        "osd-t1-bin-1colour and osd-t1-bin-4colour",
+        "the six osd bin conditions (temperature 1, 2, 4; one colour and four)",
+    )
+    parser.add_argument(
+        "--budget",
+        type=float,
+        default=2.0,
+        help="time budget in seconds of the t_max=auto settings (default 2)",
     )
     args = parser.parse_args(argv)
     seeds = 11 if args.full else 3
+    LAW_CONFIGS.update(law_configs(args.budget))
+    budget = "" if args.budget == 2.0 else f" --budget {args.budget:g}"
     if args.sim_decisions:
-        command = f"python -m experiments.bench.bench_sampler --sim-decisions {args.sim_decisions}"
+        command = (
+            f"python -m experiments.bench.bench_sampler --sim-decisions {args.sim_decisions}"
+            + budget
+        )
         for condition, rows in bench_sim_decisions(args.sim_decisions).items():
             print()
             print(f"{condition}:")
@@ -680,8 +701,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.laws:
         rows = bench_laws(5 if not args.full else 11)
         bonds = bench_bonds(4)
-        command = "python -m experiments.bench.bench_sampler --laws" + (
-            " --full" if args.full else ""
+        command = (
+            "python -m experiments.bench.bench_sampler --laws"
+            + (" --full" if args.full else "")
+            + budget
         )
         print()
         print(laws_markdown(rows, command))
