@@ -373,10 +373,13 @@ def _run_laws(n, edges, prob, seed: int) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         for name, config in LAW_CONFIGS.items():
+            cpu = time.process_time()
             dist = sample_compositions(n, edges, prob, config, seed=seed)
+            cpu = time.process_time() - cpu
             stats = dist.group_stats
             out[name] = {
                 "ms": 1e3 * dist.seconds,
+                "cpu_ms": 1e3 * cpu,
                 "ess": dist.ess_min,
                 "generated": dist.n_generated,
                 "converged": dist.converged,
@@ -426,19 +429,21 @@ def laws_markdown(rows: list[dict], command: str) -> str:
     lines.append("")
     lines.append(
         "| mean degree | "
-        + " | ".join(f"{k}: median ms, converged" for k in names)
-        + " | median ratio partition / paper ms |"
+        + " | ".join(f"{k}: median ms (CPU ms), converged" for k in names)
+        + " | median ratio partition / paper ms (CPU) |"
     )
     lines.append("|---|" + "---|" * len(names) + "---|")
     for degree in sorted({round(r["degree"], 1) for r in rows}):
         sub = [r for r in rows if round(r["degree"], 1) == degree]
         cells = [
-            f"{np.median([r[k]['ms'] for r in sub]):.0f}, "
+            f"{np.median([r[k]['ms'] for r in sub]):.0f} "
+            f"({np.median([r[k]['cpu_ms'] for r in sub]):.0f}), "
             f"{sum(r[k]['converged'] for r in sub)}/{len(sub)}"
             for k in names
         ]
         ratio = np.median([r["partition"]["ms"] / r["paper"]["ms"] for r in sub])
-        lines.append(f"| {degree:.1f} | " + " | ".join(cells) + f" | {ratio:.2f} |")
+        cpu = np.median([r["partition"]["cpu_ms"] / r["paper"]["cpu_ms"] for r in sub])
+        lines.append(f"| {degree:.1f} | " + " | ".join(cells) + f" | {ratio:.2f} ({cpu:.2f}) |")
     return "\n".join(lines)
 
 
