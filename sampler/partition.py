@@ -35,7 +35,7 @@ probabilities", PAMI 2005, their SW-cut with the posterior-weighted label choice
    objects its clusters are large, most of its moves are blocked (step 2) and an indicator
    that never changes is re-decided rarely (its ESS is the count of re-decisions,
    :mod:`sampler.ess`): there the small clusters of the second cut the steps per unit of ESS
-   by 10-300 times (BENCHMARKS.md);
+   by 3-400 times (BENCHMARKS.md), at 1.5 times the steps on the coupled graph;
 2. if the rest of ``v``'s object would not be connected in the candidate graph, keep ``h``;
 3. otherwise the options are the compositions ``X`` where ``V0`` joins one of the objects
    next to it (the rest of its own object is one of them) or is an object of its own; one of
@@ -108,7 +108,7 @@ HORIZON_MARGIN = 1.15
 
 _THIN_PER_SEGMENT = 2
 """The ESS observes every ``_THIN_PER_SEGMENT * m``-th state of an m-segment group: the minimum
-ESS from every 2 m-th state is within 3% of that from every m / 4-th on the coupled 40-patch
+ESS from every 2 m-th state is within 4% of that from every m / 4-th on the coupled 40-patch
 graph and three decision graphs (120 k steps, two seeds each), at an eighth of the cost."""
 
 
