@@ -326,15 +326,23 @@ def surface_context(
     bottom = float(np.percentile(own[:, 2], 100.0 - _TOP_PERCENTILE))
     z = max(min(top - _BELOW_TOP, bottom + _TILTED_FRACTION * (top - bottom)), _MIN_GRASP_Z)
     others = points[cell_above & ~mine]
-    others = others[np.linalg.norm(others[:, :2] - centre, axis=1) < _NEAR + length / 2]
+    others = others[_distance(others, centre) < _NEAR + length / 2]
     rel = others[:, :2] - centre
     along = np.abs(rel @ np.array([np.cos(yaw), np.sin(yaw)]))
     across = np.abs(rel @ np.array([-np.sin(yaw), np.cos(yaw)]))
     beside = (along <= spread / 2 + OWN_MARGIN) & (across <= length / 2 + OWN_MARGIN)
     beside &= others[:, 2] <= top + STEP  # what stands on the surface is not its own
     others = others[~beside]
-    near_fixed = fixed[np.linalg.norm(fixed[:, :2] - centre, axis=1) < _NEAR + length / 2]
+    near_fixed = fixed[_distance(fixed, centre) < _NEAR + length / 2]
     return Surface(centre, spread, length, yaw, top, z, own, others, near_fixed)
+
+
+def _distance(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Horizontal distance of (m, 3) points from ``centre``: ``np.linalg.norm(points[:, :2] -
+    centre, axis=1)`` bit for bit (its sum over an axis of two is the one addition), several
+    times faster."""
+    x, y = points[:, 0] - centre[0], points[:, 1] - centre[1]
+    return np.sqrt(x * x + y * y)
 
 
 def grasp_candidates(

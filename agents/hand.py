@@ -207,6 +207,40 @@ class FingerPaths:
         stop = np.full(len(groups), -np.inf) if stop_below is None else stop_below
         return _min_clearances(self.codes, self.values, groups, centre, yaws, spreads, sides, stop)
 
+    def min_clearances_of_poses(
+        self,
+        groups: Sequence[np.ndarray],
+        actions: np.ndarray,
+        spreads: Sequence[float],
+        sides: Sequence[bool],
+    ) -> np.ndarray:
+        """:meth:`min_clearances` of poses that each have their own grasp centre.
+
+        Args:
+            groups, sides: As :meth:`min_clearances`.
+            actions: (P, 4) top-down poses ``[x, y, z, yaw]``.
+            spreads: (P,) each pose's spread.
+
+        Returns:
+            (P, len(sweeps), G) float64: entry [p] is ``min_clearances(groups, actions[p, :3],
+            [actions[p, 3]], [spreads[p]], sides)[0]``, bit for bit, the groups checked and
+            joined once for all the poses.
+
+        Raises:
+            ValueError: As :meth:`min_clearances`.
+        """
+        actions = np.asarray(actions, dtype=np.float64).reshape(-1, 4)
+        if len(spreads) != len(actions):
+            raise ValueError(f"{len(actions)} poses need as many spreads, got {len(spreads)}")
+        pts = [_checked(points, g) for g, points in enumerate(groups)]
+        joined = _joined(pts)
+        out = np.full((len(actions), self.codes.shape[3], len(pts)), CLEARANCE_CAP)
+        for p, (a, spread) in enumerate(zip(actions, spreads, strict=True)):
+            out[p] = _min_clearances(
+                self.codes, self.values, pts, a[:3], a[3:4], [spread], sides, joined=joined
+            )[0]
+        return out
+
     def blocking(
         self, points: np.ndarray, action: np.ndarray, spread: float, opening: int
     ) -> tuple[float, int, float]:
@@ -277,11 +311,18 @@ def _checked(points: np.ndarray, g: int) -> np.ndarray:
     return p
 
 
+def _joined(pts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Checked point groups as one C-contiguous array and each point's group."""
+    owner = np.repeat(np.arange(len(pts)), [len(p) for p in pts])
+    return np.ascontiguousarray(np.concatenate(pts)), owner
+
+
 def _min_clearances(
-    codes, values, groups, centre, yaws, spreads, sides, stop_below=None
+    codes, values, groups, centre, yaws, spreads, sides, stop_below=None, joined=None
 ) -> np.ndarray:
-    """Check the inputs of :meth:`FingerPaths.min_clearances` and run its kernel."""
-    pts = [_checked(points, g) for g, points in enumerate(groups)]
+    """Check the inputs of :meth:`FingerPaths.min_clearances` and run its kernel
+    (``joined``: the :func:`_joined` of the groups, already checked)."""
+    pts = list(groups) if joined is not None else [_checked(p, g) for g, p in enumerate(groups)]
     c = np.asarray(centre, dtype=np.float64)
     yaw = np.asarray(yaws, dtype=np.float64)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
@@ -305,8 +346,7 @@ def _min_clearances(
             half[p, np.asarray(sides, dtype=bool)] = float(spread) / 2.0
     out = np.full((len(yaw), codes.shape[3], len(pts)), CLEARANCE_CAP)
     if pts:
-        owner = np.repeat(np.arange(len(pts)), [len(p) for p in pts])
-        every = np.ascontiguousarray(np.concatenate(pts))
+        every, owner = _joined(pts) if joined is None else joined
         _clearance_kernel(
             every, owner, c, cos, sin, half, stop, codes, values, _GRID_LO, _VOXEL, out
         )

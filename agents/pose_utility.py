@@ -134,30 +134,31 @@ def pose_scalars(
         lab: surface_context(hmap, labels, lab, above, fixed, cells)
         for lab in sorted(set(lab_of.tolist()) - {0})
     }
-    every_above = None
     scalars = np.zeros((len(pose), len(SCALAR_NAMES)))
     paths = finger_paths(OPENINGS)
     pose = np.asarray(pose, dtype=np.int64)
     opening = np.asarray(opening, dtype=np.int64)
-    for p in np.unique(pose).tolist():
-        action = poses[p]
-        lab = int(lab_of[p])
+    used = np.unique(pose)
+    for lab in sorted(set(lab_of[used].tolist())):
+        of_lab = used[lab_of[used] == lab]
         if lab:
             s = contexts[lab]
-            spread, length, _ = _on_object(float(action[3]), (s.yaw, s.spread, s.length))
-            groups, top = [s.others, s.own], s.top
+            lines = [_on_object(float(poses[p, 3]), (s.yaw, s.spread, s.length)) for p in of_lab]
+            groups, tops = [s.others, s.own], [s.top] * len(of_lab)
         else:
-            if every_above is None:
-                every_above = cells[0][cells[2]]
-            spread, length, top = 0.0, 0.0, float(action[2])
-            groups = [every_above, np.zeros((0, 3))]
+            lines = [(0.0, 0.0, 0.0)] * len(of_lab)
+            groups, tops = [cells[0][cells[2]], np.zeros((0, 3))], poses[of_lab, 2].tolist()
         # One pass for every opening: agents.hand's values of FingerSweep.min_clearance, bit
         # for bit (an empty group's clearance is the cap).
-        out = paths.min_clearances(groups, action[:3], [action[3]], [spread], (True, False))[0]
-        for c in np.flatnonzero(pose == p).tolist():
-            o = int(opening[c])
-            own = out[o, 1] if lab else CLEARANCE_CAP
-            scalars[c] = [out[o, 0], own, OPENINGS[o], spread, length, top]
+        out = paths.min_clearances_of_poses(
+            groups, poses[of_lab], [line[0] for line in lines], (True, False)
+        )
+        for k, p in enumerate(of_lab.tolist()):
+            spread, length, _ = lines[k]
+            for c in np.flatnonzero(pose == p).tolist():
+                o = int(opening[c])
+                own = out[k, o, 1] if lab else CLEARANCE_CAP
+                scalars[c] = [out[k, o, 0], own, OPENINGS[o], spread, length, tops[k]]
     return scalars, lab_of
 
 

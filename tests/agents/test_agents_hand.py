@@ -156,6 +156,26 @@ def test_the_compact_table_holds_the_capped_fields_exactly():
     assert np.all(frame == CLEARANCE_CAP)
 
 
+def test_poses_with_their_own_centres_are_min_clearances_of_each():
+    paths = finger_paths((0.15, 0.5, 0.8))
+    rng = np.random.default_rng(12)
+    groups = [rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 0.06], (n, 3)) for n in (150, 0, 40)]
+    actions = np.c_[rng.uniform(-0.03, 0.03, (6, 2)), rng.uniform(0.004, 0.03, 6)]
+    actions = np.c_[actions, rng.uniform(-4, 4, 6)]
+    spreads = rng.uniform(0.01, 0.04, 6)
+    sides = (True, True, False)
+    out = paths.min_clearances_of_poses(groups, actions, spreads, sides)
+    assert out.shape == (6, 3, 3) and (out < CLEARANCE_CAP).any()
+    for p, a in enumerate(actions):
+        assert np.array_equal(
+            out[p], paths.min_clearances(groups, a[:3], a[3:], [spreads[p]], sides)[0]
+        )
+    with pytest.raises(ValueError, match="6 poses need as many spreads, got 5"):
+        paths.min_clearances_of_poses(groups, actions, spreads[:5], sides)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        paths.min_clearances_of_poses([np.full((1, 3), np.nan)], actions, spreads, (True,))
+
+
 def test_min_clearances_checks_its_inputs():
     paths = finger_paths((0.15,))
     good = np.zeros((2, 3))
