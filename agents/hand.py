@@ -235,10 +235,16 @@ class FingerPaths:
         pts = [_checked(points, g) for g, points in enumerate(groups)]
         joined = _joined(pts)
         out = np.full((len(actions), self.codes.shape[3], len(pts)), CLEARANCE_CAP)
-        for p, (a, spread) in enumerate(zip(actions, spreads, strict=True)):
-            out[p] = _min_clearances(
-                self.codes, self.values, pts, a[:3], a[3:4], [spread], sides, joined=joined
-            )[0]
+        # Poses of one centre (the same bytes) in one pass, as min_clearances takes them: the
+        # kernel's arithmetic for a point and a pose does not depend on the other poses.
+        shared: dict[bytes, list[int]] = {}
+        for p in range(len(actions)):
+            shared.setdefault(actions[p, :3].tobytes(), []).append(p)
+        for ps in shared.values():
+            out[ps] = _min_clearances(
+                self.codes, self.values, pts, actions[ps[0], :3], actions[ps, 3],
+                [spreads[p] for p in ps], sides, joined=joined,
+            )  # fmt: skip
         return out
 
     def blocking(

@@ -487,12 +487,11 @@ def _pairs(
             every, owner, np.ascontiguousarray(poses[:, :3]), cos, sin, start, member, BAND, REACH
         )
         geometry[:, 0] = np.where(own_pose, geometry[:, 0], np.minimum(geometry[:, 0], local))
-        order, *mine = _buckets(every)
-        fixed_order, *walls = _buckets(fixed)
+        buckets = _buckets(fixed)
         _pose_kernel(
-            every[order], owner[order], fixed[fixed_order], np.ascontiguousarray(poses[:, :3]),
-            cos, sin, start, geometry[:, 0] / 2.0, member, paths.codes, paths.values, _GRID_LO,
-            _VOXEL, _NEAR, CLEARANCE_CAP, out, *mine, *walls, _GRID_HALF, BUCKET,
+            every, owner, buckets[0], np.ascontiguousarray(poses[:, :3]), cos, sin, start,
+            geometry[:, 0] / 2.0, member, paths.codes, paths.values, _GRID_LO, _VOXEL,
+            _NEAR, CLEARANCE_CAP, out, *buckets[1:], _GRID_HALF, BUCKET,
         )  # fmt: skip
     # Candidate-level rows: the pairs of each candidate's pose, at its opening.
     start = np.searchsorted(pair_pose_a, np.arange(len(candidates.poses) + 1))
@@ -579,51 +578,28 @@ def _local_spread(pts, owner, centres, cos, sin, start, member, band, reach):  #
 
 
 BUCKET = 0.02
-"""Patch and fixture points are kept in square buckets this wide (metres): a pose looks only at
-the buckets its fingers' grid can reach (the bin's walls are 9,800 points and a belief's patches
-thousands, most beyond any one pose's reach). Which points a pose looks at changes no value:
-minima, maxima and counts do not depend on the order of the points."""
+"""Fixture points are kept in square buckets this wide (metres): a pose looks only at the
+buckets its fingers' grid can reach (the bin's walls are 9,800 points, most beyond any one
+pose's reach). Which points a pose looks at changes no value: minima, maxima and counts do not
+depend on the order of the points."""
 
 _GRID_HALF = np.maximum(np.abs(_GRID_LO[:2]), np.abs(_GRID_HI[:2])) + 2 * _VOXEL
 """Half extents (x, y, metres) of the fingers' grid in the grasp frame, with its frame cell
 and a voxel to spare."""
 
 
-def _buckets(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
-    """The order that sorts (m, 3) points by bucket (stable), each bucket's first point in that
-    order (CSR), the buckets' origin and their counts along x and y."""
-    if not len(points):
-        return np.zeros(0, np.int64), np.zeros(2, np.int64), np.zeros(2), 1, 1
-    origin = points[:, :2].min(axis=0)
-    cell = np.floor((points[:, :2] - origin) / BUCKET).astype(np.int64)
+def _buckets(fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """Fixture points sorted by bucket, each bucket's first point (CSR), the buckets' origin
+    and their counts along x and y."""
+    if not len(fixed):
+        return fixed, np.zeros(2, np.int64), np.zeros(2), 1, 1
+    origin = fixed[:, :2].min(axis=0)
+    cell = np.floor((fixed[:, :2] - origin) / BUCKET).astype(np.int64)
     nbx, nby = int(cell[:, 0].max()) + 1, int(cell[:, 1].max()) + 1
     key = cell[:, 0] * nby + cell[:, 1]
     order = np.argsort(key, kind="stable")
     first = np.searchsorted(key[order], np.arange(nbx * nby + 1))
-    return order, first.astype(np.int64), origin, nbx, nby
-
-
-@njit(cache=True, inline="always")
-def _bucket_span(centre, reach, origin, bucket, n):  # pragma: no cover
-    """The first and last bucket (along one axis) within ``reach`` of ``centre``."""
-    b0 = max(int(np.floor((centre - reach - origin) / bucket)), 0)
-    b1 = min(int(np.floor((centre + reach - origin) / bucket)), n - 1)
-    return b0, b1
-
-
-@njit(cache=True, inline="always")
-def _bucket_points(bx, by, first, nby, origin, bucket, cx, cy, c, s, grid_half):  # pragma: no cover
-    """The range of the points of bucket (bx, by) (CSR ``first``) that may lie on the fingers'
-    grid of the pose at (cx, cy) with (cos, sin) of its yaw: empty when the bucket's centre is
-    farther from the grid than half the bucket's diagonal."""
-    b = bx * nby + by
-    k0, k1 = first[b], first[b + 1]
-    slack = 0.7072 * bucket
-    ux = origin[0] + (bx + 0.5) * bucket - cx
-    uy = origin[1] + (by + 0.5) * bucket - cy
-    if abs(c * ux + s * uy) > grid_half[0] + slack or abs(s * ux - c * uy) > grid_half[1] + slack:
-        return k0, k0
-    return k0, k1
+    return np.ascontiguousarray(fixed[order]), first.astype(np.int64), origin, nbx, nby
 
 
 @njit(cache=True, inline="always")
@@ -661,10 +637,6 @@ def _pose_kernel(
     near_r,
     cap,
     out,
-    pfirst,
-    porigin,
-    pnbx,
-    pnby,
     first,
     origin,
     nbx,
@@ -697,53 +669,57 @@ def _pose_kernel(
             continue
         cx, cy, cz = centres[p, 0], centres[p, 1], centres[p, 2]
         c, s = cos[p], sin[p]
-        # The buckets within the grid's reach (its bounding box in the table frame; for the
-        # fixtures also near_r), each skipped unless its centre could lie within the grid.
-        gx = abs(c) * grid_half[0] + abs(s) * grid_half[1]
-        gy = abs(s) * grid_half[0] + abs(c) * grid_half[1]
-        bx0, bx1 = _bucket_span(cx, gx + bucket, porigin[0], bucket, pnbx)
-        by0, by1 = _bucket_span(cy, gy + bucket, porigin[1], bucket, pnby)
-        for bx in range(bx0, bx1 + 1):
-            for by in range(by0, by1 + 1):
-                k0, k1 = _bucket_points(
-                    bx, by, pfirst, pnby, porigin, bucket, cx, cy, c, s, grid_half
-                )
-                for k in range(k0, k1):
-                    rx, ry, rz = pts[k, 0] - cx, pts[k, 1] - cy, pts[k, 2] - cz
-                    i, j, m, lx = _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz)
-                    if i < 0:
-                        continue
-                    near = np.sqrt(rx * rx + ry * ry) < near_r
-                    seg = owner[k]
-                    for q in range(q0, q1):
-                        if member[q, seg]:
-                            for o in range(n_open):
-                                v = values[codes[i, j, m, o, 1]]
-                                if v < out[q, o, 2]:
-                                    out[q, o, 2] = v
-                        elif near:
-                            between = abs(lx) < half[q]
-                            path = 1 if between else 0
-                            for o in range(n_open):
-                                v = values[codes[i, j, m, o, path]]
-                                if v < out[q, o, 0]:
-                                    out[q, o, 0] = v
-                                if not between:
-                                    d = values[codes[i, j, m, o, 1]]
-                                    if d < out[q, o, 3]:
-                                        out[q, o, 3] = d
-                                if v < 0.0:
-                                    out[q, o, 4] += 1.0
-                                    if rz > out[q, o, 5]:
-                                        out[q, o, 5] = rz
+        for k in range(pts.shape[0]):
+            rx, ry, rz = pts[k, 0] - cx, pts[k, 1] - cy, pts[k, 2] - cz
+            i, j, m, lx = _grid_cell(rx, ry, rz, c, s, lo, voxel, nx, ny, nz)
+            if i < 0:
+                continue
+            near = np.sqrt(rx * rx + ry * ry) < near_r
+            seg = owner[k]
+            for q in range(q0, q1):
+                if member[q, seg]:
+                    for o in range(n_open):
+                        v = values[codes[i, j, m, o, 1]]
+                        if v < out[q, o, 2]:
+                            out[q, o, 2] = v
+                elif near:
+                    between = abs(lx) < half[q]
+                    path = 1 if between else 0
+                    for o in range(n_open):
+                        v = values[codes[i, j, m, o, path]]
+                        if v < out[q, o, 0]:
+                            out[q, o, 0] = v
+                        if not between:
+                            d = values[codes[i, j, m, o, 1]]
+                            if d < out[q, o, 3]:
+                                out[q, o, 3] = d
+                        if v < 0.0:
+                            out[q, o, 4] += 1.0
+                            if rz > out[q, o, 5]:
+                                out[q, o, 5] = rz
         if fixed.shape[0] == 0:
             continue
-        bx0, bx1 = _bucket_span(cx, min(gx, near_r) + bucket, origin[0], bucket, nbx)
-        by0, by1 = _bucket_span(cy, min(gy, near_r) + bucket, origin[1], bucket, nby)
+        # The buckets within the grid's reach (its bounding box in the table frame, and
+        # near_r), each skipped unless its centre could lie within the grid.
+        ex = min(abs(c) * grid_half[0] + abs(s) * grid_half[1], near_r) + bucket
+        ey = min(abs(s) * grid_half[0] + abs(c) * grid_half[1], near_r) + bucket
+        bx0 = max(int(np.floor((cx - ex - origin[0]) / bucket)), 0)
+        bx1 = min(int(np.floor((cx + ex - origin[0]) / bucket)), nbx - 1)
+        by0 = max(int(np.floor((cy - ey - origin[1]) / bucket)), 0)
+        by1 = min(int(np.floor((cy + ey - origin[1]) / bucket)), nby - 1)
+        slack = 0.7072 * bucket
         for bx in range(bx0, bx1 + 1):
             for by in range(by0, by1 + 1):
-                k0, k1 = _bucket_points(bx, by, first, nby, origin, bucket, cx, cy, c, s, grid_half)
-                for k in range(k0, k1):
+                b = bx * nby + by
+                if first[b] == first[b + 1]:
+                    continue
+                ux = origin[0] + (bx + 0.5) * bucket - cx
+                uy = origin[1] + (by + 0.5) * bucket - cy
+                if abs(c * ux + s * uy) > grid_half[0] + slack:
+                    continue
+                if abs(s * ux - c * uy) > grid_half[1] + slack:
+                    continue
+                for k in range(first[b], first[b + 1]):
                     rx, ry, rz = fixed[k, 0] - cx, fixed[k, 1] - cy, fixed[k, 2] - cz
                     if not np.sqrt(rx * rx + ry * ry) < near_r:
                         continue

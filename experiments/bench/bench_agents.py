@@ -9,7 +9,8 @@
 ``agents.poses.pose_candidates`` ("framing") and ``agents.poses.pose_values`` run, and
 best-grasp and best-grasp-push (12 moves left, its pushes valued) decide, each ``--repeats``
 times (the fastest kept); the medians over the scenes and each decision as a ratio of
-best-object's in the same run.
+best-object's in the same run. All with the BLAS threads episodes play with
+(``experiments.episode.EPISODE_BLAS_THREADS``); the load average is printed beside the figures.
 
 Each scene is reset once (not timed), then one belief is built at the paper's sampler settings
 and every rule decides on it. Reported: median and 90th percentile per stage, and the share of
@@ -19,16 +20,19 @@ the cycle each stage takes. The paper's figure for comparison: 8.8 s of MCMC in 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
 import gymnasium as gym
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import BeliefPipeline, build_belief, load_grasp_model, make_agent
 from agents.poses import candidate_summary, pose_candidates, pose_values
 from experiments.compare import parse_literal
+from experiments.episode import EPISODE_BLAS_THREADS
 from perception import load_default_model
 from sampler import SamplerConfig
 
@@ -103,14 +107,22 @@ def _fastest(fn, repeats: int) -> float:
 
 def poses(args: argparse.Namespace) -> int:
     """``--poses``: best-grasp's decision against best-object's on the same beliefs."""
-    from agents.poses import forget
-
     options = {}
     for item in args.env:
         key, _, value = item.partition("=")
         options[key] = parse_literal(value)
     env = gym.make("BrickPile-v0", **options)
     pipeline = BeliefPipeline(segmenter=args.perception)
+    with threadpool_limits(limits=EPISODE_BLAS_THREADS):
+        rows = _time_poses(args, env, pipeline)
+    env.close()
+    _print_poses(args, rows)
+    return 0
+
+
+def _time_poses(args: argparse.Namespace, env, pipeline: BeliefPipeline) -> list[dict]:
+    from agents.poses import forget
+
     best_object = make_agent("best-object")
     geometry, seeing = make_agent("best-grasp", utility="geometry"), make_agent("best-grasp")
     obs, info = env.reset(seed=10_000)  # warm-up: numba kernels, finger tables
@@ -144,9 +156,16 @@ def poses(args: argparse.Namespace) -> int:
                 **candidate_summary(cands),
             }
         )
-    env.close()
+    return rows
+
+
+def _print_poses(args: argparse.Namespace, rows: list[dict]) -> None:
     med = {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
-    print(f"# {platform.processor() or platform.machine()}, {args.scenes} scenes, {args.env}")
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(
+        f"# {platform.processor() or platform.machine()}, {args.scenes} scenes, {args.env}, "
+        f"{EPISODE_BLAS_THREADS} BLAS thread(s), load average {load}"
+    )
     print(
         f"median per belief: {med['segments']:.0f} segments, {med['hypotheses']:.0f} hypotheses, "
         f"{med['poses']:.0f} poses ({med['part_poses']:.0f} on parts), "
@@ -160,7 +179,6 @@ def poses(args: argparse.Namespace) -> int:
             f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} "
             f"| {ratio:.0f} |"
         )
-    return 0
 
 
 if __name__ == "__main__":

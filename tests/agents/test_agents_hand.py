@@ -162,6 +162,7 @@ def test_poses_with_their_own_centres_are_min_clearances_of_each():
     groups = [rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 0.06], (n, 3)) for n in (150, 0, 40)]
     actions = np.c_[rng.uniform(-0.03, 0.03, (6, 2)), rng.uniform(0.004, 0.03, 6)]
     actions = np.c_[actions, rng.uniform(-4, 4, 6)]
+    actions[[3, 5], :3] = actions[0, :3]  # poses 0, 3 and 5 share a centre (one kernel pass)
     spreads = rng.uniform(0.01, 0.04, 6)
     sides = (True, True, False)
     out = paths.min_clearances_of_poses(groups, actions, spreads, sides)

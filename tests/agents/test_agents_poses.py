@@ -192,7 +192,7 @@ def test_no_patch_no_candidate_stops(empty_belief):
     assert d.stop and d.n_candidates == 0
 
 
-def test_point_buckets_change_no_value(monkeypatch):
+def test_fixture_buckets_change_no_value(monkeypatch):
     import dataclasses
 
     import agents.poses as poses
@@ -209,7 +209,6 @@ def test_point_buckets_change_no_value(monkeypatch):
     cands = pose_candidates(belief)
     bucketed = pose_pairs(belief, cands)
     assert bucketed.fixture_blocked.any() and not bucketed.fixture_blocked.all()
-    assert len(poses._buckets(poses._segment_arrays(belief)[0])[1]) > 3  # patches: several
     monkeypatch.setattr(poses, "BUCKET", 10.0)  # one bucket: every pose looks at every point
     poses.forget()  # not the pairs kept from the call above
     whole = pose_pairs(belief, cands)
