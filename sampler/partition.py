@@ -31,11 +31,12 @@ probabilities", PAMI 2005, their SW-cut with the posterior-weighted label choice
    ``q_e = 1/4 + p_ij / 2`` in a step with probability ``1 - SMALL_BONDS_SHARE`` and
    ``q_e = SMALL_BONDS`` otherwise, chosen independently of the state: a mixture of two
    kernels that each keep the law. The first mixed best of the single rules measured on the
-   coupled 40-patch graph, where objects are small; on decision graphs with large confident
-   objects its clusters are large, most of its moves are blocked (step 2) and an indicator
-   that never changes is re-decided rarely (its ESS is the count of re-decisions,
-   :mod:`sampler.ess`): there the small clusters of the second cut the steps per unit of ESS
-   by 3-400 times (BENCHMARKS.md), at 1.5 times the steps on the coupled graph;
+   coupled 40-patch graph, where objects are small (its moved clusters hold 1.7 segments on
+   average there). On decision graphs with large confident objects they hold 4-16, so a pair
+   inside such an object is rarely on the cut, and an indicator that never changes is
+   re-decided rarely (its ESS is the count of re-decisions, :mod:`sampler.ess`): there the
+   small clusters of the second cut the steps per unit of ESS by 3-400 times (BENCHMARKS.md),
+   at 1.5 times the steps on the coupled graph;
 2. if the rest of ``v``'s object would not be connected in the candidate graph, keep ``h``;
 3. otherwise the options are the compositions ``X`` where ``V0`` joins one of the objects
    next to it (the rest of its own object is one of them) or is an object of its own; one of
