@@ -338,7 +338,8 @@ def value_calibration(
     decisions: pd.DataFrame | None, bins: int = CALIBRATION_BINS
 ) -> dict[str, dict[str, Any]]:
     """Per acting agent: its executed grasps' predicted value (``expected_utility``: EU for
-    the Eq. 3 rules, P(exists) * U for best-object) against their reward (a brick moved), in
+    the Eq. 3 rules, P(exists) * U for best-object; pushes, ``primitive`` "push", left out:
+    their value is the next grasp's, their reward 0) against their reward (a brick moved), in
     ``bins`` equal-width bins of the prediction, with the expected calibration error
     (``experiments.evaluate.quality.expected_calibration_error``: the count-weighted mean
     |predicted - realised| over the bins). Agents whose values leave [0, 1] are reported without
@@ -350,6 +351,8 @@ def value_calibration(
     out: dict[str, dict[str, Any]] = {}
     for agent, rows in decisions.groupby("agent", sort=True):
         done = rows[~rows["stop"].astype(bool)]
+        if "primitive" in done.columns:  # a push's value is not a grasp's success
+            done = done[done["primitive"] != "push"]
         value = done["expected_utility"].to_numpy(dtype=np.float64)
         moved = (done["reward"].to_numpy(dtype=np.float64) > 0).astype(np.float64)
         entry: dict[str, Any] = {"grasps": int(len(done)), "ece": None, "bins": []}

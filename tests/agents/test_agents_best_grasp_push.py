@@ -245,3 +245,14 @@ def test_what_a_run_records_of_it():
     assert record["kind"] == "agents.best_grasp_push:BestGraspPush"
     assert (record["max_moves"], record["push_cost"], record["max_targets"]) == (12, 0.0, 4)
     assert record["lengths"] == [0.05, 0.10] and record["min_value"] == 0.1
+
+
+def test_the_value_now_is_best_grasps_eu():
+    from agents.poses import GeometryPoseUtility, pose_values
+
+    belief = _row_case()
+    cands = pose_candidates(belief)
+    valuer = PushValuer(belief, cands, GeometryPoseUtility(), 0.04)
+    np.testing.assert_allclose(
+        valuer.eu, pose_values(belief, cands, GeometryPoseUtility()), rtol=0, atol=1e-12
+    )

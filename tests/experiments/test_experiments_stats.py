@@ -279,6 +279,10 @@ def test_value_calibration_bins_the_executed_grasps_values_against_their_rewards
     assert "| [0.1, 0.2) | 2 | 0.150 | 0.500 |" in md
     assert "c: 1 grasps, values outside [0, 1]." in md
     assert value_calibration(pd.DataFrame(rows, columns=cols).drop(columns="reward")) == {}
+    # A push (BrickPile-v1) is no grasp: its value is left out.
+    pushed = pd.DataFrame([(*r, "grasp") for r in rows] + [("a", False, 0.9, 0.0, "push")],
+                          columns=[*cols, "primitive"])  # fmt: skip
+    assert value_calibration(pushed)["a"] == a
 
 
 def test_wilson_interval_by_hand():
