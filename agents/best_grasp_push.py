@@ -8,8 +8,9 @@ At each decision, over the belief's particles:
   (``agents.push_widest.widest_push``), and for each of the first ``max_targets`` hypotheses
   (by existence) whose grasp is invalid or that holds an uncertain pair (a graph edge inside it
   joined in some particles and apart in others: P(delta) within :data:`UNCERTAIN` of neither 0
-  nor 1), pushes along its long axis in both directions from beyond its end, with every travel
-  of ``lengths``, at push-widest's height (``agents.push_widest.push_from_end``); kept when the
+  nor 1), pushes along its long axis in both directions from beyond its end and across it at
+  either end (the fingers on the end patch alone), both ways, with every travel of
+  ``lengths``, at push-widest's height (``agents.push_widest.push_from_end``); kept when the
   action lies in BrickPile-v1's bounds, its travel ends inside the work area's x, y bounds and
   the fingers do not come down on a patch or a wall; a push toward a wall is shortened to stop
   short of it (``agents.push_value``).
@@ -17,15 +18,17 @@ At each decision, over the belief's particles:
   (``agents.push_value.PushValuer``: per composition, which objects it moves and so which
   compositions it rules out, and which grasps its new clearances make valid).
 
-The choice is over the budget. With ``m`` moves left (this one included), grasping now and
-going on in a belief like this one is worth about ``m * EU_now`` bricks; a push spends one
-move and leaves ``m - 1`` at ``V`` each. So it pushes the best push when
-``(m - 1) * V - push_cost > m * EU_now`` and ``V`` reaches ``min_value``, else decides as
-best-grasp (a grasp, or best-grasp's stop). With one move left it never pushes; with 6 a push
-must raise the EU by a fifth, with 12 by an eleventh. ``push_cost`` (bricks, default 0) is what
-a push may cost beyond its move (a brick pushed off the table's reach), none by default. It
-never pushes twice in a row: a single frame's belief does not remember the push, so after one
-that changed less than predicted the same push would look as good again.
+The choice is over the budget. A push spends a move, so it costs the grasp that move would
+make now, ``EU_now``; what it buys is the rise in what the grasps after it can take
+(``agents.push_value``: with ``m`` moves left, the expected sum of the ``m - 1`` best object
+values after the push, each object once, less that sum now). It pushes the push of largest
+gain when ``gain - push_cost > EU_now`` and its best EU after reaches ``min_value``, else
+decides as best-grasp (a grasp, or best-grasp's stop). So a push that only makes the next brick
+easier (gain below one grasp's EU) is not worth it, one that frees several bricks or makes a
+grasp possible where none is may be; with one move left it never pushes. ``push_cost``
+(bricks, default 0) is what a push may cost beyond its move, none by default. It never pushes
+twice in a row: a single frame's belief does not remember the push, so after one that changed
+less than predicted the same push would look as good again.
 
 ``m`` is ``max_moves`` (the episode's budget: the experiments pass the run's ``--max-moves``)
 less the decisions this agent has made; an agent is made per episode (as every stateful
@@ -226,23 +229,25 @@ class BestGraspPush(BestGrasp):
         best, best_i, best_v = None, -1, None
         n_valued = 0
         for i, act in pushes:
-            v = valuer.value(act)
+            v = valuer.value(act, left - 1)
             if v is None:
                 continue
             n_valued += 1
-            if best_v is None or v.value > best_v.value:
+            if best_v is None or v.gain > best_v.gain:
                 best, best_i, best_v = v.action, i, v
         n = len(cands) + len(pushes)
         grasp = _annotated(grasp, f"{len(pushes)} pushes ({n_valued} unblocked)", n)
         if best_v is None:
             self._pushed = False
             return _annotated(grasp, "no push")
-        gain = (left - 1) * best_v.value - self.push_cost - left * eu_now
+        net = best_v.gain - self.push_cost - eu_now
         summary = (
-            f"best push V {best_v.value:.3f} vs EU {eu_now:.3f} with {left} moves left: "
-            f"{left - 1} x V - {self.push_cost:g} - {left} x EU = {gain:+.3f}"
+            f"with {left} moves left, the best push gains {best_v.gain:.3f} over the next "
+            f"{left - 1} grasps (best EU "
+            f"{eu_now:.3f} -> {best_v.value:.3f}), less {self.push_cost:g}, less the grasp now "
+            f"{eu_now:.3f}: {net:+.3f}"
         )
-        if gain <= 0 or not best_v.value >= self.min_value:
+        if net <= 0 or not best_v.value >= self.min_value:
             self._pushed = False
             return _annotated(grasp, summary)
         h = belief.hypotheses[best_i]

@@ -41,7 +41,16 @@ The value of a push is the expected best grasp EU after seeing what moved,
               max over poses a of sum over k in C of w_k U_after,C(o_k(a), a),
 
 ``o_k(a)`` the object of ``k`` holding the patch under ``a``. A push that moves nothing is worth
-the best EU now (one class, nothing moved). Reads the belief only.
+the best EU now (one class, nothing moved).
+
+Its *gain* over ``h`` grasps after it: what those grasps could take, each object once,
+
+    C_h(EU) = sum over compositions k of w_k * (sum of the h largest values among the
+              objects o of k, the value of o the largest EU of a pose over its patches),
+
+after the push (each class with its posterior EU_C) less now: ``sum over C of C_h(EU_C) over
+C's compositions - C_h(EU)``. A push that makes one brick easier to grasp gains that once; one
+that frees several gains each. Reads the belief only.
 """
 
 from __future__ import annotations
@@ -306,11 +315,13 @@ def move_classes(disp: np.ndarray) -> list[np.ndarray]:
 
 @dataclass(frozen=True)
 class PushValue:
-    """A push's prediction: ``value`` (:class:`PushValuer`), ``moved`` (the expected number
-    of patches it moves), ``classes`` (how many observations it can give), ``action`` (the
-    push valued: the one asked for, its travel shortened at a wall)."""
+    """A push's prediction: ``value`` (the expected best grasp EU after it), ``gain`` (how
+    much it raises what the next grasps can take: :meth:`PushValuer.value`), ``moved`` (the
+    expected number of patches it moves), ``classes`` (how many observations it can give),
+    ``action`` (the push valued: the one asked for, its travel shortened at a wall)."""
 
     value: float
+    gain: float
     moved: float
     classes: int
     action: np.ndarray
@@ -362,15 +373,30 @@ class PushValuer:
         cols = np.arange(dense.shape[0])
         return self.comps.weights[members] @ dense[cols[None, :], self._obj[members]]
 
-    def value(self, action: np.ndarray) -> PushValue | None:
+    def clearing(self, eu: np.ndarray, members: np.ndarray, horizon: int) -> float:
+        """Sum over the compositions ``members`` of w_k times the sum of the ``horizon``
+        largest object values of composition k, an object's value the largest ``eu`` of the
+        candidates over its patches: what ``horizon`` grasps could take, each object once."""
+        if horizon < 1 or not len(members):
+            return 0.0
+        obj = self._obj[members]
+        best = np.zeros((len(members), len(self.belief.hypotheses) + 1))
+        rows = np.broadcast_to(np.arange(len(members))[:, None], obj.shape)
+        np.maximum.at(best, (rows, obj), np.broadcast_to(eu, obj.shape))
+        best[:, -1] = 0.0  # candidates over no patch
+        top = -np.sort(-best, axis=1)[:, :horizon].sum(axis=1)
+        return float(self.comps.weights[members] @ top)
+
+    def value(self, action: np.ndarray, horizon: int = 1) -> PushValue | None:
         """The :class:`PushValue` of ``action`` stopped short of the walls
-        (:func:`short_of_walls`), or None when it is blocked (:func:`push_moves`)."""
+        (:func:`short_of_walls`) with ``horizon`` grasps after it, or None when it is blocked
+        (:func:`push_moves`)."""
         action = short_of_walls(self.scene, action)
         disp = None if action is None else push_moves(self.scene, self.comps, action)
         if disp is None:
             return None
         u = np.array([np.cos(action[4]), np.sin(action[4])])
-        total = 0.0
+        best, after = 0.0, 0.0
         classes = move_classes(disp)
         edges = self.scene.edges
         for members in classes:
@@ -379,6 +405,11 @@ class PushValuer:
             # A push that separates nothing changes no clearance between patches (only to the
             # walls, which are left out): U as now.
             dense = self._dense(row[:, None] * u) if split else self._now
-            total += float(np.max(self.expected(dense, members), initial=0.0))
+            eu = self.expected(dense, members)
+            best += float(np.max(eu, initial=0.0))
+            weight = float(self.comps.weights[members].sum())
+            after += self.clearing(eu / weight if weight > 0 else eu, members, horizon)
+        everyone = np.arange(len(self.comps.weights))
+        gain = after - self.clearing(self.eu, everyone, horizon)
         moved = float(self.comps.weights @ np.count_nonzero(disp > 0, axis=1))
-        return PushValue(total, moved, len(classes), action)
+        return PushValue(best, gain, moved, len(classes), action)

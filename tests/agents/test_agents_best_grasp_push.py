@@ -138,10 +138,17 @@ def test_the_value_of_a_push_that_tells_the_compositions_apart():
     # After the push the camera says which composition holds: 0.6 * 0.8 + 0.4 * 1.
     v = valuer.value(PUSH_B)
     assert v.value == pytest.approx(0.88, abs=1e-12) and v.classes == 2
+    # What one grasp could take, each object once: now 0.48 (joined: its one object; apart:
+    # the better brick, 0.48 through the merged pose's patch); after, 0.6 * 0.8 + 0.4 * 1.
+    assert v.gain == pytest.approx(0.88 - 0.48, abs=1e-12)
+    # Two grasps: now 0.6 * 0.48 + 0.4 * (0.48 + 0.4); after 0.6 * 0.8 + 0.4 * (1 + 1).
+    two = valuer.value(PUSH_B, horizon=2)
+    assert two.gain == pytest.approx(1.28 - 0.64, abs=1e-12) and two.value == v.value
     assert v.moved == pytest.approx(0.6 * 2 + 0.4 * 1)
     # A push that meets nothing is worth the best EU now.
     far = push_v1(0.2, 0.2, 0.01, 0.0, 0.05)
     assert valuer.value(far).value == pytest.approx(0.48, abs=1e-12)
+    assert valuer.value(far, horizon=3).gain == pytest.approx(0.0, abs=1e-12)
 
 
 def test_the_value_of_a_push_that_clears_the_fingers_way():
@@ -151,21 +158,24 @@ def test_the_value_of_a_push_that_clears_the_fingers_way():
     assert np.max(valuer.eu) == 0.0
     # Pushed 9 cm apart (the apart composition, 0.4), a single brick's fingers are clear; joined
     # (0.6) they move together and stay one object wider than the hand.
-    v = valuer.value(PUSH_B)
+    v = valuer.value(PUSH_B, horizon=2)
     assert v.value == pytest.approx(0.4, abs=1e-12)
+    assert v.gain == pytest.approx(0.4 * 2, abs=1e-12)  # both bricks, in the apart world
 
 
 @pytest.mark.parametrize(("max_moves", "primitive"), [(1, "grasp"), (2, "grasp"), (3, "push")])
 def test_it_pushes_only_when_the_moves_left_make_it_worth_it(max_moves, primitive):
     # End to end along x; the certainty utility: EU now 0.48, a push across either end tells
-    # the compositions apart: V = 0.88. Push iff (m - 1) * 0.88 > m * 0.48: m >= 3.
+    # the compositions apart (as side by side, below): it gains 0.40 over one grasp after it,
+    # 0.64 over two. Push iff the gain beats the grasp now, 0.48: m >= 3.
     belief = _pair_case(along_x=True)
     agent = make_agent("best-grasp-push", utility=_source_utility, max_moves=max_moves)
     d = agent.decide(belief)
     assert d.primitive == primitive
     if primitive == "push":
         assert in_v1_action_bounds(d.action) and d.expected_utility == pytest.approx(0.88)
-        assert "2 x V - 0 - 3 x EU = +0.320" in d.reason
+        assert "gains 0.640 over the next 2 grasps (best EU 0.480 -> 0.880)" in d.reason
+        assert d.reason.endswith("less the grasp now 0.480: +0.160")
         assert d.n_candidates == len(pose_candidates(belief)) + len(push_candidates(belief))
         assert agent.decide(belief).primitive == "grasp"  # never twice in a row
     else:

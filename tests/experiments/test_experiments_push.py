@@ -227,7 +227,8 @@ def test_best_grasp_push_plans_over_the_runs_moves_in_a_v1_episode():
 @pytest.mark.slow
 def test_best_grasp_push_pushes_in_the_papers_condition_when_a_push_is_worth_it():
     # Scene 0 of seed 99 (a development seed), the paper's condition: with 12 moves left the
-    # best push (EU 0.605 -> V 0.785) is worth more than grasping; one move is played.
+    # best push gains 0.635 over the next 11 grasps, more than the grasp now (EU 0.605) would
+    # take; one move is played.
     config = RunConfig(
         seed=99,
         max_moves=1,
