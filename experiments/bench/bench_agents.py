@@ -9,7 +9,8 @@
 ``agents.poses.pose_candidates`` ("framing") and ``agents.poses.pose_values`` run, and
 best-grasp and best-grasp-push (12 moves left, its pushes valued) decide, each ``--repeats``
 times (the fastest kept); the medians over the scenes and each decision as a ratio of
-best-object's in the same run. All with the BLAS threads episodes play with
+best-object's in the same run, with the CPU time (process time, what other processes' load
+changes least) beside the wall time. All with the BLAS threads episodes play with
 (``experiments.episode.EPISODE_BLAS_THREADS``); the load average is printed beside the figures.
 
 Each scene is reset once (not timed), then one belief is built at the paper's sampler settings
@@ -96,13 +97,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _fastest(fn, repeats: int) -> float:
-    best = np.inf
+def _fastest(fn, repeats: int) -> tuple[float, float]:
+    """The shortest wall time and the shortest CPU time (process time) of ``repeats`` calls."""
+    wall, cpu = np.inf, np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def poses(args: argparse.Namespace) -> int:
@@ -148,9 +151,11 @@ def _time_poses(args: argparse.Namespace, env, pipeline: BeliefPipeline) -> list
                 make_agent("best-grasp-push", max_moves=12).decide(b),
             ),
         }
+        times = {k: _fastest(lambda f=f, b=belief: f(b), args.repeats) for k, f in timed.items()}
         rows.append(
             {
-                **{k: _fastest(lambda f=f, b=belief: f(b), args.repeats) for k, f in timed.items()},
+                **{k: wall for k, (wall, _) in times.items()},
+                **{f"{k}_cpu": cpu for k, (_, cpu) in times.items()},
                 "hypotheses": len(belief.hypotheses),
                 "segments": belief.graph.n_segments,
                 **candidate_summary(cands),
@@ -171,13 +176,13 @@ def _print_poses(args: argparse.Namespace, rows: list[dict]) -> None:
         f"{med['poses']:.0f} poses ({med['part_poses']:.0f} on parts), "
         f"{med['candidates']:.0f} candidates"
     )
-    print("| stage | median ms | max ms | median / best-object's |")
-    print("|---|---:|---:|---:|")
-    for key in ("best_object", *list(rows[0])[1:6]):
+    print("| stage | median ms | max ms | median CPU ms | median / best-object's |")
+    print("|---|---:|---:|---:|---:|")
+    for key in list(rows[0])[:6]:
         ratio = med[key] / med["best_object"]
         print(
             f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} "
-            f"| {ratio:.0f} |"
+            f"| {1e3 * med[f'{key}_cpu']:.2f} | {ratio:.0f} |"
         )
 
 
