@@ -10,8 +10,10 @@
 best-grasp and best-grasp-push (12 moves left, its pushes valued) decide, each ``--repeats``
 times (the fastest kept); the medians over the scenes and each decision as a ratio of
 best-object's in the same run, with the CPU time (process time, what other processes' load
-changes least) beside the wall time. All with the BLAS threads episodes play with
-(``experiments.episode.EPISODE_BLAS_THREADS``); the load average is printed beside the figures.
+changes least) beside the wall time; then best-grasp's stages: its pairs
+(``agents.poses.pose_pairs``) and its seeing utility's height map, scalars and crops + CNN.
+All with the BLAS threads episodes play with (``experiments.episode.EPISODE_BLAS_THREADS``);
+the load average is printed beside the figures.
 
 Each scene is reset once (not timed), then one belief is built at the paper's sampler settings
 and every rule decides on it. Reported: median and 90th percentile per stage, and the share of
@@ -31,7 +33,7 @@ from threadpoolctl import threadpool_limits
 
 import envs  # noqa: F401  (registers BrickPile-v0)
 from agents import BeliefPipeline, build_belief, load_grasp_model, make_agent
-from agents.poses import candidate_summary, pose_candidates, pose_values
+from agents.poses import candidate_summary, pose_candidates, pose_pairs, pose_values
 from experiments.compare import parse_literal
 from experiments.episode import EPISODE_BLAS_THREADS
 from perception import load_default_model
@@ -150,6 +152,8 @@ def _time_poses(args: argparse.Namespace, env, pipeline: BeliefPipeline) -> list
                 forget(),
                 make_agent("best-grasp-push", max_moves=12).decide(b),
             ),
+            "pairs": lambda b, c=cands: (forget(), pose_pairs(b, c)),
+            **_seeing_stages(belief, cands, seeing.utility.detector),
         }
         times = {k: _fastest(lambda f=f, b=belief: f(b), args.repeats) for k, f in timed.items()}
         rows.append(
@@ -162,6 +166,27 @@ def _time_poses(args: argparse.Namespace, env, pipeline: BeliefPipeline) -> list
             }
         )
     return rows
+
+
+def _seeing_stages(belief, cands, detector) -> dict:
+    """The seeing utility's detector logits (``agents.pose_utility.pose_detector_logits``) in
+    its stages: the height map and its top surfaces, the scalars, the crops and the network."""
+    from agents.detector import grasp_crops, height_map, top_surfaces
+    from agents.pose_utility import pose_scalars
+
+    frame = belief.frame
+    hmap = height_map(frame.depth, frame.camera)
+    labels, _ = top_surfaces(hmap)
+    fixed = np.zeros((0, 3)) if frame.obstacles is None else np.asarray(frame.obstacles, float)
+    args = (hmap, labels, cands.poses, cands.pose, cands.opening, fixed)
+    scalars, lab_of = pose_scalars(*args)
+    return {
+        "height_map": lambda b: top_surfaces(height_map(b.frame.depth, b.frame.camera)),
+        "scalars": lambda b: pose_scalars(*args),
+        "crops_cnn": lambda b: detector.logit(
+            detector.trunk(grasp_crops(hmap, labels, cands.poses, lab_of))[cands.pose], scalars
+        ),
+    }
 
 
 def _print_poses(args: argparse.Namespace, rows: list[dict]) -> None:
@@ -178,7 +203,7 @@ def _print_poses(args: argparse.Namespace, rows: list[dict]) -> None:
     )
     print("| stage | median ms | max ms | median CPU ms | median / best-object's |")
     print("|---|---:|---:|---:|---:|")
-    for key in list(rows[0])[:6]:
+    for key in [k for k in rows[0] if f"{k}_cpu" in rows[0]]:
         ratio = med[key] / med["best_object"]
         print(
             f"| {key} | {1e3 * med[key]:.2f} | {1e3 * max(r[key] for r in rows):.2f} "
