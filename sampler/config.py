@@ -31,8 +31,8 @@ class SamplerConfig:
             (``T_MAX``, 131072), or ``"auto"``: the horizon keeps doubling until the ESS target
             is met, bounded by ``time_budget`` (a doubling predicted to end past it is not
             started, and the run is then not converged) and by :data:`AUTO_MAX_STEPS`. A run
-            that converges within its budget is reproducible bit for bit; one stopped by the
-            budget depends on the machine's speed, and says so (``GroupStats.budget_exhausted``).
+            the budget neither stopped nor shortened is reproducible bit for bit; one it did
+            depends on the machine's speed, and says so (``GroupStats.budget_dependent``).
         cftp_max_horizon: the largest CFTP horizon tried; beyond it the run is reported as not
             coalesced (``cftp_coalesced=False``) instead of looping forever. Not in the paper.
         eps: probabilities are clamped to ``[eps, 1 - eps]`` (0 or 1 make the chain

@@ -49,6 +49,9 @@ class GroupStats:
             :func:`sampler.partition.burn_in`); True under the paper's law.
         budget_exhausted: whether ``t_max="auto"`` stopped because the next doubling would have
             ended past the time budget.
+        budget_shortened: whether ``t_max="auto"`` under ``law="partition"`` shortened a stretch
+            to what its time budget had room for. Such a run may still converge, but where it
+            looked at the ESS, hence its states, depends on the machine's speed.
     """
 
     segments: np.ndarray
@@ -64,6 +67,13 @@ class GroupStats:
     burn_in_seconds: float = 0.0
     budget_exhausted: bool = False
     burn_in_met: bool = True
+    budget_shortened: bool = False
+
+    @property
+    def budget_dependent(self) -> bool:
+        """Whether the time budget shaped this group's run (stopped or shortened it): only
+        such a run may differ between machines for the same seed."""
+        return self.budget_exhausted or self.budget_shortened
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +122,12 @@ class CompositionDistribution:
     def n_particles(self) -> int:
         """Number of particles ``K``."""
         return int(self.weights.shape[0])
+
+    @property
+    def budget_dependent(self) -> bool:
+        """Whether ``t_max="auto"``'s time budget stopped or shortened some group's run: only
+        then may the same seed give other particles on another machine (or under other load)."""
+        return any(s.budget_dependent for s in self.group_stats)
 
     def _group_compositions(self, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distinct label rows restricted to ``segments`` (lexicographic) and their weights."""

@@ -218,7 +218,7 @@ def sample_group(
     t = 1
     target = min(max(n_particles, 2 * burn), t_max)
     ess_min = 0.0
-    budget_stop = False
+    budget_stop = shortened = False
     t_loop = time.perf_counter()
     while True:
         if deadline is not None and t >= n_particles:  # the states the budget has room for
@@ -228,7 +228,7 @@ def sample_group(
                 if fits < 1.25 * t:
                     budget_stop = True
                     break
-                target = fits
+                target, shortened = fits, True
         chain.run(*draw_moves(rng, m, target - t))
         t = target
         _, observed = chain.states(np.arange(0, t, thin))
@@ -252,6 +252,7 @@ def sample_group(
         burn_in_seconds=burn_seconds,
         budget_exhausted=budget_stop,
         burn_in_met=met,
+        budget_shortened=shortened,
     )
     return particles, stats
 

@@ -252,12 +252,12 @@ def test_t_max_auto_doubles_until_converged_and_records_its_budget(law):
     assert dist.converged and dist.ess_min >= 400 and dist.n_generated > 2048
     assert dist.time_budget == 60.0 and not dist.group_stats[0].budget_exhausted
     again = sample_compositions(12, edges, prob, auto, seed=3)  # converged: reproducible
-    assert np.array_equal(again.delta, dist.delta)
+    assert np.array_equal(again.delta, dist.delta) and not dist.budget_dependent
     # A budget that every doubling overruns stops as soon as n_particles states exist.
     tiny = SamplerConfig(law=law, n_ess=400, n_particles=500, t_max="auto", time_budget=1e-9)
     with pytest.warns(UserWarning, match=r"stopped at its time budget 1e-09 s with minimum ESS"):
         cut = sample_compositions(12, edges, prob, tiny, seed=3)
-    assert not cut.converged and cut.group_stats[0].budget_exhausted
+    assert not cut.converged and cut.group_stats[0].budget_exhausted and cut.budget_dependent
     assert 500 <= cut.n_generated < dist.n_generated
 
 
@@ -339,3 +339,21 @@ def test_the_mixture_uses_the_small_bonds_in_its_share_of_steps():
     assert {n0 for row, n0 in sizes if row == 0} == {6}
     assert {n0 for row, n0 in sizes if row == 1} == {1}
     assert 0.22 < np.mean([row for row, _ in sizes]) < 0.38
+
+
+def test_a_stretch_the_budget_shortens_marks_the_run_budget_dependent(monkeypatch):
+    # A clock that stands still after the loop starts: the budget then always has room for
+    # 0.9 * (deadline - now) / (now - t_loop) * t = 0.3 t more states, so every predicted
+    # stretch longer than 1.3 t is cut to 1.3 t (never below 1.25 t: never a stop). The run
+    # converges, but its looks at the ESS, hence its states, are not those without a budget.
+    rng = np.random.default_rng(11)
+    edges, prob = _cyclic(rng, 7, 10)
+    group = prepare_graph(7, edges, prob).whole
+    free, free_stats = partition.sample_group(group, 50, 20, 1 << 20, np.random.default_rng(4))
+    ticks = iter([0.0, 0.0, 0.0])  # t0, after the burn-in, the loop's start
+    monkeypatch.setattr(partition.time, "perf_counter", lambda: next(ticks, 1.0))
+    cut, stats = partition.sample_group(group, 50, 20, 1 << 20, np.random.default_rng(4), 4 / 3)
+    assert stats.converged and free_stats.converged
+    assert stats.budget_shortened and not stats.budget_exhausted and stats.budget_dependent
+    assert not free_stats.budget_dependent
+    assert stats.n_generated != free_stats.n_generated
