@@ -13,6 +13,7 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     belief = tracker.build(obs, info, 0)   # tracker.observe(outcome) after each grasp, and
     make_agent("best-object-tracked")      # "best-composition-tracked" decide on belief.tracked
     make_agent("best-grasp-push", max_moves=12)  # BrickPile-v1: grasp or push, over the budget
+    make_agent("best-grasp-push-tracked")  # the same on belief.tracked (remembers its pushes)
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 
@@ -50,7 +51,7 @@ from agents.rules import (
     OracleAgent,
     RandomAgent,
 )
-from agents.tracked_rules import BestCompositionTracked, BestObjectTracked
+from agents.tracked_rules import BestCompositionTracked, BestGraspPushTracked, BestObjectTracked
 from agents.tracker import BeliefTracker, TrackedBelief, episode_pipeline
 from agents.utility import GraspSuccessModel, Utility, load_grasp_model
 from brickpile.plugins import PluginRegistry, describe_source, file_digest
@@ -203,6 +204,7 @@ for _cls in (
     BestGraspHstar,
     PushWidest,
     BestGraspPush,
+    BestGraspPushTracked,
 ):
     register_agent(_cls.name, _cls)
 register_agent("ppo", _policy_factory("ppo"))
@@ -221,6 +223,7 @@ __all__ = [
     "BestComposition",
     "BestGrasp",
     "BestGraspPush",
+    "BestGraspPushTracked",
     "BestGraspHstar",
     "BestObject",
     "Decision",

@@ -1,8 +1,14 @@
-"""The rules that decide on the tracked belief: Eq. 3 and Eq. 2 on ``belief.tracked``."""
+"""The rules that decide on the tracked belief (``belief.tracked``, ``agents.BeliefTracker``):
+Eq. 3 and Eq. 2, and best-grasp-push, whose push is then remembered: the motion evidence of
+what it moved (``agents.correspondence.PUSH_LLRS``) stays in the pair probabilities it decides
+on next, where a single frame's belief keeps only the separation the push left."""
 
 from __future__ import annotations
 
+from typing import Any
+
 from agents.belief import Belief
+from agents.best_grasp_push import BestGraspPush
 from agents.rules import BestComposition, BestObject, Decision
 from agents.tracker import TrackedBelief
 
@@ -32,6 +38,21 @@ class BestCompositionTracked(BestComposition):
 
     name = "best-composition-tracked"
     tracked = True
+
+    def decide(self, belief: Belief) -> Decision:
+        return super().decide(_needs_tracked(self.name, belief))
+
+
+class BestGraspPushTracked(BestGraspPush):
+    """best-grasp-push on the tracked belief: the same valuation, budget and rules
+    (``agents.best_grasp_push``; it still never pushes twice in a row). BrickPile-v1 only."""
+
+    name = "best-grasp-push-tracked"
+    tracked = True
+
+    def describe(self) -> dict[str, Any]:
+        """best-grasp-push's record, of this class."""
+        return {**super().describe(), "kind": "agents.tracked_rules:BestGraspPushTracked"}
 
     def decide(self, belief: Belief) -> Decision:
         return super().decide(_needs_tracked(self.name, belief))

@@ -227,13 +227,15 @@ def tracker_columns(belief: Belief, decision: Decision) -> dict[str, Any]:
     ``track_carried``: edges with appearance evidence carried from earlier frames;
     ``track_motion``: edges motion evidence changed this step; ``track_outcome``: previous
     edges the last outcome settled; ``track_discounted``: hypotheses whose U a failed grasp
-    lowered; ``repeated_failed``: the decision repeats an earlier failed grasp of the episode
-    (``agents.tracker.same_grasp``); ``t_tracking``: seconds the tracking took.
+    lowered; ``repeated_failed``: the decision is a grasp that repeats an earlier failed grasp
+    of the episode (``agents.tracker.same_grasp``; a BrickPile-v1 action compared by its grasp
+    entries, a push never); ``t_tracking``: seconds the tracking took.
     """
     track = getattr(belief, "track", None)
     if track is None:
         return {}
-    repeated = not decision.stop and any(same_grasp(decision.action, f) for f in track.failed)
+    grasp = None if decision.primitive != "grasp" else _action5(decision.action)[:4]
+    repeated = grasp is not None and any(same_grasp(grasp, f) for f in track.failed)
     return {
         "track_carried": track.carried,
         "track_motion": track.motion,

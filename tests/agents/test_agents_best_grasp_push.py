@@ -1,14 +1,18 @@
 """best-grasp-push on hand-built beliefs: which patches a push moves under each composition, the
-exact value of a push, and the choice between pushing and grasping over the moves left."""
+exact value of a push, and the choice between pushing and grasping over the moves left; and
+best-grasp-push-tracked, the same rule on a belief's tracked part."""
 
 import dataclasses
+from types import SimpleNamespace
 
+import gymnasium
 import numpy as np
 import pytest
 from agents_cases import belief_of, distribution_of, graph_of, top_face
 
-from agents import make_agent
+from agents import BeliefPipeline, BeliefTracker, TrackedBelief, make_agent
 from agents.best_grasp_push import push_candidates
+from agents.episode import env_action
 from agents.poses import pose_candidates
 from agents.push_value import (
     Compositions,
@@ -19,7 +23,13 @@ from agents.push_value import (
     push_moves,
     short_of_walls,
 )
-from brickpile.interface import in_v1_action_bounds, push_v1
+from agents.tracker import episode_pipeline
+from brickpile.interface import (
+    V1_ACTION_SPACE_HIGH,
+    V1_ACTION_SPACE_LOW,
+    in_v1_action_bounds,
+    push_v1,
+)
 
 W, L, H = 0.0636, 0.0318, 0.0192  # a 2x4 brick's top: 63.6 x 31.8 mm, 19.2 mm up
 
@@ -266,3 +276,89 @@ def test_the_value_now_is_best_grasps_eu():
     np.testing.assert_allclose(
         valuer.eu, pose_values(belief, cands, GeometryPoseUtility()), rtol=0, atol=1e-12
     )
+
+
+# best-grasp-push-tracked: the same rule on belief.tracked (agents.tracked_rules).
+V1_SPACE = gymnasium.spaces.Box(V1_ACTION_SPACE_LOW, V1_ACTION_SPACE_HIGH, dtype=np.float64)
+
+
+def _apart_case():
+    # Two bricks 10 cm apart, each certain: best-grasp-push grasps (test_it_grasps_when_...).
+    faces = [top_face(-0.05, 0.0, W, L, H), top_face(0.05, 0.0, W, L, H)]
+    g = graph_of(faces, [])
+    return belief_of(g, distribution_of(g, [([0, 1], 1.0)]))
+
+
+def _with_tracked(frame_part, tracked_part):
+    """A tracker's belief by hand: ``frame_part``'s own fields, ``tracked_part`` as tracked."""
+    own = {f.name: getattr(frame_part, f.name) for f in dataclasses.fields(frame_part)}
+    return TrackedBelief(**own, tracked=tracked_part)
+
+
+def _same_decision(a, b):
+    """Everything of two decisions but the agent's name (and the action compared bit for bit)."""
+    assert a.action.tobytes() == b.action.tobytes()
+    assert dataclasses.replace(a, agent="", action=None) == dataclasses.replace(
+        b, agent="", action=None
+    )
+
+
+@pytest.mark.parametrize(("frame_part", "tracked_part"), [(_apart_case, _row_case),
+                                                          (_row_case, _apart_case)])  # fmt: skip
+def test_the_tracked_agent_decides_on_the_tracked_part(frame_part, tracked_part):
+    # The frame's part grasps where the tracked part pushes, and the reverse: the tracked agent
+    # decides as best-grasp-push does on the tracked part alone, best-grasp-push on the frame's.
+    frame_b, tracked_b = frame_part(), tracked_part()
+    belief = _with_tracked(frame_b, tracked_b)
+    agent = make_agent("best-grasp-push-tracked", utility="geometry", max_moves=6)
+    d = agent.decide(belief)
+    assert d.agent == "best-grasp-push-tracked"
+    _same_decision(d, make_agent("best-grasp-push", utility="geometry").decide(tracked_b))
+    untracked = make_agent("best-grasp-push", utility="geometry").decide(belief)
+    _same_decision(untracked, make_agent("best-grasp-push", utility="geometry").decide(frame_b))
+    assert d.primitive != untracked.primitive
+    assert d.primitive == ("push" if tracked_part is _row_case else "grasp")
+
+
+def test_the_tracked_agent_keeps_the_budget_and_never_pushes_twice_in_a_row():
+    belief = _with_tracked(_apart_case(), _row_case())
+    agent = make_agent("best-grasp-push-tracked", utility="geometry", max_moves=3)
+    assert (agent.max_moves, agent.tracked, agent.pushes) == (3, True, True)
+    first, second, third = (agent.decide(belief) for _ in range(3))
+    assert first.primitive == "push" and "with 3 moves left" in first.reason
+    assert second.primitive != "push" and second.reason.endswith("no push: it pushed last")
+    # The last move: never a push (here best-grasp's stop: every grasp below min_value).
+    assert third.primitive != "push" and third.reason.endswith("no push: 1 move left")
+
+
+def test_the_tracked_agent_refuses_a_belief_without_a_tracked_part():
+    agent = make_agent("best-grasp-push-tracked", utility="geometry")
+    for plain in (_row_case(), _with_tracked(_row_case(), None)):
+        with pytest.raises(ValueError, match="best-grasp-push-tracked decides on the tracked"):
+            agent.decide(plain)
+    assert agent._decisions == 0  # a refused belief spends no move
+
+
+def test_the_tracked_agents_actions_lie_in_v1s_space_and_repeat():
+    # The push on the row, the grasp on the lone bricks, each as the env is sent it.
+    env = SimpleNamespace(action_space=V1_SPACE)
+    for tracked_part in (_row_case, _apart_case):
+        runs = [
+            make_agent("best-grasp-push-tracked", utility="geometry", seed=3).decide(
+                _with_tracked(_apart_case(), tracked_part())
+            )
+            for _ in range(2)
+        ]
+        _same_decision(*runs)
+        assert V1_SPACE.contains(env_action(env, runs[0].action))
+    record = make_agent("best-grasp-push-tracked", utility="geometry", max_moves=12).describe()
+    assert record["kind"] == "agents.tracked_rules:BestGraspPushTracked"
+    assert record["max_moves"] == 12 and record["lengths"] == [0.05, 0.10]
+
+
+def test_episode_pipeline_tracks_for_the_tracked_agent_beside_single_frame_ones():
+    pipe = BeliefPipeline()
+    tracked = make_agent("best-grasp-push-tracked", utility="geometry")
+    mixed = episode_pipeline(pipe, [tracked, make_agent("best-grasp-push", utility="geometry")])
+    assert isinstance(mixed, BeliefTracker) and mixed.single_frame is True
+    assert episode_pipeline(pipe, [tracked]).single_frame is False

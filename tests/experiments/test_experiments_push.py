@@ -1,6 +1,7 @@
 """BrickPile-v1 in the experiments: --env-id / env_id, config.json, decisions.csv's primitive and
 push columns, pushes in the clearing metrics, and the agents' grasps in v1's layout."""
 
+import dataclasses
 import json
 from types import SimpleNamespace
 
@@ -243,3 +244,56 @@ def test_best_grasp_push_pushes_in_the_papers_condition_when_a_push_is_worth_it(
     assert row["reason"].startswith("push hypothesis") and "with 12 moves left" in row["reason"]
     assert row["push_length"] == 0.05 and row["bricks_after"] == row["bricks_before"] == 12
     assert record["episode"]["pushes"] == 1 and record["episode"]["attempts"] == 1
+
+
+def test_best_grasp_push_tracked_is_refused_on_v0_and_takes_the_run_budget():
+    with pytest.raises(ValueError, match="'best-grasp-push-tracked' pushes: BrickPile-v0 cannot"):
+        compare.check_agents(["best-grasp-push-tracked"], None, {}, None, "BrickPile-v0")
+    compare.check_agents(["best-grasp-push-tracked", "best-grasp"], None, {}, None, "BrickPile-v1")
+    from experiments.episode import agents_record
+
+    config = RunConfig(max_moves=9, env_id="BrickPile-v1")
+    spec = EpisodeSpec("best-grasp-push-tracked", 0, ("best-grasp-push-tracked", "best-grasp"))
+    record = agents_record(config, [spec])["agents"]["best-grasp-push-tracked"]
+    assert record["max_moves"] == 9 and record["kind"].endswith(":BestGraspPushTracked")
+
+
+def test_a_repeated_failed_grasp_is_read_from_v1s_grasp_entries_and_a_push_repeats_none():
+    from agents.tracker import TrackStats
+    from experiments.episode import tracker_columns
+
+    failed = np.array([[0.1, -0.05, 0.004, 0.3]])
+    track = TrackStats(1, 0, 0, 0, 0, failed, 0, 0, 0.0)
+    belief = SimpleNamespace(track=track)
+    again = Decision("a", grasp_v1(GRASP), 0, frozenset({0}), 1.0, 0.5, 0.5, "")
+    assert tracker_columns(belief, again)["repeated_failed"] is True
+    assert tracker_columns(belief, dataclasses.replace(again, action=GRASP))["repeated_failed"]
+    push = dataclasses.replace(again, action=push_v1(0.1, -0.05, 0.004, 0.3, 0.05))
+    assert tracker_columns(belief, push)["repeated_failed"] is False
+    assert tracker_columns(belief, Decision.finish("a", "done"))["repeated_failed"] is False
+
+
+@pytest.mark.slow
+def test_best_grasp_push_tracked_pushes_then_decides_on_what_the_push_showed():
+    # Scene 0 of development seed 99, the paper's condition, a 12-move budget, two moves played
+    # beside best-grasp-push and best-grasp: the first belief is shared (protocol 2, the tracked
+    # part is the frame's at step 0), so the tracked agent makes best-grasp-push's push
+    # (test_best_grasp_push_pushes_in_the_papers_condition_...); the next belief's tracked part
+    # holds the push's motion evidence, and it grasps (never two pushes in a row).
+    config = RunConfig(
+        seed=99,
+        max_moves=2,
+        env_id="BrickPile-v1",
+        perception="osd",
+        env_kwargs={"layout": "bin", "palette": 1, "physics": "sleep"},
+    )
+    agents = ("best-grasp-push-tracked", "best-grasp-push", "best-grasp")
+    twelve = tuple((name, (("max_moves", 12),)) for name in agents[:2])
+    record, _ = run_episode(config, EpisodeSpec(agents[0], 0, agents, twelve))
+    push, after = record["decisions"]
+    assert push["primitive"] == "push" and push["outcome"] == "pushed" and push["reward"] == 0.0
+    assert push["push_length"] == 0.05 and "with 12 moves left" in push["reason"]
+    assert push["cf_best-grasp-push_same"] and push["belief"] == after["belief"] == "frame"
+    assert after["track_motion"] > 0 and after["reason"].endswith("no push: it pushed last")
+    assert after["primitive"] == "grasp" and not after["repeated_failed"]
+    assert record["episode"]["pushes"] == 1 and record["episode"]["attempts"] == 2
