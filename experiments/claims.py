@@ -29,7 +29,7 @@ import math
 import os
 import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -882,6 +882,20 @@ def _signed_effect(s: dict[str, Any], a: str, b: str) -> tuple[float, float, flo
     return sign * row["value"], lo, hi
 
 
+def _played_sets(
+    folder: Path, names: Iterable[str], agent: str, scenes: int
+) -> Iterator[tuple[str, Path, dict[str, Any], str]]:
+    """``(name, its folder, its summary, note)`` for each set of ``names`` played in
+    ``folder``; the note says "interim" when ``agent`` has fewer than ``scenes`` episodes."""
+    for name in names:
+        sub = Path(folder) / name
+        if not (sub / "summary.json").exists():
+            continue
+        s = summary(sub)
+        n = int(agent_summary(s, agent)["episodes"])
+        yield name, sub, s, "" if n >= scenes else f" (interim: {n} scenes)"
+
+
 def _paper_checks(s: dict[str, Any], folder: Path) -> list[tuple[str, str, bool]]:
     """The targets written for the paper's condition (both sets) against one set."""
     d, _, _ = _signed_effect(s, BG, BO)
@@ -935,15 +949,9 @@ def poses_targets(folder: Path) -> Table:
     """results/README: each target of results/poses (written before the set it is held to
     ran, for every set but the paper's condition's seed 0) against what each set gives."""
     rows = []
-    for name, checks in POSES_TARGETS.items():
-        sub = Path(folder) / name
-        if not (sub / "summary.json").exists():
-            continue
-        s = summary(sub)
-        n = int(agent_summary(s, BG)["episodes"])
-        note = "" if n >= POSES_SCENES else f" (interim: {n} scenes)"
+    for name, sub, s, note in _played_sets(folder, POSES_TARGETS, BG, POSES_SCENES):
         condition, seed = POSES[name]
-        for target, value, ok in checks(s, sub):
+        for target, value, ok in POSES_TARGETS[name](s, sub):
             rows.append((condition, seed, target, value, _yes(ok) + note))
     default = Path(folder) / "default"
     if (default / "summary.json").exists():
@@ -953,6 +961,85 @@ def poses_targets(folder: Path) -> Table:
         _, lo, _ = _signed_effect(s, BG, BO)
         rows.append(("default", "0", "BG − BO: 95% CI lower bound ≥ −0.1",
                      effect(s, BG, BO), _yes(lo >= -0.1) + note))  # fmt: skip
+    return Table(("condition", "seed", "target", "measured", "met"), tuple(rows), "lllll")
+
+
+PUSH = {
+    "osd-bin-1colour-m12": ("paper's condition", "0"),
+    "osd-bin-1colour-m12-confirm": ("paper's condition", "8123 (confirmation)"),
+    "default-m12": ("default", "0"),
+}
+"""The folders of ``results/push`` (BrickPile-v1, 12 moves): condition and seed."""
+
+BGP, PUSH_WIDEST = "best-grasp-push", "push-widest"
+
+
+def _pushes_per_episode(folder: Path, agent: str) -> str:
+    episodes = pd.read_csv(Path(folder) / "episodes.csv")
+    mine = episodes[episodes["agent"] == agent]
+    return num(mine["pushes"].fillna(0).mean() if "pushes" in mine.columns else 0.0)
+
+
+def _push_cells(folder: Path) -> tuple[str, ...]:
+    s = summary(folder)
+    mw, _ = pair(s, "mann_whitney", BGP, BG)
+    agents = (BGP, BG, PUSH_WIDEST)
+    return (
+        str(int(agent_summary(s, BGP)["episodes"])),
+        *(_mean_or_dash(s, a) for a in agents),
+        effect(s, BGP, BG),
+        pval(mw["p"]),
+        _effect_or_dash(s, BGP, PUSH_WIDEST),
+        *(_pushes_per_episode(folder, a) for a in (BGP, PUSH_WIDEST)),
+        *(pct(agent_summary(s, a)["completion"]) for a in agents),
+        *(num(agent_summary(s, a)["action_efficiency"]) for a in agents),
+        _folder_commits(folder),
+    )
+
+
+@register("push", "push")
+def push(folder: Path) -> Table:
+    """results/README and README: best-grasp-push against best-grasp and push-widest on
+    BrickPile-v1 with 12 moves, each set of results/push."""
+    rows = []
+    for name, (condition, seed) in PUSH.items():
+        sub = Path(folder) / name
+        if (sub / "summary.json").exists():
+            rows.append((condition, seed, *_push_cells(sub)))
+    header = (
+        "condition", "seed", "scenes", "best-grasp-push", "best-grasp", "push-widest",
+        "BGP − BG [95% CI]", "Mann-Whitney p (BGP, BG)", "BGP − push-widest [95% CI]",
+        "pushes per episode (BGP)", "pushes per episode (push-widest)", "completed (BGP)",
+        "completed (BG)", "completed (push-widest)", "bricks per action (BGP)",
+        "bricks per action (BG)", "bricks per action (push-widest)", "commits",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "llrrrrlllrrrrrrrrl")
+
+
+PUSH_SCENES = 100
+"""The scenes per set the targets of results/push were written for."""
+
+
+@register("push-targets", "push")
+def push_targets(folder: Path) -> Table:
+    """results/README: each target of results/push (written before its sets ran) against
+    what each set gives; fewer scenes than :data:`PUSH_SCENES` give an interim verdict."""
+    rows = []
+    for name, _sub, s, note in _played_sets(folder, PUSH, BGP, PUSH_SCENES):
+        condition, seed = PUSH[name]
+        d, lo, _ = _signed_effect(s, BGP, BG)
+        mw, _ = pair(s, "mann_whitney", BGP, BG)
+        if condition == "default":
+            checks = [("BGP − BG: 95% CI lower bound ≥ −0.1", effect(s, BGP, BG), lo >= -0.1)]
+        else:
+            dw, _, _ = _signed_effect(s, BGP, PUSH_WIDEST)
+            checks = [
+                ("best-grasp-push ≥ best-grasp + 0.5, MW p < 0.01",
+                 effect(s, BGP, BG) + f", MW {p_is(mw['p'])}", d >= 0.5 and mw["p"] < 0.01),
+                ("best-grasp-push ahead of push-widest", effect(s, BGP, PUSH_WIDEST), dw > 0),
+            ]  # fmt: skip
+        for target, value, ok in checks:
+            rows.append((condition, seed, target, value, _yes(ok) + note))
     return Table(("condition", "seed", "target", "measured", "met"), tuple(rows), "lllll")
 
 

@@ -216,3 +216,27 @@ def test_four_colour_bin_targets_are_the_ones_written_for_it(tmp_path):
     assert checks[0][1] == "+0.20 [−0.05, +0.40]"
     paper = claims.POSES_TARGETS["osd-bin-1colour"](s, tmp_path)
     assert paper[0][2] is False and len(paper) == 5  # +0.2 < +1.5; the Wilcoxon stretch added
+
+
+def test_push_targets_on_a_hand_made_set(tmp_path):
+    """results/push's targets: +0.6 with MW p = 0.004 meets "BGP ≥ BG + 0.5, p < 0.01"; BGP −
+    push-widest −0.2 (stored as push-widest − BGP = +0.2) is not ahead; 40 scenes: interim."""
+    folder = tmp_path / "results" / "push" / "osd-bin-1colour-m12"
+    folder.mkdir(parents=True)
+    s = {
+        "agents": [{"agent": a, "episodes": 40} for a in ("best-grasp-push", "best-grasp")],
+        "effect_size": [
+            {"a": "best-grasp-push", "b": "best-grasp", "value": 0.6, "ci_low": 0.2,
+             "ci_high": 1.0},
+            {"a": "push-widest", "b": "best-grasp-push", "value": 0.2, "ci_low": -0.1,
+             "ci_high": 0.5},
+        ],
+        "mann_whitney": [{"a": "best-grasp", "b": "best-grasp-push", "p": 0.004}],
+    }  # fmt: skip
+    (folder / "summary.json").write_text(json.dumps(s))
+    table = claims.render("push-targets", tmp_path)
+    assert [(r[2], r[4]) for r in table.rows] == [
+        ("best-grasp-push ≥ best-grasp + 0.5, MW p < 0.01", "yes (interim: 40 scenes)"),
+        ("best-grasp-push ahead of push-widest", "**no** (interim: 40 scenes)"),
+    ]
+    assert table.rows[1][3] == "−0.20 [−0.50, +0.10]"
