@@ -48,6 +48,15 @@ def test_every_bench_is_listed_in_benchmarks_and_there_are_at_most_ten():
     assert [b for b in benches if f"python -m experiments.bench.{b}" not in text] == []
 
 
+BENCHMARKS_MAX_LINES = 400
+"""The project's budget for BENCHMARKS.md: its history is in git, not in the file."""
+
+
+def test_benchmarks_stays_within_its_line_budget():
+    lines = (ROOT / "BENCHMARKS.md").read_text().splitlines()
+    assert len(lines) <= BENCHMARKS_MAX_LINES, f"BENCHMARKS.md has {len(lines)} lines"
+
+
 def test_the_file_tree_of_experiments_readme_names_every_module_and_config():
     text = (ROOT / "experiments" / "README.md").read_text()
     tree = text.split("```", 2)[1]
