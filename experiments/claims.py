@@ -965,11 +965,17 @@ def poses_targets(folder: Path) -> Table:
 
 
 PUSH = {
-    "osd-bin-1colour-m12": ("paper's condition", "0"),
-    "osd-bin-1colour-m12-confirm": ("paper's condition", "8123 (confirmation)"),
-    "default-m12": ("default", "0"),
+    "osd-bin-1colour-m12": ("paper's condition", 12, "0"),
+    "osd-bin-1colour-m12-confirm": ("paper's condition", 12, "8123 (confirmation)"),
+    "default-m12": ("default", 12, "0"),
+    "osd-bin-1colour-m6": ("paper's condition", 6, "0"),
+    "osd-bin-1colour-m6-confirm": ("paper's condition", 6, "8123 (confirmation)"),
+    "default-m6": ("default", 6, "0"),
 }
-"""The folders of ``results/push`` (BrickPile-v1, 12 moves): condition and seed."""
+"""The folders of ``results/push`` (BrickPile-v1): condition, move budget and seed."""
+
+PUSH_TARGET_MOVES = 12
+"""The budget the targets of results/push were written for (the 6-move sets have none)."""
 
 BGP, PUSH_WIDEST = "best-grasp-push", "push-widest"
 
@@ -1000,20 +1006,20 @@ def _push_cells(folder: Path) -> tuple[str, ...]:
 @register("push", "push")
 def push(folder: Path) -> Table:
     """results/README and README: best-grasp-push against best-grasp and push-widest on
-    BrickPile-v1 with 12 moves, each set of results/push."""
+    BrickPile-v1, each set of results/push (condition, move budget, seed)."""
     rows = []
-    for name, (condition, seed) in PUSH.items():
+    for name, (condition, moves, seed) in PUSH.items():
         sub = Path(folder) / name
         if (sub / "summary.json").exists():
-            rows.append((condition, seed, *_push_cells(sub)))
+            rows.append((condition, str(moves), seed, *_push_cells(sub)))
     header = (
-        "condition", "seed", "scenes", "best-grasp-push", "best-grasp", "push-widest",
+        "condition", "moves", "seed", "scenes", "best-grasp-push", "best-grasp", "push-widest",
         "BGP − BG [95% CI]", "Mann-Whitney p (BGP, BG)", "BGP − push-widest [95% CI]",
         "pushes per episode (BGP)", "pushes per episode (push-widest)", "completed (BGP)",
         "completed (BG)", "completed (push-widest)", "bricks per action (BGP)",
         "bricks per action (BG)", "bricks per action (push-widest)", "commits",
     )  # fmt: skip
-    return Table(header, tuple(rows), "llrrrrlllrrrrrrrrl")
+    return Table(header, tuple(rows), "lrlrrrrlllrrrrrrrrl")
 
 
 PUSH_SCENES = 100
@@ -1025,8 +1031,9 @@ def push_targets(folder: Path) -> Table:
     """results/README: each target of results/push (written before its sets ran) against
     what each set gives; fewer scenes than :data:`PUSH_SCENES` give an interim verdict."""
     rows = []
-    for name, _sub, s, note in _played_sets(folder, PUSH, BGP, PUSH_SCENES):
-        condition, seed = PUSH[name]
+    written = [n for n, (_, moves, _) in PUSH.items() if moves == PUSH_TARGET_MOVES]
+    for name, _sub, s, note in _played_sets(folder, written, BGP, PUSH_SCENES):
+        condition, _, seed = PUSH[name]
         d, lo, _ = _signed_effect(s, BGP, BG)
         mw, _ = pair(s, "mann_whitney", BGP, BG)
         if condition == "default":
