@@ -1,7 +1,8 @@
 """Is a hypothesis of existence 0.8 a true brick 80% of the time? The belief's calibration.
 
     python -m experiments.evaluate.existence [--scenes 20] [--presets sim,osd] \\
-        [--temperatures 1,2,4] [--env layout=bin palette=1] [--csv out.csv]
+        [--temperatures 1,2,4] [--env layout=bin palette=1] [--sampler law=partition] \\
+        [--csv out.csv]
 
 For every scene (``BrickPile-v0`` reset on a held-out seed, no grasp played), every preset and
 every temperature: the first frame's segment graph is sampled (the run's sampler settings and
@@ -13,7 +14,9 @@ pixels have intersection over union >= 0.5 with one brick's visible pixels,
 temperature the hypotheses, the share that are true bricks, the mean existence and the
 expected calibration error (10 equal-width bins, ``experiments.evaluate.quality``), then the
 reliability table (per bin: the share of true bricks and the count). The frame is rendered and
-segmented once per scene and preset; the temperatures only resample it.
+segmented once per scene and preset; the temperatures only resample it. ``--sampler`` takes the
+settings string of ``compare --sampler`` (default: the paper's), so that the same first frames
+can be scored under either composition law (``law=partition``) with the same belief seeds.
 """
 
 from __future__ import annotations
@@ -23,10 +26,13 @@ import os
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from experiments import store
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
@@ -67,9 +73,11 @@ def collect(
     temperatures: Sequence[float],
     env_kwargs: dict[str, Any],
     root_seed: int,
+    sampler: Any = None,
 ) -> pd.DataFrame:
     """The hypotheses of every scene, preset and temperature (columns of
-    :func:`hypothesis_rows` and ``scene``, ``preset``, ``temperature``)."""
+    :func:`hypothesis_rows` and ``scene``, ``preset``, ``temperature``), sampled with the
+    ``sampler`` settings (a ``SamplerConfig``; ``None``: the paper's)."""
     import warnings
 
     import gymnasium
@@ -92,7 +100,11 @@ def collect(
                     with warnings.catch_warnings():  # a run records it (converged), not prints
                         warnings.simplefilter("ignore", SamplerConvergenceWarning)
                         rows = hypothesis_rows(
-                            graph, info["segmentation"], t, config.belief_seed(scene, "", 0)
+                            graph,
+                            info["segmentation"],
+                            t,
+                            config.belief_seed(scene, "", 0),
+                            sampler,
                         )
                     frames.append(rows.assign(scene=scene, preset=preset, temperature=float(t)))
     finally:
@@ -145,6 +157,7 @@ def report(rows: pd.DataFrame, bins: int = BINS) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     from experiments.compare import parse_env
     from experiments.protocol import name_seed
+    from sampler import SamplerConfig
 
     p = argparse.ArgumentParser(
         prog="python -m experiments.evaluate.existence",
@@ -156,6 +169,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--temperatures", default="1,2,4", help="temperatures (default: 1,2,4)")
     p.add_argument("--env", nargs="+", default=[], metavar="KEY=VALUE",
                    help="BrickPile-v0 arguments (default: layout=bin palette=1)")  # fmt: skip
+    p.add_argument("--sampler", default="",
+                   help="sampler settings, e.g. law=partition (default: the paper's)")  # fmt: skip
     p.add_argument("--csv", default=None, help="write every hypothesis' row to this file")
     args = p.parse_args(argv)
     try:
@@ -164,13 +179,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         presets = [x.strip() for x in args.presets.split(",") if x.strip()]
         temperatures = [float(x) for x in args.temperatures.split(",") if x.strip()]
         env_kwargs = parse_env(args.env) if args.env else dict(DEFAULT_ENV)
+        sampler = SamplerConfig.from_string(args.sampler.strip())
     except ValueError as exc:
         p.error(str(exc))
     t0 = time.perf_counter()
-    rows = collect(args.scenes, presets, temperatures, env_kwargs, name_seed(SEED_NAME))
+    rows = collect(args.scenes, presets, temperatures, env_kwargs, name_seed(SEED_NAME), sampler)
     if args.csv:
-        rows.to_csv(args.csv, index=False)
-    print(f"env {env_kwargs}, {args.scenes} scenes, first frame, every hypothesis; "
+        store.atomic_write_text(Path(args.csv), rows.to_csv(index=False))
+    spelled = args.sampler.strip() or "the paper's"
+    print(f"env {env_kwargs}, sampler {spelled}, "
+          f"{args.scenes} scenes, first frame, every hypothesis; "
           f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
     print(report(rows))
     return 0

@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 from experiments.analysis.regime import EXISTENCE_SOURCE, existence_columns
-from experiments.evaluate.existence import calibration, hypothesis_rows, report
+from experiments.evaluate.existence import calibration, hypothesis_rows, main, report
+from sampler import SamplerConfig
 
 
 def _graph(p: float):
@@ -70,3 +71,32 @@ def test_regime_existence_ece_from_the_chosen_hypotheses_and_old_runs():
     assert cols["existence_ece_n"] == 4 and cols["existence_ece_source"] == EXISTENCE_SOURCE
     old = existence_columns(decisions.drop(columns=["chosen_is_object"]))
     assert np.isnan(old["existence_ece"]) and old["existence_ece_source"] == "not stored"
+
+
+def test_hypotheses_under_the_partition_law_on_a_triangle():
+    # Three patches, every pair a candidate at p = 0.5: under the partition law every one of
+    # the 5 partitions has weight 0.5^3 (each pair is either joined or apart), so each
+    # singleton exists with P = 2/5 ({0}{1}{2} and {i}{jk}), each pair with 1/5, all three 1/5.
+    # (The paper's law samples the three connections: 4 of its 8 equally likely states join
+    # all three, so there a singleton has P = 1/4: the setting reaches the sampler.)
+    seg = np.full((1, 9), -1)
+    seg[0, 0:3], seg[0, 3:6], seg[0, 6:9] = 0, 1, 2
+    prob = np.full((3, 3), 0.5)
+    graph = SimpleNamespace(
+        n_segments=3, edges=np.array([[0, 1], [0, 2], [1, 2]]), prob=prob, segment_map=seg
+    )
+    truth = seg.copy()  # each patch is one true brick
+    config = SamplerConfig(law="partition", n_ess=2000, n_particles=4000)
+    rows = hypothesis_rows(graph, truth, 1.0, seed=11, sampler=config)
+    singles = rows[rows["iou"] == 1.0]  # a pair has IoU 1/2 with each of its bricks
+    assert len(rows) == 7 and len(singles) == 3  # 3 singletons, 3 pairs, the triple
+    assert singles["existence"].to_numpy() == pytest.approx([0.4] * 3, abs=0.04)
+    others = rows[rows["iou"] < 1.0]["existence"].to_numpy()  # the pairs and the triple
+    assert others == pytest.approx([0.2] * 4, abs=0.04)
+
+
+def test_a_bad_sampler_setting_is_refused_before_any_scene(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--scenes", "1", "--sampler", "law=nonsense"])
+    assert exc.value.code == 2
+    assert "law" in capsys.readouterr().err
