@@ -1050,6 +1050,165 @@ def push_targets(folder: Path) -> Table:
     return Table(("condition", "seed", "target", "measured", "met"), tuple(rows), "lllll")
 
 
+SAMPLER_LAW = {
+    "osd-t1-pile-1colour": "osd T=1, pile",
+    "osd-t1-bin-1colour": "osd T=1, bin (the paper's)",
+    "osd-t2-pile-1colour": "osd T=2, pile",
+    "osd-t2-bin-1colour": "osd T=2, bin",
+    "osd-t4-pile-1colour": "osd T=4, pile",
+    "osd-t4-bin-1colour": "osd T=4, bin",
+}
+"""The conditions of results/sampler_law (``experiments/configs/sampler_law.toml``); each is
+run twice, its name ending in ``-paper`` (Algorithms 1-3) and ``-partition`` (the closed-form
+law sampled by Swendsen-Wang cuts)."""
+
+LAWS = ("paper", "partition")
+LAW_AGENTS = (BO, BC)
+
+
+def _played_laws(folder: Path) -> Iterator[tuple[str, str, str, Path]]:
+    """``(condition, its label, law, run folder)`` for each run of results/sampler_law."""
+    for name, label in SAMPLER_LAW.items():
+        for law in LAWS:
+            sub = Path(folder) / f"{name}-{law}"
+            if (sub / "summary.json").exists():
+                yield name, label, law, sub
+
+
+def _decisions(folder: Path) -> pd.DataFrame:
+    return pd.read_csv(Path(folder) / "decisions.csv", low_memory=False)
+
+
+def _converged_share(decisions: pd.DataFrame) -> float:
+    """The share of beliefs (decisions with a belief) whose sampler met its ESS target."""
+    known = decisions["converged"].map({True: 1.0, False: 0.0, "True": 1.0, "False": 0.0})
+    return float(known.dropna().mean()) if known.notna().any() else float("nan")
+
+
+@register("sampler-law", "sampler_law")
+def sampler_law(folder: Path) -> Table:
+    """results/README: best object and best composition under each composition law, the six
+    one-colour conditions of the paper's segmenter (30 paired scenes of seed 0 each)."""
+    from experiments.analysis.regime import existence_columns
+
+    rows = []
+    for _, label, law, sub in _played_laws(folder):
+        s, decisions = summary(sub), _decisions(sub)
+        bo, bc = agent_summary(s, BO), agent_summary(s, BC)
+        rows.append(
+            (
+                label,
+                law,
+                str(int(bo["episodes"])),
+                num(bo["mean"]),
+                num(bc["mean"]),
+                effect(s, BO, BC),
+                pct(bo["finished_early"] / bo["episodes"]),
+                pct(bc["finished_early"] / bc["episodes"]),
+                num(existence_columns(decisions)["existence_ece"], 3),
+                pct(_converged_share(decisions), 1),
+                num(1000 * decisions["t_sampler"].median(), 0),
+                num(1000 * decisions["t_sampler"].quantile(0.95), 0),
+            )
+        )
+    header = (
+        "condition", "law", "scenes", "best object", "best composition", "BO − BC [95% CI]",
+        "BO finished early", "BC finished early", "existence ECE (chosen objects)",
+        "beliefs converged", "sampler ms per belief (median)", "sampler ms (95th percentile)",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "llrrrlrrrrrr")
+
+
+LAW_SEED = "sampler-law"
+"""The bootstrap generators of :func:`sampler_law_effect` are seeded from this name, the
+condition and the agent (one generator per interval)."""
+
+
+@register("sampler-law-effect", "sampler_law")
+def sampler_law_effect(folder: Path) -> Table:
+    """results/README: does the law change what an agent moves? Per condition and agent, the
+    paired (same scene) difference partition − paper in bricks moved."""
+    from experiments.protocol import name_seed
+
+    runs: dict[str, dict[str, Path]] = {}
+    labels: dict[str, str] = {}
+    for name, label, law, sub in _played_laws(folder):
+        runs.setdefault(name, {})[law] = sub
+        labels[name] = label
+    rows = []
+    for name, laws in runs.items():
+        if set(laws) != set(LAWS):
+            continue
+        paper, partition = (pd.read_csv(laws[law] / "episodes.csv") for law in LAWS)
+        for agent in LAW_AGENTS:
+            mine = [e[e["agent"] == agent][["scene", "successes"]] for e in (paper, partition)]
+            both = mine[0].merge(mine[1], on="scene", suffixes=("_paper", "_partition"))
+            x = both["successes_partition"].to_numpy(dtype=np.float64)
+            y = both["successes_paper"].to_numpy(dtype=np.float64)
+            rng = np.random.default_rng(name_seed(LAW_SEED, name, agent))
+            eff = paired_effect(x, y, rng)
+            w = wilcoxon_paired(x, y)
+            rows.append(
+                (
+                    labels[name],
+                    agent,
+                    str(len(both)),
+                    num(y.mean()),
+                    num(x.mean()),
+                    interval(eff["value"], eff["ci_low"], eff["ci_high"], sign=True),
+                    pval(w["p"]),
+                    str(int(np.count_nonzero(x != y))),
+                )
+            )
+    header = (
+        "condition", "agent", "paired scenes", "paper's law", "partition law",
+        "partition − paper [95% CI]", "Wilcoxon p", "scenes that differ",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "llrrrlrr")
+
+
+EXISTENCE_RUNS = {
+    "osd-bin-1colour": "bin (the paper's)",
+    "osd-pile-1colour": "pile",
+}
+"""results/sampler_law/existence: the first frames of 30 held-out scenes per layout, every
+hypothesis of the belief scored against the true bricks under each law
+(``experiments.evaluate.existence --sampler``)."""
+
+
+@register("sampler-law-existence", "sampler_law")
+def sampler_law_existence(folder: Path) -> Table:
+    """results/README: the calibration of every hypothesis' existence under each law."""
+    from experiments.evaluate.existence import calibration
+
+    rows = []
+    for name, label in EXISTENCE_RUNS.items():
+        for law in LAWS:
+            path = Path(folder) / "existence" / f"{name}-{law}.csv"
+            if not path.exists():
+                continue
+            hypotheses = pd.read_csv(path)
+            for t, group in hypotheses.groupby("temperature"):
+                c = calibration(group)
+                rows.append(
+                    (
+                        label,
+                        f"{float(t):g}",
+                        law,
+                        str(group["scene"].nunique()),
+                        str(c["hypotheses"]),
+                        pct(c["true_share"], 1),
+                        num(c["mean_existence"], 3),
+                        num(c["ece"], 3),
+                    )
+                )
+    header = (
+        "layout", "temperature", "law", "scenes", "hypotheses", "true bricks",
+        "mean existence", "ECE",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrlrrrrr")
+
+
 # --- writing and checking ---------------------------------------------------------------------
 
 

@@ -240,3 +240,85 @@ def test_push_targets_on_a_hand_made_set(tmp_path):
         ("best-grasp-push ahead of push-widest", "**no** (interim: 40 scenes)"),
     ]
     assert table.rows[1][3] == "−0.20 [−0.50, +0.10]"
+
+
+def _law_run(folder, bo, bc, converged, t_sampler):
+    """A hand-made run of results/sampler_law: episodes, decisions and the summary's parts the
+    tables read."""
+    folder.mkdir(parents=True)
+    episodes = pd.DataFrame(
+        [
+            {"agent": a, "scene": i, "successes": v}
+            for a, values in (("best-object", bo), ("best-composition", bc))
+            for i, v in enumerate(values)
+        ]
+    )
+    episodes.to_csv(folder / "episodes.csv", index=False)
+    n = len(converged)
+    pd.DataFrame(
+        {
+            "converged": converged,
+            "t_sampler": t_sampler,
+            "stop": [False] * n,
+            "existence": [0.9] * n,
+            "chosen_is_object": [True] * (n - 1) + [False],
+        }
+    ).to_csv(folder / "decisions.csv", index=False)
+    s = {
+        "agents": [
+            {"agent": "best-object", "episodes": len(bo), "mean": sum(bo) / len(bo),
+             "finished_early": 1},
+            {"agent": "best-composition", "episodes": len(bc), "mean": sum(bc) / len(bc),
+             "finished_early": 0},
+        ],
+        "effect_size": [{"a": "best-object", "b": "best-composition", "value": 0.5,
+                         "ci_low": -0.1, "ci_high": 1.0}],
+    }  # fmt: skip
+    (folder / "summary.json").write_text(json.dumps(s))
+
+
+def test_sampler_law_tables_on_hand_made_runs(tmp_path):
+    root = tmp_path / "results" / "sampler_law"
+    _law_run(root / "osd-t1-bin-1colour-paper", [2, 3, 1, 4], [1, 1, 1, 1],
+             [True, False, True, True], [0.010, 0.020, 0.030, 0.040])  # fmt: skip
+    _law_run(root / "osd-t1-bin-1colour-partition", [3, 3, 1, 2], [1, 1, 1, 1],
+             [True, True, True, True], [0.004, 0.004, 0.006, 0.006])  # fmt: skip
+    _law_run(root / "osd-t2-bin-1colour-paper", [1], [1], [True], [0.1])  # no partition run
+    table = claims.render("sampler-law", tmp_path)
+    assert [r[:3] for r in table.rows] == [
+        ("osd T=1, bin (the paper's)", "paper", "4"),
+        ("osd T=1, bin (the paper's)", "partition", "4"),
+        ("osd T=2, bin", "paper", "1"),
+    ]
+    # BO 10 / 4 bricks; 1 of 4 finished early; existence 0.9 against 3 of 4 true bricks
+    assert table.rows[0][3:] == ("2.50", "1.00", "+0.50 [−0.10, +1.00]", "25%", "0%",
+                                 "0.150", "75.0%", "25", "38")  # fmt: skip
+    assert table.rows[1][9:11] == ("100.0%", "5")
+    effect = claims.render("sampler-law-effect", tmp_path)
+    # only the condition played under both laws; partition - paper: +1, 0, 0, -2 for best object
+    assert [r[:3] for r in effect.rows] == [
+        ("osd T=1, bin (the paper's)", "best-object", "4"),
+        ("osd T=1, bin (the paper's)", "best-composition", "4"),
+    ]
+    assert effect.rows[0][3:5] == ("2.50", "2.25") and effect.rows[0][7] == "2"
+    assert effect.rows[0][5].startswith("−0.25 [")
+    assert effect.rows[1][5:] == ("+0.00 [+0.00, +0.00]", "1.0", "0")
+
+
+def test_sampler_law_existence_table_from_the_hypotheses(tmp_path):
+    folder = tmp_path / "results" / "sampler_law" / "existence"
+    folder.mkdir(parents=True)
+    rows = pd.DataFrame(
+        {
+            "existence": [0.95, 0.95, 0.95, 0.95, 0.05, 0.05, 0.5],
+            "is_object": [True, True, True, False, False, True, True],
+            "scene": [0, 0, 1, 1, 1, 1, 0],
+            "temperature": [1.0] * 6 + [2.0],
+        }
+    )
+    rows.to_csv(folder / "osd-bin-1colour-partition.csv", index=False)
+    table = claims.render("sampler-law-existence", tmp_path)
+    assert table.rows == (
+        ("bin (the paper's)", "1", "partition", "2", "6", "66.7%", "0.650", "0.283"),
+        ("bin (the paper's)", "2", "partition", "1", "1", "100.0%", "0.500", "0.500"),
+    )
