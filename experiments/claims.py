@@ -44,6 +44,7 @@ from experiments.analysis.statistics import (
     successes_by_agent,
     wilcoxon_paired,
 )
+from experiments.protocol import sampler_string
 
 ROOT = Path(__file__).resolve().parents[1]
 """The repository: the documents and ``results/`` are read from here by default."""
@@ -968,6 +969,7 @@ PUSH = {
     "osd-bin-1colour-m12": ("paper's condition", 12, "0"),
     "osd-bin-1colour-m12-confirm": ("paper's condition", 12, "8123 (confirmation)"),
     "default-m12": ("default", 12, "0"),
+    "default-m12-confirm": ("default", 12, "8123 (confirmation)"),
     "osd-bin-1colour-m6": ("paper's condition", 6, "0"),
     "osd-bin-1colour-m6-confirm": ("paper's condition", 6, "8123 (confirmation)"),
     "default-m6": ("default", 6, "0"),
@@ -1091,10 +1093,14 @@ def sampler_law(folder: Path) -> Table:
     one-colour conditions of the paper's segmenter (30 paired scenes of seed 0 each)."""
     from experiments.analysis.regime import existence_columns
 
+    sweep = regime(folder) if (Path(folder) / "regime.csv").exists() else None
     rows = []
     for _, label, law, sub in _played_laws(folder):
         s, decisions = summary(sub), _decisions(sub)
         bo, bc = agent_summary(s, BO), agent_summary(s, BC)
+        mechanism = (float("nan"), float("nan"))
+        if sweep is not None and sub.name in sweep.index:
+            mechanism = tuple(sweep.loc[sub.name, ["n_compositions", "missing_graspable"]])
         rows.append(
             (
                 label,
@@ -1106,6 +1112,8 @@ def sampler_law(folder: Path) -> Table:
                 pct(bo["finished_early"] / bo["episodes"]),
                 pct(bc["finished_early"] / bc["episodes"]),
                 num(existence_columns(decisions)["existence_ece"], 3),
+                num(mechanism[0], 1),
+                num(mechanism[1]),
                 pct(_converged_share(decisions), 1),
                 num(1000 * decisions["t_sampler"].median(), 0),
                 num(1000 * decisions["t_sampler"].quantile(0.95), 0),
@@ -1114,9 +1122,10 @@ def sampler_law(folder: Path) -> Table:
     header = (
         "condition", "law", "scenes", "best object", "best composition", "BO − BC [95% CI]",
         "BO finished early", "BC finished early", "existence ECE (chosen objects)",
-        "beliefs converged", "sampler ms per belief (median)", "sampler ms (95th percentile)",
+        "distinct compositions per belief", "graspable objects outside h*", "beliefs converged",
+        "sampler ms per belief (median)", "sampler ms (95th percentile)",
     )  # fmt: skip
-    return Table(header, tuple(rows), "llrrrlrrrrrr")
+    return Table(header, tuple(rows), "llrrrlrrrrrrrr")
 
 
 LAW_SEED = "sampler-law"
@@ -1124,10 +1133,27 @@ LAW_SEED = "sampler-law"
 condition and the agent (one generator per interval)."""
 
 
+def _law_pairs(laws: dict[str, Path], agent: str) -> pd.DataFrame:
+    """One row per scene both laws played with ``agent``: ``successes_<law>`` and
+    ``early_<law>`` (finished early) of each law."""
+    frames = []
+    for law in LAWS:
+        e = pd.read_csv(laws[law] / "episodes.csv")
+        mine = e[e["agent"] == agent][["scene", "successes", "finished_early"]]
+        frames.append(mine.rename(columns={"successes": f"successes_{law}",
+                                           "finished_early": f"early_{law}"}))  # fmt: skip
+    return frames[0].merge(frames[1], on="scene")
+
+
+POOLED = "all six, pooled"
+"""The label of the rows pooling every condition's paired scenes."""
+
+
 @register("sampler-law-effect", "sampler_law")
 def sampler_law_effect(folder: Path) -> Table:
-    """results/README: does the law change what an agent moves? Per condition and agent, the
-    paired (same scene) difference partition − paper in bricks moved."""
+    """results/README: does the law change what an agent moves? Per condition and agent, and
+    pooled over the conditions, the paired (same scene) difference partition − paper in
+    bricks moved, its Wilcoxon p, and how often the agent finished early under each law."""
     from experiments.protocol import name_seed
 
     runs: dict[str, dict[str, Path]] = {}
@@ -1135,36 +1161,74 @@ def sampler_law_effect(folder: Path) -> Table:
     for name, label, law, sub in _played_laws(folder):
         runs.setdefault(name, {})[law] = sub
         labels[name] = label
+    both_laws = {n: laws for n, laws in runs.items() if set(laws) == set(LAWS)}
+    pooled: dict[str, list[pd.DataFrame]] = {agent: [] for agent in LAW_AGENTS}
+
+    def row(label: str, key: str, agent: str, pairs: pd.DataFrame) -> tuple[str, ...]:
+        x = pairs["successes_partition"].to_numpy(dtype=np.float64)
+        y = pairs["successes_paper"].to_numpy(dtype=np.float64)
+        eff = paired_effect(x, y, np.random.default_rng(name_seed(LAW_SEED, key, agent)))
+        return (
+            label,
+            agent,
+            str(len(pairs)),
+            num(y.mean()),
+            num(x.mean()),
+            interval(eff["value"], eff["ci_low"], eff["ci_high"], sign=True),
+            pval(wilcoxon_paired(x, y)["p"]),
+            str(int(np.count_nonzero(x != y))),
+            f"{pct(pairs['early_paper'].astype(bool).mean())} / "
+            f"{pct(pairs['early_partition'].astype(bool).mean())}",
+        )
+
     rows = []
-    for name, laws in runs.items():
-        if set(laws) != set(LAWS):
-            continue
-        paper, partition = (pd.read_csv(laws[law] / "episodes.csv") for law in LAWS)
+    for name, laws in both_laws.items():
         for agent in LAW_AGENTS:
-            mine = [e[e["agent"] == agent][["scene", "successes"]] for e in (paper, partition)]
-            both = mine[0].merge(mine[1], on="scene", suffixes=("_paper", "_partition"))
-            x = both["successes_partition"].to_numpy(dtype=np.float64)
-            y = both["successes_paper"].to_numpy(dtype=np.float64)
-            rng = np.random.default_rng(name_seed(LAW_SEED, name, agent))
-            eff = paired_effect(x, y, rng)
-            w = wilcoxon_paired(x, y)
-            rows.append(
-                (
-                    labels[name],
-                    agent,
-                    str(len(both)),
-                    num(y.mean()),
-                    num(x.mean()),
-                    interval(eff["value"], eff["ci_low"], eff["ci_high"], sign=True),
-                    pval(w["p"]),
-                    str(int(np.count_nonzero(x != y))),
-                )
-            )
+            pairs = _law_pairs(laws, agent)
+            pooled[agent].append(pairs)
+            rows.append(row(labels[name], name, agent, pairs))
+    if len(both_laws) > 1:
+        for agent in LAW_AGENTS:
+            rows.append(row(POOLED, "pooled", agent, pd.concat(pooled[agent])))
     header = (
         "condition", "agent", "paired scenes", "paper's law", "partition law",
         "partition − paper [95% CI]", "Wilcoxon p", "scenes that differ",
+        "finished early: paper / partition",
     )  # fmt: skip
-    return Table(header, tuple(rows), "llrrrlrr")
+    return Table(header, tuple(rows), "llrrrlrrr")
+
+
+CONVERGED_TARGET = 0.99
+"""Issue 35's bar: a belief converged (ESS target met) in at least this share of decisions."""
+
+
+@register("converged", ".")
+def converged_table(results: Path) -> Table:
+    """results/README: per shipped run folder whose decisions record ``converged``, the sampler
+    settings and the share of beliefs that met the ESS target (a sweep's conditions one row
+    each)."""
+    rows = []
+    for folder in _run_folders(results):
+        path = folder / "decisions.csv"
+        if not path.exists():
+            continue
+        decisions = pd.read_csv(path, usecols=lambda c: c == "converged")
+        if "converged" not in decisions:
+            continue
+        share = _converged_share(decisions)
+        config = store.load_config(folder)
+        spelled = sampler_string(config.sampler) or "the paper's"
+        rows.append(
+            (
+                f"`{folder.relative_to(results).as_posix()}/`",
+                f"`{spelled}`" if config.sampler is not None else spelled,
+                str(int(decisions["converged"].notna().sum())),
+                pct(share, 1),
+                _yes(share >= CONVERGED_TARGET),
+            )
+        )
+    header = ("run", "sampler", "beliefs", "converged", f"≥ {pct(CONVERGED_TARGET)}")
+    return Table(header, tuple(rows), "llrrl")
 
 
 EXISTENCE_RUNS = {

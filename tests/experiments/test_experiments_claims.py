@@ -248,7 +248,12 @@ def _law_run(folder, bo, bc, converged, t_sampler):
     folder.mkdir(parents=True)
     episodes = pd.DataFrame(
         [
-            {"agent": a, "scene": i, "successes": v}
+            {
+                "agent": a,
+                "scene": i,
+                "successes": v,
+                "finished_early": a == "best-object" and i == 0,
+            }
             for a, values in (("best-object", bo), ("best-composition", bc))
             for i, v in enumerate(values)
         ]
@@ -292,8 +297,12 @@ def test_sampler_law_tables_on_hand_made_runs(tmp_path):
     ]
     # BO 10 / 4 bricks; 1 of 4 finished early; existence 0.9 against 3 of 4 true bricks
     assert table.rows[0][3:] == ("2.50", "1.00", "+0.50 [−0.10, +1.00]", "25%", "0%",
-                                 "0.150", "75.0%", "25", "38")  # fmt: skip
-    assert table.rows[1][9:11] == ("100.0%", "5")
+                                 "0.150", "–", "–", "75.0%", "25", "38")  # fmt: skip
+    assert table.rows[1][11:13] == ("100.0%", "5")
+    # the sweep's regime.csv gives the mechanism's columns
+    pd.DataFrame({"condition": ["osd-t1-bin-1colour-partition"], "n_compositions": [3.25],
+                  "missing_graspable": [0.5]}).to_csv(root / "regime.csv", index=False)  # fmt: skip
+    assert claims.render("sampler-law", tmp_path).rows[1][9:11] == ("3.2", "0.50")
     effect = claims.render("sampler-law-effect", tmp_path)
     # only the condition played under both laws; partition - paper: +1, 0, 0, -2 for best object
     assert [r[:3] for r in effect.rows] == [
@@ -302,7 +311,20 @@ def test_sampler_law_tables_on_hand_made_runs(tmp_path):
     ]
     assert effect.rows[0][3:5] == ("2.50", "2.25") and effect.rows[0][7] == "2"
     assert effect.rows[0][5].startswith("−0.25 [")
-    assert effect.rows[1][5:] == ("+0.00 [+0.00, +0.00]", "1.0", "0")
+    assert effect.rows[0][8] == "25% / 25%"  # scene 0 finished early under both laws
+    assert effect.rows[1][5:] == ("+0.00 [+0.00, +0.00]", "1.0", "0", "0% / 0%")
+    # a second condition under both laws adds the pooled rows: 8 paired scenes per agent
+    _law_run(root / "osd-t4-pile-1colour-paper", [1, 1, 1, 1], [2, 2, 2, 2],
+             [True] * 4, [0.01] * 4)  # fmt: skip
+    _law_run(root / "osd-t4-pile-1colour-partition", [2, 2, 2, 2], [2, 2, 2, 2],
+             [True] * 4, [0.01] * 4)  # fmt: skip
+    effect = claims.render("sampler-law-effect", tmp_path)
+    assert [r[:3] for r in effect.rows[-2:]] == [
+        ("all six, pooled", "best-object", "8"),
+        ("all six, pooled", "best-composition", "8"),
+    ]
+    # best object: (10 + 4) / 8 paper, (9 + 8) / 8 partition; 2 + 4 of the 8 scenes differ
+    assert effect.rows[-2][3:5] == ("1.75", "2.12") and effect.rows[-2][7] == "6"
 
 
 def test_sampler_law_existence_table_from_the_hypotheses(tmp_path):
@@ -321,4 +343,25 @@ def test_sampler_law_existence_table_from_the_hypotheses(tmp_path):
     assert table.rows == (
         ("bin (the paper's)", "1", "partition", "2", "6", "66.7%", "0.650", "0.283"),
         ("bin (the paper's)", "2", "partition", "1", "1", "100.0%", "0.500", "0.500"),
+    )
+
+
+def test_converged_share_per_run_against_the_99_percent_bar(tmp_path):
+    from experiments.protocol import RunConfig
+
+    for name, sampler, converged in (
+        ("auto", "t_max=auto,time_budget=5", [True] * 99 + [False]),
+        ("paper", "", [True] * 98 + [False] * 2),
+    ):
+        folder = tmp_path / "results" / name
+        folder.mkdir(parents=True)
+        (folder / store.ENV_FILE).write_text("{}")
+        (folder / store.CONFIG_FILE).write_text(RunConfig(sampler=sampler).to_json())
+        pd.DataFrame({"converged": converged + [None], "stop": False}).to_csv(
+            folder / "decisions.csv", index=False
+        )
+    table = claims.render("converged", tmp_path)
+    assert table.rows == (
+        ("`auto/`", "`t_max=auto,time_budget=5.0`", "100", "99.0%", "yes"),
+        ("`paper/`", "the paper's", "100", "98.0%", "**no**"),
     )
