@@ -232,8 +232,12 @@ def write_summary(out: Path, summary: dict[str, Any]) -> None:
     store.atomic_write_text(out / SUMMARY_MD, summary_markdown(summary))
 
 
-def analyse(out: Path, *, figures: bool = True, seed: int = 0) -> dict[str, Any]:
+def analyse(out: Path, *, figures: bool = True, seed: int | None = None) -> dict[str, Any]:
     """Summary and figures of a run directory, from its saved files only.
+
+    ``seed`` roots the bootstrap's generators; ``None`` takes the run's own root seed from its
+    ``config.json`` (what ``compare`` passes), so that re-analysing a run gives the summary the
+    run wrote (0 for a directory without one).
 
     Episode files are checked first (nothing is rewritten when one is damaged); when the run
     has them, the tables are re-assembled from them (keeping table-only rows), so the summary
@@ -248,6 +252,8 @@ def analyse(out: Path, *, figures: bool = True, seed: int = 0) -> dict[str, Any]
     if store.finished_keys(out):
         store.assemble_tables(out)
     tables = store.load_tables(out)
+    if seed is None:
+        seed = store.load_config(out).seed if (out / store.CONFIG_FILE).exists() else 0
     summary = summarize(tables.episodes, tables.decisions, seed=seed)
     summary["missing"] = [*tables.missing, *summary["counterfactual_missing"]]
     write_summary(out, summary)

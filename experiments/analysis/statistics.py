@@ -374,6 +374,16 @@ def value_calibration(
     return out
 
 
+def pair_generator(seed: int, a: str, b: str) -> np.random.Generator:
+    """The bootstrap generator of the pair ``a``, ``b``: its own stream, keyed by ``seed`` and
+    the two names (in either order), so that a pair's interval does not depend on which other
+    agents a run holds. (Before, one generator served the pairs in turn, and an agent added to
+    a run moved every later pair's interval in its last digits.)"""
+    from experiments.protocol import derive_seed
+
+    return np.random.default_rng(derive_seed(seed, *sorted((a, b))))
+
+
 def summarize(
     episodes: pd.DataFrame, decisions: pd.DataFrame | None = None, seed: int = 0
 ) -> dict[str, Any]:
@@ -383,7 +393,7 @@ def summarize(
         episodes: The episode table (``agent, scene, successes, attempts, finished_early``, and
             ``cf_early_<agent>`` columns).
         decisions: The decision table, for stage timings (``None``: left out).
-        seed: Seed of the bootstrap's generator.
+        seed: Root seed of the bootstrap's generators (one per pair, :func:`pair_generator`).
 
     Returns:
         ``agents`` (per-agent figures, :func:`clearing_metrics` among them),
@@ -393,7 +403,6 @@ def summarize(
         ``repeated_failures`` (:func:`repeated_failures`) and ``value_calibration``
         (:func:`value_calibration`).
     """
-    rng = np.random.default_rng(seed)
     succ = successes_by_agent(episodes)
     cf = counterfactual_early(episodes)
     asked = counterfactual_asked(episodes)
@@ -425,7 +434,7 @@ def summarize(
         mw.append({"a": a, "b": b, **mann_whitney(succ[a], succ[b])})
         x, y = paired_successes(episodes, a, b)
         wx.append({"a": a, "b": b, **wilcoxon_paired(x, y)})
-        eff.append({"a": a, "b": b, **paired_effect(x, y, rng)})
+        eff.append({"a": a, "b": b, **paired_effect(x, y, pair_generator(seed, a, b))})
     return {
         "agents": agents,
         "mann_whitney": mw,

@@ -300,3 +300,51 @@ def test_wilson_interval_by_hand():
     assert wilson_interval(0, 0) is None
     low, high = wilson_interval(0, 5)
     assert low == pytest.approx(0.0, abs=1e-15) and 0.4 < high < 0.5
+
+
+def test_a_pairs_interval_does_not_depend_on_the_other_agents(tmp_path):
+    rng = np.random.default_rng(5)
+    rows = [
+        {"agent": a, "scene": i, "successes": int(rng.integers(0, 6)), "attempts": 6,
+         "finished_early": False}
+        for a in ("a", "b", "c")
+        for i in range(30)
+    ]  # fmt: skip
+    three = pd.DataFrame(rows)
+    two = three[three["agent"] != "a"]  # "a" sorts first: it came before (b, c) in the pairs
+
+    def interval(s, a, b):
+        (row,) = [r for r in s["effect_size"] if (r["a"], r["b"]) == (a, b)]
+        return row["value"], row["ci_low"], row["ci_high"]
+
+    assert interval(summarize(three, seed=3), "b", "c") == interval(
+        summarize(two, seed=3), "b", "c"
+    )
+    assert interval(summarize(two, seed=3), "b", "c") != interval(summarize(two, seed=4), "b", "c")
+    # re-analysing a run directory uses the run's own root seed, as compare did
+    from experiments import store
+    from experiments.analysis.report import analyse
+    from experiments.protocol import RunConfig
+
+    three.to_csv(tmp_path / store.EPISODES_CSV, index=False)
+    (tmp_path / store.CONFIG_FILE).write_text(RunConfig(seed=3).to_json())
+    again = analyse(tmp_path, figures=False)
+    assert interval(again, "b", "c") == interval(summarize(three, seed=3), "b", "c")
+
+
+def test_a_shipped_summary_is_given_back_by_re_analysing_its_folder(tmp_path):
+    import json
+    import shutil
+    from pathlib import Path
+
+    from experiments.analysis.report import analyse
+
+    shipped = (
+        Path(__file__).resolve().parents[2] / "results" / "push" / "osd-bin-1colour-m6-confirm"
+    )
+    for name in ("config.json", "episodes.csv", "decisions.csv"):
+        shutil.copy(shipped / name, tmp_path / name)
+    again = analyse(tmp_path, figures=False)  # root seed 8123, from config.json
+    stored = json.loads((shipped / "summary.json").read_text())
+    for key in ("effect_size", "mann_whitney", "wilcoxon", "agents", "value_calibration"):
+        assert json.loads(json.dumps(again[key])) == stored[key], key
