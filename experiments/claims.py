@@ -973,6 +973,7 @@ PUSH = {
     "osd-bin-1colour-m6": ("paper's condition", 6, "0"),
     "osd-bin-1colour-m6-confirm": ("paper's condition", 6, "8123 (confirmation)"),
     "default-m6": ("default", 6, "0"),
+    "default-m6-confirm": ("default", 6, "8123 (confirmation)"),
 }
 """The folders of ``results/push`` (BrickPile-v1): condition, move budget and seed."""
 
