@@ -21,6 +21,28 @@ from experiments.protocol import EpisodeSpec, RunConfig
 GRASP = np.array([0.1, -0.05, 0.004, 0.3, 0.4])
 
 
+def _small_v1(n_bricks: int, max_moves: int) -> RunConfig:
+    """Seed 1 on BrickPile-v1 with small frames: the quick scenes of these tests."""
+    return RunConfig(
+        seed=1,
+        n_bricks=n_bricks,
+        max_moves=max_moves,
+        env_id="BrickPile-v1",
+        env_kwargs={"image_size": (240, 320)},
+    )
+
+
+def _papers_condition_dev(max_moves: int) -> RunConfig:
+    """Development seed 99 in the paper's condition (osd, one colour, bin) on BrickPile-v1."""
+    return RunConfig(
+        seed=99,
+        max_moves=max_moves,
+        env_id="BrickPile-v1",
+        perception="osd",
+        env_kwargs={"layout": "bin", "palette": 1, "physics": "sleep"},
+    )
+
+
 def test_env_id_defaults_to_v0_is_stored_and_old_configs_read_back_as_v0():
     assert RunConfig().env_id == "BrickPile-v0"
     v1 = RunConfig(seed=2, env_id="BrickPile-v1")
@@ -116,13 +138,7 @@ def test_decision_env_takes_the_env_id():
 
 
 def test_an_episode_on_v1_sends_the_agents_grasps_in_its_layout():
-    config = RunConfig(
-        seed=1,
-        n_bricks=3,
-        max_moves=1,
-        env_id="BrickPile-v1",
-        env_kwargs={"image_size": (240, 320)},
-    )
+    config = _small_v1(3, 1)
     record, _ = run_episode(config, EpisodeSpec("best-object", 0, ("best-object",)))
     (row,) = record["decisions"]
     assert row["primitive"] == "grasp" and np.isnan(row["push_length"])
@@ -155,13 +171,7 @@ def test_an_agent_that_pushes_is_refused_on_v0_before_the_run(tmp_path):
 
 def test_push_widest_pushes_then_grasps_in_a_v1_episode():
     # Seed 1, 6 bricks: the segmenter joins two patches into a 49 mm wide hypothesis.
-    config = RunConfig(
-        seed=1,
-        n_bricks=6,
-        max_moves=2,
-        env_id="BrickPile-v1",
-        env_kwargs={"image_size": (240, 320)},
-    )
+    config = _small_v1(6, 2)
     record, _ = run_episode(config, EpisodeSpec("push-widest", 0, ("push-widest", "best-grasp")))
     push, grasp = record["decisions"]
     assert push["primitive"] == "push" and push["push_length"] == 0.05
@@ -203,13 +213,7 @@ def test_best_grasp_push_is_refused_on_v0_and_takes_the_run_budget():
 def test_best_grasp_push_plans_over_the_runs_moves_in_a_v1_episode():
     # Seed 1, 6 bricks, 2 moves: the first decision weighs its pushes over 2 moves left; the
     # last, with one move left, grasps as best-grasp does on the same belief.
-    config = RunConfig(
-        seed=1,
-        n_bricks=6,
-        max_moves=2,
-        env_id="BrickPile-v1",
-        env_kwargs={"image_size": (240, 320)},
-    )
+    config = _small_v1(6, 2)
     spec = EpisodeSpec("best-grasp-push", 0, ("best-grasp-push", "best-grasp"))
     record, _ = run_episode(config, spec)
     first, last = record["decisions"]
@@ -230,13 +234,7 @@ def test_best_grasp_push_pushes_in_the_papers_condition_when_a_push_is_worth_it(
     # Scene 0 of seed 99 (a development seed), the paper's condition: with 12 moves left the
     # best push gains 0.635 over the next 11 grasps, more than the grasp now (EU 0.605) would
     # take; one move is played.
-    config = RunConfig(
-        seed=99,
-        max_moves=1,
-        env_id="BrickPile-v1",
-        perception="osd",
-        env_kwargs={"layout": "bin", "palette": 1, "physics": "sleep"},
-    )
+    config = _papers_condition_dev(1)
     twelve = (("best-grasp-push", (("max_moves", 12),)),)
     record, _ = run_episode(config, EpisodeSpec("best-grasp-push", 0, ("best-grasp-push",), twelve))
     (row,) = record["decisions"]
@@ -280,13 +278,7 @@ def test_best_grasp_push_tracked_pushes_then_decides_on_what_the_push_showed():
     # part is the frame's at step 0), so the tracked agent makes best-grasp-push's push
     # (test_best_grasp_push_pushes_in_the_papers_condition_...); the next belief's tracked part
     # holds the push's motion evidence, and it grasps (never two pushes in a row).
-    config = RunConfig(
-        seed=99,
-        max_moves=2,
-        env_id="BrickPile-v1",
-        perception="osd",
-        env_kwargs={"layout": "bin", "palette": 1, "physics": "sleep"},
-    )
+    config = _papers_condition_dev(2)
     agents = ("best-grasp-push-tracked", "best-grasp-push", "best-grasp")
     twelve = tuple((name, (("max_moves", 12),)) for name in agents[:2])
     record, _ = run_episode(config, EpisodeSpec(agents[0], 0, agents, twelve))
