@@ -1084,8 +1084,9 @@ def _decisions(folder: Path) -> pd.DataFrame:
 
 def _converged_share(decisions: pd.DataFrame) -> float:
     """The share of beliefs (decisions with a belief) whose sampler met its ESS target."""
-    known = decisions["converged"].map({True: 1.0, False: 0.0, "True": 1.0, "False": 0.0})
-    return float(known.dropna().mean()) if known.notna().any() else float("nan")
+    from experiments.analysis.regime import share_true
+
+    return share_true(decisions["converged"])
 
 
 @register("sampler-law", "sampler_law")

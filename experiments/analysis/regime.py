@@ -216,11 +216,11 @@ def _outcome_columns(decisions: pd.DataFrame) -> dict[str, float]:
         "grasp_success": float((outcome == "success").mean()) if len(grasps) else nan,
         "collided_share": float((outcome == "collided").mean()) if len(grasps) else nan,
         "chosen_multi_share": float((chosen >= 2).mean()) if len(chosen) else nan,
-        "chosen_object_share": _share_true(grasps.get("chosen_is_object")),
+        "chosen_object_share": share_true(grasps.get("chosen_is_object")),
     }
 
 
-def _share_true(values: pd.Series | None) -> float:
+def share_true(values: pd.Series | None) -> float:
     """The share of ``True`` among the known values of a boolean column as stored (``True`` /
     ``False`` / empty, or strings when read from CSV); NaN when none is known or the column is
     absent (a run made before it)."""
