@@ -354,6 +354,7 @@ class PushValuer:
         self._obj = np.where(obj < 0, n_hyp, obj)  # (K, k): column n_hyp holds U = 0
         self._now = self._dense(None)
         self.eu = self.expected(self._now, np.arange(len(self.comps.weights)))
+        self._clearing_now: dict[int, float] = {}  # horizon -> clearing(eu, everyone, horizon)
 
     def _dense(self, shift: np.ndarray | None) -> np.ndarray:
         """(k, H + 1) U(o, a) of every candidate on every hypothesis holding its patch (0
@@ -409,7 +410,9 @@ class PushValuer:
             best += float(np.max(eu, initial=0.0))
             weight = float(self.comps.weights[members].sum())
             after += self.clearing(eu / weight if weight > 0 else eu, members, horizon)
-        everyone = np.arange(len(self.comps.weights))
-        gain = after - self.clearing(self.eu, everyone, horizon)
+        if horizon not in self._clearing_now:  # the same for every push of this belief
+            everyone = np.arange(len(self.comps.weights))
+            self._clearing_now[horizon] = self.clearing(self.eu, everyone, horizon)
+        gain = after - self._clearing_now[horizon]
         moved = float(self.comps.weights @ np.count_nonzero(disp > 0, axis=1))
         return PushValue(best, gain, moved, len(classes), action)
