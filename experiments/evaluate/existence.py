@@ -17,11 +17,14 @@ reliability table (per bin: the share of true bricks and the count). The frame i
 segmented once per scene and preset; the temperatures only resample it. ``--sampler`` takes the
 settings string of ``compare --sampler`` (default: the paper's), so that the same first frames
 can be scored under either composition law (``law=partition``) with the same belief seeds.
+``--csv out.csv`` also writes ``out.json``: what decides those rows (:func:`record`: settings,
+seed, environment record with commit and versions, each preset's model digest).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -112,6 +115,44 @@ def collect(
     return pd.concat(frames, ignore_index=True)
 
 
+def record(
+    scenes: int,
+    presets: Sequence[str],
+    temperatures: Sequence[float],
+    env_kwargs: dict[str, Any],
+    root_seed: int,
+    sampler: Any = None,
+) -> dict[str, Any]:
+    """What decides the hypotheses :func:`collect` scores, JSON-ready (written beside
+    ``--csv``): the scenes, presets, temperatures and root seed, the sampler's settings string,
+    the environment's record (resolved arguments, commit, package versions:
+    ``experiments.store.env_record``) and each preset's perception record (settings and model
+    digest, as a run's ``perception.json``)."""
+    from experiments.protocol import RunConfig, sampler_string
+
+    config = RunConfig(seed=root_seed, env_kwargs=env_kwargs, sampler=sampler)
+    perception = {
+        p: json.loads(
+            json.dumps(RunConfig(perception=p).pipeline().describe()["perception"], default=_native)
+        )
+        for p in presets
+    }
+    return {
+        "scenes": int(scenes),
+        "presets": list(presets),
+        "temperatures": [float(t) for t in temperatures],
+        "root_seed": int(root_seed),
+        "seed_name": SEED_NAME,
+        "sampler": sampler_string(config.sampler),
+        "env": store.env_record(config),
+        "perception": perception,
+    }
+
+
+def _native(x: Any) -> Any:
+    return x.tolist() if isinstance(x, np.ndarray | np.generic) else str(x)
+
+
 def calibration(rows: pd.DataFrame, bins: int = BINS) -> dict[str, Any]:
     """Hypotheses, share of true bricks, mean existence, ECE and the reliability table."""
     from experiments.evaluate.quality import expected_calibration_error, reliability_table
@@ -186,6 +227,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = collect(args.scenes, presets, temperatures, env_kwargs, name_seed(SEED_NAME), sampler)
     if args.csv:
         store.atomic_write_text(Path(args.csv), rows.to_csv(index=False))
+        made = record(args.scenes, presets, temperatures, env_kwargs, name_seed(SEED_NAME), sampler)
+        text = json.dumps(made, sort_keys=True, indent=2) + "\n"
+        store.atomic_write_text(Path(args.csv).with_suffix(".json"), text)
     spelled = args.sampler.strip() or "the paper's"
     print(f"env {env_kwargs}, sampler {spelled}, "
           f"{args.scenes} scenes, first frame, every hypothesis; "

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from experiments.analysis.regime import EXISTENCE_SOURCE, existence_columns
-from experiments.evaluate.existence import calibration, hypothesis_rows, main, report
+from experiments.evaluate.existence import calibration, hypothesis_rows, main, record, report
 from sampler import SamplerConfig
 
 
@@ -100,3 +100,20 @@ def test_a_bad_sampler_setting_is_refused_before_any_scene(capsys):
         main(["--scenes", "1", "--sampler", "law=nonsense"])
     assert exc.value.code == 2
     assert "law" in capsys.readouterr().err
+
+
+def test_the_record_of_a_calibration_run_names_what_decides_its_rows():
+    import json
+
+    sampler = SamplerConfig.from_string("law=partition,t_max=auto,time_budget=5")
+    made = record(30, ["osd"], [1.0, 4.0], {"layout": "bin", "palette": 1}, 17, sampler)
+    assert json.loads(json.dumps(made)) == made  # JSON-ready
+    assert (made["scenes"], made["presets"], made["temperatures"], made["root_seed"]) == (
+        30, ["osd"], [1.0, 4.0], 17,
+    )  # fmt: skip
+    assert made["sampler"] == "t_max=auto,law=partition,time_budget=5.0"
+    assert made["env"]["kwargs"]["layout"] == "bin" and made["env"]["kwargs"]["palette"] == 1
+    assert "commit" in made["env"]["source"] and made["env"]["versions"]["numpy"]
+    osd = made["perception"]["osd"]
+    assert osd["model"] == "pair_model_real.npz" and len(osd["model_sha256"]) == 64
+    assert record(1, ["sim"], [1.0], {}, 0)["sampler"] == ""  # the paper's settings
