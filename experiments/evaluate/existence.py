@@ -52,7 +52,9 @@ def hypothesis_rows(
     graph: Any, segmentation: np.ndarray, temperature: float, seed: int, sampler: Any = None
 ) -> pd.DataFrame:
     """Every hypothesis of the distribution sampled on ``graph`` at ``temperature``: its
-    ``existence`` and ``is_object`` (one true brick, IoU >= 0.5) and ``iou``."""
+    ``existence`` and ``is_object`` (one true brick, IoU >= 0.5) and ``iou``, and whether the
+    distribution is ``budget_dependent`` (``t_max="auto"``'s time budget stopped or shortened
+    its run: then the rows of that belief may differ on another machine or under other load)."""
     from agents.planning import temper
     from experiments.episode import TRUE_OBJECT_IOU, true_object_iou, truth_overlap
     from sampler import sample_compositions
@@ -67,7 +69,8 @@ def hypothesis_rows(
         rows.append(
             {"existence": float(existence), "iou": iou, "is_object": iou >= TRUE_OBJECT_IOU}
         )
-    return pd.DataFrame(rows, columns=["existence", "iou", "is_object"])
+    columns = ["existence", "iou", "is_object"]
+    return pd.DataFrame(rows, columns=columns).assign(budget_dependent=dist.budget_dependent)
 
 
 def collect(

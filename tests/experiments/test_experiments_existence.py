@@ -88,6 +88,7 @@ def test_hypotheses_under_the_partition_law_on_a_triangle():
     truth = seg.copy()  # each patch is one true brick
     config = SamplerConfig(law="partition", n_ess=2000, n_particles=4000)
     rows = hypothesis_rows(graph, truth, 1.0, seed=11, sampler=config)
+    assert not rows["budget_dependent"].any()  # no time budget: reproducible bit for bit
     singles = rows[rows["iou"] == 1.0]  # a pair has IoU 1/2 with each of its bricks
     assert len(rows) == 7 and len(singles) == 3  # 3 singletons, 3 pairs, the triple
     assert singles["existence"].to_numpy() == pytest.approx([0.4] * 3, abs=0.04)
