@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.belief import Belief, Frame, Hypothesis, LazyTruth
-from agents.best_grasp_push import BestGraspPush
+from agents.best_grasp_push import BestGraspPush, BestGraspPushHeld
 from agents.detector import LearnedGrasp, load_detector
 from agents.episode import BeliefSource
 from agents.grasp import MAX_SPREAD, Grasp, plan_grasp, plan_grasps
@@ -204,6 +204,7 @@ for _cls in (
     BestGraspHstar,
     PushWidest,
     BestGraspPush,
+    BestGraspPushHeld,
     BestGraspPushTracked,
 ):
     register_agent(_cls.name, _cls)
@@ -223,6 +224,7 @@ __all__ = [
     "BestComposition",
     "BestGrasp",
     "BestGraspPush",
+    "BestGraspPushHeld",
     "BestGraspPushTracked",
     "BestGraspHstar",
     "BestObject",

@@ -30,6 +30,27 @@ grasp possible where none is may be; with one move left it never pushes. ``push_
 twice in a row: a single frame's belief does not remember the push, so after one that changed
 less than predicted the same push would look as good again.
 
+That is ``valuation="held"``, the rule of the first ``results/push`` sets: the grasps after a
+push are valued on the scene it leaves and the grasps it replaces on the scene as it is, held
+still, so a push is credited with every object it frees from a neighbour, which the grasps
+would free too, one neighbour at a time; with the budget binding (the default condition, 12
+bricks in 12 moves) that cost a quarter of a brick per scene. ``valuation="sequence"`` (the
+default) compares a push with the grasping sequence it replaces:
+
+* The grasps it replaces: ``C_m`` now, each object valued as the grasps after its neighbours
+  would find it (alone with the fixtures: ``agents.push_value``), objects below ``min_value``
+  worth 0 (best-grasp would stop rather than take them). The push: ``C_(m-1)`` after it, valued
+  the same way in each of its outcomes. It pushes when ``C_(m-1)(after) - push_cost >
+  C_m(now)`` and the best EU after it reaches ``min_value``, never twice in a row: a push earns
+  what grasping cannot do (tell compositions apart, move bricks off a wall) and pays the move.
+* When best-grasp would stop (no pose reaches ``min_value``) with two moves or more left, the
+  moves left are worth nothing to grasping, so a push costs nothing: it makes the push whose
+  ``C_(m-1)`` after it, valued on the scene the push leaves (the neighbours it frees count
+  here: no grasp would free them), is largest, ties (a belief that sees nothing to gain)
+  broken toward the push moving the most patches; it pushes when that value less
+  ``push_cost`` is at least 0 (stopping is worth exactly 0) and the push moves something. Here
+  it may push again after a push: each push leaves a new scene.
+
 ``m`` is ``max_moves`` (the episode's budget: the experiments pass the run's ``--max-moves``)
 less the decisions this agent has made; an agent is made per episode (as every stateful
 agent), so the count starts at 0 with each episode. It reads the belief only.
@@ -68,6 +89,9 @@ END_MARGIN = 0.002
 the axis at an end: :func:`_end_pushes`)."""
 DEFAULT_MAX_MOVES = 6
 """``max_moves``' default: BrickPile-v0's and v1's, and ``experiments.compare``'s."""
+VALUATIONS = ("sequence", "held")
+"""What a push is compared with (module docstring): the grasping sequence it replaces (the
+default) or the belief held still (the first results/push sets)."""
 
 
 def uncertain_pairs(belief: Belief) -> np.ndarray:
@@ -171,6 +195,7 @@ class BestGraspPush(BestGrasp):
         push_cost: What a push costs beyond its move, in bricks (>= 0, finite).
         lengths: Push travels tried (m, each in (0, 0.10]).
         max_targets: Hypotheses pushed along their long axis, at most (>= 0).
+        valuation: ``"sequence"`` or ``"held"`` (module docstring).
 
     Raises:
         ValueError: Naming the argument, for a bad one (and as :class:`BestGrasp` does).
@@ -186,8 +211,11 @@ class BestGraspPush(BestGrasp):
         push_cost: float = 0.0,
         lengths: tuple[float, ...] = LENGTHS,
         max_targets: int = MAX_TARGETS,
+        valuation: str = "sequence",
         **kwargs: Any,
     ) -> None:
+        if valuation not in VALUATIONS:
+            raise ValueError(f"valuation={valuation!r} must be one of {', '.join(VALUATIONS)}")
         _check("max_moves", max_moves, 1, math.inf, integer=True)
         _check("push_cost", push_cost, 0.0, 1e9)
         _check("max_targets", max_targets, 0, math.inf, integer=True)
@@ -199,6 +227,7 @@ class BestGraspPush(BestGrasp):
         super().__init__(*args, **kwargs)
         self.max_moves, self.push_cost = int(max_moves), float(push_cost)
         self.lengths, self.max_targets = tuple(float(v) for v in lengths), int(max_targets)
+        self.valuation = valuation
         self._decisions = 0  # decisions made in this episode (the agent is made per episode)
         self._pushed = False  # whether the last one was a push
 
@@ -211,12 +240,16 @@ class BestGraspPush(BestGrasp):
             "push_cost": self.push_cost,
             "lengths": list(self.lengths),
             "max_targets": self.max_targets,
+            # The held rule's record is the first results/push sets' (they carry no entry).
+            **({} if self.valuation == "held" else {"valuation": self.valuation}),
         }
 
     def decide(self, belief: Belief) -> Decision:
         left = max(self.max_moves - self._decisions, 1)  # this move included
         self._decisions += 1
         grasp = super().decide(belief)
+        if self.valuation == "sequence":
+            return self._decide_sequence(belief, grasp, left)
         spread = self.pipeline.max_spread
         cands = _candidates_of(belief, self.max_part, spread)
         if self._pushed or left == 1 or not len(cands):
@@ -263,6 +296,86 @@ class BestGraspPush(BestGrasp):
             f"{best_v.classes} outcome(s)): {summary}",
             n_candidates=n,
         )
+
+
+    def _decide_sequence(self, belief: Belief, grasp: Decision, left: int) -> Decision:
+        """``valuation="sequence"``'s choice between ``grasp`` (best-grasp's decision) and a
+        push, with ``left`` moves left (module docstring)."""
+        spread = self.pipeline.max_spread
+        cands = _candidates_of(belief, self.max_part, spread)
+        stopping = grasp.stop
+        if left == 1 or not len(cands) or (self._pushed and not stopping):
+            why = f"{left} move left" if left == 1 else "it pushed last"
+            self._pushed = False
+            return _annotated(grasp, f"no push: {why}" if len(cands) else "no push")
+        valuer = PushValuer(belief, cands, self.utility, spread)
+        pushes = push_candidates(belief, self.lengths, self.max_targets)
+        floor, isolated = self.min_value, not stopping
+        best, best_i, best_v, n_valued = None, -1, None, 0
+        for i, act in pushes:
+            v = valuer.value(act, left - 1, isolated=isolated, floor=floor)
+            if v is None:
+                continue
+            n_valued += 1
+            if best_v is None or (v.after, v.moved) > (best_v.after, best_v.moved):
+                best, best_i, best_v = v.action, i, v
+        n = len(cands) + len(pushes)
+        grasp = _annotated(grasp, f"{len(pushes)} pushes ({n_valued} unblocked)", n)
+        self._pushed = False
+        if best_v is None:
+            return _annotated(grasp, "no push")
+        if stopping:
+            net = best_v.after - self.push_cost
+            summary = (
+                f"best-grasp stops with {left} moves left; the best push leaves "
+                f"{best_v.after:.3f} for the next {left - 1} grasps ({best_v.moved:.1f} patches "
+                f"moved), less {self.push_cost:g}, against stopping's 0: {net:+.3f}"
+            )
+            if net < 0 or not best_v.moved > 0:
+                return _annotated(grasp, summary)
+        else:
+            base = valuer.now(left, isolated=True, floor=floor)
+            net = best_v.after - self.push_cost - base
+            summary = (
+                f"with {left} moves left, the grasps after the best push take {best_v.after:.3f} "
+                f"(best EU {float(np.max(valuer.eu)):.3f} -> {best_v.value:.3f}), less "
+                f"{self.push_cost:g}, against {base:.3f} for {left} grasps: {net:+.3f}"
+            )
+            if net <= 0 or not best_v.value >= self.min_value:
+                return _annotated(grasp, summary)
+        h = belief.hypotheses[best_i]
+        self._pushed = True
+        return Decision.push(
+            self.name,
+            best,
+            hypothesis=best_i,
+            segments=h.segments,
+            existence=h.probability,
+            value=best_v.value,
+            reason=f"push hypothesis {best_i} ({best_v.moved:.1f} patches moved, "
+            f"{best_v.classes} outcome(s)): {summary}",
+            n_candidates=n,
+        )
+
+
+class BestGraspPushHeld(BestGraspPush):
+    """best-grasp-push with ``valuation="held"`` (module docstring): the rule of the first
+    results/push sets, by a name of its own so that one run can play it beside the default."""
+
+    name = "best-grasp-push-held"
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if kwargs.setdefault("valuation", "held") != "held":
+            raise ValueError(f"{self.name} values pushes held still (valuation='held')")
+        super().__init__(*args, **kwargs)
+
+    def describe(self) -> dict[str, Any]:
+        """best-grasp-push's record, of this class."""
+        return {
+            **super().describe(),
+            "kind": "agents.best_grasp_push:BestGraspPushHeld",
+            "valuation": "held",
+        }
 
 
 def _annotated(decision: Decision, note: str, n_candidates: int | None = None) -> Decision:

@@ -51,6 +51,15 @@ Its *gain* over ``h`` grasps after it: what those grasps could take, each object
 after the push (each class with its posterior EU_C) less now: ``sum over C of C_h(EU_C) over
 C's compositions - C_h(EU)``. A push that makes one brick easier to grasp gains that once; one
 that frees several gains each. Reads the belief only.
+
+Held still, that gain credits a push with every object it frees from a neighbour, though the
+grasps it replaces free the same objects one neighbour at a time (the grasp takes the
+neighbour). The *grasping sequence* values each object as the grasps after its neighbours
+would find it: every pose's U on the object alone with the fixtures (``isolated``:
+``agents.poses._pairs``), so a push earns only what grasping cannot do: tell compositions apart
+(a merged hypothesis ruled out, its parts then graspable objects) and move objects off the
+walls. ``floor``: object values below it count 0 in ``C_h`` (an agent that stops below
+``min_value`` takes none of them).
 """
 
 from __future__ import annotations
@@ -318,13 +327,15 @@ class PushValue:
     """A push's prediction: ``value`` (the expected best grasp EU after it), ``gain`` (how
     much it raises what the next grasps can take: :meth:`PushValuer.value`), ``moved`` (the
     expected number of patches it moves), ``classes`` (how many observations it can give),
-    ``action`` (the push valued: the one asked for, its travel shortened at a wall)."""
+    ``action`` (the push valued: the one asked for, its travel shortened at a wall), ``after``
+    (``C_h`` after it: what the grasps after it can take, summed over its outcomes)."""
 
     value: float
     gain: float
     moved: float
     classes: int
     action: np.ndarray
+    after: float = 0.0
 
 
 class PushValuer:
@@ -354,15 +365,18 @@ class PushValuer:
         self._obj = np.where(obj < 0, n_hyp, obj)  # (K, k): column n_hyp holds U = 0
         self._now = self._dense(None)
         self.eu = self.expected(self._now, np.arange(len(self.comps.weights)))
-        self._clearing_now: dict[int, float] = {}  # horizon -> clearing(eu, everyone, horizon)
+        self._isolated_dense: np.ndarray | None = None  # _dense(None, True), when first asked
+        # (horizon, isolated, floor) -> the clearing now of everyone
+        self._clearing_now: dict[tuple[int, bool, float], float] = {}
 
-    def _dense(self, shift: np.ndarray | None) -> np.ndarray:
+    def _dense(self, shift: np.ndarray | None, isolated: bool = False) -> np.ndarray:
         """(k, H + 1) U(o, a) of every candidate on every hypothesis holding its patch (0
-        elsewhere), on the scene moved by ``shift`` ((n, 2) m, None: as it is)."""
-        if shift is None:  # best-grasp's pairs of this belief (kept for the last belief)
+        elsewhere), on the scene moved by ``shift`` ((n, 2) m, None: as it is); ``isolated``:
+        each object alone with the fixtures (module docstring)."""
+        if shift is None and not isolated:  # best-grasp's pairs (kept for the last belief)
             pairs = pose_pairs(self.belief, self.candidates, max_spread=self.max_spread)
         else:
-            pairs = _pairs(self.belief, self.candidates, self.max_spread, shift)
+            pairs = _pairs(self.belief, self.candidates, self.max_spread, shift, isolated)
         name = getattr(self.utility, "__qualname__", type(self.utility).__qualname__)
         u = check_values(self.utility(pairs), len(pairs), name)
         dense = np.zeros((len(self.candidates), len(self.belief.hypotheses) + 1))
@@ -374,10 +388,13 @@ class PushValuer:
         cols = np.arange(dense.shape[0])
         return self.comps.weights[members] @ dense[cols[None, :], self._obj[members]]
 
-    def clearing(self, eu: np.ndarray, members: np.ndarray, horizon: int) -> float:
+    def clearing(
+        self, eu: np.ndarray, members: np.ndarray, horizon: int, floor: float = 0.0
+    ) -> float:
         """Sum over the compositions ``members`` of w_k times the sum of the ``horizon``
         largest object values of composition k, an object's value the largest ``eu`` of the
-        candidates over its patches: what ``horizon`` grasps could take, each object once."""
+        candidates over its patches (0 when below ``floor``): what ``horizon`` grasps could
+        take, each object once."""
         if horizon < 1 or not len(members):
             return 0.0
         obj = self._obj[members]
@@ -385,13 +402,28 @@ class PushValuer:
         rows = np.broadcast_to(np.arange(len(members))[:, None], obj.shape)
         np.maximum.at(best, (rows, obj), np.broadcast_to(eu, obj.shape))
         best[:, -1] = 0.0  # candidates over no patch
+        if floor > 0:
+            best[best < floor] = 0.0
         top = -np.sort(-best, axis=1)[:, :horizon].sum(axis=1)
         return float(self.comps.weights[members] @ top)
 
-    def value(self, action: np.ndarray, horizon: int = 1) -> PushValue | None:
+    def now(self, horizon: int, isolated: bool = False, floor: float = 0.0) -> float:
+        """``C_horizon`` of the belief as it is (``isolated``: the grasping sequence's object
+        values; ``floor``: as :meth:`clearing`), computed once per setting."""
+        key = (int(horizon), bool(isolated), float(floor))
+        if key not in self._clearing_now:
+            everyone = np.arange(len(self.comps.weights))
+            eu = self.expected(self._isolated(), everyone) if isolated else self.eu
+            self._clearing_now[key] = self.clearing(eu, everyone, horizon, floor)
+        return self._clearing_now[key]
+
+    def value(
+        self, action: np.ndarray, horizon: int = 1, isolated: bool = False, floor: float = 0.0
+    ) -> PushValue | None:
         """The :class:`PushValue` of ``action`` stopped short of the walls
         (:func:`short_of_walls`) with ``horizon`` grasps after it, or None when it is blocked
-        (:func:`push_moves`)."""
+        (:func:`push_moves`). ``isolated`` and ``floor``: the object values of ``C_h`` after
+        it and now (:meth:`now`); ``value`` is the best EU after it as the scene then is."""
         action = short_of_walls(self.scene, action)
         disp = None if action is None else push_moves(self.scene, self.comps, action)
         if disp is None:
@@ -409,10 +441,17 @@ class PushValuer:
             eu = self.expected(dense, members)
             best += float(np.max(eu, initial=0.0))
             weight = float(self.comps.weights[members].sum())
-            after += self.clearing(eu / weight if weight > 0 else eu, members, horizon)
-        if horizon not in self._clearing_now:  # the same for every push of this belief
-            everyone = np.arange(len(self.comps.weights))
-            self._clearing_now[horizon] = self.clearing(self.eu, everyone, horizon)
-        gain = after - self._clearing_now[horizon]
+            if isolated:  # the objects alone: only the walls' clearances change with the move
+                moves = np.any(row > 0)
+                alone = self._dense(row[:, None] * u, True) if moves else self._isolated()
+                eu = self.expected(alone, members)
+            after += self.clearing(eu / weight if weight > 0 else eu, members, horizon, floor)
+        gain = after - self.now(horizon, isolated, floor)
         moved = float(self.comps.weights @ np.count_nonzero(disp > 0, axis=1))
-        return PushValue(best, gain, moved, len(classes), action)
+        return PushValue(best, gain, moved, len(classes), action, after)
+
+    def _isolated(self) -> np.ndarray:
+        """(k, H + 1) U on each object alone with the fixtures, the scene as it is."""
+        if self._isolated_dense is None:
+            self._isolated_dense = self._dense(None, True)
+        return self._isolated_dense
