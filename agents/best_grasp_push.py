@@ -30,24 +30,25 @@ grasp possible where none is may be; with one move left it never pushes. ``push_
 twice in a row: a single frame's belief does not remember the push, so after one that changed
 less than predicted the same push would look as good again.
 
-That is ``valuation="held"``, the rule of the first ``results/push`` sets: the grasps after a
-push are valued on the scene it leaves and the grasps it replaces on the scene as it is, held
-still, so a push is credited with every object it frees from a neighbour, which the grasps
-would free too, one neighbour at a time; with the budget binding (the default condition, 12
-bricks in 12 moves) that cost a quarter of a brick per scene. ``valuation="sequence"`` (the
-default) compares a push with the grasping sequence it replaces:
+That is ``valuation="held"``, the rule of the first ``results/push`` sets. It values the
+grasps after a push on the scene the push is predicted to leave, so it credits a push with
+every brick it frees from a neighbour, though the grasps it replaces free the same bricks one
+neighbour at a time; and it counts the objects, not the moves, so a failed grasp's retry is
+free. With the budget binding (the default condition: 12 bricks in 12 moves) that cost a
+quarter of a brick per scene. ``valuation="sequence"`` (the default) compares a push with the
+grasping sequence it replaces (``agents.push_value``'s ``retry``, ``geometry`` and ``floor``):
 
-* The grasps it replaces: ``C_m`` now, each object valued as the grasps after its neighbours
-  would find it (alone with the fixtures: ``agents.push_value``), objects below ``min_value``
-  worth 0 (best-grasp would stop rather than take them). The push: ``C_(m-1)`` after it, valued
-  the same way in each of its outcomes. It pushes when ``C_(m-1)(after) - push_cost >
-  C_m(now)`` and the best EU after it reaches ``min_value``, never twice in a row: a push earns
-  what grasping cannot do (tell compositions apart, move bricks off a wall) and pays the move.
+* The grasps it replaces: ``R_m`` now, the ``m`` moves spent on the objects best first, each
+  tried until taken, objects below ``min_value`` worth 0 (best-grasp would stop rather than
+  take them). The push: ``R_(m-1)`` after it, in each of its outcomes, with every U(o, a) as
+  now: what the push tells (the compositions it rules out), not where it puts the bricks. It
+  pushes when ``R_(m-1)(after) - push_cost > R_m(now)`` (by more than :data:`TIE`) and the
+  best EU after it reaches ``min_value``; never twice in a row.
 * When best-grasp would stop (no pose reaches ``min_value``) with two moves or more left, the
   moves left are worth nothing to grasping, so a push costs nothing: it makes the push whose
-  ``C_(m-1)`` after it, valued on the scene the push leaves (the neighbours it frees count
-  here: no grasp would free them), is largest, ties (a belief that sees nothing to gain)
-  broken toward the push moving the most patches; it pushes when that value less
+  ``R_(m-1)`` after it is largest, valued on the scene the push is predicted to leave (the
+  bricks it frees count here: no grasp would free them), ties (a belief that sees nothing to
+  gain) broken toward the push moving the most patches; it pushes when that value less
   ``push_cost`` is at least 0 (stopping is worth exactly 0) and the push moves something. Here
   it may push again after a push: each push leaves a new scene.
 
@@ -89,6 +90,9 @@ END_MARGIN = 0.002
 the axis at an end: :func:`_end_pushes`)."""
 DEFAULT_MAX_MOVES = 6
 """``max_moves``' default: BrickPile-v0's and v1's, and ``experiments.compare``'s."""
+TIE = 1e-9
+"""A push must take more than this (bricks) beyond the grasps it replaces: equal sums computed
+along different paths differ in their last bits, and a tie goes to the grasp."""
 VALUATIONS = ("sequence", "held")
 """What a push is compared with (module docstring): the grasping sequence it replaces (the
 default) or the belief held still (the first results/push sets)."""
@@ -310,10 +314,10 @@ class BestGraspPush(BestGrasp):
             return _annotated(grasp, f"no push: {why}" if len(cands) else "no push")
         valuer = PushValuer(belief, cands, self.utility, spread)
         pushes = push_candidates(belief, self.lengths, self.max_targets)
-        floor, isolated = self.min_value, not stopping
+        settings = {"geometry": stopping, "floor": self.min_value, "retry": True}
         best, best_i, best_v, n_valued = None, -1, None, 0
         for i, act in pushes:
-            v = valuer.value(act, left - 1, isolated=isolated, floor=floor)
+            v = valuer.value(act, left - 1, **settings)
             if v is None:
                 continue
             n_valued += 1
@@ -334,14 +338,14 @@ class BestGraspPush(BestGrasp):
             if net < 0 or not best_v.moved > 0:
                 return _annotated(grasp, summary)
         else:
-            base = valuer.now(left, isolated=True, floor=floor)
+            base = valuer.now(left, self.min_value, retry=True)
             net = best_v.after - self.push_cost - base
             summary = (
                 f"with {left} moves left, the grasps after the best push take {best_v.after:.3f} "
                 f"(best EU {float(np.max(valuer.eu)):.3f} -> {best_v.value:.3f}), less "
                 f"{self.push_cost:g}, against {base:.3f} for {left} grasps: {net:+.3f}"
             )
-            if net <= 0 or not best_v.value >= self.min_value:
+            if not net > TIE or not best_v.value >= self.min_value:
                 return _annotated(grasp, summary)
         h = belief.hypotheses[best_i]
         self._pushed = True
@@ -364,10 +368,10 @@ class BestGraspPushHeld(BestGraspPush):
 
     name = "best-grasp-push-held"
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, max_moves: int = DEFAULT_MAX_MOVES, **kwargs: Any) -> None:
         if kwargs.setdefault("valuation", "held") != "held":
             raise ValueError(f"{self.name} values pushes held still (valuation='held')")
-        super().__init__(*args, **kwargs)
+        super().__init__(*args, max_moves=max_moves, **kwargs)
 
     def describe(self) -> dict[str, Any]:
         """best-grasp-push's record, of this class."""

@@ -439,15 +439,11 @@ def _pairs(
     candidates: PoseCandidates,
     max_spread: float,
     shift: np.ndarray | None = None,
-    isolated: bool = False,
 ) -> PosePairs:
     """:func:`pose_pairs` on every hypothesis, computed; with ``shift`` ((n_segments, 2)
     metres), on the scene with every patch's points and every pose over it translated by its
     patch's row (what a push predicts: ``agents.push_value``), the objects and their planned
-    grasps' attributes unchanged. ``isolated``: each pair as if the object were alone with the
-    fixtures (the other patches' points met by no finger: the clearances to them at the cap,
-    nothing blocked by them), what a pose is worth once the grasps before it have taken the
-    object's neighbours (``agents.push_value``'s grasping sequence)."""
+    grasps' attributes unchanged."""
     hyps = belief.hypotheses
     n_seg = int(belief.graph.n_segments)
     holding: list[list[int]] = [[] for _ in range(n_seg)]
@@ -495,7 +491,7 @@ def _pairs(
         _pose_kernel(
             every, owner, buckets[0], np.ascontiguousarray(poses[:, :3]), cos, sin, start,
             geometry[:, 0] / 2.0, member, paths.codes, paths.values, _GRID_LO, _VOXEL,
-            _NEAR, CLEARANCE_CAP, out, *buckets[1:], _GRID_HALF, BUCKET, not isolated,
+            _NEAR, CLEARANCE_CAP, out, *buckets[1:], _GRID_HALF, BUCKET,
         )  # fmt: skip
     # Candidate-level rows: the pairs of each candidate's pose, at its opening.
     start = np.searchsorted(pair_pose_a, np.arange(len(candidates.poses) + 1))
@@ -647,7 +643,6 @@ def _pose_kernel(
     nby,
     grid_half,
     bucket,
-    others,
 ):  # pragma: no cover
     """Per pose and each of its pairs (``start[p]:start[p + 1]``, object ``member[q]``, half
     spread ``half[q]``) and every opening: the planner's clearances and blocking attributes
@@ -657,8 +652,7 @@ def _pose_kernel(
     Movable points are the patch points that are not the object's and lie within ``near_r`` of
     the centre horizontally (``agents.grasp._near``), checked against the descent between the
     object's sides and the whole path beyond them; the object's own points against the descent
-    alone; the fixtures (also within ``near_r``) as the movable points. ``others`` False: the
-    movable points are left out (the object alone with the fixtures)."""
+    alone; the fixtures (also within ``near_r``) as the movable points."""
     nx, ny, nz = codes.shape[0] - 1, codes.shape[1] - 1, codes.shape[2] - 1
     n_open = codes.shape[3]
     for q in range(out.shape[0]):
@@ -688,7 +682,7 @@ def _pose_kernel(
                         v = values[codes[i, j, m, o, 1]]
                         if v < out[q, o, 2]:
                             out[q, o, 2] = v
-                elif near and others:
+                elif near:
                     between = abs(lx) < half[q]
                     path = 1 if between else 0
                     for o in range(n_open):

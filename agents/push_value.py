@@ -52,14 +52,25 @@ after the push (each class with its posterior EU_C) less now: ``sum over C of C_
 C's compositions - C_h(EU)``. A push that makes one brick easier to grasp gains that once; one
 that frees several gains each. Reads the belief only.
 
-Held still, that gain credits a push with every object it frees from a neighbour, though the
-grasps it replaces free the same objects one neighbour at a time (the grasp takes the
-neighbour). The *grasping sequence* values each object as the grasps after its neighbours
-would find it: every pose's U on the object alone with the fixtures (``isolated``:
-``agents.poses._pairs``), so a push earns only what grasping cannot do: tell compositions apart
-(a merged hypothesis ruled out, its parts then graspable objects) and move objects off the
-walls. ``floor``: object values below it count 0 in ``C_h`` (an agent that stops below
-``min_value`` takes none of them).
+Two settings give ``best-grasp-push``'s grasping sequence (``valuation="sequence"``):
+
+* ``retry``: a grasp that fails leaves its object to be tried again, so the moves, not the
+  objects, are what the budget counts. ``R_h`` spends ``h`` moves on the objects of each
+  composition best value first, each object worth its value ``v`` per move until it is taken
+  (``1 / v`` moves on average, the last one the moves left allow counted in part):
+
+      R_h = sum over k of w_k * sum over objects i of k (values v_1 >= v_2 >= ...) of
+            min(1, max(0, (h - sum over j < i of 1 / v_j) * v_i)).
+
+  With more moves than the objects need, a push that spends one costs nothing; with the
+  budget binding, it costs the rate of the last object the moves reach.
+* ``geometry=False``: the grasps after a push valued with every U(o, a) as now, only the
+  posterior of each outcome changed: what the push tells, not where it puts the bricks (the
+  prediction of the moved geometry credits a push with every brick it frees from a neighbour,
+  though the grasps it replaces free the same bricks one neighbour at a time).
+
+``floor``: object values below it count 0 (an agent that stops below ``min_value`` takes none
+of them).
 """
 
 from __future__ import annotations
@@ -365,18 +376,16 @@ class PushValuer:
         self._obj = np.where(obj < 0, n_hyp, obj)  # (K, k): column n_hyp holds U = 0
         self._now = self._dense(None)
         self.eu = self.expected(self._now, np.arange(len(self.comps.weights)))
-        self._isolated_dense: np.ndarray | None = None  # _dense(None, True), when first asked
-        # (horizon, isolated, floor) -> the clearing now of everyone
-        self._clearing_now: dict[tuple[int, bool, float], float] = {}
+        # (horizon, floor, retry) -> what the grasps could take now
+        self._clearing_now: dict[tuple[int, float, bool], float] = {}
 
-    def _dense(self, shift: np.ndarray | None, isolated: bool = False) -> np.ndarray:
+    def _dense(self, shift: np.ndarray | None) -> np.ndarray:
         """(k, H + 1) U(o, a) of every candidate on every hypothesis holding its patch (0
-        elsewhere), on the scene moved by ``shift`` ((n, 2) m, None: as it is); ``isolated``:
-        each object alone with the fixtures (module docstring)."""
-        if shift is None and not isolated:  # best-grasp's pairs (kept for the last belief)
+        elsewhere), on the scene moved by ``shift`` ((n, 2) m, None: as it is)."""
+        if shift is None:  # best-grasp's pairs of this belief (kept for the last belief)
             pairs = pose_pairs(self.belief, self.candidates, max_spread=self.max_spread)
         else:
-            pairs = _pairs(self.belief, self.candidates, self.max_spread, shift, isolated)
+            pairs = _pairs(self.belief, self.candidates, self.max_spread, shift)
         name = getattr(self.utility, "__qualname__", type(self.utility).__qualname__)
         u = check_values(self.utility(pairs), len(pairs), name)
         dense = np.zeros((len(self.candidates), len(self.belief.hypotheses) + 1))
@@ -389,12 +398,18 @@ class PushValuer:
         return self.comps.weights[members] @ dense[cols[None, :], self._obj[members]]
 
     def clearing(
-        self, eu: np.ndarray, members: np.ndarray, horizon: int, floor: float = 0.0
+        self,
+        eu: np.ndarray,
+        members: np.ndarray,
+        horizon: int,
+        floor: float = 0.0,
+        retry: bool = False,
     ) -> float:
         """Sum over the compositions ``members`` of w_k times the sum of the ``horizon``
         largest object values of composition k, an object's value the largest ``eu`` of the
         candidates over its patches (0 when below ``floor``): what ``horizon`` grasps could
-        take, each object once."""
+        take, each object once; ``retry``: ``R_horizon`` (module docstring), ``horizon`` moves
+        spent on the objects best first until each is taken."""
         if horizon < 1 or not len(members):
             return 0.0
         obj = self._obj[members]
@@ -404,26 +419,35 @@ class PushValuer:
         best[:, -1] = 0.0  # candidates over no patch
         if floor > 0:
             best[best < floor] = 0.0
-        top = -np.sort(-best, axis=1)[:, :horizon].sum(axis=1)
+        ranked = -np.sort(-best, axis=1)
+        if not retry:
+            top = ranked[:, :horizon].sum(axis=1)
+        else:
+            top = retry_take(ranked, horizon)
         return float(self.comps.weights[members] @ top)
 
-    def now(self, horizon: int, isolated: bool = False, floor: float = 0.0) -> float:
-        """``C_horizon`` of the belief as it is (``isolated``: the grasping sequence's object
-        values; ``floor``: as :meth:`clearing`), computed once per setting."""
-        key = (int(horizon), bool(isolated), float(floor))
+    def now(self, horizon: int, floor: float = 0.0, retry: bool = False) -> float:
+        """What the grasps could take of the belief as it is (:meth:`clearing`), computed once
+        per setting."""
+        key = (int(horizon), float(floor), bool(retry))
         if key not in self._clearing_now:
             everyone = np.arange(len(self.comps.weights))
-            eu = self.expected(self._isolated(), everyone) if isolated else self.eu
-            self._clearing_now[key] = self.clearing(eu, everyone, horizon, floor)
+            self._clearing_now[key] = self.clearing(self.eu, everyone, horizon, floor, retry)
         return self._clearing_now[key]
 
     def value(
-        self, action: np.ndarray, horizon: int = 1, isolated: bool = False, floor: float = 0.0
+        self,
+        action: np.ndarray,
+        horizon: int = 1,
+        *,
+        geometry: bool = True,
+        floor: float = 0.0,
+        retry: bool = False,
     ) -> PushValue | None:
         """The :class:`PushValue` of ``action`` stopped short of the walls
         (:func:`short_of_walls`) with ``horizon`` grasps after it, or None when it is blocked
-        (:func:`push_moves`). ``isolated`` and ``floor``: the object values of ``C_h`` after
-        it and now (:meth:`now`); ``value`` is the best EU after it as the scene then is."""
+        (:func:`push_moves`). ``geometry``, ``floor`` and ``retry``: how the grasps after it
+        and now are valued (module docstring)."""
         action = short_of_walls(self.scene, action)
         disp = None if action is None else push_moves(self.scene, self.comps, action)
         if disp is None:
@@ -437,21 +461,25 @@ class PushValuer:
             split = len(edges) and np.any((row[edges[:, 0]] > 0) != (row[edges[:, 1]] > 0))
             # A push that separates nothing changes no clearance between patches (only to the
             # walls, which are left out): U as now.
-            dense = self._dense(row[:, None] * u) if split else self._now
+            moved_scene = split and geometry
+            dense = self._dense(row[:, None] * u) if moved_scene else self._now
             eu = self.expected(dense, members)
             best += float(np.max(eu, initial=0.0))
             weight = float(self.comps.weights[members].sum())
-            if isolated:  # the objects alone: only the walls' clearances change with the move
-                moves = np.any(row > 0)
-                alone = self._dense(row[:, None] * u, True) if moves else self._isolated()
-                eu = self.expected(alone, members)
-            after += self.clearing(eu / weight if weight > 0 else eu, members, horizon, floor)
-        gain = after - self.now(horizon, isolated, floor)
+            after += self.clearing(
+                eu / weight if weight > 0 else eu, members, horizon, floor, retry
+            )
+        gain = after - self.now(horizon, floor, retry)
         moved = float(self.comps.weights @ np.count_nonzero(disp > 0, axis=1))
         return PushValue(best, gain, moved, len(classes), action, after)
 
-    def _isolated(self) -> np.ndarray:
-        """(k, H + 1) U on each object alone with the fixtures, the scene as it is."""
-        if self._isolated_dense is None:
-            self._isolated_dense = self._dense(None, True)
-        return self._isolated_dense
+
+def retry_take(ranked: np.ndarray, moves: int) -> np.ndarray:
+    """(K,) what ``moves`` moves take of each row of object values ``ranked`` (each row in
+    descending order), each object tried until taken: ``R_h``'s inner sum (module docstring).
+    """
+    worth = ranked > 0  # the zeros come last and take nothing
+    cost = np.where(worth, 1.0 / np.where(worth, ranked, 1.0), 0.0)  # moves per object
+    before = np.cumsum(cost, axis=1) - cost
+    share = np.clip((moves - before) * ranked, 0.0, 1.0)
+    return np.where(worth, share, 0.0).sum(axis=1)

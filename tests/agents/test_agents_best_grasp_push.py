@@ -173,13 +173,115 @@ def test_the_value_of_a_push_that_clears_the_fingers_way():
     assert v.gain == pytest.approx(0.4 * 2, abs=1e-12)  # both bricks, in the apart world
 
 
+def test_a_push_that_frees_bricks_gains_them_on_its_geometry_and_nothing_on_what_it_tells():
+    # Two bricks touching, certainly apart: each one's fingers run into the other (nothing is
+    # worth anything now); pushed apart, both are clear: a gain of two bricks on the geometry
+    # the push leaves. It tells nothing (one composition): with U as now, no gain.
+    faces = [top_face(0.0, 0.0, W, L, H), top_face(0.0, L, W, L, H)]
+    g = graph_of(faces, [[0, 1]])
+    belief = belief_of(g, distribution_of(g, [([0, 1], 1.0)]))
+    valuer = PushValuer(belief, pose_candidates(belief), _clear_utility, 0.04)
+    moved = valuer.value(PUSH_B, horizon=2)
+    told = valuer.value(PUSH_B, horizon=2, geometry=False)
+    assert moved.gain == pytest.approx(2.0, abs=1e-12) and moved.after == moved.gain
+    assert (told.after, told.gain, told.classes) == (0.0, 0.0, 1)
+    # With retries (each brick worth 1 per move): two moves take both, one takes one.
+    assert valuer.value(PUSH_B, horizon=1, retry=True).after == pytest.approx(1.0, abs=1e-12)
+
+
+def test_with_retries_the_moves_count_not_the_objects():
+    # Side by side, the certainty utility: joined (0.6) one object worth 0.48 now (its pose's
+    # EU), apart (0.4) bricks worth 0.48 and 0.4. Moves spent best first, 1 / v each:
+    # R_1 = 0.48; R_2 = 0.6 * 0.96 + 0.4 * 0.96; R_3 = 0.6 * 1 + 0.4 * (1 + (3 - 1 / 0.48) * 0.4).
+    belief = _pair_case()
+    valuer = PushValuer(belief, pose_candidates(belief), _source_utility, 0.04)
+    r3 = 0.6 + 0.4 * (1 + (3 - 1 / 0.48) * 0.4)
+    for horizon, now in ((1, 0.48), (2, 0.96), (3, r3)):
+        assert valuer.now(horizon, retry=True) == pytest.approx(now, abs=1e-12)
+    # After the push the outcome tells the compositions apart: joined 0.8, apart 1 and 1.
+    # R_1 = 0.6 * 0.8 + 0.4 * 1; R_2 = 0.6 * 1 + 0.4 * 2. No geometry here: U as now, the same.
+    for geometry in (True, False):
+        for horizon, after in ((1, 0.88), (2, 1.4)):
+            v = valuer.value(PUSH_B, horizon, geometry=geometry, retry=True)
+            assert v.after == pytest.approx(after, abs=1e-12) and v.classes == 2
+    # A floor of 0.85 drops every object now (0.48 at best) and the joined one after (0.8).
+    floored = valuer.value(PUSH_B, horizon=1, floor=0.85, retry=True)
+    assert valuer.now(1, floor=0.85, retry=True) == 0.0
+    assert (floored.after, floored.gain) == pytest.approx((0.4, 0.4), abs=1e-12)
+
+
+def test_what_a_number_of_moves_takes_with_retries():
+    from agents.push_value import retry_take
+
+    ranked = np.array([[1.0, 0.5, 0.25, 0.0], [0.9, 0.9, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    # Row 0: 1 move takes the first; 3 the second (2 moves at 0.5); 7 the third (4 at 0.25).
+    expected = {1: [1.0, 0.9, 0.0], 2: [1.5, 1.8, 0.0], 4: [2.25, 2.0, 0.0], 7: [3.0, 2.0, 0.0]}
+    for moves, take in expected.items():
+        np.testing.assert_allclose(retry_take(ranked, moves), take, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize(("max_moves", "primitive"), [(1, "grasp"), (2, "grasp"), (3, "push")])
-def test_it_pushes_only_when_the_moves_left_make_it_worth_it(max_moves, primitive):
-    # End to end along x; the certainty utility: EU now 0.48, a push across either end tells
-    # the compositions apart (as side by side, below): it gains 0.40 over one grasp after it,
-    # 0.64 over two. Push iff the gain beats the grasp now, 0.48: m >= 3.
+def test_it_pushes_when_the_grasps_after_it_take_more_than_the_grasps_it_replaces(
+    max_moves, primitive
+):
+    # End to end along x, the certainty utility (the retries test's values): m moves of grasps
+    # take 0.48, 0.96, 1.147; a push across either end, then m - 1 moves: -, 0.88, 1.4.
     belief = _pair_case(along_x=True)
     agent = make_agent("best-grasp-push", utility=_source_utility, max_moves=max_moves)
+    d = agent.decide(belief)
+    assert d.primitive == primitive
+    if primitive == "grasp":
+        assert d.expected_utility == pytest.approx(0.48)
+        assert d.reason.endswith(
+            "1 move left" if max_moves == 1 else "against 0.960 for 2 grasps: -0.080"
+        )
+        return
+    assert in_v1_action_bounds(d.action) and d.expected_utility == pytest.approx(0.88)
+    assert (
+        "with 3 moves left, the grasps after the best push take 1.400 (best EU 0.480 -> "
+        "0.880), less 0, against 1.147 for 3 grasps: +0.253"
+    ) in d.reason
+    again = agent.decide(belief)  # never twice in a row while a grasp is worth making
+    assert again.primitive == "grasp" and again.reason.endswith("no push: it pushed last")
+
+
+def test_when_best_grasp_would_stop_it_pushes_the_push_moving_most_if_none_gains():
+    # Three bricks side by side, certainly one object wider than the hand: no grasp is worth
+    # anything now or after any push (the belief sees nothing to tell apart), so stopping and
+    # pushing are both worth 0 and it pushes the push predicted to move the most patches.
+    faces = [top_face(0.0, 0.05 + k * L, W, L, H) for k in (-1, 0, 1)]
+    g = graph_of(faces, [[0, 1], [1, 2]])
+    belief = belief_of(g, distribution_of(g, [([0, 0, 0], 1.0)]))
+    assert make_agent("best-grasp", utility="geometry").decide(belief).stop
+    agent = make_agent("best-grasp-push", utility="geometry", max_moves=4)
+    d = agent.decide(belief)
+    assert d.primitive == "push" and "best-grasp stops with 4 moves left" in d.reason
+    cands = pose_candidates(belief)
+    valuer = PushValuer(belief, cands, agent.utility, agent.pipeline.max_spread)
+    values = [
+        valuer.value(a, 3, floor=agent.min_value, retry=True) for _, a in push_candidates(belief)
+    ]
+    values = [v for v in values if v is not None]
+    assert max(v.after for v in values) == 0.0
+    most = max(values, key=lambda v: v.moved)
+    assert d.action.tobytes() == most.action.tobytes()
+    # After a push it may push again while best-grasp stops (each push leaves a new scene);
+    # never with one move left, and not at all with a cost a push cannot earn back.
+    assert agent.decide(belief).primitive == "push"
+    assert agent.decide(belief).primitive == "push"
+    assert agent.decide(belief).stop
+    costly = make_agent("best-grasp-push", utility="geometry", max_moves=4, push_cost=0.5)
+    assert costly.decide(belief).stop
+
+
+@pytest.mark.parametrize(("max_moves", "primitive"), [(1, "grasp"), (2, "grasp"), (3, "push")])
+def test_held_it_pushes_only_when_the_moves_left_make_it_worth_it(max_moves, primitive):
+    # The first results/push rule. End to end along x; the certainty utility: EU now 0.48, a
+    # push across either end tells the compositions apart (as side by side, below): it gains
+    # 0.40 over one grasp after it, 0.64 over two. Push iff the gain beats the grasp now, 0.48:
+    # m >= 3.
+    belief = _pair_case(along_x=True)
+    agent = make_agent("best-grasp-push-held", utility=_source_utility, max_moves=max_moves)
     d = agent.decide(belief)
     assert d.primitive == primitive
     if primitive == "push":
@@ -265,6 +367,27 @@ def test_what_a_run_records_of_it():
     assert record["kind"] == "agents.best_grasp_push:BestGraspPush"
     assert (record["max_moves"], record["push_cost"], record["max_targets"]) == (12, 0.0, 4)
     assert record["lengths"] == [0.05, 0.10] and record["min_value"] == 0.1
+    assert record["valuation"] == "sequence"
+    held = make_agent("best-grasp-push-held", utility="geometry", max_moves=12).describe()
+    assert held["kind"] == "agents.best_grasp_push:BestGraspPushHeld"
+    assert held["valuation"] == "held"
+    with pytest.raises(ValueError, match="valuation='held'"):
+        make_agent("best-grasp-push-held", valuation="sequence")
+    with pytest.raises(ValueError, match="valuation='kept' must be one of sequence, held"):
+        make_agent("best-grasp-push", valuation="kept")
+
+
+def test_the_held_rule_records_what_the_first_push_sets_recorded():
+    # best-grasp-push with valuation="held" is the rule those sets ran: its record is theirs.
+    import json
+    from pathlib import Path
+
+    from agents import describe_agent
+
+    shipped = Path(__file__).parents[2] / "results" / "push" / "default-m12" / "agents.json"
+    record = json.loads(shipped.read_text())["agents"]["best-grasp-push"]
+    agent = make_agent("best-grasp-push", max_moves=12, valuation="held")
+    assert describe_agent(agent, "best-grasp-push") == record
 
 
 def test_the_value_now_is_best_grasps_eu():
@@ -321,13 +444,13 @@ def test_the_tracked_agent_decides_on_the_tracked_part(frame_part, tracked_part)
 
 
 def test_the_tracked_agent_keeps_the_budget_and_never_pushes_twice_in_a_row():
-    belief = _with_tracked(_apart_case(), _row_case())
-    agent = make_agent("best-grasp-push-tracked", utility="geometry", max_moves=3)
+    belief = _with_tracked(_apart_case(), _pair_case(along_x=True))
+    agent = make_agent("best-grasp-push-tracked", utility=_source_utility, max_moves=3)
     assert (agent.max_moves, agent.tracked, agent.pushes) == (3, True, True)
     first, second, third = (agent.decide(belief) for _ in range(3))
     assert first.primitive == "push" and "with 3 moves left" in first.reason
     assert second.primitive != "push" and second.reason.endswith("no push: it pushed last")
-    # The last move: never a push (here best-grasp's stop: every grasp below min_value).
+    # The last move: never a push.
     assert third.primitive != "push" and third.reason.endswith("no push: 1 move left")
 
 
