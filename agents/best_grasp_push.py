@@ -239,7 +239,6 @@ class BestGraspPush(BestGrasp):
         """best-grasp's record and the push rule's settings."""
         return {
             **super().describe(),
-            "kind": "agents.best_grasp_push:BestGraspPush",
             "max_moves": self.max_moves,
             "push_cost": self.push_cost,
             "lengths": list(self.lengths),
@@ -300,7 +299,6 @@ class BestGraspPush(BestGrasp):
             f"{best_v.classes} outcome(s)): {summary}",
             n_candidates=n,
         )
-
 
     def _decide_sequence(self, belief: Belief, grasp: Decision, left: int) -> Decision:
         """``valuation="sequence"``'s choice between ``grasp`` (best-grasp's decision) and a
@@ -375,11 +373,7 @@ class BestGraspPushHeld(BestGraspPush):
 
     def describe(self) -> dict[str, Any]:
         """best-grasp-push's record, of this class."""
-        return {
-            **super().describe(),
-            "kind": "agents.best_grasp_push:BestGraspPushHeld",
-            "valuation": "held",
-        }
+        return {**super().describe(), "valuation": "held"}
 
 
 def _annotated(decision: Decision, note: str, n_candidates: int | None = None) -> Decision:

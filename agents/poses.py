@@ -852,8 +852,15 @@ class BestGrasp(Agent):
             from brickpile.plugins import describe_source
 
             utility = describe_source(self.utility)
+        from brickpile.plugins import describe_source
+
+        # The class's own module and name; a class outside agents also its source's digest
+        # (agents' own code is the commit's, in env.json), as agents.describe_agent records.
+        code = describe_source(self)
+        if code["kind"].startswith("agents."):
+            code.pop("source_sha256", None)
         return {
-            "kind": f"agents.poses:{type(self).__name__}",
+            **code,
             "min_value": self.min_value,
             "max_part": self.max_part,
             "utility": utility,

@@ -5,8 +5,6 @@ on next, where a single frame's belief keeps only the separation the push left."
 
 from __future__ import annotations
 
-from typing import Any
-
 from agents.belief import Belief
 from agents.best_grasp_push import BestGraspPush
 from agents.rules import BestComposition, BestObject, Decision
@@ -49,10 +47,6 @@ class BestGraspPushTracked(BestGraspPush):
 
     name = "best-grasp-push-tracked"
     tracked = True
-
-    def describe(self) -> dict[str, Any]:
-        """best-grasp-push's record, of this class."""
-        return {**super().describe(), "kind": "agents.tracked_rules:BestGraspPushTracked"}
 
     def decide(self, belief: Belief) -> Decision:
         return super().decide(_needs_tracked(self.name, belief))

@@ -60,6 +60,11 @@ IGNORED_ON_RESUME = frozenset({"path"})
 """Keys of ``agents.json`` records that a resume may change: where a model file is (its
 SHA-256 says which model it is)."""
 
+RENAMED_KINDS = {"agents.poses:PushWidest": "agents.push_widest:PushWidest"}
+"""Agent kinds stored before a pose rule's record named its class's own module (best-grasp's
+record named every subclass as if in ``agents.poses``): a stored record's old kind is read as
+the kind it names now, the same class, so those runs still resume."""
+
 ENV_FILE = "env.json"
 EPISODES_CSV = "episodes.csv"
 DECISIONS_CSV = "decisions.csv"
@@ -288,7 +293,10 @@ def _check_agents_record(out: Path, record: Mapping[str, Any]) -> dict[str, Any]
     old_agents = old.get("agents", {}) if isinstance(old, dict) else {}
 
     def kept(rec: Any) -> Any:
-        return {k: v for k, v in rec.items() if k not in IGNORED_ON_RESUME}
+        rec = {k: v for k, v in rec.items() if k not in IGNORED_ON_RESUME}
+        if rec.get("kind") in RENAMED_KINDS:
+            rec["kind"] = RENAMED_KINDS[rec["kind"]]
+        return rec
 
     diffs = [
         d

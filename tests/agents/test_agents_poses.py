@@ -7,6 +7,7 @@ from agents_cases import belief_of, distribution_of, graph_of, paper_case, top_f
 from agents import load_grasp_model, make_agent
 from agents.planning import hypotheses_from
 from agents.poses import (
+    BestGrasp,
     GeometryPoseUtility,
     hypothesis_parts,
     pose_candidates,
@@ -215,3 +216,21 @@ def test_fixture_buckets_change_no_value(monkeypatch):
     assert whole is not bucketed
     assert np.array_equal(bucketed.raw, whole.raw)
     assert np.array_equal(bucketed.fixture_blocked, whole.fixture_blocked)
+
+
+class _OwnBestGrasp(BestGrasp):
+    """A user's rule over best-grasp's poses, defined outside agents."""
+
+    name = "own-best-grasp"
+
+
+def test_a_subclass_is_recorded_as_its_own_class_with_its_sources_digest():
+    from brickpile.plugins import file_digest
+
+    record = _OwnBestGrasp(utility="geometry").describe()
+    assert record["kind"] == f"{__name__}:_OwnBestGrasp"
+    assert record["source_sha256"] == file_digest(__file__)
+    own = make_agent("best-grasp", utility="geometry").describe()
+    assert own["kind"] == "agents.poses:BestGrasp" and "source_sha256" not in own
+    widest = make_agent("push-widest", utility="geometry").describe()
+    assert widest["kind"] == "agents.push_widest:PushWidest" and "source_sha256" not in widest

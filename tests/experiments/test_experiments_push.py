@@ -231,11 +231,11 @@ def test_best_grasp_push_plans_over_the_runs_moves_in_a_v1_episode():
 
 @pytest.mark.slow
 def test_best_grasp_push_pushes_in_the_papers_condition_when_a_push_is_worth_it():
-    # Scene 0 of seed 99 (a development seed), the paper's condition: with 12 moves left the
-    # best push gains 0.635 over the next 11 grasps, more than the grasp now (EU 0.605) would
-    # take; one move is played.
+    # Scene 0 of seed 99 (a development seed), the paper's condition, the rule held still (the
+    # first results/push sets'): with 12 moves left the best push gains 0.635 over the next 11
+    # grasps, more than the grasp now (EU 0.605) would take; one move is played.
     config = _papers_condition_dev(1)
-    twelve = (("best-grasp-push", (("max_moves", 12),)),)
+    twelve = (("best-grasp-push", (("max_moves", 12), ("valuation", "held"))),)
     record, _ = run_episode(config, EpisodeSpec("best-grasp-push", 0, ("best-grasp-push",), twelve))
     (row,) = record["decisions"]
     assert row["primitive"] == "push" and row["outcome"] == "pushed" and row["reward"] == 0.0
@@ -277,10 +277,11 @@ def test_best_grasp_push_tracked_pushes_then_decides_on_what_the_push_showed():
     # beside best-grasp-push and best-grasp: the first belief is shared (protocol 2, the tracked
     # part is the frame's at step 0), so the tracked agent makes best-grasp-push's push
     # (test_best_grasp_push_pushes_in_the_papers_condition_...); the next belief's tracked part
-    # holds the push's motion evidence, and it grasps (never two pushes in a row).
+    # holds the push's motion evidence, and it grasps (never two pushes in a row). Both held
+    # still (the rule that pushes here: test_best_grasp_push_pushes_in_the_papers_condition_...).
     config = _papers_condition_dev(2)
     agents = ("best-grasp-push-tracked", "best-grasp-push", "best-grasp")
-    twelve = tuple((name, (("max_moves", 12),)) for name in agents[:2])
+    twelve = tuple((name, (("max_moves", 12), ("valuation", "held"))) for name in agents[:2])
     record, _ = run_episode(config, EpisodeSpec(agents[0], 0, agents, twelve))
     push, after = record["decisions"]
     assert push["primitive"] == "push" and push["outcome"] == "pushed" and push["reward"] == 0.0

@@ -7,6 +7,7 @@ import os
 import shutil
 import stat
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -435,3 +436,23 @@ def test_a_legacy_run_resumes_with_its_own_keying_and_refuses_the_new_one(tmp_pa
     first = full.decisions[full.decisions["step"] == 0]
     assert first.groupby("scene")["belief_seed"].nunique().eq(2).all()
     assert store.stored_protocol(tmp_path / "new") == 2
+
+
+def test_a_run_stored_with_push_widests_old_kind_resumes_with_its_kind_now(tmp_path):
+    # results/push recorded push-widest as "agents.poses:PushWidest" (best-grasp's record named
+    # every subclass under agents.poses); the class is agents.push_widest's, recorded so now.
+    from agents import describe_agent, make_agent
+
+    shipped = Path(__file__).parents[2] / "results" / "push" / "default-m12" / store.AGENTS_FILE
+    old = json.loads(shipped.read_text())
+    assert old["agents"]["push-widest"]["kind"] == "agents.poses:PushWidest"
+    (tmp_path / store.AGENTS_FILE).write_text(json.dumps(old))
+    now = describe_agent(make_agent("push-widest"), "push-widest")
+    assert now["kind"] == "agents.push_widest:PushWidest"
+    record = {"agents": {"push-widest": now}, "utility": old["utility"]}
+    merged = store._check_agents_record(tmp_path, record)
+    assert merged["agents"]["push-widest"]["kind"] == "agents.push_widest:PushWidest"
+    # Another kind is still another agent.
+    other = {**now, "kind": "agents.poses:BestGrasp"}
+    with pytest.raises(store.RunRefused, match="agents.push-widest.kind: stored"):
+        store._check_agents_record(tmp_path, {**record, "agents": {"push-widest": other}})
