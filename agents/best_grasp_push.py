@@ -48,7 +48,8 @@ grasping sequence it replaces (``agents.push_value``'s ``retry``, ``geometry`` a
   moves left are worth nothing to grasping, so a push costs nothing: it makes the push whose
   ``R_(m-1)`` after it is largest, valued on the scene the push is predicted to leave (the
   bricks it frees count here: no grasp would free them), ties (a belief that sees nothing to
-  gain) broken toward the push moving the most patches; it pushes when that value less
+  gain) broken toward the push predicted to move the scene the most (the sum over the patches
+  of how far each moves); it pushes when that value less
   ``push_cost`` is at least 0 (stopping is worth exactly 0) and the push moves something. Here
   it may push again after a push: each push leaves a new scene.
 
@@ -319,7 +320,7 @@ class BestGraspPush(BestGrasp):
             if v is None:
                 continue
             n_valued += 1
-            if best_v is None or (v.after, v.moved) > (best_v.after, best_v.moved):
+            if best_v is None or (v.after, v.travel) > (best_v.after, best_v.travel):
                 best, best_i, best_v = v.action, i, v
         n = len(cands) + len(pushes)
         grasp = _annotated(grasp, f"{len(pushes)} pushes ({n_valued} unblocked)", n)

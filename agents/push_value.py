@@ -339,7 +339,8 @@ class PushValue:
     much it raises what the next grasps can take: :meth:`PushValuer.value`), ``moved`` (the
     expected number of patches it moves), ``classes`` (how many observations it can give),
     ``action`` (the push valued: the one asked for, its travel shortened at a wall), ``after``
-    (``C_h`` after it: what the grasps after it can take, summed over its outcomes)."""
+    (``C_h`` after it: what the grasps after it can take, summed over its outcomes),
+    ``travel`` (the expected sum over the patches of how far each moves, m)."""
 
     value: float
     gain: float
@@ -347,6 +348,7 @@ class PushValue:
     classes: int
     action: np.ndarray
     after: float = 0.0
+    travel: float = 0.0
 
 
 class PushValuer:
@@ -471,7 +473,8 @@ class PushValuer:
             )
         gain = after - self.now(horizon, floor, retry)
         moved = float(self.comps.weights @ np.count_nonzero(disp > 0, axis=1))
-        return PushValue(best, gain, moved, len(classes), action, after)
+        travel = float(self.comps.weights @ disp.sum(axis=1))
+        return PushValue(best, gain, moved, len(classes), action, after, travel)
 
 
 def retry_take(ranked: np.ndarray, moves: int) -> np.ndarray:

@@ -974,13 +974,24 @@ PUSH = {
     "osd-bin-1colour-m6-confirm": ("paper's condition", 6, "8123 (confirmation)"),
     "default-m6": ("default", 6, "0"),
     "default-m6-confirm": ("default", 6, "8123 (confirmation)"),
+    "osd-bin-1colour-m12-sequence-dev": ("paper's condition", 12, "99 (development)"),
+    "osd-bin-1colour-m12-sequence-confirm": ("paper's condition", 12, "4517 (confirmation)"),
+    "default-m12-sequence-dev": ("default", 12, "99 (development)"),
+    "default-m12-sequence-confirm": ("default", 12, "4517 (confirmation)"),
 }
 """The folders of ``results/push`` (BrickPile-v1): condition, move budget and seed."""
 
 PUSH_TARGET_MOVES = 12
 """The budget the targets of results/push were written for (the 6-move sets have none)."""
 
-BGP, PUSH_WIDEST = "best-grasp-push", "push-widest"
+BGP, PUSH_WIDEST, BGP_HELD = "best-grasp-push", "push-widest", "best-grasp-push-held"
+
+
+def _valuation(folder: Path) -> str:
+    """How the set's best-grasp-push valued a push (``agents.best_grasp_push``): its record's
+    ``valuation``; the first sets' records have none, their rule is the held one."""
+    record = json.loads((Path(folder) / store.AGENTS_FILE).read_text(encoding="utf-8"))
+    return str(record["agents"][BGP].get("valuation", "held"))
 
 
 def _pushes_per_episode(folder: Path, agent: str) -> str:
@@ -1014,15 +1025,16 @@ def push(folder: Path) -> Table:
     for name, (condition, moves, seed) in PUSH.items():
         sub = Path(folder) / name
         if (sub / "summary.json").exists():
-            rows.append((condition, str(moves), seed, *_push_cells(sub)))
+            rows.append((condition, str(moves), seed, _valuation(sub), *_push_cells(sub)))
     header = (
-        "condition", "moves", "seed", "scenes", "best-grasp-push", "best-grasp", "push-widest",
+        "condition", "moves", "seed", "valuation", "scenes", "best-grasp-push", "best-grasp",
+        "push-widest",
         "BGP − BG [95% CI]", "Mann-Whitney p (BGP, BG)", "BGP − push-widest [95% CI]",
         "pushes per episode (BGP)", "pushes per episode (push-widest)", "completed (BGP)",
         "completed (BG)", "completed (push-widest)", "bricks per action (BGP)",
         "bricks per action (BG)", "bricks per action (push-widest)", "commits",
     )  # fmt: skip
-    return Table(header, tuple(rows), "lrlrrrrlllrrrrrrrrl")
+    return Table(header, tuple(rows), "lrllrrrrlllrrrrrrrrl")
 
 
 PUSH_SCENES = 100
@@ -1049,8 +1061,35 @@ def push_targets(folder: Path) -> Table:
                 ("best-grasp-push ahead of push-widest", effect(s, BGP, PUSH_WIDEST), dw > 0),
             ]  # fmt: skip
         for target, value, ok in checks:
-            rows.append((condition, seed, target, value, _yes(ok) + note))
-    return Table(("condition", "seed", "target", "measured", "met"), tuple(rows), "lllll")
+            rows.append((condition, seed, _valuation(_sub), target, value, _yes(ok) + note))
+    header = ("condition", "seed", "valuation", "target", "measured", "met")
+    return Table(header, tuple(rows), "llllll")
+
+
+@register("push-valuation", "push")
+def push_valuation(folder: Path) -> Table:
+    """results/README: on each set that played both, best-grasp-push as it values pushes now
+    (against the grasping sequence) beside the same rule held still (the first sets')."""
+    rows = []
+    for name, (condition, moves, seed) in PUSH.items():
+        sub = Path(folder) / name
+        if not (sub / "summary.json").exists():
+            continue
+        s = summary(sub)
+        if BGP_HELD not in {row["agent"] for row in s["agents"]}:
+            continue
+        rows.append((
+            condition, str(moves), seed, str(int(agent_summary(s, BGP)["episodes"])),
+            *(_mean_or_dash(s, a) for a in (BGP, BGP_HELD, BG)),
+            effect(s, BGP, BGP_HELD), effect(s, BGP_HELD, BG),
+            *(_pushes_per_episode(sub, a) for a in (BGP, BGP_HELD)),
+        ))  # fmt: skip
+    header = (
+        "condition", "moves", "seed", "scenes", "sequence", "held", "best-grasp",
+        "sequence − held [95% CI]", "held − best-grasp [95% CI]", "pushes per episode (sequence)",
+        "pushes per episode (held)",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrlrrrrllrr")
 
 
 SAMPLER_LAW = {
