@@ -313,7 +313,8 @@ class BestGraspPush(BestGrasp):
             return _annotated(grasp, f"no push: {why}" if len(cands) else "no push")
         valuer = PushValuer(belief, cands, self.utility, spread)
         pushes = push_candidates(belief, self.lengths, self.max_targets)
-        settings = {"geometry": stopping, "floor": self.min_value, "retry": True}
+        floor = self.min_value if stopping else 0.0
+        settings = {"geometry": stopping, "floor": floor, "retry": True}
         best, best_i, best_v, n_valued = None, -1, None, 0
         for i, act in pushes:
             v = valuer.value(act, left - 1, **settings)
@@ -337,7 +338,7 @@ class BestGraspPush(BestGrasp):
             if net < 0 or not best_v.moved > 0:
                 return _annotated(grasp, summary)
         else:
-            base = valuer.now(left, self.min_value, retry=True)
+            base = valuer.now(left, 0.0, retry=True)
             net = best_v.after - self.push_cost - base
             summary = (
                 f"with {left} moves left, the grasps after the best push take {best_v.after:.3f} "

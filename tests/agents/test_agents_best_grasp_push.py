@@ -155,6 +155,7 @@ def test_the_value_of_a_push_that_tells_the_compositions_apart():
     two = valuer.value(PUSH_B, horizon=2)
     assert two.gain == pytest.approx(1.28 - 0.64, abs=1e-12) and two.value == v.value
     assert v.moved == pytest.approx(0.6 * 2 + 0.4 * 1)
+    assert v.travel == pytest.approx((0.6 * 2 + 0.4 * 1) * D_B, abs=1e-8)
     # A push that meets nothing is worth the best EU now.
     far = push_v1(0.2, 0.2, 0.01, 0.0, 0.05)
     assert valuer.value(far).value == pytest.approx(0.48, abs=1e-12)
@@ -248,7 +249,7 @@ def test_it_pushes_when_the_grasps_after_it_take_more_than_the_grasps_it_replace
 def test_when_best_grasp_would_stop_it_pushes_the_push_moving_most_if_none_gains():
     # Three bricks side by side, certainly one object wider than the hand: no grasp is worth
     # anything now or after any push (the belief sees nothing to tell apart), so stopping and
-    # pushing are both worth 0 and it pushes the push predicted to move the most patches.
+    # pushing are both worth 0 and it pushes the push predicted to move the scene the most.
     faces = [top_face(0.0, 0.05 + k * L, W, L, H) for k in (-1, 0, 1)]
     g = graph_of(faces, [[0, 1], [1, 2]])
     belief = belief_of(g, distribution_of(g, [([0, 0, 0], 1.0)]))
@@ -263,7 +264,8 @@ def test_when_best_grasp_would_stop_it_pushes_the_push_moving_most_if_none_gains
     ]
     values = [v for v in values if v is not None]
     assert max(v.after for v in values) == 0.0
-    most = max(values, key=lambda v: v.moved)
+    most = max(values, key=lambda v: v.travel)
+    assert most.travel > min(v.travel for v in values)  # not a tie itself
     assert d.action.tobytes() == most.action.tobytes()
     # After a push it may push again while best-grasp stops (each push leaves a new scene);
     # never with one move left, and not at all with a cost a push cannot earn back.
