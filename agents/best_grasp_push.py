@@ -38,15 +38,20 @@ free. With the budget binding (the default condition: 12 bricks in 12 moves) tha
 quarter of a brick per scene. ``valuation="sequence"`` (the default) compares a push with the
 grasping sequence it replaces (``agents.push_value``'s ``retry``, ``geometry`` and ``floor``):
 
-* The grasps it replaces: ``R_m`` now, the ``m`` moves spent on the objects best first, each
-  tried until taken, objects below ``min_value`` worth 0 (best-grasp would stop rather than
-  take them). The push: ``R_(m-1)`` after it, in each of its outcomes, with every U(o, a) as
-  now: what the push tells (the compositions it rules out), not where it puts the bricks. It
-  pushes when ``R_(m-1)(after) - push_cost > R_m(now)`` (by more than :data:`TIE`) and the
-  best EU after it reaches ``min_value``; never twice in a row.
+* What the ``m - 1`` moves after a push take: ``R_(m-1)``, the moves spent on the objects best
+  first, each tried until taken (a failed grasp is a move, as a push is), in each of the
+  push's outcomes, with every U(o, a) as now: what the push tells (the compositions it rules
+  out), not where it puts the bricks. Its gain is that less ``R_(m-1)`` now, and it pushes
+  when the gain less ``push_cost`` is larger than the grasp it displaces, EU now (by more than
+  :data:`TIE`), and the best EU after it reaches ``min_value``; never twice in a row. The
+  grasp it displaces is charged in full, not the last move's worth ``R_m - R_(m-1)``, because
+  one frame's belief sees fewer objects than the grasps will: on the development seed 99 it
+  valued 12 moves at 3.0 bricks in a scene best-grasp cleared 11 from, so the budget looked
+  slack, a move free, and pushes that told a thousandth of a brick cost three.
 * When best-grasp would stop (no pose reaches ``min_value``) with two moves or more left, the
   moves left are worth nothing to grasping, so a push costs nothing: it makes the push whose
-  ``R_(m-1)`` after it is largest, valued on the scene the push is predicted to leave (the
+  ``R_(m-1)`` after it, objects below ``min_value`` worth 0 (best-grasp would stop again
+  rather than take them), is largest, valued on the scene the push is predicted to leave (the
   bricks it frees count here: no grasp would free them), ties (a belief that sees nothing to
   gain) broken toward the push predicted to move the scene the most (the sum over the patches
   of how far each moves); it pushes when that value less
@@ -338,12 +343,13 @@ class BestGraspPush(BestGrasp):
             if net < 0 or not best_v.moved > 0:
                 return _annotated(grasp, summary)
         else:
-            base = valuer.now(left, 0.0, retry=True)
-            net = best_v.after - self.push_cost - base
+            eu_now = float(np.max(valuer.eu))
+            net = best_v.gain - self.push_cost - eu_now
             summary = (
-                f"with {left} moves left, the grasps after the best push take {best_v.after:.3f} "
-                f"(best EU {float(np.max(valuer.eu)):.3f} -> {best_v.value:.3f}), less "
-                f"{self.push_cost:g}, against {base:.3f} for {left} grasps: {net:+.3f}"
+                f"with {left} moves left, the best push adds {best_v.gain:.3f} to what the next "
+                f"{left - 1} moves take ({best_v.after:.3f}; best EU {eu_now:.3f} -> "
+                f"{best_v.value:.3f}), less {self.push_cost:g}, less the grasp it displaces "
+                f"{eu_now:.3f}: {net:+.3f}"
             )
             if not net > TIE or not best_v.value >= self.min_value:
                 return _annotated(grasp, summary)

@@ -997,7 +997,17 @@ def _valuation(folder: Path) -> str:
 def _pushes_per_episode(folder: Path, agent: str) -> str:
     episodes = pd.read_csv(Path(folder) / "episodes.csv")
     mine = episodes[episodes["agent"] == agent]
+    if not len(mine):
+        return "-"  # the agent was not played in this set
     return num(mine["pushes"].fillna(0).mean() if "pushes" in mine.columns else 0.0)
+
+
+def _agent_cell(s: dict[str, Any], agent: str, key: str, show: Callable[[Any], str]) -> str:
+    """``show`` of one agent's summary entry ``key``, or "-" for an agent the set did not play."""
+    try:
+        return show(agent_summary(s, agent)[key])
+    except KeyError:
+        return "-"
 
 
 def _push_cells(folder: Path) -> tuple[str, ...]:
@@ -1011,8 +1021,8 @@ def _push_cells(folder: Path) -> tuple[str, ...]:
         pval(mw["p"]),
         _effect_or_dash(s, BGP, PUSH_WIDEST),
         *(_pushes_per_episode(folder, a) for a in (BGP, PUSH_WIDEST)),
-        *(pct(agent_summary(s, a)["completion"]) for a in agents),
-        *(num(agent_summary(s, a)["action_efficiency"]) for a in agents),
+        *(_agent_cell(s, a, "completion", pct) for a in agents),
+        *(_agent_cell(s, a, "action_efficiency", num) for a in agents),
         _folder_commits(folder),
     )
 

@@ -221,29 +221,50 @@ def test_what_a_number_of_moves_takes_with_retries():
         np.testing.assert_allclose(retry_take(ranked, moves), take, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize(("max_moves", "primitive"), [(1, "grasp"), (2, "grasp"), (3, "push")])
-def test_it_pushes_when_the_grasps_after_it_take_more_than_the_grasps_it_replaces(
-    max_moves, primitive
-):
-    # End to end along x, the certainty utility (the retries test's values): m moves of grasps
-    # take 0.48, 0.96, 1.147; a push across either end, then m - 1 moves: -, 0.88, 1.4.
-    belief = _pair_case(along_x=True)
-    agent = make_agent("best-grasp-push", utility=_source_utility, max_moves=max_moves)
+def _whole_or_single_utility(pairs):
+    """U(o, a) = 1 for a pose planned on o when o is one patch, 0.5 when o is more, 0
+    otherwise (the certainty utility with a poorer whole)."""
+    cands = pairs.candidates
+    out = np.zeros(len(pairs))
+    for q, (c, o) in enumerate(zip(pairs.candidate, pairs.hypothesis, strict=True)):
+        source = cands.source[cands.pose[c]]
+        segments = pairs.belief.hypotheses[o].segments
+        if source == segments:
+            out[q] = 1.0 if len(segments) == 1 else 0.5
+    return out
+
+
+@pytest.mark.parametrize(("max_moves", "net"), [(1, None), (2, -0.05), (3, 0.25)])
+def test_it_pushes_when_what_it_tells_is_worth_more_than_the_grasp_it_displaces(max_moves, net):
+    # Three bricks side by side: one object (0.7) or three (0.3). EU now: the whole's pose
+    # 0.7 * 0.5 = 0.35 (a single's 0.3). Objects now: the whole 0.35; apart 0.35 (the middle,
+    # under the whole's pose), 0.3, 0.3. With retries, h moves take: R_1 = 0.35,
+    # R_2 = 0.7 * 0.7 + 0.3 * 0.7 = 0.7. A push across an end tells the two apart (the end
+    # brick moves alone or with the rest): after it the whole is worth 0.5, each brick 1, so
+    # R_1 = 0.7 * 0.5 + 0.3 * 1 = 0.65 and R_2 = 0.7 * 1 + 0.3 * 2 = 1.3. Gains 0.30 (m = 2)
+    # and 0.60 (m = 3), against the grasp it displaces, 0.35.
+    faces = [top_face(0.0, k * L, W, L, H) for k in range(3)]
+    g = graph_of(faces, [[0, 1], [1, 2]])
+    belief = belief_of(g, distribution_of(g, [([0, 0, 0], 0.7), ([0, 1, 2], 0.3)]))
+    agent = make_agent("best-grasp-push", utility=_whole_or_single_utility, max_moves=max_moves)
     d = agent.decide(belief)
-    assert d.primitive == primitive
-    if primitive == "grasp":
-        assert d.expected_utility == pytest.approx(0.48)
-        assert d.reason.endswith(
-            "1 move left" if max_moves == 1 else "against 0.960 for 2 grasps: -0.080"
-        )
+    if net is None:
+        assert d.primitive == "grasp" and d.reason.endswith("no push: 1 move left")
         return
-    assert in_v1_action_bounds(d.action) and d.expected_utility == pytest.approx(0.88)
+    gain, after = {2: (0.30, 0.65), 3: (0.60, 1.30)}[max_moves]
     assert (
-        "with 3 moves left, the grasps after the best push take 1.400 (best EU 0.480 -> "
-        "0.880), less 0, against 1.147 for 3 grasps: +0.253"
+        f"with {max_moves} moves left, the best push adds {gain:.3f} to what the next "
+        f"{max_moves - 1} moves take ({after:.3f}; best EU 0.350 -> 0.650), less 0, less the "
+        f"grasp it displaces 0.350: {net:+.3f}"
     ) in d.reason
-    again = agent.decide(belief)  # never twice in a row while a grasp is worth making
-    assert again.primitive == "grasp" and again.reason.endswith("no push: it pushed last")
+    assert d.primitive == ("push" if net > 0 else "grasp")
+    if d.primitive == "push":
+        assert in_v1_action_bounds(d.action) and d.expected_utility == pytest.approx(0.65)
+        assert d.n_candidates == len(pose_candidates(belief)) + len(push_candidates(belief))
+        again = agent.decide(belief)  # never twice in a row while a grasp is worth making
+        assert again.primitive == "grasp" and again.reason.endswith("no push: it pushed last")
+    else:
+        assert d.expected_utility == pytest.approx(0.35)
 
 
 def test_when_best_grasp_would_stop_it_pushes_the_push_moving_most_if_none_gains():
@@ -446,8 +467,11 @@ def test_the_tracked_agent_decides_on_the_tracked_part(frame_part, tracked_part)
 
 
 def test_the_tracked_agent_keeps_the_budget_and_never_pushes_twice_in_a_row():
-    belief = _with_tracked(_apart_case(), _pair_case(along_x=True))
-    agent = make_agent("best-grasp-push-tracked", utility=_source_utility, max_moves=3)
+    faces = [top_face(0.0, k * L, W, L, H) for k in range(3)]
+    g = graph_of(faces, [[0, 1], [1, 2]])
+    row = belief_of(g, distribution_of(g, [([0, 0, 0], 0.7), ([0, 1, 2], 0.3)]))
+    belief = _with_tracked(_apart_case(), row)
+    agent = make_agent("best-grasp-push-tracked", utility=_whole_or_single_utility, max_moves=3)
     assert (agent.max_moves, agent.tracked, agent.pushes) == (3, True, True)
     first, second, third = (agent.decide(belief) for _ in range(3))
     assert first.primitive == "push" and "with 3 moves left" in first.reason
