@@ -7,8 +7,8 @@
 
 ``--poses``: on each belief (the paper's sampler settings, not timed) best-object decides,
 ``agents.poses.pose_candidates`` ("framing") and ``agents.poses.pose_values`` run, and
-best-grasp and best-grasp-push (12 moves left, its pushes valued) decide, each ``--repeats``
-times (the fastest kept); the medians over the scenes and each decision as a ratio of
+best-grasp, best-grasp-push and best-grasp-push-held (12 moves left, their pushes valued)
+decide, each ``--repeats`` times (the fastest kept); the medians over the scenes and each decision as a ratio of
 best-object's in the same run, with the CPU time (process time, what other processes' load
 changes least) beside the wall time; then best-grasp's stages: its pairs
 (``agents.poses.pose_pairs``) and its seeing utility's height map, scalars and crops + CNN.
@@ -151,6 +151,10 @@ def _time_poses(args: argparse.Namespace, env, pipeline: BeliefPipeline) -> list
             "best_grasp_push": lambda b: (
                 forget(),
                 make_agent("best-grasp-push", max_moves=12).decide(b),
+            ),
+            "best_grasp_push_held": lambda b: (
+                forget(),
+                make_agent("best-grasp-push-held", max_moves=12).decide(b),
             ),
             "pairs": lambda b, c=cands: (forget(), pose_pairs(b, c)),
             **_seeing_stages(belief, cands, seeing.utility.detector),
