@@ -14,6 +14,7 @@ hypothesis with its planned grasp and utility) and returns a :class:`Decision`::
     make_agent("best-object-tracked")      # "best-composition-tracked" decide on belief.tracked
     make_agent("best-grasp-push", max_moves=12)  # BrickPile-v1: grasp or push, over the budget
     make_agent("best-grasp-push-tracked")  # the same on belief.tracked (remembers its pushes)
+    make_agent("best-grasp-push-held")     # its first rule: pushes valued on the belief held still
     decision = agent.decide(belief)        # decision.action: (5,) grasp + opening, None: stop
     decision = agent.act(obs, info)        # build_belief + decide
 
