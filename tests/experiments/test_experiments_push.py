@@ -244,6 +244,24 @@ def test_best_grasp_push_pushes_in_the_papers_condition_when_a_push_is_worth_it(
     assert record["episode"]["pushes"] == 1 and record["episode"]["attempts"] == 1
 
 
+@pytest.mark.slow
+def test_best_grasp_push_pushes_where_best_grasp_would_stop():
+    # Scene 2 of development seed 99, the paper's condition, a 12-move budget, 7 moves played:
+    # six grasps as best-grasp's (each moved a brick), then best-grasp would stop (no pose
+    # reaches min_value) with 6 moves left, and best-grasp-push pushes instead, against
+    # valuation="sequence": stopping is worth 0, a push costs no grasp.
+    config = _papers_condition_dev(7)
+    twelve = (("best-grasp-push", (("max_moves", 12),)),)
+    agents = ("best-grasp-push", "best-grasp")
+    record, _ = run_episode(config, EpisodeSpec("best-grasp-push", 2, agents, twelve))
+    rows = record["decisions"]
+    assert [r["primitive"] for r in rows] == ["grasp"] * 6 + ["push"]
+    assert all(r["cf_best-grasp_same"] for r in rows[:6]) and record["episode"]["successes"] == 6
+    push = rows[6]
+    assert push["cf_best-grasp_stop"] and "best-grasp stops with 6 moves left" in push["reason"]
+    assert push["outcome"] == "pushed" and push["reward"] == 0.0
+
+
 def test_best_grasp_push_tracked_is_refused_on_v0_and_takes_the_run_budget():
     with pytest.raises(ValueError, match="'best-grasp-push-tracked' pushes: BrickPile-v0 cannot"):
         compare.check_agents(["best-grasp-push-tracked"], None, {}, None, "BrickPile-v0")
