@@ -234,12 +234,43 @@ def test_push_targets_on_a_hand_made_set(tmp_path):
         "mann_whitney": [{"a": "best-grasp", "b": "best-grasp-push", "p": 0.004}],
     }  # fmt: skip
     (folder / "summary.json").write_text(json.dumps(s))
+    # The first sets' record of best-grasp-push carries no valuation: theirs is the held one.
+    record = {"agents": {"best-grasp-push": {"kind": "agents.best_grasp_push:BestGraspPush"}}}
+    (folder / "agents.json").write_text(json.dumps(record))
     table = claims.render("push-targets", tmp_path)
-    assert [(r[2], r[4]) for r in table.rows] == [
-        ("best-grasp-push ≥ best-grasp + 0.5, MW p < 0.01", "yes (interim: 40 scenes)"),
-        ("best-grasp-push ahead of push-widest", "**no** (interim: 40 scenes)"),
+    assert [(r[2], r[3], r[5]) for r in table.rows] == [
+        ("held", "best-grasp-push ≥ best-grasp + 0.5, MW p < 0.01", "yes (interim: 40 scenes)"),
+        ("held", "best-grasp-push ahead of push-widest", "**no** (interim: 40 scenes)"),
     ]
-    assert table.rows[1][3] == "−0.20 [−0.50, +0.10]"
+    assert table.rows[1][4] == "−0.20 [−0.50, +0.10]"
+    record["agents"]["best-grasp-push"]["valuation"] = "sequence"
+    (folder / "agents.json").write_text(json.dumps(record))
+    assert {r[2] for r in claims.render("push-targets", tmp_path).rows} == {"sequence"}
+
+
+def test_push_valuation_on_a_hand_made_set(tmp_path):
+    """results/push's two valuations on one set: sequence 7.2, held 6.9, best-grasp 7.0."""
+    folder = tmp_path / "results" / "push" / "osd-bin-1colour-m12-sequence-confirm"
+    folder.mkdir(parents=True)
+    means = {"best-grasp-push": 7.2, "best-grasp-push-held": 6.9, "best-grasp": 7.0}
+    s = {
+        "agents": [{"agent": a, "episodes": 100, "mean": m} for a, m in means.items()],
+        "effect_size": [
+            {"a": "best-grasp-push", "b": "best-grasp-push-held", "value": 0.3, "ci_low": 0.1,
+             "ci_high": 0.5},
+            {"a": "best-grasp", "b": "best-grasp-push-held", "value": 0.1, "ci_low": -0.1,
+             "ci_high": 0.3},
+        ],
+    }  # fmt: skip
+    (folder / "summary.json").write_text(json.dumps(s))
+    pd.DataFrame(
+        {"agent": ["best-grasp-push"] * 2 + ["best-grasp-push-held"] * 2, "pushes": [1, 2, 0, 3]}
+    ).to_csv(folder / "episodes.csv", index=False)
+    (row,) = claims.render("push-valuation", tmp_path).rows
+    assert row[:4] == ("paper's condition", "12", "4517 (confirmation)", "100")
+    assert row[4:] == (
+        "7.20", "6.90", "7.00", "+0.30 [+0.10, +0.50]", "−0.10 [−0.30, +0.10]", "1.50", "1.50"
+    )
 
 
 def _law_run(folder, bo, bc, converged, t_sampler):
