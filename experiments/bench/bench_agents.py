@@ -8,9 +8,9 @@
 ``--poses``: on each belief (the paper's sampler settings, not timed) best-object decides,
 ``agents.poses.pose_candidates`` ("framing") and ``agents.poses.pose_values`` run, and
 best-grasp, best-grasp-push and best-grasp-push-held (12 moves left, their pushes valued)
-decide, each ``--repeats`` times (the fastest kept); the medians over the scenes and each decision as a ratio of
-best-object's in the same run, with the CPU time (process time, what other processes' load
-changes least) beside the wall time; then best-grasp's stages: its pairs
+decide, each ``--repeats`` times (the fastest kept); the medians over the scenes and each
+decision as a ratio of best-object's in the same run, with the CPU time (process time, what
+other processes' load changes least) beside the wall time; then best-grasp's stages: its pairs
 (``agents.poses.pose_pairs``) and its seeing utility's height map, scalars and crops + CNN.
 All with the BLAS threads episodes play with (``experiments.episode.EPISODE_BLAS_THREADS``);
 the load average is printed beside the figures.
