@@ -269,7 +269,13 @@ def test_push_valuation_on_a_hand_made_set(tmp_path):
     (row,) = claims.render("push-valuation", tmp_path).rows
     assert row[:4] == ("paper's condition", "12", "4517 (confirmation)", "100")
     assert row[4:] == (
-        "7.20", "6.90", "7.00", "+0.30 [+0.10, +0.50]", "−0.10 [−0.30, +0.10]", "1.50", "1.50"
+        "7.20",
+        "6.90",
+        "7.00",
+        "+0.30 [+0.10, +0.50]",
+        "−0.10 [−0.30, +0.10]",
+        "1.50",
+        "1.50",
     )
 
 
