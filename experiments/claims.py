@@ -1102,6 +1102,57 @@ def push_valuation(folder: Path) -> Table:
     return Table(header, tuple(rows), "lrlrrrrllrr")
 
 
+STOPPED = "best-grasp stops"
+"""How a best-grasp-push push that replaced best-grasp's stop begins its reason's summary
+(``agents.best_grasp_push``, ``valuation="sequence"``)."""
+
+
+def _push_rows(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """A set's best-grasp-push decisions in scene and step order with the one after each
+    (``next_primitive``, ``next_outcome``; NaN after an episode's last), and its episodes."""
+    decisions = pd.read_csv(Path(folder) / store.DECISIONS_CSV, low_memory=False)
+    mine = decisions[decisions["agent"] == BGP].sort_values(["scene", "step"])
+    after = mine.groupby("scene")[["primitive", "outcome"]].shift(-1)
+    mine = mine.assign(next_primitive=after["primitive"], next_outcome=after["outcome"])
+    return mine, pd.read_csv(Path(folder) / store.EPISODES_CSV)
+
+
+def _share(mask: pd.Series) -> str:
+    """The share of True in ``mask`` as a percentage, "–" when it is empty."""
+    return pct(mask.mean()) if len(mask) else "–"
+
+
+@register("push-stops", "push")
+def push_stops(folder: Path) -> Table:
+    """results/README: where best-grasp-push pushed in each set of the sequence valuation:
+    how many of its pushes replaced best-grasp's stop, what the env said of them, what it did
+    next, and in how many scenes it moved more or fewer bricks than best-grasp."""
+    rows = []
+    for name, (condition, moves, seed) in PUSH.items():
+        sub = Path(folder) / name
+        if not (sub / "summary.json").exists() or _valuation(sub) != "sequence":
+            continue
+        mine, episodes = _push_rows(sub)
+        pushes = mine[mine["primitive"] == "push"]
+        n = len(pushes)
+        moved = episodes.pivot(index="scene", columns="agent", values="successes")
+        diff = moved[BGP] - moved[BG]
+        rows.append((
+            condition, str(moves), seed, str(int(pushes["scene"].nunique())), str(len(moved)),
+            str(n), _share(pushes["reason"].str.contains(STOPPED, regex=False)),
+            _share(pushes["outcome"] == "collided"),
+            _share(pushes["next_primitive"] == "push"), _share(pushes["next_outcome"] == "success"),
+            _share(pushes["next_primitive"] == "stop"), str(int((diff > 0).sum())),
+            str(int((diff < 0).sum())),
+        ))  # fmt: skip
+    header = (
+        "condition", "moves", "seed", "episodes with a push", "scenes", "pushes",
+        "replacing a stop", "collided", "next: a push", "next: a grasp that moved a brick",
+        "next: a stop", "scenes BGP > BG", "scenes BGP < BG",
+    )  # fmt: skip
+    return Table(header, tuple(rows), "lrlrrrrrrrrrr")
+
+
 SAMPLER_LAW = {
     "osd-t1-pile-1colour": "osd T=1, pile",
     "osd-t1-bin-1colour": "osd T=1, bin (the paper's)",

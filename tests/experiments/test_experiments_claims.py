@@ -402,3 +402,33 @@ def test_converged_share_per_run_against_the_99_percent_bar(tmp_path):
         ("`auto/`", "`t_max=auto,time_budget=5.0`", "100", "99.0%", "yes"),
         ("`paper/`", "the paper's", "100", "98.0%", "**no**"),
     )
+
+
+def test_push_stops_on_a_hand_made_set(tmp_path):
+    """Two scenes of the sequence valuation: a push replacing a stop that collided and was
+    followed by a grasp that moved a brick; another push followed by a stop."""
+    folder = tmp_path / "results" / "push" / "osd-bin-1colour-m12-sequence-confirm"
+    folder.mkdir(parents=True)
+    (folder / "summary.json").write_text("{}")
+    record = {"agents": {"best-grasp-push": {"valuation": "sequence"}}}
+    (folder / "agents.json").write_text(json.dumps(record))
+    stop = "push hypothesis 1 (...): best-grasp stops with 5 moves left; the best push ..."
+    pd.DataFrame(
+        {
+            "agent": ["best-grasp-push"] * 5 + ["best-grasp"],
+            "scene": [0, 0, 0, 1, 1, 0],
+            "step": [2, 1, 0, 1, 0, 0],  # out of order, as a table may be read
+            "primitive": ["grasp", "push", "grasp", "stop", "push", "grasp"],
+            "outcome": ["success", "collided", "success", "stop", "pushed", "success"],
+            "reason": ["max EU", stop, "max EU", "no pose", "push hypothesis 0: with 6", "x"],
+        }
+    ).to_csv(folder / "decisions.csv", index=False)
+    pd.DataFrame(
+        {"agent": ["best-grasp-push", "best-grasp"] * 2, "scene": [0, 0, 1, 1],
+         "successes": [2, 1, 0, 0]}
+    ).to_csv(folder / "episodes.csv", index=False)  # fmt: skip
+    (row,) = claims.render("push-stops", tmp_path).rows
+    assert row == (
+        "paper's condition", "12", "4517 (confirmation)", "2", "2", "2", "50%", "50%", "0%",
+        "50%", "50%", "1", "0",
+    )  # fmt: skip
