@@ -1056,7 +1056,11 @@ def push_targets(folder: Path) -> Table:
     """results/README: each target of results/push (written before its sets ran) against
     what each set gives; fewer scenes than :data:`PUSH_SCENES` give an interim verdict."""
     rows = []
-    written = [n for n, (_, moves, _) in PUSH.items() if moves == PUSH_TARGET_MOVES]
+    written = [  # the development sets chose the rule: no target is judged on them
+        n
+        for n, (_, moves, seed) in PUSH.items()
+        if moves == PUSH_TARGET_MOVES and "dev" not in seed
+    ]
     for name, _sub, s, note in _played_sets(folder, written, BGP, PUSH_SCENES):
         condition, _, seed = PUSH[name]
         d, lo, _ = _signed_effect(s, BGP, BG)
