@@ -839,8 +839,11 @@ class BestGrasp(Agent):
         self.min_value = _check_min_value(DEFAULT_MIN_VALUE if min_value is None else min_value)
 
     def describe(self) -> dict[str, Any]:
-        """What a run records of this agent: its rule, ``min_value``, ``max_part`` and its
-        utility (the seeing utility's file and SHA-256, or the grasp-success model's)."""
+        """What a run records of this agent: its class (``module:QualName``; outside agents
+        also its source's SHA-256), ``min_value``, ``max_part`` and its utility (the seeing
+        utility's file and SHA-256, or the grasp-success model's)."""
+        from brickpile.plugins import describe_source
+
         describe = getattr(self.utility, "describe", None)
         if callable(describe):
             utility = describe()
@@ -849,11 +852,7 @@ class BestGrasp(Agent):
 
             utility = {**describe_utility(None), "pose_utility": "agents.poses:GeometryPoseUtility"}
         else:
-            from brickpile.plugins import describe_source
-
             utility = describe_source(self.utility)
-        from brickpile.plugins import describe_source
-
         # The class's own module and name; a class outside agents also its source's digest
         # (agents' own code is the commit's, in env.json), as agents.describe_agent records.
         code = describe_source(self)
