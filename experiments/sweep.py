@@ -1,7 +1,7 @@
 """A sweep of the paired comparison over scene and sensor conditions, locally or on Ray.
 
     python -m experiments.sweep CONFIG.toml --out DIR [--backend local|ray] [--address A] \\
-        [--jobs N] [--repair] [--quiet] [--no-figures]
+        [--jobs N] [--repair] [--quiet] [--no-figures] [--seed N]
 
 The config (TOML)::
 
@@ -297,8 +297,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="play only these conditions (the regime table still covers every condition "
         "with stored episodes)",
     )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="root of every seed instead of the config's (the same conditions on other "
+        "scenes: a confirmation set)",
+    )
     add_execution_options(p)
     return p
+
+
+def with_seed(conditions: Sequence[Condition], seed: int | None) -> list[Condition]:
+    """``conditions`` with ``seed`` as the root of every seed (None: as the config says).
+
+    Raises:
+        ValueError: For a negative seed.
+    """
+    if seed is None:
+        return list(conditions)
+    if seed < 0:
+        raise ValueError(f"--seed {seed} must be 0 or more")
+    return [replace(c, config=replace(c.config, seed=seed)) for c in conditions]
 
 
 def _interleaved(tasks_per_condition: Sequence[Sequence[Any]]) -> list[Any]:
@@ -324,7 +344,7 @@ def _main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     try:
         check_command(args)
-        conditions = load_config(args.config)
+        conditions = with_seed(load_config(args.config), args.seed)
         selected = select(conditions, args.only)
         store.check_out(args.out)
         for cond in selected:

@@ -304,3 +304,20 @@ def test_the_perception_follow_up_extends_conditions_of_the_map_exactly():
     for cond in follow:
         assert cond.config == axis[cond.name].config
         assert len(cond.specs) == len(axis[cond.name].specs) * 100 // 30
+
+
+def test_seed_replays_the_configs_conditions_on_other_scenes(local_sweep, tmp_path, capsys):
+    config = local_sweep.parent / "sweep.toml"
+    with pytest.raises(SystemExit):
+        sweep.main([str(config), "--out", str(tmp_path / "bad"), "--seed", "-1"])
+    assert "--seed -1 must be 0 or more" in capsys.readouterr().err
+    out = tmp_path / "other"
+    args = [str(config), "--out", str(out), "--only", "three", "--seed", "9", "--quiet"]
+    assert sweep.main([*args, "--no-figures"]) == 0
+    assert json.loads((out / "three" / "config.json").read_text())["seed"] == 9
+    assert json.loads((local_sweep / "three" / "config.json").read_text())["seed"] == 5
+    seeds = {
+        name: store.read_tables(folder / "three")[0]["seed"].tolist()
+        for name, folder in (("config", local_sweep), ("other", out))
+    }
+    assert seeds["config"] != seeds["other"]  # other scenes
