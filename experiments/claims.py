@@ -1307,6 +1307,68 @@ def sampler_law_effect(folder: Path) -> Table:
 CONVERGED_TARGET = 0.99
 """Issue 35's bar: a belief converged (ESS target met) in at least this share of decisions."""
 
+register("sampler-law-confirm", "sampler_law_confirm")(sampler_law)
+register("sampler-law-effect-confirm", "sampler_law_confirm")(sampler_law_effect)
+
+LAW_SETS = {"sampler_law": "0 (read after looking)", "sampler_law_confirm": "6151 (confirmation)"}
+"""The two scene sets of the sampler-law comparison: results/ folder -> its seed, as the
+targets table names it."""
+
+
+def _law_runs(folder: Path) -> dict[str, dict[str, Path]]:
+    """Per condition of ``folder`` played under both laws: law -> its run folder."""
+    runs: dict[str, dict[str, Path]] = {}
+    for name, _, law, sub in _played_laws(folder):
+        runs.setdefault(name, {})[law] = sub
+    return {n: laws for n, laws in runs.items() if set(laws) == set(LAWS)}
+
+
+def _law_checks(folder: Path) -> list[tuple[str, str, bool]]:
+    """The four targets of the sampler-law confirmation against one set of ``folder``."""
+    from experiments.protocol import name_seed
+
+    runs = _law_runs(folder)
+    pooled = {a: pd.concat([_law_pairs(laws, a) for laws in runs.values()]) for a in LAW_AGENTS}
+    bc = pooled[BC]
+    x, y = (bc[f"successes_{law}"].to_numpy(dtype=np.float64) for law in ("partition", "paper"))
+    eff = paired_effect(x, y, np.random.default_rng(name_seed(LAW_SEED, "pooled", BC)))
+    bo = pooled[BO]
+    early = {law: bo[f"early_{law}"].astype(bool).mean() for law in LAWS}
+    ps = {
+        (name, agent): wilcoxon_paired(
+            *(_law_pairs(laws, agent)[f"successes_{law}"].to_numpy(dtype=np.float64)
+              for law in ("partition", "paper"))
+        )["p"]
+        for name, laws in runs.items()
+        for agent in LAW_AGENTS
+    }  # fmt: skip
+    low = [n for n, v in ps.items() if v < 0.01]
+    shares = {n: _converged_share(_decisions(laws["partition"])) for n, laws in runs.items()}
+    worst = min(shares.values())
+    return [
+        ("pooled best composition, partition − paper: 95% CI above 0",
+         interval(eff["value"], eff["ci_low"], eff["ci_high"], sign=True), eff["ci_low"] > 0),
+        ("pooled best object finishes early less under the partition law",
+         f"{pct(early['paper'])} / {pct(early['partition'])}", early["partition"] < early["paper"]),
+        ("no condition's partition − paper reaches Wilcoxon p < 0.01",
+         f"{len(low)} of {len(ps)}", not low),
+        ("partition law converged in ≥ 99% of decisions in every condition",
+         f"lowest {pct(worst, 1)}", worst >= CONVERGED_TARGET),
+    ]  # fmt: skip
+
+
+@register("sampler-law-targets", ".")
+def sampler_law_targets(results: Path) -> Table:
+    """results/README: the sampler-law confirmation's targets (the seed-0 readings, written
+    before seed 6151 was played) on both scene sets."""
+    rows = []
+    for name, seed in LAW_SETS.items():
+        if len(_law_runs(Path(results) / name)) < len(SAMPLER_LAW):
+            continue
+        for target, value, ok in _law_checks(Path(results) / name):
+            rows.append((seed, target, value, _yes(ok)))
+    return Table(("seed", "target", "measured", "met"), tuple(rows), "llll")
+
 
 @register("converged", ".")
 def converged_table(results: Path) -> Table:

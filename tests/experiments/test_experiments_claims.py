@@ -432,3 +432,26 @@ def test_push_stops_on_a_hand_made_set(tmp_path):
         "paper's condition", "12", "4517 (confirmation)", "2", "2", "2", "50%", "50%", "0%",
         "50%", "50%", "1", "0",
     )  # fmt: skip
+
+
+def test_sampler_law_targets_on_hand_made_sets(tmp_path):
+    """The four targets on a confirmation set of six conditions: best composition moves one
+    brick more in every scene under the partition law (CI above 0); best object finishes early
+    in scene 0 under both laws (not less); four scenes cannot reach p < 0.01; one partition
+    run converged in 3 of 4 decisions."""
+    root = tmp_path / "results" / "sampler_law_confirm"
+    for k, name in enumerate(claims.SAMPLER_LAW):
+        for law, bc in (("paper", [1, 1, 1, 1]), ("partition", [2, 2, 2, 2])):
+            converged = [True, True, True, law == "paper" or k != 3]
+            _law_run(root / f"{name}-{law}", [1, 2, 3, 4], bc, converged, [0.01] * 4)
+    table = claims.render("sampler-law-targets", tmp_path)
+    assert [r[0] for r in table.rows] == ["6151 (confirmation)"] * 4
+    assert [(r[2], r[3]) for r in table.rows] == [
+        ("+1.00 [+1.00, +1.00]", "yes"),
+        ("25% / 25%", "**no**"),
+        ("0 of 12", "yes"),
+        ("lowest 75.0%", "**no**"),
+    ]
+    # A set with a condition missing is left out (not judged on part of it).
+    shutil.rmtree(root / "osd-t4-bin-1colour-paper")
+    assert claims.render("sampler-law-targets", tmp_path).rows == ()
