@@ -66,6 +66,7 @@ agent), so the count starts at 0 with each episode. It reads the belief only.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -73,7 +74,7 @@ import numpy as np
 
 from agents.belief import Belief
 from agents.poses import BestGrasp, _candidates_of
-from agents.push_value import FINGER_HALF_WIDTH, PushValuer
+from agents.push_value import FINGER_HALF_WIDTH, PushValue, PushValuer
 from agents.push_widest import PUSH_LENGTH, footprint, push_from_end, widest_push
 from agents.rules import Decision
 from brickpile.interface import (
@@ -268,15 +269,7 @@ class BestGraspPush(BestGrasp):
         valuer = PushValuer(belief, cands, self.utility, spread)
         eu_now = float(np.max(valuer.eu))
         pushes = push_candidates(belief, self.lengths, self.max_targets)
-        best, best_i, best_v = None, -1, None
-        n_valued = 0
-        for i, act in pushes:
-            v = valuer.value(act, left - 1)
-            if v is None:
-                continue
-            n_valued += 1
-            if best_v is None or v.gain > best_v.gain:
-                best, best_i, best_v = v.action, i, v
+        best_i, best_v, n_valued = _best_push(valuer, pushes, left - 1, lambda v: v.gain)
         n = len(cands) + len(pushes)
         grasp = _annotated(grasp, f"{len(pushes)} pushes ({n_valued} unblocked)", n)
         if best_v is None:
@@ -292,19 +285,7 @@ class BestGraspPush(BestGrasp):
         if net <= 0 or not best_v.value >= self.min_value:
             self._pushed = False
             return _annotated(grasp, summary)
-        h = belief.hypotheses[best_i]
-        self._pushed = True
-        return Decision.push(
-            self.name,
-            best,
-            hypothesis=best_i,
-            segments=h.segments,
-            existence=h.probability,
-            value=best_v.value,
-            reason=f"push hypothesis {best_i} ({best_v.moved:.1f} patches moved, "
-            f"{best_v.classes} outcome(s)): {summary}",
-            n_candidates=n,
-        )
+        return self._push(belief, best_i, best_v, summary, n)
 
     def _decide_sequence(self, belief: Belief, grasp: Decision, left: int) -> Decision:
         """``valuation="sequence"``'s choice between ``grasp`` (best-grasp's decision) and a
@@ -320,14 +301,9 @@ class BestGraspPush(BestGrasp):
         pushes = push_candidates(belief, self.lengths, self.max_targets)
         floor = self.min_value if stopping else 0.0
         settings = {"geometry": stopping, "floor": floor, "retry": True}
-        best, best_i, best_v, n_valued = None, -1, None, 0
-        for i, act in pushes:
-            v = valuer.value(act, left - 1, **settings)
-            if v is None:
-                continue
-            n_valued += 1
-            if best_v is None or (v.after, v.travel) > (best_v.after, best_v.travel):
-                best, best_i, best_v = v.action, i, v
+        best_i, best_v, n_valued = _best_push(
+            valuer, pushes, left - 1, lambda v: (v.after, v.travel), **settings
+        )
         n = len(cands) + len(pushes)
         grasp = _annotated(grasp, f"{len(pushes)} pushes ({n_valued} unblocked)", n)
         self._pushed = False
@@ -353,19 +329,47 @@ class BestGraspPush(BestGrasp):
             )
             if not net > TIE or not best_v.value >= self.min_value:
                 return _annotated(grasp, summary)
-        h = belief.hypotheses[best_i]
+        return self._push(belief, best_i, best_v, summary, n)
+
+    def _push(self, belief: Belief, index: int, value: PushValue, summary: str, n: int) -> Decision:
+        """The push ``value`` of hypothesis ``index`` as this agent's decision (remembered:
+        it never pushes twice in a row while grasping), ``summary`` its reason's tail and
+        ``n`` the candidates weighed."""
+        h = belief.hypotheses[index]
         self._pushed = True
         return Decision.push(
             self.name,
-            best,
-            hypothesis=best_i,
+            value.action,
+            hypothesis=index,
             segments=h.segments,
             existence=h.probability,
-            value=best_v.value,
-            reason=f"push hypothesis {best_i} ({best_v.moved:.1f} patches moved, "
-            f"{best_v.classes} outcome(s)): {summary}",
+            value=value.value,
+            reason=f"push hypothesis {index} ({value.moved:.1f} patches moved, "
+            f"{value.classes} outcome(s)): {summary}",
             n_candidates=n,
         )
+
+
+def _best_push(
+    valuer: PushValuer,
+    pushes: list[tuple[int, np.ndarray]],
+    horizon: int,
+    rank: Callable[[PushValue], Any],
+    **settings: Any,
+) -> tuple[int, PushValue | None, int]:
+    """The push of ``pushes`` (``(hypothesis, action)`` each) whose value with ``horizon``
+    grasps after it (``PushValuer.value`` with ``settings``) ranks highest by ``rank``, the
+    first of equals: its hypothesis, its value (None when every push is blocked) and how many
+    pushes were not blocked."""
+    best_i, best_v, n_valued = -1, None, 0
+    for i, act in pushes:
+        v = valuer.value(act, horizon, **settings)
+        if v is None:
+            continue
+        n_valued += 1
+        if best_v is None or rank(v) > rank(best_v):
+            best_i, best_v = i, v
+    return best_i, best_v, n_valued
 
 
 class BestGraspPushHeld(BestGraspPush):
