@@ -53,17 +53,25 @@ PUSH_B = push_v1(-W / 2 - 0.02, 0.046, H - 0.012, 0.0, 0.10)
 D_B = 0.10 - (0.02 - 0.0112)
 
 
-def _source_utility(pairs):
-    """U(o, a) = 1 for a pose planned on o when o is one patch, 0.8 when o is the two, 0
+def _certainty_utility(whole):
+    """U(o, a) = 1 for a pose planned on o when o is one patch, ``whole`` when o is more, 0
     otherwise: no geometry, so the value of a push is its certainty alone."""
-    cands = pairs.candidates
-    out = np.zeros(len(pairs))
-    for q, (c, o) in enumerate(zip(pairs.candidate, pairs.hypothesis, strict=True)):
-        source = cands.source[cands.pose[c]]
-        segments = pairs.belief.hypotheses[o].segments
-        if source == segments:
-            out[q] = 1.0 if len(segments) == 1 else 0.8
-    return out
+
+    def utility(pairs):
+        cands = pairs.candidates
+        out = np.zeros(len(pairs))
+        for q, (c, o) in enumerate(zip(pairs.candidate, pairs.hypothesis, strict=True)):
+            source = cands.source[cands.pose[c]]
+            segments = pairs.belief.hypotheses[o].segments
+            if source == segments:
+                out[q] = 1.0 if len(segments) == 1 else whole
+        return out
+
+    return utility
+
+
+_source_utility = _certainty_utility(0.8)
+"""The certainty utility: the two bricks as one worth 0.8."""
 
 
 def _clear_utility(pairs):
@@ -221,17 +229,8 @@ def test_what_a_number_of_moves_takes_with_retries():
         np.testing.assert_allclose(retry_take(ranked, moves), take, rtol=0, atol=1e-12)
 
 
-def _whole_or_single_utility(pairs):
-    """U(o, a) = 1 for a pose planned on o when o is one patch, 0.5 when o is more, 0
-    otherwise (the certainty utility with a poorer whole)."""
-    cands = pairs.candidates
-    out = np.zeros(len(pairs))
-    for q, (c, o) in enumerate(zip(pairs.candidate, pairs.hypothesis, strict=True)):
-        source = cands.source[cands.pose[c]]
-        segments = pairs.belief.hypotheses[o].segments
-        if source == segments:
-            out[q] = 1.0 if len(segments) == 1 else 0.5
-    return out
+_whole_or_single_utility = _certainty_utility(0.5)
+"""The certainty utility with a poorer whole: more than one patch worth 0.5."""
 
 
 @pytest.mark.parametrize(("max_moves", "net"), [(1, None), (2, -0.05), (3, 0.25)])
