@@ -1251,6 +1251,28 @@ def _law_pairs(laws: dict[str, Path], agent: str) -> pd.DataFrame:
     return frames[0].merge(frames[1], on="scene")
 
 
+def _law_runs(folder: Path) -> dict[str, dict[str, Path]]:
+    """Per condition of ``folder`` played under both laws: law -> its run folder."""
+    runs: dict[str, dict[str, Path]] = {}
+    for name, _, law, sub in _played_laws(folder):
+        runs.setdefault(name, {})[law] = sub
+    return {n: laws for n, laws in runs.items() if set(laws) == set(LAWS)}
+
+
+def _law_arrays(pairs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Bricks moved per paired scene under the partition law and under the paper's."""
+    return tuple(pairs[f"successes_{law}"].to_numpy(dtype=np.float64) for law in LAWS[::-1])
+
+
+def _law_effect(pairs: pd.DataFrame, key: str, agent: str) -> dict[str, float]:
+    """The paired difference partition − paper of ``pairs`` with its bootstrap interval, the
+    generator seeded from :data:`LAW_SEED`, ``key`` (a condition, or "pooled") and ``agent``."""
+    from experiments.protocol import name_seed
+
+    x, y = _law_arrays(pairs)
+    return paired_effect(x, y, np.random.default_rng(name_seed(LAW_SEED, key, agent)))
+
+
 POOLED = "all six, pooled"
 """The label of the rows pooling every condition's paired scenes."""
 
@@ -1260,20 +1282,13 @@ def sampler_law_effect(folder: Path) -> Table:
     """results/README: does the law change what an agent moves? Per condition and agent, and
     pooled over the conditions, the paired (same scene) difference partition − paper in
     bricks moved, its Wilcoxon p, and how often the agent finished early under each law."""
-    from experiments.protocol import name_seed
 
-    runs: dict[str, dict[str, Path]] = {}
-    labels: dict[str, str] = {}
-    for name, label, law, sub in _played_laws(folder):
-        runs.setdefault(name, {})[law] = sub
-        labels[name] = label
-    both_laws = {n: laws for n, laws in runs.items() if set(laws) == set(LAWS)}
+    both_laws = _law_runs(folder)
     pooled: dict[str, list[pd.DataFrame]] = {agent: [] for agent in LAW_AGENTS}
 
     def row(label: str, key: str, agent: str, pairs: pd.DataFrame) -> tuple[str, ...]:
-        x = pairs["successes_partition"].to_numpy(dtype=np.float64)
-        y = pairs["successes_paper"].to_numpy(dtype=np.float64)
-        eff = paired_effect(x, y, np.random.default_rng(name_seed(LAW_SEED, key, agent)))
+        x, y = _law_arrays(pairs)
+        eff = _law_effect(pairs, key, agent)
         return (
             label,
             agent,
@@ -1292,7 +1307,7 @@ def sampler_law_effect(folder: Path) -> Table:
         for agent in LAW_AGENTS:
             pairs = _law_pairs(laws, agent)
             pooled[agent].append(pairs)
-            rows.append(row(labels[name], name, agent, pairs))
+            rows.append(row(SAMPLER_LAW[name], name, agent, pairs))
     if len(both_laws) > 1:
         for agent in LAW_AGENTS:
             rows.append(row(POOLED, "pooled", agent, pd.concat(pooled[agent])))
@@ -1315,33 +1330,15 @@ LAW_SETS = {"sampler_law": "0 (read after looking)", "sampler_law_confirm": "615
 targets table names it."""
 
 
-def _law_runs(folder: Path) -> dict[str, dict[str, Path]]:
-    """Per condition of ``folder`` played under both laws: law -> its run folder."""
-    runs: dict[str, dict[str, Path]] = {}
-    for name, _, law, sub in _played_laws(folder):
-        runs.setdefault(name, {})[law] = sub
-    return {n: laws for n, laws in runs.items() if set(laws) == set(LAWS)}
-
-
 def _law_checks(folder: Path) -> list[tuple[str, str, bool]]:
     """The four targets of the sampler-law confirmation against one set of ``folder``."""
-    from experiments.protocol import name_seed
-
     runs = _law_runs(folder)
-    pooled = {a: pd.concat([_law_pairs(laws, a) for laws in runs.values()]) for a in LAW_AGENTS}
-    bc = pooled[BC]
-    x, y = (bc[f"successes_{law}"].to_numpy(dtype=np.float64) for law in ("partition", "paper"))
-    eff = paired_effect(x, y, np.random.default_rng(name_seed(LAW_SEED, "pooled", BC)))
+    pairs = {(n, a): _law_pairs(laws, a) for n, laws in runs.items() for a in LAW_AGENTS}
+    pooled = {a: pd.concat([pairs[n, a] for n in runs]) for a in LAW_AGENTS}
+    eff = _law_effect(pooled[BC], "pooled", BC)  # the effect table's pooled row
     bo = pooled[BO]
     early = {law: bo[f"early_{law}"].astype(bool).mean() for law in LAWS}
-    ps = {
-        (name, agent): wilcoxon_paired(
-            *(_law_pairs(laws, agent)[f"successes_{law}"].to_numpy(dtype=np.float64)
-              for law in ("partition", "paper"))
-        )["p"]
-        for name, laws in runs.items()
-        for agent in LAW_AGENTS
-    }  # fmt: skip
+    ps = {key: wilcoxon_paired(*_law_arrays(p))["p"] for key, p in pairs.items()}
     low = [n for n, v in ps.items() if v < 0.01]
     shares = {n: _converged_share(_decisions(laws["partition"])) for n, laws in runs.items()}
     worst = min(shares.values())
