@@ -1282,7 +1282,6 @@ def sampler_law_effect(folder: Path) -> Table:
     """results/README: does the law change what an agent moves? Per condition and agent, and
     pooled over the conditions, the paired (same scene) difference partition − paper in
     bricks moved, its Wilcoxon p, and how often the agent finished early under each law."""
-
     both_laws = _law_runs(folder)
     pooled: dict[str, list[pd.DataFrame]] = {agent: [] for agent in LAW_AGENTS}
 
